@@ -4,6 +4,10 @@ The algorithm is read from the model file (its policy class names the SB3 sub-pa
 observation normalisation statistics were saved next to the model (``<stem>_vecnormalize.pkl`` or
 ``vecnormalize.pkl``, SB3's ``VecNormalize.save``), observations are normalised with them exactly
 as in training. **Both files are unpickled: load only files you trust.**
+
+Inference sets torch to one thread (``torch_threads``): for one observation through a small MLP
+that is the fastest on a loaded CPU (0.4 ms per step here against 2.7 ms with two threads while
+other processes train), and it keeps the leaderboard's compute-time column comparable.
 """
 
 from __future__ import annotations
@@ -37,9 +41,12 @@ class SB3Policy:
     """``act(obs, info)`` / ``predict(obs)`` of a saved SB3 model, deterministic by default."""
 
     def __init__(self, path: str | Path, env: Any = None, deterministic: bool = True,
-                 algorithm: str | None = None):
+                 algorithm: str | None = None, torch_threads: int | None = 1):
         import stable_baselines3 as sb3
+        import torch
 
+        if torch_threads is not None:  # one sample through a small MLP: extra threads only contend
+            torch.set_num_threads(torch_threads)
         self.path = Path(path)
         if not self.path.is_file():
             raise ValueError(f"{self.path}: no such model file")

@@ -3,7 +3,8 @@
     hubev-eval --env HubEV-DLC-LowMu-v0 --policy reference --episodes 3 --seed 0 --out runs/ref
 
 A policy is a baseline name (:func:`policy_names`, from :mod:`baselines.policies`) or the path
-of a saved Stable-Baselines3 model (``.zip``; loaded by :mod:`agents.sb3_policy`). **Loading a
+of a saved Stable-Baselines3 model (``.zip``; loaded by :mod:`agents.sb3_policy`; the env is built
+with the action interface recorded next to it, :func:`policy_env_kwargs`). **Loading a
 model file unpickles it: pass only files you trust.** Episode ``k`` is reset with seed
 ``seed + k``. Writes ``DIR/summary.json`` (the metrics of every episode and their means) and one
 time-history CSV per episode (``DIR/history_seed<S>.csv``: the closed loop's columns plus the
@@ -60,7 +61,26 @@ def make_policy(policy: str, env: gym.Env) -> Any:
 
 
 def policy_label(policy: str) -> str:
-    return policy if policy in policy_names() else Path(policy).stem
+    """Short name: the baseline's, or ``<dir>/<stem>`` of a model file."""
+    if policy in policy_names():
+        return policy
+    path = Path(policy)
+    return f"{path.parent.name}/{path.stem}" if path.parent.name else path.stem
+
+
+def policy_env_kwargs(policy: str) -> dict:
+    """Env options a saved model was trained with (its action interface: ``action_mode`` ...),
+    from the plain-JSON ``<stem>_env.json`` that ``hubev-train`` writes next to it; ``{}`` for
+    baselines and for models without one."""
+    if policy in policy_names():
+        return {}
+    sidecar = Path(policy).with_name(f"{Path(policy).stem}_env.json")
+    if not sidecar.is_file():
+        return {}
+    data = json.loads(sidecar.read_text())
+    if not isinstance(data, dict):
+        raise ValueError(f"{sidecar}: must hold a JSON object of env options")
+    return data
 
 
 class Episode:
@@ -139,14 +159,15 @@ def evaluate(env_id: str, policy: str, episodes: int = 1, seed: int = 0, env_kwa
     """Evaluate ``policy`` on ``env_id`` for ``episodes`` seeds; returns (summary, episodes)."""
     if episodes < 1:
         raise ValueError(f"episodes = {episodes}: must be >= 1")
-    env = gym.make(env_id, record_history=record, **(env_kwargs or {}))
+    env_kwargs = {**policy_env_kwargs(policy), **(env_kwargs or {})}
+    env = gym.make(env_id, record_history=record, **env_kwargs)
     pol = make_policy(policy, env)
     results = []
     for k in tqdm(range(episodes), desc=f"{policy_label(policy)} on {env_id}", unit="episode",
                   disable=not progress, leave=False):
         results.append(run_episode(env, pol, seed + k, record=record))
     env.close()
-    summary = {"env_id": env_id, "policy": policy, "env_kwargs": env_kwargs or {}, "seed": seed,
+    summary = {"env_id": env_id, "policy": policy, "env_kwargs": env_kwargs, "seed": seed,
                **summarise(results)}
     return summary, results
 

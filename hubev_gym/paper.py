@@ -26,7 +26,6 @@ from typing import Any
 
 from tqdm import tqdm
 
-from hubev_gym.control.phase_region import phase_region
 from hubev_gym.evaluation import evaluate
 from hubev_gym.simulation import write_columns_csv
 
@@ -202,17 +201,12 @@ def write_outputs(results: dict, claims: list[dict], sweep: list[dict], out: Pat
 
 
 def _figures(scenario: str, runs: dict, out: Path) -> list[Path]:
-    import gymnasium as gym
+    from hubev_gym.report import scenario_figures
 
-    from hubev_gym.figures import paper_figures
-
-    env = gym.make(SCENARIOS[scenario][0]).unwrapped
-    # the Eq. 49 band the reference policy uses, at the road's μ and δ_f = 0
-    region = phase_region(env.setup.controller.phase_plane, env.setup.scenario.road.mu)
-    labels = {p: p.replace("_", "-") for p in runs}
-    return paper_figures({labels[p]: h for p, (_, h) in runs.items()}, out, path=env.loop.path,
-                         corridor=env.loop.path.corridor, phase_region=region,
-                         title=f"{scenario} ({env.setup.scenario.name})")
+    env_id = SCENARIOS[scenario][0]
+    name = {"scenario1": "dlc_high_mu", "scenario2": "dlc_low_mu"}[scenario]
+    return scenario_figures(env_id, {p.replace("_", "-"): h for p, (_, h) in runs.items()}, out,
+                            title=f"{scenario} ({name})")
 
 
 def main(argv: list[str] | None = None) -> int:

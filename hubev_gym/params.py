@@ -9,6 +9,7 @@ only where a config file is friendlier that way).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import math
 import os
@@ -506,15 +507,27 @@ def _resolve(kind: str, name_or_path: str | Path) -> Path:
     return candidate
 
 
+_YAML_CACHE: dict[Path, tuple[int, int, dict]] = {}
+
+
 def read_yaml(path: Path) -> dict:
-    """``yaml.safe_load`` a mapping, with errors that name the file."""
+    """``yaml.safe_load`` a mapping, with errors that name the file.
+
+    Parsed files are cached by (path, modification time, size) and returned as deep copies:
+    randomised environments rebuild their setup every episode, and parsing is most of that cost.
+    """
+    st = path.stat()
+    hit = _YAML_CACHE.get(path)
+    if hit is not None and hit[:2] == (st.st_mtime_ns, st.st_size):
+        return copy.deepcopy(hit[2])
     try:
         data = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML ({exc})") from exc
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: top level must be a mapping")
-    return data
+    _YAML_CACHE[path] = (st.st_mtime_ns, st.st_size, data)
+    return copy.deepcopy(data)
 
 
 def load(cls: type, kind: str, name_or_path: str | Path, overrides: dict | None = None) -> Any:

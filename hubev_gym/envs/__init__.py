@@ -7,7 +7,14 @@ id                          scenario
 ``HubEV-DLC-LowMu-v0``      paper scenario 2: μ = 0.2, accelerating 40 → 60 km/h
 ``HubEV-ISO3888-Dry-v0``    ISO 3888-1 cone gates, μ = 1.0, 60 km/h
 ``HubEV-DLC-MuDrop-v0``     μ 0.8 → 0.25 at X = 45 m, μ̂ lagging 0.5 s, 60 → 70 km/h
+``HubEV-Random-v0``         the training distribution: a double lane change with μ, μ̂
+                            error, offset, speeds and mass drawn per episode
+                            (:mod:`hubev_gym.envs.randomization`)
 ==========================  ===========================================================
+
+The test set of learned allocators is the two paper scenarios plus ``HubEV-Random-v0`` reset
+with the fixed held-out seeds :data:`HELD_OUT_SEEDS`; training never resets with those seeds
+(``hubev-train`` refuses a seed range that overlaps them).
 
 Keyword arguments of ``gym.make`` are :meth:`HubEVEnv.default_config` keys.
 """
@@ -25,7 +32,10 @@ ENV_SCENARIOS = {
     "HubEV-DLC-LowMu-v0": "dlc_low_mu",
     "HubEV-ISO3888-Dry-v0": "iso3888_1_dry",
     "HubEV-DLC-MuDrop-v0": "dlc_mu_drop",
+    "HubEV-Random-v0": "random_dlc",
 }
+ENV_OPTIONS = {"HubEV-Random-v0": {"randomize": True}}
+HELD_OUT_SEEDS = tuple(range(100_000, 100_020))
 
 
 def _max_steps(scenario: str) -> int:
@@ -40,7 +50,8 @@ def register_envs() -> None:
         if env_id in gym.registry:
             continue
         gym.register(id=env_id, entry_point="hubev_gym.envs.hubev_env:HubEVEnv",
-                     kwargs={"scenario": scenario}, max_episode_steps=_max_steps(scenario))
+                     kwargs={"scenario": scenario, **ENV_OPTIONS.get(env_id, {})},
+                     max_episode_steps=_max_steps(scenario))
 
 
-__all__ = ["ENV_SCENARIOS", "HubEVEnv", "register_envs"]
+__all__ = ["ENV_OPTIONS", "ENV_SCENARIOS", "HELD_OUT_SEEDS", "HubEVEnv", "register_envs"]

@@ -36,7 +36,10 @@ and references in ``reward`` (:mod:`hubev_gym.envs.reward`). ``info["cost"]`` an
 
 Free rolling on the path start at the scenario's initial speed (plus ``initial_speed_noise_kmh``
 × a standard normal draw from the env's ``np_random``); MPC, driver, μ̂ filter and motor lags
-reset.
+reset. With ``randomize`` (``True`` or a mapping of ranges; on by default in ``HubEV-Random-v0``)
+every reset first draws a new scenario — μ, μ̂ error, lane-change offset and side, speeds, mass —
+from :mod:`hubev_gym.envs.randomization` (the draw is ``info["scenario_draw"]``; the drawn values
+replace ``mu``, ``mu_hat_scale``, ``speed_kmh``, ``target_speed_kmh`` and ``mass_kg``).
 
 ## Episode end
 
@@ -70,6 +73,7 @@ from hubev_gym.envs.actions import (
     uniform_base,
 )
 from hubev_gym.envs.observations import OBS_CLIP, ObservationBuilder
+from hubev_gym.envs.randomization import Randomization
 from hubev_gym.envs.reward import Reward
 from hubev_gym.maneuvers.speed import SpeedProfile
 from hubev_gym.params import Setup, load_scenario, merge
@@ -109,6 +113,7 @@ class HubEVEnv(gym.Env):
             "nullspace_range": 0.5,        # nullspace: |z_j| <= r T_peak
             "end_on_boundary": True,
             "initial_speed_noise_kmh": 0.0,
+            "randomize": False,            # True or ranges: a new scenario per reset (randomization.py)
             "reward": {},
             "cost": {},
             "record_history": False,       # keep the time history (ClosedLoop.history)
@@ -141,11 +146,13 @@ class HubEVEnv(gym.Env):
         for key in ("scenario_overrides", "vehicle_overrides", "controller_overrides", "reward", "cost"):
             if not isinstance(cfg[key], dict):
                 raise ValueError(f"{key} must be a mapping, got {type(cfg[key]).__name__}")
+        self.randomization = (Randomization.from_config(cfg["randomize"])
+                              if cfg["randomize"] is not False else None)
         self.config = cfg
         self.render_mode = render_mode
         self.setup: Setup = self._load_setup(cfg)
-        self.loop = ClosedLoop(self.setup, upper_layer=cfg["upper_layer"], record=cfg["record_history"],
-                               end_on_boundary=cfg["end_on_boundary"])
+        self.loop = self._make_loop()
+        self.scenario_draw: dict[str, float] | None = None
         self.reward_fn = Reward(cfg["reward"], cfg["cost"])
         self.obs_builder = ObservationBuilder(self.setup)
         self.observation_names = self.obs_builder.names
@@ -182,6 +189,27 @@ class HubEVEnv(gym.Env):
             sc = merge(sc, {"speed": speed})
         return load_scenario(cfg["scenario"], sc or None, veh or None, cfg["controller_overrides"] or None)
 
+    def _make_loop(self) -> ClosedLoop:
+        cfg = self.config
+        return ClosedLoop(self.setup, upper_layer=cfg["upper_layer"], record=cfg["record_history"],
+                          end_on_boundary=cfg["end_on_boundary"])
+
+    def _redraw_scenario(self) -> None:
+        """A new scenario from the randomisation ranges (observation scales and the action
+        mapping stay those of the template: they do not depend on the drawn quantities)."""
+        draw = self.randomization.draw(self.np_random, self.setup.scenario.path.change_length_m)
+        scenario, vehicle = Randomization.overrides(draw)
+        cfg = dict(self.config, mu=None, mu_hat_scale=None, speed_kmh=None, target_speed_kmh=None,
+                   mass_kg=None, scenario_overrides=merge(self.config["scenario_overrides"], scenario),
+                   vehicle_overrides=merge(self.config["vehicle_overrides"], vehicle))
+        self.setup = self._load_setup(cfg)
+        self.loop = self._make_loop()
+        self._base_speed = self.setup.scenario.speed
+        self.scenario_draw = draw
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
     def _make_action_type(self, cfg: dict) -> ActionType:
         mode = cfg["action_mode"]
         if mode == "absolute":
@@ -212,6 +240,8 @@ class HubEVEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
+        if self.randomization is not None:
+            self._redraw_scenario()
         noise = self.config["initial_speed_noise_kmh"]
         if noise > 0:  # the same ramp, shifted by a normal draw
             dv = float(self.np_random.normal()) * noise
@@ -225,7 +255,10 @@ class HubEVEnv(gym.Env):
         self._allocation_time_s = 0.0
         if self._renderer is not None:
             self._renderer.reset()
-        return self.obs_builder(ctx), self._info(ctx)
+        info = self._info(ctx)
+        if self.scenario_draw is not None:
+            info["scenario_draw"] = dict(self.scenario_draw)
+        return self.obs_builder(ctx), info
 
     def set_allocation_time(self, seconds: float) -> None:
         """Wall time the caller's policy took for the coming step (counted in the

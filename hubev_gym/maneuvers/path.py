@@ -309,8 +309,9 @@ def dlc_lateral(p: PathParams, x: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
 def double_lane_change(p: PathParams, ds_m: float = 0.1) -> Path:
     """The double-lane-change reference path of ``p`` sampled every ≈ ``ds_m`` of arc length.
 
-    Exact geometry: y(x) is analytic, the arc length s(x) = ∫√(1 + y'²) dx is integrated on a 100×
-    finer x grid (trapezoid; error ~1e-9 m), x(s) is found on the uniform station grid by
+    Exact geometry: y(x) is analytic, the arc length s(x) = ∫√(1 + y'²) dx is integrated on a 10×
+    finer x grid (trapezoid; differs from a 1000× grid by < 1e-9 m), x(s) is found on the uniform
+    station grid by
     interpolation, and heading = atan(y'(x)), κ = y''/(1 + y'²)^1.5 are evaluated analytically there.
     The path starts at (0, 0) heading along +x; lateral_offset_m > 0 changes to the left first.
     """
@@ -319,7 +320,7 @@ def double_lane_change(p: PathParams, ds_m: float = 0.1) -> Path:
     if not ds_m > 0:
         raise ValueError("ds_m must be > 0")
     total_x = dlc_stations(p).end
-    nf = int(math.ceil(total_x / (ds_m / 100.0))) + 1
+    nf = int(math.ceil(total_x / (ds_m / 10.0))) + 1
     xf = np.linspace(0.0, total_x, nf)
     _, dyf, _ = dlc_lateral(p, xf)
     g = np.sqrt(1.0 + dyf * dyf)

@@ -1,0 +1,281 @@
+"""The leaderboard: every policy × every env id × a list of seeds, and the ``hubev-leaderboard`` command.
+
+    hubev-leaderboard --policies reference stability_only uniform no_control \\
+        agents/pretrained/sac_nullspace/model.zip --envs HubEV-DLC-HighMu-v0 HubEV-Random-v0 \\
+        --episodes 10 --out runs/leaderboard
+
+Each (env, policy) pair is run by :func:`hubev_gym.evaluation.evaluate`, the code path of
+``hubev-eval``, for ``--episodes`` seeds from ``--seed`` (default 0; on ``HubEV-Random-v0`` the
+held-out test seeds :data:`hubev_gym.envs.HELD_OUT_SEEDS`, which training never uses). Per metric:
+mean ± the half-width of the 95 % confidence interval of the mean (Student t, n − 1 degrees of
+freedom); on the deterministic paper scenarios every seed gives the same episode, and the table
+says so.
+
+**Ranking rule** (per env id): first the completion rate (higher is better), then the share of
+episodes that stay within the stability bounds — max |γ − γ_d| and max |β| below the env's cost
+bounds (0.05 rad/s, 8°) — (higher), then the mean motor energy loss (lower). Energy only ranks
+policies that are equally safe: a car that spins out early also uses little energy.
+
+Outputs: ``leaderboard.md`` (one table per env), ``leaderboard.csv`` (one row per env × policy, a
+``<metric>_mean`` and ``<metric>_ci95`` column per metric) and ``leaderboard.json`` (the same plus
+every episode, the seeds, the command and the package versions).
+
+**A model path is unpickled when it is loaded: list only model files you trust.** Baselines are
+named; no file is loaded unless its path is given.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import platform
+import shlex
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+from scipy import stats
+
+from hubev_gym.evaluation import _parse_kwargs, evaluate, policy_label, policy_names
+
+# key, Markdown header, format, 1 = higher is better / -1 = lower / 0 = neither
+METRICS: tuple[tuple[str, str, str, int], ...] = (
+    ("completed", "completed %", "{:.0f}", 1),
+    ("within_bounds", "within bounds %", "{:.0f}", 1),
+    ("energy_loss_kj", "motor loss kJ", "{:.2f}", -1),
+    ("battery_energy_kj", "battery kJ", "{:.1f}", 0),
+    ("max_abs_yaw_rate_error", "max \\|γ−γd\\| rad/s", "{:.4f}", -1),
+    ("rms_yaw_rate_error", "RMS γ−γd rad/s", "{:.4f}", -1),
+    ("max_abs_sideslip_deg", "max \\|β\\| °", "{:.2f}", -1),
+    ("max_slip_ratio", "max slip", "{:.3f}", -1),
+    ("max_lateral_deviation_m", "max lat. dev. m", "{:.2f}", -1),
+    ("boundary_violations", "boundary viol.", "{:.1f}", -1),
+    ("max_allocation_residual", "max \\|B u − v\\| N", "{:.0f}", -1),
+    ("torque_smoothness_nm_per_s", "torque rate N·m/s", "{:.0f}", -1),
+    ("controller_ms_per_step", "ctrl ms/step", "{:.3f}", -1),
+    ("return", "return", "{:.0f}", 1),
+)
+PERCENT = ("completed", "within_bounds")
+MD_COLUMNS = ("completed", "within_bounds", "energy_loss_kj", "max_abs_yaw_rate_error",
+              "max_abs_sideslip_deg", "max_slip_ratio", "max_lateral_deviation_m", "max_allocation_residual",
+              "controller_ms_per_step", "return")
+RANKING_RULE = ("rank: completion rate (higher first), then share of episodes within the stability bounds "
+                "(max |γ−γd| ≤ {yaw} rad/s and max |β| ≤ {beta}°, higher first), then mean motor loss "
+                "(lower first)")
+
+
+def default_seed(env_id: str) -> int:
+    """0, or the first held-out test seed on ``HubEV-Random-v0``."""
+    from hubev_gym.envs import ENV_OPTIONS, HELD_OUT_SEEDS
+
+    return HELD_OUT_SEEDS[0] if ENV_OPTIONS.get(env_id, {}).get("randomize") else 0
+
+
+def mean_ci95(values: list[float]) -> tuple[float, float]:
+    """Mean and the half-width of its 95 % Student-t confidence interval (NaN for one value)."""
+    x = np.asarray(values, dtype=float)
+    mean = float(np.mean(x))
+    if len(x) < 2:
+        return mean, math.nan
+    half = float(stats.t.ppf(0.975, len(x) - 1) * np.std(x, ddof=1) / math.sqrt(len(x)))
+    return mean, half
+
+
+def _bounds(env_id: str, env_kwargs: dict) -> tuple[float, float]:
+    env = gym.make(env_id, **env_kwargs)
+    b = env.unwrapped.reward_fn.bounds
+    env.close()
+    return b["yaw_rate_error_radps"], b["sideslip_deg"]
+
+
+def _run(env_id: str, policy: str, episodes: int, seed: int, env_kwargs: dict) -> dict:
+    t0 = time.perf_counter()
+    summary, _ = evaluate(env_id, policy, episodes, seed, env_kwargs, record=False)
+    summary["wall_time_s"] = time.perf_counter() - t0
+    return summary
+
+
+def score(summary: dict, yaw_bound: float, beta_bound_deg: float) -> dict:
+    """Mean and CI of every metric of one (env, policy) evaluation, plus its ranking key."""
+    rows = summary["episodes"]
+    for r in rows:
+        r["within_bounds"] = float(r["max_abs_yaw_rate_error"] <= yaw_bound
+                                   and r["max_abs_sideslip_deg"] <= beta_bound_deg)
+        r["completed"] = float(r["completed"])
+    out = {"env_id": summary["env_id"], "policy": policy_label(summary["policy"]),
+           "policy_spec": summary["policy"],
+           "episodes": len(rows), "seeds": [r["seed"] for r in rows], "wall_time_s": summary["wall_time_s"],
+           "env_kwargs": summary["env_kwargs"],
+           "failures": sorted({r["termination_reason"] for r in rows if not r["completed"]})}
+    for key, *_ in METRICS:
+        mean, ci = mean_ci95([r[key] for r in rows])
+        scale = 100.0 if key in PERCENT else 1.0
+        out[f"{key}_mean"], out[f"{key}_ci95"] = mean * scale, ci * scale
+    out["deterministic"] = all(len({round(float(r[k]), 9) for r in rows}) == 1 for k, *_ in METRICS
+                               if k != "controller_ms_per_step")
+    out["episode_rows"] = rows
+    return out
+
+
+def rank(entries: list[dict]) -> list[dict]:
+    """Entries of one env sorted by the ranking rule, with ``rank`` (ties share a rank)."""
+    def key(e: dict) -> tuple[float, float, float]:
+        return (-e["completed_mean"], -e["within_bounds_mean"], e["energy_loss_kj_mean"])
+
+    ordered = sorted(entries, key=key)
+    for i, e in enumerate(ordered):
+        e["rank"] = ordered[i - 1]["rank"] if i and key(e) == key(ordered[i - 1]) else i + 1
+    return ordered
+
+
+def leaderboard(policies: list[str], env_ids: list[str], episodes: int = 10, seed: int | None = None,
+                env_kwargs: dict | None = None, jobs: int = 1,
+                progress: bool = False) -> dict[str, list[dict]]:
+    """{env id: ranked entries} for every policy on every env (see the module docstring)."""
+    if episodes < 1:
+        raise ValueError(f"episodes = {episodes}: must be >= 1")
+    if not policies or not env_ids:
+        raise ValueError("need at least one policy and one env id")
+    for env_id in env_ids:
+        if env_id not in gym.registry:
+            raise ValueError(f"unknown env id {env_id!r}")
+    for policy in policies:  # before any run: a typo should not cost the runs before it
+        if policy not in policy_names() and not Path(policy).is_file():
+            raise ValueError(f"unknown policy {policy!r}: not a baseline ({', '.join(policy_names())}) "
+                             "and no such model file")
+    kwargs = dict(env_kwargs or {})
+    tasks = [(e, p, episodes, default_seed(e) if seed is None else seed, kwargs)
+             for e in env_ids for p in policies]
+    if jobs > 1:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            summaries = list(pool.map(_run, *zip(*tasks, strict=True)))
+    else:
+        summaries = []
+        for i, t in enumerate(tasks):
+            if progress:
+                print(f"[{i + 1}/{len(tasks)}] {policy_label(t[1])} on {t[0]}", file=sys.stderr)
+            summaries.append(_run(*t))
+    board: dict[str, list[dict]] = {}
+    for env_id in env_ids:
+        yaw, beta = _bounds(env_id, kwargs)
+        entries = [score(s, yaw, beta) for s in summaries if s["env_id"] == env_id]
+        for e in entries:
+            e["bounds"] = {"yaw_rate_error_radps": yaw, "sideslip_deg": beta}
+        board[env_id] = rank(entries)
+    return board
+
+
+def _cell(e: dict, key: str, fmt: str) -> str:
+    mean, ci = e[f"{key}_mean"], e[f"{key}_ci95"]
+    text = fmt.format(mean)
+    if math.isfinite(ci) and float(fmt.format(ci)) != 0.0:  # not shown where it rounds to 0
+        text += " ± " + fmt.format(ci)
+    return text
+
+
+def markdown(board: dict[str, list[dict]], command: str | None = None) -> str:
+    headers = {k: h for k, h, _, _ in METRICS}
+    fmts = {k: f for k, _, f, _ in METRICS}
+    lines = ["# HubEV-Gym leaderboard", ""]
+    if command:
+        lines += [f"Reproduce: `{command}`", ""]
+    first = next(iter(board.values()))[0]
+    lines += ["Mean ± half-width of the 95 % confidence interval over the seeds (Student t). "
+              + RANKING_RULE.format(yaw=first["bounds"]["yaw_rate_error_radps"],
+                                    beta=first["bounds"]["sideslip_deg"]) + ".", ""]
+    for env_id, entries in board.items():
+        seeds = entries[0]["seeds"]
+        note = (" Deterministic scenario and policies: every seed gives the same episode."
+                if all(e["deterministic"] for e in entries) else "")
+        lines += [f"## {env_id}", "", f"{len(seeds)} episodes, seeds {seeds[0]}..{seeds[-1]}.{note}", ""]
+        cols = ["rank", "policy"] + [headers[k] for k in MD_COLUMNS] + ["failures"]
+        lines += ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+        for e in entries:
+            cells = [str(e["rank"]), e["policy"]] + [_cell(e, k, fmts[k]) for k in MD_COLUMNS]
+            cells.append(", ".join(e["failures"]) or "—")
+            lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def write_outputs(board: dict[str, list[dict]], out: Path, command: str | None = None) -> list[Path]:
+    out.mkdir(parents=True, exist_ok=True)
+    md = out / "leaderboard.md"
+    md.write_text(markdown(board, command))
+    rows = [e for entries in board.values() for e in entries]
+    head = ["env_id", "rank", "policy", "policy_spec", "episodes", "wall_time_s"]
+    for key, *_ in METRICS:
+        head += [f"{key}_mean", f"{key}_ci95"]
+    csv_path = out / "leaderboard.csv"
+    with csv_path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=head, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+    import hubev_gym
+
+    meta = {"command": command, "ranking_rule": RANKING_RULE, "python": platform.python_version(),
+            "hubev_gym": hubev_gym.__version__}
+    js = out / "leaderboard.json"
+    js.write_text(json.dumps(_finite({"meta": meta, "board": board}), indent=2))
+    return [md, csv_path, js]
+
+
+def _finite(obj):
+    """NaN and inf → None (strict JSON), numpy scalars → Python numbers."""
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+def main(argv: list[str] | None = None) -> int:
+    import hubev_gym  # noqa: F401  (registers the envs)
+    from hubev_gym.envs import ENV_SCENARIOS
+
+    ap = argparse.ArgumentParser(
+        prog="hubev-leaderboard",
+        description="Rank allocation policies (baseline names and saved SB3 models) on HubEV environments: "
+                    "mean ± 95 %% CI per metric over seeds, Markdown + CSV + JSON. WARNING: a model file "
+                    "is a pickle and loading it can run code: pass only model paths you trust. No file is "
+                    "loaded unless you list its path.")
+    ap.add_argument("--policies", nargs="+", default=["reference", "stability_only", "uniform", "no_control"],
+                    help=f"baseline names ({', '.join(policy_names())}) and/or SB3 model paths (.zip)")
+    ap.add_argument("--envs", nargs="+",
+                    default=["HubEV-DLC-HighMu-v0", "HubEV-DLC-LowMu-v0", "HubEV-Random-v0"],
+                    help=f"env ids ({', '.join(ENV_SCENARIOS)})")
+    ap.add_argument("--episodes", type=int, default=10, help="seeds per env and policy (default 10)")
+    ap.add_argument("--seed", type=int, default=None,
+                    help="first seed (default 0; HubEV-Random-v0: the held-out test seeds from 100000)")
+    ap.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE",
+                    help="env option for every run, repeatable")
+    ap.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    ap.add_argument("--out", type=Path, default=Path("runs/leaderboard"))
+    args = ap.parse_args(argv)
+    given = sys.argv[1:] if argv is None else argv
+    command = "hubev-leaderboard " + " ".join(shlex.quote(a) for a in given)
+    try:
+        board = leaderboard(args.policies, args.envs, args.episodes, args.seed, _parse_kwargs(args.env_kwarg),
+                            jobs=args.jobs, progress=True)
+    except (ValueError, gym.error.Error) as exc:
+        print(f"hubev-leaderboard: {exc}", file=sys.stderr)
+        return 2
+    paths = write_outputs(board, args.out, command)
+    print(markdown(board, command))
+    print("wrote " + ", ".join(str(p) for p in paths))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

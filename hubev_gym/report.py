@@ -1,0 +1,97 @@
+"""Paper-style figures for any env id and any set of policies: the ``hubev-report`` command.
+
+    hubev-report --env HubEV-DLC-LowMu-v0 --policies reference mpc_uniform \\
+        agents/pretrained/sac_nullspace/model.zip --seed 0 --out runs/report
+
+One episode per policy from ``reset(seed)`` (:func:`hubev_gym.evaluation.evaluate`, the code path
+of ``hubev-eval``), then the seven figures of :mod:`hubev_gym.figures` (the ones ``hubev-paper``
+draws): trajectory with the lane edges or cones, yaw rate against γ_d, sideslip, β–β̇ phase plane
+with the Eq. 49-54 region and κ_c, wheel torques, slip ratios (ASR activity shaded) and motor loss
+power with cumulative energy. Also writes ``metrics.json`` and one history CSV per policy.
+On ``HubEV-Random-v0`` the seed picks the drawn scenario (the same for every policy).
+
+**A model path is unpickled when it is loaded: list only model files you trust.**
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Mapping
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+from hubev_gym.control.phase_region import phase_region
+from hubev_gym.evaluation import _parse_kwargs, evaluate, policy_label, policy_names
+from hubev_gym.simulation import write_columns_csv
+
+
+def scenario_figures(env_id: str, runs: Mapping[str, Mapping[str, np.ndarray]], out: str | Path, *,
+                     seed: int = 0, env_kwargs: dict | None = None, title: str | None = None) -> list[Path]:
+    """The seven PNGs for ``runs`` (label → history) on ``env_id`` reset with ``seed``: the path,
+    corridor and the Eq. 49 region at the road's μ (δ_f = 0) come from that env."""
+    from hubev_gym.figures import paper_figures
+
+    env = gym.make(env_id, **(env_kwargs or {}))
+    env.reset(seed=seed)
+    base = env.unwrapped
+    region = phase_region(base.setup.controller.phase_plane, base.setup.scenario.road.mu)
+    paths = paper_figures(runs, out, path=base.loop.path, corridor=base.loop.path.corridor,
+                          phase_region=region, title=title or f"{env_id} ({base.setup.scenario.name})")
+    env.close()
+    return paths
+
+
+def report(env_id: str, policies: list[str], out: str | Path, seed: int = 0,
+           env_kwargs: dict | None = None) -> list[Path]:
+    """Run every policy for one episode and write the figures, ``metrics.json`` and the CSVs."""
+    if not policies:
+        raise ValueError("need at least one policy")
+    if env_id not in gym.registry:
+        raise ValueError(f"unknown env id {env_id!r}")
+    out = Path(out)
+    runs, metrics = {}, {}
+    for policy in policies:
+        _, episodes = evaluate(env_id, policy, 1, seed, env_kwargs, record=True)
+        label = policy_label(policy).replace("_", "-")
+        if label in runs:
+            raise ValueError(f"two policies share the label {label!r}: give distinct names or paths")
+        runs[label] = episodes[0].history
+        metrics[label] = {k: v for k, v in episodes[0].as_dict().items()}
+    paths = scenario_figures(env_id, runs, out, seed=seed, env_kwargs=env_kwargs)
+    (out / "metrics.json").write_text(json.dumps({"env_id": env_id, "seed": seed, "metrics": metrics},
+                                                 indent=2, default=float))
+    for label, history in runs.items():
+        write_columns_csv(history, out / f"history_{label.replace('/', '_')}.csv")
+    return paths
+
+
+def main(argv: list[str] | None = None) -> int:
+    import hubev_gym  # noqa: F401  (registers the envs)
+
+    ap = argparse.ArgumentParser(
+        prog="hubev-report",
+        description="Paper-style figures (trajectory, yaw rate, sideslip, phase plane with kappa_c, wheel "
+                    "torques, slip ratios, power loss and energy) for one env and any policies, one episode "
+                    "each. WARNING: a model file is a pickle: pass only model paths you trust.")
+    ap.add_argument("--env", default="HubEV-DLC-LowMu-v0")
+    ap.add_argument("--policies", nargs="+", default=["reference", "stability_only", "uniform", "no_control"],
+                    help=f"baseline names ({', '.join(policy_names())}) and/or SB3 model paths (.zip)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE")
+    ap.add_argument("--out", type=Path, default=Path("runs/report"))
+    args = ap.parse_args(argv)
+    try:
+        paths = report(args.env, args.policies, args.out, args.seed, _parse_kwargs(args.env_kwarg))
+    except (ValueError, gym.error.Error) as exc:
+        print(f"hubev-report: {exc}", file=sys.stderr)
+        return 2
+    print("wrote " + ", ".join(str(p) for p in paths))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
