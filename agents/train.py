@@ -39,10 +39,10 @@ import yaml
 
 from agents.config import ALGOS, algo_class, algo_kwargs, default_config_path, load_agent_config
 from hubev_gym.envs import HELD_OUT_SEEDS
+from hubev_gym.envs.actions import ACTION_MODES
 from hubev_gym.params import ConfigError
 
 VALIDATION_SEEDS = tuple(range(50_000, 50_100))
-ACTION_MODES = ("absolute", "residual", "nullspace")
 
 
 class EnvTimer(gym.Wrapper):

@@ -16,7 +16,7 @@ from hubev_gym.envs import ENV_SCENARIOS
 from hubev_gym.envs.actions import nullspace_basis
 from hubev_gym.params import ConfigError
 
-MODES = ("absolute", "residual", "nullspace")
+MODES = ("absolute", "residual", "nullspace", "axle_split")
 
 
 @pytest.mark.parametrize("env_id", list(ENV_SCENARIOS))
@@ -165,6 +165,32 @@ def test_nullspace_actions_always_meet_the_demand():
         n = nullspace_basis(delta, ch.cg_to_front_axle_m, 0.5 * ch.track_width_m)
         np.testing.assert_allclose(b_d @ n, 0.0, atol=1e-12)
         assert np.linalg.matrix_rank(n) == 2
+
+
+def test_axle_split_meets_the_demand_and_reaches_the_rear_only_vertex():
+    env = gym.make("HubEV-DLC-HighMu-v0", action_mode="axle_split")
+    act = env.unwrapped.action_type
+    rng = np.random.default_rng(1)
+    _, info = env.reset(seed=0)
+    n_turning = 0
+    for k in range(600):
+        ctx = info["context"]
+        a = np.ones(2, np.float32) if k % 3 == 0 else rng.uniform(-1, 1, 2).astype(np.float32)
+        _, _, te, tr, info = env.step(a)
+        t = info["torque_cmd_nm"]
+        assert info["demand_reachable"]
+        fx_res, mz_res = info["allocation_residual"]
+        assert abs(fx_res) <= 1e-6 * max(abs(ctx.fx_demand_n), 1.0) + 1e-6
+        assert abs(mz_res) <= 1e-6 * max(abs(ctx.yaw_moment_demand_nm), 1.0) + 1e-6
+        if k % 3 == 0:   # everything on the rear axle: front motors at exactly zero (switched off)
+            assert t[0] == 0.0 and t[1] == 0.0
+        else:            # the shares are recovered from the torques (where the demand is not ~0)
+            seen = np.abs([ctx.fx_demand_n, ctx.yaw_moment_demand_nm]) > 1.0
+            np.testing.assert_allclose(act.action_for(t, ctx)[seen], a[seen], atol=1e-5)
+        n_turning += abs(ctx.delta_rad) > 0.01
+        if te or tr:
+            break
+    assert n_turning > 100   # the check covered steered front wheels (δ_f enters B_d)
 
 
 def test_residual_mode_zero_action_is_the_base():

@@ -1,6 +1,6 @@
 # PPO for HubEV environments (rl-zoo3 layout; keys documented in agents/config.py). Eight in-process
 # envs x 512 steps = 4096 transitions per update (a few episodes of the training distribution);
-# rewards normalised (returns are O(1000)), a small initial action std (exp(-1) = 0.37).
+# rewards normalised (returns are O(1000)), a small initial action std (exp(-2) = 0.14).
 default:
   policy: MlpPolicy
   n_timesteps: 2000000
@@ -8,11 +8,11 @@ default:
   vec_env: dummy
   normalize: {norm_obs: true, norm_reward: true}
   env_kwargs:
-    action_mode: nullspace
+    action_mode: axle_split     # see sac.yaml
   policy_kwargs:
     net_arch: {pi: [128, 128], vf: [128, 128]}
     activation_fn: tanh
-    log_std_init: -1.0
+    log_std_init: -2.0          # std exp(-2) = 0.14 action units = 7 % of an axle share
   n_steps: 512
   batch_size: 256
   n_epochs: 10

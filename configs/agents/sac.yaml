@@ -9,7 +9,8 @@ default:
   vec_env: dummy
   normalize: {norm_obs: true, norm_reward: false}   # observations are already scaled; this centres them
   env_kwargs:
-    action_mode: nullspace      # 2-D: the agent chooses the distribution, F_x and dMz are always met
+    action_mode: axle_split     # 2-D: rear-axle shares of F_x and dMz, both always met; the
+                                # de-energised rear-only vertex is reachable (README, learned allocators)
   policy_kwargs:
     net_arch: [256, 256]
   learning_rate: 3.0e-4

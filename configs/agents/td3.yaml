@@ -1,5 +1,7 @@
 # TD3 for HubEV environments (rl-zoo3 layout; keys documented in agents/config.py). Fujimoto et al.
-# 2018 defaults with Gaussian exploration noise of 0.1 action units.
+# 2018 defaults with Gaussian exploration noise of 0.1 action units; one update per two env steps
+# (as sac.yaml). The shipped TD3 agent is trained with --action-mode residual: a correction of at
+# most residual_range x T_lim on the reference policy (QP + kappa_c + ASR).
 default:
   policy: MlpPolicy
   n_timesteps: 300000
@@ -8,6 +10,9 @@ default:
   normalize: {norm_obs: true, norm_reward: false}
   env_kwargs:
     action_mode: nullspace
+    nullspace_range: 0.2        # see sac.yaml
+    residual_range: 0.1         # with --action-mode residual: |dT| <= 0.1 T_lim = 125 N m; a motor the
+                                # reference switches off (|T| < 1 N m) stays off only for |a| < 0.008
   policy_kwargs:
     net_arch: [256, 256]
   noise_type: normal
@@ -18,7 +23,7 @@ default:
   batch_size: 256
   tau: 0.005
   gamma: 0.99
-  train_freq: 1
+  train_freq: 2
   gradient_steps: 1
   policy_delay: 2
   target_policy_noise: 0.2

@@ -14,6 +14,12 @@ mode           shape  wheel torques [N·m]
                       n_diag] two null-space directions of B_d, P the exact projection onto the
                       motors' box within that plane. Every action meets the demand exactly
                       whenever the demand is reachable within the motors' limits.
+``axle_split`` (2,)   the rear axle's shares ρ_x = (a_0 + 1)/2 of F_x and ρ_z = (a_1 + 1)/2 of
+                      ΔM_z; each axle's two torques solve its own 2×2 block of B_d for its share,
+                      so B_d T = [F_x, ΔM_z] exactly, then P (as above) if a motor limit binds.
+                      a = 0 is the even axle split; a_0 = a_1 = +1 puts everything on the rear
+                      motors with the front ones at exactly 0 N·m (de-energised, design notes §5)
+                      — a vertex a clipped or squashed policy reaches, unlike a null-space point.
 =============  =====  ==========================================================================
 
 Null-space directions (continuous in δ_f, h = c/2): ``n_axle`` = [1, 1, −cos δ + a sin δ / h,
@@ -34,7 +40,7 @@ import numpy as np
 from hubev_gym.control.effectiveness import even_split, least_norm_torques
 from hubev_gym.simulation import AllocationContext
 
-ACTION_MODES = ("absolute", "residual", "nullspace")
+ACTION_MODES = ("absolute", "residual", "nullspace", "axle_split")
 
 
 @numba.njit(cache=True)
@@ -202,3 +208,58 @@ class NullspaceAction(ActionType):
         u0, n = self._frame(ctx)
         z, *_ = np.linalg.lstsq(n, np.asarray(torque_nm, float) - u0, rcond=None)
         return np.clip(z / self.z_scale, -1.0, 1.0).astype(np.float32)
+
+
+@numba.njit(cache=True)
+def axle_split_torques(b_d: np.ndarray, fx: float, mz: float, rear_fx: float, rear_mz: float) -> np.ndarray:
+    """Torques with the rear axle carrying shares ``rear_fx`` of F_x and ``rear_mz`` of ΔM_z, each
+    axle solving its 2×2 block of B_d (Eq. 36-37) exactly; a singular block (|δ_f| → 90°) gets
+    the even split of its share."""
+    u = np.zeros(4)
+    for axle in range(2):
+        i, j = 2 * axle, 2 * axle + 1
+        share_fx = rear_fx if axle == 1 else 1.0 - rear_fx
+        share_mz = rear_mz if axle == 1 else 1.0 - rear_mz
+        f, m = share_fx * fx, share_mz * mz
+        det = b_d[0, i] * b_d[1, j] - b_d[0, j] * b_d[1, i]
+        if abs(det) > 1e-12:
+            u[i] = (f * b_d[1, j] - b_d[0, j] * m) / det
+            u[j] = (b_d[0, i] * m - f * b_d[1, i]) / det
+        else:
+            norm = b_d[0, i] * b_d[0, i] + b_d[0, j] * b_d[0, j] + 1e-30
+            u[i], u[j] = f * b_d[0, i] / norm, f * b_d[0, j] / norm
+    return u
+
+
+class AxleSplitAction(ActionType):
+    """Rear-axle shares of F_x and ΔM_z (see the module docstring)."""
+
+    shape = (2,)
+
+    def __init__(self, a_m: float, half_track_m: float):
+        self.a_m = float(a_m)
+        self.half_track_m = float(half_track_m)
+        self.last_feasible = True
+        self._zero = np.zeros(2)
+
+    def torques(self, action: np.ndarray, ctx: AllocationContext) -> np.ndarray:
+        rho = 0.5 * (np.asarray(action, float) + 1.0)
+        u = axle_split_torques(ctx.effectiveness, ctx.fx_demand_n, ctx.yaw_moment_demand_nm, rho[0], rho[1])
+        lim = ctx.torque_limit_nm
+        if np.all(np.abs(u) <= lim):
+            self.last_feasible = True
+            return u
+        n = nullspace_basis(ctx.delta_rad, self.a_m, self.half_track_m)
+        u, self.last_feasible = project_to_box_plane(u, n, self._zero, -lim, lim)
+        return u
+
+    def action_for(self, torque_nm: np.ndarray, ctx: AllocationContext) -> np.ndarray:
+        t = np.asarray(torque_nm, float)
+        b = ctx.effectiveness
+        out = np.zeros(2, np.float32)
+        for k, total in enumerate((ctx.fx_demand_n, ctx.yaw_moment_demand_nm)):
+            rear = b[k, 2] * t[2] + b[k, 3] * t[3]
+            scale = max(abs(total), abs(b[k] @ t))
+            rho = rear / total if scale > 1e-9 and abs(total) > 1e-6 * scale else 0.5
+            out[k] = 2.0 * min(max(rho, 0.0), 1.0) - 1.0
+        return out

@@ -12,6 +12,7 @@ plant sub-steps).
 | ``absolute`` (default) | Box(−1, 1, (4,), float32) | T_i = a_i T_lim,i(ω_i), fl, fr, rl, rr |
 | ``residual`` | Box(−1, 1, (4,), float32) | T = T_base + a r T_lim, base = ``residual_base`` |
 | ``nullspace`` | Box(−1, 1, (2,), float32) | u_ln + N(δ_f) z: always meets F_x and ΔM_z |
+| ``axle_split`` | Box(−1, 1, (2,), float32) | rear-axle shares of F_x and ΔM_z: meets both |
 
 Out-of-range actions are clipped to [−1, 1] and flagged (``info["action_clipped"]``); NaN or inf
 actions raise ``ValueError``.
@@ -68,6 +69,7 @@ from hubev_gym.envs.actions import (
     ACTION_MODES,
     AbsoluteAction,
     ActionType,
+    AxleSplitAction,
     NullspaceAction,
     ResidualAction,
     uniform_base,
@@ -217,6 +219,8 @@ class HubEVEnv(gym.Env):
         if mode == "residual":
             return ResidualAction(self._resolve_base(cfg["residual_base"]), cfg["residual_range"])
         ch = self.setup.vehicle.chassis
+        if mode == "axle_split":
+            return AxleSplitAction(ch.cg_to_front_axle_m, 0.5 * ch.track_width_m)
         return NullspaceAction(ch.cg_to_front_axle_m, 0.5 * ch.track_width_m,
                                self.setup.vehicle.motor.peak_torque_nm, cfg["nullspace_range"])
 
@@ -300,7 +304,7 @@ class HubEVEnv(gym.Env):
         info.update(action_clipped=clipped, torque_cmd_nm=torque, loss_power_w=loss_w,
                     reward_terms=terms, cost=sum(costs.values()), costs=costs,
                     allocation_residual=(res_fx, res_mz))
-        if isinstance(self.action_type, NullspaceAction):
+        if isinstance(self.action_type, (NullspaceAction, AxleSplitAction)):
             info["demand_reachable"] = self.action_type.last_feasible
         if terminated or truncated:
             info["episode_metrics"] = self.loop.episode_metrics()

@@ -1,0 +1,35 @@
+"""The shipped pretrained agents load and run one full episode (not a benchmark of their score)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from agents.sb3_policy import SB3Policy  # noqa: E402
+from hubev_gym.evaluation import evaluate  # noqa: E402
+
+PRETRAINED = Path(__file__).resolve().parents[1] / "agents" / "pretrained"
+MODELS = sorted(PRETRAINED.glob("*/model.zip"))
+
+
+def test_sac_and_ppo_are_shipped():
+    algos = {SB3Policy(m).algorithm for m in MODELS}
+    assert {"SAC", "PPO"} <= algos, f"shipped: {[str(m) for m in MODELS]}"
+
+
+@pytest.mark.parametrize("model", MODELS, ids=[m.parent.name for m in MODELS])
+def test_pretrained_model_runs_a_full_episode(model):
+    for name in ("model_vecnormalize.pkl", "model_env.json", "training.json"):
+        assert (model.parent / name).is_file(), name
+    command = json.loads((model.parent / "training.json").read_text())["command"]
+    assert command.startswith("hubev-train ")
+    summary, episodes = evaluate("HubEV-DLC-HighMu-v0", str(model), record=False)
+    ep = episodes[0]
+    assert ep.steps > 100
+    assert ep.metrics["termination_reason"] in ("completed", "time_limit", "spin_out", "off_road", "boundary")
+    assert all(math.isfinite(ep.metrics[k]) for k in ("energy_loss_kj", "max_abs_yaw_rate_error"))
