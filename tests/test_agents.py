@@ -16,6 +16,7 @@ from agents.sb3_policy import SB3Policy  # noqa: E402
 from agents.train import VALIDATION_SEEDS, train  # noqa: E402
 from agents.train import main as train_main
 from hubev_gym.envs import HELD_OUT_SEEDS  # noqa: E402
+from hubev_gym.envs.actions import ACTION_MODES  # noqa: E402
 from hubev_gym.evaluation import evaluate  # noqa: E402
 from hubev_gym.evaluation import main as eval_main
 from hubev_gym.leaderboard import leaderboard  # noqa: E402
@@ -41,7 +42,7 @@ def tiny_config(tmp_path, algo: str, **extra) -> str:
 @pytest.mark.parametrize("algo", ALGOS)
 def test_shipped_configs_load(algo):
     block = load_agent_config(default_config_path(algo), algo, "HubEV-Random-v0")
-    assert block["env_kwargs"]["action_mode"] in ("absolute", "residual", "nullspace")
+    assert block["env_kwargs"]["action_mode"] in ACTION_MODES
     kwargs = algo_kwargs(block, 2)
     assert "policy_kwargs" in kwargs and "n_timesteps" not in kwargs
 

@@ -11,6 +11,8 @@ default:
   env_kwargs:
     action_mode: axle_split     # 2-D: rear-axle shares of F_x and dMz, both always met; the
                                 # de-energised rear-only vertex is reachable (README, learned allocators)
+    reward: {loss: 1.0}         # training weight of motor loss power (env default 0.3): at 0.3 agents
+                                # kept the even split's energy (README, learned allocators)
   policy_kwargs:
     net_arch: [256, 256]
   learning_rate: 3.0e-4
