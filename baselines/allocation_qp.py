@@ -345,6 +345,13 @@ class AllocationQP:
         # degenerate vertices (demand at the edge of the reachable set, many bounds active) although
         # the iterate is already the optimum (tests compare every solve with daqp's active set)
         s.settings.check_duality_gap = False
+        # the same set-up data every time (a reset must not depend on the last problem solved)
+        self.P[:] = 0.0
+        self.c[:] = 0.0
+        self.A[:] = 0.0
+        self.b[:] = 0.0
+        self.xl[:] = 0.0
+        self.xu[:] = 1.0
         np.fill_diagonal(self.P, 1.0)
         self.A[0, :4] = 1.0
         self.A[0, 4:] = -1.0
@@ -353,6 +360,13 @@ class AllocationQP:
         s.setup(self.P, self.c, self.A, self.b, None, None, None, self.xl, self.xu)
         self._solver = s
         self._solved = piqp.PIQP_SOLVED
+
+    def reset(self) -> None:
+        """A fresh solver workspace. piqp's result depends, at the 1e-8 level, on the problem the
+        workspace solved before; an episode must not depend on the episodes before it (same seed,
+        same episode), so policies call this at every episode start."""
+        if self._solver is not None:
+            self._setup_piqp()
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()

@@ -138,6 +138,7 @@ class ReferencePolicy(AllocationPolicy):
         self.asr = AntiSlip(ctl.anti_slip, self.setup.scenario.simulation.control_dt_s) if anti_slip else None
 
     def reset(self) -> None:
+        self.qp.reset()
         if self.asr is not None:
             self.asr.reset()
 

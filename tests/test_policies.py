@@ -112,3 +112,17 @@ def test_anti_slip_is_what_saves_the_car_when_mu_hat_is_wrong():
     paper_asr = rows["reference with the paper's s_opt = 0.1, μ̂ = 2μ"]
     assert wrong["termination_reason"] == paper_asr["termination_reason"] == "completed"
     assert wrong["max_slip_ratio"] < 0.1 < paper_asr["max_slip_ratio"]
+
+
+@pytest.mark.parametrize(("policy", "env_id"), [("stability_only", "HubEV-DLC-HighMu-v0"),
+                                                ("reference", "HubEV-DLC-LowMu-v0")])
+def test_an_episode_does_not_depend_on_the_episodes_before_it(policy, env_id):
+    """Same seed, same episode, bit for bit, also after other episodes in the same env: the
+    solvers' workspaces (allocation QP, MPC) are rebuilt at every episode start."""
+    env = gym.make(env_id)
+    pol = make_policy(policy, env)
+    first = run_episode(env, pol, 0, record=False).metrics
+    run_episode(env, pol, 1, record=False)
+    again = run_episode(env, pol, 0, record=False).metrics
+    first.pop("controller_ms_per_step"), again.pop("controller_ms_per_step")   # wall time
+    assert again == first

@@ -479,9 +479,14 @@ class YawMomentMPC:
 
     # ------------------------------------------------------------------ state
     def reset(self, delta_mz_nm: float = 0.0) -> None:
-        """Forget the past: ``Delta M_z(k-1) = delta_mz_nm`` (clipped to ``+-u_max``)."""
+        """Forget the past: ``Delta M_z(k-1) = delta_mz_nm`` (clipped to ``+-u_max``), and the
+        solver workspaces (piqp's result depends, at the 1e-8 level, on the problems solved
+        before: an episode must not depend on the episodes before it)."""
         if not math.isfinite(delta_mz_nm):
             raise ValueError(f"reset: delta_mz_nm = {delta_mz_nm!r} must be finite")
+        solved_since = getattr(self, "_status", "not solved") != "not solved"
+        if getattr(self, "_native", None) is not None and solved_since:
+            self._setup_native()
         u = self.yaw_moment_max_nm
         self.delta_mz_nm = min(max(float(delta_mz_nm), -u), u)
         self._dU[:] = 0.0
