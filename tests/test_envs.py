@@ -138,6 +138,14 @@ def test_env_pickles():
     np.testing.assert_array_equal(_rollout(env, 3, 100, a), _rollout(clone, 3, 100, a))
 
 
+def assert_demand_met(info: dict, ctx) -> None:
+    """B_d T = [F_x, ΔM_z] to 1e-6 relative, and the step says the demand was reachable."""
+    assert info["demand_reachable"]
+    fx_res, mz_res = info["allocation_residual"]
+    assert abs(fx_res) <= 1e-6 * max(abs(ctx.fx_demand_n), 1.0) + 1e-6
+    assert abs(mz_res) <= 1e-6 * max(abs(ctx.yaw_moment_demand_nm), 1.0) + 1e-6
+
+
 def test_nullspace_actions_always_meet_the_demand():
     env = gym.make("HubEV-DLC-HighMu-v0", action_mode="nullspace")
     u = env.unwrapped
@@ -149,10 +157,7 @@ def test_nullspace_actions_always_meet_the_demand():
         a = rng.uniform(-1.5, 1.5, 2).astype(np.float32)
         _, _, te, tr, info = env.step(a)
         t = info["torque_cmd_nm"]
-        assert info["demand_reachable"]
-        fx_res, mz_res = info["allocation_residual"]
-        assert abs(fx_res) <= 1e-6 * max(abs(ctx.fx_demand_n), 1.0) + 1e-6
-        assert abs(mz_res) <= 1e-6 * max(abs(ctx.yaw_moment_demand_nm), 1.0) + 1e-6
+        assert_demand_met(info, ctx)
         assert np.all(np.abs(t) <= ctx.torque_limit_nm + 1e-9)
         if te or tr:
             break
@@ -178,10 +183,7 @@ def test_axle_split_meets_the_demand_and_reaches_the_rear_only_vertex():
         a = np.ones(2, np.float32) if k % 3 == 0 else rng.uniform(-1, 1, 2).astype(np.float32)
         _, _, te, tr, info = env.step(a)
         t = info["torque_cmd_nm"]
-        assert info["demand_reachable"]
-        fx_res, mz_res = info["allocation_residual"]
-        assert abs(fx_res) <= 1e-6 * max(abs(ctx.fx_demand_n), 1.0) + 1e-6
-        assert abs(mz_res) <= 1e-6 * max(abs(ctx.yaw_moment_demand_nm), 1.0) + 1e-6
+        assert_demand_met(info, ctx)
         if k % 3 == 0:   # everything on the rear axle: front motors at exactly zero (switched off)
             assert t[0] == 0.0 and t[1] == 0.0
         else:            # the shares are recovered from the torques (where the demand is not ~0)
