@@ -12,21 +12,11 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback
 
-from hubev_gym.evaluation import run_episode
+from agents.sb3_policy import stats_path
+from hubev_gym.evaluation import model_env_path, run_episode
 
 MODEL_FILE = "model.zip"
 ACTION_INTERFACE_KEYS = ("action_mode", "residual_base", "residual_range", "nullspace_range", "upper_layer")
-
-
-def stats_path(model_path: Path) -> Path:
-    """Where the VecNormalize statistics of a model file live (what :class:`~agents.sb3_policy.SB3Policy`
-    loads): ``<stem>_vecnormalize.pkl`` next to it."""
-    return model_path.with_name(f"{model_path.stem}_vecnormalize.pkl")
-
-
-def env_path(model_path: Path) -> Path:
-    """Where the action interface a model was trained with is recorded: ``<stem>_env.json``."""
-    return model_path.with_name(f"{model_path.stem}_env.json")
 
 
 def save_model(model: Any, path: Path, env_kwargs: dict | None = None) -> None:
@@ -40,7 +30,7 @@ def save_model(model: Any, path: Path, env_kwargs: dict | None = None) -> None:
         vecnorm.save(stats_path(path))
     if env_kwargs is not None:
         interface = {k: v for k, v in env_kwargs.items() if k in ACTION_INTERFACE_KEYS}
-        env_path(path).write_text(json.dumps(interface, indent=2))
+        model_env_path(path).write_text(json.dumps(interface, indent=2))
 
 
 class _CurrentPolicy:
@@ -56,7 +46,29 @@ class _CurrentPolicy:
         return self.model.predict(obs, deterministic=deterministic)
 
 
-class ValidationCallback(BaseCallback):
+class _EveryNSteps(BaseCallback):
+    """Calls :meth:`run` each time the env-step count passes a multiple of ``period`` (also after
+    a resume: the schedule continues from the model's step count)."""
+
+    def __init__(self, period: int, verbose: int = 0):
+        super().__init__(verbose)
+        self.period = int(period)
+        self._next = self.period
+
+    def _init_callback(self) -> None:
+        self._next = (self.num_timesteps // self.period + 1) * self.period
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self._next:
+            self._next += self.period
+            self.run()
+        return True
+
+    def run(self) -> Any:
+        raise NotImplementedError
+
+
+class ValidationCallback(_EveryNSteps):
     """Every ``eval_freq`` env steps, run the deterministic policy for one episode per validation
     seed (``hubev_gym.evaluation.run_episode``, the code path of ``hubev-eval``) and keep the best
     model under ``best_dir``.
@@ -70,32 +82,27 @@ class ValidationCallback(BaseCallback):
 
     def __init__(self, env_id: str, env_kwargs: dict, seeds: list[int], eval_freq: int, best_dir: Path,
                  log_path: Path, verbose: int = 0):
-        super().__init__(verbose)
+        super().__init__(eval_freq, verbose)
         self.env_id = env_id
         self.env_kwargs = dict(env_kwargs)
         self.seeds = list(seeds)
-        self.eval_freq = int(eval_freq)
         self.best_dir = Path(best_dir)
         self.log_path = Path(log_path)
         self.best_key: tuple[float, float] | None = None
-        self._next = self.eval_freq
         self._env: gym.Env | None = None
         self.last: dict | None = None
 
     def _init_callback(self) -> None:
+        super()._init_callback()
         self._env = gym.make(self.env_id, **self.env_kwargs)
-        self._next = (self.num_timesteps // self.eval_freq + 1) * self.eval_freq
         if self.log_path.is_file():  # resumed: the best so far is in the log
             with self.log_path.open() as fh:
                 for row in csv.DictReader(fh):
                     key = (float(row["completion_rate"]), float(row["mean_return"]))
                     self.best_key = key if self.best_key is None else max(self.best_key, key)
 
-    def _on_step(self) -> bool:
-        if self.num_timesteps >= self._next:
-            self._next += self.eval_freq
-            self.validate()
-        return True
+    def run(self) -> dict:
+        return self.validate()
 
     def validate(self) -> dict:
         policy = _CurrentPolicy(self.model)
@@ -133,7 +140,7 @@ class ValidationCallback(BaseCallback):
             self._env.close()
 
 
-class CheckpointCallback(BaseCallback):
+class CheckpointCallback(_EveryNSteps):
     """Every ``save_freq`` env steps: ``checkpoints/model_<N>_steps.zip`` with its VecNormalize
     statistics; off-policy algorithms also their replay buffer (one file, overwritten). Keeps the
     newest ``keep`` checkpoints; ``checkpoints/latest.json`` names the newest (for ``--resume``).
@@ -142,23 +149,12 @@ class CheckpointCallback(BaseCallback):
 
     def __init__(self, save_freq: int, directory: Path, env_kwargs: dict | None = None, keep: int = 3,
                  verbose: int = 0):
-        super().__init__(verbose)
+        super().__init__(save_freq, verbose)
         self.env_kwargs = env_kwargs
-        self.save_freq = int(save_freq)
         self.directory = Path(directory)
         self.keep = int(keep)
-        self._next = self.save_freq
 
-    def _init_callback(self) -> None:
-        self._next = (self.num_timesteps // self.save_freq + 1) * self.save_freq
-
-    def _on_step(self) -> bool:
-        if self.num_timesteps >= self._next:
-            self._next += self.save_freq
-            self.save()
-        return True
-
-    def save(self) -> Path:
+    def run(self) -> Path:
         return save_checkpoint(self.model, self.directory, self.env_kwargs, self.keep)
 
 
@@ -172,7 +168,7 @@ def save_checkpoint(model: Any, directory: Path, env_kwargs: dict | None = None,
     (directory / "latest.json").write_text(json.dumps({"model": path.name, "timesteps": model.num_timesteps}))
     old = sorted(directory.glob("model_*_steps.zip"), key=lambda p: int(p.stem.split("_")[1]))[:-keep]
     for p in old:
-        for f in (p, stats_path(p), env_path(p)):
+        for f in (p, stats_path(p), model_env_path(p)):
             f.unlink(missing_ok=True)
     return path
 

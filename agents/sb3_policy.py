@@ -21,6 +21,11 @@ import numpy as np
 ALGORITHMS = ("PPO", "SAC", "TD3", "A2C", "DDPG")
 
 
+def stats_path(model_path: Path) -> Path:
+    """Where a model's VecNormalize statistics live: ``<stem>_vecnormalize.pkl`` next to it."""
+    return model_path.with_name(f"{model_path.stem}_vecnormalize.pkl")
+
+
 def algorithm_of(path: Path) -> str:
     """The SB3 algorithm name a saved model was trained with."""
     from stable_baselines3.common.save_util import load_from_zip_file
@@ -56,7 +61,7 @@ class SB3Policy:
         self.model = getattr(sb3, self.algorithm).load(self.path, device="cpu")
         self.deterministic = deterministic
         self.normalizer = None
-        for stats in (self.path.with_name(f"{self.path.stem}_vecnormalize.pkl"),
+        for stats in (stats_path(self.path),
                       self.path.with_name("vecnormalize.pkl")):
             if stats.is_file():
                 with stats.open("rb") as fh:

@@ -130,8 +130,8 @@ def train(algo: str, env_id: str, config: str | Path | None = None, timesteps: i
         latest_checkpoint,
         save_checkpoint,
         save_model,
-        stats_path,
     )
+    from agents.sb3_policy import stats_path
 
     if env_id not in gym.registry:
         raise ConfigError(f"unknown env id {env_id!r}")

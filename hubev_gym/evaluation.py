@@ -68,13 +68,20 @@ def policy_label(policy: str) -> str:
     return f"{path.parent.name}/{path.stem}" if path.parent.name else path.stem
 
 
+def model_env_path(model_path: str | Path) -> Path:
+    """Where ``hubev-train`` records the env options of a model's action interface:
+    ``<stem>_env.json`` next to the model file."""
+    path = Path(model_path)
+    return path.with_name(f"{path.stem}_env.json")
+
+
 def policy_env_kwargs(policy: str) -> dict:
     """Env options a saved model was trained with (its action interface: ``action_mode`` ...),
     from the plain-JSON ``<stem>_env.json`` that ``hubev-train`` writes next to it; ``{}`` for
     baselines and for models without one."""
     if policy in policy_names():
         return {}
-    sidecar = Path(policy).with_name(f"{Path(policy).stem}_env.json")
+    sidecar = model_env_path(policy)
     if not sidecar.is_file():
         return {}
     data = json.loads(sidecar.read_text())
@@ -199,7 +206,7 @@ def format_table(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def _parse_kwargs(items: list[str]) -> dict:
+def parse_env_kwargs(items: list[str]) -> dict:
     """``key=value`` pairs; values parsed as JSON where they can be (numbers, true, lists)."""
     out = {}
     for item in items:
@@ -233,7 +240,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
     try:
-        kwargs = _parse_kwargs(args.env_kwarg)
+        kwargs = parse_env_kwargs(args.env_kwarg)
         summary, episodes = evaluate(args.env, args.policy, args.episodes, args.seed, kwargs,
                                      progress=not args.no_progress, record=args.out is not None)
     except (ValueError, gym.error.Error) as exc:

@@ -41,7 +41,7 @@ import gymnasium as gym
 import numpy as np
 from scipy import stats
 
-from hubev_gym.evaluation import _parse_kwargs, evaluate, policy_label, policy_names
+from hubev_gym.evaluation import evaluate, parse_env_kwargs, policy_label, policy_names
 
 # key, Markdown header, format, 1 = higher is better / -1 = lower / 0 = neither
 METRICS: tuple[tuple[str, str, str, int], ...] = (
@@ -266,8 +266,9 @@ def main(argv: list[str] | None = None) -> int:
     given = sys.argv[1:] if argv is None else argv
     command = "hubev-leaderboard " + " ".join(shlex.quote(a) for a in given)
     try:
-        board = leaderboard(args.policies, args.envs, args.episodes, args.seed, _parse_kwargs(args.env_kwarg),
-                            jobs=args.jobs, progress=True)
+        kwargs = parse_env_kwargs(args.env_kwarg)
+        board = leaderboard(args.policies, args.envs, args.episodes, args.seed, kwargs, jobs=args.jobs,
+                            progress=True)
     except (ValueError, gym.error.Error) as exc:
         print(f"hubev-leaderboard: {exc}", file=sys.stderr)
         return 2

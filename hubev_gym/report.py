@@ -25,7 +25,7 @@ import gymnasium as gym
 import numpy as np
 
 from hubev_gym.control.phase_region import phase_region
-from hubev_gym.evaluation import _parse_kwargs, evaluate, policy_label, policy_names
+from hubev_gym.evaluation import evaluate, parse_env_kwargs, policy_label, policy_names
 from hubev_gym.simulation import write_columns_csv
 
 
@@ -85,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=Path("runs/report"))
     args = ap.parse_args(argv)
     try:
-        paths = report(args.env, args.policies, args.out, args.seed, _parse_kwargs(args.env_kwarg))
+        paths = report(args.env, args.policies, args.out, args.seed, parse_env_kwargs(args.env_kwarg))
     except (ValueError, gym.error.Error) as exc:
         print(f"hubev-report: {exc}", file=sys.stderr)
         return 2
