@@ -3,9 +3,14 @@
 ==============================  =====================================================================
 name                            meaning
 ==============================  =====================================================================
-energy_loss_kj                  ∫ Σ P_loss dt, motor + inverter loss from the map [kJ]
-battery_energy_kj               ∫ Σ (T ω + P_loss) dt, net battery energy [kJ]
-mechanical_energy_kj            ∫ Σ T ω dt [kJ]
+energy_loss_kj                  motor loss: ∫ Σ P_loss dt of the energised motors (motor + inverter,
+                                from the map) + the idle drag of the switched-off ones [kJ]
+idle_drag_kj                    ∫ Σ T_drag ω dt of the switched-off motors (0 under ``ideal-off``):
+                                taken from the vehicle's kinetic energy, paid back by the others [kJ]
+battery_energy_kj               ∫ Σ (T ω + P_loss) dt of the energised motors, net battery energy [kJ]
+battery_wh_per_km               battery energy per distance along the path [Wh/km]
+tyre_slip_work_kj               ∫ Σ tyre slip power dt, longitudinal and lateral (≥ 0) [kJ]
+mechanical_energy_kj            ∫ Σ T ω dt, shaft work (an off motor's drag counts negative) [kJ]
 max_abs_yaw_rate_error          max |γ − γ_d| [rad/s]
 rms_yaw_rate_error              RMS of γ − γ_d [rad/s]
 max_abs_sideslip_deg            max |β| [deg]
@@ -33,7 +38,7 @@ import numba
 import numpy as np
 
 from hubev_gym._numba import compiled_entry
-from hubev_gym.plant.vehicle import E_BATT, E_LOSS, E_MECH, WHEELS
+from hubev_gym.plant.vehicle import E_BATT, E_IDLE, E_LOSS, E_MECH, E_SLIP, WHEELS
 
 # accumulator layout
 _N, _SUM_SQ_YAW, _MAX_YAW, _MAX_BETA, _MAX_SLIP = 0, 1, 2, 3, 4  # _MAX_SLIP .. +3
@@ -102,9 +107,15 @@ class EpisodeMetrics:
         a = self.acc
         n = max(a[_N], 1.0)
         max_slip = np.maximum(a[_MAX_SLIP:_MAX_SLIP + 4], 0.0)
+        idle_j = float(energy_j[E_IDLE:E_IDLE + 4].sum())
+        battery_j = float(energy_j[E_BATT:E_BATT + 4].sum())
         out = {
-            "energy_loss_kj": float(energy_j[E_LOSS:E_LOSS + 4].sum()) / 1e3,
-            "battery_energy_kj": float(energy_j[E_BATT:E_BATT + 4].sum()) / 1e3,
+            "energy_loss_kj": (float(energy_j[E_LOSS:E_LOSS + 4].sum()) + idle_j) / 1e3,
+            "idle_drag_kj": idle_j / 1e3,
+            "battery_energy_kj": battery_j / 1e3,
+            # per km of path; 1 m floor so that a run stopped at its start stays finite
+            "battery_wh_per_km": battery_j / 3.6 / max(float(distance_m), 1.0),
+            "tyre_slip_work_kj": float(energy_j[E_SLIP]) / 1e3,
             "mechanical_energy_kj": float(energy_j[E_MECH:E_MECH + 4].sum()) / 1e3,
             "max_abs_yaw_rate_error": float(a[_MAX_YAW]),
             "rms_yaw_rate_error": math.sqrt(a[_SUM_SQ_YAW] / n),

@@ -26,6 +26,12 @@ CONFIG_DIR = Path(os.environ.get("HUBEV_CONFIG_DIR",
 ``$HUBEV_CONFIG_DIR``."""
 
 GRAVITY_MPS2 = 9.81
+IDLE_LOSS_MODELS = ("ideal-off", "induction", "pm", "spinning")
+"""What a motor commanded below ``motor.off_torque_threshold_nm`` costs (DESIGN.md §5,
+:mod:`hubev_gym.plant.motor`): ``ideal-off`` nothing (the paper's reading of Eq. 7, an
+idealisation); ``induction`` friction + windage as a drag torque on the wheel; ``pm`` magnet iron
+loss + friction + windage as a drag torque, and no switch-off above the back-EMF limit speed;
+``spinning`` never off (full no-load loss)."""
 MU_MAX = 1.5
 """Largest road friction coefficient accepted anywhere (racing slicks on dry asphalt reach ~1.5)."""
 
@@ -133,8 +139,9 @@ class MotorParams:
     max_speed_rpm: float = _f(gt=0)
     overspeed_taper_rpm: float = _f(gt=0)
     torque_time_constant_s: float = _f(gt=0, le=0.2)
-    idle_loss: str = _f(choices=("de-energised", "spinning"))
+    idle_loss: str = _f(choices=IDLE_LOSS_MODELS)
     off_torque_threshold_nm: float = _f(ge=0)
+    back_emf_limit_speed_rpm: float = _f(gt=0)  # pm: no-load back-EMF = bus voltage; no switch-off above
     copper_loss_w_per_nm2: float = _f(ge=0)
     iron_loss_w_at_max_speed: float = _f(ge=0)
     iron_loss_speed_exponent: float = _f(ge=1, le=2)
@@ -162,6 +169,10 @@ class MotorParams:
     @property
     def rated_speed_radps(self) -> float:
         return self.rated_speed_rpm * math.pi / 30.0
+
+    @property
+    def back_emf_limit_speed_radps(self) -> float:
+        return self.back_emf_limit_speed_rpm * math.pi / 30.0
 
     @property
     def max_speed_radps(self) -> float:
@@ -411,6 +422,10 @@ class ScenarioParams:
     speed: SpeedProfileParams = _f()
     driver: DriverParams = _f()
     simulation: SimulationParams = _f()
+    motor_idle_loss: str = _f(choices=("vehicle",) + IDLE_LOSS_MODELS, default="vehicle")
+    """The idle-loss model this scenario runs (replaces the vehicle file's ``motor.idle_loss``
+    unless a vehicle override names one; ``vehicle`` keeps it): the paper's scenarios name
+    ``ideal-off``, the paper's reading of Eq. 7."""
 
 
 @dataclass(frozen=True)
@@ -561,8 +576,17 @@ def load_controller(name: str | Path = "default", overrides: dict | None = None)
 def load_scenario(name: str | Path, overrides: dict | None = None,
                   vehicle_overrides: dict | None = None,
                   controller_overrides: dict | None = None) -> Setup:
-    """Load a scenario and the vehicle and controller files it names."""
+    """Load a scenario and the vehicle and controller files it names.
+
+    The motor's idle-loss model is, in order of precedence: ``vehicle_overrides["motor"]
+    ["idle_loss"]``, the scenario's ``motor_idle_loss``, the vehicle file's ``motor.idle_loss``.
+    """
     scenario = load(ScenarioParams, "scenarios", name, overrides)
-    return Setup(scenario=scenario,
-                 vehicle=load_vehicle(scenario.vehicle, vehicle_overrides),
+    vehicle = load_vehicle(scenario.vehicle, vehicle_overrides)
+    explicit = isinstance((vehicle_overrides or {}).get("motor"), dict) and \
+        "idle_loss" in vehicle_overrides["motor"]
+    if scenario.motor_idle_loss != "vehicle" and not explicit:
+        vehicle = dataclasses.replace(vehicle, motor=dataclasses.replace(
+            vehicle.motor, idle_loss=scenario.motor_idle_loss))
+    return Setup(scenario=scenario, vehicle=vehicle,
                  controller=load_controller(scenario.controller, controller_overrides))

@@ -38,8 +38,11 @@ from hubev_gym.plant.vehicle import (
     B_AY,
     B_BETA_DOT,
     E_BATT,
+    E_IDLE,
     E_LOSS,
+    E_SLIP,
     S_OMEGA,
+    S_ON,
     S_PSI,
     S_R,
     S_TORQUE,
@@ -49,7 +52,9 @@ from hubev_gym.plant.vehicle import (
     S_Y,
     W_ALPHA,
     W_FZ,
+    W_IDLE_LOSS,
     W_KAPPA,
+    W_PIDLE,
     W_PLOSS,
     W_TLIM,
     WHEEL_SIDE,
@@ -67,8 +72,13 @@ class AllocationContext(NamedTuple):
     Arrays have shape (4,) in wheel order fl, fr, rl, rr, except ``effectiveness`` (2, 4) = B_d of
     Eq. 37 at the current δ_f. ``loss_coefficient`` is g_i of Eq. 9 at the motor's present torque
     and speed [W/(N·m)] (:func:`~hubev_gym.plant.motor.loss_coefficient_w_per_nm`, floor torque
-    and clamp from ``controller.allocation``). ``slip_ratio`` is the measured slip of Eq. 55-56
-    (what an anti-slip controller sees), not the plant's true κ. The arrays are fresh per step and
+    and clamp from ``controller.allocation``). ``idle_loss_w`` is what a zero command would cost
+    each motor at its present speed under the vehicle's idle-loss model [W] (0 for ``ideal-off``;
+    an off motor's drag power where it may switch off; the energised no-load loss where it may not,
+    :meth:`~hubev_gym.plant.motor.MotorModel.idle_loss_w`); ``torque_nm`` is the shaft torque (an
+    off motor's drag, negative) and ``motor_on`` 1.0 where the motor is energised. ``slip_ratio``
+    is the measured slip of Eq. 55-56 (what an anti-slip controller sees), not the plant's true
+    κ. The arrays are fresh per step and
     read-only: keeping a context does not alias later states, and a policy cannot change what the
     loop reads back.
     """
@@ -93,10 +103,12 @@ class AllocationContext(NamedTuple):
     torque_nm: np.ndarray
     prev_torque_cmd_nm: np.ndarray
     loss_coefficient: np.ndarray
+    idle_loss_w: np.ndarray
+    motor_on: np.ndarray
     effectiveness: np.ndarray
 
 
-N_CONTEXT_ROWS = 8  # omega, slip, load, mu_hat, torque limit, torque, previous command, g
+N_CONTEXT_ROWS = 10  # omega, slip, load, mu_hat, torque limit, torque, previous command, g, idle, on
 
 
 @numba.njit(cache=True)
@@ -117,6 +129,8 @@ def _sense(state: np.ndarray, wheel: np.ndarray, mu_hat: np.ndarray, prev_cmd: n
         out[6, i] = prev_cmd[i]
         out[7, i] = loss_coefficient_w_per_nm(state[S_TORQUE + i], state[S_OMEGA + i], g_min_torque,
                                               g_max, t0, dt, w0, dw, loss)
+        out[8, i] = wheel[W_IDLE_LOSS, i]
+        out[9, i] = state[S_ON + i]
     effectiveness_matrix(delta, a, track, radius, b_d)
 
 
@@ -167,8 +181,12 @@ HISTORY_COLUMNS = (
     + [f"mu_{w}" for w in WHEELS]
     + [f"mu_hat_{w}" for w in WHEELS]
     + [f"loss_power_{w}_w" for w in WHEELS]
-    + ["loss_power_w", "energy_loss_j", "battery_energy_j"]
+    + [f"motor_on_{w}" for w in WHEELS]
+    + ["loss_power_w", "energy_loss_j", "idle_drag_j", "battery_energy_j", "slip_work_j"]
 )
+"""``loss_power_<wheel>_w``: the power dissipated in that motor (energised loss, or an off motor's
+drag power); ``energy_loss_j`` their integral (motor loss, idle drag included), ``idle_drag_j``
+the idle-drag part of it."""
 
 
 class ClosedLoop:
@@ -353,8 +371,9 @@ class ClosedLoop:
              now.heading_error_rad, self.driver.station_m, self.driver.v_ref_mps,
              self.plant.body[B_AX], self.plant.body[B_AY]],
             w[W_KAPPA], w[W_ALPHA], cmd, s[S_TORQUE:S_TORQUE + 4], w[W_TLIM], w[W_FZ],
-            s[S_OMEGA:S_OMEGA + 4], self._mu, now.mu_hat, w[W_PLOSS],
-            [w[W_PLOSS].sum(), e[E_LOSS:E_LOSS + 4].sum(), e[E_BATT:E_BATT + 4].sum()]))
+            s[S_OMEGA:S_OMEGA + 4], self._mu, now.mu_hat, w[W_PLOSS] + w[W_PIDLE], s[S_ON:S_ON + 4],
+            [w[W_PLOSS].sum() + w[W_PIDLE].sum(), e[E_LOSS:E_LOSS + 4].sum() + e[E_IDLE:E_IDLE + 4].sum(),
+             e[E_IDLE:E_IDLE + 4].sum(), e[E_BATT:E_BATT + 4].sum(), e[E_SLIP]]))
         self._hist[self.steps] = row
 
     @property

@@ -261,6 +261,6 @@ def test_runs_in_subprocess_vector_env():
         np.testing.assert_array_equal(obs[0], obs[1])
         for _ in range(5):
             obs, rew, term, trunc, info = venv.step(np.zeros((2, 4), np.float32))
-        assert obs.shape == (2, 39) and np.all(np.isfinite(rew))
+        assert obs.shape == (2, 43) and np.all(np.isfinite(rew))
     finally:
         venv.close()

@@ -107,16 +107,30 @@ def _cached_model(p):
     return _MODELS[p]
 
 
-def test_idle_loss_modes(vehicle):
-    w = 80.0
-    deenergised = MotorModel(vehicle.motor)
-    spinning = MotorModel(dataclasses.replace(vehicle.motor, idle_loss="spinning"))
-    assert deenergised.loss_w(0.0, w) == 0.0
-    no_load = spinning.loss_w(0.0, w)
-    assert no_load == pytest.approx(float(physical_loss_w(0.0, w, vehicle.motor)), rel=1e-3)
-    assert no_load > 100.0  # iron + friction + inverter idle at ~90 km/h
-    # energised, both modes agree
-    assert deenergised.loss_w(100.0, w) == spinning.loss_w(100.0, w)
+def _model(vehicle, idle):
+    return MotorModel(dataclasses.replace(vehicle.motor, idle_loss=idle))
+
+
+@pytest.mark.parametrize("w", [40.0, 80.0])  # 45 km/h (below the 64 rad/s back-EMF limit), 90 km/h
+def test_idle_loss_models(vehicle, w):
+    """What a zero command costs at ω, by technology, from the loss-model terms themselves:
+    ideal-off nothing; induction friction + windage; pm iron + friction + windage below the
+    back-EMF limit speed and the full energised no-load loss above it; spinning the full no-load
+    loss. Energised (|T| above the threshold) every model pays the same map loss."""
+    mo = vehicle.motor
+    friction_windage = mo.friction_loss_w_per_radps * w + mo.windage_loss_w_per_radps3 * w**3
+    iron = mo.iron_loss_w_at_max_speed * (w / mo.max_speed_radps) ** mo.iron_loss_speed_exponent
+    no_load = float(physical_loss_w(0.0, w, mo))
+    below_emf = w < mo.back_emf_limit_speed_radps
+    expected = {"ideal-off": 0.0, "induction": friction_windage,
+                "pm": friction_windage + iron if below_emf else no_load, "spinning": no_load}
+    for idle, loss in expected.items():
+        m = _model(vehicle, idle)
+        # the map is within 1.5 % + 5 W of the model; the drag terms are exact
+        assert float(m.loss_w(0.0, w)) == pytest.approx(loss, rel=0.015, abs=5.0 if loss else 0.0)
+        assert float(m.idle_loss_w(w)) == float(m.loss_w(0.0, w))
+        assert m.loss_w(100.0, w) == _model(vehicle, "spinning").loss_w(100.0, w)
+    assert no_load > friction_windage + iron > friction_windage > 0  # the inverter idle at least
 
 
 def test_loss_coefficient_eq9(motor):
@@ -151,10 +165,10 @@ def test_torque_lag_is_first_order(vehicle):
     assert np.all(fast.torque <= vehicle.motor.max_power_w / w * 1.001)
 
 
-@pytest.mark.parametrize("mode, zero_loss", [("de-energised", True), ("spinning", False)])
+@pytest.mark.parametrize("mode, zero_loss", [("ideal-off", True), ("spinning", False)])
 def test_idle_loss_choice_decides_coasting_loss(vehicle, mode, zero_loss):
-    """DESIGN.md §5: coasting with zero torque costs nothing when the inverter is off, and the
-    no-load loss of four spinning motors when it is not."""
+    """DESIGN.md §5: coasting with zero torque costs nothing under ideal-off, and the no-load loss
+    of four spinning motors when they cannot switch off (the other models: test_plant_bounds)."""
     from hubev_gym.plant.vehicle import E_BATT, E_LOSS, Plant
 
     v = dataclasses.replace(vehicle, motor=dataclasses.replace(vehicle.motor, idle_loss=mode))
@@ -171,11 +185,12 @@ def test_idle_loss_choice_decides_coasting_loss(vehicle, mode, zero_loss):
 
 
 def test_switch_off_follows_the_torque_lag(vehicle):
-    """De-energised mode: a zero command lets the torque decay through the lag (no instant drop)
-    and the inverter stops, at zero loss, once the torque is below the threshold."""
+    """ideal-off: a zero command lets the torque decay through the lag (no instant drop) and the
+    inverter stops, at zero loss, once the torque is below the threshold."""
     from hubev_gym.plant.vehicle import E_LOSS, W_PLOSS, Plant
 
-    plant = Plant(vehicle)
+    plant = Plant(dataclasses.replace(vehicle, motor=dataclasses.replace(vehicle.motor,
+                                                                         idle_loss="ideal-off")))
     plant.reset(20.0)
     plant.step(np.full(4, 300.0), 0.0, np.full(4, 0.9), 200)
     t0 = plant.torque.copy()

@@ -1,5 +1,6 @@
 """Full-vehicle plant physics: tyre, slip, loads, resistances, stability of the integration."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -87,7 +88,10 @@ def test_no_spin_on_dry_with_moderate_torque(plant):
     assert plant.state[S_VX] > 40 / 3.6 + 1.5
 
 
-def test_coasting_deceleration_is_drag_plus_rolling(plant):
+def test_coasting_deceleration_is_drag_plus_rolling(vehicle):
+    """ideal-off motors (no drag): drag + rolling resistance only (idle models: test_plant_bounds)."""
+    plant = Plant(dataclasses.replace(vehicle, motor=dataclasses.replace(vehicle.motor,
+                                                                         idle_loss="ideal-off")))
     v0 = 60 / 3.6
     plant.reset(v0)
     plant.step(np.zeros(4), 0.0, MU_DRY, 100)  # settle the wheels
@@ -196,7 +200,8 @@ def test_low_speed_stability(plant):
 
 def test_plant_energy_balance_random_drive(plant):
     """Battery energy = ΔKE + drag + rolling + tyre slip work + motor loss (to round-off), while
-    driving, braking (regeneration) and steering on a slippery road."""
+    driving, braking (regeneration) and steering on a slippery road (no motor switches off here;
+    with idle drag: test_plant_bounds)."""
     rng = np.random.default_rng(0)
     plant.reset(15.0)
     ke0 = plant.kinetic_energy_j()

@@ -97,16 +97,18 @@ def test_mpc_uniform_completes_worse_on_a_milder_ramp():
     assert res["mpc_uniform"]["max_abs_yaw_rate_error"] < res["no_control"]["max_abs_yaw_rate_error"]
 
 
-def test_anti_slip_is_what_saves_the_car_when_mu_hat_is_wrong():
-    """Ablation (hubev-paper): with the true μ̂ the QP's adhesion bound alone keeps the slip low
-    (anti-slip never acts); with μ̂ = 2μ the QP allows twice the transmissible torque and only the
-    anti-slip stage prevents the spin; our tyre-derived s_opt holds less slip than the paper's 0.1."""
+def test_anti_slip_is_what_saves_the_car():
+    """Ablation (hubev-paper): the QP's adhesion bound μ̂ R F_z (Eq. 44) leaves no friction for the
+    side force, so even with the true μ̂ a wheel driven at that bound in the lane change runs away
+    past the tyre's peak and the car spins without anti-slip; with μ̂ = 2μ the QP allows twice the
+    transmissible torque, and again only the anti-slip stage prevents the spin; our tyre-derived
+    s_opt holds less slip than the paper's 0.1."""
     from hubev_gym.paper import ablation
 
     rows = {r["case"]: r for r in ablation()}
     exact, exact_no = rows["reference, μ̂ = μ"], rows["reference without anti-slip, μ̂ = μ"]
-    assert exact["termination_reason"] == exact_no["termination_reason"] == "completed"
-    assert exact["max_slip_ratio"] == pytest.approx(exact_no["max_slip_ratio"], rel=1e-9)
+    assert exact["termination_reason"] == "completed" and exact["max_slip_ratio"] < 0.05
+    assert exact_no["termination_reason"] == "spin_out" and exact_no["max_slip_ratio"] > 0.3
     assert rows["reference without anti-slip, μ̂ = 2μ"]["termination_reason"] == "spin_out"
     wrong = rows["reference, μ̂ = 2μ"]
     paper_asr = rows["reference with the paper's s_opt = 0.1, μ̂ = 2μ"]

@@ -8,7 +8,7 @@ import pytest
 
 from baselines.uniform import uniform_torques
 from hubev_gym.params import load_scenario
-from hubev_gym.plant.vehicle import E_BATT, E_DRAG, E_LOSS, E_ROLL, E_SLIP
+from hubev_gym.plant.vehicle import E_BATT, E_DRAG, E_IDLE, E_LOSS, E_ROLL, E_SLIP
 from hubev_gym.sim import main as sim_main
 from hubev_gym.sim import run_episode
 from hubev_gym.simulation import HISTORY_COLUMNS, ClosedLoop
@@ -34,7 +34,7 @@ def test_energy_balance_over_full_scenario(low_mu):
     e = loop.plant.energy
     battery = e[E_BATT:E_BATT + 4].sum()
     rhs = (loop.plant.kinetic_energy_j() - ke0 + e[E_DRAG] + e[E_ROLL] + e[E_SLIP]
-           + e[E_LOSS:E_LOSS + 4].sum())
+           + e[E_LOSS:E_LOSS + 4].sum() + e[E_IDLE:E_IDLE + 4].sum())
     assert battery > 100e3  # the test means something: a real amount of energy went through
     assert e[E_SLIP] > 10e3  # and the wheels really slipped
     # exact discrete energy conservation (tests/test_plant.py): round-off only, 1e-9 ≪ the 1 %
@@ -186,19 +186,26 @@ def _rear_only(ctx):
     return np.clip([0.0, 0.0, t_fx - t_mz, t_fx + t_mz], -ctx.torque_limit_nm, ctx.torque_limit_nm)
 
 
-@pytest.mark.parametrize("idle_loss, saves", [("de-energised", True), ("spinning", False)])
-def test_idle_loss_assumption_decides_whether_concentrating_torque_saves_energy(idle_loss, saves):
-    """DESIGN.md §5 on the high-μ scenario: with de-energised idle motors, carrying the demand on
-    two motors instead of four saves a large share of the loss (measured 45 %: 13.1 vs 24.0 kJ; the
-    paper reports 42 %); if every spinning motor pays its no-load loss, it saves nothing (measured
-    +2 %). Same F_x and ΔM_z either way."""
-    setup = load_scenario("dlc_high_mu", vehicle_overrides={"motor": {"idle_loss": idle_loss}})
+# README "The energy assumption that decides the results": rear-only against the even split on
+# dlc_high_mu (100 km/h, above the pm back-EMF limit), saving in motor loss and in battery energy.
+# Pinned to ±0.5 percentage points: the runs are deterministic, the margin is for platform round-off.
+IDLE_SAVINGS = {"ideal-off": (0.454, 0.064), "induction": (0.408, 0.058), "pm": (-0.023, -0.007),
+                "spinning": (-0.023, -0.007)}
+
+
+@pytest.mark.parametrize("idle_loss", sorted(IDLE_SAVINGS))
+def test_idle_loss_assumption_decides_whether_concentrating_torque_saves_energy(idle_loss):
+    """DESIGN.md §5 on the high-μ scenario: carrying the demand on two motors instead of four saves
+    45 % of motor loss when an idle motor costs nothing (the paper reports 42 %), 41 % when its
+    friction and windage still drag (induction), and nothing when it cannot switch off (pm above
+    its back-EMF limit speed, spinning). In battery energy the saving is 6.4 % at most: most of the
+    battery's energy is traction work the manoeuvre fixes. Same F_x and ΔM_z either way."""
+    setup = load_scenario("dlc_high_mu", {"motor_idle_loss": idle_loss})
     even = run_episode(ClosedLoop(setup, record=False), uniform_torques)
     rear = run_episode(ClosedLoop(setup, record=False), _rear_only)
     assert even["completed"] and rear["completed"]
     assert rear["max_allocation_residual"] < 1e-6 and rear["max_allocation_residual_mz_nm"] < 1e-6
-    saving = 1 - rear["energy_loss_kj"] / even["energy_loss_kj"]
-    if saves:
-        assert saving > 0.30
-    else:
-        assert abs(saving) < 0.05
+    loss_saving = 1 - rear["energy_loss_kj"] / even["energy_loss_kj"]
+    battery_saving = 1 - rear["battery_energy_kj"] / even["battery_energy_kj"]
+    assert (loss_saving, battery_saving) == pytest.approx(IDLE_SAVINGS[idle_loss], abs=0.005)
+    assert (rear["idle_drag_kj"] > 0) == (idle_loss == "induction")  # pm cannot be off at 100 km/h

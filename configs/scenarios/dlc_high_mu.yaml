@@ -58,3 +58,8 @@ simulation:
   plant_dt_s: 0.001
   control_dt_s: 0.01
   max_duration_s: 12.0            # 259 m at 27.8 m/s = 9.3 s, plus margin
+
+# The paper's experiment, so the paper's reading of Eq. 7: a motor below the switch-off threshold
+# costs nothing (an idealisation; the vehicle file's own model is pm). `hubev-paper` also runs it
+# under induction, pm and spinning (README, "The paper's experiments").
+motor_idle_loss: ideal-off

@@ -74,3 +74,8 @@ simulation:
   control_dt_s: 0.01
   max_duration_s: 25.0            # v_ref covers the 259 m in 17.2 s; 25 s lets even a car stuck at
                                   # 40 km/h (23.3 s) finish
+
+# The paper's experiment, so the paper's reading of Eq. 7: a motor below the switch-off threshold
+# costs nothing (an idealisation; the vehicle file's own model is pm). `hubev-paper` also runs it
+# under induction, pm and spinning (README, "The paper's experiments").
+motor_idle_loss: ideal-off

@@ -50,8 +50,16 @@ motor:
   max_speed_rpm: 1600.0           # n_max, ~189 km/h
   overspeed_taper_rpm: 50.0       # torque falls linearly to zero over the last 50 rpm below n_max (Eq. 10 "zero at n_max")
   torque_time_constant_s: 0.015   # current-loop + inverter torque lag, 10-20 ms (DESIGN.md section 4)
-  idle_loss: de-energised         # paper's reading of Eq. 7: zero torque = inverter off = zero loss (DESIGN.md section 5)
-  off_torque_threshold_nm: 1.0    # |T_cmd| below this switches the inverter off (de-energised mode)
+  # What a motor commanded below the threshold costs (DESIGN.md section 5; hubev_gym/plant/motor.py):
+  # ideal-off | induction | pm | spinning. The Pd18 class is a permanent-magnet outer-rotor machine:
+  # with the inverter off its magnets still induce stator iron loss, and bearings and windage drag,
+  # as a braking torque on the wheel; above the back-EMF limit speed it cannot be switched off.
+  # The paper's scenarios run ideal-off, the paper's reading of Eq. 7 (scenario motor_idle_loss).
+  idle_loss: pm
+  off_torque_threshold_nm: 1.0    # |T_cmd| below this switches the inverter off (where the model allows it)
+  back_emf_limit_speed_rpm: 611.15  # pm: no-load back-EMF reaches the bus voltage at n_N: the loss model below
+                                    # charges field-weakening current at zero torque from n_N on, i.e. it assumes
+                                    # this already (surface-PM hub motors: typically 1.0-1.3 x base speed)
   # Physical loss model that generates the efficiency map (P in W, T in Nm, omega in rad/s):
   copper_loss_w_per_nm2: 0.0075   # P_cu = k T^2: 11.7 kW at peak torque (eta ~ 86 % at peak torque, rated speed)
   iron_loss_w_at_max_speed: 1000.0  # P_fe = P_fe,max (omega / omega_max)^alpha: ~1.2 % of P_max at top speed

@@ -19,11 +19,12 @@ actions raise ``ValueError``.
 
 ## Observation space
 
-Box(−10, 10, (39,), float32): 11 vehicle quantities and 7 per wheel, each divided by a fixed scale
+Box(−10, 10, (43,), float32): 11 vehicle quantities and 8 per wheel, each divided by a fixed scale
 (:mod:`hubev_gym.envs.observations`; names in ``env.unwrapped.observation_names``, scales in
 ``observation_scales``): v_x, β, γ, β̇, γ_d, γ − γ_d, lateral and heading error, δ_f, F_x demand,
 ΔM_z; per wheel ω, measured slip (Eq. 55-56), F_z, μ̂ R F_z, torque limit, g_i (Eq. 9), previous
-torque command. The same quantities unnormalised, named and typed are ``info["context"]``
+torque command, idle loss (what a zero command costs at the wheel's speed under the idle-loss
+model). The same quantities unnormalised, named and typed are ``info["context"]``
 (:class:`~hubev_gym.simulation.AllocationContext`), for model-based policies.
 
 ## Reward
@@ -79,7 +80,7 @@ from hubev_gym.envs.randomization import Randomization
 from hubev_gym.envs.reward import Reward
 from hubev_gym.maneuvers.speed import SpeedProfile
 from hubev_gym.params import Setup, load_scenario, merge
-from hubev_gym.plant.vehicle import E_LOSS, W_KAPPA
+from hubev_gym.plant.vehicle import E_IDLE, E_LOSS, W_KAPPA
 from hubev_gym.simulation import UPPER_LAYERS, AllocationContext, ClosedLoop
 
 FAILURES = ("spin_out", "off_road", "boundary")
@@ -105,6 +106,7 @@ class HubEVEnv(gym.Env):
             "speed_kmh": None,             # initial speed; a ramp keeps its speed gain
             "target_speed_kmh": None,      # final speed of the ramp
             "mass_kg": None,               # vehicle mass
+            "idle_loss": None,             # motor idle-loss model: ideal-off | induction | pm | spinning
             "scenario_overrides": {},      # any scenario field, nested mapping
             "vehicle_overrides": {},
             "controller_overrides": {},
@@ -180,6 +182,8 @@ class HubEVEnv(gym.Env):
             sc = merge(sc, {"road": {"estimate_scale": cfg["mu_hat_scale"]}})
         if cfg["mass_kg"] is not None:
             veh = merge(veh, {"chassis": {"mass_kg": cfg["mass_kg"]}})
+        if cfg["idle_loss"] is not None:
+            sc = merge(sc, {"motor_idle_loss": cfg["idle_loss"]})
         base = load_scenario(cfg["scenario"]).scenario.speed
         speed: dict = {}
         if cfg["speed_kmh"] is not None:
@@ -287,7 +291,7 @@ class HubEVEnv(gym.Env):
         res_fx, res_mz = self.loop.last_residual
         self._allocation_time_s = 0.0
         plant = self.loop.plant
-        e_loss = sum(plant.energy[E_LOSS:E_LOSS + 4].tolist())
+        e_loss = sum(plant.energy[E_LOSS:E_LOSS + 4].tolist()) + sum(plant.energy[E_IDLE:E_IDLE + 4].tolist())
         loss_w = (e_loss - self._e_loss) / self.loop.dt
         self._e_loss = e_loss
         slip = plant.wheel[W_KAPPA].tolist()

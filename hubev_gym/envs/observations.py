@@ -27,7 +27,13 @@ index  name                             unit      scale
 27-30  torque_limit_<wheel> (Eq. 10)    N·m       motor peak torque
 31-34  loss_coefficient_<wheel> (g_i)   W/(N·m)   allocation.loss_coefficient_max_w_per_nm (200)
 35-38  prev_torque_cmd_<wheel>          N·m       motor peak torque
+39-42  idle_loss_<wheel>                W         energised no-load loss at top speed (1716)
 =====  ===============================  ========  ============================================
+
+``idle_loss`` is what a zero command would cost that motor at its present speed under the env's
+idle-loss model (``AllocationContext.idle_loss_w``: 0 under ``ideal-off``, an off motor's drag
+power, or the no-load loss where the motor cannot be off): it tells a policy which model is
+active.
 
 (Scales in brackets: the default vehicle and controller.)
 """
@@ -39,6 +45,7 @@ import numpy as np
 
 from hubev_gym._numba import compiled_entry
 from hubev_gym.params import GRAVITY_MPS2, Setup
+from hubev_gym.plant.motor import physical_loss_w
 from hubev_gym.plant.vehicle import WHEELS
 from hubev_gym.simulation import AllocationContext
 
@@ -66,6 +73,7 @@ WHEEL_FEATURES: tuple[tuple[str, str, float | str], ...] = (
     ("torque_limit", "N·m", "t_peak"),             # Eq. 10 at the wheel's speed
     ("loss_coefficient", "W/(N·m)", "g_max"),      # g_i of Eq. 9
     ("prev_torque_cmd", "N·m", "t_peak"),
+    ("idle_loss", "W", "p_idle_max"),               # what a zero command costs at this speed
 )
 
 
@@ -83,6 +91,7 @@ def observation_scales(setup: Setup) -> np.ndarray:
         "fz_static": veh.chassis.mass_kg * GRAVITY_MPS2 / 4.0,
         "t_peak": veh.motor.peak_torque_nm,
         "g_max": ctl.allocation.loss_coefficient_max_w_per_nm,
+        "p_idle_max": float(physical_loss_w(0.0, veh.motor.max_speed_radps, veh.motor)),
     }
     scalars = [named[s] if isinstance(s, str) else s for _, _, s in SCALAR_FEATURES]
     wheels = [named[s] if isinstance(s, str) else s for _, _, s in WHEEL_FEATURES for _ in WHEELS]
@@ -93,14 +102,15 @@ def observation_scales(setup: Setup) -> np.ndarray:
 def _fill(out: np.ndarray, inv: np.ndarray, clip: float, speed: float, beta: float, gamma: float,
           beta_dot: float, gamma_ref: float, lat: float, heading: float, delta: float, fx: float,
           mz: float, omega: np.ndarray, slip: np.ndarray, load: np.ndarray, mu_hat: np.ndarray,
-          t_lim: np.ndarray, g: np.ndarray, prev: np.ndarray, radius: float) -> None:
+          t_lim: np.ndarray, g: np.ndarray, prev: np.ndarray, idle: np.ndarray, radius: float) -> None:
     """Normalised, clipped observation into ``out`` (float32), order of :func:`observation_names`."""
     head = (speed, beta, gamma, beta_dot, gamma_ref, gamma - gamma_ref, lat, heading, delta, fx, mz)
     for k in range(11):
         out[k] = min(max(head[k] * inv[k], -clip), clip)
     for i in range(4):
-        rows = (omega[i], slip[i], load[i], mu_hat[i] * radius * load[i], t_lim[i], g[i], prev[i])
-        for r in range(7):
+        rows = (omega[i], slip[i], load[i], mu_hat[i] * radius * load[i], t_lim[i], g[i], prev[i],
+                idle[i])
+        for r in range(8):
             k = 11 + 4 * r + i
             out[k] = min(max(rows[r] * inv[k], -clip), clip)
 
@@ -116,7 +126,7 @@ class ObservationBuilder:
         self._radius = setup.vehicle.chassis.wheel_radius_m
         z = np.zeros(4)
         self._fill = compiled_entry(_fill, np.zeros(len(self.names), np.float32), self._inv, OBS_CLIP,
-                                    *([0.0] * 10), z, z, z, z, z, z, z, 1.0)
+                                    *([0.0] * 10), z, z, z, z, z, z, z, z, 1.0)
 
     @property
     def size(self) -> int:
@@ -129,7 +139,7 @@ class ObservationBuilder:
                    ctx.heading_error_rad, ctx.delta_rad, ctx.fx_demand_n, ctx.yaw_moment_demand_nm,
                    ctx.omega_radps, ctx.slip_ratio,
                    ctx.wheel_load_n, ctx.mu_hat, ctx.torque_limit_nm, ctx.loss_coefficient,
-                   ctx.prev_torque_cmd_nm, self._radius)
+                   ctx.prev_torque_cmd_nm, ctx.idle_loss_w, self._radius)
         return out
 
     def __getstate__(self) -> dict:

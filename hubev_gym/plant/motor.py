@@ -6,10 +6,26 @@ The efficiency map is generated from a physical loss model (:func:`physical_loss
 interpolated bilinearly; η is derived from it by Eq. 7. (Interpolating η itself is ill-conditioned
 near T = 0, where η → 0 and Eq. 7's 1/η blows up; both grids are in the file.)
 
-Idle loss (DESIGN.md §5): with ``idle_loss = "de-energised"`` (the paper's reading of Eq. 7, the
-default) a motor whose |T_cmd| is below ``off_torque_threshold_nm`` is switched off: torque and loss
-are exactly zero. With ``"spinning"`` the inverter always holds the commanded torque and a spinning
-motor pays its no-load loss (iron, friction, windage, field weakening, inverter idle).
+Idle loss by motor technology (``motor.idle_loss``, DESIGN.md §5). A command below
+``off_torque_threshold_nm`` asks the inverter to switch off; what an off motor still costs:
+
+=============  ==========================================================================
+model          switched-off motor
+=============  ==========================================================================
+``ideal-off``  nothing: zero shaft torque, zero loss (the paper's reading of Eq. 7; an
+               idealisation: iron, friction and windage vanish too)
+``induction``  no excitation, so no electromagnetic loss; bearing friction and windage remain,
+               as a drag torque (k_f ω + k_w ω³)/ω on the wheel
+``pm``         the rotor magnets still induce stator iron loss: iron + friction + windage act as
+               a drag torque on the wheel; above ``back_emf_limit_speed_rpm`` (no-load back-EMF
+               = bus voltage) the motor cannot be off and stays energised at its commanded
+               torque, paying the map's no-load loss (field-weakening current included)
+``spinning``   never off: every spinning motor pays the map's no-load loss
+=============  ==========================================================================
+
+A drag torque acts on the wheel (the vehicle's kinetic energy pays for it, so the other motors
+pay it back), never as battery-side bookkeeping: the off motor's shaft torque is −T_drag, its
+"idle drag" power T_drag ω is dissipated in the motor and the battery delivers nothing.
 """
 
 from __future__ import annotations
@@ -21,7 +37,11 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from hubev_gym.params import MotorParams
+from hubev_gym.params import IDLE_LOSS_MODELS, MotorParams
+
+IDLE_IDEAL_OFF, IDLE_INDUCTION, IDLE_PM, IDLE_SPINNING = range(4)  # codes of IDLE_LOSS_MODELS
+DRAG_SMOOTHING_RADPS = 0.5
+"""Friction-type drags (motor bearings, rolling resistance) change sign through tanh(ω / this)."""
 
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
 
@@ -62,6 +82,34 @@ def physical_loss_w(torque_nm: np.ndarray, omega_radps: np.ndarray, p: MotorPara
             + p.friction_loss_w_per_radps * w + p.windage_loss_w_per_radps3 * w**3
             + p.field_weakening_loss_w * fw**2
             + p.inverter_idle_loss_w + p.inverter_loss_w_per_nm * t)
+
+
+def idle_code(p: MotorParams) -> int:
+    """The kernel code (``IDLE_*``) of ``p.idle_loss``."""
+    return IDLE_LOSS_MODELS.index(p.idle_loss)
+
+
+@numba.njit(cache=True)
+def can_switch_off(omega: float, idle: int, w_emf: float) -> bool:
+    """Whether a motor of idle model ``idle`` may be switched off at wheel speed ω [rad/s]."""
+    if idle == IDLE_SPINNING:
+        return False
+    return idle != IDLE_PM or abs(omega) < w_emf
+
+
+@numba.njit(cache=True)
+def off_drag_torque_nm(omega: float, idle: int, k_f: float, k_w: float, p_fe_max: float,
+                       fe_exp: float, w_max: float) -> float:
+    """Drag torque of a switched-off motor [N·m], signed like ω (it opposes the rotation):
+    ``induction`` (k_f|ω| + k_w|ω|³)/|ω|, ``pm`` adds the iron loss P_fe,max (|ω|/ω_max)^α / |ω|,
+    ``ideal-off`` 0; through tanh(ω / 0.5 rad/s) at standstill."""
+    if idle == IDLE_IDEAL_OFF or idle == IDLE_SPINNING:
+        return 0.0
+    w = abs(omega)
+    t = k_f + k_w * w * w
+    if idle == IDLE_PM and w > 0.0:
+        t += p_fe_max * (w / w_max) ** fe_exp / w
+    return t * math.tanh(omega / DRAG_SMOOTHING_RADPS)
 
 
 def efficiency_from_loss(torque_nm, omega_radps, loss_w) -> np.ndarray:
@@ -172,6 +220,33 @@ class MotorModel:
                      np.ascontiguousarray(self.map.loss_w))
 
     @property
+    def drag_args(self) -> tuple[int, float, float, float, float, float]:
+        """(idle code, k_f, k_w, P_fe,max, α, ω_max): the arguments of :func:`off_drag_torque_nm`."""
+        p = self.params
+        return (idle_code(p), p.friction_loss_w_per_radps, p.windage_loss_w_per_radps3,
+                p.iron_loss_w_at_max_speed, p.iron_loss_speed_exponent, p.max_speed_radps)
+
+    def can_switch_off(self, omega_radps) -> np.ndarray:
+        """Whether the motor may be off at wheel speed ω (the idle model and, for ``pm``, the
+        back-EMF limit speed)."""
+        code, w_emf = idle_code(self.params), self.params.back_emf_limit_speed_radps
+        return np.vectorize(lambda w: can_switch_off(w, code, w_emf), otypes=[bool])(omega_radps)
+
+    def off_drag_torque_nm(self, omega_radps) -> np.ndarray:
+        """Drag torque of a switched-off motor at ω [N·m], signed like ω (0 where it cannot be off
+        or the model has none)."""
+        args = self.drag_args
+        drag = np.vectorize(lambda w: off_drag_torque_nm(w, *args), otypes=[float])(omega_radps)
+        return np.where(self.can_switch_off(omega_radps), drag, 0.0)
+
+    def idle_loss_w(self, omega_radps) -> np.ndarray:
+        """Power a motor commanded to zero torque dissipates at ω [W]: the off motor's drag power
+        T_drag ω where it may switch off, else the map's energised no-load loss."""
+        w = np.asarray(omega_radps, dtype=float)
+        no_load = np.vectorize(lambda x: map_loss_w(0.0, x, *self.grid), otypes=[float])(w)
+        return np.where(self.can_switch_off(w), self.off_drag_torque_nm(w) * w, no_load)
+
+    @property
     def envelope_args(self) -> tuple[float, float, float, float, float]:
         p = self.params
         return (p.peak_torque_nm, p.max_power_w, p.rated_speed_radps, p.max_speed_radps,
@@ -183,12 +258,13 @@ class MotorModel:
         return np.vectorize(lambda w: torque_limit_nm(w, *args), otypes=[float])(omega_radps)
 
     def loss_w(self, torque_nm, omega_radps) -> np.ndarray:
-        """Eq. 7 loss power [W] from the map, honouring ``idle_loss`` at zero torque."""
+        """Power the motor dissipates holding a command T at ω [W]: the Eq. 7 map loss when
+        energised, the idle model's loss (:meth:`idle_loss_w`) below the switch-off threshold
+        where the motor may switch off."""
         t, w = np.broadcast_arrays(np.asarray(torque_nm, float), np.asarray(omega_radps, float))
         out = np.vectorize(lambda a, b: map_loss_w(a, b, *self.grid), otypes=[float])(t, w)
-        if self.params.idle_loss == "de-energised":
-            out = np.where(np.abs(t) < self.params.off_torque_threshold_nm, 0.0, out)
-        return out
+        off = (np.abs(t) < self.params.off_torque_threshold_nm) & self.can_switch_off(w)
+        return np.where(off, self.idle_loss_w(w), out)
 
     def efficiency(self, torque_nm, omega_radps) -> np.ndarray:
         """η(T, ω) consistent with Eq. 7 and the map (0 where Tω = 0)."""

@@ -63,6 +63,15 @@ def _mf(b: float, c: float, d: float, e: float, x: float) -> float:
     return d * math.sin(c * math.atan(bx - e * (bx - math.atan(bx))))
 
 
+@numba.njit(cache=True, inline="always")
+def _mf_slope(b: float, c: float, d: float, e: float, x: float) -> float:
+    """dF/dx of :func:`_mf`."""
+    bx = b * x
+    phi = bx - e * (bx - math.atan(bx))
+    dphi = b * (1.0 - e + e / (1.0 + bx * bx))
+    return d * math.cos(c * math.atan(phi)) * c * dphi / (1.0 + phi * phi)
+
+
 @numba.njit(cache=True)
 def cornering_stiffness(fz: float, tc: TireConstants) -> float:
     """Lateral slip stiffness K_yα(F_z) = p_Ky1 F_z0 sin(2 atan(F_z / (p_Ky2 F_z0))) [N/rad]."""
@@ -96,9 +105,9 @@ def slip_angle(vxw: float, vyw: float, eps_v: float) -> float:
 @numba.njit(cache=True)
 def tire_forces(kappa: float, alpha: float, fz: float, mu: float,
                 tc: TireConstants) -> tuple[float, float, float]:
-    """Combined-slip forces (F_x, F_y) [N] in the wheel frame and the longitudinal slip stiffness
-    at zero slip under the same weighting and cap, G_xα K_x [N/unit slip] (the semi-implicit
-    wheel update uses it)."""
+    """Combined-slip forces (F_x, F_y) [N] in the wheel frame and the local longitudinal slope
+    ∂F_x/∂κ [N per unit slip] at (κ, α), weighting and cap included (the wheel update
+    linearises the tyre there; it is negative past the force peak)."""
     if fz <= 1.0:
         return 0.0, 0.0, 0.0
     mu_pk = peak_friction(fz, mu, tc)
@@ -108,24 +117,36 @@ def tire_forces(kappa: float, alpha: float, fz: float, mu: float,
     ky = cornering_stiffness(fz, tc)
     by = ky / (tc.cy * d)
     fx0 = _mf(bx, tc.cx, d, tc.ex, kappa)
+    dfx0 = _mf_slope(bx, tc.cx, d, tc.ex, kappa)
     fy0 = -_mf(by, tc.cy, d, tc.ey, alpha)
     # weighting on slips normalised by λ_μ (the pure-slip peaks sit at slips ∝ λ_μ)
     kn = kappa / mu
     an = alpha / mu
-    bxa = tc.rbx1 * math.cos(math.atan(tc.rbx2 * kn))
-    gxa = max(0.0, math.cos(tc.rcx1 * math.atan(bxa * an)))
+    u = tc.rbx2 * kn
+    bxa = tc.rbx1 * math.cos(math.atan(u))
+    dbxa = -tc.rbx1 * math.sin(math.atan(u)) * (tc.rbx2 / mu) / (1.0 + u * u)
+    psi = tc.rcx1 * math.atan(bxa * an)
+    gxa = math.cos(psi)
+    dgxa = -math.sin(psi) * tc.rcx1 * an * dbxa / (1.0 + (bxa * an) ** 2)
+    if gxa < 0.0:
+        gxa, dgxa = 0.0, 0.0
     byk = tc.rby1 * math.cos(math.atan(tc.rby2 * an))
-    gyk = max(0.0, math.cos(tc.rcy1 * math.atan(byk * kn)))
+    chi = tc.rcy1 * math.atan(byk * kn)
+    gyk = math.cos(chi)
+    dgyk = -math.sin(chi) * tc.rcy1 * (byk / mu) / (1.0 + (byk * kn) ** 2)
+    if gyk < 0.0:
+        gyk, dgyk = 0.0, 0.0
     fx = fx0 * gxa
     fy = fy0 * gyk
+    dfx = dfx0 * gxa + fx0 * dgxa
     # the example tyre's weighting overshoots the friction circle by up to 6.3 %: cap at D
     f = math.hypot(fx, fy)
-    scale = 1.0
     if f > d:
-        scale = d / f
-        fx *= scale
-        fy *= scale
-    return fx, fy, kx * gxa * scale
+        dfy = fy0 * dgyk
+        dfx = d * fy * (fy * dfx - fx * dfy) / (f * f * f)
+        fx *= d / f
+        fy *= d / f
+    return fx, fy, dfx
 
 
 def axle_cornering_stiffness(p: TireParams, static_wheel_load_n: float) -> float:

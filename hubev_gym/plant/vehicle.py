@@ -1,31 +1,45 @@
 """Full-vehicle plant: planar body + four wheel-spin DOF + four motors, in compiled sub-steps.
 
-State (``Plant.state``, float64[16], see ``S_*``): body-frame v_x, v_y [m/s], yaw rate r [rad/s],
+State (``Plant.state``, float64[20], see ``S_*``): body-frame v_x, v_y [m/s], yaw rate r [rad/s],
 global X, Y [m], heading ψ [rad], wheel speeds ω_fl..ω_rr [rad/s], motor shaft torques T_fl..T_rr
-[N·m], filtered body accelerations a_x, a_y [m/s²] (the quasi-static load transfer reads them).
+[N·m], filtered body accelerations a_x, a_y [m/s²] (the quasi-static load transfer reads them),
+motor state per wheel (1 energised, 0 switched off).
 
 One sub-step of ``dt`` (1 ms by default):
 
 1. vertical loads: static + longitudinal transfer ∓ m a_x h_g / (2L) + lateral transfer per axle
    ∓ m a_y h_g s_axle / c (s_axle: roll-stiffness share), never negative;
 2. wheel-centre velocities, front wheels rotated by δ_f; slip ratio and slip angle (finite at
-   standstill, :mod:`hubev_gym.plant.tire`); combined-slip Magic-Formula forces, μ per wheel;
-3. motor: command clipped to the Eq. 10 envelope, first-order lag (exact discretisation), inverter
-   off below the threshold in ``de-energised`` mode;
-4. wheel spin, linearly implicit in ω (stable for the stiff tyre-wheel mode at any speed):
-   ω⁺ = ω + dt·f(ω) / (1 + dt R² K_x / (J d)), with d the slip denominator; the longitudinal force
-   actually transmitted is the one that closes the wheel balance, J(ω⁺ − ω)/dt = T − R F_x − M_rr,
-   and the body receives that same force (so energy is conserved by the discrete scheme);
-5. body: m(v̇_x − r v_y) = ΣF_x − F_drag, m(v̇_y + r v_x) = ΣF_y, I_z ṙ = M_z, split into the
+   standstill, :mod:`hubev_gym.plant.tire`); combined-slip Magic-Formula forces F_x(κ, α),
+   F_y(κ, α), the local slope ∂F_x/∂κ and the friction limit D = μ_0(F_z) λ_μ F_z per wheel;
+3. motor (:mod:`hubev_gym.plant.motor`): command clipped to the Eq. 10 envelope, first-order lag
+   (exact discretisation), switched off below the threshold where the idle model allows it; an
+   off motor's shaft torque is its drag, −T_drag(ω);
+4. wheel spin, linearly implicit in ω at the tyre's operating point (stable for the stiff
+   tyre–wheel mode at any speed): the tyre force is linearised as F_x + k (ω⁺ − ω) with
+   k = max(∂F_x/∂κ · ∂κ/∂ω, 0) — the local slope, never negative — so
+   ω⁺ = ω + dt (T − R F_x − M_rr) / (J + dt R k);
+5. the force handed to the body, F = F_x + k (ω⁺ − ω), is then held to what the tyre can give:
+   |F| ≤ √(D² − F_y²) (the friction circle after the lateral force), and each force component
+   lies between 0 and the value that stops the sliding it opposes at the sub-step's midpoint
+   (F_x against R ω_mid − v_x,w,mid, F_y against v_y,w,mid: tyre slip work ≥ 0, the second law);
+   the torque the tyre cannot take goes into the wheel: ω⁺ = ω + dt (T − R F − M_rr) / J, so the
+   wheel balance closes exactly with the force the body receives;
+6. body: m(v̇_x − r v_y) = ΣF_x − F_drag, m(v̇_y + r v_x) = ΣF_y, I_z ṙ = M_z, split into the
    force kick v + dt·a and the exact rotation of the body-frame velocity by −r dt (the Coriolis
    terms; a rotation does no work); then X, Y, ψ from the new velocities (semi-implicit Euler).
 
-With the implicit wheel force closing the wheel balance and the rotation-split body update, the
-discrete scheme conserves energy exactly: battery = ΔKE + drag + rolling + slip work + loss to
-round-off (tests check 1e-9).
+The midpoint velocities of step 5 depend on all four wheels' forces through the body; they are
+refined by up to ``N_SECOND_LAW_PASSES`` passes, each of which only moves forces towards zero.
 
-Energy (``Plant.energy``, J): per wheel mechanical work ∫Tω, motor loss ∫P_loss (map), battery
-∫(Tω + P_loss); tyre slip work ∫Σ(R ω F_x − F·v_contact), aerodynamic and rolling-resistance work.
+With the wheel balance closed by the body's force and the rotation-split body update, the
+discrete scheme conserves energy exactly: battery = ΔKE + drag + rolling + slip work + motor loss
++ idle drag to round-off (tests check 1e-9).
+
+Energy (``Plant.energy``, J): per wheel mechanical work ∫Tω (negative for an off motor's drag),
+energised motor loss ∫P_loss (map), battery ∫(Tω + P_loss) of energised motors, idle drag
+∫T_drag ω of off motors; tyre slip work ∫Σ(R ω F_x − F·v_contact), aerodynamic and
+rolling-resistance work.
 """
 
 from __future__ import annotations
@@ -38,8 +52,23 @@ import numpy as np
 
 from hubev_gym._numba import compiled_entry
 from hubev_gym.params import GRAVITY_MPS2, MU_MAX, VehicleParams
-from hubev_gym.plant.motor import MotorModel, map_loss_w, torque_limit_nm
-from hubev_gym.plant.tire import TireConstants, slip_angle, slip_ratio, tire_constants, tire_forces
+from hubev_gym.plant.motor import (
+    DRAG_SMOOTHING_RADPS,
+    MotorModel,
+    can_switch_off,
+    idle_code,
+    map_loss_w,
+    off_drag_torque_nm,
+    torque_limit_nm,
+)
+from hubev_gym.plant.tire import (
+    TireConstants,
+    peak_friction,
+    slip_angle,
+    slip_ratio,
+    tire_constants,
+    tire_forces,
+)
 
 WHEELS = ("fl", "fr", "rl", "rr")
 WHEEL_SIDE = (1.0, -1.0, 1.0, -1.0)  # +1 left (y > 0), −1 right, wheel order fl, fr, rl, rr
@@ -47,22 +76,29 @@ WHEEL_SIDE = (1.0, -1.0, 1.0, -1.0)  # +1 left (y > 0), −1 right, wheel order 
 # state indices
 S_VX, S_VY, S_R, S_X, S_Y, S_PSI = 0, 1, 2, 3, 4, 5
 S_OMEGA = 6  # .. 9
-S_TORQUE = 10  # .. 13
+S_TORQUE = 10  # .. 13 shaft torque (an off motor's: its drag)
 S_AX, S_AY = 14, 15
-N_STATE = 16
+S_ON = 16  # .. 19 1.0 energised, 0.0 switched off
+N_STATE = 20
 
 # energy accumulator indices (J)
 E_MECH = 0  # .. 3  ∫ T ω dt per wheel
-E_LOSS = 4  # .. 7  ∫ P_loss dt per wheel
-E_BATT = 8  # .. 11 ∫ (T ω + P_loss) dt per wheel
+E_LOSS = 4  # .. 7  ∫ P_loss dt per wheel, energised motors (battery-paid)
+E_BATT = 8  # .. 11 ∫ (T ω + P_loss) dt per wheel, energised motors
 E_SLIP, E_DRAG, E_ROLL = 12, 13, 14
-N_ENERGY = 15
+E_IDLE = 15  # .. 18 ∫ T_drag ω dt per wheel, off motors (paid by the vehicle's kinetic energy)
+N_ENERGY = 19
 
 # per-wheel outputs of the last sub-step, rows of ``Plant.wheel``
-W_FZ, W_KAPPA, W_ALPHA, W_FX, W_FY, W_TLIM, W_PLOSS = range(7)
-N_WHEEL_OUT = 7
+W_FZ, W_KAPPA, W_ALPHA, W_FX, W_FY, W_TLIM, W_PLOSS, W_DMAX, W_PSLIP, W_PIDLE, W_IDLE_LOSS = range(11)
+N_WHEEL_OUT = 11
+# W_FX, W_FY: the forces the body received; W_DMAX the tyre's friction limit D; W_PSLIP tyre slip
+# power; W_PLOSS energised loss power; W_PIDLE an off motor's drag power; W_IDLE_LOSS the power a
+# zero command would cost at this speed (drag if the motor may switch off, else no-load loss)
 # body outputs of the last sub-step
 B_AX, B_AY, B_BETA_DOT, B_RDOT = range(4)
+
+N_SECOND_LAW_PASSES = 4
 
 
 class PlantConstants(NamedTuple):
@@ -87,8 +123,13 @@ class PlantConstants(NamedTuple):
     w_max: float
     w_taper: float
     tau_motor: float
-    deenergise: bool
+    idle: int        # idle-loss model code, hubev_gym.plant.motor.IDLE_*
     t_off: float
+    w_emf: float     # pm: no switch-off above this wheel speed [rad/s]
+    k_fric: float    # motor bearing friction [W/(rad/s)]
+    k_wind: float    # windage [W/(rad/s)³]
+    p_fe_max: float  # iron loss at top speed [W]
+    fe_exp: float    # iron-loss speed exponent
     fz_front: float  # static load per front wheel [N]
     fz_rear: float   # static load per rear wheel [N]
 
@@ -102,7 +143,9 @@ def plant_constants(v: VehicleParams) -> PlantConstants:
         r.drag_factor_kgpm,
         r.rolling_resistance_coeff, GRAVITY_MPS2, mo.peak_torque_nm, mo.max_power_w,
         mo.rated_speed_radps, mo.max_speed_radps, mo.overspeed_taper_radps,
-        mo.torque_time_constant_s, mo.idle_loss == "de-energised", mo.off_torque_threshold_nm,
+        mo.torque_time_constant_s, idle_code(mo), mo.off_torque_threshold_nm,
+        mo.back_emf_limit_speed_radps, mo.friction_loss_w_per_radps, mo.windage_loss_w_per_radps3,
+        mo.iron_loss_w_at_max_speed, mo.iron_loss_speed_exponent,
         c.static_wheel_loads_n[0], c.static_wheel_loads_n[2])
 
 
@@ -123,6 +166,92 @@ def wheel_loads(ax: float, ay: float, pc: PlantConstants, out: np.ndarray) -> No
     out[3] = max(0.0, rear + dlong + dlat_r)
 
 
+@numba.njit(cache=True, inline="always")
+def _motor(cmd: float, t_prev: float, on_prev: float, w: float, tlim: float, alpha_lag: float,
+           pc: PlantConstants) -> tuple[float, bool]:
+    """(shaft torque [N·m], energised) after one sub-step; see the module docstring, step 3."""
+    may_off = can_switch_off(w, pc.idle, pc.w_emf)
+    # a command below the threshold asks the inverter to switch off: the torque decays
+    # through the lag and the inverter stops once it is below the threshold too
+    if may_off and abs(cmd) < pc.t_off:
+        cmd = 0.0
+    target = min(max(cmd, -tlim), tlim)
+    t_em = t_prev if on_prev > 0.5 else 0.0  # an inverter switching on starts from zero current
+    t_em += alpha_lag * (target - t_em)
+    t_em = min(max(t_em, -tlim), tlim)
+    if may_off and cmd == 0.0 and abs(t_em) < pc.t_off:
+        return -off_drag_torque_nm(w, pc.idle, pc.k_fric, pc.k_wind, pc.p_fe_max, pc.fe_exp,
+                                   pc.w_max), False
+    return t_em, True
+
+
+@numba.njit(cache=True, inline="always")
+def _slip_rate(omega_r: float, vxw: float, radius: float, eps_v: float) -> float:
+    """∂κ/∂ω of :func:`~hubev_gym.plant.tire.slip_ratio` [1/(rad/s)], ≥ 0 while ω and v_x,w do
+    not point opposite ways."""
+    if abs(omega_r) >= abs(vxw) and abs(omega_r) >= eps_v:
+        return radius * vxw * math.copysign(1.0, omega_r) / (omega_r * omega_r)
+    return radius / max(abs(vxw), eps_v)
+
+
+@numba.njit(cache=True, inline="always")
+def _between_zero_and(f: float, f_stop: float) -> float:
+    """``f`` clipped to the interval between 0 and ``f_stop``."""
+    return min(max(f, min(0.0, f_stop)), max(0.0, f_stop))
+
+
+@numba.njit(cache=True)
+def _body_accel(fxw: np.ndarray, fyw: np.ndarray, cs: np.ndarray, sn: np.ndarray, xs: np.ndarray,
+                ys: np.ndarray, f_drag: float, pc: PlantConstants) -> tuple[float, float, float]:
+    """(a_x, a_y, ṙ) of the body from wheel-frame forces (kick accelerations, body frame)."""
+    sum_fx = -f_drag
+    sum_fy = 0.0
+    mz = 0.0
+    for i in range(4):
+        fxb = cs[i] * fxw[i] - sn[i] * fyw[i]
+        fyb = sn[i] * fxw[i] + cs[i] * fyw[i]
+        sum_fx += fxb
+        sum_fy += fyb
+        mz += xs[i] * fyb - ys[i] * fxb
+    return sum_fx / pc.m, sum_fy / pc.m, mz / pc.iz
+
+
+@numba.njit(cache=True)
+def _hold_to_second_law(fxw: np.ndarray, fyw: np.ndarray, free_rim: np.ndarray, cs: np.ndarray,
+                        sn: np.ndarray, xs: np.ndarray, ys: np.ndarray, vx: float, vy: float,
+                        r: float, f_drag: float, dt: float, pc: PlantConstants) -> None:
+    """Step 5's sign rule: move each force component towards zero until it no longer drives the
+    sliding it should oppose at the sub-step's midpoint (in place). ``free_rim`` is the midpoint
+    rim speed R ω_mid the wheel would have with no tyre force."""
+    half = 0.5 * dt
+    r2_j = pc.radius * pc.radius / pc.j_wheel
+    for _ in range(N_SECOND_LAW_PASSES):
+        ax, ay, rdot = _body_accel(fxw, fyw, cs, sn, xs, ys, f_drag, pc)
+        vxm, vym, rm = vx + half * ax, vy + half * ay, r + half * rdot
+        moved = False
+        for i in range(4):
+            vxb = vxm - rm * ys[i]
+            vyb = vym + rm * xs[i]
+            v_long = cs[i] * vxb + sn[i] * vyb
+            v_lat = -sn[i] * vxb + cs[i] * vyb
+            # the body's mobility at the contact along each wheel axis [1/kg]
+            lever_x = xs[i] * sn[i] - ys[i] * cs[i]
+            lever_y = xs[i] * cs[i] + ys[i] * sn[i]
+            mob_x = 1.0 / pc.m + lever_x * lever_x / pc.iz
+            mob_y = 1.0 / pc.m + lever_y * lever_y / pc.iz
+            # longitudinal: slip velocity R ω_mid − v_mid, affine and falling in F_x
+            s_at_zero = free_rim[i] - v_long + half * mob_x * fxw[i]
+            f = _between_zero_and(fxw[i], s_at_zero / (half * (r2_j + mob_x)))
+            # lateral: the sliding velocity v_y,mid, affine and rising in F_y
+            g = _between_zero_and(fyw[i], fyw[i] - v_lat / (half * mob_y))
+            if f != fxw[i] or g != fyw[i]:
+                moved = True
+            fxw[i] = f
+            fyw[i] = g
+        if not moved:
+            return
+
+
 @numba.njit(cache=True)
 def advance(x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, body: np.ndarray,
             t_cmd: np.ndarray, delta: float, mu: np.ndarray, n_sub: int, dt: float,
@@ -131,82 +260,57 @@ def advance(x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, body: np.ndarr
     """Advance the plant ``n_sub`` sub-steps of ``dt`` with wheel torque commands ``t_cmd`` [N·m],
     road-wheel steer angle ``delta`` [rad] (front wheels) and road friction ``mu`` per wheel."""
     fz = np.empty(4)
-    xs = (pc.a, pc.a, -pc.b, -pc.b)
-    ys = (WHEEL_SIDE[0] * pc.half_track, WHEEL_SIDE[1] * pc.half_track,
-          WHEEL_SIDE[2] * pc.half_track, WHEEL_SIDE[3] * pc.half_track)
+    fxw = np.empty(4)
+    fyw = np.empty(4)
+    free_rim = np.empty(4)
+    w_start = np.empty(4)
+    m_roll = np.empty(4)
+    torque = np.empty(4)
+    on = np.empty(4, dtype=np.bool_)
+    xs = np.array([pc.a, pc.a, -pc.b, -pc.b])
+    ys = np.array([WHEEL_SIDE[0] * pc.half_track, WHEEL_SIDE[1] * pc.half_track,
+                   WHEEL_SIDE[2] * pc.half_track, WHEEL_SIDE[3] * pc.half_track])
     cd = math.cos(delta)
     sd = math.sin(delta)
+    cs = np.array([cd, cd, 1.0, 1.0])
+    sn = np.array([sd, sd, 0.0, 0.0])
     alpha_lag = 1.0 - math.exp(-dt / pc.tau_motor)
     alpha_load = 1.0 - math.exp(-dt / pc.tau_load)
     R = pc.radius
+    J = pc.j_wheel
     for _ in range(n_sub):
         vx, vy, r = x[S_VX], x[S_VY], x[S_R]
         wheel_loads(x[S_AX], x[S_AY], pc, fz)
-        sum_fx = 0.0
-        sum_fy = 0.0
-        mz = 0.0
-        p_wheel_force = 0.0
         for i in range(4):
-            c_i = cd if i < 2 else 1.0
-            s_i = sd if i < 2 else 0.0
             # wheel-centre velocity, body then wheel frame
             vxb = vx - r * ys[i]
             vyb = vy + r * xs[i]
-            vxw = c_i * vxb + s_i * vyb
-            vyw = -s_i * vxb + c_i * vyb
+            vxw = cs[i] * vxb + sn[i] * vyb
+            vyw = -sn[i] * vxb + cs[i] * vyb
             w0 = x[S_OMEGA + i]
-            # motor: envelope, inverter state, lag
             tlim = torque_limit_nm(w0, pc.t_peak, pc.p_max, pc.w_rated, pc.w_max, pc.w_taper)
-            # a command below the threshold asks the inverter to switch off: the torque decays
-            # through the lag and the inverter stops once it is below the threshold too
-            cmd = t_cmd[i]
-            if pc.deenergise and abs(cmd) < pc.t_off:
-                cmd = 0.0
-            target = min(max(cmd, -tlim), tlim)
-            torque = x[S_TORQUE + i] + alpha_lag * (target - x[S_TORQUE + i])
-            torque = min(max(torque, -tlim), tlim)
-            off = pc.deenergise and cmd == 0.0 and abs(torque) < pc.t_off
-            if off:
-                torque = 0.0
-            x[S_TORQUE + i] = torque
-            # tyre at the start of the step
+            torque[i], on[i] = _motor(t_cmd[i], x[S_TORQUE + i], x[S_ON + i], w0, tlim, alpha_lag, pc)
+            # tyre at the start of the step, linearised in ω at its operating point
             kappa = slip_ratio(R * w0, vxw, tc.eps_v)
             alpha = slip_angle(vxw, vyw, tc.eps_v)
-            fxw, fyw, kx = tire_forces(kappa, alpha, fz[i], mu[i], tc)
-            m_roll = pc.f_roll * fz[i] * R * math.tanh(w0 / 0.5)
-            # linearly implicit wheel update
-            denom = max(abs(R * w0), abs(vxw), tc.eps_v)
-            stiff = R * R * kx / denom
-            f = torque - R * fxw - m_roll
-            w1 = w0 + dt * f / (pc.j_wheel + dt * stiff)
-            fx_eff = (torque - m_roll - pc.j_wheel * (w1 - w0) / dt) / R
-            x[S_OMEGA + i] = w1
-            w_mid = 0.5 * (w0 + w1)
-            # body-frame force and moment
-            fxb = c_i * fx_eff - s_i * fyw
-            fyb = s_i * fx_eff + c_i * fyw
-            sum_fx += fxb
-            sum_fy += fyb
-            mz += xs[i] * fyb - ys[i] * fxb
-            p_wheel_force += R * w_mid * fx_eff
-            # motor energy
-            ploss = 0.0 if off else map_loss_w(torque, w_mid, mt0, mdt, mw0, mdw, mloss)
-            pmech = torque * w_mid
-            energy[E_MECH + i] += pmech * dt
-            energy[E_LOSS + i] += ploss * dt
-            energy[E_BATT + i] += (pmech + ploss) * dt
-            energy[E_ROLL] += m_roll * w_mid * dt
+            fx0, fy, slope = tire_forces(kappa, alpha, fz[i], mu[i], tc)
+            d_max = peak_friction(fz[i], mu[i], tc) * fz[i] if fz[i] > 1.0 else 0.0
+            m_roll[i] = pc.f_roll * fz[i] * R * math.tanh(w0 / DRAG_SMOOTHING_RADPS)
+            k = max(slope * _slip_rate(R * w0, vxw, R, tc.eps_v), 0.0)
+            dw = dt * (torque[i] - R * fx0 - m_roll[i]) / (J + dt * R * k)
+            f_cap = math.sqrt(max(d_max * d_max - fy * fy, 0.0))
+            fxw[i] = min(max(fx0 + k * dw, -f_cap), f_cap)
+            fyw[i] = fy
+            w_start[i] = w0
+            free_rim[i] = R * (w0 + 0.5 * dt * (torque[i] - m_roll[i]) / J)
             wheel[W_FZ, i] = fz[i]
             wheel[W_KAPPA, i] = kappa
             wheel[W_ALPHA, i] = alpha
-            wheel[W_FX, i] = fx_eff
-            wheel[W_FY, i] = fyw
             wheel[W_TLIM, i] = tlim
-            wheel[W_PLOSS, i] = ploss
+            wheel[W_DMAX, i] = d_max
         f_drag = pc.drag_k * vx * abs(vx)
-        ax = (sum_fx - f_drag) / pc.m
-        ay = sum_fy / pc.m
-        rdot = mz / pc.iz
+        _hold_to_second_law(fxw, fyw, free_rim, cs, sn, xs, ys, vx, vy, r, f_drag, dt, pc)
+        ax, ay, rdot = _body_accel(fxw, fyw, cs, sn, xs, ys, f_drag, pc)
         # force kick, then the body-frame velocity turns exactly by −r dt (the frame rotates):
         # the rotation does no work, so ΔKE = dt (v + dt a/2)·F exactly
         ux = vx + dt * ax
@@ -217,7 +321,38 @@ def advance(x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, body: np.ndarr
         vy1 = -sr * ux + cr * uy
         r1 = r + dt * rdot
         vxm, vym, rm = vx + 0.5 * dt * ax, vy + 0.5 * dt * ay, 0.5 * (r + r1)
-        energy[E_SLIP] += (p_wheel_force - (sum_fx * vxm + sum_fy * vym + mz * rm)) * dt
+        for i in range(4):
+            w0 = w_start[i]
+            w1 = w0 + dt * (torque[i] - R * fxw[i] - m_roll[i]) / J
+            x[S_OMEGA + i] = w1
+            x[S_TORQUE + i] = torque[i]
+            x[S_ON + i] = 1.0 if on[i] else 0.0
+            w_mid = 0.5 * (w0 + w1)
+            v_long = cs[i] * (vxm - rm * ys[i]) + sn[i] * (vym + rm * xs[i])
+            v_lat = -sn[i] * (vxm - rm * ys[i]) + cs[i] * (vym + rm * xs[i])
+            p_slip = fxw[i] * (R * w_mid - v_long) - fyw[i] * v_lat
+            pmech = torque[i] * w_mid
+            energy[E_MECH + i] += pmech * dt
+            energy[E_SLIP] += p_slip * dt
+            energy[E_ROLL] += m_roll[i] * w_mid * dt
+            if on[i]:
+                ploss = map_loss_w(torque[i], w_mid, mt0, mdt, mw0, mdw, mloss)
+                energy[E_LOSS + i] += ploss * dt
+                energy[E_BATT + i] += (pmech + ploss) * dt
+                wheel[W_PLOSS, i] = ploss
+                wheel[W_PIDLE, i] = 0.0
+            else:
+                energy[E_IDLE + i] -= pmech * dt
+                wheel[W_PLOSS, i] = 0.0
+                wheel[W_PIDLE, i] = -pmech
+            wheel[W_FX, i] = fxw[i]
+            wheel[W_FY, i] = fyw[i]
+            wheel[W_PSLIP, i] = p_slip
+            if can_switch_off(w1, pc.idle, pc.w_emf):
+                wheel[W_IDLE_LOSS, i] = w1 * off_drag_torque_nm(w1, pc.idle, pc.k_fric, pc.k_wind,
+                                                                pc.p_fe_max, pc.fe_exp, pc.w_max)
+            else:
+                wheel[W_IDLE_LOSS, i] = map_loss_w(0.0, w1, mt0, mdt, mw0, mdw, mloss)
         energy[E_DRAG] += f_drag * vxm * dt
         x[S_VX], x[S_VY], x[S_R] = vx1, vy1, r1
         psi = x[S_PSI]
@@ -290,7 +425,8 @@ class Plant:
 
     def reset(self, speed_mps: float, x_m: float = 0.0, y_m: float = 0.0, heading_rad: float = 0.0,
               yaw_rate_radps: float = 0.0, lateral_speed_mps: float = 0.0) -> None:
-        """Free rolling at ``speed_mps`` (wheels at R ω = wheel-centre speed), zero torques."""
+        """Free rolling at ``speed_mps`` (wheels at R ω = wheel-centre speed), motors switched off
+        where the idle model allows it (shaft torque = their drag), else energised at zero torque."""
         values = (speed_mps, x_m, y_m, heading_rad, yaw_rate_radps, lateral_speed_mps)
         if not all(math.isfinite(v) for v in values):
             raise ValueError(f"reset: initial state must be finite, got {values}")
@@ -308,9 +444,14 @@ class Plant:
         self.time_s = 0.0
         wheel_loads(0.0, 0.0, self.pc, self.wheel[W_FZ])
         pc = self.pc
+        omega = s[S_OMEGA:S_OMEGA + 4]
         for i in range(4):
-            self.wheel[W_TLIM, i] = torque_limit_nm(s[S_OMEGA + i], pc.t_peak, pc.p_max, pc.w_rated,
+            self.wheel[W_TLIM, i] = torque_limit_nm(omega[i], pc.t_peak, pc.p_max, pc.w_rated,
                                                     pc.w_max, pc.w_taper)
+        off = self.motor.can_switch_off(omega)
+        s[S_ON:S_ON + 4] = np.where(off, 0.0, 1.0)
+        s[S_TORQUE:S_TORQUE + 4] = -self.motor.off_drag_torque_nm(omega)
+        self.wheel[W_IDLE_LOSS] = self.motor.idle_loss_w(omega)
 
     def step(self, torque_cmd_nm: np.ndarray, delta_rad: float, mu: np.ndarray, n_sub: int) -> None:
         """Advance ``n_sub`` sub-steps with torque commands [N·m], steer angle [rad] and road μ per
