@@ -7,7 +7,10 @@
 * a sweep of scenario 2's acceleration (the paper does not state it; ours is 2.9 m/s²), showing
   where each scheme of scenario 2 completes;
 * an ablation on scenario 2: the reference without anti-slip, with μ̂ overestimated twofold, and
-  with the paper's anti-slip target s_opt = 0.1.
+  with the paper's anti-slip target s_opt = 0.1;
+* scenario 1 under every motor idle-loss model (``ideal-off``, the paper's reading and the
+  scenarios' default, ``induction``, ``pm``, ``spinning``): the saving in motor loss (idle drag
+  included) and in battery energy, i.e. which motor technology the paper's 42 % holds for.
 
 Runs are driven to the end of the manoeuvre or to spin-out (``end_on_boundary=False``: leaving the
 lane is counted, not an end), so the figures show the whole failure. Writes ``DIR/paper.md`` and
@@ -27,6 +30,7 @@ from typing import Any
 from tqdm import tqdm
 
 from hubev_gym.evaluation import evaluate
+from hubev_gym.params import IDLE_LOSS_MODELS
 from hubev_gym.simulation import write_columns_csv
 
 SCENARIOS = {
@@ -61,6 +65,7 @@ PAPER = {
     },
 }
 COLUMNS = (("termination_reason", "result"), ("energy_loss_kj", "motor loss kJ"),
+           ("idle_drag_kj", "of it idle drag kJ"), ("battery_energy_kj", "battery kJ"),
            ("max_abs_yaw_rate_error", "max \\|γ−γ_d\\| rad/s"), ("max_abs_sideslip_deg", "max \\|β\\| °"),
            ("max_slip_ratio", "max slip"), ("max_lateral_deviation_m", "max lat. dev. m"),
            ("boundary_violations", "lane violations"), ("controller_ms_per_step", "ctrl ms/step"))
@@ -106,6 +111,29 @@ def ablation(progress: bool = False) -> list[dict]:
     return rows
 
 
+IDLE_METRICS = ("termination_reason", "energy_loss_kj", "idle_drag_kj", "battery_energy_kj",
+                "battery_wh_per_km", "tyre_slip_work_kj", "max_abs_yaw_rate_error")
+
+
+def idle_model_table(progress: bool = False) -> list[dict]:
+    """Scenario 1's three policies under every idle-loss model: their metrics and the reference's
+    saving against each, in motor loss (idle drag included) and in battery energy."""
+    env_id, policies = SCENARIOS["scenario1"]
+    rows = []
+    for idle in tqdm(IDLE_LOSS_MODELS, desc="idle-loss models", disable=not progress, leave=False):
+        runs = {}
+        for policy in policies:
+            _, eps = evaluate(env_id, policy, env_kwargs={**PAPER_ENV_KWARGS, "idle_loss": idle},
+                              record=False)
+            runs[policy] = {k: eps[0].metrics[k] for k in IDLE_METRICS}
+        ref = runs["reference"]
+        saving = {other: {"motor_loss": 1.0 - ref["energy_loss_kj"] / runs[other]["energy_loss_kj"],
+                          "battery": 1.0 - ref["battery_energy_kj"] / runs[other]["battery_energy_kj"]}
+                  for other in ("uniform", "stability_only")}
+        rows.append({"idle_loss": idle, "runs": runs, "saving": saving})
+    return rows
+
+
 def check_claims(results: dict[str, dict[str, Any]]) -> list[dict]:
     """The issue's statement of what should come out, checked on ``results`` (metrics only)."""
     s1 = {p: m for p, (m, _) in results["scenario1"].items()}
@@ -118,7 +146,7 @@ def check_claims(results: dict[str, dict[str, Any]]) -> list[dict]:
 
     for other in ("uniform", "stability_only"):
         saving = 1.0 - ref1["energy_loss_kj"] / s1[other]["energy_loss_kj"]
-        claim(f"S1: reference saves >= 30 % motor energy against {other}", saving >= 0.30,
+        claim(f"S1 (ideal-off): reference saves >= 30 % motor energy against {other}", saving >= 0.30,
               f"{saving:.1%} ({ref1['energy_loss_kj']:.2f} vs {s1[other]['energy_loss_kj']:.2f} kJ)")
         ratio = ref1["max_abs_yaw_rate_error"] / s1[other]["max_abs_yaw_rate_error"]
         claim(f"S1: reference yaw tracking within 10 % of {other}", ratio <= 1.10,
@@ -152,7 +180,28 @@ def _fmt(value: Any) -> str:
     return str(value)
 
 
-def markdown(results: dict, claims: list[dict], sweep: list[dict], ablation_rows: list[dict] = ()) -> str:
+def idle_markdown(rows: list[dict]) -> list[str]:
+    """The scenario-1-by-idle-model table (Markdown lines)."""
+    lines = ["", "## Scenario 1 under every motor idle-loss model", "",
+             "Motor loss includes the idle drag of switched-off motors; savings are the reference's "
+             "against each baseline.", "",
+             "| idle model | uniform: loss / battery kJ | stability_only: loss / battery kJ | "
+             "reference: loss (idle drag) / battery kJ | saving vs uniform: loss / battery | "
+             "saving vs stability_only: loss / battery |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        u, s, ref = (r["runs"][p] for p in ("uniform", "stability_only", "reference"))
+        su, ss = r["saving"]["uniform"], r["saving"]["stability_only"]
+        lines.append(
+            f"| {r['idle_loss']} | {u['energy_loss_kj']:.2f} / {u['battery_energy_kj']:.1f} | "
+            f"{s['energy_loss_kj']:.2f} / {s['battery_energy_kj']:.1f} | {ref['energy_loss_kj']:.2f} "
+            f"({ref['idle_drag_kj']:.2f}) / {ref['battery_energy_kj']:.1f} | "
+            f"{su['motor_loss']:.1%} / {su['battery']:.1%} | {ss['motor_loss']:.1%} / {ss['battery']:.1%} |")
+    return lines
+
+
+def markdown(results: dict, claims: list[dict], sweep: list[dict], ablation_rows: list[dict] = (),
+             idle_rows: list[dict] = ()) -> str:
     lines = ["# The paper's experiments, reproduced", ""]
     for scenario, runs in results.items():
         env_id = SCENARIOS[scenario][0]
@@ -179,11 +228,14 @@ def markdown(results: dict, claims: list[dict], sweep: list[dict], ablation_rows
         lines += [f"| {r['case']} | {r['termination_reason']} | {r['max_slip_ratio']:.3f} | "
                   f"{r['max_abs_sideslip_deg']:.2f} | {r['max_abs_yaw_rate_error']:.4f} |"
                   for r in ablation_rows]
+    if idle_rows:
+        lines += idle_markdown(idle_rows)
     return "\n".join(lines) + "\n"
 
 
 def write_outputs(results: dict, claims: list[dict], sweep: list[dict], out: Path,
-                  figures: bool = True, ablation_rows: list[dict] = ()) -> list[Path]:
+                  figures: bool = True, ablation_rows: list[dict] = (),
+                  idle_rows: list[dict] = ()) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     written = []
     for scenario, runs in results.items():
@@ -194,9 +246,10 @@ def write_outputs(results: dict, claims: list[dict], sweep: list[dict], out: Pat
         if figures:
             written += _figures(scenario, runs, d)
     doc = {"results": {s: {p: m for p, (m, _) in r.items()} for s, r in results.items()},
-           "paper": PAPER, "claims": claims, "accel_sweep": sweep, "ablation": list(ablation_rows)}
+           "paper": PAPER, "claims": claims, "accel_sweep": sweep, "ablation": list(ablation_rows),
+           "idle_loss_models": list(idle_rows)}
     (out / "paper.json").write_text(json.dumps(doc, indent=2))
-    (out / "paper.md").write_text(markdown(results, claims, sweep, ablation_rows))
+    (out / "paper.md").write_text(markdown(results, claims, sweep, ablation_rows, idle_rows))
     return written + [out / "paper.json", out / "paper.md"]
 
 
@@ -215,14 +268,17 @@ def main(argv: list[str] | None = None) -> int:
                                              "the paper's numbers, the claim check and the figures.")
     ap.add_argument("--out", type=Path, default=Path("runs/paper"), help="output directory")
     ap.add_argument("--no-figures", action="store_true", help="tables only")
-    ap.add_argument("--no-sweep", action="store_true", help="skip the acceleration sweep and the ablation")
+    ap.add_argument("--no-sweep", action="store_true",
+                    help="skip the acceleration sweep, the ablation and the idle-loss-model table")
     args = ap.parse_args(argv)
     results = run_scenarios(progress=True)
     sweep = [] if args.no_sweep else accel_sweep(progress=True)
     rows = [] if args.no_sweep else ablation(progress=True)
+    idle_rows = [] if args.no_sweep else idle_model_table(progress=True)
     claims = check_claims(results)
-    write_outputs(results, claims, sweep, args.out, figures=not args.no_figures, ablation_rows=rows)
-    print(markdown(results, claims, sweep, rows))
+    write_outputs(results, claims, sweep, args.out, figures=not args.no_figures, ablation_rows=rows,
+                  idle_rows=idle_rows)
+    print(markdown(results, claims, sweep, rows, idle_rows))
     print(f"wrote {args.out / 'paper.md'}, {args.out / 'paper.json'} and the figures under {args.out}")
     return 0
 

@@ -43,6 +43,23 @@ def test_registration_metadata():
     assert env.metadata["render_fps"] > 0
 
 
+def test_idle_loss_model_per_env_id():
+    """The README's first table: the paper's ids run the paper's ideal-off reading, every other
+    id the vehicle's pm motor; ``idle_loss=`` overrides the scenario, an explicit vehicle
+    override wins over both; a bad name is refused naming the choices."""
+    paper = {"HubEV-DLC-HighMu-v0", "HubEV-DLC-LowMu-v0"}
+    for env_id in ENV_SCENARIOS:
+        idle = gym.make(env_id).unwrapped.setup.vehicle.motor.idle_loss
+        assert idle == ("ideal-off" if env_id in paper else "pm"), env_id
+    assert gym.make("HubEV-DLC-HighMu-v0", idle_loss="induction").unwrapped.setup.vehicle.motor.idle_loss \
+        == "induction"
+    explicit = gym.make("HubEV-DLC-HighMu-v0", idle_loss="pm",
+                        vehicle_overrides={"motor": {"idle_loss": "spinning"}})
+    assert explicit.unwrapped.setup.vehicle.motor.idle_loss == "spinning"
+    with pytest.raises(ValueError, match="idle_loss = 'de-energised': must be one of.*now 'ideal-off'"):
+        gym.make("HubEV-DLC-HighMu-v0", idle_loss="de-energised")
+
+
 def test_kwargs_override_and_validate():
     env = gym.make("HubEV-DLC-LowMu-v0", mu=0.3, speed_kmh=50, upper_layer="none", mass_kg=1700.0)
     u = env.unwrapped

@@ -282,3 +282,29 @@ def test_tyre_slope_is_the_derivative_of_the_force(vehicle):
         assert slope == pytest.approx(num, abs=1e-5 * fz)
         negative += slope < 0
     assert negative > 200  # the falling branch is really exercised
+
+
+def test_reference_policy_on_the_mu_drop_stays_within_friction():
+    """The closed-loop case of the issue (the reference on ``HubEV-DLC-MuDrop-v0``, where anti-slip
+    acts after the drop: the old plant handed over 1.06 μ F_z there): at every control step the
+    force each wheel gives the body is within its friction limit."""
+    import gymnasium as gym
+
+    import hubev_gym  # noqa: F401
+    from baselines.policies import make_policy
+
+    env = gym.make("HubEV-DLC-MuDrop-v0")
+    policy = make_policy("reference", env)
+    obs, info = env.reset(seed=0)
+    plant = env.unwrapped.loop.plant
+    tire = env.unwrapped.setup.vehicle.tire
+    worst = 0.0
+    while True:
+        mu = env.unwrapped.loop._mu.copy()  # the road under each wheel during the coming step
+        obs, _, terminated, truncated, info = env.step(policy.act(obs, info))
+        ratio = np.hypot(plant.wheel[W_FX], plant.wheel[W_FY]) / _friction_limit(plant.wheel[W_FZ], mu, tire)
+        worst = max(worst, float(ratio.max()))
+        if terminated or truncated:
+            break
+    assert info["episode_metrics"]["completed"]
+    assert 0.9 < worst <= 1.0 + 1e-9  # the limit is reached (anti-slip territory), never exceeded

@@ -29,9 +29,10 @@ model). The same quantities unnormalised, named and typed are ``info["context"]`
 
 ## Reward
 
-``alive − Σ penalties`` per step (motor loss power, yaw-rate error, sideslip, slip above a
-threshold, allocation residual |B_d u − v_d|), minus a termination penalty on failure; weights
-and references in ``reward`` (:mod:`hubev_gym.envs.reward`). ``info["cost"]`` and
+``alive − Σ penalties`` per step (motor loss power, idle drag of switched-off motors included,
+yaw-rate error, sideslip, slip above a threshold, allocation residual |B_d u − v_d|), minus a
+termination penalty on failure; weights and references in ``reward``
+(:mod:`hubev_gym.envs.reward`). ``info["cost"]`` and
 ``info["costs"]`` (yaw-rate, sideslip and slip bounds) follow Safety-Gymnasium.
 
 ## Starting state
@@ -42,6 +43,15 @@ reset. With ``randomize`` (``True`` or a mapping of ranges; on by default in ``H
 every reset first draws a new scenario — μ, μ̂ error, lane-change offset and side, speeds, mass —
 from :mod:`hubev_gym.envs.randomization` (the draw is ``info["scenario_draw"]``; the drawn values
 replace ``mu``, ``mu_hat_scale``, ``speed_kmh``, ``target_speed_kmh`` and ``mass_kg``).
+
+## Motor idle-loss model
+
+What a motor commanded below 1 N·m costs (``idle_loss``; :mod:`hubev_gym.plant.motor`): the paper's
+ids ``HubEV-DLC-HighMu-v0`` and ``HubEV-DLC-LowMu-v0`` run ``ideal-off`` (the paper's reading of
+Eq. 7, an idealisation: an off motor costs nothing), every other id ``pm`` (the vehicle's
+permanent-magnet hub motor: an off motor drags with its iron, friction and windage losses, and
+cannot be off above its back-EMF limit speed, 72 km/h). ``idle_loss="induction"`` or
+``"spinning"`` select the others.
 
 ## Episode end
 
@@ -79,7 +89,7 @@ from hubev_gym.envs.observations import OBS_CLIP, ObservationBuilder
 from hubev_gym.envs.randomization import Randomization
 from hubev_gym.envs.reward import Reward
 from hubev_gym.maneuvers.speed import SpeedProfile
-from hubev_gym.params import Setup, load_scenario, merge
+from hubev_gym.params import IDLE_LOSS_MODELS, Setup, load_scenario, merge
 from hubev_gym.plant.vehicle import E_IDLE, E_LOSS, W_KAPPA
 from hubev_gym.simulation import UPPER_LAYERS, AllocationContext, ClosedLoop
 
@@ -136,6 +146,9 @@ class HubEVEnv(gym.Env):
                              f"got {render_mode!r}")
         if cfg["upper_layer"] not in UPPER_LAYERS:
             raise ValueError(f"upper_layer must be one of {UPPER_LAYERS}, got {cfg['upper_layer']!r}")
+        if cfg["idle_loss"] is not None and cfg["idle_loss"] not in IDLE_LOSS_MODELS:
+            hint = " ('de-energised' is now 'ideal-off')" if cfg["idle_loss"] == "de-energised" else ""
+            raise ValueError(f"idle_loss = {cfg['idle_loss']!r}: must be one of {IDLE_LOSS_MODELS}{hint}")
         if cfg["action_mode"] not in ACTION_MODES:
             raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {cfg['action_mode']!r}")
         for key in ("residual_range", "nullspace_range"):

@@ -6,7 +6,8 @@ Reward per control step::
         − w_slip min(Σ_i max(κ_i − κ_th, 0) / κ_ref, c) − w_res min(|r_F| / F_ref + |r_M| / M_ref, c)
 
 and ``− termination_penalty`` once when the episode ends by spin-out, road or lane departure.
-P_loss is the motors' true loss power over the step (from the map, not the linearised g_i),
+P_loss is the motors' true loss power over the step: the energised motors' loss from the map (not
+the linearised g_i) plus the idle drag power of switched-off motors (0 under ``ideal-off``),
 e_γ = γ − γ_d, κ_i the wheels' slip ratios, r = B_d u − v_d the allocation residual of the
 commanded torques; c = ``term_cap`` bounds each term so one bad step cannot dominate a return.
 The ``alive`` bonus makes a step worth more than nothing, so ending an episode early never pays.
