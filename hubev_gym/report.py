@@ -30,9 +30,12 @@ from hubev_gym.simulation import write_columns_csv
 
 
 def scenario_figures(env_id: str, runs: Mapping[str, Mapping[str, np.ndarray]], out: str | Path, *,
-                     seed: int = 0, env_kwargs: dict | None = None, title: str | None = None) -> list[Path]:
+                     seed: int = 0, env_kwargs: dict | None = None, title: str | None = None,
+                     outcomes: Mapping[str, str] | None = None) -> list[Path]:
     """The seven PNGs for ``runs`` (label → history) on ``env_id`` reset with ``seed``: the path,
-    corridor and the Eq. 49 region at the road's μ (δ_f = 0) come from that env."""
+    corridor and the Eq. 49 region at the road's μ (δ_f = 0) come from that env. ``outcomes``
+    (label → termination reason) names why a run stopped early in the figures; without it a run
+    that ends short of the path's end is marked "stopped at <t> s" with no reason."""
     from hubev_gym.figures import paper_figures
 
     env = gym.make(env_id, **(env_kwargs or {}))
@@ -40,7 +43,8 @@ def scenario_figures(env_id: str, runs: Mapping[str, Mapping[str, np.ndarray]], 
     base = env.unwrapped
     region = phase_region(base.setup.controller.phase_plane, base.setup.scenario.road.mu)
     paths = paper_figures(runs, out, path=base.loop.path, corridor=base.loop.path.corridor,
-                          phase_region=region, title=title or f"{env_id} ({base.setup.scenario.name})")
+                          phase_region=region, title=title or f"{env_id} ({base.setup.scenario.name})",
+                          outcomes=outcomes)
     env.close()
     return paths
 
@@ -53,7 +57,7 @@ def report(env_id: str, policies: list[str], out: str | Path, seed: int = 0,
     if env_id not in gym.registry:
         raise ValueError(f"unknown env id {env_id!r}")
     out = Path(out)
-    runs, metrics = {}, {}
+    runs, metrics, outcomes = {}, {}, {}
     for policy in policies:
         _, episodes = evaluate(env_id, policy, 1, seed, env_kwargs, record=True)
         label = policy_label(policy).replace("_", "-")
@@ -61,7 +65,8 @@ def report(env_id: str, policies: list[str], out: str | Path, seed: int = 0,
             raise ValueError(f"two policies share the label {label!r}: give distinct names or paths")
         runs[label] = episodes[0].history
         metrics[label] = {k: v for k, v in episodes[0].as_dict().items()}
-    paths = scenario_figures(env_id, runs, out, seed=seed, env_kwargs=env_kwargs)
+        outcomes[label] = episodes[0].metrics["termination_reason"]
+    paths = scenario_figures(env_id, runs, out, seed=seed, env_kwargs=env_kwargs, outcomes=outcomes)
     (out / "metrics.json").write_text(json.dumps({"env_id": env_id, "seed": seed, "metrics": metrics},
                                                  indent=2, default=float))
     for label, history in runs.items():

@@ -90,3 +90,112 @@ def test_invalid_inputs_raise_before_writing(loop_runs, tmp_path):
     with pytest.raises(ValueError, match="coordination_ratio"):
         paper_figures(runs, out, phase_region=REGION._replace(coordination_ratio=1.0))
     assert not out.exists()
+
+
+# ------------------------------------------------------------------ what a reader must be able to see
+def _figure_functions(runs):
+    """Every figure of paper_figures, built from checked ``runs`` (name → Figure)."""
+    return {
+        "trajectory": figures._trajectory(runs, None, None)[0],
+        "yaw_rate": figures._yaw_rate(runs)[0],
+        "sideslip": figures._sideslip(runs)[0],
+        "phase_plane": figures._phase_plane(runs, REGION)[0],
+        "wheel_torques": figures._per_wheel(runs, figures.TORQUE_CMD, "T", "torques")[0],
+        "slip_ratios": figures._per_wheel(runs, figures.SLIP, "s", "slip", shade=figures.ASR)[0],
+        "power_loss": figures._power_loss(runs)[0],
+    }
+
+
+def _lines(fig, gid):
+    return [ln for ax in fig.axes for ln in ax.get_lines() if ln.get_gid() == gid]
+
+
+def _legend_texts(fig):
+    return [t.get_text() for lg in fig.legends for t in lg.get_texts()]
+
+
+def test_identical_traces_stay_visible_in_every_figure(loop_runs):
+    """Two policies with the same history (scenario 1's case): in every figure both are drawn, and
+    wherever they share an axes their lines differ in line style or marker; the four wheels'
+    lines differ the same way in the per-wheel figures."""
+    _, runs = loop_runs
+    same = figures._validated_runs({"reference": runs["uniform"], "uniform": dict(runs["uniform"])})
+    for name, fig in _figure_functions(same).items():
+        if name in ("wheel_torques", "slip_ratios"):   # one panel per run, one line per wheel
+            assert [ax.get_title() for ax in fig.axes] == ["reference", "uniform"], name
+            for ax in fig.axes:
+                wheels = [ln for ln in ax.get_lines() if str(ln.get_gid()).startswith("wheel:")]
+                assert len({(str(ln.get_linestyle()), ln.get_marker()) for ln in wheels}) == 4, name
+            continue
+        a, b = _lines(fig, "run:reference"), _lines(fig, "run:uniform")
+        assert a and len(a) == len(b), name
+        for la, lb in zip(a, b, strict=True):
+            assert la.axes is lb.axes and la.get_visible() and lb.get_visible()
+            assert (la.get_linestyle(), la.get_marker()) != (lb.get_linestyle(), lb.get_marker()), name
+            assert la.get_markevery() != lb.get_markevery()   # markers staggered, not stacked
+
+
+def test_legends_outside_the_data_and_desired_is_not_reference(loop_runs):
+    """No legend inside an axes; the figure legends overlap no axes; γ_d and the path are
+    'desired', so 'reference' names only the policy; tracking figures have an error panel."""
+    loop, runs = loop_runs
+    checked = figures._validated_runs({"reference": runs["uniform"], "proposed": runs["proposed"]})
+    figs = _figure_functions(checked)
+    figs["trajectory"] = figures._trajectory(checked, loop.path, loop.path.corridor)[0]
+    for name, fig in figs.items():
+        renderer = fig.canvas.get_renderer()
+        fig.draw(renderer)
+        assert all(ax.get_legend() is None for ax in fig.axes), name
+        assert len(fig.legends) == 1, name
+        box = fig.legends[0].get_window_extent(renderer)
+        for ax in fig.axes:
+            assert not box.overlaps(ax.get_window_extent(renderer)), (name, ax.get_title())
+        texts = _legend_texts(fig)
+        expected = [] if name in ("wheel_torques", "slip_ratios") else ["reference"]   # panel titles there
+        assert [t for t in texts if "reference" in t] == expected, (name, texts)
+    assert r"desired $\gamma_d$" in _legend_texts(figs["yaw_rate"])
+    assert "desired path" in _legend_texts(figs["trajectory"])
+    yaw = figs["yaw_rate"].axes[1]   # the error panel
+    err = _lines(figs["yaw_rate"], "run:reference")[1].get_ydata()
+    np.testing.assert_allclose(err, runs["uniform"]["yaw_rate_radps"] - runs["uniform"]["yaw_rate_ref_radps"])
+    assert r"\gamma_d" in yaw.get_ylabel()
+    dev = _lines(figs["trajectory"], "run:reference")[1]   # the lateral-deviation panel
+    np.testing.assert_array_equal(dev.get_ydata(), runs["uniform"]["lateral_error_m"])
+
+
+def test_anti_slip_legend_only_where_it_acted(loop_runs):
+    _, runs = loop_runs
+    never = dict(runs["proposed"], **{f"asr_active_{w}": np.zeros_like(runs["proposed"]["t_s"])
+                                     for w in figures.WHEELS})
+    fig = figures._per_wheel(figures._validated_runs({"quiet": never, "uniform": runs["uniform"]}),
+                             figures.SLIP, "s", "slip", shade=figures.ASR)[0]
+    assert not [t for t in _legend_texts(fig) if "anti-slip" in t.lower() or "asr" in t.lower()]
+    assert not any(ax.collections for ax in fig.axes)   # no shading either
+    fig = figures._per_wheel(figures._validated_runs({"proposed": runs["proposed"]}),
+                             figures.SLIP, "s", "slip", shade=figures.ASR)[0]   # FL only acted
+    assert [t for t in _legend_texts(fig) if "anti-slip" in t] == ["anti-slip active FL"]
+
+
+def test_stopped_runs_are_marked_in_the_energy_bars(loop_runs):
+    """A run that stopped early is named with its stop time and reason and its bars are hatched;
+    without a reason, a run ending short of the path's end is found from its station; the energy
+    per distance is shown."""
+    loop, runs = loop_runs
+    full = runs["uniform"]
+    n = full["t_s"].size // 2
+    short = {k: v[:n] for k, v in full.items()}
+    checked = figures._validated_runs({"done": full, "spun": short}, outcomes={"spun": "spin_out"})
+    assert [r.stopped for r in checked] == [None, f"stopped at {short['t_s'][-1]:.1f} s (spin-out)"]
+    fig = figures._power_loss(checked)[0]
+    bars = [p for ax in fig.axes[2:] for p in ax.patches]
+    assert [bool(p.get_hatch()) for p in bars] == [False, True, False, True]
+    labels = [t.get_text() for ax in fig.axes[2:] for t in ax.texts]
+    assert sum("stopped at" in t and "(spin-out)" in t for t in labels) == 2
+    assert sum("kJ/km" in t for t in labels) == 2
+    per_km = 1e-3 * full["energy_loss_j"][-1] / (1e-3 * full["station_m"][-1])
+    assert f"{per_km:.0f} kJ/km" in labels[2]
+    assert "stopped early (hatched)" in _legend_texts(fig)
+    # station-based: the 150-step runs end far short of the DLC's end; no reason is known
+    inferred = figures._validated_runs({"spun": short}, path=loop.path)
+    assert inferred[0].stopped == f"stopped at {short['t_s'][-1]:.1f} s"
+    assert figures._validated_runs({"x": short}, outcomes={"x": "completed"})[0].stopped is None
