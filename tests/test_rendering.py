@@ -9,9 +9,9 @@ import pytest
 pytest.importorskip("matplotlib")
 
 from baselines.uniform import uniform_torques  # noqa: E402
-from hubev_gym.envs.rendering import TopViewRenderer  # noqa: E402
+from hubev_gym.envs.rendering import _DRIVE, _REGEN, INSET_RECT, TopViewRenderer  # noqa: E402
 from hubev_gym.params import load_scenario  # noqa: E402
-from hubev_gym.plant.vehicle import S_PSI, S_X, S_Y  # noqa: E402
+from hubev_gym.plant.vehicle import S_PSI, S_TORQUE, S_X, S_Y  # noqa: E402
 from hubev_gym.simulation import ClosedLoop  # noqa: E402
 
 W, H = 640, 480
@@ -98,7 +98,7 @@ def test_mu_patches_colour_the_road():
     assert snow[2] - snow[0] > dry[2] - dry[0] + 30  # low μ is tinted blue
     # the same holds between whole roads: μ = 0.2 vs μ = 0.8
     low, high = [make(n) for n in ("dlc_low_mu", "dlc_high_mu")]
-    px = [rend.render()[40, 40].astype(int) for _, rend in (low, high)]
+    px = [rend.render()[120, 40].astype(int) for _, rend in (low, high)]   # off the lane, clear of labels
     assert px[0][2] - px[0][0] > px[1][2] - px[1][0] + 30
     for _, rend in (low, high, (loop, r)):
         rend.close()
@@ -123,3 +123,58 @@ def test_status_line_reset_and_show():
     r.close()
     assert not plt.get_fignums()
 
+
+
+def test_mu_labels_on_each_surface():
+    loop, r = make("dlc_mu_drop")  # μ = 0.8 up to X = 45 m, 0.25 beyond
+    while loop.plant.state[S_X] < 38.0:
+        drive(loop, 1)
+    frame = r.render()
+    labels = {text: (row, col) for row, col, text in r._mu_labels}
+    assert set(labels) == {"μ = 0.80", "μ = 0.25"}
+    (_, c_dry), (_, c_ice) = labels["μ = 0.80"], labels["μ = 0.25"]
+    assert c_dry < r.world_to_pixel(45.0, 0.0)[1] <= c_ice   # each label on its own surface
+    for row, col in labels.values():
+        assert 20 < row < H // 4   # below the status line, far from the car
+        assert np.any(frame[row:row + 14, col:col + 60].min(axis=-1) < 80)   # dark text on its box
+    r.close()
+
+
+def test_torque_panel_bars_are_labelled_and_proportional():
+    """Bottom-left panel: one bar per wheel whose length is T / T_lim (green driving, red
+    regenerating), several pixels thick."""
+    loop, r = make("dlc_high_mu")
+    drive(loop, 20)
+    limit = np.asarray(loop.context.torque_limit_nm, dtype=float)
+    fractions = np.array([0.5, -0.25, 0.0, 1.0])
+    loop.plant.state[S_TORQUE:S_TORQUE + 4] = fractions * limit
+    frame = r.render()
+    panel = frame[int(0.65 * H):, : W // 2].astype(int)   # below the car and its own bars
+
+    def runs(colour):
+        hit = np.all(np.abs(panel - np.array([int(colour[i:i + 2], 16) for i in (1, 3, 5)])) <= 2, axis=-1)
+        rows = np.nonzero(hit.any(axis=1))[0]
+        return hit, rows
+
+    green, g_rows = runs(_DRIVE)
+    red, r_rows = runs(_REGEN)
+    assert g_rows.size >= 2 * 6 and r_rows.size >= 6   # two green bars and a red one, >= 6 px thick
+    lengths = {}
+    for name, hit, rows in (("drive", green, g_rows), ("regen", red, r_rows)):
+        groups = np.split(rows, np.nonzero(np.diff(rows) > 1)[0] + 1)
+        lengths[name] = [int(hit[g].sum(axis=1).max()) for g in groups]
+    fl, rr = lengths["drive"]   # rows in FL, FR, RL, RR order: FL (0.5) above RR (1.0)
+    (fr,) = lengths["regen"]
+    assert rr == pytest.approx(2 * fl, abs=2) and fl == pytest.approx(2 * fr, abs=2)
+    assert rr >= 40   # a full bar is readable, not a few pixels
+    r.close()
+
+
+def test_phase_inset_is_readable():
+    loop, r = make("dlc_high_mu", phase_region=(0.3, 0.15))
+    drive(loop, 100, r)
+    r.render()
+    assert INSET_RECT[2] * W >= 160 and INSET_RECT[3] * H >= 160   # px
+    assert r._phase_label[0].startswith("phase plane") and "dβ/dt ±" in r._phase_label[1]
+    assert r._phase.get_linewidth() >= 1.2 and r._phase_now.get_markersize() >= 4
+    r.close()

@@ -6,15 +6,19 @@ and y):
 
 - the road friction as background colour: grey asphalt for μ ≥ 0.5, a light-blue tint below that,
   stronger for lower μ (``road.mu_at`` sampled on a coarse grid of the window, so uniform, split and
-  segment roads are all drawn the same way);
+  segment roads are all drawn the same way), each surface labelled with its value ("μ = 0.25");
 - the reference path (dashed), the lane edges (path ± ``lane_half_width_m``, ``cones: none``) or the
   ISO 3888 cones (orange markers);
 - the driven trail of the CG (what was rendered since :meth:`TopViewRenderer.reset`);
 - the car body (wheelbase + overhangs, ``vehicle_width_m`` wide) at (X, Y, ψ), its wheels (front
   ones steered by δ_f) and per-wheel torque bars outboard of the wheels: length ∝ T / T_lim
   (forward and green when driving, backward and red when regenerating);
-- a status line (t, v, β, γ, ΔM_z, κ_c) and an inset with the β–β̇ phase trajectory [deg, deg/s]
-  and, with ``phase_region=(slope, half_width)``, the stability lines β̇ = −slope·β ± half_width.
+- a status line (t, v, β, γ, ΔM_z, κ_c) at the top;
+- bottom left, a torque panel: one labelled bar per wheel (FL, FR, RL, RR), ±T_lim(ω) at full
+  length, green driving / red regenerating, with the torque in N·m;
+- bottom right, an inset with the β–β̇ phase trajectory [deg, deg/s] (its scale written above
+  it) and, with ``phase_region=(slope, half_width)``, the stability lines
+  β̇ = −slope·β ± half_width (dashed).
 
 The figure is built once on a matplotlib Agg canvas (``matplotlib.figure.Figure``, no pyplot, so it
 runs headless without touching the global backend); each frame only updates artist data.
@@ -40,9 +44,16 @@ _REGEN = "#d62728"
 _CONE = "#ff7f0e"
 _LOW_MU = 0.5  # below this μ the road gets the ice tint
 
+_REGION = "#9467bd"
+_PANEL_ALPHA = 0.85  # opacity of the white boxes under text, torque panel and inset
+_WHEEL_NAMES = ("FL", "FR", "RL", "RR")
+
 BODY_LENGTH_M = 4.5
 TORQUE_BAR_MAX_M = 1.6  # bar length at |T| = T_lim
-TORQUE_BAR_WIDTH_M = 0.22
+TORQUE_BAR_WIDTH_M = 0.3
+TEXT_PT = 8.0  # size of every text in the frame
+INSET_RECT = (0.705, 0.025, 0.28, 0.37)  # β–β̇ inset box (left, bottom, width, height), figure fraction
+INSET_TEXT_LINES = 3  # lines of text above the inset's plot area
 
 
 def mu_colour(mu: np.ndarray) -> np.ndarray:
@@ -64,6 +75,23 @@ def _boxes(cx: np.ndarray, cy: np.ndarray, length: np.ndarray, width: float | np
     x = np.atleast_1d(cx)[:, None] + c * lx - s * ly
     y = np.atleast_1d(cy)[:, None] + s * lx + c * ly
     return np.stack((x, y), axis=-1)
+
+
+def _fill(frame: np.ndarray, r0: int, r1: int, c0: int, c1: int, rgb, alpha: float = 1.0) -> None:
+    """Paint rows r0:r1, columns c0:c1 of the uint8 RGB ``frame`` with ``rgb`` (0-255) at opacity
+    ``alpha``, clipped to the frame."""
+    r0, r1 = max(r0, 0), min(r1, frame.shape[0])
+    c0, c1 = max(c0, 0), min(c1, frame.shape[1])
+    if r1 <= r0 or c1 <= c0:
+        return
+    region = frame[r0:r1, c0:c1].astype(np.float32)
+    frame[r0:r1, c0:c1] = (region * (1.0 - alpha) + np.asarray(rgb, np.float32) * alpha).astype(np.uint8)
+
+
+def _rgb255(colour: str) -> np.ndarray:
+    from matplotlib.colors import to_rgb
+
+    return np.round(255.0 * np.asarray(to_rgb(colour))).astype(np.float32)
 
 
 def _nice_ceil(v: float) -> float:
@@ -239,23 +267,28 @@ class TopViewRenderer:
         for p in self._wheels + self._bars:
             ax.add_patch(p)
         self._status = ""
-        self._phase_label = ""
-        self._font = _GlyphText(Figure, FigureCanvasAgg, 8.0, dpi)
-        self._font_small = _GlyphText(Figure, FigureCanvasAgg, 6.5, dpi)
+        self._phase_label: list[str] = []
+        self._mu_labels: list[tuple[int, int, str]] = []  # (row, column, text) of the μ labels
+        self._font = _GlyphText(Figure, FigureCanvasAgg, TEXT_PT, dpi)
 
-        # β–β̇ inset: no axis machinery (ticks are slow to lay out); the scale is a text label
-        self._inset_rect = (0.735, 0.045, 0.25, 0.27)
-        ins = self._inset = fig.add_axes(self._inset_rect)
+        # β–β̇ inset: a white box, text lines at its top (title, scale, legend), the plot below
+        # them; no axis machinery (ticks are slow to lay out): the scale is written out
+        left, bottom, width, height = INSET_RECT
+        fig.add_artist(Rectangle((left, bottom), width, height, transform=fig.transFigure, fc="white",
+                                 ec="0.5", lw=0.8, alpha=_PANEL_ALPHA, zorder=1))
+        text_h = (INSET_TEXT_LINES * self._font.height + 4) / self.height_px
+        pad_x, pad_y = 6.0 / self.width_px, 6.0 / self.height_px
+        ins = self._inset = fig.add_axes((left + pad_x, bottom + pad_y, width - 2 * pad_x,
+                                          max(height - text_h - 2 * pad_y, 0.01)), zorder=2)
         ins.set_axis_off()
-        ins.add_patch(Rectangle((0.0, 0.0), 1.0, 1.0, transform=ins.transAxes, fc="white", ec="0.5",
-                                lw=0.8, alpha=0.85, zorder=0))
-        ins.axhline(0.0, color="0.75", lw=0.5)
-        ins.axvline(0.0, color="0.75", lw=0.5)
-        self._region = [ins.plot([], [], color="#9467bd", lw=0.9, ls="--")[0]
+        ins.axhline(0.0, color="0.6", lw=0.7)
+        ins.axvline(0.0, color="0.6", lw=0.7)
+        self._region = [ins.plot([], [], color=_REGION, lw=1.3, ls="--")[0]
                         for _ in range(2 if phase_region else 0)]
-        (self._phase,) = ins.plot([], [], color="#1f77b4", lw=0.9)
-        (self._phase_now,) = ins.plot([], [], "o", color="#d62728", ms=2.5)
+        (self._phase,) = ins.plot([], [], color="#1f77b4", lw=1.4)
+        (self._phase_now,) = ins.plot([], [], "o", color="#d62728", ms=5)
         self._phase_lim = (0.0, 0.0)
+        self._drive_rgb, self._regen_rgb = _rgb255(_DRIVE), _rgb255(_REGEN)
         self.origin_m = (0.0, 0.0)  # world (x, y) of the frame's lower-left corner
         self.reset()
 
@@ -348,10 +381,41 @@ class TopViewRenderer:
         else:
             out = np.ascontiguousarray(frame)
         self._font.draw(out, 4, 5, self._status)
-        left, bottom, _, height = self._inset_rect
-        self._font_small.draw(out, int((1.0 - bottom - height) * self.height_px) + 2,
-                              int(left * self.width_px) + 2, self._phase_label, box_alpha=0.0)
+        for row, col, text in self._mu_labels:
+            self._font.draw(out, row, col, text)
+        self._draw_torque_panel(out, torque, limit, frac)
+        left, bottom, _, height = INSET_RECT
+        top = int(round((1.0 - bottom - height) * self.height_px)) + 2
+        for k, text in enumerate(self._phase_label):
+            self._font.draw(out, top + k * self._font.height, int(left * self.width_px) + 3, text,
+                            box_alpha=0.0)
         return out
+
+    def _draw_torque_panel(self, frame: np.ndarray, torque: np.ndarray, limit: np.ndarray,
+                           frac: np.ndarray) -> None:
+        """Bottom-left panel: a header and one row per wheel: its name, a bar of T / T_lim from the
+        centre (right and green driving, left and red regenerating) and the torque [N·m]."""
+        f = self._font
+        pad, row_h = 4, f.height + 2
+        name_w, value_w = f.width("FL"), f.width("+0000 N·m")
+        bar_w = max(40, int(0.15 * self.width_px)) // 2 * 2
+        width = max(pad + name_w + bar_w + value_w + pad, f.width("torque, bar = ±Tmax") + 2 * pad)
+        height = 2 * pad + 5 * row_h
+        r0, c0 = self.height_px - height - int(0.025 * self.height_px), 6
+        _fill(frame, r0, r0 + height, c0, c0 + width, 255.0, _PANEL_ALPHA)
+        f.draw(frame, r0 + pad, c0 + pad, "torque, bar = ±Tmax", box_alpha=0.0)
+        bar_c0 = c0 + pad + name_w
+        mid = bar_c0 + bar_w // 2
+        for k, name in enumerate(_WHEEL_NAMES):
+            row = r0 + pad + (k + 1) * row_h
+            f.draw(frame, row, c0 + pad, name, box_alpha=0.0)
+            b0, b1 = row + 3, row + row_h - 3
+            _fill(frame, b0, b1, bar_c0, bar_c0 + bar_w, 215.0)   # the ±T_lim track
+            reach = int(round(frac[k] * bar_w / 2))
+            lo, hi = sorted((mid, mid + reach))
+            _fill(frame, b0, b1, lo, max(hi, lo + 1), self._drive_rgb if frac[k] >= 0.0 else self._regen_rgb)
+            _fill(frame, b0 - 2, b1 + 2, mid, mid + 1, 60.0)   # zero mark
+            f.draw(frame, row, bar_c0 + bar_w + 2, f"{torque[k]:+5.0f} N·m", box_alpha=0.0)
 
     def _update_mu(self, x0: float, x1: float, y0: float, y1: float) -> None:
         """Sample μ on the grid over the window; draw runs of equal μ as rectangles (runs along x
@@ -378,6 +442,29 @@ class TopViewRenderer:
             r = r1
         self._mu_patches.set_verts(polys)
         self._mu_patches.set_facecolor(mu_colour(np.array(values)))
+        self._mu_labels = self._label_mu(polys, values, x0, y0)
+
+    def _label_mu(self, polys: list, values: list[float], x0: float, y0: float) -> list[tuple[int, int, str]]:
+        """One "μ = 0.80" label per friction value in the window, at the top-left corner of its
+        largest patch (below the status line), where the patch has room for it."""
+        f = self._font
+        sx, sy = self.width_px / self.view_length_m, self.height_px / self.view_height_m
+        top_free = 4 + f.height + 4  # below the status line
+        best: dict[float, tuple[float, tuple]] = {}
+        for (pa, _, pc, _), mu in zip(polys, values, strict=True):
+            area = (pc[0] - pa[0]) * (pc[1] - pa[1])
+            if mu not in best or area > best[mu][0]:
+                best[mu] = (area, (pa, pc))
+        labels = []
+        for mu, (_, (pa, pc)) in sorted(best.items()):
+            text = f"μ = {mu:.2f}"
+            c_left, c_right = int((pa[0] - x0) * sx), int((pc[0] - x0) * sx)
+            y1 = y0 + self.view_height_m
+            r_top, r_bottom = int((y1 - pc[1]) * sy), int((y1 - pa[1]) * sy)
+            row, col = max(r_top, top_free) + 4, max(c_left, 0) + 6
+            if col + f.width(text) <= min(c_right, self.width_px) - 2 and row + f.height <= r_bottom - 2:
+                labels.append((row, col, text))
+        return labels
 
     def _update_phase(self) -> None:
         pts = np.asarray(self._phase_pts)
@@ -390,7 +477,9 @@ class TopViewRenderer:
             self._phase_lim = (bl, bdl)
             self._inset.set_xlim(-bl, bl)
             self._inset.set_ylim(-bdl, bdl)
-            self._phase_label = f"β-dβ/dt  ±{bl:g}° ±{bdl:g}°/s"
+            self._phase_label = ["phase plane β - dβ/dt", f"β ±{bl:g}°, dβ/dt ±{bdl:g}°/s"]
+            if self.phase_region is not None:
+                self._phase_label.append("- - stability bound")
             if self.phase_region is not None:
                 slope, half = self.phase_region
                 b = np.array([-bl, bl])
