@@ -278,7 +278,7 @@ class TopViewRenderer:
                                  ec="0.5", lw=0.8, alpha=_PANEL_ALPHA, zorder=1))
         text_h = (INSET_TEXT_LINES * self._font.height + 4) / self.height_px
         pad_x, pad_y = 6.0 / self.width_px, 6.0 / self.height_px
-        ins = self._inset = fig.add_axes((left + pad_x, bottom + pad_y, width - 2 * pad_x,
+        ins = self._inset = fig.add_axes((left + pad_x, bottom + pad_y, max(width - 2 * pad_x, 0.01),
                                           max(height - text_h - 2 * pad_y, 0.01)), zorder=2)
         ins.set_axis_off()
         ins.axhline(0.0, color="0.6", lw=0.7)
