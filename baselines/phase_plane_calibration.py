@@ -236,25 +236,44 @@ def band_ratio(beta, beta_dot, mu, delta_rad, paper_cal: dict, c_d: float) -> fl
 
 
 def _plot(path: str, res: dict) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    """Phase portraits (initial states coloured by outcome) with the fitted boundary and inner band,
+    one panel per (μ, v) case, one legend (the colour key) under them."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
 
     cases = [(0.2, 40.0), (0.2, 60.0), (0.8, 100.0), (1.0, 100.0)]
-    fig, axs = plt.subplots(1, len(cases), figsize=(5 * len(cases), 4.5))
+    fig = Figure(figsize=(4.6 * len(cases), 5.0), layout="constrained")
+    FigureCanvasAgg(fig)
+    axs = fig.subplots(1, len(cases))
     for ax, (mu, vk) in zip(axs, cases, strict=True):
         m = SingleTrack(mu, vk / 3.6)
         beta, beta_dot = m.window(81, 81)
         st = m.stable(beta, beta_dot)
-        ax.scatter(np.degrees(beta), beta_dot, c=np.where(st, "tab:blue", "tab:red"), s=3)
+        ax.scatter(np.degrees(beta), beta_dot, c=np.where(st, "tab:blue", "tab:red"), s=3, lw=0)
         r = res["table"][(mu, vk)]
         x = np.radians(np.array([-BETA_WINDOW_DEG, BETA_WINDOW_DEG]))
         for sgn in (1, -1):
-            ax.plot(np.degrees(x), -r["A"] * x + sgn * r["B"], "k-")
-            ax.plot(np.degrees(x), -r["A"] * x + sgn * r["B_in"], "k--")
-        ax.set(title=f"mu={mu}, {vk:.0f} km/h: A={r['A']:.2f}, B={r['B']:.3f}", xlabel="beta [deg]",
-               ylabel="beta_dot [rad/s]", ylim=(beta_dot.min(), beta_dot.max()))
-    fig.tight_layout()
+            ax.plot(np.degrees(x), -r["A"] * x + sgn * r["B"], "k-", lw=1.5)
+            ax.plot(np.degrees(x), -r["A"] * x + sgn * r["B_in"], "k--", lw=1.2)
+        ax.set_title(rf"$\mu$ = {mu:g}, {vk:.0f} km/h" "\n" rf"$A$ = {r['A']:.2f} 1/s, "
+                     rf"$B$ = {r['B']:.3f} rad/s, $B_\mathrm{{in}}$ = {r['B_in']:.3f} rad/s",
+                     fontsize="medium")
+        ax.set_xlabel(r"Initial sideslip angle $\beta_0$ [deg]")
+        ax.set_ylabel(r"Initial sideslip rate $\dot\beta_0$ [rad/s]")
+        ax.set_ylim(beta_dot.min(), beta_dot.max())
+        ax.grid(True, alpha=0.3)
+    key = [Line2D([], [], ls="none", marker="o", ms=5, color="tab:blue"),
+           Line2D([], [], ls="none", marker="o", ms=5, color="tab:red"),
+           Line2D([], [], color="black", lw=1.5), Line2D([], [], color="black", ls="--", lw=1.2)]
+    fig.legend(key, ["stable initial state (simulated, open loop)",
+                     rf"diverges ($|\beta| > {BETA_LIMIT_DEG:g}°$ within 8 s)",
+                     r"fitted boundary $|\dot\beta + A\beta| = B$ (max. accuracy)",
+                     rf"inner band $|\dot\beta + A\beta| = B_\mathrm{{in}}$ "
+                     rf"(≥ {INNER_PRECISION:.0%} stable)"],
+               loc="outside lower center", ncols=4, fontsize="medium")
+    fig.suptitle(r"Phase portraits of the nonlinear single-track model ($\delta_f = 0$) "
+                 r"and the fitted Eq. 49 band")
     fig.savefig(path, dpi=90)
 
 
