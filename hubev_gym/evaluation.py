@@ -6,9 +6,13 @@ A policy is a baseline name (:func:`policy_names`, from :mod:`baselines.policies
 of a saved Stable-Baselines3 model (``.zip``; loaded by :mod:`agents.sb3_policy`; the env is built
 with the action interface recorded next to it, :func:`policy_env_kwargs`). **Loading a
 model file unpickles it: pass only files you trust.** Episode ``k`` is reset with seed
-``seed + k``. Writes ``DIR/summary.json`` (the metrics of every episode and their means) and one
-time-history CSV per episode (``DIR/history_seed<S>.csv``: the closed loop's columns plus the
-policy's ``kappa_c``, ``qp_status`` and ``asr_active_<wheel>`` where it has them).
+``seed + k``. Before the first episode, the policy and the env take one untimed step from
+``reset(seed)`` (:func:`warm_up`), so ``controller_ms_per_step`` does not include the one-off
+costs of first use (numba kernels compiled or loaded from their cache, lazy imports, solver
+set-up); the episodes that follow are unchanged by it. Writes ``DIR/summary.json`` (the metrics
+of every episode and their means) and one time-history CSV per episode
+(``DIR/history_seed<S>.csv``: the closed loop's columns plus the policy's ``kappa_c``,
+``qp_status`` and ``asr_active_<wheel>`` where it has them).
 
 ``hubev_gym`` never imports ``baselines`` or ``agents`` at module level: they are named here as
 strings and imported when a policy is asked for.
@@ -107,6 +111,20 @@ class Episode:
                 "steps": self.steps, **self.metrics}
 
 
+def _action(policy: Any, obs: np.ndarray, info: dict) -> np.ndarray:
+    act = getattr(policy, "act", None)
+    return act(obs, info) if act is not None else policy.predict(obs, deterministic=True)[0]
+
+
+def warm_up(env: gym.Env, policy: Any, seed: int) -> None:
+    """One untimed step of ``policy`` on ``env`` from ``reset(seed)``: whatever is compiled, loaded
+    or set up on first use happens here, not in the first timed step of an episode. The next
+    ``reset`` starts a fresh episode (policies reset themselves when the clock goes back to 0), so
+    the episodes are the same with or without it."""
+    obs, info = env.reset(seed=seed)
+    env.step(_action(policy, obs, info))
+
+
 def run_episode(env: gym.Env, policy: Any, seed: int, record: bool = True) -> Episode:
     """Run ``policy`` (``act(obs, info)`` or SB3 ``predict``) for one episode from ``reset(seed)``.
 
@@ -118,10 +136,9 @@ def run_episode(env: gym.Env, policy: Any, seed: int, record: bool = True) -> Ep
     diag: dict[str, list] = {"kappa_c": [], "qp_status": [], "asr": []}
     total_r = total_c = 0.0
     steps = 0
-    act = getattr(policy, "act", None)
     while True:
         t0 = time.perf_counter()
-        action = act(obs, info) if act is not None else policy.predict(obs, deterministic=True)[0]
+        action = _action(policy, obs, info)
         base.set_allocation_time(time.perf_counter() - t0)
         d = getattr(policy, "diagnostics", None) or {}
         diag["kappa_c"].append(d.get("kappa_c", np.nan))
@@ -169,6 +186,7 @@ def evaluate(env_id: str, policy: str, episodes: int = 1, seed: int = 0, env_kwa
     env_kwargs = {**policy_env_kwargs(policy), **(env_kwargs or {})}
     env = gym.make(env_id, record_history=record, **env_kwargs)
     pol = make_policy(policy, env)
+    warm_up(env, pol, seed)
     results = []
     for k in tqdm(range(episodes), desc=f"{policy_label(policy)} on {env_id}", unit="episode",
                   disable=not progress, leave=False):
