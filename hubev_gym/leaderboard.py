@@ -18,7 +18,13 @@ policies that are equally safe: a car that spins out early also uses little ener
 
 Outputs: ``leaderboard.md`` (one table per env), ``leaderboard.csv`` (one row per env × policy, a
 ``<metric>_mean`` and ``<metric>_ci95`` column per metric) and ``leaderboard.json`` (the same plus
-every episode, the seeds, the command and the package versions).
+every episode, the seeds, the command and the package versions). The terminal gets the same
+tables as plain text (:func:`plain_text`: aligned columns, no Markdown escapes).
+
+Policies are shown by :func:`display_names`: a baseline's name, a model file's ``<dir>/<stem>``
+with more parent directories until no two models share a name (``a/best/model`` and
+``b/best/model``). ``ctrl ms/step`` excludes first-use costs (JIT compile, lazy imports): every
+evaluation starts with one untimed step (:func:`hubev_gym.evaluation.warm_up`).
 
 **A model path is unpickled when it is loaded: list only model files you trust.** Baselines are
 named; no file is loaded unless its path is given.
@@ -31,9 +37,11 @@ import csv
 import json
 import math
 import platform
+import re
 import shlex
 import sys
 import time
+from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -84,6 +92,31 @@ def mean_ci95(values: list[float]) -> tuple[float, float]:
         return mean, math.nan
     half = float(stats.t.ppf(0.975, len(x) - 1) * np.std(x, ddof=1) / math.sqrt(len(x)))
     return mean, half
+
+
+def display_names(policies: list[str]) -> dict[str, str]:
+    """Unique names to show for ``policies`` (spec → name): a baseline's name; for a model file
+    :func:`~hubev_gym.evaluation.policy_label` (``<dir>/<stem>``) with parent directories added
+    in front until no other policy has the same name (``a/best/model`` vs ``b/best/model``); a
+    name still shared once the whole path is used becomes the spec as given. The same spec
+    listed twice keeps one name."""
+    baselines = set(policy_names())
+    names = {p: policy_label(p) for p in policies}
+    depth = {p: names[p].count("/") + 1 for p in policies if p not in baselines}
+    while True:
+        count = Counter(names[p] for p in dict.fromkeys(policies))
+        clashing = [p for p in depth if count[names[p]] > 1]
+        grown = False
+        for p in clashing:
+            parts = [q for q in Path(p).with_suffix("").parts if q != Path(p).anchor]
+            if depth[p] < len(parts):
+                depth[p] += 1
+                names[p] = "/".join(parts[-depth[p]:])
+                grown = True
+        if not grown:
+            for p in clashing:
+                names[p] = p
+            return names
 
 
 def _bounds(env_id: str, env_kwargs: dict) -> tuple[float, float]:
@@ -149,6 +182,7 @@ def leaderboard(policies: list[str], env_ids: list[str], episodes: int = 10, see
             raise ValueError(f"unknown policy {policy!r}: not a baseline ({', '.join(policy_names())}) "
                              "and no such model file")
     kwargs = dict(env_kwargs or {})
+    names = display_names(policies)
     tasks = [(e, p, episodes, default_seed(e) if seed is None else seed, kwargs)
              for e in env_ids for p in policies]
     if jobs > 1:
@@ -158,7 +192,7 @@ def leaderboard(policies: list[str], env_ids: list[str], episodes: int = 10, see
         summaries = []
         for i, t in enumerate(tasks):
             if progress:
-                print(f"[{i + 1}/{len(tasks)}] {policy_label(t[1])} on {t[0]}", file=sys.stderr)
+                print(f"[{i + 1}/{len(tasks)}] {names[t[1]]} on {t[0]}", file=sys.stderr)
             summaries.append(_run(*t))
     board: dict[str, list[dict]] = {}
     for env_id in env_ids:
@@ -166,6 +200,7 @@ def leaderboard(policies: list[str], env_ids: list[str], episodes: int = 10, see
         entries = [score(s, yaw, beta) for s in summaries if s["env_id"] == env_id]
         for e in entries:
             e["bounds"] = {"yaw_rate_error_radps": yaw, "sideslip_deg": beta}
+            e["policy"] = names[e["policy_spec"]]
         board[env_id] = rank(entries)
     return board
 
@@ -201,6 +236,58 @@ def markdown(board: dict[str, list[dict]], command: str | None = None) -> str:
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
     return "\n".join(lines)
+
+
+_CELL_BORDER = re.compile(r"(?<!\\)\|")  # a "|" that is not escaped
+_MD_ESCAPE = re.compile(r"\\([\\`*_{}\[\]()#+\-.!|<>~])")
+_RULE = re.compile(r"^:?-{3,}:?$")
+_NUMBER = re.compile(r"^[-+]?\d[\d.,]*( ± \d[\d.,]*)?$|^—$|^nan$")
+
+
+def plain_text(md: str) -> str:
+    """Markdown as terminal text: tables as aligned columns (numbers right-aligned) whose cells
+    have no Markdown escapes (``\\|`` → ``|``), headings without their ``#`` and underlined, code
+    spans and bold without their markers."""
+    out: list[str] = []
+    table: list[str] = []
+    for line in md.splitlines():
+        if line.lstrip().startswith("|"):
+            table.append(line)
+            continue
+        if table:
+            out += _text_table(table)
+            table = []
+        out += _text_line(line)
+    if table:
+        out += _text_table(table)
+    return "\n".join(out)
+
+
+def _unescape(text: str) -> str:
+    return _MD_ESCAPE.sub(r"\1", text.replace("**", "").replace("`", ""))
+
+
+def _text_line(line: str) -> list[str]:
+    heading = re.match(r"^(#+)\s+(.*)$", line)
+    if heading is None:
+        return [_unescape(line)]
+    title = _unescape(heading.group(2))
+    return [title, ("=" if len(heading.group(1)) == 1 else "-") * len(title)]
+
+
+def _text_table(rows: list[str]) -> list[str]:
+    cells = [[_unescape(c.strip()) for c in _CELL_BORDER.split(r.strip().strip("|"))] for r in rows]
+    cells = [r for r in cells if not all(_RULE.match(c) for c in r)]
+    n = max(len(r) for r in cells)
+    cells = [r + [""] * (n - len(r)) for r in cells]
+    widths = [max(len(r[k]) for r in cells) for k in range(n)]
+    numeric = [all(_NUMBER.match(r[k]) for r in cells[1:]) and len(cells) > 1 for k in range(n)]
+
+    def line(r: list[str]) -> str:
+        return "  ".join(c.rjust(w) if num else c.ljust(w)
+                         for c, w, num in zip(r, widths, numeric, strict=True)).rstrip()
+
+    return [line(cells[0]), "  ".join("-" * w for w in widths)] + [line(r) for r in cells[1:]]
 
 
 def write_outputs(board: dict[str, list[dict]], out: Path, command: str | None = None) -> list[Path]:
@@ -273,7 +360,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"hubev-leaderboard: {exc}", file=sys.stderr)
         return 2
     paths = write_outputs(board, args.out, command)
-    print(markdown(board, command))
+    print(plain_text(markdown(board, command)))
     print("wrote " + ", ".join(str(p) for p in paths))
     return 0
 

@@ -4,11 +4,14 @@
         agents/pretrained/sac_nullspace/model.zip --seed 0 --out runs/report
 
 One episode per policy from ``reset(seed)`` (:func:`hubev_gym.evaluation.evaluate`, the code path
-of ``hubev-eval``), then the seven figures of :mod:`hubev_gym.figures` (the ones ``hubev-paper``
-draws): trajectory with the lane edges or cones, yaw rate against γ_d, sideslip, β–β̇ phase plane
-with the Eq. 49-54 region and κ_c, wheel torques, slip ratios (ASR activity shaded) and motor loss
-power with cumulative energy. Also writes ``metrics.json`` and one history CSV per policy.
-On ``HubEV-Random-v0`` the seed picks the drawn scenario (the same for every policy).
+of ``hubev-eval``; labels: :func:`hubev_gym.leaderboard.display_names` with ``-`` for ``_``), then
+the seven figures of :mod:`hubev_gym.figures` (the ones ``hubev-paper`` draws): trajectory with
+the lane edges or cones and the lateral deviation, yaw rate against the desired γ_d with the error
+γ − γ_d, sideslip, β–β̇ phase plane with the Eq. 49-54 region and κ_c, wheel torques, slip ratios
+(anti-slip activity shaded) and motor loss power with cumulative energy and energy per distance;
+runs that stopped early are marked with their stop time and termination reason. Also writes
+``metrics.json`` and one history CSV per policy. On ``HubEV-Random-v0`` the seed picks the drawn
+scenario (the same for every policy).
 
 **A model path is unpickled when it is loaded: list only model files you trust.**
 """
@@ -25,7 +28,8 @@ import gymnasium as gym
 import numpy as np
 
 from hubev_gym.control.phase_region import phase_region
-from hubev_gym.evaluation import evaluate, parse_env_kwargs, policy_label, policy_names
+from hubev_gym.evaluation import evaluate, parse_env_kwargs, policy_names
+from hubev_gym.leaderboard import display_names
 from hubev_gym.simulation import write_columns_csv
 
 
@@ -58,11 +62,12 @@ def report(env_id: str, policies: list[str], out: str | Path, seed: int = 0,
         raise ValueError(f"unknown env id {env_id!r}")
     out = Path(out)
     runs, metrics, outcomes = {}, {}, {}
+    names = display_names(policies)
     for policy in policies:
-        _, episodes = evaluate(env_id, policy, 1, seed, env_kwargs, record=True)
-        label = policy_label(policy).replace("_", "-")
+        label = names[policy].replace("_", "-")
         if label in runs:
             raise ValueError(f"two policies share the label {label!r}: give distinct names or paths")
+        _, episodes = evaluate(env_id, policy, 1, seed, env_kwargs, record=True)
         runs[label] = episodes[0].history
         metrics[label] = {k: v for k, v in episodes[0].as_dict().items()}
         outcomes[label] = episodes[0].metrics["termination_reason"]

@@ -1,17 +1,23 @@
-"""hubev-leaderboard: outputs, statistics, ranking rule, agreement with hubev-eval."""
+"""hubev-leaderboard: outputs, statistics, ranking rule, agreement with hubev-eval, display names,
+terminal tables, the timing warm-up."""
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
 import json
 import math
 
+import gymnasium as gym
 import pytest
 from scipy import stats
 
+from hubev_gym import leaderboard as lb
 from hubev_gym.envs import HELD_OUT_SEEDS
+from hubev_gym.evaluation import evaluate, make_policy, run_episode
 from hubev_gym.evaluation import main as eval_main
-from hubev_gym.leaderboard import METRICS, main, mean_ci95, rank
+from hubev_gym.leaderboard import METRICS, display_names, main, mean_ci95, plain_text, rank
 
 ENV = "HubEV-Random-v0"   # seeds give different scenarios, so the intervals are not degenerate
 
@@ -20,7 +26,10 @@ ENV = "HubEV-Random-v0"   # seeds give different scenarios, so the intervals are
 def tiny_board(tmp_path_factory):
     out = tmp_path_factory.mktemp("board")
     args = ["--policies", "reference", "uniform", "--envs", ENV, "--episodes", "2", "--out", str(out)]
-    assert main(args) == 0
+    terminal = io.StringIO()
+    with contextlib.redirect_stdout(terminal):
+        assert main(args) == 0
+    (out / "terminal.txt").write_text(terminal.getvalue())
     return out
 
 
@@ -94,3 +103,70 @@ def test_bad_input_is_reported(tmp_path, capsys):
     assert main(["--policies", "uniform", "--envs", "HubEV-Nope-v0", "--out", str(tmp_path)]) == 2
     assert "unknown env id" in capsys.readouterr().err
     assert main(["--policies", "uniform", "--envs", ENV, "--episodes", "0", "--out", str(tmp_path)]) == 2
+
+
+def test_terminal_tables_are_plain_text(tiny_board):
+    """What hubev-leaderboard prints has no Markdown escapes and no table pipes; the Markdown file
+    keeps its valid escaping."""
+    text = (tiny_board / "terminal.txt").read_text()
+    assert "\\" not in text and "`" not in text and "**" not in text
+    assert not [ln for ln in text.splitlines() if ln.lstrip().startswith("|")]
+    header = next(ln for ln in text.splitlines() if ln.startswith("rank"))
+    assert "max |γ−γd| rad/s" in header and "max |β| °" in header
+    lines = text.splitlines()
+    start = lines.index(header) + 2   # after the header's rule
+    assert sorted(ln.split()[1] for ln in lines[start:start + 2]) == ["reference", "uniform"]
+    md = (tiny_board / "leaderboard.md").read_text()
+    assert "max \\|γ−γd\\| rad/s" in md
+
+
+def test_plain_text_aligns_columns_and_unescapes_cells():
+    md = ("# Board\n\n| policy | max \\|β\\| ° | note |\n|---|---|---|\n"
+          "| a/best/model | 1.50 ± 0.20 | `x` |\n| uniform | 12.00 | **y** |\n")
+    lines = plain_text(md).splitlines()
+    assert lines[:2] == ["Board", "====="]
+    head, rule, first, second = lines[3:7]
+    assert head.split("  ")[0].rstrip() == "policy" and "max |β| °" in head
+    assert set(rule.replace(" ", "")) == {"-"}
+    assert first.index("0.20") + 4 == second.index("12.00") + 5   # numbers right-aligned
+    assert first.endswith("x") and second.endswith("y")
+
+
+def test_display_names_are_unique():
+    policies = ["reference", "a/best/model.zip", "b/best/model.zip", "runs/c/other/model.zip",
+                "x/m.zip", "x/m.pt", "b/best/model.zip"]
+    names = display_names(policies)
+    assert names == {"reference": "reference", "a/best/model.zip": "a/best/model",
+                     "b/best/model.zip": "b/best/model", "runs/c/other/model.zip": "other/model",
+                     "x/m.zip": "x/m.zip", "x/m.pt": "x/m.pt"}   # same stem, whole path: the spec
+    assert display_names(["/abs/a/best/model.zip", "/abs/b/best/model.zip"]) == {
+        "/abs/a/best/model.zip": "a/best/model", "/abs/b/best/model.zip": "b/best/model"}
+    assert display_names(["reference.zip", "reference"])["reference.zip"] == "reference.zip"
+
+
+def test_board_shows_unique_names(tmp_path, monkeypatch):
+    """Two models saved as best/model.zip in different runs get different names on the board."""
+    summary, _ = evaluate("HubEV-DLC-HighMu-v0", "uniform", 1, 0, record=False)
+    paths = []
+    for run in ("a", "b"):
+        (tmp_path / run / "best").mkdir(parents=True)
+        paths.append(str(tmp_path / run / "best" / "model.zip"))
+        (tmp_path / run / "best" / "model.zip").write_bytes(b"")
+    monkeypatch.setattr(lb, "_run", lambda env_id, policy, *_: {**summary, "policy": policy,
+                                                                 "wall_time_s": 0.0})
+    board = lb.leaderboard(paths, ["HubEV-DLC-HighMu-v0"], episodes=1)
+    assert sorted(e["policy"] for e in board["HubEV-DLC-HighMu-v0"]) == ["a/best/model", "b/best/model"]
+
+
+def test_warm_up_leaves_the_episodes_unchanged():
+    """evaluate() warms the policy and env up with one untimed step; the episode that follows is
+    the one a fresh env and policy give."""
+    seed = HELD_OUT_SEEDS[0]
+    env = gym.make(ENV, record_history=False)
+    cold = run_episode(env, make_policy("reference", env), seed, record=False)
+    env.close()
+    _, (warm,) = evaluate(ENV, "reference", 1, seed, record=False)
+    assert warm.steps == cold.steps and warm.episode_return == cold.episode_return
+    for key, value in cold.metrics.items():
+        if key != "controller_ms_per_step":
+            assert warm.metrics[key] == value, key
