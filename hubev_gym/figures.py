@@ -26,8 +26,8 @@ Reading the figures:
   (the runs of scenario 1 track γ_d identically); markers are staggered along each line;
 - γ_d (and the driver's path) are called *desired*, never "reference": ``reference`` is the name
   of the paper's policy;
-- legends sit outside the axes, and list only what was drawn: the anti-slip (ASR) shading and its
-  legend entry appear only for wheels where anti-slip acted;
+- one legend per figure, under the axes (never on the data), listing only what was drawn: the
+  anti-slip (ASR) shading and its legend entry appear only for wheels where anti-slip acted;
 - a run that stopped before the end of the manoeuvre (spin-out, leaving the road, ...) is named
   "stopped at 7.8 s (spin-out)" in the legends, and its energy bars are hatched: its energy covers
   a shorter drive, which the energy per distance puts on a common footing;
@@ -45,6 +45,7 @@ from __future__ import annotations
 import math
 import os
 import pathlib
+import re
 from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, Any, NamedTuple
 
@@ -88,6 +89,8 @@ DEG = 180.0 / math.pi
 MARKER_SPACING = 0.12  # distance between a line's markers, as a fraction of the axes diagonal
 END_TOLERANCE_M = 1.0  # a run whose last station is this far short of the path's end stopped early
 STOPPED_HATCH = "///"
+# legend layout [inches]: width of a character and of the handle + gaps at "small" size, row height
+LEGEND_CHAR_IN, LEGEND_HANDLE_IN, LEGEND_ROW_IN = 0.065, 0.8, 0.2
 ZOOM_SHARE = 0.1  # runs within this share of the largest |β|, |β̇| get a zoomed phase-plane panel
 REGION_VIEW_SHARE = 0.2  # the phase plane shows the whole Eq. 49 region once the data reach this share
 
@@ -247,11 +250,11 @@ def _time_axis(ax: Axes, ylabel: str) -> None:
     ax.set_ylabel(ylabel)
 
 
-def _legend(fig: Figure, axes: list[Axes], *, loc: str = "outside right upper", ncols: int = 1,
-            extra: list[tuple[Any, str]] = ()) -> None:
-    """One legend for the whole figure, outside every axes (constrained layout makes room): the
-    labelled artists of ``axes`` (each label once; the runs first, then the rest in drawing
-    order), then ``extra`` (handle, label) pairs."""
+def _legend(fig: Figure, axes: list[Axes], *, extra: list[tuple[Any, str]] = ()) -> None:
+    """One legend for the whole figure, under every axes (constrained layout makes room; above or
+    beside them it can collide with the title): the labelled artists of ``axes`` (each label once;
+    the runs first, then the rest in drawing order), then ``extra`` (handle, label) pairs, in as
+    many columns as the figure's width holds."""
     handles, labels = [], []
     for ax in axes:
         for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):
@@ -263,8 +266,14 @@ def _legend(fig: Figure, axes: list[Axes], *, loc: str = "outside right upper", 
     for h, lab in extra:
         handles.append(h)
         labels.append(lab)
-    if handles:
-        fig.legend(handles, labels, loc=loc, ncols=ncols, fontsize="small")
+    if not handles:
+        return
+    longest = max(len(re.sub(r"\\[a-zA-Z]+|[${}_^]", lambda m: "x" if len(m[0]) > 1 else "", lab))
+                  for lab in labels)  # characters as drawn (mathtext commands count as one)
+    fit = int(fig.get_figwidth() // (LEGEND_CHAR_IN * longest + LEGEND_HANDLE_IN))
+    ncols = max(1, min(len(handles), fit, 4))
+    fig.set_figheight(fig.get_figheight() + LEGEND_ROW_IN * (-(-len(handles) // ncols) + 0.5))
+    fig.legend(handles, labels, loc="outside lower center", ncols=ncols, fontsize="small")
 
 
 def _tagged(axes: list[Axes]) -> None:
@@ -333,7 +342,7 @@ def _yaw_rate(runs: list[_Run]) -> tuple[Figure, str]:
     else:  # each run's driver produced its own γ_d
         for r in runs:
             ax.plot(r.h["t_s"], r.h["yaw_rate_ref_radps"], "--", color=r.color, lw=0.9,
-                    label=rf"desired $\gamma_d$ ({r.label})", zorder=2.5)
+                    label=rf"desired $\gamma_d$ of {r.label}", zorder=2.5)
     ax.set_ylabel(r"Yaw rate $\gamma$ [rad/s]")
     _zero_line(axe)
     for r in runs:
@@ -387,7 +396,7 @@ def _phase_plane(runs: list[_Run], region: PhaseRegion | None) -> tuple[Figure, 
         axk.text(0.5, 0.5, r"no run recorded $\kappa_c$", transform=axk.transAxes, ha="center",
                  va="center", color="0.4")
     _time_axis(axk, r"Coordination coefficient $\kappa_c$ [-]")
-    _legend(fig, axes, loc="outside lower center", ncols=3)
+    _legend(fig, axes)
     return fig, "Phase-plane trajectory and coordination coefficient"
 
 
@@ -521,8 +530,7 @@ def _power_loss(runs: list[_Run]) -> tuple[Figure, str]:
     extra = []
     if any(r.stopped for r in runs):
         extra.append((Patch(fc="white", ec="0.3", hatch=STOPPED_HATCH), "stopped early (hatched)"))
-    _legend(fig, [axp, axe], extra=extra, loc="outside lower center",
-            ncols=min(3, len(runs) + len(extra) + bool(stopped)))
+    _legend(fig, [axp, axe], extra=extra)
     return fig, "Motor power loss and energy loss"
 
 
