@@ -35,6 +35,7 @@ from tqdm import tqdm
 
 from hubev_gym.plant.vehicle import WHEELS
 from hubev_gym.simulation import write_columns_csv
+from hubev_gym.text_tables import plain_text
 
 _BASELINES = "baselines.policies"
 _SB3 = "agents.sb3_policy:load_sb3_policy"
@@ -265,7 +266,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"hubev-eval: {exc}", file=sys.stderr)
         return 2
     print(f"{args.env}, policy {args.policy}, {args.episodes} episode(s) from seed {args.seed}")
-    print(format_table(summary))
+    print(plain_text(format_table(summary)))
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / "summary.json").write_text(json.dumps(summary, indent=2))

@@ -13,8 +13,10 @@ says so.
 
 **Ranking rule** (per env id): first the completion rate (higher is better), then the share of
 episodes that stay within the stability bounds — max |γ − γ_d| and max |β| below the env's cost
-bounds (0.05 rad/s, 8°) — (higher), then the mean motor energy loss (lower). Energy only ranks
-policies that are equally safe: a car that spins out early also uses little energy.
+bounds (0.05 rad/s, 8°) — (higher), then the mean battery energy (lower): what a driver's range
+sees, motor loss, the idle drag of switched-off motors (paid back by the others) and the tyre slip
+work of concentrated torque included. Energy only ranks policies that are equally safe: a car that
+spins out early also uses little energy.
 
 Outputs: ``leaderboard.md`` (one table per env), ``leaderboard.csv`` (one row per env × policy, a
 ``<metric>_mean`` and ``<metric>_ci95`` column per metric) and ``leaderboard.json`` (the same plus
@@ -37,7 +39,6 @@ import csv
 import json
 import math
 import platform
-import re
 import shlex
 import sys
 import time
@@ -50,13 +51,17 @@ import numpy as np
 from scipy import stats
 
 from hubev_gym.evaluation import evaluate, parse_env_kwargs, policy_label, policy_names
+from hubev_gym.text_tables import plain_text
 
 # key, Markdown header, format, 1 = higher is better / -1 = lower / 0 = neither
 METRICS: tuple[tuple[str, str, str, int], ...] = (
     ("completed", "completed %", "{:.0f}", 1),
     ("within_bounds", "within bounds %", "{:.0f}", 1),
+    ("battery_energy_kj", "battery kJ", "{:.1f}", -1),
+    ("battery_wh_per_km", "battery Wh/km", "{:.1f}", -1),
     ("energy_loss_kj", "motor loss kJ", "{:.2f}", -1),
-    ("battery_energy_kj", "battery kJ", "{:.1f}", 0),
+    ("idle_drag_kj", "of it idle drag kJ", "{:.2f}", -1),
+    ("tyre_slip_work_kj", "tyre slip kJ", "{:.2f}", -1),
     ("max_abs_yaw_rate_error", "max \\|γ−γd\\| rad/s", "{:.4f}", -1),
     ("rms_yaw_rate_error", "RMS γ−γd rad/s", "{:.4f}", -1),
     ("max_abs_sideslip_deg", "max \\|β\\| °", "{:.2f}", -1),
@@ -69,12 +74,13 @@ METRICS: tuple[tuple[str, str, str, int], ...] = (
     ("return", "return", "{:.0f}", 1),
 )
 PERCENT = ("completed", "within_bounds")
-MD_COLUMNS = ("completed", "within_bounds", "energy_loss_kj", "max_abs_yaw_rate_error",
+MD_COLUMNS = ("completed", "within_bounds", "battery_energy_kj", "battery_wh_per_km", "energy_loss_kj",
+              "idle_drag_kj", "max_abs_yaw_rate_error",
               "max_abs_sideslip_deg", "max_slip_ratio", "max_lateral_deviation_m", "max_allocation_residual",
               "controller_ms_per_step", "return")
 RANKING_RULE = ("rank: completion rate (higher first), then share of episodes within the stability bounds "
-                "(max |γ−γd| ≤ {yaw} rad/s and max |β| ≤ {beta}°, higher first), then mean motor loss "
-                "(lower first)")
+                "(max |γ−γd| ≤ {yaw} rad/s and max |β| ≤ {beta}°, higher first), then mean battery "
+                "energy (lower first)")
 
 
 def default_seed(env_id: str) -> int:
@@ -158,7 +164,7 @@ def score(summary: dict, yaw_bound: float, beta_bound_deg: float) -> dict:
 def rank(entries: list[dict]) -> list[dict]:
     """Entries of one env sorted by the ranking rule, with ``rank`` (ties share a rank)."""
     def key(e: dict) -> tuple[float, float, float]:
-        return (-e["completed_mean"], -e["within_bounds_mean"], e["energy_loss_kj_mean"])
+        return (-e["completed_mean"], -e["within_bounds_mean"], e["battery_energy_kj_mean"])
 
     ordered = sorted(entries, key=key)
     for i, e in enumerate(ordered):
@@ -236,58 +242,6 @@ def markdown(board: dict[str, list[dict]], command: str | None = None) -> str:
             lines.append("| " + " | ".join(cells) + " |")
         lines.append("")
     return "\n".join(lines)
-
-
-_CELL_BORDER = re.compile(r"(?<!\\)\|")  # a "|" that is not escaped
-_MD_ESCAPE = re.compile(r"\\([\\`*_{}\[\]()#+\-.!|<>~])")
-_RULE = re.compile(r"^:?-{3,}:?$")
-_NUMBER = re.compile(r"^[-+]?\d[\d.,]*( ± \d[\d.,]*)?$|^—$|^nan$")
-
-
-def plain_text(md: str) -> str:
-    """Markdown as terminal text: tables as aligned columns (numbers right-aligned) whose cells
-    have no Markdown escapes (``\\|`` → ``|``), headings without their ``#`` and underlined, code
-    spans and bold without their markers."""
-    out: list[str] = []
-    table: list[str] = []
-    for line in md.splitlines():
-        if line.lstrip().startswith("|"):
-            table.append(line)
-            continue
-        if table:
-            out += _text_table(table)
-            table = []
-        out += _text_line(line)
-    if table:
-        out += _text_table(table)
-    return "\n".join(out)
-
-
-def _unescape(text: str) -> str:
-    return _MD_ESCAPE.sub(r"\1", text.replace("**", "").replace("`", ""))
-
-
-def _text_line(line: str) -> list[str]:
-    heading = re.match(r"^(#+)\s+(.*)$", line)
-    if heading is None:
-        return [_unescape(line)]
-    title = _unescape(heading.group(2))
-    return [title, ("=" if len(heading.group(1)) == 1 else "-") * len(title)]
-
-
-def _text_table(rows: list[str]) -> list[str]:
-    cells = [[_unescape(c.strip()) for c in _CELL_BORDER.split(r.strip().strip("|"))] for r in rows]
-    cells = [r for r in cells if not all(_RULE.match(c) for c in r)]
-    n = max(len(r) for r in cells)
-    cells = [r + [""] * (n - len(r)) for r in cells]
-    widths = [max(len(r[k]) for r in cells) for k in range(n)]
-    numeric = [all(_NUMBER.match(r[k]) for r in cells[1:]) and len(cells) > 1 for k in range(n)]
-
-    def line(r: list[str]) -> str:
-        return "  ".join(c.rjust(w) if num else c.ljust(w)
-                         for c, w, num in zip(r, widths, numeric, strict=True)).rstrip()
-
-    return [line(cells[0]), "  ".join("-" * w for w in widths)] + [line(r) for r in cells[1:]]
 
 
 def write_outputs(board: dict[str, list[dict]], out: Path, command: str | None = None) -> list[Path]:

@@ -32,6 +32,7 @@ from tqdm import tqdm
 from hubev_gym.evaluation import evaluate
 from hubev_gym.params import IDLE_LOSS_MODELS
 from hubev_gym.simulation import write_columns_csv
+from hubev_gym.text_tables import plain_text
 
 SCENARIOS = {
     "scenario1": ("HubEV-DLC-HighMu-v0", ("uniform", "stability_only", "reference")),
@@ -258,8 +259,10 @@ def _figures(scenario: str, runs: dict, out: Path) -> list[Path]:
 
     env_id = SCENARIOS[scenario][0]
     name = {"scenario1": "dlc_high_mu", "scenario2": "dlc_low_mu"}[scenario]
-    return scenario_figures(env_id, {p.replace("_", "-"): h for p, (_, h) in runs.items()}, out,
-                            title=f"{scenario} ({name})")
+    label = {p: p.replace("_", "-") for p in runs}
+    return scenario_figures(env_id, {label[p]: h for p, (_, h) in runs.items()}, out,
+                            title=f"{scenario} ({name})",
+                            outcomes={label[p]: m["termination_reason"] for p, (m, _) in runs.items()})
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -278,7 +281,7 @@ def main(argv: list[str] | None = None) -> int:
     claims = check_claims(results)
     write_outputs(results, claims, sweep, args.out, figures=not args.no_figures, ablation_rows=rows,
                   idle_rows=idle_rows)
-    print(markdown(results, claims, sweep, rows, idle_rows))
+    print(plain_text(markdown(results, claims, sweep, rows, idle_rows)))
     print(f"wrote {args.out / 'paper.md'}, {args.out / 'paper.json'} and the figures under {args.out}")
     return 0
 

@@ -26,7 +26,9 @@ def test_hubev_eval_writes_summary_and_history(tmp_path, capsys):
     data = np.loadtxt(csv, delimiter=",", skiprows=1)
     assert data.shape[0] == s["episodes"][0]["steps"]
     text = capsys.readouterr().out
-    assert "| mean |" in text and "energy" not in text.split("\n")[0]
+    rows = text.splitlines()
+    assert any(r.lstrip().startswith("mean ") for r in rows) and "energy" not in rows[0]
+    assert "\\|" not in text and "| mean |" not in text  # a plain-text table on the terminal
 
 
 def test_hubev_eval_errors(capsys):

@@ -65,12 +65,28 @@ def test_board_numbers_equal_hubev_eval(tiny_board, tmp_path, policy):
         assert row_board["energy_loss_kj"] == row_eval["energy_loss_kj"]
 
 
-def test_reference_beats_uniform_on_energy_with_equal_safety(tiny_board):
+def test_equally_safe_policies_rank_by_battery_energy(tiny_board):
     board = json.loads((tiny_board / "leaderboard.json").read_text())["board"][ENV]
-    assert [e["policy"] for e in board] == ["reference", "uniform"]
-    ref, uni = board
-    assert ref["completed_mean"] == uni["completed_mean"] == 100.0
-    assert ref["energy_loss_kj_mean"] < 0.9 * uni["energy_loss_kj_mean"]
+    assert len(board) == 2 and board[0]["completed_mean"] == board[1]["completed_mean"] == 100.0
+    assert board[0]["within_bounds_mean"] == board[1]["within_bounds_mean"]
+    assert board[0]["battery_energy_kj_mean"] <= board[1]["battery_energy_kj_mean"]
+
+
+def test_reference_ranks_first_on_scenario_1_under_ideal_off(tmp_path):
+    """Paper scenario 1 (ideal-off, its default): the reference's 43 % motor-loss saving is 6 % of
+    battery energy, enough to rank it above the even split at equal safety; under pm (a motor
+    that cannot switch off at 100 km/h) the even split ranks first."""
+    for idle, first in (("ideal-off", "reference"), ("pm", "uniform")):
+        out = tmp_path / idle
+        assert main(["--policies", "reference", "uniform", "--envs", "HubEV-DLC-HighMu-v0",
+                     "--episodes", "1", "--env-kwarg", f"idle_loss={idle}", "--out", str(out)]) == 0
+        board = json.loads((out / "leaderboard.json").read_text())["board"]["HubEV-DLC-HighMu-v0"]
+        assert board[0]["policy"] == first, idle
+        ref = next(e for e in board if e["policy"] == "reference")
+        uni = next(e for e in board if e["policy"] == "uniform")
+        if idle == "ideal-off":
+            assert ref["energy_loss_kj_mean"] < 0.6 * uni["energy_loss_kj_mean"]
+            assert ref["battery_energy_kj_mean"] < 0.95 * uni["battery_energy_kj_mean"]
 
 
 def test_mean_ci95_is_the_student_t_interval():
@@ -84,7 +100,7 @@ def test_mean_ci95_is_the_student_t_interval():
 
 def _entry(name, completed, within, energy):
     return {"policy": name, "completed_mean": completed, "within_bounds_mean": within,
-            "energy_loss_kj_mean": energy}
+            "battery_energy_kj_mean": energy}
 
 
 def test_ranking_rule_safety_before_energy():

@@ -1,0 +1,56 @@
+"""Markdown tables as terminal text: the one formatter every command prints with."""
+
+from __future__ import annotations
+
+import re
+
+_CELL_BORDER = re.compile(r"(?<!\\)\|")  # a "|" that is not escaped
+_MD_ESCAPE = re.compile(r"\\([\\`*_{}\[\]()#+\-.!|<>~])")
+_RULE = re.compile(r"^:?-{3,}:?$")
+_NUMBER = re.compile(r"^[-+]?\d[\d.,]*( ± \d[\d.,]*)?$|^—$|^nan$")
+
+
+def plain_text(md: str) -> str:
+    """Markdown as terminal text: tables as aligned columns (numbers right-aligned) whose cells
+    have no Markdown escapes (``\\|`` → ``|``), headings without their ``#`` and underlined, code
+    spans and bold without their markers."""
+    out: list[str] = []
+    table: list[str] = []
+    for line in md.splitlines():
+        if line.lstrip().startswith("|"):
+            table.append(line)
+            continue
+        if table:
+            out += _text_table(table)
+            table = []
+        out += _text_line(line)
+    if table:
+        out += _text_table(table)
+    return "\n".join(out)
+
+
+def _unescape(text: str) -> str:
+    return _MD_ESCAPE.sub(r"\1", text.replace("**", "").replace("`", ""))
+
+
+def _text_line(line: str) -> list[str]:
+    heading = re.match(r"^(#+)\s+(.*)$", line)
+    if heading is None:
+        return [_unescape(line)]
+    title = _unescape(heading.group(2))
+    return [title, ("=" if len(heading.group(1)) == 1 else "-") * len(title)]
+
+
+def _text_table(rows: list[str]) -> list[str]:
+    cells = [[_unescape(c.strip()) for c in _CELL_BORDER.split(r.strip().strip("|"))] for r in rows]
+    cells = [r for r in cells if not all(_RULE.match(c) for c in r)]
+    n = max(len(r) for r in cells)
+    cells = [r + [""] * (n - len(r)) for r in cells]
+    widths = [max(len(r[k]) for r in cells) for k in range(n)]
+    numeric = [all(_NUMBER.match(r[k]) for r in cells[1:]) and len(cells) > 1 for k in range(n)]
+
+    def line(r: list[str]) -> str:
+        return "  ".join(c.rjust(w) if num else c.ljust(w)
+                         for c, w, num in zip(r, widths, numeric, strict=True)).rstrip()
+
+    return [line(cells[0]), "  ".join("-" * w for w in widths)] + [line(r) for r in cells[1:]]
