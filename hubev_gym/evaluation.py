@@ -229,12 +229,16 @@ def main(argv: list[str] | None = None) -> int:
         description="Evaluate an allocation policy on a HubEV environment: per-episode metrics table, "
                     "summary.json and time-history CSVs. Loading a model file unpickles it: pass only "
                     "model files you trust.")
-    ap.add_argument("--env", default="HubEV-DLC-LowMu-v0", help=f"env id ({', '.join(ENV_SCENARIOS)})")
+    ap.add_argument("--env", default="HubEV-DLC-LowMu-v0",
+                    help=f"env id ({', '.join(ENV_SCENARIOS)}; default HubEV-DLC-LowMu-v0)")
     ap.add_argument("--policy", default="reference",
-                    help=f"baseline name ({', '.join(policy_names())}) or path of a saved SB3 model (.zip)")
-    ap.add_argument("--episodes", type=int, default=1, help="number of episodes (seeds seed .. seed+N-1)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the first episode")
-    ap.add_argument("--out", type=Path, default=None, help="directory for summary.json and history CSVs")
+                    help=f"baseline name ({', '.join(policy_names())}; default reference) or path of a "
+                         "saved SB3 model (.zip; needs the rl extra)")
+    ap.add_argument("--episodes", type=int, default=1, metavar="N",
+                    help="number of episodes, seeds SEED .. SEED+N-1 (default 1)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
+    ap.add_argument("--out", type=Path, default=None, metavar="DIR",
+                    help="directory for summary.json and the history CSVs (default: none written)")
     ap.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE",
                     help="env option, repeatable (e.g. mu=0.3, upper_layer=none)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")

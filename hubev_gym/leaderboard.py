@@ -247,11 +247,12 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         prog="hubev-leaderboard",
         description="Rank allocation policies (baseline names and saved SB3 models) on HubEV environments: "
-                    "mean ± 95 %% CI per metric over seeds, Markdown + CSV + JSON. WARNING: a model file "
+                    "mean ± 95 % CI per metric over seeds, Markdown + CSV + JSON. WARNING: a model file "
                     "is a pickle and loading it can run code: pass only model paths you trust. No file is "
                     "loaded unless you list its path.")
     ap.add_argument("--policies", nargs="+", default=["reference", "stability_only", "uniform", "no_control"],
-                    help=f"baseline names ({', '.join(policy_names())}) and/or SB3 model paths (.zip)")
+                    help=f"baseline names ({', '.join(policy_names())}) and/or SB3 model paths "
+                         "(.zip; they need the rl extra)")
     ap.add_argument("--envs", nargs="+",
                     default=["HubEV-DLC-HighMu-v0", "HubEV-DLC-LowMu-v0", "HubEV-Random-v0"],
                     help=f"env ids ({', '.join(ENV_SCENARIOS)})")
@@ -261,7 +262,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE",
                     help="env option for every run, repeatable")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
-    ap.add_argument("--out", type=Path, default=Path("runs/leaderboard"))
+    ap.add_argument("--out", type=Path, default=Path("runs/leaderboard"), metavar="DIR",
+                    help="output directory (default runs/leaderboard)")
     args = ap.parse_args(argv)
     given = sys.argv[1:] if argv is None else argv
     command = "hubev-leaderboard " + " ".join(shlex.quote(a) for a in given)

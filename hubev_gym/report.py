@@ -77,12 +77,15 @@ def main(argv: list[str] | None = None) -> int:
         description="Paper-style figures (trajectory, yaw rate, sideslip, phase plane with kappa_c, wheel "
                     "torques, slip ratios, power loss and energy) for one env and any policies, one episode "
                     "each. WARNING: a model file is a pickle: pass only model paths you trust.")
-    ap.add_argument("--env", default="HubEV-DLC-LowMu-v0")
+    ap.add_argument("--env", default="HubEV-DLC-LowMu-v0", help="env id (default HubEV-DLC-LowMu-v0)")
     ap.add_argument("--policies", nargs="+", default=["reference", "stability_only", "uniform", "no_control"],
-                    help=f"baseline names ({', '.join(policy_names())}) and/or SB3 model paths (.zip)")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE")
-    ap.add_argument("--out", type=Path, default=Path("runs/report"))
+                    help=f"baseline names ({', '.join(policy_names())}) and/or SB3 model paths "
+                         "(.zip; they need the rl extra)")
+    ap.add_argument("--seed", type=int, default=0, help="seed of the episode (default 0)")
+    ap.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE",
+                    help="env option for every policy, repeatable")
+    ap.add_argument("--out", type=Path, default=Path("runs/report"), metavar="DIR",
+                    help="output directory (default runs/report)")
     args = ap.parse_args(argv)
     try:
         paths = report(args.env, args.policies, args.out, args.seed, parse_env_kwargs(args.env_kwarg))

@@ -66,11 +66,12 @@ def main(argv: list[str] | None = None) -> int:
                     "the episode metrics, optionally write history.csv and metrics.json.",
         epilog=f"scenarios in {CONFIG_DIR / 'scenarios'}: {', '.join(scenarios)}")
     ap.add_argument("--scenario", default="dlc_low_mu",
-                    help="scenario name in configs/scenarios or a YAML path")
+                    help="scenario name in configs/scenarios or a YAML path (default dlc_low_mu)")
     ap.add_argument("--allocation", default="uniform", choices=sorted(ALLOCATIONS),
                     help="torque allocation (default: uniform, the paper's even split)")
     ap.add_argument("--no-mpc", action="store_true", help="no upper-layer yaw moment (ΔM_z = 0)")
-    ap.add_argument("--out", type=Path, default=None, help="directory for history.csv and metrics.json")
+    ap.add_argument("--out", type=Path, default=None, metavar="DIR",
+                    help="directory for history.csv and metrics.json (default: none written)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     args = ap.parse_args(argv)
     try:
