@@ -3,7 +3,8 @@
 The algorithm is read from the model file (its policy class names the SB3 sub-package). If
 observation normalisation statistics were saved next to the model (``<stem>_vecnormalize.pkl`` or
 ``vecnormalize.pkl``, SB3's ``VecNormalize.save``), observations are normalised with them exactly
-as in training. **Both files are unpickled: load only files you trust.**
+as in training. **Both files are unpickled: load only files you trust.** Loading needs the
+``rl`` extra (:func:`agents.extras.require_rl`: without it, one line naming the extra).
 
 Inference sets torch to one thread (``torch_threads``): for one observation through a small MLP
 that is the fastest on a loaded CPU (0.4 ms per step here against 2.7 ms with two threads while
@@ -18,6 +19,8 @@ from typing import Any
 
 import numpy as np
 
+from agents.extras import require_rl
+
 ALGORITHMS = ("PPO", "SAC", "TD3", "A2C", "DDPG")
 
 
@@ -28,6 +31,7 @@ def stats_path(model_path: Path) -> Path:
 
 def algorithm_of(path: Path) -> str:
     """The SB3 algorithm name a saved model was trained with."""
+    require_rl(f"reading the SB3 model {path}")
     from stable_baselines3.common.save_util import load_from_zip_file
 
     data, _, _ = load_from_zip_file(path, device="cpu", load_data=True)
@@ -47,6 +51,7 @@ class SB3Policy:
 
     def __init__(self, path: str | Path, env: Any = None, deterministic: bool = True,
                  algorithm: str | None = None, torch_threads: int | None = 1):
+        require_rl(f"loading the SB3 model {path}")
         import stable_baselines3 as sb3
         import torch
 

@@ -1,0 +1,47 @@
+"""Without the `rl` extra (stable-baselines3, torch, ...) the commands that load a model print one
+line naming the extra and exit 2; no ModuleNotFoundError traceback."""
+
+from __future__ import annotations
+
+import sys
+
+import pytest
+
+from agents.extras import RL_INSTALL, MissingExtraError, require_rl
+
+ENV = "HubEV-DLC-HighMu-v0"
+
+
+def one_line_naming_the_extra(err: str, command: str) -> None:
+    """The error is one line (after the progress lines a command may print)."""
+    assert "Traceback" not in err and err.endswith("\n"), err
+    error = [line for line in err.splitlines() if line.startswith(f"{command}: ")]
+    assert len(error) == 1 and error == err.splitlines()[-1:], err
+    assert "needs the `rl` extra: pip install 'hubev-gym[rl]'" in error[0]
+
+
+def test_require_rl_names_the_extra_and_the_missing_module(monkeypatch):
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)
+    with pytest.raises(MissingExtraError) as info:
+        require_rl("training")
+    assert str(info.value) == f"training needs the `rl` extra: {RL_INSTALL} (no module 'stable_baselines3')"
+    assert isinstance(info.value, ImportError) and isinstance(info.value, ValueError)
+
+
+def test_model_commands_without_the_extra(tmp_path, monkeypatch, capsys):
+    from hubev_gym.evaluation import main as eval_main
+    from hubev_gym.leaderboard import main as board_main
+    from hubev_gym.report import main as report_main
+
+    model = tmp_path / "model.zip"
+    model.write_bytes(b"")  # never opened: the check comes first
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)
+    monkeypatch.setitem(sys.modules, "torch", None)
+    runs = {"hubev-eval": lambda: eval_main(["--env", ENV, "--policy", str(model), "--no-progress"]),
+            "hubev-leaderboard": lambda: board_main(["--policies", str(model), "--envs", ENV,
+                                                     "--episodes", "1", "--out", str(tmp_path / "board")]),
+            "hubev-report": lambda: report_main(["--env", ENV, "--policies", str(model),
+                                                 "--out", str(tmp_path / "fig")])}
+    for command, run in runs.items():
+        assert run() == 2, command
+        one_line_naming_the_extra(capsys.readouterr().err, command)
