@@ -1,16 +1,19 @@
-"""Training callbacks of ``hubev-train``: validation on fixed seeds with best-model saving, and
-bounded, resumable checkpoints."""
+"""Training callbacks of ``hubev-train``: validation on fixed seeds with best-model saving,
+bounded resumable checkpoints (named and pruned by the model's real step count), and the
+one-line ETA."""
 
 from __future__ import annotations
 
 import csv
 import json
+import sys
+import time
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import BaseCallback, ProgressBarCallback
 
 from agents.sb3_policy import stats_path
 from hubev_gym.evaluation import model_env_path, run_episode
@@ -46,22 +49,50 @@ class _CurrentPolicy:
         return self.model.predict(obs, deterministic=deterministic)
 
 
+def next_multiple(steps: int, period: int) -> int:
+    """The first multiple of ``period`` above ``steps`` (env steps)."""
+    return (int(steps) // period + 1) * period
+
+
 class _EveryNSteps(BaseCallback):
-    """Calls :meth:`run` each time the env-step count passes a multiple of ``period`` (also after
-    a resume: the schedule continues from the model's step count)."""
+    """Calls :meth:`run` each time the model's env-step count passes a multiple of ``period``.
+
+    The schedule starts from the model's own step count (``model.num_timesteps``), so a resumed
+    run continues it: a run resumed at 2000 steps with ``period`` 1000 runs next at 3000. When a
+    step count passes several multiples at once, :meth:`run` runs once. On-policy algorithms (PPO)
+    change their weights only between rollouts, so for them the check runs at the start of each
+    rollout (after the update): what :meth:`run` sees is the model trained on exactly the steps
+    it is named by. Off-policy algorithms are checked after every env step.
+    """
 
     def __init__(self, period: int, verbose: int = 0):
         super().__init__(verbose)
         self.period = int(period)
         self._next = self.period
+        self._per_rollout = False
 
     def _init_callback(self) -> None:
-        self._next = (self.num_timesteps // self.period + 1) * self.period
+        from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+
+        self._next = next_multiple(self.model.num_timesteps, self.period)
+        self._per_rollout = isinstance(self.model, OnPolicyAlgorithm)
+
+    def due(self) -> bool:
+        """Whether the model's step count has reached the next multiple of ``period``."""
+        return self.model.num_timesteps >= self._next
+
+    def _check(self) -> None:
+        if self.due():
+            self._next = next_multiple(self.model.num_timesteps, self.period)
+            self.run()
+
+    def _on_rollout_start(self) -> None:
+        if self._per_rollout:
+            self._check()
 
     def _on_step(self) -> bool:
-        if self.num_timesteps >= self._next:
-            self._next += self.period
-            self.run()
+        if not self._per_rollout:
+            self._check()
         return True
 
     def run(self) -> Any:
@@ -74,7 +105,11 @@ class ValidationCallback(_EveryNSteps):
     model under ``best_dir``.
 
     Best = highest completion rate, ties broken by mean episode return. Rows go to
-    ``log_path`` (CSV) and to the logger (``eval/*``, tensorboard).
+    ``log_path`` (CSV) and to the logger (``eval/*``, tensorboard). The log continues the model's
+    own history: at the start, rows after the model's step count are dropped (they belong to a
+    run past the checkpoint it resumes from; a new model starts a new log) and the best so far
+    is taken from the rows kept. A best model saved past the checkpoint stays in ``best_dir``
+    until a better validation replaces it.
     """
 
     FIELDS = ("timesteps", "completion_rate", "mean_return", "mean_energy_loss_kj", "mean_max_slip",
@@ -91,15 +126,37 @@ class ValidationCallback(_EveryNSteps):
         self.best_key: tuple[float, float] | None = None
         self._env: gym.Env | None = None
         self.last: dict | None = None
+        self.last_timesteps: int | None = None  # of the newest row in the log
 
     def _init_callback(self) -> None:
         super()._init_callback()
         self._env = gym.make(self.env_id, **self.env_kwargs)
-        if self.log_path.is_file():  # resumed: the best so far is in the log
-            with self.log_path.open() as fh:
-                for row in csv.DictReader(fh):
-                    key = (float(row["completion_rate"]), float(row["mean_return"]))
-                    self.best_key = key if self.best_key is None else max(self.best_key, key)
+        self._continue_log(self.model.num_timesteps)
+
+    def _continue_log(self, steps: int) -> None:
+        """Keep the rows up to ``steps`` env steps and take the best so far from them."""
+        if not self.log_path.is_file():
+            return
+        with self.log_path.open(newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        kept = [r for r in rows if int(r["timesteps"]) <= steps]
+        if len(kept) < len(rows):
+            self.log_path.unlink()
+            for row in kept:
+                self._append(row)
+        if kept:
+            self.last_timesteps = int(kept[-1]["timesteps"])
+        for row in kept:
+            key = (float(row["completion_rate"]), float(row["mean_return"]))
+            self.best_key = key if self.best_key is None else max(self.best_key, key)
+
+    def _append(self, row: dict) -> None:
+        new_file = not self.log_path.is_file()
+        with self.log_path.open("a", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=self.FIELDS)
+            if new_file:
+                writer.writeheader()
+            writer.writerow(row)
 
     def run(self) -> dict:
         return self.validate()
@@ -108,7 +165,7 @@ class ValidationCallback(_EveryNSteps):
         policy = _CurrentPolicy(self.model)
         episodes = [run_episode(self._env, policy, s, record=False) for s in self.seeds]
         row = {
-            "timesteps": self.num_timesteps,
+            "timesteps": self.model.num_timesteps,
             "completion_rate": float(np.mean([e.metrics["completed"] for e in episodes])),
             "mean_return": float(np.mean([e.episode_return for e in episodes])),
             "mean_energy_loss_kj": float(np.mean([e.metrics["energy_loss_kj"] for e in episodes])),
@@ -118,12 +175,7 @@ class ValidationCallback(_EveryNSteps):
         }
         for key in ("completion_rate", "mean_return", "mean_energy_loss_kj", "mean_max_slip"):
             self.logger.record(f"eval/{key}", row[key])
-        new_file = not self.log_path.is_file()
-        with self.log_path.open("a", newline="") as fh:
-            writer = csv.DictWriter(fh, fieldnames=self.FIELDS)
-            if new_file:
-                writer.writeheader()
-            writer.writerow(row)
+        self._append(row)
         key = (row["completion_rate"], row["mean_return"])
         if self.best_key is None or key > self.best_key:
             self.best_key = key
@@ -132,7 +184,7 @@ class ValidationCallback(_EveryNSteps):
         if self.verbose:
             print(f"validation at {row['timesteps']} steps: {row['completion_rate']:.0%} completed, "
                   f"return {row['mean_return']:.1f}, loss {row['mean_energy_loss_kj']:.2f} kJ")
-        self.last = row
+        self.last, self.last_timesteps = row, row["timesteps"]
         return row
 
     def _on_training_end(self) -> None:
@@ -141,11 +193,12 @@ class ValidationCallback(_EveryNSteps):
 
 
 class CheckpointCallback(_EveryNSteps):
-    """Every ``save_freq`` env steps: ``checkpoints/model_<N>_steps.zip`` with its VecNormalize
-    statistics; off-policy algorithms also their replay buffer (one file, overwritten). Keeps the
-    newest ``keep`` checkpoints; ``checkpoints/latest.json`` names the newest (for ``--resume``).
-    SB3 runs callbacks before it stores the step's transition: a checkpoint's replay buffer lacks
-    that one transition (as with SB3's own ``CheckpointCallback``)."""
+    """Every ``save_freq`` env steps: ``checkpoints/model_<N>_steps.zip`` (N = the model's step
+    count) with its VecNormalize statistics; off-policy algorithms also their replay buffer (one
+    file, overwritten). See :func:`save_checkpoint` for what is kept. SB3 runs callbacks before
+    it stores the step's transition: a scheduled checkpoint's replay buffer of an off-policy
+    algorithm lacks that one transition (as with SB3's own ``CheckpointCallback``); the final
+    checkpoint of a run has it."""
 
     def __init__(self, save_freq: int, directory: Path, env_kwargs: dict | None = None, keep: int = 3,
                  verbose: int = 0):
@@ -155,27 +208,164 @@ class CheckpointCallback(_EveryNSteps):
         self.keep = int(keep)
 
     def run(self) -> Path:
-        return save_checkpoint(self.model, self.directory, self.env_kwargs, self.keep)
+        return save_checkpoint(self.model, self.directory, self.env_kwargs, self.keep, scheduled=True)
 
 
-def save_checkpoint(model: Any, directory: Path, env_kwargs: dict | None = None, keep: int = 3) -> Path:
-    """Write a resumable checkpoint of ``model`` (see :class:`CheckpointCallback`)."""
+LATEST_FILE = "latest.json"
+BUFFER_FILE = "replay_buffer.pkl"
+
+
+def checkpoint_steps(path: Path) -> int:
+    """N of ``model_<N>_steps.zip``."""
+    return int(path.stem.split("_")[1])
+
+
+def read_latest(directory: Path) -> dict | None:
+    """``latest.json`` of a checkpoint directory: ``model`` (file name), ``timesteps``, ``scheduled``
+    (written by the ``save_freq`` schedule) and ``env_rng`` (each training env's generator state);
+    ``None`` if there is none."""
+    meta = Path(directory) / LATEST_FILE
+    return json.loads(meta.read_text()) if meta.is_file() else None
+
+
+def save_checkpoint(model: Any, directory: Path, env_kwargs: dict | None = None, keep: int = 3,
+                    scheduled: bool = False) -> Path:
+    """Write a resumable checkpoint of ``model`` at its step count: ``model_<N>_steps.zip`` (+
+    VecNormalize statistics and action interface), the replay buffer of an off-policy algorithm,
+    and ``latest.json`` (:func:`read_latest`) naming it.
+
+    ``scheduled`` = written by the ``save_freq`` schedule. An unscheduled checkpoint (Ctrl-C, the
+    end of a run) is kept only while it is the newest: the next checkpoint replaces it, so a
+    resumed run ends with the checkpoint files of an uninterrupted one. Then the newest ``keep``
+    checkpoints by step count are kept. The replay buffer and ``latest.json`` are written to a
+    temporary file and renamed: an interrupted write leaves the previous ones whole.
+    """
+    directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    path = directory / f"model_{model.num_timesteps}_steps.zip"
+    steps = int(model.num_timesteps)
+    path = directory / f"model_{steps}_steps.zip"
+    previous = read_latest(directory)
+    if previous is not None and previous["model"] == path.name:  # the same step count, rewritten
+        scheduled = scheduled or previous.get("scheduled", True)
     save_model(model, path, env_kwargs)
     if getattr(model, "replay_buffer", None) is not None:
-        model.save_replay_buffer(directory / "replay_buffer.pkl")
-    (directory / "latest.json").write_text(json.dumps({"model": path.name, "timesteps": model.num_timesteps}))
-    old = sorted(directory.glob("model_*_steps.zip"), key=lambda p: int(p.stem.split("_")[1]))[:-keep]
-    for p in old:
-        for f in (p, stats_path(p), model_env_path(p)):
-            f.unlink(missing_ok=True)
+        tmp = directory / "replay_buffer.tmp.pkl"
+        model.save_replay_buffer(tmp)
+        tmp.replace(directory / BUFFER_FILE)
+    latest = {"model": path.name, "timesteps": steps, "scheduled": scheduled, "env_rng": _env_rng(model)}
+    tmp = directory / "latest.tmp.json"
+    tmp.write_text(json.dumps(latest))
+    tmp.replace(directory / LATEST_FILE)
+    if previous is not None and not previous.get("scheduled", True) and previous["model"] != path.name:
+        _remove_checkpoint(directory / previous["model"])
+    for old in sorted(directory.glob("model_*_steps.zip"), key=checkpoint_steps)[:-keep]:
+        _remove_checkpoint(old)
     return path
 
 
-def latest_checkpoint(directory: Path) -> Path | None:
-    meta = directory / "latest.json"
-    if not meta.is_file():
+def _remove_checkpoint(path: Path) -> None:
+    for f in (path, stats_path(path), model_env_path(path)):
+        f.unlink(missing_ok=True)
+
+
+def _env_rng(model: Any) -> list[dict] | None:
+    """The bit-generator state of each training env's ``np_random`` (JSON-able)."""
+    env = model.get_env()
+    if env is None:
         return None
-    path = directory / json.loads(meta.read_text())["model"]
+    return [gen.bit_generator.state for gen in env.get_attr("np_random")]
+
+
+def latest_checkpoint(directory: Path) -> Path | None:
+    """The newest checkpoint's model file (``latest.json``), ``None`` if there is none."""
+    latest = read_latest(directory)
+    if latest is None:
+        return None
+    path = Path(directory) / latest["model"]
     return path if path.is_file() else None
+
+
+class RolloutStart(BaseCallback):
+    """Records the model's step count at the start of each rollout (``steps``): an on-policy
+    algorithm's weights are those of that step count until the rollout's update."""
+
+    def __init__(self):
+        super().__init__()
+        self.steps = 0
+
+    def _init_callback(self) -> None:
+        self.steps = self.model.num_timesteps
+
+    def _on_rollout_start(self) -> None:
+        self.steps = self.model.num_timesteps
+
+    def _on_step(self) -> bool:
+        return True
+
+
+class ProgressBar(ProgressBarCallback):
+    """SB3's progress bar (tqdm + rich: steps, rate, time elapsed and time left) over the steps the
+    run will make (``total``, e.g. PPO's whole rollouts), also closed on Ctrl-C (:meth:`close`)."""
+
+    def __init__(self, total: int):
+        super().__init__()
+        self.total = int(total)
+        self.pbar = None
+
+    def _on_training_start(self) -> None:
+        from tqdm.rich import tqdm
+
+        self.pbar = tqdm(total=max(self.total - self.model.num_timesteps, 0))
+
+    def close(self) -> None:
+        if self.pbar is not None:
+            self.pbar.refresh()
+            self.pbar.close()
+            self.pbar = None
+
+    def _on_training_end(self) -> None:
+        self.close()
+
+
+class EtaCallback(BaseCallback):
+    """Prints once, to stderr: the env steps per second measured over the first ``after_s``
+    seconds (s) of training past ``start_steps`` (off-policy: ``learning_starts``, before which no
+    gradient step is made and stepping is much faster), and the time the rest of ``total`` env
+    steps will take at that rate."""
+
+    def __init__(self, total: int, start_steps: int = 0, after_s: float = 20.0, prefix: str = "hubev-train"):
+        super().__init__()
+        self.total = int(total)
+        self.start_steps = int(start_steps)
+        self.after_s = float(after_s)
+        self.prefix = prefix
+        self._t0: float | None = None
+        self._steps0 = 0
+        self.printed: str | None = None
+
+    def _on_step(self) -> bool:
+        if self.printed is not None:
+            return True
+        now, steps = time.perf_counter(), self.model.num_timesteps
+        if self._t0 is None:
+            if steps > self.start_steps:
+                self._t0, self._steps0 = now, steps
+            return True
+        elapsed = now - self._t0
+        if elapsed >= self.after_s and steps > self._steps0:
+            rate = (steps - self._steps0) / elapsed
+            rest = max(self.total - steps, 0)
+            self.printed = (f"{self.prefix}: {rate:,.0f} env steps/s over {elapsed:.0f} s: the remaining "
+                            f"{rest:,} of {self.total:,} steps take about {format_duration(rest / rate)} "
+                            "(plus validations)")
+            print(self.printed, file=sys.stderr)
+        return True
+
+
+def format_duration(seconds: float) -> str:
+    """``"1 h 05 min"``, ``"12 min"``, ``"40 s"``."""
+    seconds = max(float(seconds), 0.0)
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    minutes = round(seconds / 60)
+    return f"{minutes // 60} h {minutes % 60:02d} min" if minutes >= 60 else f"{minutes} min"

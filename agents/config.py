@@ -18,9 +18,10 @@ key                    meaning
                        ``log_std_init``, ``ortho_init``, ...
 ``noise_type``         off-policy exploration noise: ``normal`` or ``ornstein-uhlenbeck`` (TD3)
 ``noise_std``          its standard deviation, in action units
-``eval_freq``          evaluate on the validation seeds every this many env steps (0 = never)
+``eval_freq``          evaluate on the validation seeds every this many env steps and at the end
+                       (0 = never)
 ``eval_episodes``      validation episodes per evaluation
-``save_freq``          checkpoint every this many env steps (0 = never)
+``save_freq``          checkpoint every this many env steps (0 = only the one every run ends with)
 =====================  ==========================================================================
 
 ``learning_rate`` (and PPO's ``clip_range``) may be ``lin_<x>``: linear decay from x to 0, as in

@@ -11,13 +11,15 @@ Writes into ``--out``:
 ``model_env.json``              the env options of its action space (``action_mode`` ...)
 ``best/model.zip`` (+ stats)    the best model on the validation seeds (:mod:`agents.callbacks`)
 ``evaluations.csv``             every validation: completion rate, return, energy loss, slip
-``checkpoints/``                the newest checkpoints (+ replay buffer), for ``--resume``
+``checkpoints/``                the newest three checkpoints, the newest always of the final
+                                model (+ replay buffer, env generators), for ``--resume``
 ``tb/``                         tensorboard logs (``tensorboard --logdir DIR/tb``)
 ``config.yaml``                 the resolved hyper-parameters and env options
 ``training.json``               command, versions, wall time, env steps/s, env share of wall time
 ==============================  ==================================================================
 
-Seeds: training env ``i`` is first reset with ``seed + i`` (later resets continue its generator);
+Seeds: training env ``i`` is first reset with ``seed + i`` (later resets continue its generator,
+also across ``--resume``: the checkpoint holds it);
 validation uses :data:`VALIDATION_SEEDS`, the leaderboard's test set
 :data:`hubev_gym.envs.HELD_OUT_SEEDS`; a training seed range that reaches either is refused.
 """
@@ -26,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import platform
 import shlex
 import sys
@@ -35,9 +38,11 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 import yaml
 
 from agents.config import ALGOS, algo_class, algo_kwargs, default_config_path, load_agent_config
+from agents.extras import TRAINING_MODULES, MissingExtraError, require_rl
 from hubev_gym.envs import HELD_OUT_SEEDS
 from hubev_gym.envs.actions import ACTION_MODES
 from hubev_gym.params import ConfigError
@@ -46,11 +51,19 @@ VALIDATION_SEEDS = tuple(range(50_000, 50_100))
 
 
 class EnvTimer(gym.Wrapper):
-    """Accumulates the wall time spent inside the env's ``step`` and ``reset`` (``env_time_s``)."""
+    """Accumulates the wall time spent inside the env's ``step`` and ``reset`` (``env_time_s``);
+    :meth:`resume_rng` lets the next ``reset`` continue a saved generator instead of reseeding."""
 
     def __init__(self, env: gym.Env):
         super().__init__(env)
         self.env_time_s = 0.0
+        self._rng_state: dict | None = None
+
+    def resume_rng(self, state: dict) -> None:
+        """At the next ``reset``, ignore its seed and continue ``np_random`` from ``state`` (a
+        bit-generator state saved with a checkpoint): a resumed run draws the episodes an
+        uninterrupted run would draw next, instead of replaying its first ones."""
+        self._rng_state = state
 
     def step(self, action):
         t0 = time.perf_counter()
@@ -59,6 +72,12 @@ class EnvTimer(gym.Wrapper):
         return out
 
     def reset(self, **kwargs):
+        if self._rng_state is not None:
+            gen = np.random.Generator(getattr(np.random, self._rng_state["bit_generator"])())
+            gen.bit_generator.state = self._rng_state
+            self.env.np_random = gen
+            kwargs.pop("seed", None)
+            self._rng_state = None
         t0 = time.perf_counter()
         out = self.env.reset(**kwargs)
         self.env_time_s += time.perf_counter() - t0
@@ -112,22 +131,133 @@ class TrainingRun:
     model: Any
 
 
+def _on_policy(model: Any) -> bool:
+    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+
+    return isinstance(model, OnPolicyAlgorithm)
+
+
+def planned_timesteps(model: Any, total: int) -> int:
+    """The step count ``model.learn`` reaches for a budget of ``total`` env steps, counted from
+    ``model.num_timesteps``: an on-policy algorithm collects whole rollouts of n_steps × n_envs
+    steps (off-policy ones stop within train_freq × n_envs steps of ``total``: ``total``)."""
+    done = int(model.num_timesteps)
+    if total <= done or not _on_policy(model):
+        return max(total, done)
+    chunk = model.n_steps * model.n_envs
+    return done + math.ceil((total - done) / chunk) * chunk
+
+
+def budget_warnings(model: Any, algo: str, total: int) -> list[str]:
+    """What a budget of ``total`` env steps does not say: no gradient step at all (off-policy
+    budget not above ``learning_starts``), or more steps than asked (on-policy rollouts)."""
+    name, warnings = algo.upper(), []
+    starts = getattr(model, "learning_starts", None)
+    if starts is not None and total <= starts:
+        warnings.append(f"--timesteps {total:,} is not above learning_starts {starts:,}: {name} makes no "
+                        "gradient step and the model stays as initialised (raise --timesteps or lower "
+                        "learning_starts in the config)")
+    planned = planned_timesteps(model, total)
+    if planned > total and _on_policy(model):
+        warnings.append(f"{name} collects whole rollouts of n_steps × n_envs = {model.n_steps} × "
+                        f"{model.n_envs} = {model.n_steps * model.n_envs:,} steps: it trains {planned:,} "
+                        f"steps, not --timesteps {total:,}")
+    return warnings
+
+
+def _warn(text: str) -> None:
+    print(f"hubev-train: warning: {text}", file=sys.stderr)
+
+
+def _refuse_existing_run(out: Path) -> None:
+    """A new run must not mix its outputs with a run that can be resumed."""
+    from agents.callbacks import LATEST_FILE, MODEL_FILE
+
+    for path in (out / MODEL_FILE, out / "checkpoints" / LATEST_FILE):
+        if path.exists():
+            raise ConfigError(f"{out} holds a training run ({path} exists): continue it with --resume "
+                              "(and a larger --timesteps once it is finished) or choose another --out")
+
+
+def _resume_point(out: Path, total: int) -> tuple[Path, dict]:
+    """The checkpoint to resume from and its ``latest.json``; refuses a finished run."""
+    from agents.callbacks import latest_checkpoint, read_latest
+
+    ckpt_dir = out / "checkpoints"
+    path, latest = latest_checkpoint(ckpt_dir), read_latest(ckpt_dir)
+    if path is None or latest is None:
+        raise ConfigError(f"--resume: no checkpoint in {ckpt_dir}")
+    steps = int(latest["timesteps"])
+    summary = out / "training.json"
+    finished = summary.is_file() and json.loads(summary.read_text()).get("timesteps") == steps
+    if steps >= total and finished:
+        raise ConfigError(f"--resume: the run in {out} is finished: {steps:,} steps trained ({path.name}), "
+                          f"--timesteps asks {total:,}; pass a larger --timesteps to train on")
+    return path, latest
+
+
+def _close_logs(model: Any) -> None:
+    """Write what the logger holds and close it (tensorboard files are complete only when closed)."""
+    try:
+        logger = model.logger
+    except AttributeError:  # learn() never configured one
+        return
+    logger.record("time/total_timesteps", model.num_timesteps)
+    logger.dump(model.num_timesteps)
+    logger.close()
+
+
+def _save_interrupted(model: Any, ckpt_dir: Path, env_kwargs: dict, stage: str,
+                      rollout_start: int | None) -> None:
+    """Ctrl-C: make sure a checkpoint holds what was trained and say where it is. An on-policy
+    model interrupted within a rollout is saved at the rollout's start, the step count its
+    weights were trained on (the unfinished rollout's steps are dropped)."""
+    from agents.callbacks import latest_checkpoint, save_checkpoint
+
+    note = ""
+    if stage == "learn" and rollout_start is not None and model.num_timesteps > rollout_start:
+        note = (f" ({model.num_timesteps - rollout_start} steps of an unfinished rollout dropped: "
+                "its update had not run)")
+        model.num_timesteps = rollout_start
+    if stage == "outputs":
+        path = latest_checkpoint(ckpt_dir)
+        print(f"hubev-train: interrupted after training; checkpoint {path} holds all "
+              f"{model.num_timesteps} steps: --resume writes model.zip and the rest", file=sys.stderr)
+    else:
+        path = save_checkpoint(model, ckpt_dir, env_kwargs)
+        print(f"hubev-train: interrupted at {model.num_timesteps} steps; checkpoint {path}{note} "
+              "(continue with --resume)", file=sys.stderr)
+    _close_logs(model)
+
+
 def train(algo: str, env_id: str, config: str | Path | None = None, timesteps: int | None = None,
           seed: int = 0, out: str | Path = "runs/agent", action_mode: str | None = None,
           resume: bool = False, n_envs: int | None = None, vec_env: str | None = None,
           progress: bool = True, threads: int = 1, verbose: int = 0, command: str | None = None,
-          overrides: dict | None = None) -> TrainingRun:
+          overrides: dict | None = None, callbacks: list | None = None, eta: bool = True) -> TrainingRun:
     """Train ``algo`` on ``env_id`` (``overrides``: keys replacing the config file's, e.g.
-    ``{"eval_freq": 0}``); writes ``out`` (module docstring) and returns a :class:`TrainingRun`."""
+    ``{"eval_freq": 0}``; ``callbacks``: more SB3 callbacks, run after validation and checkpoints;
+    ``eta``: print the one-line time estimate); writes ``out`` (module docstring) and returns a
+    :class:`TrainingRun`.
+
+    Every run ends with a checkpoint of its final model (also one shorter than ``save_freq``, and
+    on Ctrl-C), so ``resume=True`` with a larger ``timesteps`` always continues it: the model's
+    step count, learning-rate schedules, the validation and checkpoint schedules, the replay
+    buffer and each training env's generator continue where the checkpoint left them.
+    """
+    require_rl("training", TRAINING_MODULES)
     import torch
     from stable_baselines3.common.utils import set_random_seed
 
     import hubev_gym  # noqa: F401  (registers the envs)
     from agents.callbacks import (
+        BUFFER_FILE,
         MODEL_FILE,
         CheckpointCallback,
+        EtaCallback,
+        ProgressBar,
+        RolloutStart,
         ValidationCallback,
-        latest_checkpoint,
         save_checkpoint,
         save_model,
     )
@@ -154,11 +284,11 @@ def train(algo: str, env_id: str, config: str | Path | None = None, timesteps: i
     _check_seed(seed, block["n_envs"])
     out = Path(out)
     ckpt_dir = out / "checkpoints"
-    resume_from = latest_checkpoint(ckpt_dir) if resume else None
-    if resume and resume_from is None:
-        raise ConfigError(f"--resume: no checkpoint in {ckpt_dir}")
-    if not resume and (out / MODEL_FILE).exists():
-        raise ConfigError(f"{out / MODEL_FILE} exists: choose another --out or pass --resume")
+    if resume:
+        resume_from, latest = _resume_point(out, total)
+    else:
+        _refuse_existing_run(out)
+        resume_from, latest = None, None
     out.mkdir(parents=True, exist_ok=True)
 
     torch.set_num_threads(threads)
@@ -170,48 +300,66 @@ def train(algo: str, env_id: str, config: str | Path | None = None, timesteps: i
     kwargs = algo_kwargs(block, int(venv.action_space.shape[0]))
     if resume_from is not None:
         model = cls.load(resume_from, env=venv, device="cpu", tensorboard_log=str(out / "tb"))
-        buffer = ckpt_dir / "replay_buffer.pkl"
-        if hasattr(model, "load_replay_buffer") and buffer.is_file():
-            model.load_replay_buffer(buffer)
+        if hasattr(model, "load_replay_buffer") and (ckpt_dir / BUFFER_FILE).is_file():
+            model.load_replay_buffer(ckpt_dir / BUFFER_FILE)
+        for i, state in enumerate(latest.get("env_rng") or []):
+            venv.env_method("resume_rng", state, indices=i)
     else:
         try:
             model = cls(block["policy"], venv, seed=seed, device="cpu", verbose=verbose,
                         tensorboard_log=str(out / "tb"), **kwargs)
         except (TypeError, ValueError) as exc:
             raise ConfigError(f"{config}: {algo.upper()} rejected the hyper-parameters: {exc}") from exc
+    for text in budget_warnings(model, algo, total):
+        _warn(text)
     resolved = {"algo": algo, "env_id": env_id, "seed": seed, "timesteps": total, "config_file": str(config),
                 **{k: v for k, v in block.items() if k != "env_kwargs"}, "env_kwargs": env_kwargs}
     (out / "config.yaml").write_text(yaml.safe_dump(resolved, sort_keys=False))
 
-    callbacks = []
+    done_before = model.num_timesteps
+    checkpoints = validation = None
+    rollout = RolloutStart()
+    cbs: list = [rollout]
     if block["save_freq"] > 0:
-        callbacks.append(CheckpointCallback(block["save_freq"], ckpt_dir, env_kwargs))
-    validation = None
+        checkpoints = CheckpointCallback(block["save_freq"], ckpt_dir, env_kwargs)
+        cbs.append(checkpoints)
     if block["eval_freq"] > 0:
         validation = ValidationCallback(env_id, env_kwargs, list(VALIDATION_SEEDS[:block["eval_episodes"]]),
                                         block["eval_freq"], out / "best", out / "evaluations.csv", verbose)
-        callbacks.append(validation)
-    done_before = model.num_timesteps
+        cbs.append(validation)
+    planned = planned_timesteps(model, total)
+    if eta:
+        cbs.append(EtaCallback(planned, max(done_before, getattr(model, "learning_starts", 0))))
+    cbs.extend(callbacks or [])
+    bar = ProgressBar(planned) if progress else None
+    if bar is not None:
+        cbs.append(bar)
+    on_policy = _on_policy(model)
+    stage = "learn"
     t0 = time.perf_counter()
     try:
-        model.learn(total_timesteps=max(total - done_before, 0), callback=callbacks, progress_bar=progress,
+        model.learn(total_timesteps=max(total - done_before, 0), callback=cbs,
                     reset_num_timesteps=resume_from is None, tb_log_name=algo)
+        wall = time.perf_counter() - t0
+        stage = "final checkpoint"
+        save_checkpoint(model, ckpt_dir, env_kwargs, scheduled=checkpoints is not None and checkpoints.due())
+        stage = "outputs"
+        save_model(model, out / MODEL_FILE, env_kwargs)
+        if validation is not None and validation.last_timesteps != model.num_timesteps:
+            validation.validate()  # the final model, on the same seeds
     except KeyboardInterrupt:
-        path = save_checkpoint(model, ckpt_dir, env_kwargs)
-        print(f"hubev-train: interrupted at {model.num_timesteps} steps; checkpoint {path} "
-              "(continue with --resume)", file=sys.stderr)
+        if bar is not None:
+            bar.close()
+        _save_interrupted(model, ckpt_dir, env_kwargs, stage, rollout.steps if on_policy else None)
         raise
-    wall = time.perf_counter() - t0
-    save_model(model, out / MODEL_FILE, env_kwargs)
-    last = validation.last if validation is not None else None
-    if validation is not None and (last is None or last["timesteps"] != model.num_timesteps):
-        validation.validate()  # the final model, on the same seeds
+    _close_logs(model)
     env_time = sum(venv.get_attr("env_time_s"))
     steps = model.num_timesteps - done_before
     summary = {
         "command": command or f"hubev-train --algo {algo} --env {env_id} --config {config} "
                               f"--timesteps {total} --seed {seed} --out {out}",
         "algo": algo, "env_id": env_id, "seed": seed, "timesteps": model.num_timesteps,
+        "timesteps_requested": total,
         "env_kwargs": env_kwargs, "n_envs": block["n_envs"], "vec_env": block["vec_env"],
         "wall_time_s": wall, "env_steps_per_s": steps / wall if wall > 0 else float("nan"),
         "env_time_s": env_time,
@@ -221,47 +369,66 @@ def train(algo: str, env_id: str, config: str | Path | None = None, timesteps: i
         "versions": _versions(),
     }
     if resume_from is not None:
-        summary["resumed_from"] = str(resume_from)
+        summary["resumed_from"], summary["resumed_at_timesteps"] = str(resume_from), done_before
     (out / "training.json").write_text(json.dumps(summary, indent=2))
     venv.close()
     return TrainingRun(summary, model)
+
+
+def _done_line(summary: dict, out: Path) -> str:
+    """What ``hubev-train`` prints at the end: steps, wall time (s), throughput, model path."""
+    share, resumed = summary["env_share_of_wall_time"], summary.get("resumed_at_timesteps")
+    steps = f"{summary['timesteps']} steps"
+    if resumed is not None:
+        steps += f" ({summary['timesteps'] - resumed} after resuming at {resumed})"
+    rate = f"{summary['env_steps_per_s']:.0f} env steps/s" + (f", env {share:.0%} of wall time"
+                                                              if share is not None else "")
+    return (f"trained {summary['algo']} on {summary['env_id']}: {steps} in {summary['wall_time_s']:.0f} s "
+            f"({rate}); model {out / 'model.zip'}")
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(
         prog="hubev-train",
         description="Train a Stable-Baselines3 allocator on a HubEV environment. Hyper-parameters come from "
-                    "an rl-zoo3-style YAML file (configs/agents/<algo>.yaml). --resume continues from the "
-                    "newest checkpoint in DIR, which unpickles it: resume only directories you trust.")
-    ap.add_argument("--algo", required=True, choices=ALGOS)
-    ap.add_argument("--env", default="HubEV-Random-v0", help="env id (default: the training distribution)")
-    ap.add_argument("--config", type=Path, default=None,
-                    help="hyper-parameter YAML (default configs/agents/<algo>.yaml)")
-    ap.add_argument("--timesteps", type=int, default=None, help="env steps (default: the file's n_timesteps)")
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", type=Path, required=True, help="output directory")
+                    "an rl-zoo3-style YAML file (configs/agents/<algo>.yaml). Every run ends with a "
+                    "checkpoint in DIR/checkpoints; --resume continues from the newest one, which "
+                    "unpickles it: resume only directories you trust.")
+    ap.add_argument("--algo", required=True, choices=ALGOS, help="SB3 algorithm")
+    ap.add_argument("--env", default="HubEV-Random-v0",
+                    help="env id (default: HubEV-Random-v0, the training distribution)")
+    ap.add_argument("--config", type=Path, default=None, metavar="YAML",
+                    help="hyper-parameter file (default: configs/agents/<algo>.yaml)")
+    ap.add_argument("--timesteps", type=int, default=None, metavar="N",
+                    help="env steps in all, counting those of a resumed run (default: the file's "
+                         "n_timesteps)")
+    ap.add_argument("--seed", type=int, default=0,
+                    help="training env i is first reset with SEED + i (default 0)")
+    ap.add_argument("--out", type=Path, required=True, metavar="DIR", help="output directory")
     ap.add_argument("--action-mode", choices=ACTION_MODES, default=None,
                     help="override env_kwargs.action_mode (residual uses the reference policy as base)")
-    ap.add_argument("--n-envs", type=int, default=None, help="override n_envs")
+    ap.add_argument("--n-envs", type=int, default=None, metavar="N", help="override n_envs")
     ap.add_argument("--vec-env", choices=("dummy", "subproc"), default=None, help="override vec_env")
-    ap.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
-    ap.add_argument("--resume", action="store_true", help="continue from DIR/checkpoints")
-    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
-    ap.add_argument("--verbose", type=int, default=0)
+    ap.add_argument("--threads", type=int, default=1, metavar="N", help="torch threads (default 1)")
+    ap.add_argument("--resume", action="store_true",
+                    help="continue the run in DIR from its newest checkpoint, up to --timesteps")
+    ap.add_argument("--no-progress", action="store_true",
+                    help="no progress bar (it shows the steps done, the rate and the time left)")
+    ap.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2),
+                    help="0: quiet (default); 1: SB3's training tables and a line per validation; "
+                         "2: SB3 debug")
     args = ap.parse_args(argv)
     command = "hubev-train " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
     try:
         summary = train(args.algo, args.env, args.config, args.timesteps, args.seed, args.out,
                         args.action_mode, args.resume, args.n_envs, args.vec_env, not args.no_progress,
                         args.threads, args.verbose, command=command).summary
-    except (ConfigError, gym.error.Error) as exc:
+    except (ConfigError, MissingExtraError, gym.error.Error) as exc:
         print(f"hubev-train: {exc}", file=sys.stderr)
         return 2
-    share = summary["env_share_of_wall_time"]
-    print(f"trained {summary['algo']} on {summary['env_id']}: {summary['timesteps']} steps in "
-          f"{summary['wall_time_s']:.0f} s ({summary['env_steps_per_s']:.0f} env steps/s"
-          + (f", env {share:.0%} of wall time" if share is not None else "")
-          + f"); model {args.out / 'model.zip'}")
+    except KeyboardInterrupt:  # the checkpoint is written and named on stderr
+        return 130
+    print(_done_line(summary, args.out))
     return 0
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import csv
 import json
 
 import gymnasium as gym
@@ -11,9 +12,12 @@ import yaml
 
 pytest.importorskip("stable_baselines3")
 
+from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
+
+from agents.callbacks import EtaCallback, ValidationCallback, format_duration  # noqa: E402
 from agents.config import ALGOS, algo_kwargs, default_config_path, linear_schedule, load_agent_config  # noqa: E402
 from agents.sb3_policy import SB3Policy  # noqa: E402
-from agents.train import VALIDATION_SEEDS, train  # noqa: E402
+from agents.train import VALIDATION_SEEDS, EnvTimer, train  # noqa: E402
 from agents.train import main as train_main
 from hubev_gym.envs import HELD_OUT_SEEDS  # noqa: E402
 from hubev_gym.envs.actions import ACTION_MODES  # noqa: E402
@@ -115,9 +119,96 @@ def test_resume_continues_from_the_newest_checkpoint(tmp_path):
     run = train("sac", ENV, cfg, timesteps=256, seed=1, out=out, progress=False, resume=True)
     assert run.model.num_timesteps == 256
     assert run.summary["resumed_from"].endswith("model_128_steps.zip")
-    # the buffer came back with the checkpoint: SB3 calls callbacks before it stores the step's
-    # transition, so a checkpoint taken at step 128 holds 127 of them; then 128 more
-    assert run.model.replay_buffer.size() == 127 + 128
+    # the buffer came back with the final checkpoint, which (unlike the scheduled ones, written
+    # before SB3 stores the step's transition) holds all 128 transitions; then 128 more
+    assert run.model.replay_buffer.size() == 128 + 128
+
+
+class InterruptAt(BaseCallback):
+    """Ctrl-C once the model has made ``steps`` env steps."""
+
+    def __init__(self, steps: int):
+        super().__init__()
+        self.steps = steps
+
+    def _on_step(self) -> bool:
+        if self.model.num_timesteps >= self.steps:
+            raise KeyboardInterrupt
+        return True
+
+
+def validation_rows(out) -> list[int]:
+    with (out / "evaluations.csv").open() as fh:
+        return [int(r["timesteps"]) for r in csv.DictReader(fh)]
+
+
+def checkpoint_files(out) -> list[str]:
+    return sorted(p.name for p in (out / "checkpoints").glob("model_*"))
+
+
+# Ctrl-C at 200 env steps, off both schedules. SAC checks its schedules after every env step;
+# PPO (2 envs x 64 steps = rollouts of 128) at each rollout start, and its Ctrl-C checkpoint is
+# the model of the last update (128 steps).
+RESUME_CASES = {"sac": {"save_freq": 64, "eval_freq": 96, "timesteps": 320},
+                "ppo": {"save_freq": 96, "eval_freq": 160, "timesteps": 320}}
+
+
+@pytest.mark.parametrize("algo", sorted(RESUME_CASES))
+def test_resume_after_ctrl_c_writes_what_an_uninterrupted_run_writes(tmp_path, algo, capsys):
+    case = RESUME_CASES[algo]
+    cfg = tiny_config(tmp_path, algo, save_freq=case["save_freq"], eval_freq=case["eval_freq"])
+    whole, parts = tmp_path / "whole", tmp_path / "parts"
+    train(algo, ENV, cfg, timesteps=case["timesteps"], seed=2, out=whole, progress=False)
+    with pytest.raises(KeyboardInterrupt):
+        train(algo, ENV, cfg, timesteps=case["timesteps"], seed=2, out=parts, progress=False,
+              callbacks=[InterruptAt(200)])
+    interrupted = json.loads((parts / "checkpoints" / "latest.json").read_text())
+    assert interrupted["timesteps"] == (200 if algo == "sac" else 128)
+    assert "interrupted at" in capsys.readouterr().err
+    # a row past the checkpoint (a run killed after a validation) belongs to a future the resume replaces
+    log = parts / "evaluations.csv"
+    header = "" if log.is_file() else ",".join(ValidationCallback.FIELDS) + "\n"
+    with log.open("a") as fh:
+        fh.write(header + "250,0.0,0.0,0.0,0.0,\n")
+    run = train(algo, ENV, cfg, timesteps=case["timesteps"], seed=2, out=parts, progress=False, resume=True)
+
+    assert validation_rows(parts) == validation_rows(whole)
+    assert checkpoint_files(parts) == checkpoint_files(whole)
+    assert run.model.num_timesteps == json.loads((whole / "training.json").read_text())["timesteps"]
+    expected = {"sac": ([96, 192, 288, 320], [192, 256, 320]), "ppo": ([256, 384], [128, 256, 384])}[algo]
+    assert validation_rows(whole) == expected[0]
+    assert checkpoint_files(whole) == sorted(f"model_{n}_steps{end}" for n in expected[1]
+                                             for end in (".zip", "_env.json", "_vecnormalize.pkl"))
+
+
+def test_every_run_ends_resumable_and_a_finished_run_says_so(tmp_path, capsys, monkeypatch):
+    cfg = tiny_config(tmp_path, "sac", save_freq=10_000, eval_freq=10_000)
+    out = tmp_path / "run"
+    args = ["--algo", "sac", "--env", ENV, "--config", cfg, "--seed", "1", "--out", str(out), "--no-progress"]
+    assert train_main([*args, "--timesteps", "100"]) == 0
+    assert json.loads((out / "checkpoints" / "latest.json").read_text())["timesteps"] == 100
+    assert validation_rows(out) == [100]  # the final model is validated
+
+    capsys.readouterr()
+    assert train_main([*args, "--timesteps", "100", "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "is finished" in err and "larger --timesteps" in err
+    assert train_main([*args, "--timesteps", "100"]) == 2  # a new run would overwrite it
+    assert "--resume" in capsys.readouterr().err
+
+    # Ctrl-C after learn() returned: the final checkpoint is there, --resume writes the rest
+    def interrupted(self):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(ValidationCallback, "validate", interrupted)
+    assert train_main([*args, "--timesteps", "150", "--resume"]) == 130
+    assert "interrupted after training" in capsys.readouterr().err
+    assert json.loads((out / "checkpoints" / "latest.json").read_text())["timesteps"] == 150
+    monkeypatch.undo()
+    assert train_main([*args, "--timesteps", "150", "--resume"]) == 0
+    assert json.loads((out / "training.json").read_text())["timesteps"] == 150
+    assert validation_rows(out) == [100, 150]
+    assert train_main([*args, "--timesteps", "150", "--resume"]) == 2
 
 
 def test_training_seeds_never_reach_the_test_or_validation_seeds(tmp_path):
@@ -153,3 +244,61 @@ def test_training_benchmark_prints_its_figures(capsys):
     row = out.splitlines()[1].split()
     assert row[0] == "sac" and int(row[1]) == 600 and float(row[3]) > 0
     assert 0.0 < float(row[4].rstrip("%")) < 100.0
+
+
+def test_short_budgets_warn_once(tmp_path, capsys):
+    cfg = tiny_config(tmp_path, "sac", eval_freq=0, save_freq=0)
+    train("sac", ENV, cfg, timesteps=50, out=tmp_path / "sac", progress=False)
+    err = capsys.readouterr().err
+    assert err.count("warning") == 1
+    assert "--timesteps 50 is not above learning_starts 64: SAC makes no gradient step" in err
+
+    cfg = tiny_config(tmp_path, "ppo", eval_freq=0, save_freq=0)
+    run = train("ppo", ENV, cfg, timesteps=200, out=tmp_path / "ppo", progress=False)
+    err = capsys.readouterr().err
+    assert err.count("warning") == 1
+    assert "n_steps × n_envs = 64 × 2 = 128 steps: it trains 256 steps, not --timesteps 200" in err
+    assert run.summary["timesteps"] == 256 and run.summary["timesteps_requested"] == 200
+
+    train("ppo", ENV, cfg, timesteps=256, out=tmp_path / "ppo256", progress=False)
+    assert "warning" not in capsys.readouterr().err
+
+
+def test_eta_line_from_the_measured_rate(tmp_path, capsys):
+    eta = EtaCallback(total=300, start_steps=64, after_s=0.0)
+    cfg = tiny_config(tmp_path, "sac", eval_freq=0, save_freq=0)
+    train("sac", ENV, cfg, timesteps=300, out=tmp_path / "run", progress=False, eta=False, callbacks=[eta])
+    err = capsys.readouterr().err
+    assert err.count("env steps/s over") == 1 and eta.printed in err
+    assert "the remaining 234 of 300 steps take about" in eta.printed  # first measured at step 66
+    assert format_duration(42) == "42 s" and format_duration(754) == "13 min"
+    assert format_duration(3 * 3600 + 5 * 60) == "3 h 05 min"
+
+
+def test_a_run_that_logs_nothing_still_writes_tensorboard_scalars(tmp_path):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    # 100 SAC steps: no episode ends, so SB3 itself would log nothing
+    cfg = tiny_config(tmp_path, "sac", eval_freq=0, save_freq=0)
+    train("sac", ENV, cfg, timesteps=100, out=tmp_path / "run", progress=False)
+    (events,) = (tmp_path / "run" / "tb").rglob("events.out.tfevents.*")
+    acc = EventAccumulator(str(events))
+    acc.Reload()
+    assert "time/total_timesteps" in acc.Tags()["scalars"]
+    assert acc.Scalars("time/total_timesteps")[-1].value == 100
+
+
+def test_a_resumed_env_continues_its_generator(tmp_path):
+    env = EnvTimer(gym.make("HubEV-Random-v0"))
+    env.reset(seed=7)
+    state = env.np_random.bit_generator.state
+    _, expected = env.reset()
+    resumed = EnvTimer(gym.make("HubEV-Random-v0"))
+    resumed.resume_rng(state)
+    _, info = resumed.reset(seed=7)  # the seed of the first reset gives way to the saved state
+    assert info["scenario_draw"] == expected["scenario_draw"]
+    # and checkpoints record the generator of every training env
+    cfg = tiny_config(tmp_path, "ppo", eval_freq=0, save_freq=0)
+    train("ppo", ENV, cfg, timesteps=128, out=tmp_path / "run", progress=False)
+    latest = json.loads((tmp_path / "run" / "checkpoints" / "latest.json").read_text())
+    assert len(latest["env_rng"]) == 2 and latest["env_rng"][0]["bit_generator"] == "PCG64"

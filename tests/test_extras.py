@@ -1,15 +1,20 @@
-"""Without the `rl` extra (stable-baselines3, torch, ...) the commands that load a model print one
-line naming the extra and exit 2; no ModuleNotFoundError traceback."""
+"""Without the `rl` extra (stable-baselines3, torch, ...) the commands that need it print one line
+naming the extra and exit 2; no ModuleNotFoundError traceback."""
 
 from __future__ import annotations
 
+import os
+import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
 from agents.extras import RL_INSTALL, MissingExtraError, require_rl
 
+ROOT = Path(__file__).resolve().parents[1]
 ENV = "HubEV-DLC-HighMu-v0"
+HIDE_RL = "import sys; sys.modules['stable_baselines3'] = sys.modules['torch'] = None; "
 
 
 def one_line_naming_the_extra(err: str, command: str) -> None:
@@ -45,3 +50,20 @@ def test_model_commands_without_the_extra(tmp_path, monkeypatch, capsys):
     for command, run in runs.items():
         assert run() == 2, command
         one_line_naming_the_extra(capsys.readouterr().err, command)
+
+
+@pytest.mark.parametrize("command, call", [
+    pytest.param("hubev-train", "from agents.train import main; sys.exit(main(['--algo=sac', '--out', OUT]))",
+                 id="train"),
+    pytest.param("hubev-bench-train", "from agents.bench import main; sys.exit(main(['--algos', 'sac']))",
+                 id="bench-train"),
+])
+def test_training_commands_without_the_extra(tmp_path, command, call):
+    """In a fresh interpreter where the extra's modules cannot be imported."""
+    script = HIDE_RL + f"OUT = {str(tmp_path / 'run')!r}; " + call
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env,
+                          cwd=tmp_path, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    one_line_naming_the_extra(proc.stderr, command)
+    assert not (tmp_path / "run").exists()
