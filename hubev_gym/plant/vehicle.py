@@ -219,10 +219,12 @@ def _body_accel(fxw: np.ndarray, fyw: np.ndarray, cs: np.ndarray, sn: np.ndarray
 @numba.njit(cache=True)
 def _hold_to_second_law(fxw: np.ndarray, fyw: np.ndarray, free_rim: np.ndarray, cs: np.ndarray,
                         sn: np.ndarray, xs: np.ndarray, ys: np.ndarray, vx: float, vy: float,
-                        r: float, f_drag: float, dt: float, pc: PlantConstants) -> None:
+                        r: float, f_drag: float, dt: float,
+                        pc: PlantConstants) -> tuple[float, float, float]:
     """Step 5's sign rule: move each force component towards zero until it no longer drives the
-    sliding it should oppose at the sub-step's midpoint (in place). ``free_rim`` is the midpoint
-    rim speed R ω_mid the wheel would have with no tyre force."""
+    sliding it should oppose at the sub-step's midpoint (in place); returns the body's (a_x, a_y,
+    ṙ) under the final forces. ``free_rim`` is the midpoint rim speed R ω_mid the wheel would have
+    with no tyre force."""
     half = 0.5 * dt
     r2_j = pc.radius * pc.radius / pc.j_wheel
     for _ in range(N_SECOND_LAW_PASSES):
@@ -249,7 +251,8 @@ def _hold_to_second_law(fxw: np.ndarray, fyw: np.ndarray, free_rim: np.ndarray, 
             fxw[i] = f
             fyw[i] = g
         if not moved:
-            return
+            return ax, ay, rdot
+    return _body_accel(fxw, fyw, cs, sn, xs, ys, f_drag, pc)
 
 
 @numba.njit(cache=True)
@@ -309,8 +312,7 @@ def advance(x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, body: np.ndarr
             wheel[W_TLIM, i] = tlim
             wheel[W_DMAX, i] = d_max
         f_drag = pc.drag_k * vx * abs(vx)
-        _hold_to_second_law(fxw, fyw, free_rim, cs, sn, xs, ys, vx, vy, r, f_drag, dt, pc)
-        ax, ay, rdot = _body_accel(fxw, fyw, cs, sn, xs, ys, f_drag, pc)
+        ax, ay, rdot = _hold_to_second_law(fxw, fyw, free_rim, cs, sn, xs, ys, vx, vy, r, f_drag, dt, pc)
         # force kick, then the body-frame velocity turns exactly by −r dt (the frame rotates):
         # the rotation does no work, so ΔKE = dt (v + dt a/2)·F exactly
         ux = vx + dt * ax
