@@ -23,6 +23,7 @@ from pathlib import Path
 from agents.config import ALGOS
 from agents.extras import TRAINING_MODULES, MissingExtraError, require_rl
 from agents.train import train
+from hubev_gym.text_tables import HelpFormatter
 
 
 def bench_training(algo: str, timesteps: int, env_id: str = "HubEV-Random-v0", learning_starts: int = 500,
@@ -37,7 +38,7 @@ def bench_training(algo: str, timesteps: int, env_id: str = "HubEV-Random-v0", l
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
+    ap = argparse.ArgumentParser(formatter_class=HelpFormatter,
         prog="hubev-bench-train",
         description="Training throughput: train each algorithm with its shipped hyper-parameters "
                     "(configs/agents/<algo>.yaml) for --timesteps env steps, without validation or "

@@ -112,7 +112,7 @@ class ValidationCallback(_EveryNSteps):
     until a better validation replaces it.
     """
 
-    FIELDS = ("timesteps", "completion_rate", "mean_return", "mean_energy_loss_kj", "mean_max_slip",
+    FIELDS = ("timesteps", "completion_rate", "mean_return", "mean_motor_loss_kj", "mean_max_slip",
               "failures")
 
     def __init__(self, env_id: str, env_kwargs: dict, seeds: list[int], eval_freq: int, best_dir: Path,
@@ -168,12 +168,12 @@ class ValidationCallback(_EveryNSteps):
             "timesteps": self.model.num_timesteps,
             "completion_rate": float(np.mean([e.metrics["completed"] for e in episodes])),
             "mean_return": float(np.mean([e.episode_return for e in episodes])),
-            "mean_energy_loss_kj": float(np.mean([e.metrics["energy_loss_kj"] for e in episodes])),
+            "mean_motor_loss_kj": float(np.mean([e.metrics["motor_loss_kj"] for e in episodes])),
             "mean_max_slip": float(np.mean([e.metrics["max_slip_ratio"] for e in episodes])),
             "failures": ";".join(e.metrics["termination_reason"] for e in episodes
                                  if not e.metrics["completed"]),
         }
-        for key in ("completion_rate", "mean_return", "mean_energy_loss_kj", "mean_max_slip"):
+        for key in ("completion_rate", "mean_return", "mean_motor_loss_kj", "mean_max_slip"):
             self.logger.record(f"eval/{key}", row[key])
         self._append(row)
         key = (row["completion_rate"], row["mean_return"])
@@ -183,7 +183,7 @@ class ValidationCallback(_EveryNSteps):
             (self.best_dir / "best.json").write_text(json.dumps(row, indent=2))
         if self.verbose:
             print(f"validation at {row['timesteps']} steps: {row['completion_rate']:.0%} completed, "
-                  f"return {row['mean_return']:.1f}, loss {row['mean_energy_loss_kj']:.2f} kJ")
+                  f"return {row['mean_return']:.1f}, loss {row['mean_motor_loss_kj']:.2f} kJ")
         self.last, self.last_timesteps = row, row["timesteps"]
         return row
 

@@ -46,6 +46,7 @@ from agents.extras import TRAINING_MODULES, MissingExtraError, require_rl
 from hubev_gym.envs import HELD_OUT_SEEDS
 from hubev_gym.envs.actions import ACTION_MODES
 from hubev_gym.params import ConfigError
+from hubev_gym.text_tables import HelpFormatter
 
 VALIDATION_SEEDS = tuple(range(50_000, 50_100))
 
@@ -388,7 +389,7 @@ def _done_line(summary: dict, out: Path) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
+    ap = argparse.ArgumentParser(formatter_class=HelpFormatter,
         prog="hubev-train",
         description="Train a Stable-Baselines3 allocator on a HubEV environment. Hyper-parameters come from "
                     "an rl-zoo3-style YAML file (configs/agents/<algo>.yaml). Every run ends with a "

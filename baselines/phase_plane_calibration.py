@@ -43,6 +43,7 @@ import numpy as np
 
 from hubev_gym.params import GRAVITY_MPS2, load_vehicle
 from hubev_gym.plant.tire import tire_constants, tire_forces
+from hubev_gym.text_tables import HelpFormatter
 
 MUS = (0.2, 0.4, 0.6, 0.8, 1.0)
 SPEEDS_KMH = (40.0, 60.0, 80.0, 100.0)
@@ -278,7 +279,7 @@ def _plot(path: str, res: dict) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(formatter_class=HelpFormatter, description=__doc__.splitlines()[0])
     ap.add_argument("--plot", metavar="PNG", help="save phase portraits with the fitted lines")
     args = ap.parse_args(argv)
     res = fit_phase_plane()

@@ -23,6 +23,7 @@ from hubev_gym.control.mpc import SOLVERS, YawMomentMPC
 from hubev_gym.params import load_controller, load_scenario, load_vehicle
 from hubev_gym.plant.vehicle import Plant
 from hubev_gym.simulation import ClosedLoop
+from hubev_gym.text_tables import HelpFormatter
 
 
 def _bench_inputs(n: int, seed: int = 0) -> list[list[float]]:
@@ -206,7 +207,7 @@ def bench_allocation_qp(env_id: str = "HubEV-DLC-LowMu-v0", max_problems: int = 
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(
+    ap = argparse.ArgumentParser(formatter_class=HelpFormatter,
         prog="hubev-bench",
         description="Speed figures: plant sub-steps/s, MPC solves/s per solver back-end, closed-loop "
                     "control steps/s, env steps/s (zero action and with the reference policy), and "

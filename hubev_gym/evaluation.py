@@ -35,7 +35,7 @@ from tqdm import tqdm
 
 from hubev_gym.plant.vehicle import WHEELS
 from hubev_gym.simulation import write_columns_csv
-from hubev_gym.text_tables import plain_text
+from hubev_gym.text_tables import HelpFormatter, plain_text
 
 _BASELINES = "baselines.policies"
 _SB3 = "agents.sb3_policy:load_sb3_policy"
@@ -199,7 +199,7 @@ def evaluate(env_id: str, policy: str, episodes: int = 1, seed: int = 0, env_kwa
 
 
 TABLE_COLUMNS = (("seed", "seed", "{}"), ("termination_reason", "result", "{}"),
-                 ("energy_loss_kj", "loss kJ", "{:.2f}"), ("battery_energy_kj", "battery kJ", "{:.1f}"),
+                 ("motor_loss_kj", "loss kJ", "{:.2f}"), ("battery_energy_kj", "battery kJ", "{:.1f}"),
                  ("max_abs_yaw_rate_error", "max \\|γ−γd\\| rad/s", "{:.4f}"),
                  ("max_abs_sideslip_deg", "max \\|β\\| °", "{:.2f}"),
                  ("max_slip_ratio", "max slip", "{:.3f}"),
@@ -243,7 +243,7 @@ def main(argv: list[str] | None = None) -> int:
     import hubev_gym  # noqa: F401  (registers the envs)
     from hubev_gym.envs import ENV_SCENARIOS
 
-    ap = argparse.ArgumentParser(
+    ap = argparse.ArgumentParser(formatter_class=HelpFormatter,
         prog="hubev-eval",
         description="Evaluate an allocation policy on a HubEV environment: per-episode metrics table, "
                     "summary.json and time-history CSVs. Loading a model file unpickles it: pass only "

@@ -79,7 +79,7 @@ ASR = "asr_active_{}"
 REQUIRED_COLUMNS = (
     "t_s", "x_m", "y_m", "yaw_rate_radps", "yaw_rate_ref_radps", "beta_rad", "beta_dot_radps",
     *(TORQUE_CMD.format(w) for w in WHEELS), *(SLIP.format(w) for w in WHEELS),
-    "loss_power_w", "energy_loss_j",
+    "loss_power_w", "motor_loss_j",
 )
 OPTIONAL_COLUMNS = ("kappa_c", *(ASR.format(w) for w in WHEELS), "lateral_error_m", "station_m")
 FIGURE_FILES = ("trajectory.png", "yaw_rate.png", "sideslip.png", "phase_plane.png",
@@ -513,15 +513,15 @@ def _power_loss(runs: list[_Run]) -> tuple[Figure, str]:
     _tagged(axes)
     for r in runs:
         axp.plot(r.h["t_s"], 1e-3 * r.h["loss_power_w"], **r.style())
-        axe.plot(r.h["t_s"], 1e-3 * r.h["energy_loss_j"], **r.style())
+        axe.plot(r.h["t_s"], 1e-3 * r.h["motor_loss_j"], **r.style())
     stopped = [r for r in runs if r.stopped]
     if stopped:  # where the stopped runs' curves end
-        axe.plot([r.h["t_s"][-1] for r in stopped], [1e-3 * r.h["energy_loss_j"][-1] for r in stopped],
+        axe.plot([r.h["t_s"][-1] for r in stopped], [1e-3 * r.h["motor_loss_j"][-1] for r in stopped],
                  ls="none", marker="|", ms=14, mew=2.0, color="black", label="run stopped here")
         axe.set_ymargin(0.1)  # room for the end marks
     _time_axis(axp, r"Total motor loss power $P_\mathrm{loss}$ [kW]")
     _time_axis(axe, r"Cumulative motor loss $E_\mathrm{loss}$ [kJ]")
-    finals = np.array([1e-3 * r.h["energy_loss_j"][-1] for r in runs])
+    finals = np.array([1e-3 * r.h["motor_loss_j"][-1] for r in runs])
     dist = np.array([_distance_m(r.h) for r in runs])
     per_km = np.where(dist > 0, finals / np.maximum(dist, 1e-9) * 1e3, np.nan)
     _bars(axb, runs, finals, [f"{e:.2f} kJ" for e in finals], r"Final $E_\mathrm{loss}$ [kJ]")

@@ -51,7 +51,7 @@ import numpy as np
 from scipy import stats
 
 from hubev_gym.evaluation import evaluate, parse_env_kwargs, policy_label, policy_names
-from hubev_gym.text_tables import plain_text
+from hubev_gym.text_tables import HelpFormatter, plain_text
 
 # key, Markdown header, format, 1 = higher is better / -1 = lower / 0 = neither
 METRICS: tuple[tuple[str, str, str, int], ...] = (
@@ -59,7 +59,7 @@ METRICS: tuple[tuple[str, str, str, int], ...] = (
     ("within_bounds", "within bounds %", "{:.0f}", 1),
     ("battery_energy_kj", "battery kJ", "{:.1f}", -1),
     ("battery_wh_per_km", "battery Wh/km", "{:.1f}", -1),
-    ("energy_loss_kj", "motor loss kJ", "{:.2f}", -1),
+    ("motor_loss_kj", "motor loss kJ", "{:.2f}", -1),
     ("idle_drag_kj", "of it idle drag kJ", "{:.2f}", -1),
     ("tyre_slip_work_kj", "tyre slip kJ", "{:.2f}", -1),
     ("max_abs_yaw_rate_error", "max \\|γ−γd\\| rad/s", "{:.4f}", -1),
@@ -74,7 +74,7 @@ METRICS: tuple[tuple[str, str, str, int], ...] = (
     ("return", "return", "{:.0f}", 1),
 )
 PERCENT = ("completed", "within_bounds")
-MD_COLUMNS = ("completed", "within_bounds", "battery_energy_kj", "battery_wh_per_km", "energy_loss_kj",
+MD_COLUMNS = ("completed", "within_bounds", "battery_energy_kj", "battery_wh_per_km", "motor_loss_kj",
               "idle_drag_kj", "max_abs_yaw_rate_error",
               "max_abs_sideslip_deg", "max_slip_ratio", "max_lateral_deviation_m", "max_allocation_residual",
               "controller_ms_per_step", "return")
@@ -285,7 +285,7 @@ def main(argv: list[str] | None = None) -> int:
     import hubev_gym  # noqa: F401  (registers the envs)
     from hubev_gym.envs import ENV_SCENARIOS
 
-    ap = argparse.ArgumentParser(
+    ap = argparse.ArgumentParser(formatter_class=HelpFormatter,
         prog="hubev-leaderboard",
         description="Rank allocation policies (baseline names and saved SB3 models) on HubEV environments: "
                     "mean ± 95 % CI per metric over seeds, Markdown + CSV + JSON. WARNING: a model file "

@@ -3,7 +3,7 @@
 ==============================  =====================================================================
 name                            meaning
 ==============================  =====================================================================
-energy_loss_kj                  motor loss: ∫ Σ P_loss dt of the energised motors (motor + inverter,
+motor_loss_kj                  motor loss: ∫ Σ P_loss dt of the energised motors (motor + inverter,
                                 from the map) + the idle drag of the switched-off ones [kJ]
 idle_drag_kj                    ∫ Σ T_drag ω dt of the switched-off motors (0 under ``ideal-off``):
                                 taken from the vehicle's kinetic energy, paid back by the others [kJ]
@@ -110,7 +110,7 @@ class EpisodeMetrics:
         idle_j = float(energy_j[E_IDLE:E_IDLE + 4].sum())
         battery_j = float(energy_j[E_BATT:E_BATT + 4].sum())
         out = {
-            "energy_loss_kj": (float(energy_j[E_LOSS:E_LOSS + 4].sum()) + idle_j) / 1e3,
+            "motor_loss_kj": (float(energy_j[E_LOSS:E_LOSS + 4].sum()) + idle_j) / 1e3,
             "idle_drag_kj": idle_j / 1e3,
             "battery_energy_kj": battery_j / 1e3,
             # per km of path; 1 m floor so that a run stopped at its start stays finite

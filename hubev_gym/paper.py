@@ -32,7 +32,7 @@ from tqdm import tqdm
 from hubev_gym.evaluation import evaluate
 from hubev_gym.params import IDLE_LOSS_MODELS
 from hubev_gym.simulation import write_columns_csv
-from hubev_gym.text_tables import plain_text
+from hubev_gym.text_tables import HelpFormatter, plain_text
 
 SCENARIOS = {
     "scenario1": ("HubEV-DLC-HighMu-v0", ("uniform", "stability_only", "reference")),
@@ -54,9 +54,9 @@ ABLATION = (
 # the paper's figures (section 5.1.5, 5.2.1-5.2.5); None = not given
 PAPER = {
     "scenario1": {
-        "uniform": {"energy_loss_kj": 45.27},
-        "stability_only": {"energy_loss_kj": 46.22},
-        "reference": {"energy_loss_kj": 26.1},
+        "uniform": {"motor_loss_kj": 45.27},
+        "stability_only": {"motor_loss_kj": 46.22},
+        "reference": {"motor_loss_kj": 26.1},
     },
     "scenario2": {
         "no_control": {"completed": False, "max_abs_sideslip_deg": "> 12", "max_slip_ratio": "> 0.3"},
@@ -65,7 +65,7 @@ PAPER = {
                       "max_abs_yaw_rate_error": "<= 0.01", "max_lateral_deviation_m": "<= 0.5"},
     },
 }
-COLUMNS = (("termination_reason", "result"), ("energy_loss_kj", "motor loss kJ"),
+COLUMNS = (("termination_reason", "result"), ("motor_loss_kj", "motor loss kJ"),
            ("idle_drag_kj", "of it idle drag kJ"), ("battery_energy_kj", "battery kJ"),
            ("max_abs_yaw_rate_error", "max \\|γ−γ_d\\| rad/s"), ("max_abs_sideslip_deg", "max \\|β\\| °"),
            ("max_slip_ratio", "max slip"), ("max_lateral_deviation_m", "max lat. dev. m"),
@@ -94,7 +94,7 @@ def accel_sweep(accels=ACCEL_SWEEP_MPS2, progress: bool = False) -> list[dict]:
             _, eps = evaluate(env_id, policy, env_kwargs=kwargs, record=False)
             m = eps[0].metrics
             row[policy] = {k: m[k] for k in ("termination_reason", "max_slip_ratio", "max_abs_sideslip_deg",
-                                            "max_abs_yaw_rate_error", "energy_loss_kj")}
+                                            "max_abs_yaw_rate_error", "motor_loss_kj")}
         rows.append(row)
     return rows
 
@@ -112,7 +112,7 @@ def ablation(progress: bool = False) -> list[dict]:
     return rows
 
 
-IDLE_METRICS = ("termination_reason", "energy_loss_kj", "idle_drag_kj", "battery_energy_kj",
+IDLE_METRICS = ("termination_reason", "motor_loss_kj", "idle_drag_kj", "battery_energy_kj",
                 "battery_wh_per_km", "tyre_slip_work_kj", "max_abs_yaw_rate_error")
 
 
@@ -128,7 +128,7 @@ def idle_model_table(progress: bool = False) -> list[dict]:
                               record=False)
             runs[policy] = {k: eps[0].metrics[k] for k in IDLE_METRICS}
         ref = runs["reference"]
-        saving = {other: {"motor_loss": 1.0 - ref["energy_loss_kj"] / runs[other]["energy_loss_kj"],
+        saving = {other: {"motor_loss": 1.0 - ref["motor_loss_kj"] / runs[other]["motor_loss_kj"],
                           "battery": 1.0 - ref["battery_energy_kj"] / runs[other]["battery_energy_kj"]}
                   for other in ("uniform", "stability_only")}
         rows.append({"idle_loss": idle, "runs": runs, "saving": saving})
@@ -146,9 +146,9 @@ def check_claims(results: dict[str, dict[str, Any]]) -> list[dict]:
         claims.append({"claim": text, "holds": bool(ok), "measured": detail})
 
     for other in ("uniform", "stability_only"):
-        saving = 1.0 - ref1["energy_loss_kj"] / s1[other]["energy_loss_kj"]
+        saving = 1.0 - ref1["motor_loss_kj"] / s1[other]["motor_loss_kj"]
         claim(f"S1 (ideal-off): reference saves >= 30 % motor energy against {other}", saving >= 0.30,
-              f"{saving:.1%} ({ref1['energy_loss_kj']:.2f} vs {s1[other]['energy_loss_kj']:.2f} kJ)")
+              f"{saving:.1%} ({ref1['motor_loss_kj']:.2f} vs {s1[other]['motor_loss_kj']:.2f} kJ)")
         ratio = ref1["max_abs_yaw_rate_error"] / s1[other]["max_abs_yaw_rate_error"]
         claim(f"S1: reference yaw tracking within 10 % of {other}", ratio <= 1.10,
               f"max \\|γ−γ_d\\| {ref1['max_abs_yaw_rate_error']:.4f} vs "
@@ -194,8 +194,8 @@ def idle_markdown(rows: list[dict]) -> list[str]:
         u, s, ref = (r["runs"][p] for p in ("uniform", "stability_only", "reference"))
         su, ss = r["saving"]["uniform"], r["saving"]["stability_only"]
         lines.append(
-            f"| {r['idle_loss']} | {u['energy_loss_kj']:.2f} / {u['battery_energy_kj']:.1f} | "
-            f"{s['energy_loss_kj']:.2f} / {s['battery_energy_kj']:.1f} | {ref['energy_loss_kj']:.2f} "
+            f"| {r['idle_loss']} | {u['motor_loss_kj']:.2f} / {u['battery_energy_kj']:.1f} | "
+            f"{s['motor_loss_kj']:.2f} / {s['battery_energy_kj']:.1f} | {ref['motor_loss_kj']:.2f} "
             f"({ref['idle_drag_kj']:.2f}) / {ref['battery_energy_kj']:.1f} | "
             f"{su['motor_loss']:.1%} / {su['battery']:.1%} | {ss['motor_loss']:.1%} / {ss['battery']:.1%} |")
     return lines
@@ -266,7 +266,7 @@ def _figures(scenario: str, runs: dict, out: Path) -> list[Path]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="hubev-paper",
+    ap = argparse.ArgumentParser(formatter_class=HelpFormatter, prog="hubev-paper",
                                  description="Run the paper's two experiments and write a table next to "
                                              "the paper's numbers, the claim check and the figures.")
     ap.add_argument("--out", type=Path, default=Path("runs/paper"), help="output directory")

@@ -31,6 +31,7 @@ from hubev_gym.control.phase_region import phase_region
 from hubev_gym.evaluation import evaluate, parse_env_kwargs, policy_names
 from hubev_gym.leaderboard import display_names
 from hubev_gym.simulation import write_columns_csv
+from hubev_gym.text_tables import HelpFormatter
 
 
 def scenario_figures(env_id: str, runs: Mapping[str, Mapping[str, np.ndarray]], out: str | Path, *,
@@ -82,7 +83,7 @@ def report(env_id: str, policies: list[str], out: str | Path, seed: int = 0,
 def main(argv: list[str] | None = None) -> int:
     import hubev_gym  # noqa: F401  (registers the envs)
 
-    ap = argparse.ArgumentParser(
+    ap = argparse.ArgumentParser(formatter_class=HelpFormatter,
         prog="hubev-report",
         description="Paper-style figures (trajectory, yaw rate, sideslip, phase plane with kappa_c, wheel "
                     "torques, slip ratios, power loss and energy) for one env and any policies, one episode "

@@ -22,6 +22,7 @@ from tqdm import tqdm
 
 from hubev_gym.params import CONFIG_DIR, ConfigError, load_scenario
 from hubev_gym.simulation import AllocationContext, ClosedLoop
+from hubev_gym.text_tables import HelpFormatter
 
 # allocation name -> "module:function"; named as strings so hubev_gym never imports baselines
 ALLOCATIONS = {"uniform": "baselines.uniform:uniform_torques"}
@@ -60,7 +61,7 @@ def format_metrics(metrics: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     scenarios = sorted(p.stem for p in (CONFIG_DIR / "scenarios").glob("*.yaml"))
-    ap = argparse.ArgumentParser(
+    ap = argparse.ArgumentParser(formatter_class=HelpFormatter,
         prog="hubev-sim",
         description="Run one closed-loop episode of a scenario with a named torque allocation; print "
                     "the episode metrics, optionally write history.csv and metrics.json.",

@@ -182,10 +182,10 @@ HISTORY_COLUMNS = (
     + [f"mu_hat_{w}" for w in WHEELS]
     + [f"loss_power_{w}_w" for w in WHEELS]
     + [f"motor_on_{w}" for w in WHEELS]
-    + ["loss_power_w", "energy_loss_j", "idle_drag_j", "battery_energy_j", "slip_work_j"]
+    + ["loss_power_w", "motor_loss_j", "idle_drag_j", "battery_energy_j", "slip_work_j"]
 )
 """``loss_power_<wheel>_w``: the power dissipated in that motor (energised loss, or an off motor's
-drag power); ``energy_loss_j`` their integral (motor loss, idle drag included), ``idle_drag_j``
+drag power); ``motor_loss_j`` their integral (motor loss, idle drag included), ``idle_drag_j``
 the idle-drag part of it."""
 
 

@@ -1,8 +1,10 @@
-"""Markdown tables as terminal text: the one formatter every command prints with."""
+"""Text for the terminal: Markdown tables as plain columns, and the commands' ``--help`` formatter."""
 
 from __future__ import annotations
 
+import argparse
 import re
+import textwrap
 
 _CELL_BORDER = re.compile(r"(?<!\\)\|")  # a "|" that is not escaped
 _MD_ESCAPE = re.compile(r"\\([\\`*_{}\[\]()#+\-.!|<>~])")
@@ -54,3 +56,16 @@ def _text_table(rows: list[str]) -> list[str]:
                          for c, w, num in zip(r, widths, numeric, strict=True)).rstrip()
 
     return [line(cells[0]), "  ".join("-" * w for w in widths)] + [line(r) for r in cells[1:]]
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """argparse's formatter without breaking lines at hyphens (env ids such as
+    ``HubEV-Random-v0`` stay whole in ``--help``)."""
+
+    def _split_lines(self, text: str, width: int) -> list[str]:
+        return textwrap.wrap(self._whitespace_matcher.sub(" ", text).strip(), width,
+                             break_on_hyphens=False)
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        return textwrap.fill(self._whitespace_matcher.sub(" ", text).strip(), width,
+                             initial_indent=indent, subsequent_indent=indent, break_on_hyphens=False)

@@ -105,7 +105,7 @@ def test_train_save_reload_evaluate(tmp_path, algo):
     assert summary["env_kwargs"]["action_mode"] == "nullspace"
     board = leaderboard([str(out / "model.zip")], [ENV], episodes=1, seed=0)
     entry = board[ENV][0]
-    assert entry["energy_loss_kj_mean"] == pytest.approx(summary["mean"]["energy_loss_kj"], rel=1e-12)
+    assert entry["motor_loss_kj_mean"] == pytest.approx(summary["mean"]["motor_loss_kj"], rel=1e-12)
     assert entry["completed_mean"] == 100.0 * summary["mean"]["completed"]
 
 

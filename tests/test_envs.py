@@ -251,7 +251,7 @@ def test_completion_truncates_with_metrics():
         if te or tr:
             break
     assert tr and not te and info["termination_reason"] == "completed"
-    for key in ("energy_loss_kj", "battery_energy_kj", "max_abs_yaw_rate_error", "rms_yaw_rate_error",
+    for key in ("motor_loss_kj", "battery_energy_kj", "max_abs_yaw_rate_error", "rms_yaw_rate_error",
                 "max_abs_sideslip_deg", "max_slip_ratio", "max_lateral_deviation_m", "completed",
                 "termination_reason", "max_allocation_residual", "controller_ms_per_step"):
         assert key in info["episode_metrics"]

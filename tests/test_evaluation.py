@@ -18,7 +18,7 @@ def test_hubev_eval_writes_summary_and_history(tmp_path, capsys):
     assert rc == 0
     s = json.loads((out / "summary.json").read_text())
     assert [e["seed"] for e in s["episodes"]] == [5, 6]
-    assert s["mean"]["energy_loss_kj"] == pytest.approx(np.mean([e["energy_loss_kj"] for e in s["episodes"]]))
+    assert s["mean"]["motor_loss_kj"] == pytest.approx(np.mean([e["motor_loss_kj"] for e in s["episodes"]]))
     csv = out / "history_seed5.csv"
     header = csv.read_text().splitlines()[0].split(",")
     for col in ("t_s", "beta_rad", "torque_cmd_fl_nm", "kappa_c", "qp_status", "asr_active_rr"):

@@ -192,7 +192,7 @@ def test_stopped_runs_are_marked_in_the_energy_bars(loop_runs):
     labels = [t.get_text() for ax in fig.axes[2:] for t in ax.texts]
     assert sum("stopped at" in t and "(spin-out)" in t for t in labels) == 2
     assert sum("kJ/km" in t for t in labels) == 2
-    per_km = 1e-3 * full["energy_loss_j"][-1] / (1e-3 * full["station_m"][-1])
+    per_km = 1e-3 * full["motor_loss_j"][-1] / (1e-3 * full["station_m"][-1])
     assert f"{per_km:.0f} kJ/km" in labels[2]
     assert "stopped early (hatched)" in _legend_texts(fig)
     # station-based: the 150-step runs end far short of the DLC's end; no reason is known

@@ -62,7 +62,7 @@ def test_board_numbers_equal_hubev_eval(tiny_board, tmp_path, policy):
         scale = 100.0 if key == "completed" else 1.0
         assert entry[f"{key}_mean"] == pytest.approx(scale * ev["mean"][key], rel=1e-12, abs=1e-12), key
     for row_board, row_eval in zip(entry["episode_rows"], ev["episodes"], strict=True):
-        assert row_board["energy_loss_kj"] == row_eval["energy_loss_kj"]
+        assert row_board["motor_loss_kj"] == row_eval["motor_loss_kj"]
 
 
 def test_equally_safe_policies_rank_by_battery_energy(tiny_board):
@@ -85,7 +85,7 @@ def test_reference_ranks_first_on_scenario_1_under_ideal_off(tmp_path):
         ref = next(e for e in board if e["policy"] == "reference")
         uni = next(e for e in board if e["policy"] == "uniform")
         if idle == "ideal-off":
-            assert ref["energy_loss_kj_mean"] < 0.6 * uni["energy_loss_kj_mean"]
+            assert ref["motor_loss_kj_mean"] < 0.6 * uni["motor_loss_kj_mean"]
             assert ref["battery_energy_kj_mean"] < 0.95 * uni["battery_energy_kj_mean"]
 
 

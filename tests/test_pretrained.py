@@ -32,4 +32,4 @@ def test_pretrained_model_runs_a_full_episode(model):
     ep = episodes[0]
     assert ep.steps > 100
     assert ep.metrics["termination_reason"] in ("completed", "time_limit", "spin_out", "off_road", "boundary")
-    assert all(math.isfinite(ep.metrics[k]) for k in ("energy_loss_kj", "max_abs_yaw_rate_error"))
+    assert all(math.isfinite(ep.metrics[k]) for k in ("motor_loss_kj", "max_abs_yaw_rate_error"))

@@ -19,7 +19,7 @@ def test_report_writes_the_figure_set(tmp_path):
         assert data.startswith(PNG) and len(data) > 10_000, name   # a drawn figure, not an empty canvas
     metrics = json.loads((out / "metrics.json").read_text())["metrics"]
     assert set(metrics) == {"reference", "uniform"}
-    assert metrics["reference"]["energy_loss_kj"] < metrics["uniform"]["energy_loss_kj"]
+    assert metrics["reference"]["motor_loss_kj"] < metrics["uniform"]["motor_loss_kj"]
     assert (out / "history_reference.csv").is_file() and (out / "history_uniform.csv").is_file()
 
 

@@ -49,7 +49,7 @@ def test_high_mu_uniform_with_mpc_completes(high_mu):
     assert m["max_lateral_deviation_m"] < 0.5
     assert m["max_slip_ratio"] < 0.05  # μ = 0.8, far from the limit
     assert m["max_allocation_residual"] < 1e-6  # even split meets F_x and ΔM_z exactly when unclipped
-    assert m["energy_loss_kj"] > 0 and m["battery_energy_kj"] > m["energy_loss_kj"]
+    assert m["motor_loss_kj"] > 0 and m["battery_energy_kj"] > m["motor_loss_kj"]
 
 
 def test_low_mu_without_anti_slip_spins_the_wheels(low_mu):
@@ -89,7 +89,7 @@ def test_hubev_sim_writes_history_and_metrics(tmp_path, capsys):
     assert sim_main(["--scenario", "dlc_high_mu", "--allocation", "uniform", "--out", str(out),
                      "--no-progress"]) == 0
     printed = capsys.readouterr().out
-    assert "energy_loss_kj" in printed and "termination_reason" in printed
+    assert "motor_loss_kj" in printed and "termination_reason" in printed
     with open(out / "history.csv") as f:
         rows = list(csv.reader(f))
     assert tuple(rows[0]) == tuple(HISTORY_COLUMNS)
@@ -107,8 +107,8 @@ def test_hubev_sim_writes_history_and_metrics(tmp_path, capsys):
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["completed"] is True
     # the CSV's cumulative loss equals the metric
-    final_loss_kj = data[-1, rows[0].index("energy_loss_j")] / 1e3
-    assert final_loss_kj == pytest.approx(metrics["energy_loss_kj"], rel=1e-6)
+    final_loss_kj = data[-1, rows[0].index("motor_loss_j")] / 1e3
+    assert final_loss_kj == pytest.approx(metrics["motor_loss_kj"], rel=1e-6)
 
 
 def test_hubev_sim_rejects_unknown_scenario(capsys):
@@ -205,7 +205,7 @@ def test_idle_loss_assumption_decides_whether_concentrating_torque_saves_energy(
     rear = run_episode(ClosedLoop(setup, record=False), _rear_only)
     assert even["completed"] and rear["completed"]
     assert rear["max_allocation_residual"] < 1e-6 and rear["max_allocation_residual_mz_nm"] < 1e-6
-    loss_saving = 1 - rear["energy_loss_kj"] / even["energy_loss_kj"]
+    loss_saving = 1 - rear["motor_loss_kj"] / even["motor_loss_kj"]
     battery_saving = 1 - rear["battery_energy_kj"] / even["battery_energy_kj"]
     assert (loss_saving, battery_saving) == pytest.approx(IDLE_SAVINGS[idle_loss], abs=0.005)
     assert (rear["idle_drag_kj"] > 0) == (idle_loss == "induction")  # pm cannot be off at 100 km/h

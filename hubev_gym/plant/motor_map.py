@@ -9,10 +9,11 @@ import argparse
 
 from hubev_gym.params import load_vehicle
 from hubev_gym.plant.motor import generate_map, map_path, save_map
+from hubev_gym.text_tables import HelpFormatter
 
 
 def main(argv: list[str] | None = None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(formatter_class=HelpFormatter, description=__doc__.splitlines()[0])
     ap.add_argument("--vehicle", default="default", help="vehicle config name or YAML path")
     args = ap.parse_args(argv)
     motor = load_vehicle(args.vehicle).motor
