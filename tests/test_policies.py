@@ -9,12 +9,7 @@ import pytest
 import hubev_gym  # noqa: F401
 from baselines.policies import POLICY_NAMES, make_policy
 from hubev_gym.evaluation import evaluate, run_episode
-from hubev_gym.paper import check_claims, run_scenarios
-
-
-@pytest.fixture(scope="module")
-def paper_results():
-    return run_scenarios()
+from hubev_gym.paper import check_claims
 
 
 def test_make_policy_names_and_errors():

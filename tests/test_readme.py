@@ -1,0 +1,226 @@
+"""The README's numbers are the code's: every table marked ``<!-- pinned: NAME -->`` is recomputed
+here and compared cell by cell, to the precision it is printed with (half a unit of its last
+digit, plus 1e-9 for platform round-off). A change of code or text that moves a number fails."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hubev_gym.paper import PAPER, ablation, accel_sweep, idle_model_table
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+_CELL_BORDER = re.compile(r"(?<!\\)\|")
+_NUMBER = re.compile(r"[-+−]?\d+(?:\.\d+)?")
+
+
+def pinned_table(name: str) -> list[list[str]]:
+    """Rows (header first, rule dropped) of the Markdown table right after the marker."""
+    text = README.read_text()
+    marker = f"<!-- pinned: {name} -->"
+    assert text.count(marker) == 1, f"README must hold the marker {marker} once"
+    rows = []
+    for line in text.split(marker, 1)[1].lstrip("\n").splitlines():
+        line = line.strip()
+        if not line.startswith("|"):
+            break
+        rows.append([c.strip().replace("**", "").replace("`", "").replace("\\|", "|")
+                     for c in _CELL_BORDER.split(line.strip("|"))])
+    assert len(rows) >= 3, f"no table after {marker}"
+    return [rows[0]] + rows[2:]
+
+
+def numbers(cell: str) -> list[str]:
+    return _NUMBER.findall(cell)
+
+
+def same(printed: str, value: float) -> bool:
+    """``value`` rounds to ``printed`` (a number as the README prints it, − for minus)."""
+    text = printed.replace("−", "-")
+    decimals = len(text.split(".")[1]) if "." in text else 0
+    return abs(float(text) - value) <= 0.5 * 10.0 ** -decimals + 1e-9
+
+
+def check(cell: str, *values: float) -> None:
+    found = numbers(cell)
+    assert len(found) >= len(values), (cell, values)
+    for printed, value in zip(found, values, strict=False):
+        assert same(printed, value), f"README {cell!r}: code gives {value!r}"
+
+
+def result_text(m: dict) -> str:
+    reason = m["termination_reason"].replace("_", "-")
+    if m["completed"]:
+        return "completed"
+    return f"{reason} at {m['duration_s']:.1f} s"
+
+
+# --------------------------------------------------------------------------------- environments
+def test_returns(paper_results):
+    from hubev_gym.evaluation import evaluate
+
+    rows = pinned_table("returns")[1:]
+    for row in rows:
+        policy = row[0]
+        for col, env_id in ((1, "HubEV-DLC-HighMu-v0"), (2, "HubEV-DLC-LowMu-v0")):
+            summary, _ = evaluate(env_id, policy, record=False)
+            check(row[col], summary["episodes"][0]["return"])
+
+
+# ------------------------------------------------------------------------------ physics: idle
+def test_idle_model_table(vehicle):
+    import dataclasses
+
+    from hubev_gym.plant.motor import MotorModel
+
+    r = vehicle.chassis.wheel_radius_m
+    for row in pinned_table("idle-models")[1:]:
+        model = MotorModel(dataclasses.replace(vehicle.motor, idle_loss=row[0]))
+        for col, kmh in ((2, 60.0), (3, 100.0)):
+            w = kmh / 3.6 / r
+            loss = float(model.idle_loss_w(w))
+            check(row[col], loss)
+            off = bool(model.can_switch_off(w))
+            assert ("drag" in row[col]) == (off and loss > 0), row
+            assert ("battery" in row[col]) == (not off), row
+
+
+# --------------------------------------------------------------------------- paper experiments
+def test_paper_scenario_1(paper_results):
+    runs = paper_results["scenario1"]
+    rows = pinned_table("paper-s1")[1:]
+    assert [r[0] for r in rows] == list(runs)
+    for row in rows:
+        m = runs[row[0]][0]
+        assert row[1] == result_text(m)
+        check(row[2], m["motor_loss_kj"])
+        check(row[3], PAPER["scenario1"][row[0]]["motor_loss_kj"])
+        for cell, key in zip(row[4:], ("battery_energy_kj", "max_abs_yaw_rate_error", "max_abs_sideslip_deg",
+                                       "max_slip_ratio", "max_lateral_deviation_m"), strict=True):
+            check(cell, m[key])
+
+
+def test_paper_scenario_2(paper_results):
+    runs = paper_results["scenario2"]
+    rows = pinned_table("paper-s2")[1:]
+    assert [r[0] for r in rows] == list(runs)
+    for row in rows:
+        m = runs[row[0]][0]
+        if m["completed"]:
+            assert row[1].startswith("completed") and same(numbers(row[1])[0], m["duration_s"])
+        else:
+            assert row[1] == result_text(m)
+        for cell, key in zip(row[2:6], ("max_abs_yaw_rate_error", "max_abs_sideslip_deg", "max_slip_ratio",
+                                        "max_lateral_deviation_m"), strict=True):
+            check(cell, m[key])
+
+
+@pytest.fixture(scope="module")
+def idle_rows():
+    return {r["idle_loss"]: r for r in idle_model_table()}
+
+
+def test_paper_idle_models(idle_rows):
+    rows = pinned_table("paper-idle")[1:]
+    assert [r[0].split()[0] for r in rows] == list(idle_rows)
+    for row in rows:
+        res = idle_rows[row[0].split()[0]]
+        u, s, ref = (res["runs"][p] for p in ("uniform", "stability_only", "reference"))
+        check(row[1], u["motor_loss_kj"], u["battery_energy_kj"])
+        check(row[2], s["motor_loss_kj"], s["battery_energy_kj"])
+        check(row[3], ref["motor_loss_kj"], ref["idle_drag_kj"], ref["battery_energy_kj"])
+        for cell, other in ((row[4], "uniform"), (row[5], "stability_only")):
+            sv = res["saving"][other]
+            check(cell, 100 * sv["motor_loss"], 100 * sv["battery"])
+
+
+def test_paper_prose(paper_results, idle_rows):
+    """The scenario-1 sentences quote the same numbers the tables hold."""
+    text = README.read_text()
+    s1 = {p: m for p, (m, _) in paper_results["scenario1"].items()}
+    for other, label in (("uniform", "against uniform"), ("stability_only", "against stability-only")):
+        saving = 100 * (1 - s1["reference"]["motor_loss_kj"] / s1[other]["motor_loss_kj"])
+        match = re.search(r"\*\*(\d+\.\d) %\*\*(?: of motor loss)? " + label, text)
+        assert match and same(match.group(1), saving), (label, saving)
+    ideal = idle_rows["ideal-off"]["runs"]
+    saved_loss = ideal["uniform"]["motor_loss_kj"] - ideal["reference"]["motor_loss_kj"]
+    saved_batt = ideal["uniform"]["battery_energy_kj"] - ideal["reference"]["battery_energy_kj"]
+    match = re.search(r"under `ideal-off` (\d+\.\d) kJ of motor loss saved\s+become (\d+\.\d) kJ", text)
+    assert match and same(match.group(1), saved_loss) and same(match.group(2), saved_batt)
+
+
+def test_paper_sweep():
+    rows = pinned_table("paper-sweep")[1:]
+    sweep = accel_sweep()
+    assert len(rows) == len(sweep)
+    for row, res in zip(rows, sweep, strict=True):
+        assert same(numbers(row[0])[0], res["accel_mps2"])
+        for cell, policy in zip(row[1:], ("no_control", "mpc_uniform", "reference"), strict=True):
+            m = res[policy]
+            assert cell.startswith(m["termination_reason"].replace("_", "-")), (cell, m)
+            check(cell, m["max_slip_ratio"])
+
+
+def test_paper_ablation():
+    rows = pinned_table("paper-ablation")[1:]
+    res = ablation()
+    assert len(rows) == len(res)
+    for row, r in zip(rows, res, strict=True):
+        assert row[1] == r["termination_reason"].replace("_", "-")
+        check(row[2], r["max_slip_ratio"])
+        check(row[3], r["max_abs_sideslip_deg"])
+        check(row[4], r["max_abs_yaw_rate_error"])
+
+
+# --------------------------------------------------------------------------------- sim core
+def test_sim_uniform_table():
+    from baselines.uniform import uniform_torques
+    from hubev_gym.params import load_scenario
+    from hubev_gym.sim import run_episode
+    from hubev_gym.simulation import ClosedLoop
+
+    for row in pinned_table("sim-uniform")[1:]:
+        upper = "mpc" if row[1] == "MPC" else "none"
+        m = run_episode(ClosedLoop(load_scenario(row[0]), upper_layer=upper, record=False), uniform_torques)
+        assert row[2].startswith(result_text(m) if not m["completed"] else "completed"), (row, m)
+        check(row[2], m["duration_s"])
+        for cell, key in zip(row[3:], ("motor_loss_kj", "battery_energy_kj", "max_abs_yaw_rate_error",
+                                       "max_abs_sideslip_deg", "max_slip_ratio", "max_lateral_deviation_m"),
+                             strict=True):
+            check(cell, m[key])
+
+
+def test_idle_assumption_table():
+    from baselines.uniform import uniform_torques
+    from hubev_gym.params import load_scenario
+    from hubev_gym.sim import run_episode
+    from hubev_gym.simulation import ClosedLoop
+
+    def rear_only(ctx):
+        r, half_c = 0.313, 0.7825
+        t_fx = ctx.fx_demand_n * r / 2
+        t_mz = ctx.yaw_moment_demand_nm * r / (2 * half_c)
+        return np.clip([0.0, 0.0, t_fx - t_mz, t_fx + t_mz], -ctx.torque_limit_nm, ctx.torque_limit_nm)
+
+    for row in pinned_table("idle-assumption")[1:]:
+        setup = load_scenario("dlc_high_mu", {"motor_idle_loss": row[0].split()[0]})
+        even = run_episode(ClosedLoop(setup, record=False), uniform_torques)
+        rear = run_episode(ClosedLoop(setup, record=False), rear_only)
+        check(row[1], even["motor_loss_kj"], even["battery_energy_kj"])
+        check(row[2], rear["motor_loss_kj"], rear["battery_energy_kj"])
+        check(row[3], 100 * (1 - rear["motor_loss_kj"] / even["motor_loss_kj"]),
+              100 * (1 - rear["battery_energy_kj"] / even["battery_energy_kj"]))
+
+
+def test_markers_are_all_checked():
+    """Every pinned table in the README has a test here (a new marker without one fails)."""
+    names = set(re.findall(r"<!-- pinned: ([\w-]+) -->", README.read_text()))
+    tested = {"returns", "idle-models", "paper-s1", "paper-s2", "paper-idle", "paper-sweep",
+              "paper-ablation", "sim-uniform", "idle-assumption"} | BOARD_MARKERS
+    assert names == tested, names ^ tested
+
+
+BOARD_MARKERS: set[str] = set()
