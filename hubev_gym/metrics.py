@@ -26,6 +26,7 @@ max_allocation_residual         max |F_x part of B_d u − v_d| of the torque co
                                 ΔM_z part [N·m]
 torque_smoothness_nm_per_s      RMS of the torque-command rate over wheels and time [N·m/s]
 controller_ms_per_step          mean wall time of the upper layer + allocation per control step [ms]
+                                (evaluations warm up with one untimed step: no JIT compile in it)
 duration_s, distance_m          simulated time and distance along the path
 ==============================  =====================================================================
 """

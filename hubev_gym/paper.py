@@ -67,6 +67,7 @@ PAPER = {
 }
 COLUMNS = (("termination_reason", "result"), ("motor_loss_kj", "motor loss kJ"),
            ("idle_drag_kj", "of it idle drag kJ"), ("battery_energy_kj", "battery kJ"),
+           ("battery_wh_per_km", "battery Wh/km"),
            ("max_abs_yaw_rate_error", "max \\|γ−γ_d\\| rad/s"), ("max_abs_sideslip_deg", "max \\|β\\| °"),
            ("max_slip_ratio", "max slip"), ("max_lateral_deviation_m", "max lat. dev. m"),
            ("boundary_violations", "lane violations"), ("controller_ms_per_step", "ctrl ms/step"))

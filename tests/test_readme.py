@@ -113,9 +113,10 @@ def test_paper_scenario_2(paper_results):
             assert row[1].startswith("completed") and same(numbers(row[1])[0], m["duration_s"])
         else:
             assert row[1] == result_text(m)
-        for cell, key in zip(row[2:6], ("max_abs_yaw_rate_error", "max_abs_sideslip_deg", "max_slip_ratio",
-                                        "max_lateral_deviation_m"), strict=True):
+        for cell, key in zip(row[2:7], ("max_abs_yaw_rate_error", "max_abs_sideslip_deg", "max_slip_ratio",
+                                        "max_lateral_deviation_m", "motor_loss_kj"), strict=True):
             check(cell, m[key])
+        check(row[7], m["battery_energy_kj"], m["battery_wh_per_km"])
 
 
 @pytest.fixture(scope="module")
