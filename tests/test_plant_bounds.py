@@ -59,22 +59,23 @@ ROADS = {
 }
 
 
-def _campaign(vehicle, road, kind, seed, n_sub=3000, v0=15.0):
-    """Full-scale random or bang-bang torques (a held 10 ms, then redrawn) and random steering,
-    one sub-step at a time; yields the plant after every sub-step with the inputs it took."""
+def _campaign(vehicle, road, kind, seed, n_sub=3000, v0=15.0, steer=0.1):
+    """Full-scale random or bang-bang torques (a held 10 ms, then redrawn) and random steering
+    within ±``steer`` rad, one sub-step at a time; yields the plant after every sub-step with the
+    inputs it took."""
     plant = Plant(vehicle)
     plant.reset(v0)
     rng = np.random.default_rng(seed)
     for k in range(n_sub):
         if k % 10 == 0:
             a = rng.uniform(-1, 1, 4) if kind == "random" else rng.choice([-1.0, 1.0], 4)
-            delta = rng.uniform(-0.1, 0.1)
+            delta = rng.uniform(-steer, steer)
         mu = road(plant.state[S_X])
         vx = plant.state[S_VX]
         slip_before = plant.energy[E_SLIP]
         plant.step(a * plant.wheel[W_TLIM], delta, np.full(4, mu), 1)
         yield plant, mu, vx, plant.energy[E_SLIP] - slip_before
-        if plant.state[S_VX] < 1.0:  # a bang-bang brake stops the car: start again, moving
+        if v0 >= 1.0 and plant.state[S_VX] < 1.0:  # a bang-bang brake stops the car: start again
             plant.reset(v0)
 
 
@@ -98,6 +99,58 @@ def test_tyre_forces_within_friction_and_slip_work_nonnegative(vehicle, road, ki
         assert d_slip >= -1e-9, d_slip
     assert worst_force <= 1e-9 * 5000.0, worst_force
     assert worst_accel <= 1e-9, worst_accel
+
+
+@pytest.mark.parametrize("v0", [0.0, 0.05, 0.5])
+def test_bounds_hold_at_standstill_and_walking_pace(vehicle, v0):
+    """The same bounds where the tyre is stiffest relative to the wheel (the slip denominator is
+    ε_v = 0.1 m/s) and wheels reverse: bang-bang torques of random size from rest, steering up to
+    ±0.3 rad, μ switching 0.8 ↔ 0.2, under ``pm`` (off motors drag)."""
+    tire = vehicle.tire
+    plant = Plant(_with_idle(vehicle, "pm"))
+    plant.reset(v0)
+    rng = np.random.default_rng(5)
+    for k in range(3000):
+        if k % 10 == 0:
+            a = rng.choice([-1.0, 1.0], 4) * rng.uniform(0, 1)
+            delta = rng.uniform(-0.3, 0.3)
+        mu = 0.8 if (k // 500) % 2 == 0 else 0.2  # a μ step every 0.5 s
+        plant.step(a * plant.wheel[W_TLIM], delta, np.full(4, mu), 1)
+        force = np.hypot(plant.wheel[W_FX], plant.wheel[W_FY])
+        assert np.all(force <= _friction_limit(plant.wheel[W_FZ], mu, tire) + 1e-9 * 5000.0)
+        assert np.all(plant.wheel[W_PSLIP] * plant.dt >= -1e-9), plant.wheel[W_PSLIP]
+
+
+def test_a_parked_car_with_spinning_wheels_comes_to_rest(vehicle):
+    """Car at rest, wheels spinning at 1 rad/s, no torque: friction stops the wheels. Past the
+    tyre's peak the wheel update is explicit; without the end-of-step limit a wheel jumped over
+    the stable slip range each step and its slip and force flipped sign for ever (±2300 N on
+    μ 0.8) at zero slip work. Now the force never changes sign once the wheels have caught up."""
+    for mu in (0.2, 0.8):
+        plant = Plant(_with_idle(vehicle, "ideal-off"))
+        plant.reset(0.0)
+        plant.state[S_OMEGA:S_OMEGA + 4] = 1.0
+        fx = []
+        for _ in range(400):
+            plant.step(np.zeros(4), 0.0, np.full(4, mu), 1)
+            fx.append(plant.wheel[W_FX, 0])
+        late = np.array(fx[100:])
+        assert np.all(late < 0.0) or np.all(late > 0.0)   # no sign flips
+        assert np.max(np.abs(late)) < 20.0                 # only rolling resistance is left
+        slip_speed = plant.pc.radius * plant.state[S_OMEGA:S_OMEGA + 4] - plant.state[S_VX]
+        assert np.all(np.abs(slip_speed) < 1e-3)
+
+
+@pytest.mark.parametrize("dt", [1e-3, 5e-3])
+def test_a_sliding_parked_car_stops_sliding(vehicle, dt):
+    """A car at rest with 1 cm/s of sideways speed, no torque: the tyres stop it. With the rule
+    applied to all wheels at once (each removing the whole slide) the side forces collapsed to
+    zero and the car drifted on at a constant speed at 5 ms sub-steps."""
+    plant = Plant(_with_idle(vehicle, "ideal-off"), dt=dt)
+    plant.reset(0.0, lateral_speed_mps=0.01)
+    plant.step(np.zeros(4), 0.0, np.full(4, 0.8), int(round(0.5 / dt)))
+    assert abs(plant.state[1]) < 1e-9 and abs(plant.state[2]) < 1e-9  # v_y, yaw rate
+    assert abs(plant.state[4]) < 1e-4  # it moved less than 0.1 mm sideways
 
 
 def test_body_acceleration_from_state_differences_within_friction(vehicle):

@@ -22,15 +22,19 @@ One sub-step of ``dt`` (1 ms by default):
 5. the force handed to the body, F = F_x + k (ω⁺ − ω), is then held to what the tyre can give:
    |F| ≤ √(D² − F_y²) (the friction circle after the lateral force), and each force component
    lies between 0 and the value that stops the sliding it opposes at the sub-step's midpoint
-   (F_x against R ω_mid − v_x,w,mid, F_y against v_y,w,mid: tyre slip work ≥ 0, the second law);
+   (F_x against R ω_mid − v_x,w,mid, F_y against v_y,w,mid: tyre slip work ≥ 0, the second law)
+   and that does not drive it past zero by the sub-step's end (friction stops sliding);
    the torque the tyre cannot take goes into the wheel: ω⁺ = ω + dt (T − R F − M_rr) / J, so the
    wheel balance closes exactly with the force the body receives;
 6. body: m(v̇_x − r v_y) = ΣF_x − F_drag, m(v̇_y + r v_x) = ΣF_y, I_z ṙ = M_z, split into the
    force kick v + dt·a and the exact rotation of the body-frame velocity by −r dt (the Coriolis
    terms; a rotation does no work); then X, Y, ψ from the new velocities (semi-implicit Euler).
 
-The midpoint velocities of step 5 depend on all four wheels' forces through the body; they are
-refined by up to ``N_SECOND_LAW_PASSES`` passes, each of which only moves forces towards zero.
+The midpoint and end velocities of step 5 depend on all four wheels' forces through the body; the
+rule is applied wheel by wheel with the body updated after each change (Gauss-Seidel), for up to
+``N_SECOND_LAW_PASSES`` passes, each of which only moves forces towards zero. The end-of-step
+limit matters where the wheel update is explicit (past the peak, k = 0): without it a wheel could
+jump over the whole stable slip range in one step and reflect its slip at zero work, forever.
 
 With the wheel balance closed by the body's force and the rotation-split body update, the
 discrete scheme conserves energy exactly: battery = ΔKE + drag + rolling + slip work + motor loss
@@ -98,7 +102,7 @@ N_WHEEL_OUT = 11
 # body outputs of the last sub-step
 B_AX, B_AY, B_BETA_DOT, B_RDOT = range(4)
 
-N_SECOND_LAW_PASSES = 4
+N_SECOND_LAW_PASSES = 8
 
 
 class PlantConstants(NamedTuple):
@@ -217,21 +221,27 @@ def _body_accel(fxw: np.ndarray, fyw: np.ndarray, cs: np.ndarray, sn: np.ndarray
 
 
 @numba.njit(cache=True)
-def _hold_to_second_law(fxw: np.ndarray, fyw: np.ndarray, free_rim: np.ndarray, cs: np.ndarray,
-                        sn: np.ndarray, xs: np.ndarray, ys: np.ndarray, vx: float, vy: float,
-                        r: float, f_drag: float, dt: float,
-                        pc: PlantConstants) -> tuple[float, float, float]:
-    """Step 5's sign rule: move each force component towards zero until it no longer drives the
-    sliding it should oppose at the sub-step's midpoint (in place); returns the body's (a_x, a_y,
-    ṙ) under the final forces. ``free_rim`` is the midpoint rim speed R ω_mid the wheel would have
-    with no tyre force."""
+def _hold_to_second_law(fxw: np.ndarray, fyw: np.ndarray, rim_start: np.ndarray, rim_mid: np.ndarray,
+                        v_long0: np.ndarray, v_lat0: np.ndarray, cs: np.ndarray, sn: np.ndarray,
+                        xs: np.ndarray, ys: np.ndarray, vx: float, vy: float, r: float, f_drag: float,
+                        dt: float, pc: PlantConstants) -> tuple[float, float, float]:
+    """Step 5's sign rule, in place: each force component moves towards zero until it drives the
+    sliding it opposes neither at the sub-step's midpoint (slip work ≥ 0) nor past zero by its
+    end (a friction force stops sliding, it does not reverse it). Returns the body's (a_x, a_y, ṙ)
+    under the final forces.
+
+    ``rim_start``/``rim_mid`` are R ω at the start and, with no tyre force, at the midpoint;
+    ``v_long0``/``v_lat0`` the contact velocities at the start (wheel frame). The body couples the
+    wheels, so the rule is applied wheel by wheel with the body's accelerations updated after each
+    change (Gauss-Seidel: four wheels pushing the same body mode must not each remove all of it)
+    until no force moves by more than 1e-9 N."""
     half = 0.5 * dt
     r2_j = pc.radius * pc.radius / pc.j_wheel
+    ax, ay, rdot = _body_accel(fxw, fyw, cs, sn, xs, ys, f_drag, pc)
     for _ in range(N_SECOND_LAW_PASSES):
-        ax, ay, rdot = _body_accel(fxw, fyw, cs, sn, xs, ys, f_drag, pc)
-        vxm, vym, rm = vx + half * ax, vy + half * ay, r + half * rdot
         moved = False
         for i in range(4):
+            vxm, vym, rm = vx + half * ax, vy + half * ay, r + half * rdot
             vxb = vxm - rm * ys[i]
             vyb = vym + rm * xs[i]
             v_long = cs[i] * vxb + sn[i] * vyb
@@ -241,17 +251,26 @@ def _hold_to_second_law(fxw: np.ndarray, fyw: np.ndarray, free_rim: np.ndarray, 
             lever_y = xs[i] * cs[i] + ys[i] * sn[i]
             mob_x = 1.0 / pc.m + lever_x * lever_x / pc.iz
             mob_y = 1.0 / pc.m + lever_y * lever_y / pc.iz
-            # longitudinal: slip velocity R ω_mid − v_mid, affine and falling in F_x
-            s_at_zero = free_rim[i] - v_long + half * mob_x * fxw[i]
-            f = _between_zero_and(fxw[i], s_at_zero / (half * (r2_j + mob_x)))
-            # lateral: the sliding velocity v_y,mid, affine and rising in F_y
+            # longitudinal: slip velocity R ω − v at the midpoint and the end, falling in F_x
+            s_mid = rim_mid[i] - v_long + half * mob_x * fxw[i]
+            s_end = 2.0 * s_mid - (rim_start[i] - v_long0[i])
+            f = _between_zero_and(fxw[i], s_mid / (half * (r2_j + mob_x)))
+            f = _between_zero_and(f, s_end / (dt * (r2_j + mob_x)))
+            # lateral: the sliding velocity v_y at the midpoint and the end, rising in F_y
             g = _between_zero_and(fyw[i], fyw[i] - v_lat / (half * mob_y))
-            if f != fxw[i] or g != fyw[i]:
-                moved = True
-            fxw[i] = f
-            fyw[i] = g
+            g = _between_zero_and(g, fyw[i] - (2.0 * v_lat - v_lat0[i]) / (dt * mob_y))
+            dfx, dfy = f - fxw[i], g - fyw[i]
+            if dfx != 0.0 or dfy != 0.0:
+                moved = moved or abs(dfx) + abs(dfy) > 1e-9
+                dfxb = cs[i] * dfx - sn[i] * dfy
+                dfyb = sn[i] * dfx + cs[i] * dfy
+                ax += dfxb / pc.m
+                ay += dfyb / pc.m
+                rdot += (xs[i] * dfyb - ys[i] * dfxb) / pc.iz
+                fxw[i] = f
+                fyw[i] = g
         if not moved:
-            return ax, ay, rdot
+            break
     return _body_accel(fxw, fyw, cs, sn, xs, ys, f_drag, pc)
 
 
@@ -265,7 +284,10 @@ def advance(x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, body: np.ndarr
     fz = np.empty(4)
     fxw = np.empty(4)
     fyw = np.empty(4)
-    free_rim = np.empty(4)
+    rim_start = np.empty(4)
+    rim_mid = np.empty(4)
+    v_long0 = np.empty(4)
+    v_lat0 = np.empty(4)
     w_start = np.empty(4)
     m_roll = np.empty(4)
     torque = np.empty(4)
@@ -305,14 +327,18 @@ def advance(x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, body: np.ndarr
             fxw[i] = min(max(fx0 + k * dw, -f_cap), f_cap)
             fyw[i] = fy
             w_start[i] = w0
-            free_rim[i] = R * (w0 + 0.5 * dt * (torque[i] - m_roll[i]) / J)
+            rim_start[i] = R * w0
+            rim_mid[i] = R * (w0 + 0.5 * dt * (torque[i] - m_roll[i]) / J)
+            v_long0[i] = vxw
+            v_lat0[i] = vyw
             wheel[W_FZ, i] = fz[i]
             wheel[W_KAPPA, i] = kappa
             wheel[W_ALPHA, i] = alpha
             wheel[W_TLIM, i] = tlim
             wheel[W_DMAX, i] = d_max
         f_drag = pc.drag_k * vx * abs(vx)
-        ax, ay, rdot = _hold_to_second_law(fxw, fyw, free_rim, cs, sn, xs, ys, vx, vy, r, f_drag, dt, pc)
+        ax, ay, rdot = _hold_to_second_law(fxw, fyw, rim_start, rim_mid, v_long0, v_lat0, cs, sn, xs, ys,
+                                           vx, vy, r, f_drag, dt, pc)
         # force kick, then the body-frame velocity turns exactly by −r dt (the frame rotates):
         # the rotation does no work, so ΔKE = dt (v + dt a/2)·F exactly
         ux = vx + dt * ax
@@ -350,11 +376,6 @@ def advance(x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, body: np.ndarr
             wheel[W_FX, i] = fxw[i]
             wheel[W_FY, i] = fyw[i]
             wheel[W_PSLIP, i] = p_slip
-            if can_switch_off(w1, pc.idle, pc.w_emf):
-                wheel[W_IDLE_LOSS, i] = w1 * off_drag_torque_nm(w1, pc.idle, pc.k_fric, pc.k_wind,
-                                                                pc.p_fe_max, pc.fe_exp, pc.w_max)
-            else:
-                wheel[W_IDLE_LOSS, i] = map_loss_w(0.0, w1, mt0, mdt, mw0, mdw, mloss)
         energy[E_DRAG] += f_drag * vxm * dt
         x[S_VX], x[S_VY], x[S_R] = vx1, vy1, r1
         psi = x[S_PSI]
@@ -368,6 +389,13 @@ def advance(x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, body: np.ndarr
         body[B_AY] = ay
         body[B_RDOT] = rdot
         body[B_BETA_DOT] = ((vx * (ay - r * vx) - vy * (ax + r * vy)) / v2) if v2 > 1e-6 else 0.0
+    for i in range(4):  # what a zero command would cost at the final speed (read once per call)
+        w = x[S_OMEGA + i]
+        if can_switch_off(w, pc.idle, pc.w_emf):
+            wheel[W_IDLE_LOSS, i] = w * off_drag_torque_nm(w, pc.idle, pc.k_fric, pc.k_wind, pc.p_fe_max,
+                                                           pc.fe_exp, pc.w_max)
+        else:
+            wheel[W_IDLE_LOSS, i] = map_loss_w(0.0, w, mt0, mdt, mw0, mdw, mloss)
 
 
 @numba.njit(cache=True)
