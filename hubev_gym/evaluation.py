@@ -200,7 +200,8 @@ def evaluate(env_id: str, policy: str, episodes: int = 1, seed: int = 0, env_kwa
 
 TABLE_COLUMNS = (("seed", "seed", "{}"), ("termination_reason", "result", "{}"),
                  ("battery_energy_kj", "battery kJ", "{:.1f}"), ("battery_wh_per_km", "Wh/km", "{:.1f}"),
-                 ("motor_loss_kj", "motor loss kJ", "{:.2f}"), ("idle_drag_kj", "of it idle drag kJ", "{:.2f}"),
+                 ("motor_loss_kj", "motor loss kJ", "{:.2f}"),
+                 ("idle_drag_kj", "of it idle drag kJ", "{:.2f}"),
                  ("max_abs_yaw_rate_error", "max \\|γ−γd\\| rad/s", "{:.4f}"),
                  ("max_abs_sideslip_deg", "max \\|β\\| °", "{:.2f}"),
                  ("max_slip_ratio", "max slip", "{:.3f}"),
