@@ -216,6 +216,51 @@ def test_idle_assumption_table():
               100 * (1 - rear["battery_energy_kj"] / even["battery_energy_kj"]))
 
 
+# -------------------------------------------------------------------------------- leaderboard
+BOARD_ENVS = ("HubEV-DLC-HighMu-v0", "HubEV-DLC-LowMu-v0", "HubEV-Random-v0")
+BOARD_MARKERS = {f"board-{e}" for e in BOARD_ENVS}
+PRETRAINED = Path(__file__).resolve().parents[1] / "agents" / "pretrained"
+BOARD_POLICIES = ["reference", "stability_only", "uniform", "no_control",
+                  *(str(PRETRAINED / name / "model.zip") for name in ("sac_axle_split", "ppo_axle_split",
+                                                                     "td3_residual"))]
+
+
+@pytest.fixture(scope="module")
+def board():
+    """The README's leaderboard, recomputed: the paper scenarios are deterministic (every seed
+    repeats one episode, the README says so), so one episode stands for the twenty; the held-out
+    set runs all twenty seeds."""
+    pytest.importorskip("stable_baselines3")
+    from hubev_gym.leaderboard import leaderboard
+
+    out = leaderboard(BOARD_POLICIES, list(BOARD_ENVS[:2]), episodes=1, jobs=2)
+    out.update(leaderboard(BOARD_POLICIES, [BOARD_ENVS[2]], episodes=20, jobs=2))
+    return out
+
+
+@pytest.mark.parametrize("env_id", BOARD_ENVS)
+def test_leaderboard_tables(board, env_id):
+    """Rank order, completion, energy, stability and return columns (mean and, where printed, the
+    95 % half-width) of each README board; ``ctrl ms/step`` is wall time and not pinned."""
+    from hubev_gym.leaderboard import METRICS
+
+    table = pinned_table(f"board-{env_id}")
+    header, rows = table[0], table[1:]
+    key_of = {h.replace("\\|", "|"): k for k, h, _, _ in METRICS}
+    entries = {e["policy"]: e for e in board[env_id]}
+    assert [r[1] for r in rows] == [e["policy"] for e in board[env_id]]  # the ranking
+    for row in rows:
+        e = entries[row[1]]
+        assert row[0] == str(e["rank"])
+        for col, cell in zip(header[2:-1], row[2:-1], strict=True):
+            key = key_of[col]
+            if key == "controller_ms_per_step":
+                continue
+            values = [e[f"{key}_mean"]] + ([e[f"{key}_ci95"]] if "±" in cell else [])
+            check(cell, *values)
+        assert row[-1] == (", ".join(e["failures"]) or "—")
+
+
 def test_markers_are_all_checked():
     """Every pinned table in the README has a test here (a new marker without one fails)."""
     names = set(re.findall(r"<!-- pinned: ([\w-]+) -->", README.read_text()))
@@ -223,5 +268,3 @@ def test_markers_are_all_checked():
               "paper-ablation", "sim-uniform", "idle-assumption"} | BOARD_MARKERS
     assert names == tested, names ^ tested
 
-
-BOARD_MARKERS: set[str] = set()
