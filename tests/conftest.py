@@ -1,3 +1,4 @@
+import numpy as np
 import pytest
 
 from hubev_gym.params import load_controller, load_vehicle
@@ -20,3 +21,17 @@ def paper_results():
     from hubev_gym.paper import run_scenarios
 
     return run_scenarios()
+
+
+@pytest.fixture(scope="session")
+def rear_only():
+    """The README's ``rear_only`` allocation: all of F_x on the rear axle, ΔM_z as a left/right
+    difference there (exact at any δ_f: the rear columns of B_d do not depend on it)."""
+
+    def allocate(ctx):
+        r, half_c = 0.313, 0.7825
+        t_fx = ctx.fx_demand_n * r / 2
+        t_mz = ctx.yaw_moment_demand_nm * r / (2 * half_c)
+        return np.clip([0.0, 0.0, t_fx - t_mz, t_fx + t_mz], -ctx.torque_limit_nm, ctx.torque_limit_nm)
+
+    return allocate

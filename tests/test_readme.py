@@ -7,7 +7,6 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from hubev_gym.paper import PAPER, ablation, accel_sweep, idle_model_table
@@ -194,17 +193,11 @@ def test_sim_uniform_table():
             check(cell, m[key])
 
 
-def test_idle_assumption_table():
+def test_idle_assumption_table(rear_only):
     from baselines.uniform import uniform_torques
     from hubev_gym.params import load_scenario
     from hubev_gym.sim import run_episode
     from hubev_gym.simulation import ClosedLoop
-
-    def rear_only(ctx):
-        r, half_c = 0.313, 0.7825
-        t_fx = ctx.fx_demand_n * r / 2
-        t_mz = ctx.yaw_moment_demand_nm * r / (2 * half_c)
-        return np.clip([0.0, 0.0, t_fx - t_mz, t_fx + t_mz], -ctx.torque_limit_nm, ctx.torque_limit_nm)
 
     for row in pinned_table("idle-assumption")[1:]:
         setup = load_scenario("dlc_high_mu", {"motor_idle_loss": row[0].split()[0]})

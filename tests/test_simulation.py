@@ -177,15 +177,6 @@ def test_mu_drop_scenario_estimate_lags_the_transition():
     assert mu_hat[k_half] == pytest.approx(expected, rel=1e-6)
 
 
-def _rear_only(ctx):
-    """All of F_x on the rear axle, ΔM_z as a left/right difference there (exact at any δ_f: the
-    rear columns of B_d do not depend on it)."""
-    r, half_c = 0.313, 0.7825
-    t_fx = ctx.fx_demand_n * r / 2
-    t_mz = ctx.yaw_moment_demand_nm * r / (2 * half_c)
-    return np.clip([0.0, 0.0, t_fx - t_mz, t_fx + t_mz], -ctx.torque_limit_nm, ctx.torque_limit_nm)
-
-
 # README "The energy assumption that decides the results": rear-only against the even split on
 # dlc_high_mu (100 km/h, above the pm back-EMF limit), saving in motor loss and in battery energy.
 # Pinned to ±0.5 percentage points: the runs are deterministic, the margin is for platform round-off.
@@ -194,7 +185,7 @@ IDLE_SAVINGS = {"ideal-off": (0.454, 0.064), "induction": (0.408, 0.058), "pm": 
 
 
 @pytest.mark.parametrize("idle_loss", sorted(IDLE_SAVINGS))
-def test_idle_loss_assumption_decides_whether_concentrating_torque_saves_energy(idle_loss):
+def test_idle_loss_assumption_decides_whether_concentrating_torque_saves_energy(idle_loss, rear_only):
     """DESIGN.md §5 on the high-μ scenario: carrying the demand on two motors instead of four saves
     45 % of motor loss when an idle motor costs nothing (the paper reports 42 %), 41 % when its
     friction and windage still drag (induction), and nothing when it cannot switch off (pm above
@@ -202,7 +193,7 @@ def test_idle_loss_assumption_decides_whether_concentrating_torque_saves_energy(
     battery's energy is traction work the manoeuvre fixes. Same F_x and ΔM_z either way."""
     setup = load_scenario("dlc_high_mu", {"motor_idle_loss": idle_loss})
     even = run_episode(ClosedLoop(setup, record=False), uniform_torques)
-    rear = run_episode(ClosedLoop(setup, record=False), _rear_only)
+    rear = run_episode(ClosedLoop(setup, record=False), rear_only)
     assert even["completed"] and rear["completed"]
     assert rear["max_allocation_residual"] < 1e-6 and rear["max_allocation_residual_mz_nm"] < 1e-6
     loss_saving = 1 - rear["motor_loss_kj"] / even["motor_loss_kj"]
