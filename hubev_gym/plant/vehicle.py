@@ -36,6 +36,10 @@ rule is applied wheel by wheel with the body updated after each change (Gauss-Se
 limit matters where the wheel update is explicit (past the peak, k = 0): without it a wheel could
 jump over the whole stable slip range in one step and reflect its slip at zero work, forever.
 
+Friction-type wheel torques (rolling resistance, an off motor's drag) are taken at the sub-step's
+starting speed: in a sub-step in which a wheel reverses they do a little negative work (a few µJ),
+which the accounting books exactly.
+
 With the wheel balance closed by the body's force and the rotation-split body update, the
 discrete scheme conserves energy exactly: battery = ΔKE + drag + rolling + slip work + motor loss
 + idle drag to round-off (tests check 1e-9).
