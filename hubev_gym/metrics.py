@@ -39,7 +39,7 @@ import numba
 import numpy as np
 
 from hubev_gym._numba import compiled_entry
-from hubev_gym.plant.vehicle import E_BATT, E_IDLE, E_LOSS, E_MECH, E_SLIP, WHEELS
+from hubev_gym.plant.vehicle import E_BATT, E_IDLE, E_MECH, E_SLIP, WHEELS, motor_loss_j
 
 # accumulator layout
 _N, _SUM_SQ_YAW, _MAX_YAW, _MAX_BETA, _MAX_SLIP = 0, 1, 2, 3, 4  # _MAX_SLIP .. +3
@@ -111,7 +111,7 @@ class EpisodeMetrics:
         idle_j = float(energy_j[E_IDLE:E_IDLE + 4].sum())
         battery_j = float(energy_j[E_BATT:E_BATT + 4].sum())
         out = {
-            "motor_loss_kj": (float(energy_j[E_LOSS:E_LOSS + 4].sum()) + idle_j) / 1e3,
+            "motor_loss_kj": motor_loss_j(energy_j) / 1e3,
             "idle_drag_kj": idle_j / 1e3,
             "battery_energy_kj": battery_j / 1e3,
             # per km of path; 1 m floor so that a run stopped at its start stays finite

@@ -39,7 +39,6 @@ from hubev_gym.plant.vehicle import (
     B_BETA_DOT,
     E_BATT,
     E_IDLE,
-    E_LOSS,
     E_SLIP,
     S_OMEGA,
     S_ON,
@@ -60,6 +59,7 @@ from hubev_gym.plant.vehicle import (
     WHEEL_SIDE,
     WHEELS,
     Plant,
+    motor_loss_j,
     torque_command,
 )
 
@@ -372,8 +372,8 @@ class ClosedLoop:
              self.plant.body[B_AX], self.plant.body[B_AY]],
             w[W_KAPPA], w[W_ALPHA], cmd, s[S_TORQUE:S_TORQUE + 4], w[W_TLIM], w[W_FZ],
             s[S_OMEGA:S_OMEGA + 4], self._mu, now.mu_hat, w[W_PLOSS] + w[W_PIDLE], s[S_ON:S_ON + 4],
-            [w[W_PLOSS].sum() + w[W_PIDLE].sum(), e[E_LOSS:E_LOSS + 4].sum() + e[E_IDLE:E_IDLE + 4].sum(),
-             e[E_IDLE:E_IDLE + 4].sum(), e[E_BATT:E_BATT + 4].sum(), e[E_SLIP]]))
+            [w[W_PLOSS].sum() + w[W_PIDLE].sum(), motor_loss_j(e), e[E_IDLE:E_IDLE + 4].sum(),
+             e[E_BATT:E_BATT + 4].sum(), e[E_SLIP]]))
         self._hist[self.steps] = row
 
     @property

@@ -90,7 +90,7 @@ from hubev_gym.envs.randomization import Randomization
 from hubev_gym.envs.reward import Reward
 from hubev_gym.maneuvers.speed import SpeedProfile
 from hubev_gym.params import IDLE_LOSS_MODELS, Setup, load_scenario, merge
-from hubev_gym.plant.vehicle import E_IDLE, E_LOSS, W_KAPPA
+from hubev_gym.plant.vehicle import W_KAPPA, motor_loss_j
 from hubev_gym.simulation import UPPER_LAYERS, AllocationContext, ClosedLoop
 
 FAILURES = ("spin_out", "off_road", "boundary")
@@ -304,7 +304,7 @@ class HubEVEnv(gym.Env):
         res_fx, res_mz = self.loop.last_residual
         self._allocation_time_s = 0.0
         plant = self.loop.plant
-        e_loss = sum(plant.energy[E_LOSS:E_LOSS + 4].tolist()) + sum(plant.energy[E_IDLE:E_IDLE + 4].tolist())
+        e_loss = motor_loss_j(plant.energy)
         loss_w = (e_loss - self._e_loss) / self.loop.dt
         self._e_loss = e_loss
         slip = plant.wheel[W_KAPPA].tolist()

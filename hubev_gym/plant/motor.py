@@ -112,6 +112,17 @@ def off_drag_torque_nm(omega: float, idle: int, k_f: float, k_w: float, p_fe_max
     return t * math.tanh(omega / DRAG_SMOOTHING_RADPS)
 
 
+@numba.njit(cache=True)
+def zero_command_loss_w(omega: float, idle: int, w_emf: float, k_f: float, k_w: float, p_fe_max: float,
+                        fe_exp: float, w_max: float, t0: float, dt: float, w0: float, dw: float,
+                        loss: np.ndarray) -> float:
+    """Power a motor commanded to zero torque dissipates at ω [W]: an off motor's drag power
+    T_drag ω where the idle model lets it switch off, else the map's energised no-load loss."""
+    if can_switch_off(omega, idle, w_emf):
+        return omega * off_drag_torque_nm(omega, idle, k_f, k_w, p_fe_max, fe_exp, w_max)
+    return map_loss_w(0.0, omega, t0, dt, w0, dw, loss)
+
+
 def efficiency_from_loss(torque_nm, omega_radps, loss_w) -> np.ndarray:
     """η by inverting Eq. 7: motoring Tω/(Tω + P), generating (|Tω| − P)/|Tω|; 0 where Tω = 0,
     floored at 0 (regeneration that cannot cover its own losses)."""
@@ -242,9 +253,10 @@ class MotorModel:
     def idle_loss_w(self, omega_radps) -> np.ndarray:
         """Power a motor commanded to zero torque dissipates at ω [W]: the off motor's drag power
         T_drag ω where it may switch off, else the map's energised no-load loss."""
-        w = np.asarray(omega_radps, dtype=float)
-        no_load = np.vectorize(lambda x: map_loss_w(0.0, x, *self.grid), otypes=[float])(w)
-        return np.where(self.can_switch_off(w), self.off_drag_torque_nm(w) * w, no_load)
+        code, k_f, k_w, p_fe, fe_exp, w_max = self.drag_args
+        w_emf = self.params.back_emf_limit_speed_radps
+        return np.vectorize(lambda w: zero_command_loss_w(w, code, w_emf, k_f, k_w, p_fe, fe_exp, w_max,
+                                                          *self.grid), otypes=[float])(omega_radps)
 
     @property
     def envelope_args(self) -> tuple[float, float, float, float, float]:

@@ -68,6 +68,7 @@ from hubev_gym.plant.motor import (
     map_loss_w,
     off_drag_torque_nm,
     torque_limit_nm,
+    zero_command_loss_w,
 )
 from hubev_gym.plant.tire import (
     TireConstants,
@@ -107,6 +108,12 @@ N_WHEEL_OUT = 11
 B_AX, B_AY, B_BETA_DOT, B_RDOT = range(4)
 
 N_SECOND_LAW_PASSES = 8
+
+
+def motor_loss_j(energy: np.ndarray) -> float:
+    """Motor loss [J] from the energy accumulator: the energised motors' loss plus the idle drag
+    of the switched-off ones (everything dissipated in the motors)."""
+    return float(energy[E_LOSS:E_LOSS + 4].sum() + energy[E_IDLE:E_IDLE + 4].sum())
 
 
 class PlantConstants(NamedTuple):
@@ -225,7 +232,7 @@ def _body_accel(fxw: np.ndarray, fyw: np.ndarray, cs: np.ndarray, sn: np.ndarray
 
 
 @numba.njit(cache=True)
-def _hold_to_second_law(fxw: np.ndarray, fyw: np.ndarray, rim_start: np.ndarray, rim_mid: np.ndarray,
+def _hold_to_second_law(fxw: np.ndarray, fyw: np.ndarray, w_start: np.ndarray, rim_mid: np.ndarray,
                         v_long0: np.ndarray, v_lat0: np.ndarray, cs: np.ndarray, sn: np.ndarray,
                         xs: np.ndarray, ys: np.ndarray, vx: float, vy: float, r: float, f_drag: float,
                         dt: float, pc: PlantConstants) -> tuple[float, float, float]:
@@ -234,7 +241,7 @@ def _hold_to_second_law(fxw: np.ndarray, fyw: np.ndarray, rim_start: np.ndarray,
     end (a friction force stops sliding, it does not reverse it). Returns the body's (a_x, a_y, ṙ)
     under the final forces.
 
-    ``rim_start``/``rim_mid`` are R ω at the start and, with no tyre force, at the midpoint;
+    ``w_start`` is ω at the start, ``rim_mid`` R ω at the midpoint with no tyre force;
     ``v_long0``/``v_lat0`` the contact velocities at the start (wheel frame). The body couples the
     wheels, so the rule is applied wheel by wheel with the body's accelerations updated after each
     change (Gauss-Seidel: four wheels pushing the same body mode must not each remove all of it)
@@ -257,7 +264,7 @@ def _hold_to_second_law(fxw: np.ndarray, fyw: np.ndarray, rim_start: np.ndarray,
             mob_y = 1.0 / pc.m + lever_y * lever_y / pc.iz
             # longitudinal: slip velocity R ω − v at the midpoint and the end, falling in F_x
             s_mid = rim_mid[i] - v_long + half * mob_x * fxw[i]
-            s_end = 2.0 * s_mid - (rim_start[i] - v_long0[i])
+            s_end = 2.0 * s_mid - (pc.radius * w_start[i] - v_long0[i])
             f = _between_zero_and(fxw[i], s_mid / (half * (r2_j + mob_x)))
             f = _between_zero_and(f, s_end / (dt * (r2_j + mob_x)))
             # lateral: the sliding velocity v_y at the midpoint and the end, rising in F_y
@@ -288,7 +295,6 @@ def advance(x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, body: np.ndarr
     fz = np.empty(4)
     fxw = np.empty(4)
     fyw = np.empty(4)
-    rim_start = np.empty(4)
     rim_mid = np.empty(4)
     v_long0 = np.empty(4)
     v_lat0 = np.empty(4)
@@ -331,7 +337,6 @@ def advance(x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, body: np.ndarr
             fxw[i] = min(max(fx0 + k * dw, -f_cap), f_cap)
             fyw[i] = fy
             w_start[i] = w0
-            rim_start[i] = R * w0
             rim_mid[i] = R * (w0 + 0.5 * dt * (torque[i] - m_roll[i]) / J)
             v_long0[i] = vxw
             v_lat0[i] = vyw
@@ -341,7 +346,7 @@ def advance(x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, body: np.ndarr
             wheel[W_TLIM, i] = tlim
             wheel[W_DMAX, i] = d_max
         f_drag = pc.drag_k * vx * abs(vx)
-        ax, ay, rdot = _hold_to_second_law(fxw, fyw, rim_start, rim_mid, v_long0, v_lat0, cs, sn, xs, ys,
+        ax, ay, rdot = _hold_to_second_law(fxw, fyw, w_start, rim_mid, v_long0, v_lat0, cs, sn, xs, ys,
                                            vx, vy, r, f_drag, dt, pc)
         # force kick, then the body-frame velocity turns exactly by −r dt (the frame rotates):
         # the rotation does no work, so ΔKE = dt (v + dt a/2)·F exactly
@@ -394,12 +399,9 @@ def advance(x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, body: np.ndarr
         body[B_RDOT] = rdot
         body[B_BETA_DOT] = ((vx * (ay - r * vx) - vy * (ax + r * vy)) / v2) if v2 > 1e-6 else 0.0
     for i in range(4):  # what a zero command would cost at the final speed (read once per call)
-        w = x[S_OMEGA + i]
-        if can_switch_off(w, pc.idle, pc.w_emf):
-            wheel[W_IDLE_LOSS, i] = w * off_drag_torque_nm(w, pc.idle, pc.k_fric, pc.k_wind, pc.p_fe_max,
-                                                           pc.fe_exp, pc.w_max)
-        else:
-            wheel[W_IDLE_LOSS, i] = map_loss_w(0.0, w, mt0, mdt, mw0, mdw, mloss)
+        wheel[W_IDLE_LOSS, i] = zero_command_loss_w(x[S_OMEGA + i], pc.idle, pc.w_emf, pc.k_fric, pc.k_wind,
+                                                    pc.p_fe_max, pc.fe_exp, pc.w_max, mt0, mdt, mw0, mdw,
+                                                    mloss)
 
 
 @numba.njit(cache=True)
