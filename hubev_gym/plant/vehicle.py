@@ -116,6 +116,60 @@ def motor_loss_j(energy: np.ndarray) -> float:
     return float(energy[E_LOSS:E_LOSS + 4].sum() + energy[E_IDLE:E_IDLE + 4].sum())
 
 
+def _read_only(a: np.ndarray) -> np.ndarray:
+    """A read-only view of ``a`` (the plant keeps writing through ``a`` itself)."""
+    v = a.view()
+    v.flags.writeable = False
+    return v
+
+
+class WheelView(NamedTuple):
+    """Per-wheel quantities of the plant, (4,) each in wheel order fl, fr, rl, rr: read-only views
+    that follow the plant (state after the last sub-step; forces and powers of that sub-step)."""
+
+    omega_radps: np.ndarray        # wheel speed
+    shaft_torque_nm: np.ndarray    # motor shaft torque (an off motor's: its drag, negative)
+    motor_on: np.ndarray           # 1.0 energised, 0.0 switched off
+    slip_ratio: np.ndarray         # true longitudinal slip (the tyre model's, not a measurement)
+    slip_angle_rad: np.ndarray
+    fx_n: np.ndarray               # tyre forces the body received, wheel frame
+    fy_n: np.ndarray
+    fz_n: np.ndarray               # vertical load
+    friction_limit_n: np.ndarray   # the tyre's friction limit D
+    torque_limit_nm: np.ndarray    # Eq. 10 envelope at the wheel's speed
+    loss_power_w: np.ndarray       # energised motor loss (map)
+    idle_drag_power_w: np.ndarray  # a switched-off motor's drag power
+    slip_power_w: np.ndarray       # tyre slip power
+    idle_loss_w: np.ndarray        # what a zero command would cost at this speed (idle model)
+
+
+class BodyState(NamedTuple):
+    """The body's state after the last sub-step (SI; body frame for velocities and accelerations)."""
+
+    vx_mps: float
+    vy_mps: float
+    yaw_rate_radps: float
+    x_m: float
+    y_m: float
+    psi_rad: float
+    ax_mps2: float
+    ay_mps2: float
+    sideslip_rad: float
+    sideslip_rate_radps: float
+
+
+class EnergyTotals(NamedTuple):
+    """Energy since reset [J]: per wheel (4,) arrays and vehicle totals (copies)."""
+
+    mechanical_j: np.ndarray   # ∫ T ω dt (an off motor's drag counts negative)
+    motor_loss_j: np.ndarray   # energised loss + idle drag: everything dissipated in the motor
+    idle_drag_j: np.ndarray    # ∫ T_drag ω dt of switched-off motors
+    battery_j: np.ndarray      # ∫ (T ω + P_loss) dt of energised motors
+    slip_work_j: float         # tyre slip work, longitudinal and lateral
+    aero_drag_j: float
+    rolling_j: float
+
+
 class PlantConstants(NamedTuple):
     """Scalars the compiled kernel reads (SI)."""
 
@@ -454,6 +508,12 @@ class Plant:
         self.wheel = np.zeros((N_WHEEL_OUT, 4))
         self.body = np.zeros(4)
         self.time_s = 0.0
+        w, st = self.wheel, self.state
+        self.wheels = WheelView(*(_read_only(a) for a in (
+            st[S_OMEGA:S_OMEGA + 4], st[S_TORQUE:S_TORQUE + 4], st[S_ON:S_ON + 4], w[W_KAPPA],
+            w[W_ALPHA], w[W_FX], w[W_FY], w[W_FZ], w[W_DMAX], w[W_TLIM], w[W_PLOSS], w[W_PIDLE],
+            w[W_PSLIP], w[W_IDLE_LOSS])))
+        """Named read-only views of the per-wheel state and outputs (:class:`WheelView`)."""
         # one type-checked call (n_sub = 0 changes nothing), then the compiled overload directly
         self._advance = compiled_entry(
             advance, self.state, self.energy, self.wheel, self.body, np.zeros(4), 0.0, np.ones(4), 0,
@@ -511,7 +571,7 @@ class Plant:
                       n_sub, self.dt, self.pc, self.tc, *self._grid)
         self.time_s += n_sub * self.dt
 
-    # ---- convenience views
+    # ---- named read-only views
     @property
     def speed_mps(self) -> float:
         return float(self.state[S_VX])
@@ -522,11 +582,26 @@ class Plant:
 
     @property
     def omega(self) -> np.ndarray:
-        return self.state[S_OMEGA:S_OMEGA + 4]
+        return self.wheels.omega_radps
 
     @property
     def torque(self) -> np.ndarray:
-        return self.state[S_TORQUE:S_TORQUE + 4]
+        return self.wheels.shaft_torque_nm
+
+    def body_state(self) -> BodyState:
+        """The body's state after the last sub-step (:class:`BodyState`)."""
+        s = self.state
+        return BodyState(float(s[S_VX]), float(s[S_VY]), float(s[S_R]), float(s[S_X]), float(s[S_Y]),
+                         float(s[S_PSI]), float(self.body[B_AX]), float(self.body[B_AY]),
+                         self.sideslip_rad, float(self.body[B_BETA_DOT]))
+
+    def energy_totals(self) -> EnergyTotals:
+        """Energy since reset (:class:`EnergyTotals`, copies)."""
+        e = self.energy
+        idle = e[E_IDLE:E_IDLE + 4].copy()
+        return EnergyTotals(e[E_MECH:E_MECH + 4].copy(), e[E_LOSS:E_LOSS + 4] + idle, idle,
+                            e[E_BATT:E_BATT + 4].copy(), float(e[E_SLIP]), float(e[E_DRAG]),
+                            float(e[E_ROLL]))
 
     def kinetic_energy_j(self) -> float:
         """Translational + yaw + wheel-spin kinetic energy [J]."""
