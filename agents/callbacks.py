@@ -44,6 +44,9 @@ class _CurrentPolicy:
         self.model = model
         self.vecnorm = model.get_vec_normalize_env()
 
+    def reset(self) -> None:
+        """Start of an episode (an MLP policy keeps no state)."""
+
     def predict(self, observation: np.ndarray, deterministic: bool = True):
         obs = observation if self.vecnorm is None else self.vecnorm.normalize_obs(observation)
         return self.model.predict(obs, deterministic=deterministic)

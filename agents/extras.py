@@ -8,7 +8,7 @@ traceback.
 
 from __future__ import annotations
 
-import importlib
+import importlib.util
 
 RL_INSTALL = "pip install 'hubev-gym[rl]'"
 MODEL_MODULES = ("stable_baselines3", "torch")            # loading a saved model
@@ -22,12 +22,10 @@ class MissingExtraError(ImportError, ValueError):
 
 
 def require_rl(what: str, modules: tuple[str, ...] = MODEL_MODULES) -> None:
-    """Import ``modules``; if one is missing raise :class:`MissingExtraError`:
-    ``"<what> needs the `rl` extra: pip install 'hubev-gym[rl]' (no module 'torch')"``."""
+    """Check that ``modules`` are installed (without importing them); if one is missing raise
+    :class:`MissingExtraError`: ``"<what> needs the `rl` extra: pip install 'hubev-gym[rl]' (no
+    module 'torch')"``."""
     for name in modules:
-        try:
-            importlib.import_module(name)
-        except ImportError as exc:
-            missing = exc.name or name
-            raise MissingExtraError(f"{what} needs the `rl` extra: {RL_INSTALL} (no module {missing!r})",
-                                    name=missing) from exc
+        if importlib.util.find_spec(name) is None:
+            raise MissingExtraError(f"{what} needs the `rl` extra: {RL_INSTALL} (no module {name!r})",
+                                    name=name)

@@ -1,5 +1,8 @@
 """A saved Stable-Baselines3 model as a HubEV policy (``hubev-eval --policy path/to/model.zip``).
 
+Registered as the loader of ``*.zip`` files (:func:`register`, through the ``hubev_gym.policies``
+entry point): ``hubev_gym.make_policy("runs/ppo/model.zip", env)``.
+
 The algorithm is read from the model file (its policy class names the SB3 sub-package). If
 observation normalisation statistics were saved next to the model (``<stem>_vecnormalize.pkl`` or
 ``vecnormalize.pkl``, SB3's ``VecNormalize.save``), observations are normalised with them exactly
@@ -47,9 +50,18 @@ def algorithm_of(path: Path) -> str:
 
 
 class SB3Policy:
-    """``act(obs, info)`` / ``predict(obs)`` of a saved SB3 model, deterministic by default."""
+    """``act(obs, info)`` / ``predict(obs)`` of a saved SB3 model, deterministic by default.
 
-    def __init__(self, path: str | Path, env: Any = None, deterministic: bool = True,
+    Parameters
+    ----------
+    path:
+        The model file (``.zip``).
+    setup_or_env:
+        The setup it is made for (unused: a model reads observations), or an env to check the
+        model's observation and action shapes against (:meth:`attach`).
+    """
+
+    def __init__(self, path: str | Path, setup_or_env: Any = None, deterministic: bool = True,
                  algorithm: str | None = None, torch_threads: int | None = 1):
         require_rl(f"loading the SB3 model {path}")
         import stable_baselines3 as sb3
@@ -62,6 +74,7 @@ class SB3Policy:
             raise ValueError(f"{self.path}: no such model file")
         if algorithm is not None and algorithm not in ALGORITHMS:
             raise ValueError(f"algorithm {algorithm!r}: one of {ALGORITHMS}")
+        self.name = f"{self.path.parent.name}/{self.path.stem}"
         self.algorithm = algorithm or algorithm_of(self.path)
         self.model = getattr(sb3, self.algorithm).load(self.path, device="cpu")
         self.deterministic = deterministic
@@ -74,12 +87,22 @@ class SB3Policy:
                 self.normalizer.training = False
                 break
         self.diagnostics: dict = {}
-        if env is not None and env.observation_space.shape != self.model.observation_space.shape:
+        if hasattr(setup_or_env, "observation_space"):
+            self.attach(setup_or_env)
+
+    def attach(self, env: Any) -> None:
+        """Check that ``env``'s observation and action shapes are the model's (ValueError if not)."""
+        if not hasattr(env, "observation_space"):
+            return
+        if env.observation_space.shape != self.model.observation_space.shape:
             raise ValueError(f"{self.path}: model observation shape {self.model.observation_space.shape} "
                              f"does not match the env's {env.observation_space.shape}")
-        if env is not None and env.action_space.shape != self.model.action_space.shape:
+        if env.action_space.shape != self.model.action_space.shape:
             raise ValueError(f"{self.path}: model action shape {self.model.action_space.shape} does not "
                              f"match the env's {env.action_space.shape} (action_mode?)")
+
+    def reset(self) -> None:
+        """Start of an episode (the MLP policies trained here keep no state)."""
 
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool | None = None) -> tuple[np.ndarray, Any]:
@@ -93,5 +116,9 @@ class SB3Policy:
         return self.predict(observation)[0]
 
 
-def load_sb3_policy(path: str | Path, env: Any = None) -> SB3Policy:
-    return SB3Policy(path, env)
+def register() -> None:
+    """Register :class:`SB3Policy` as the loader of ``*.zip`` model files (no torch import)."""
+    from hubev_gym.registry import register_policy
+
+    register_policy("sb3", "agents.sb3_policy:SB3Policy", file_pattern="*.zip",
+                    description="a saved Stable-Baselines3 model (needs the rl extra)")

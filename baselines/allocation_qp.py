@@ -48,19 +48,20 @@ from hubev_gym._numba import compiled_entry
 from hubev_gym.control.effectiveness import least_norm_torques
 from hubev_gym.params import AllocationParams
 from hubev_gym.plant.motor import loss_coefficient_w_per_nm
+from hubev_gym.status import AllocationStatus
 
-STATUSES = ("optimal", "scaled_fx", "scaled_fx_mz", "failed")
+STATUSES = tuple(AllocationStatus)  # indexed by the kernel's status code
 _SPLIT_REG = 1e-6           # relative ε of ε (p² + n²) (uniqueness of the split at κ_c = 1)
 _FEASIBILITY_TOL = 1e-9     # relative tolerance of the exact feasibility test
 _SCALE_MARGIN = 1e-6        # scaled demands sit this fraction inside the reachable set
 
 
 class AllocationResult(NamedTuple):
-    """One solve: the torques [N·m] (4,), a status from :data:`STATUSES`, the demand actually met
-    (F_x [N], ΔM_z [N·m]) and the solver's iteration count."""
+    """One solve: the torques [N·m] (4,), an :class:`~hubev_gym.status.AllocationStatus`, the
+    demand actually met (F_x [N], ΔM_z [N·m]) and the solver's iteration count."""
 
     torque_nm: np.ndarray
-    status: str
+    status: AllocationStatus
     fx_met_n: float
     mz_met_nm: float
     iterations: int

@@ -1,6 +1,7 @@
 """Model-based allocation policies for the HubEV environments: the paper's reference and baselines.
 
-``make_policy(name, env)`` with ``name`` one of :data:`POLICY_NAMES`:
+Registered (:mod:`baselines.registration`) under these names; build one with
+``hubev_gym.make_policy(name, env_or_loop_or_setup)``:
 
 =================  ==================================================================================
 name               allocation
@@ -11,23 +12,21 @@ name               allocation
 ``stability_only`` the same with κ_c = 1 (paper scenario 1, strategy 2: adhesion use only)
 ``uniform``        F_x and ΔM_z shared evenly (least-norm, Eq. 36-37), no QP, no anti-slip
                    (scenario 1 strategy 1; scenario 2 scheme 2 "MPC + uniform")
-``mpc_uniform``    ``uniform``, insisting that the env's upper layer is the MPC
+``mpc_uniform``    ``uniform``, insisting that the upper layer is the MPC
 ``no_control``     F_x shared evenly, ΔM_z ignored, no anti-slip (scenario 2 scheme 1)
 ``reference_no_asr`` the reference without its anti-slip stage (an ablation, not in the paper)
 =================  ==================================================================================
 
-Every policy has ``act(observation, info) -> action`` (in the env's action space; torques are read
-from ``info["context"]``) and SB3's ``predict(observation, state, episode_start, deterministic)``
-for a single, unwrapped-reachable env. A policy recognises a new episode by the context's clock
-going back, and resets its state (anti-slip flags, slip memory). ``allocate(context)`` gives the
-torques directly; ``diagnostics`` holds κ_c, the QP status and the anti-slip flags of the last step.
-Actions are exact in ``absolute`` mode; ``residual`` and ``nullspace`` envs get the nearest
-representable action (the nullspace plane cannot express anti-slip's change of F_x).
+Each is a torque policy (:class:`hubev_gym.policy.AllocationPolicy`) built from a setup:
+``allocate(context)`` gives the torques, ``reset()`` starts an episode (the caller's signal),
+``diagnostics`` holds κ_c, the QP status and the anti-slip flags of the last step. Attached to an
+env, ``act(observation, info)`` maps the torques into its action space: exact in ``absolute``
+mode, the nearest representable action in ``residual`` and ``nullspace`` envs (the nullspace
+plane cannot express anti-slip's change of F_x).
 """
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -38,54 +37,35 @@ from baselines.phase_plane import kappa_c
 from baselines.uniform import uniform_torques
 from hubev_gym._numba import compiled_entry
 from hubev_gym.control.effectiveness import even_split
+from hubev_gym.params import ConfigError, Setup
+from hubev_gym.plant.motor import MotorModel
+from hubev_gym.policy import AllocationPolicy
 from hubev_gym.simulation import AllocationContext
 
 POLICY_NAMES = ("reference", "stability_only", "uniform", "mpc_uniform", "no_control", "reference_no_asr")
-
-
-class AllocationPolicy:
-    """Base: torques from the context, mapped to the env's action space."""
-
-    name = "base"
-
-    def __init__(self, env: Any):
-        self.env = env.unwrapped
-        self.setup = self.env.setup
-        self.diagnostics: dict[str, Any] = {}
-        self._last_time = math.inf
-
-    @property
-    def action_type(self):
-        return self.env.action_type
-
-    def reset(self) -> None:
-        """Start of an episode."""
-
-    def allocate(self, ctx: AllocationContext) -> np.ndarray:
-        raise NotImplementedError
-
-    def __call__(self, ctx: AllocationContext) -> np.ndarray:
-        """Torques [N·m] (4,) for ``ctx``; resets itself when a new episode starts."""
-        if ctx.time_s < self._last_time or ctx.time_s == 0.0:
-            self.reset()
-        self._last_time = ctx.time_s
-        return self.allocate(ctx)
-
-    def act(self, observation: np.ndarray, info: dict) -> np.ndarray:
-        """Action for the env's action space from ``info["context"]`` (the observation is unused)."""
-        ctx = info["context"]
-        return self.action_type.action_for(self(ctx), ctx)
-
-    def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
-                deterministic: bool = True) -> tuple[np.ndarray, None]:
-        """SB3-style: reads the context from the env this policy was made for."""
-        return self.act(observation, {"context": self.env.context}), None
+"""The names :func:`baselines.registration.register` gives these policies in the registry."""
 
 
 class UniformPolicy(AllocationPolicy):
-    """Even split of F_x and ΔM_z (min-norm torques), clipped to the motors' limits."""
+    """Even split of F_x and ΔM_z (min-norm torques), clipped to the motors' limits.
+
+    ``require_mpc``: refuse, when attached, an env or closed loop whose upper layer is not the MPC
+    (``mpc_uniform``: the paper's scheme 2, "MPC + uniform").
+    """
 
     name = "uniform"
+
+    def __init__(self, setup: Setup, require_mpc: bool = False):
+        super().__init__(setup)
+        self.require_mpc = bool(require_mpc)
+        if require_mpc:
+            self.name = "mpc_uniform"
+
+    def attach(self, target: Any) -> None:
+        layer = getattr(getattr(target, "unwrapped", target), "upper_layer", None)
+        if self.require_mpc and layer != "mpc":
+            raise ConfigError(f"policy {self.name!r} needs the upper layer 'mpc' (got upper_layer={layer!r})")
+        super().attach(target)
 
     def allocate(self, ctx: AllocationContext) -> np.ndarray:
         return uniform_torques(ctx)
@@ -105,46 +85,52 @@ class ReferencePolicy(AllocationPolicy):
 
     Parameters
     ----------
-    env:
-        The environment (its ``setup.controller`` gives ``allocation``, ``phase_plane`` and
-        ``anti_slip``).
-    fixed_kappa:
+    setup:
+        The vehicle setup: ``controller`` gives ``allocation``, ``phase_plane`` and
+        ``anti_slip``, ``vehicle`` the geometry and the motor map, ``scenario.simulation`` the
+        control period (anti-slip's derivative).
+    fixed_kappa_c:
         ``None`` for the adaptive Eq. 54 weight; a number in [0, 1] fixes κ_c (``1.0`` =
         stability-only).
     anti_slip:
         Apply Eq. 55-60 after the QP.
+    name:
+        The name it reports (``reference``, ``stability_only``, ``reference_no_asr``).
     """
 
     name = "reference"
 
-    def __init__(self, env: Any, fixed_kappa: float | None = None, anti_slip: bool = True):
-        super().__init__(env)
-        veh, ctl = self.setup.vehicle, self.setup.controller
+    def __init__(self, setup: Setup, fixed_kappa_c: float | None = None, anti_slip: bool = True,
+                 name: str = "reference"):
+        super().__init__(setup)
+        self.name = name
+        veh, ctl = setup.vehicle, setup.controller
         ch = veh.chassis
         self.alloc_params = ctl.allocation
         self.phase_params = ctl.phase_plane
-        if fixed_kappa is not None and not 0.0 <= fixed_kappa <= 1.0:
-            raise ValueError(f"fixed_kappa = {fixed_kappa}: must be in [0, 1]")
-        self.fixed_kappa = fixed_kappa
+        if fixed_kappa_c is not None and not 0.0 <= fixed_kappa_c <= 1.0:
+            raise ConfigError(f"fixed_kappa_c = {fixed_kappa_c}: must be in [0, 1]")
+        self.fixed_kappa_c = fixed_kappa_c
         self.radius = ch.wheel_radius_m
         self.qp = AllocationQP(ctl.allocation, veh.motor.peak_torque_nm, ch.wheel_radius_m,
                                0.5 * ch.track_width_m)
         self.sigma = np.asarray(ctl.allocation.wheel_weights, float)
         a = ctl.allocation
         self._input_args = (self.sigma, self.radius, a.wheel_load_floor_n, a.loss_eval_min_torque_nm,
-                            a.loss_coefficient_max_w_per_nm, *self.env.loop.plant.motor.grid)
+                            a.loss_coefficient_max_w_per_nm, *MotorModel(veh.motor).grid)
         z = np.ones(4)
         self._inputs = compiled_entry(allocation_inputs, z, z, z, z, z, *self._input_args)
-        self.asr = AntiSlip(ctl.anti_slip, self.setup.scenario.simulation.control_dt_s) if anti_slip else None
+        self.asr = AntiSlip(ctl.anti_slip, setup.scenario.simulation.control_dt_s) if anti_slip else None
 
     def reset(self) -> None:
         self.qp.reset()
         if self.asr is not None:
             self.asr.reset()
 
-    def kappa(self, ctx: AllocationContext) -> float:
-        if self.fixed_kappa is not None:
-            return self.fixed_kappa
+    def kappa_c(self, ctx: AllocationContext) -> float:
+        """κ_c of Eq. 54 from the context's phase-plane state (or the fixed value)."""
+        if self.fixed_kappa_c is not None:
+            return self.fixed_kappa_c
         mu = ctx.mu_hat
         mu_mean = 0.25 * float(mu[0] + mu[1] + mu[2] + mu[3])
         return kappa_c(self.phase_params, mu_mean, ctx.delta_rad, ctx.sideslip_rad, ctx.sideslip_rate_radps)
@@ -154,7 +140,7 @@ class ReferencePolicy(AllocationPolicy):
         # Eq. 45 bound, Eq. 9 loss coefficients on both sides of zero, Eq. 39 weights
         hi, g_pos, g_neg, h = self._inputs(ctx.mu_hat, ctx.wheel_load_n, ctx.torque_limit_nm, ctx.torque_nm,
                                            ctx.omega_radps, *self._input_args)
-        kappa = self.kappa(ctx)
+        kappa = self.kappa_c(ctx)
         res = self.qp.solve(ctx.effectiveness, ctx.fx_demand_n, ctx.yaw_moment_demand_nm, -hi, hi,
                             g_pos, g_neg, h, kappa)
         torque = res.torque_nm
@@ -164,33 +150,3 @@ class ReferencePolicy(AllocationPolicy):
                             "qp_iterations": res.iterations,
                             "asr_active": None if self.asr is None else self.asr.active.copy()}
         return torque
-
-
-def make_policy(name: str, env: Any) -> AllocationPolicy:
-    """The policy called ``name`` (see :data:`POLICY_NAMES`) for ``env``."""
-    if name == "reference":
-        return ReferencePolicy(env)
-    if name == "stability_only":
-        pol = ReferencePolicy(env, fixed_kappa=1.0)
-        pol.name = "stability_only"
-        return pol
-    if name in ("uniform", "mpc_uniform"):
-        if name == "mpc_uniform" and env.unwrapped.loop.mpc is None:
-            raise ValueError("policy 'mpc_uniform' needs the env's upper layer 'mpc' "
-                             "(got upper_layer='none')")
-        pol = UniformPolicy(env)
-        pol.name = name
-        return pol
-    if name == "no_control":
-        return NoControlPolicy(env)
-    if name == "reference_no_asr":
-        pol = ReferencePolicy(env, anti_slip=False)
-        pol.name = name
-        return pol
-    raise ValueError(f"unknown policy {name!r} (known: {', '.join(POLICY_NAMES)})")
-
-
-def reference_allocation(env: Any) -> ReferencePolicy:
-    """Residual base for ``HubEVEnv(action_mode="residual", residual_base="reference")``: a
-    callable(context) -> torques (the reference policy's :meth:`ReferencePolicy.allocate`)."""
-    return ReferencePolicy(env)

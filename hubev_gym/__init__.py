@@ -1,10 +1,14 @@
 """HubEV-Gym: torque-allocation benchmark for four-wheel hub-motor electric vehicles.
 
-``import hubev_gym`` registers the Gymnasium environments (:mod:`hubev_gym.envs`).
+``import hubev_gym`` registers the Gymnasium environments (:mod:`hubev_gym.envs`); policies are
+made through the policy registry (:mod:`hubev_gym.registry`).
 """
 
 __version__ = "0.1.0"
 
 from hubev_gym.envs import register_envs as _register_envs
+from hubev_gym.registry import make_policy, policy_registry, register_policy
 
 _register_envs()
+
+__all__ = ["make_policy", "policy_registry", "register_policy"]

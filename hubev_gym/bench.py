@@ -116,7 +116,7 @@ def bench_closed_loop(scenario: str = "dlc_high_mu", episodes: int = 3) -> dict:
         t0 = time.perf_counter()
         while not loop.done:
             ctx = loop.step(even_split(ctx.effectiveness, ctx.fx_demand_n, ctx.yaw_moment_demand_nm,
-                                       ctx.torque_limit_nm))
+                                       ctx.torque_limit_nm)).context
             steps += episode > 0
             solver_steps += episode > 0 and loop.mpc.last_status != "solved (unconstrained)"
         wall += (time.perf_counter() - t0) * (episode > 0)
@@ -130,7 +130,7 @@ def _env_episodes(env_id: str, episodes: int, policy: str | None) -> tuple[int, 
     import gymnasium as gym
 
     import hubev_gym  # noqa: F401  (registers the ids)
-    from hubev_gym.evaluation import make_policy
+    from hubev_gym.registry import make_policy
 
     env = gym.make(env_id)
     pol = make_policy(policy, env) if policy else None
@@ -138,6 +138,8 @@ def _env_episodes(env_id: str, episodes: int, policy: str | None) -> tuple[int, 
     steps, wall = 0, 0.0
     for episode in range(episodes + 1):
         obs, info = env.reset(seed=episode)
+        if pol is not None:
+            pol.reset()
         t0 = time.perf_counter()
         n = 0
         while True:
@@ -166,7 +168,8 @@ def bench_allocation_qp(env_id: str = "HubEV-DLC-LowMu-v0", max_problems: int = 
     import piqp
 
     import hubev_gym  # noqa: F401
-    from hubev_gym.evaluation import make_policy
+    from hubev_gym.registry import make_policy
+    from hubev_gym.status import AllocationStatus
 
     env = gym.make(env_id)
     pol = make_policy("reference", env)
@@ -180,6 +183,7 @@ def bench_allocation_qp(env_id: str = "HubEV-DLC-LowMu-v0", max_problems: int = 
 
     qp.solve = record
     obs, info = env.reset(seed=0)
+    pol.reset()
     while len(calls) < max_problems:
         obs, _, term, trunc, info = env.step(pol.act(obs, info))
         if term or trunc:
@@ -195,7 +199,7 @@ def bench_allocation_qp(env_id: str = "HubEV-DLC-LowMu-v0", max_problems: int = 
         t0 = time.perf_counter_ns()
         res = qp.solve(*args)
         ours[i] = time.perf_counter_ns() - t0
-        n_scaled += res.status != "optimal"
+        n_scaled += res.status != AllocationStatus.OPTIMAL
         P, c, A, b, xl, xu = (np.copy(m) for m in (qp.P, qp.c, qp.A, qp.b, qp.xl, qp.xu))
         t0 = time.perf_counter_ns()
         native.update(P=P, c=c, A=A, b=b, x_l=xl, x_u=xu)

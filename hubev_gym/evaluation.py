@@ -2,26 +2,24 @@
 
     hubev-eval --env HubEV-DLC-LowMu-v0 --policy reference --episodes 3 --seed 0 --out runs/ref
 
-A policy is a baseline name (:func:`policy_names`, from :mod:`baselines.policies`) or the path
-of a saved Stable-Baselines3 model (``.zip``; loaded by :mod:`agents.sb3_policy`; the env is built
-with the action interface recorded next to it, :func:`policy_env_kwargs`). **Loading a
-model file unpickles it: pass only files you trust.** Episode ``k`` is reset with seed
-``seed + k``. Before the first episode, the policy and the env take one untimed step from
+A policy is a registered name (:func:`hubev_gym.registry.policy_names`: the baselines, and
+whatever plugins register) or the path of a file with a registered loader (a saved
+Stable-Baselines3 model ``.zip``, :mod:`agents.sb3_policy`; the env is built with the action
+interface recorded next to it, :func:`policy_env_kwargs`). **Loading a model file unpickles it:
+pass only files you trust.** Episode ``k`` is reset with seed ``seed + k``, and the policy is
+reset with it. Before the first episode, the policy and the env take one untimed step from
 ``reset(seed)`` (:func:`warm_up`), so ``controller_ms_per_step`` does not include the one-off
 costs of first use (numba kernels compiled or loaded from their cache, lazy imports, solver
 set-up); the episodes that follow are unchanged by it. Writes ``DIR/summary.json`` (the metrics
 of every episode and their means) and one time-history CSV per episode
 (``DIR/history_seed<S>.csv``: the closed loop's columns plus the policy's ``kappa_c``,
-``qp_status`` and ``asr_active_<wheel>`` where it has them).
-
-``hubev_gym`` never imports ``baselines`` or ``agents`` at module level: they are named here as
-strings and imported when a policy is asked for.
+``qp_status`` (:class:`~hubev_gym.status.AllocationStatus` code) and ``asr_active_<wheel>`` where
+it has them).
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import math
 import sys
@@ -34,40 +32,19 @@ import numpy as np
 from tqdm import tqdm
 
 from hubev_gym.plant.vehicle import WHEELS
+from hubev_gym.registry import make_policy, policy_names
 from hubev_gym.simulation import write_columns_csv
+from hubev_gym.status import AllocationStatus
 from hubev_gym.text_tables import HelpFormatter, plain_text
 
-_BASELINES = "baselines.policies"
-_SB3 = "agents.sb3_policy:load_sb3_policy"
-QP_STATUS_CODES = {"optimal": 0, "scaled_fx": 1, "scaled_fx_mz": 2, "failed": 3}
 
-
-def _import(spec: str) -> Any:
-    module, name = spec.split(":")
-    return getattr(importlib.import_module(module), name)
-
-
-def policy_names() -> tuple[str, ...]:
-    """The baseline policy names (:data:`baselines.policies.POLICY_NAMES`)."""
-    return _import(f"{_BASELINES}:POLICY_NAMES")
-
-
-def make_policy(policy: str, env: gym.Env) -> Any:
-    """A baseline by name, or a saved SB3 model by path (unpickled: trusted files only)."""
-    if policy in policy_names():
-        return _import(f"{_BASELINES}:make_policy")(policy, env)
-    path = Path(policy)
-    if path.suffix == ".zip" or path.is_file():
-        if not path.is_file():
-            raise ValueError(f"policy {policy!r}: no such model file")
-        return _import(_SB3)(path, env)
-    raise ValueError(f"unknown policy {policy!r}: use one of {', '.join(policy_names())} or the path of "
-                     "a saved SB3 model (.zip)")
+def _is_named(policy: str) -> bool:
+    return isinstance(policy, str) and policy in policy_names()
 
 
 def policy_label(policy: str) -> str:
-    """Short name: the baseline's, or ``<dir>/<stem>`` of a model file."""
-    if policy in policy_names():
+    """Short name: the registered name, or ``<dir>/<stem>`` of a model file."""
+    if _is_named(policy):
         return policy
     path = Path(policy)
     return f"{path.parent.name}/{path.stem}" if path.parent.name else path.stem
@@ -83,8 +60,8 @@ def model_env_path(model_path: str | Path) -> Path:
 def policy_env_kwargs(policy: str) -> dict:
     """Env options a saved model was trained with (its action interface: ``action_mode`` ...),
     from the plain-JSON ``<stem>_env.json`` that ``hubev-train`` writes next to it; ``{}`` for
-    baselines and for models without one."""
-    if policy in policy_names():
+    registered names and for models without one."""
+    if _is_named(policy):
         return {}
     sidecar = model_env_path(policy)
     if not sidecar.is_file():
@@ -117,23 +94,30 @@ def _action(policy: Any, obs: np.ndarray, info: dict) -> np.ndarray:
     return act(obs, info) if act is not None else policy.predict(obs, deterministic=True)[0]
 
 
+def _start(env: gym.Env, policy: Any, seed: int) -> tuple[np.ndarray, dict]:
+    """Reset the env with ``seed`` and signal the policy a new episode."""
+    obs, info = env.reset(seed=seed)
+    policy.reset()
+    return obs, info
+
+
 def warm_up(env: gym.Env, policy: Any, seed: int) -> None:
     """One untimed step of ``policy`` on ``env`` from ``reset(seed)``: whatever is compiled, loaded
-    or set up on first use happens here, not in the first timed step of an episode. The next
-    ``reset`` starts a fresh episode (policies reset themselves when the clock goes back to 0), so
-    the episodes are the same with or without it."""
-    obs, info = env.reset(seed=seed)
+    or set up on first use happens here, not in the first timed step of an episode. Every episode
+    resets the policy, so the episodes are the same with or without it."""
+    obs, info = _start(env, policy, seed)
     env.step(_action(policy, obs, info))
 
 
 def run_episode(env: gym.Env, policy: Any, seed: int, record: bool = True) -> Episode:
-    """Run ``policy`` (``act(obs, info)`` or SB3 ``predict``) for one episode from ``reset(seed)``.
+    """Run ``policy`` (``act(obs, info)`` or SB3 ``predict``) for one episode from ``reset(seed)``
+    (the policy's ``reset()`` is called with it).
 
     The policy's wall time per step is handed to the env (``set_allocation_time``), so the
     ``controller_ms_per_step`` metric is upper layer + allocation.
     """
     base = env.unwrapped
-    obs, info = env.reset(seed=seed)
+    obs, info = _start(env, policy, seed)
     diag: dict[str, list] = {"kappa_c": [], "qp_status": [], "asr": []}
     total_r = total_c = 0.0
     steps = 0
@@ -143,7 +127,8 @@ def run_episode(env: gym.Env, policy: Any, seed: int, record: bool = True) -> Ep
         base.set_allocation_time(time.perf_counter() - t0)
         d = getattr(policy, "diagnostics", None) or {}
         diag["kappa_c"].append(d.get("kappa_c", np.nan))
-        diag["qp_status"].append(QP_STATUS_CODES.get(d.get("qp_status"), -1))
+        status = d.get("qp_status")
+        diag["qp_status"].append(-1 if status is None else AllocationStatus(status).code)
         asr = d.get("asr_active")
         diag["asr"].append(asr if asr is not None else np.full(4, np.nan))
         obs, reward, terminated, truncated, info = env.step(action)
@@ -152,10 +137,10 @@ def run_episode(env: gym.Env, policy: Any, seed: int, record: bool = True) -> Ep
         steps += 1
         if terminated or truncated:
             break
-    metrics = info.get("episode_metrics") or base.loop.episode_metrics()
+    metrics = info.get("episode_metrics") or base.episode_metrics()
     history = None
-    if record and base.loop.record:
-        history = dict(base.loop.history)
+    if record and base.record_history:
+        history = dict(base.history)
         n = len(history["t_s"])
         if not np.all(np.isnan(diag["kappa_c"])):
             history["kappa_c"] = np.asarray(diag["kappa_c"][:n], float)

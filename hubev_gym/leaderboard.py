@@ -50,7 +50,8 @@ import gymnasium as gym
 import numpy as np
 from scipy import stats
 
-from hubev_gym.evaluation import evaluate, parse_env_kwargs, policy_label, policy_names
+from hubev_gym.evaluation import evaluate, parse_env_kwargs, policy_env_kwargs, policy_label
+from hubev_gym.registry import make_policy, policy_names
 from hubev_gym.text_tables import HelpFormatter, plain_text
 
 # key, Markdown header, format, 1 = higher is better / -1 = lower / 0 = neither
@@ -172,6 +173,15 @@ def rank(entries: list[dict]) -> list[dict]:
     return ordered
 
 
+def check_policies(policies: list[str], env_id: str, env_kwargs: dict | None = None) -> None:
+    """Build every policy once on ``env_id`` before any run: a typo, a missing file or extra, or
+    a bad plugin should not cost the runs before it (:class:`~hubev_gym.params.ConfigError`)."""
+    for policy in policies:
+        probe = gym.make(env_id, **{**policy_env_kwargs(policy), **(env_kwargs or {})})
+        make_policy(policy, probe)
+        probe.close()
+
+
 def leaderboard(policies: list[str], env_ids: list[str], episodes: int = 10, seed: int | None = None,
                 env_kwargs: dict | None = None, jobs: int = 1,
                 progress: bool = False) -> dict[str, list[dict]]:
@@ -183,10 +193,7 @@ def leaderboard(policies: list[str], env_ids: list[str], episodes: int = 10, see
     for env_id in env_ids:
         if env_id not in gym.registry:
             raise ValueError(f"unknown env id {env_id!r}")
-    for policy in policies:  # before any run: a typo should not cost the runs before it
-        if policy not in policy_names() and not Path(policy).is_file():
-            raise ValueError(f"unknown policy {policy!r}: not a baseline ({', '.join(policy_names())}) "
-                             "and no such model file")
+    check_policies(policies, env_ids[0], env_kwargs)
     kwargs = dict(env_kwargs or {})
     names = display_names(policies)
     tasks = [(e, p, episodes, default_seed(e) if seed is None else seed, kwargs)

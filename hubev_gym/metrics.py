@@ -1,4 +1,4 @@
-"""Episode metrics shared by every evaluation (DESIGN.md §9), under stable names.
+"""Episode metrics shared by every evaluation (docs/design.md §9), under stable names.
 
 ==============================  =====================================================================
 name                            meaning
@@ -39,7 +39,8 @@ import numba
 import numpy as np
 
 from hubev_gym._numba import compiled_entry
-from hubev_gym.plant.vehicle import E_BATT, E_IDLE, E_MECH, E_SLIP, WHEELS, motor_loss_j
+from hubev_gym.plant.vehicle import WHEELS, EnergyTotals
+from hubev_gym.status import TerminationReason
 
 # accumulator layout
 _N, _SUM_SQ_YAW, _MAX_YAW, _MAX_BETA, _MAX_SLIP = 0, 1, 2, 3, 4  # _MAX_SLIP .. +3
@@ -102,22 +103,23 @@ class EpisodeMetrics:
         self._update(self.acc, float(yaw_err), float(beta), slip, float(lat_err), bool(violation),
                      float(res_fx), float(res_mz), torque_cmd, float(dt), float(controller_s))
 
-    def result(self, energy_j: np.ndarray, termination_reason: str, duration_s: float,
-               distance_m: float) -> dict:
-        """The metrics dict; ``energy_j`` is the plant's energy accumulator."""
+    def result(self, energy: EnergyTotals, termination_reason: TerminationReason | str,
+               duration_s: float, distance_m: float) -> dict:
+        """The metrics dict; ``energy`` from :meth:`~hubev_gym.plant.vehicle.Plant.energy_totals`."""
         a = self.acc
         n = max(a[_N], 1.0)
         max_slip = np.maximum(a[_MAX_SLIP:_MAX_SLIP + 4], 0.0)
-        idle_j = float(energy_j[E_IDLE:E_IDLE + 4].sum())
-        battery_j = float(energy_j[E_BATT:E_BATT + 4].sum())
+        idle_j = float(energy.idle_drag_j.sum())
+        battery_j = float(energy.battery_j.sum())
+        termination_reason = TerminationReason(termination_reason)
         out = {
-            "motor_loss_kj": motor_loss_j(energy_j) / 1e3,
+            "motor_loss_kj": float(energy.motor_loss_j.sum()) / 1e3,
             "idle_drag_kj": idle_j / 1e3,
             "battery_energy_kj": battery_j / 1e3,
             # per km of path; 1 m floor so that a run stopped at its start stays finite
             "battery_wh_per_km": battery_j / 3.6 / max(float(distance_m), 1.0),
-            "tyre_slip_work_kj": float(energy_j[E_SLIP]) / 1e3,
-            "mechanical_energy_kj": float(energy_j[E_MECH:E_MECH + 4].sum()) / 1e3,
+            "tyre_slip_work_kj": energy.slip_work_j / 1e3,
+            "mechanical_energy_kj": float(energy.mechanical_j.sum()) / 1e3,
             "max_abs_yaw_rate_error": float(a[_MAX_YAW]),
             "rms_yaw_rate_error": math.sqrt(a[_SUM_SQ_YAW] / n),
             "max_abs_sideslip_deg": math.degrees(a[_MAX_BETA]),
@@ -127,7 +129,7 @@ class EpisodeMetrics:
         out.update({
             "max_lateral_deviation_m": float(a[_MAX_LAT]),
             "boundary_violations": int(a[_VIOL]),
-            "completed": termination_reason == "completed",
+            "completed": termination_reason == TerminationReason.COMPLETED,
             "termination_reason": termination_reason,
             "max_allocation_residual": float(a[_MAX_RES_FX]),
             "max_allocation_residual_mz_nm": float(a[_MAX_RES_MZ]),

@@ -28,8 +28,9 @@ import gymnasium as gym
 import numpy as np
 
 from hubev_gym.control.phase_region import phase_region
-from hubev_gym.evaluation import evaluate, parse_env_kwargs, policy_names
+from hubev_gym.evaluation import evaluate, parse_env_kwargs
 from hubev_gym.leaderboard import display_names
+from hubev_gym.registry import policy_names
 from hubev_gym.simulation import write_columns_csv
 from hubev_gym.text_tables import HelpFormatter
 
@@ -47,7 +48,7 @@ def scenario_figures(env_id: str, runs: Mapping[str, Mapping[str, np.ndarray]], 
     env.reset(seed=seed)
     base = env.unwrapped
     region = phase_region(base.setup.controller.phase_plane, base.setup.scenario.road.mu)
-    paths = paper_figures(runs, out, path=base.loop.path, corridor=base.loop.path.corridor,
+    paths = paper_figures(runs, out, path=base.path, corridor=base.path.corridor,
                           phase_region=region, title=title or f"{env_id} ({base.setup.scenario.name})",
                           outcomes=outcomes)
     env.close()

@@ -2,6 +2,9 @@
 
     hubev-sim --scenario dlc_low_mu --allocation uniform [--no-mpc] [--out DIR]
 
+The allocation is any registered torque policy (:mod:`hubev_gym.registry`: ``uniform``,
+``reference``, ... and what plugins add), run on the bare closed loop without an env.
+
 Prints the episode metrics (:mod:`hubev_gym.metrics`) and writes ``DIR/history.csv`` (one row per
 control step) and ``DIR/metrics.json``.
 """
@@ -9,45 +12,29 @@ control step) and ``DIR/metrics.json``.
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import math
 import sys
-import time
-from collections.abc import Callable
 from pathlib import Path
 
-import numpy as np
-from tqdm import tqdm
-
 from hubev_gym.params import CONFIG_DIR, ConfigError, load_scenario
-from hubev_gym.simulation import AllocationContext, ClosedLoop
+from hubev_gym.policy import is_torque_policy
+from hubev_gym.registry import make_torque_policy, policy_names, policy_registry
+from hubev_gym.simulation import ClosedLoop
 from hubev_gym.text_tables import HelpFormatter
 
-# allocation name -> "module:function"; named as strings so hubev_gym never imports baselines
-ALLOCATIONS = {"uniform": "baselines.uniform:uniform_torques"}
 
-
-def resolve_allocation(name: str) -> Callable[[AllocationContext], np.ndarray]:
-    """Import the allocation function registered under ``name``."""
-    if name not in ALLOCATIONS:
-        raise ValueError(f"unknown allocation {name!r} (known: {', '.join(ALLOCATIONS)})")
-    module, func = ALLOCATIONS[name].split(":")
-    return getattr(importlib.import_module(module), func)
-
-
-def run_episode(loop: ClosedLoop, allocate: Callable[[AllocationContext], np.ndarray],
-                progress: bool = False) -> dict:
-    """Run ``loop`` from reset to termination with ``allocate``; return the episode metrics."""
-    ctx = loop.reset()
-    bar = tqdm(total=loop.max_steps, unit="step", disable=not progress, leave=False)
-    while not loop.done:
-        t0 = time.perf_counter()
-        torques = allocate(ctx)
-        ctx = loop.step(torques, allocation_time_s=time.perf_counter() - t0)
-        bar.update(1)
-    bar.close()
-    return loop.episode_metrics()
+def allocation_names() -> tuple[str, ...]:
+    """Registered policies that run on a bare closed loop (their class has ``allocate``)."""
+    out = []
+    for name in policy_names():
+        try:
+            factory = policy_registry[name].load()
+        except ConfigError:
+            continue
+        if not isinstance(factory, type) or is_torque_policy(factory):
+            out.append(name)
+    return tuple(out)
 
 
 def format_metrics(metrics: dict) -> str:
@@ -68,8 +55,9 @@ def main(argv: list[str] | None = None) -> int:
         epilog=f"scenarios in {CONFIG_DIR / 'scenarios'}: {', '.join(scenarios)}")
     ap.add_argument("--scenario", default="dlc_low_mu",
                     help="scenario name in configs/scenarios or a YAML path (default dlc_low_mu)")
-    ap.add_argument("--allocation", default="uniform", choices=sorted(ALLOCATIONS),
-                    help="torque allocation (default: uniform, the paper's even split)")
+    ap.add_argument("--allocation", default="uniform", metavar="NAME",
+                    help=f"a registered torque policy ({', '.join(allocation_names())}; default uniform, "
+                         "the paper's even split)")
     ap.add_argument("--no-mpc", action="store_true", help="no upper-layer yaw moment (ΔM_z = 0)")
     ap.add_argument("--out", type=Path, default=None, metavar="DIR",
                     help="directory for history.csv and metrics.json (default: none written)")
@@ -77,11 +65,12 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     try:
         setup = load_scenario(args.scenario)
+        loop = ClosedLoop(setup, upper_layer="none" if args.no_mpc else "mpc", record=args.out is not None)
+        policy = make_torque_policy(args.allocation, loop, role="allocation")
     except ConfigError as exc:
         print(f"hubev-sim: {exc}", file=sys.stderr)
         return 2
-    loop = ClosedLoop(setup, upper_layer="none" if args.no_mpc else "mpc", record=args.out is not None)
-    metrics = run_episode(loop, resolve_allocation(args.allocation), progress=not args.no_progress)
+    metrics = loop.run(policy, progress=not args.no_progress)
     print(f"scenario {setup.scenario.name}, allocation {args.allocation}, "
           f"upper layer {'none' if args.no_mpc else 'mpc'}")
     print(format_metrics(metrics))

@@ -7,19 +7,22 @@ One control step (``control_dt_s``, 10 ms by default)::
         → plant: ``control_dt_s / plant_dt_s`` sub-steps
         → driver, reference model and MPC for the next step → next context
 
-:class:`ClosedLoop` is the simulation core: ``hubev-sim`` runs it, and the Gymnasium environment is
-to wrap it. The allocation is the caller's: anything that maps an :class:`AllocationContext` to four torques.
+:class:`ClosedLoop` is the simulation core: ``hubev-sim`` runs it, and the Gymnasium environment
+wraps it. The allocation is the caller's: anything that maps an :class:`AllocationContext` to four
+torques (a torque policy, :mod:`hubev_gym.policy`).
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import NamedTuple
 
 import numba
 import numpy as np
+from tqdm import tqdm
 
 from hubev_gym._numba import compiled_entry
 from hubev_gym.control.effectiveness import effectiveness_matrix
@@ -29,39 +32,12 @@ from hubev_gym.maneuvers.driver import Driver
 from hubev_gym.maneuvers.path import double_lane_change
 from hubev_gym.maneuvers.speed import SpeedProfile
 from hubev_gym.metrics import EpisodeMetrics
-from hubev_gym.params import Setup, whole_multiple
+from hubev_gym.params import ConfigError, Setup, whole_multiple
 from hubev_gym.plant.motor import loss_coefficient_w_per_nm
 from hubev_gym.plant.road import FrictionEstimator, Road
 from hubev_gym.plant.tire import slip_ratio
-from hubev_gym.plant.vehicle import (
-    B_AX,
-    B_AY,
-    B_BETA_DOT,
-    E_BATT,
-    E_IDLE,
-    E_SLIP,
-    S_OMEGA,
-    S_ON,
-    S_PSI,
-    S_R,
-    S_TORQUE,
-    S_VX,
-    S_VY,
-    S_X,
-    S_Y,
-    W_ALPHA,
-    W_FZ,
-    W_IDLE_LOSS,
-    W_KAPPA,
-    W_PIDLE,
-    W_PLOSS,
-    W_TLIM,
-    WHEEL_SIDE,
-    WHEELS,
-    Plant,
-    motor_loss_j,
-    torque_command,
-)
+from hubev_gym.plant.vehicle import WHEEL_SIDE, WHEELS, EnergyTotals, Plant, torque_command
+from hubev_gym.status import TerminationReason
 
 UPPER_LAYERS = ("mpc", "none")
 
@@ -111,27 +87,66 @@ class AllocationContext(NamedTuple):
 N_CONTEXT_ROWS = 10  # omega, slip, load, mu_hat, torque limit, torque, previous command, g, idle, on
 
 
+class Geometry(NamedTuple):
+    """Vehicle geometry the sensing kernel reads (SI)."""
+
+    a_m: float          # CG to front axle
+    track_m: float
+    radius_m: float
+    eps_v_mps: float    # slip's low-speed regularisation (tyre.low_speed_eps_mps)
+
+
+class StepOutcome(NamedTuple):
+    """What one :meth:`ClosedLoop.step` did (SI; arrays (4,) in wheel order fl, fr, rl, rr).
+
+    ``loss_power_w`` is each motor's mean loss power over the step (energised loss from the map,
+    or a switched-off motor's drag power); ``slip_ratio`` the plant's true slip at the step's end
+    (not the measured one in the context); the residual is B_d u − v_d of the commands applied,
+    before the motors' envelope and lag.
+    """
+
+    context: AllocationContext       # the next step's context
+    torque_cmd_nm: np.ndarray        # the commands applied
+    loss_power_w: np.ndarray
+    slip_ratio: np.ndarray
+    residual_fx_n: float
+    residual_mz_nm: float
+    termination: TerminationReason
+
+    @property
+    def terminated(self) -> bool:
+        """The episode ended in a failure."""
+        return self.termination.failed
+
+    @property
+    def truncated(self) -> bool:
+        """The episode ended without failing (manoeuvre completed or time limit)."""
+        return self.termination.truncated
+
+
 @numba.njit(cache=True)
-def _sense(state: np.ndarray, wheel: np.ndarray, mu_hat: np.ndarray, prev_cmd: np.ndarray,
-           delta: float, a: float, track: float, radius: float, eps_v: float, g_min_torque: float,
-           g_max: float, t0: float, dt: float, w0: float, dw: float, loss: np.ndarray, out: np.ndarray,
-           b_d: np.ndarray) -> None:
-    """Fill the per-wheel context rows (see :class:`AllocationContext`) and B_d (Eq. 37)."""
-    slip = measured_slip_ratio(state[S_OMEGA:S_OMEGA + 4], state[S_VX], state[S_R], radius,
-                               0.5 * track, eps_v)
+def _sense(omega: np.ndarray, shaft_torque: np.ndarray, motor_on: np.ndarray, fz: np.ndarray,
+           torque_limit: np.ndarray, idle_loss: np.ndarray, vx: float, yaw_rate: float,
+           mu_hat: np.ndarray, prev_cmd: np.ndarray, delta: float, geometry: Geometry,
+           g_min_torque: float, g_max: float, t0: float, dt: float, w0: float, dw: float,
+           loss: np.ndarray, out: np.ndarray, b_d: np.ndarray) -> None:
+    """Fill the per-wheel context rows (see :class:`AllocationContext`) and B_d (Eq. 37) from the
+    plant's wheel views."""
+    slip = measured_slip_ratio(omega, vx, yaw_rate, geometry.radius_m, 0.5 * geometry.track_m,
+                               geometry.eps_v_mps)
     for i in range(4):
-        out[0, i] = state[S_OMEGA + i]
+        out[0, i] = omega[i]
         out[1, i] = slip[i]
-        out[2, i] = wheel[W_FZ, i]
+        out[2, i] = fz[i]
         out[3, i] = mu_hat[i]
-        out[4, i] = wheel[W_TLIM, i]
-        out[5, i] = state[S_TORQUE + i]
+        out[4, i] = torque_limit[i]
+        out[5, i] = shaft_torque[i]
         out[6, i] = prev_cmd[i]
-        out[7, i] = loss_coefficient_w_per_nm(state[S_TORQUE + i], state[S_OMEGA + i], g_min_torque,
-                                              g_max, t0, dt, w0, dw, loss)
-        out[8, i] = wheel[W_IDLE_LOSS, i]
-        out[9, i] = state[S_ON + i]
-    effectiveness_matrix(delta, a, track, radius, b_d)
+        out[7, i] = loss_coefficient_w_per_nm(shaft_torque[i], omega[i], g_min_torque, g_max, t0, dt,
+                                              w0, dw, loss)
+        out[8, i] = idle_loss[i]
+        out[9, i] = motor_on[i]
+    effectiveness_matrix(delta, geometry.a_m, geometry.track_m, geometry.radius_m, b_d)
 
 
 @numba.njit(cache=True)
@@ -204,12 +219,16 @@ class ClosedLoop:
         End the episode (``"boundary"``) when the body leaves the lane corridor or hits a cone gate
         (:meth:`~hubev_gym.maneuvers.path.Path.outside_corridor`); otherwise violations are only
         counted and only the wider road edge (``"off_road"``) ends it.
+
+    ``reset()`` returns the first :class:`AllocationContext`; ``step(torques)`` a
+    :class:`StepOutcome`; ``run(policy)`` a whole episode. The plant's state is read through its
+    named views (``plant.wheels``, ``plant.body_state()``, ``plant.energy_totals()``).
     """
 
     def __init__(self, setup: Setup, upper_layer: str = "mpc", record: bool = True,
                  end_on_boundary: bool = False):
         if upper_layer not in UPPER_LAYERS:
-            raise ValueError(f"upper_layer must be one of {UPPER_LAYERS}, got {upper_layer!r}")
+            raise ConfigError(f"upper_layer = {upper_layer!r}: must be one of {list(UPPER_LAYERS)}")
         self.setup = setup
         sc, veh, ctl = setup.scenario, setup.vehicle, setup.controller
         self.upper_layer = upper_layer
@@ -218,7 +237,8 @@ class ClosedLoop:
         self.dt = self.sim.control_dt_s
         self.max_steps = int(math.ceil(self.sim.max_duration_s / self.dt))
         ch = veh.chassis
-        self.geometry = (ch.cg_to_front_axle_m, ch.track_width_m, ch.wheel_radius_m)
+        self.geometry = Geometry(ch.cg_to_front_axle_m, ch.track_width_m, ch.wheel_radius_m,
+                                 veh.tire.low_speed_eps_mps)
         self.wheel_x = np.array([ch.cg_to_front_axle_m] * 2 + [-ch.cg_to_rear_axle_m] * 2)
         self.wheel_y = 0.5 * ch.track_width_m * np.array(WHEEL_SIDE)
         self.plant = Plant(veh, dt=self.sim.plant_dt_s)
@@ -235,8 +255,8 @@ class ClosedLoop:
         # the MPC runs every k-th control step, ΔM_z held between
         every = whole_multiple(ctl.mpc.sample_time_s, self.dt)
         if upper_layer == "mpc" and every is None:
-            raise ValueError(f"controller {ctl.name!r}: mpc.sample_time_s = {ctl.mpc.sample_time_s} "
-                             f"must be an integer multiple of simulation.control_dt_s = {self.dt}")
+            raise ConfigError(f"controller {ctl.name!r}: mpc.sample_time_s = {ctl.mpc.sample_time_s} "
+                              f"must be an integer multiple of simulation.control_dt_s = {self.dt}")
         self._mpc_every = every or 1
         self.metrics = EpisodeMetrics()
         b_ro = np.zeros((2, 4))
@@ -250,15 +270,17 @@ class ClosedLoop:
         self._hist = np.zeros((self.max_steps + 1, len(HISTORY_COLUMNS))) if record else None
         self._mu = np.zeros(4)
         self._prev_cmd = np.zeros(4)
-        self._eps_v = veh.tire.low_speed_eps_mps
         alloc = ctl.allocation
         self._g_args = (alloc.loss_eval_min_torque_nm, alloc.loss_coefficient_max_w_per_nm,
                         *self.plant.motor.grid)
-        a, c, radius = self.geometry
-        self._sense = compiled_entry(_sense, self.plant.state, self.plant.wheel, self.estimator.mu_hat,
-                                     self._prev_cmd, 0.0, a, c, radius, self._eps_v, *self._g_args,
+        self._sense = compiled_entry(_sense, *self._wheel_inputs(), 0.0, 0.0, self.estimator.mu_hat,
+                                     self._prev_cmd, 0.0, self.geometry, *self._g_args,
                                      np.empty((N_CONTEXT_ROWS, 4)), np.empty((2, 4)))
         self.reset()
+
+    def _wheel_inputs(self) -> tuple[np.ndarray, ...]:
+        w = self.plant.wheels
+        return (w.omega_radps, w.shaft_torque_nm, w.motor_on, w.fz_n, w.torque_limit_nm, w.idle_loss_w)
 
     # ------------------------------------------------------------------------------ episode
     def reset(self) -> AllocationContext:
@@ -271,25 +293,35 @@ class ClosedLoop:
             self.mpc.reset()
         self.metrics.reset()
         self.steps = 0
-        self.termination_reason = "running"
+        self.termination_reason = TerminationReason.RUNNING
         self._prev_cmd = np.zeros(4)
-        self.last_residual = (0.0, 0.0)
+        self._motor_loss_j = np.zeros(4)
         self._upper_s = 0.0
         self._update_upper_layer()
         return self.context
 
+    def set_speed_profile(self, profile: SpeedProfile) -> None:
+        """Drive the next episodes with ``profile`` (the driver's speed reference); call reset()."""
+        self.speed_profile = self.driver.speed_profile = profile
+
     @property
     def done(self) -> bool:
-        return self.termination_reason != "running"
+        return self.termination_reason != TerminationReason.RUNNING
 
-    def step(self, torque_cmd_nm: np.ndarray, allocation_time_s: float = 0.0) -> AllocationContext:
-        """Apply four torque commands [N·m] for one control step and return the next context."""
+    @property
+    def road_mu(self) -> np.ndarray:
+        """The road's true μ under each wheel at the present position (read-only copy)."""
+        mu = self._mu.copy()
+        mu.flags.writeable = False
+        return mu
+
+    def step(self, torque_cmd_nm: np.ndarray, allocation_time_s: float = 0.0) -> StepOutcome:
+        """Apply four torque commands [N·m] for one control step (:class:`StepOutcome`)."""
         if self.done:
             raise RuntimeError("episode has ended; call reset()")
         cmd = torque_command(torque_cmd_nm)
         ctx = self.context
         res_fx, res_mz = self._residual(ctx.effectiveness, cmd, ctx.fx_demand_n, ctx.yaw_moment_demand_nm)
-        self.last_residual = (res_fx, res_mz)  # B_d u − v_d of this step's commands [N, N·m]
         # cmd checked above; δ from the driver is finite; μ comes from the validated road
         self.plant.step_trusted(cmd, ctx.delta_rad, self._mu, self.n_sub)
         self.steps += 1
@@ -298,14 +330,34 @@ class ClosedLoop:
         new = self.context
         lat = new.lateral_error_m
         outside = self._outside_corridor()
+        slip = self.plant.wheels.slip_ratio.copy()
         self.metrics.update(
             yaw_err=new.yaw_rate_radps - new.yaw_rate_ref_radps, beta=new.sideslip_rad,
-            slip=self.plant.wheel[W_KAPPA], lat_err=lat, violation=outside,
+            slip=slip, lat_err=lat, violation=outside,
             res_fx=res_fx, res_mz=res_mz, torque_cmd=cmd, dt=self.dt,
             controller_s=self._upper_s + allocation_time_s)
-        self._record(cmd, ctx)
+        energy = self.plant.energy_totals()
+        loss_w = (energy.motor_loss_j - self._motor_loss_j) / self.dt
+        self._motor_loss_j = energy.motor_loss_j
+        self._record(cmd, ctx, energy)
         self._check_termination(new.sideslip_rad, lat, outside)
-        return new
+        return StepOutcome(new, cmd, loss_w, slip, res_fx, res_mz, self.termination_reason)
+
+    def run(self, policy: Callable[[AllocationContext], np.ndarray], progress: bool = False) -> dict:
+        """One episode from :meth:`reset` to its end with a torque policy (``allocate(context)``,
+        reset first, or any ``callable(context) -> torques``); returns :meth:`episode_metrics`."""
+        ctx = self.reset()
+        allocate = getattr(policy, "allocate", policy)
+        if callable(getattr(policy, "reset", None)):
+            policy.reset()
+        bar = tqdm(total=self.max_steps, unit="step", disable=not progress, leave=False)
+        while not self.done:
+            t0 = time.perf_counter()
+            torques = allocate(ctx)
+            ctx = self.step(torques, allocation_time_s=time.perf_counter() - t0).context
+            bar.update(1)
+        bar.close()
+        return self.episode_metrics()
 
     def _outside_corridor(self) -> bool:
         return bool(self.path.outside_corridor(self.driver.station_m, self.driver.lateral_error_m))
@@ -313,28 +365,29 @@ class ClosedLoop:
     def _check_termination(self, beta: float, lat: float, outside: bool) -> None:
         beta_max, heading_max, road_half_width, end_station = self._limits
         if abs(beta) > beta_max or abs(self.driver.heading_error_rad) > heading_max:
-            self.termination_reason = "spin_out"
+            self.termination_reason = TerminationReason.SPIN_OUT
         elif abs(lat) > road_half_width:
-            self.termination_reason = "off_road"
+            self.termination_reason = TerminationReason.OFF_ROAD
         elif outside and self.end_on_boundary:
-            self.termination_reason = "boundary"
+            self.termination_reason = TerminationReason.BOUNDARY
         elif self.driver.station_m >= end_station:
-            self.termination_reason = "completed"
+            self.termination_reason = TerminationReason.COMPLETED
         elif self.steps >= self.max_steps:
-            self.termination_reason = "time_limit"
+            self.termination_reason = TerminationReason.TIME_LIMIT
 
     # ----------------------------------------------------------------------- upper layer
     def _update_upper_layer(self) -> None:
         t0 = time.perf_counter()
         plant = self.plant
-        vx, vy, gamma, x, y, psi = plant.state[:6].tolist()
+        body = plant.body_state()
+        vx, gamma = body.vx_mps, body.yaw_rate_radps
         t = plant.time_s
-        self.road.mu_at_wheels(x, y, psi, self.wheel_x, self.wheel_y, out=self._mu)
+        self.road.mu_at_wheels(body.x_m, body.y_m, body.psi_rad, self.wheel_x, self.wheel_y, out=self._mu)
         mu_hat = self.estimator.update(self._mu, self.dt)
         t1 = time.perf_counter()
-        delta, fx = self.driver.act(t, x, y, psi, vx, vy, self.dt)
+        delta, fx = self.driver.act(t, body.x_m, body.y_m, body.psi_rad, vx, body.vy_mps, self.dt)
         t2 = time.perf_counter()
-        beta = plant.sideslip_rad
+        beta = body.sideslip_rad
         mu_mean = 0.25 * (mu_hat[0] + mu_hat[1] + mu_hat[2] + mu_hat[3])
         beta_d, gamma_d = self.reference.desired(vx, delta, mu_mean)
         if self.mpc is None:
@@ -343,37 +396,35 @@ class ClosedLoop:
             mz = self.mpc.step(beta, gamma, vx, delta, beta_d, gamma_d)
         else:
             mz = self.mpc.delta_mz_nm
-        a, c, radius = self.geometry
         wheel = np.empty((N_CONTEXT_ROWS, 4))
         b_d = np.empty((2, 4))
-        self._sense(plant.state, plant.wheel, mu_hat, self._prev_cmd, float(delta), a, c, radius,
-                    self._eps_v, *self._g_args, wheel, b_d)
+        self._sense(*self._wheel_inputs(), vx, gamma, mu_hat, self._prev_cmd, float(delta), self.geometry,
+                    *self._g_args, wheel, b_d)
         wheel.flags.writeable = False  # the context's arrays are views of these two
         b_d.flags.writeable = False
         self.context = AllocationContext(
-            t, float(fx), float(mz), float(delta), vx, vy, beta, float(plant.body[B_BETA_DOT]), gamma,
+            t, float(fx), float(mz), float(delta), vx, body.vy_mps, beta, body.sideslip_rate_radps, gamma,
             float(gamma_d), self.driver.lateral_error_m, self.driver.heading_error_rad,
             *wheel, b_d)
         # driver time is the environment's, not the controller's
         self._upper_s = (time.perf_counter() - t0) - (t2 - t1)
 
     # --------------------------------------------------------------------------- history
-    def _record(self, cmd: np.ndarray, applied: AllocationContext) -> None:
+    def _record(self, cmd: np.ndarray, applied: AllocationContext, energy: EnergyTotals) -> None:
         """One row for the step just taken: the state and its reference at the end of the step,
         the demands (δ_f, F_x, ΔM_z) and torque commands that were applied during it."""
         if self._hist is None:
             return
-        s, w, e, now = self.plant.state, self.plant.wheel, self.plant.energy, self.context
+        b, w, now = self.plant.body_state(), self.plant.wheels, self.context
         row = np.concatenate((
-            [self.plant.time_s, s[S_X], s[S_Y], s[S_PSI], s[S_VX], s[S_VY], now.sideslip_rad,
-             now.sideslip_rate_radps, s[S_R], now.yaw_rate_ref_radps, applied.delta_rad,
+            [self.plant.time_s, b.x_m, b.y_m, b.psi_rad, b.vx_mps, b.vy_mps, now.sideslip_rad,
+             now.sideslip_rate_radps, b.yaw_rate_radps, now.yaw_rate_ref_radps, applied.delta_rad,
              applied.fx_demand_n, applied.yaw_moment_demand_nm, now.lateral_error_m,
-             now.heading_error_rad, self.driver.station_m, self.driver.v_ref_mps,
-             self.plant.body[B_AX], self.plant.body[B_AY]],
-            w[W_KAPPA], w[W_ALPHA], cmd, s[S_TORQUE:S_TORQUE + 4], w[W_TLIM], w[W_FZ],
-            s[S_OMEGA:S_OMEGA + 4], self._mu, now.mu_hat, w[W_PLOSS] + w[W_PIDLE], s[S_ON:S_ON + 4],
-            [w[W_PLOSS].sum() + w[W_PIDLE].sum(), motor_loss_j(e), e[E_IDLE:E_IDLE + 4].sum(),
-             e[E_BATT:E_BATT + 4].sum(), e[E_SLIP]]))
+             now.heading_error_rad, self.driver.station_m, self.driver.v_ref_mps, b.ax_mps2, b.ay_mps2],
+            w.slip_ratio, w.slip_angle_rad, cmd, w.shaft_torque_nm, w.torque_limit_nm, w.fz_n,
+            w.omega_radps, self._mu, now.mu_hat, w.loss_power_w + w.idle_drag_power_w, w.motor_on,
+            [w.loss_power_w.sum() + w.idle_drag_power_w.sum(), energy.motor_loss_j.sum(),
+             energy.idle_drag_j.sum(), energy.battery_j.sum(), energy.slip_work_j]))
         self._hist[self.steps] = row
 
     @property
@@ -389,6 +440,6 @@ class ClosedLoop:
         return write_columns_csv(self.history, path)
 
     def episode_metrics(self) -> dict:
-        """DESIGN.md §9 metrics of the episode so far (:mod:`hubev_gym.metrics`)."""
-        return self.metrics.result(self.plant.energy, self.termination_reason, self.plant.time_s,
+        """The episode's metrics so far (:mod:`hubev_gym.metrics`, docs/design.md §9)."""
+        return self.metrics.result(self.plant.energy_totals(), self.termination_reason, self.plant.time_s,
                                    self.driver.station_m)

@@ -11,7 +11,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import hubev_gym  # noqa: F401  (registers the ids)
-from baselines.policies import make_policy
+from hubev_gym import make_policy
 from hubev_gym.envs import ENV_SCENARIOS
 from hubev_gym.envs.actions import nullspace_basis
 from hubev_gym.params import ConfigError

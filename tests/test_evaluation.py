@@ -35,7 +35,7 @@ def test_hubev_eval_errors(capsys):
     assert eval_main(["--policy", "greedy", "--no-progress"]) == 2
     assert "unknown policy 'greedy'" in capsys.readouterr().err
     assert eval_main(["--policy", "missing_model.zip", "--no-progress"]) == 2
-    assert "no such model file" in capsys.readouterr().err
+    assert "'missing_model.zip': no such file" in capsys.readouterr().err
     assert eval_main(["--env-kwarg", "mu=-1", "--no-progress"]) == 2
     assert "road.mu" in capsys.readouterr().err
 

@@ -25,7 +25,7 @@ def loop_runs():
         loop = ClosedLoop(load_scenario("dlc_high_mu"), upper_layer=upper)
         ctx = loop.reset()
         for _ in range(150):
-            ctx = loop.step(uniform_torques(ctx))
+            ctx = loop.step(uniform_torques(ctx)).context
         runs[label] = dict(loop.history)
     h = runs["proposed"]
     n = h["t_s"].size

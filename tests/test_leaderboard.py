@@ -170,6 +170,7 @@ def test_board_shows_unique_names(tmp_path, monkeypatch):
         (tmp_path / run / "best" / "model.zip").write_bytes(b"")
     monkeypatch.setattr(lb, "_run", lambda env_id, policy, *_: {**summary, "policy": policy,
                                                                  "wall_time_s": 0.0})
+    monkeypatch.setattr(lb, "check_policies", lambda *_: None)  # the files are empty stand-ins
     board = lb.leaderboard(paths, ["HubEV-DLC-HighMu-v0"], episodes=1)
     assert sorted(e["policy"] for e in board["HubEV-DLC-HighMu-v0"]) == ["a/best/model", "b/best/model"]
 

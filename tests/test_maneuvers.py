@@ -439,7 +439,6 @@ def _closed_loop(name, speed=None, t_max=None):
     allocation T_i = F_x R / 4 (10 ms control steps); returns the path and the time history."""
     from baselines.uniform import uniform_torques
     from hubev_gym.params import load_scenario
-    from hubev_gym.sim import run_episode
     from hubev_gym.simulation import ClosedLoop
 
     overrides = {}
@@ -448,7 +447,7 @@ def _closed_loop(name, speed=None, t_max=None):
     if t_max is not None:
         overrides["simulation"] = {"max_duration_s": t_max}
     loop = ClosedLoop(load_scenario(name, overrides=overrides), upper_layer="none")
-    run_episode(loop, uniform_torques)
+    loop.run(uniform_torques)
     h = loop.history
     return loop.path, {"t": h["t_s"], "s": h["station_m"], "e": h["lateral_error_m"],
                        "he": h["heading_error_rad"], "vx": h["vx_mps"], "delta": h["delta_rad"],

@@ -344,7 +344,7 @@ def test_reference_policy_on_the_mu_drop_stays_within_friction():
     import gymnasium as gym
 
     import hubev_gym  # noqa: F401
-    from baselines.policies import make_policy
+    from hubev_gym import make_policy
 
     env = gym.make("HubEV-DLC-MuDrop-v0")
     policy = make_policy("reference", env)
@@ -353,7 +353,7 @@ def test_reference_policy_on_the_mu_drop_stays_within_friction():
     tire = env.unwrapped.setup.vehicle.tire
     worst = 0.0
     while True:
-        mu = env.unwrapped.loop._mu.copy()  # the road under each wheel during the coming step
+        mu = env.unwrapped.loop.road_mu.copy()  # the road under each wheel during the coming step
         obs, _, terminated, truncated, info = env.step(policy.act(obs, info))
         ratio = np.hypot(plant.wheel[W_FX], plant.wheel[W_FY]) / _friction_limit(plant.wheel[W_FZ], mu, tire)
         worst = max(worst, float(ratio.max()))

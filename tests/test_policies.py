@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import hubev_gym  # noqa: F401
-from baselines.policies import POLICY_NAMES, make_policy
+from baselines.policies import POLICY_NAMES
+from hubev_gym import make_policy
 from hubev_gym.evaluation import evaluate, run_episode
 from hubev_gym.paper import check_claims
 

@@ -179,12 +179,11 @@ def test_paper_ablation():
 def test_sim_uniform_table():
     from baselines.uniform import uniform_torques
     from hubev_gym.params import load_scenario
-    from hubev_gym.sim import run_episode
     from hubev_gym.simulation import ClosedLoop
 
     for row in pinned_table("sim-uniform")[1:]:
         upper = "mpc" if row[1] == "MPC" else "none"
-        m = run_episode(ClosedLoop(load_scenario(row[0]), upper_layer=upper, record=False), uniform_torques)
+        m = ClosedLoop(load_scenario(row[0]), upper_layer=upper, record=False).run(uniform_torques)
         assert row[2].startswith(result_text(m) if not m["completed"] else "completed"), (row, m)
         check(row[2], m["duration_s"])
         for cell, key in zip(row[3:], ("motor_loss_kj", "battery_energy_kj", "max_abs_yaw_rate_error",
@@ -196,13 +195,12 @@ def test_sim_uniform_table():
 def test_idle_assumption_table(rear_only):
     from baselines.uniform import uniform_torques
     from hubev_gym.params import load_scenario
-    from hubev_gym.sim import run_episode
     from hubev_gym.simulation import ClosedLoop
 
     for row in pinned_table("idle-assumption")[1:]:
         setup = load_scenario("dlc_high_mu", {"motor_idle_loss": row[0].split()[0]})
-        even = run_episode(ClosedLoop(setup, record=False), uniform_torques)
-        rear = run_episode(ClosedLoop(setup, record=False), rear_only)
+        even = ClosedLoop(setup, record=False).run(uniform_torques)
+        rear = ClosedLoop(setup, record=False).run(rear_only)
         check(row[1], even["motor_loss_kj"], even["battery_energy_kj"])
         check(row[2], rear["motor_loss_kj"], rear["battery_energy_kj"])
         check(row[3], 100 * (1 - rear["motor_loss_kj"] / even["motor_loss_kj"]),

@@ -10,7 +10,6 @@ from baselines.uniform import uniform_torques
 from hubev_gym.params import load_scenario
 from hubev_gym.plant.vehicle import E_BATT, E_DRAG, E_IDLE, E_LOSS, E_ROLL, E_SLIP
 from hubev_gym.sim import main as sim_main
-from hubev_gym.sim import run_episode
 from hubev_gym.simulation import HISTORY_COLUMNS, ClosedLoop
 
 
@@ -30,7 +29,7 @@ def test_energy_balance_over_full_scenario(low_mu):
     loop = ClosedLoop(low_mu, upper_layer="mpc", record=False)
     loop.reset()
     ke0 = loop.plant.kinetic_energy_j()
-    run_episode(loop, uniform_torques)
+    loop.run(uniform_torques)
     e = loop.plant.energy
     battery = e[E_BATT:E_BATT + 4].sum()
     rhs = (loop.plant.kinetic_energy_j() - ke0 + e[E_DRAG] + e[E_ROLL] + e[E_SLIP]
@@ -44,7 +43,7 @@ def test_energy_balance_over_full_scenario(low_mu):
 
 def test_high_mu_uniform_with_mpc_completes(high_mu):
     loop = ClosedLoop(high_mu, upper_layer="mpc", record=False)
-    m = run_episode(loop, uniform_torques)
+    m = loop.run(uniform_torques)
     assert m["completed"] and m["termination_reason"] == "completed"
     assert m["max_lateral_deviation_m"] < 0.5
     assert m["max_slip_ratio"] < 0.05  # μ = 0.8, far from the limit
@@ -56,16 +55,16 @@ def test_low_mu_without_anti_slip_spins_the_wheels(low_mu):
     """Scenario calibration (DESIGN.md §8): the driver demands more than μ = 0.2 can transmit, so
     with uniform torque and no ASR the wheels spin (paper Fig. 15: slip > 0.3 without control)."""
     loop = ClosedLoop(low_mu, upper_layer="none", record=False)
-    m = run_episode(loop, uniform_torques)
+    m = loop.run(uniform_torques)
     assert m["max_slip_ratio"] > 0.3
     assert not m["completed"]
 
 
 def test_episode_is_deterministic(high_mu):
     loop = ClosedLoop(high_mu, upper_layer="mpc", record=True)
-    m1 = run_episode(loop, uniform_torques)
+    m1 = loop.run(uniform_torques)
     h1 = loop.history["yaw_rate_radps"].copy()
-    m2 = run_episode(loop, uniform_torques)
+    m2 = loop.run(uniform_torques)
     h2 = loop.history["yaw_rate_radps"]
     m1.pop("controller_ms_per_step")
     m2.pop("controller_ms_per_step")
@@ -123,7 +122,7 @@ def test_mpc_sample_time_multiple_of_control_step(high_mu):
 
     slow = load_controller(overrides={"mpc": {"sample_time_s": 0.02}})
     loop = ClosedLoop(dataclasses.replace(high_mu, controller=slow), record=True)
-    m = run_episode(loop, uniform_torques)
+    m = loop.run(uniform_torques)
     mz = loop.history["mz_demand_nm"]
     assert m["completed"]
     # ΔM_z is held for two control steps between MPC samples (rows = applied demands; the MPC
@@ -146,7 +145,7 @@ def test_iso3888_cone_scenario_is_feasible_and_counts_violations():
     loop = ClosedLoop(setup, upper_layer="mpc", record=False)
     v = setup.scenario.speed.target_kmh / 3.6
     assert peak_lateral_accel_mps2(loop.path, v) <= 0.85 * setup.scenario.road.mu * GRAVITY_MPS2
-    m = run_episode(loop, uniform_torques)
+    m = loop.run(uniform_torques)
     assert m["completed"] and m["boundary_violations"] == 0
     hold_mid = setup.scenario.path.entry_length_m + setup.scenario.path.change_length_m + 12.5
     assert not loop.path.outside_corridor(hold_mid, 0.0)
@@ -164,7 +163,7 @@ def test_mu_drop_scenario_estimate_lags_the_transition():
     loop = ClosedLoop(setup, upper_layer="mpc", record=True)
     v_max = setup.scenario.speed.target_kmh / 3.6
     assert peak_lateral_accel_mps2(loop.path, v_max) <= 0.85 * 0.25 * GRAVITY_MPS2
-    m = run_episode(loop, uniform_torques)
+    m = loop.run(uniform_torques)
     assert m["completed"]
     h = loop.history
     mu, mu_hat, t = h["mu_fl"], h["mu_hat_fl"], h["t_s"]
@@ -192,8 +191,8 @@ def test_idle_loss_assumption_decides_whether_concentrating_torque_saves_energy(
     its back-EMF limit speed, spinning). In battery energy the saving is 6.4 % at most: most of the
     battery's energy is traction work the manoeuvre fixes. Same F_x and ΔM_z either way."""
     setup = load_scenario("dlc_high_mu", {"motor_idle_loss": idle_loss})
-    even = run_episode(ClosedLoop(setup, record=False), uniform_torques)
-    rear = run_episode(ClosedLoop(setup, record=False), rear_only)
+    even = ClosedLoop(setup, record=False).run(uniform_torques)
+    rear = ClosedLoop(setup, record=False).run(rear_only)
     assert even["completed"] and rear["completed"]
     assert rear["max_allocation_residual"] < 1e-6 and rear["max_allocation_residual_mz_nm"] < 1e-6
     loss_saving = 1 - rear["motor_loss_kj"] / even["motor_loss_kj"]

@@ -66,10 +66,8 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import importlib
 import math
 import time
-from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
@@ -83,21 +81,15 @@ from hubev_gym.envs.actions import (
     AxleSplitAction,
     NullspaceAction,
     ResidualAction,
-    uniform_base,
 )
 from hubev_gym.envs.observations import OBS_CLIP, ObservationBuilder
 from hubev_gym.envs.randomization import Randomization
 from hubev_gym.envs.reward import Reward
 from hubev_gym.maneuvers.speed import SpeedProfile
-from hubev_gym.params import IDLE_LOSS_MODELS, Setup, load_scenario, merge
-from hubev_gym.plant.vehicle import W_KAPPA, motor_loss_j
+from hubev_gym.params import IDLE_LOSS_MODELS, ConfigError, Setup, load_scenario, merge
+from hubev_gym.policy import AllocationPolicy, FunctionPolicy, is_torque_policy
+from hubev_gym.registry import make_torque_policy
 from hubev_gym.simulation import UPPER_LAYERS, AllocationContext, ClosedLoop
-
-FAILURES = ("spin_out", "off_road", "boundary")
-
-# residual bases by name: "module:factory", factory(env) -> callable(ctx) -> torques; strings, so
-# hubev_gym never imports baselines
-RESIDUAL_BASES: dict[str, str] = {"reference": "baselines.policies:reference_allocation"}
 
 
 class HubEVEnv(gym.Env):
@@ -122,7 +114,7 @@ class HubEVEnv(gym.Env):
             "controller_overrides": {},
             "upper_layer": "mpc",          # "mpc" or "none" (ΔM_z = 0)
             "action_mode": "absolute",
-            "residual_base": "uniform",    # "uniform", "reference" or a callable(ctx) -> torques
+            "residual_base": "uniform",    # a registered torque policy's name, a policy or callable(ctx)
             "residual_range": 0.25,        # residual: |ΔT_i| <= r T_lim,i
             "nullspace_range": 0.5,        # nullspace: |z_j| <= r T_peak
             "end_on_boundary": True,
@@ -182,7 +174,6 @@ class HubEVEnv(gym.Env):
         self._base_speed = self.setup.scenario.speed
         self._allocation_time_s = 0.0
         self._renderer = None
-        self._e_loss = 0.0
 
     # --------------------------------------------------------------------------- set-up
     @staticmethod
@@ -241,23 +232,52 @@ class HubEVEnv(gym.Env):
         return NullspaceAction(ch.cg_to_front_axle_m, 0.5 * ch.track_width_m,
                                self.setup.vehicle.motor.peak_torque_nm, cfg["nullspace_range"])
 
-    def _resolve_base(self, base: str | Callable) -> Callable[[AllocationContext], np.ndarray]:
-        if callable(base):
+    def _resolve_base(self, base: Any) -> AllocationPolicy:
+        """The residual base: a registered torque policy by name (built from this env's setup), a
+        torque policy object, or a ``callable(context) -> torques``; refused here, not at a step."""
+        if isinstance(base, str):
+            return make_torque_policy(base, self.setup, role="residual_base")
+        if is_torque_policy(base):
             return base
-        if base == "uniform":
-            return uniform_base
-        spec = RESIDUAL_BASES.get(base, base)
-        if not isinstance(spec, str) or ":" not in spec:
-            raise ValueError(f"residual_base = {base!r}: use 'uniform', one of {sorted(RESIDUAL_BASES)}, "
-                             "'module:factory' or a callable(context) -> torques")
-        module, name = spec.split(":")
-        return getattr(importlib.import_module(module), name)(self)
+        if callable(base):
+            return FunctionPolicy(self.setup, base)
+        raise ConfigError(f"HubEVEnv option residual_base = {base!r}: a registered policy name, a torque "
+                          "policy (allocate(context)) or a callable(context) -> torques")
 
     # ---------------------------------------------------------------------------- API
     @property
     def context(self) -> AllocationContext:
         """The current allocation context (what ``info["context"]`` holds)."""
         return self.loop.context
+
+    @property
+    def record_history(self) -> bool:
+        """Whether the closed loop keeps the time history (option ``record_history``)."""
+        return self.loop.record
+
+    @property
+    def history(self) -> dict[str, np.ndarray]:
+        """The episode's time history (:attr:`~hubev_gym.simulation.ClosedLoop.history`)."""
+        return self.loop.history
+
+    def episode_metrics(self) -> dict:
+        """The episode's metrics so far (:mod:`hubev_gym.metrics`)."""
+        return self.loop.episode_metrics()
+
+    @property
+    def path(self) -> Any:
+        """The scenario's reference path (:class:`~hubev_gym.maneuvers.path.Path`)."""
+        return self.loop.path
+
+    @property
+    def upper_layer(self) -> str:
+        """``"mpc"`` or ``"none"`` (where ΔM_z comes from)."""
+        return self.loop.upper_layer
+
+    def action_for(self, torque_nm: np.ndarray, ctx: AllocationContext | None = None) -> np.ndarray:
+        """The action of this env's action space whose torques are closest to ``torque_nm`` [N·m]
+        in ``ctx`` (default: the current context)."""
+        return self.action_type.action_for(torque_nm, self.loop.context if ctx is None else ctx)
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -269,10 +289,9 @@ class HubEVEnv(gym.Env):
             sp = self._base_speed
             profile = SpeedProfile(dataclasses.replace(
                 sp, initial_kmh=max(sp.initial_kmh + dv, 1.0), target_kmh=max(sp.target_kmh + dv, 1.0)))
-            self.loop.speed_profile = self.loop.driver.speed_profile = profile
+            self.loop.set_speed_profile(profile)
         ctx = self.loop.reset()
         self.action_type.reset()
-        self._e_loss = 0.0
         self._allocation_time_s = 0.0
         if self._renderer is not None:
             self._renderer.reset()
@@ -300,19 +319,15 @@ class HubEVEnv(gym.Env):
         t0 = time.perf_counter()
         torque = self.action_type.torques(a, ctx)
         map_s = time.perf_counter() - t0
-        new = self.loop.step(torque, allocation_time_s=self._allocation_time_s + map_s)
-        res_fx, res_mz = self.loop.last_residual
+        out = self.loop.step(torque, allocation_time_s=self._allocation_time_s + map_s)
+        new = out.context
         self._allocation_time_s = 0.0
-        plant = self.loop.plant
-        e_loss = motor_loss_j(plant.energy)
-        loss_w = (e_loss - self._e_loss) / self.loop.dt
-        self._e_loss = e_loss
-        slip = plant.wheel[W_KAPPA].tolist()
+        loss_w = float(out.loss_power_w.sum())
+        slip = out.slip_ratio.tolist()
         yaw_err = new.yaw_rate_radps - new.yaw_rate_ref_radps
-        terms = self.reward_fn.terms(loss_w, yaw_err, new.sideslip_rad, slip, res_fx, res_mz)
-        reason = self.loop.termination_reason
-        terminated = reason in FAILURES
-        truncated = reason in ("completed", "time_limit")
+        terms = self.reward_fn.terms(loss_w, yaw_err, new.sideslip_rad, slip, out.residual_fx_n,
+                                     out.residual_mz_nm)
+        terminated, truncated = out.terminated, out.truncated
         reward = self.reward_fn.w["alive"] - sum(terms.values())
         if terminated:
             reward -= self.reward_fn.w["termination_penalty"]
@@ -320,7 +335,7 @@ class HubEVEnv(gym.Env):
         info = self._info(new)
         info.update(action_clipped=clipped, torque_cmd_nm=torque, loss_power_w=loss_w,
                     reward_terms=terms, cost=sum(costs.values()), costs=costs,
-                    allocation_residual=(res_fx, res_mz))
+                    allocation_residual=(out.residual_fx_n, out.residual_mz_nm))
         if isinstance(self.action_type, (NullspaceAction, AxleSplitAction)):
             info["demand_reachable"] = self.action_type.last_feasible
         if terminated or truncated:
