@@ -259,3 +259,17 @@ def test_markers_are_all_checked():
               "paper-ablation", "sim-uniform", "idle-assumption"} | BOARD_MARKERS
     assert names == tested, names ^ tested
 
+
+
+def test_readme_python_examples_run(tmp_path, monkeypatch):
+    """Every ```python block of the README runs, in order, in one namespace (from a temporary
+    directory: the examples write files)."""
+    blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+    assert len(blocks) >= 3
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    for block in blocks:
+        exec(compile(block, "README.md", "exec"), namespace)  # noqa: S102 - our own README
+    assert isinstance(namespace["policy"], namespace["RearHeavy"]) and namespace["policy"].rear_share == 0.7
+    assert namespace["metrics"]["termination_reason"] in ("completed", "spin_out", "off_road")
+    assert (tmp_path / "rear_only.csv").is_file()

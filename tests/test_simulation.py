@@ -199,3 +199,38 @@ def test_idle_loss_assumption_decides_whether_concentrating_torque_saves_energy(
     battery_saving = 1 - rear["battery_energy_kj"] / even["battery_energy_kj"]
     assert (loss_saving, battery_saving) == pytest.approx(IDLE_SAVINGS[idle_loss], abs=0.005)
     assert (rear["idle_drag_kj"] > 0) == (idle_loss == "induction")  # pm cannot be off at 100 km/h
+
+
+def test_plant_views_are_read_only_and_follow_the_plant():
+    loop = ClosedLoop(load_scenario("dlc_low_mu"), record=False)
+    w = loop.plant.wheels
+    with pytest.raises(ValueError, match="read-only"):
+        w.slip_ratio[0] = 1.0
+    before = w.omega_radps.copy()
+    loop.step(np.full(4, 300.0))
+    assert np.all(w.omega_radps > before)  # the same view object shows the new state
+    body = loop.plant.body_state()
+    assert body.vx_mps == loop.context.speed_mps and body.yaw_rate_radps == loop.context.yaw_rate_radps
+    with pytest.raises(ValueError, match="read-only"):
+        loop.road_mu[0] = 0.9
+
+
+def test_step_outcome_under_bang_bang_torques():
+    """Per-wheel loss power is a power dissipated (≥ 0) and at most the map's largest loss; the
+    outcome's arrays are copies (a later step does not change them); the termination reason is
+    the loop's and ends the episode as the env reports it."""
+    setup = load_scenario("dlc_low_mu")
+    loop = ClosedLoop(setup, record=False)
+    peak = setup.vehicle.motor.peak_torque_nm
+    p_max = float(loop.plant.motor.map.loss_w.max())
+    rng = np.random.default_rng(3)
+    out = None
+    while not loop.done:
+        prev = out
+        out = loop.step(rng.choice([-peak, peak], size=4))
+        assert np.all(out.loss_power_w >= 0.0) and np.all(out.loss_power_w <= p_max * (1 + 1e-9))
+        if prev is not None:
+            assert not np.shares_memory(prev.slip_ratio, out.slip_ratio)
+        assert out.termination is loop.termination_reason
+    assert out.terminated == out.termination.failed and out.truncated == out.termination.truncated
+    assert out.terminated != out.truncated
