@@ -137,7 +137,8 @@ def idle_model_table(progress: bool = False) -> list[dict]:
 
 
 def check_claims(results: dict[str, dict[str, Any]]) -> list[dict]:
-    """The issue's statement of what should come out, checked on ``results`` (metrics only)."""
+    """The paper's claims for its two scenarios (what its Section 5 reports), each checked on
+    ``results`` (metrics only)."""
     s1 = {p: m for p, (m, _) in results["scenario1"].items()}
     s2 = {p: m for p, (m, _) in results["scenario2"].items()}
     ref1, ref2 = s1["reference"], s2["reference"]

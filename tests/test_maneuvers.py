@@ -280,7 +280,7 @@ def test_speed_profile_deceleration_and_constant():
                                         start_time_s=0.0))
 
 
-# ------------------------------------------------------------------- scenario calibration (§8)
+# ------------------------------------------------------------------- scenario calibration (docs/design.md §8)
 @pytest.mark.parametrize("name, ratio_lo, ratio_hi", [("dlc_high_mu", 0.5, 0.6),
                                                       ("dlc_low_mu", 0.65, 0.75)])
 def test_scenario_paths_demand_at_most_085_mu_g(setups, name, ratio_lo, ratio_hi):

@@ -123,9 +123,10 @@ def test_bounds_hold_at_standstill_and_walking_pace(vehicle, v0):
 
 def test_a_parked_car_with_spinning_wheels_comes_to_rest(vehicle):
     """Car at rest, wheels spinning at 1 rad/s, no torque: friction stops the wheels. Past the
-    tyre's peak the wheel update is explicit; without the end-of-step limit a wheel jumped over
-    the stable slip range each step and its slip and force flipped sign for ever (±2300 N on
-    μ 0.8) at zero slip work. Now the force never changes sign once the wheels have caught up."""
+    tyre's peak the wheel update is explicit; without the end-of-step limit of the second-law
+    rule a wheel would jump over the stable slip range each step and flip its slip and force
+    (±2300 N on μ 0.8) for ever at zero slip work. The force does not change sign once the wheels
+    have caught up."""
     for mu in (0.2, 0.8):
         plant = Plant(_with_idle(vehicle, "ideal-off"))
         plant.reset(0.0)
@@ -143,9 +144,10 @@ def test_a_parked_car_with_spinning_wheels_comes_to_rest(vehicle):
 
 @pytest.mark.parametrize("dt", [1e-3, 5e-3])
 def test_a_sliding_parked_car_stops_sliding(vehicle, dt):
-    """A car at rest with 1 cm/s of sideways speed, no torque: the tyres stop it. With the rule
-    applied to all wheels at once (each removing the whole slide) the side forces collapsed to
-    zero and the car drifted on at a constant speed at 5 ms sub-steps."""
+    """A car at rest with 1 cm/s of sideways speed, no torque: the tyres stop it. Applied to all
+    wheels at once (each removing the whole slide), the second-law rule would collapse the side
+    forces to zero and let the car drift on at 5 ms sub-steps; it is applied wheel by wheel
+    (Gauss-Seidel, docs/design.md §4), checked here at 1 and 5 ms."""
     plant = Plant(_with_idle(vehicle, "ideal-off"), dt=dt)
     plant.reset(0.0, lateral_speed_mps=0.01)
     plant.step(np.zeros(4), 0.0, np.full(4, 0.8), int(round(0.5 / dt)))
@@ -168,12 +170,12 @@ def test_body_acceleration_from_state_differences_within_friction(vehicle):
         assert dv <= (limit + plant.pc.drag_k * vx * vx) / m * plant.dt + allowance
 
 
-def test_bug_case_minus_1000_nm_on_ice(vehicle):
-    """The case that exposed the old wheel update: −1000 N·m on all wheels at 11.1 m/s on μ 0.2.
-    The tyre can give about D ≈ 930 N front, 615 N rear; the old scheme handed the body ≈ 1650 N per
-    front wheel (≈ 1.8 μg for ~0.3 s). Now the deceleration peaks at about 1 μg (load sensitivity
-    lets the light rear wheels exceed μ F_z by ~2 %, drag adds 1.6 %) and falls to the sliding
-    level, 0.56 μg, as in the independent reference."""
+def test_full_braking_torque_on_ice_stays_within_friction(vehicle):
+    """−1000 N·m on all wheels at 11.1 m/s on μ 0.2. The tyre can give about D ≈ 930 N front,
+    615 N rear; a wheel update linearised at zero slip would hand the body ≈ 1650 N per front
+    wheel (≈ 1.8 μg for ~0.3 s, docs/design.md §4). The deceleration peaks at about 1 μg (load
+    sensitivity lets the light rear wheels exceed μ F_z by ~2 %, drag adds 1.6 %) and falls to the
+    sliding level, 0.56 μg, as in the independent reference."""
     plant = Plant(_with_idle(vehicle, "ideal-off"))
     plant.reset(11.1)
     decel = []
@@ -199,8 +201,8 @@ def test_plant_matches_independent_stiff_reference(vehicle, name, mu, segments):
     it drives it backwards to near its top speed; "release" then spins it forwards again): the 1 ms
     plant against the independent Radau solution of the same ODE (tests/straight_line_reference.py)
     every millisecond. Tolerances: body speed 0.02 m/s, wheel speed 2 rad/s (measured at most
-    0.007 m/s and 0.7 rad/s: first-order sub-steps of 1 ms against rtol 1e-9); the old wheel update
-    (slope at zero slip) was 0.2 m/s off after 0.1 s of the first case."""
+    0.007 m/s and 0.7 rad/s: first-order sub-steps of 1 ms against rtol 1e-9); a wheel update
+    linearised at the slope at zero slip is 0.2 m/s off after 0.1 s of the first case."""
     ref = StraightLine(CONFIG_DIR / "vehicles" / "default.yaml").simulate(mu, segments, v0=11.1)
     plant = Plant(_with_idle(vehicle, "ideal-off"))  # the reference has no motor drag
     plant.reset(11.1)
@@ -320,7 +322,7 @@ def test_off_motor_drag_is_paid_by_the_vehicle_not_the_battery(vehicle):
 def test_tyre_slope_is_the_derivative_of_the_force(vehicle):
     """The local slope ∂F_x/∂κ the wheel update linearises with equals a central difference of the
     combined-slip force, weighting and friction-circle cap included (it goes negative past the
-    peak, which the old update ignored by using the slope at zero slip)."""
+    peak; the wheel update clamps its stiffness at 0, docs/design.md §4)."""
     from hubev_gym.plant.tire import tire_forces
 
     tc = tire_constants(vehicle.tire)
@@ -338,9 +340,9 @@ def test_tyre_slope_is_the_derivative_of_the_force(vehicle):
 
 
 def test_reference_policy_on_the_mu_drop_stays_within_friction():
-    """The closed-loop case of the issue (the reference on ``HubEV-DLC-MuDrop-v0``, where anti-slip
-    acts after the drop: the old plant handed over 1.06 μ F_z there): at every control step the
-    force each wheel gives the body is within its friction limit."""
+    """The reference on ``HubEV-DLC-MuDrop-v0``, where anti-slip acts after the drop (a wheel update
+    linearised at zero slip hands over 1.06 μ F_z there): at every control step the force each
+    wheel gives the body is within its friction limit."""
     import gymnasium as gym
 
     import hubev_gym  # noqa: F401

@@ -52,7 +52,7 @@ def test_residual_on_the_reference_base():
 def test_reference_torques_are_smooth_on_high_mu(paper_results):
     """κ_c floor: no chatter between vertices (DESIGN.md §7). Against the even split the torque
     rate may grow (it concentrates torque) but stays of the same order; 99 % of steps change a
-    torque by less than 5 N·m (the de-energised switch of a wheel is the rare larger step)."""
+    torque by less than 5 N·m (a motor switching off or on is the rare larger step)."""
     runs = paper_results["scenario1"]
     ref, uni = runs["reference"], runs["uniform"]
     assert ref[0]["torque_smoothness_nm_per_s"] < 3.0 * uni[0]["torque_smoothness_nm_per_s"]
@@ -72,8 +72,8 @@ def test_reference_concentrates_torque_when_stable(paper_results):
 
 
 def test_paper_claims_on_default_scenarios(paper_results):
-    """Every claim of the issue's list holds on our plant except one, which is documented in the
-    README: at the scenario's 2.9 m/s² ramp MPC + uniform spins out (its yaw moment is made of
+    """Every claim of :func:`hubev_gym.paper.check_claims` holds on the default scenarios except
+    one, documented in the README ("The paper's experiments"): at the scenario's 2.9 m/s² ramp MPC + uniform spins out (its yaw moment is made of
     torque differences on wheels beyond their adhesion limit)."""
     claims = {c["claim"]: c for c in check_claims(paper_results)}
     failed = [k for k, c in claims.items() if not c["holds"]]
