@@ -32,22 +32,59 @@ from __future__ import annotations
 
 import copy
 import inspect
+from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from hubev_gym.params import CONFIG_DIR, ConfigError, merge
+from hubev_gym.envs.options import EnvOptions
+from hubev_gym.params import (
+    CONFIG_DIR,
+    ConfigError,
+    _f,
+    build,
+    check_value,
+    field_defaults,
+    merge,
+    unknown_key,
+)
 
 ALGOS = ("ppo", "sac", "td3")
-TRAIN_KEYS = ("policy", "n_timesteps", "n_envs", "vec_env", "normalize", "env_kwargs", "policy_kwargs",
-              "noise_type", "noise_std", "eval_freq", "eval_episodes", "save_freq")
-TRAIN_DEFAULTS: dict[str, Any] = {"policy": "MlpPolicy", "n_timesteps": 100_000, "n_envs": 1,
-                                  "vec_env": "dummy", "normalize": False, "env_kwargs": {},
-                                  "policy_kwargs": {}, "noise_type": None, "noise_std": 0.1,
-                                  "eval_freq": 10_000, "eval_episodes": 5, "save_freq": 50_000}
-NORMALIZE_KEYS = ("norm_obs", "norm_reward", "clip_obs", "clip_reward")
 ACTIVATIONS = ("relu", "tanh", "elu", "leaky_relu")
+
+
+@dataclass(frozen=True)
+class TrainingKeys:
+    """The training keys of a block (the table above); every other key is the algorithm's."""
+
+    policy: str = _f(default="MlpPolicy")
+    n_timesteps: int = _f(ge=1, default=100_000)
+    n_envs: int = _f(ge=1, default=1)
+    vec_env: str = _f(choices=("dummy", "subproc"), default="dummy")
+    normalize: Any = _f(default=False)         # false or NormalizeOptions keys
+    env_kwargs: dict = _f(factory=dict)        # EnvOptions keys
+    policy_kwargs: dict = _f(factory=dict)
+    noise_type: str | None = _f(choices=("normal", "ornstein-uhlenbeck"), default=None)
+    noise_std: float = _f(gt=0, default=0.1)
+    eval_freq: int = _f(ge=0, default=10_000)
+    eval_episodes: int = _f(ge=1, default=5)
+    save_freq: int = _f(ge=0, default=50_000)
+
+
+@dataclass(frozen=True)
+class NormalizeOptions:
+    """Keys of a ``normalize`` mapping (VecNormalize's arguments, its defaults)."""
+
+    norm_obs: bool = _f(default=True)
+    norm_reward: bool = _f(default=True)
+    clip_obs: float = _f(gt=0, default=10.0)
+    clip_reward: float = _f(gt=0, default=10.0)
+
+
+TRAIN_KEYS = tuple(f.name for f in fields(TrainingKeys))
+TRAIN_DEFAULTS: dict[str, Any] = field_defaults(TrainingKeys)
+NORMALIZE_KEYS = tuple(f.name for f in fields(NormalizeOptions))
 
 
 def default_config_path(algo: str) -> Path:
@@ -77,42 +114,31 @@ def load_agent_config(path: str | Path, algo: str, env_id: str,
     allowed = set(inspect.signature(algo_class(algo).__init__).parameters) - {
         "self", "policy", "env", "tensorboard_log", "verbose", "seed", "device", "_init_setup_model",
         "action_noise", "policy_kwargs"}
-    unknown = sorted(set(block) - set(TRAIN_KEYS) - allowed)
-    if unknown:
-        raise ConfigError(f"{path}: unknown key {unknown[0]!r} for {algo.upper()} "
-                          f"(training keys: {', '.join(TRAIN_KEYS)}; "
-                          f"algorithm keys: {', '.join(sorted(allowed))})")
-    _check(block, path)
+    _validate(block, f"{path}:", allowed)
     return block
 
 
-def _check(block: dict, path: Path) -> None:
-    def bad(key: str, why: str) -> ConfigError:
-        return ConfigError(f"{path}: {key} = {block[key]!r}: {why}")
-
-    for key in ("n_timesteps", "n_envs", "eval_episodes"):
-        if isinstance(block[key], bool) or not isinstance(block[key], int) or block[key] < 1:
-            raise bad(key, "must be an integer >= 1")
-    for key in ("eval_freq", "save_freq"):
-        if isinstance(block[key], bool) or not isinstance(block[key], int) or block[key] < 0:
-            raise bad(key, "must be an integer >= 0")
-    if block["vec_env"] not in ("dummy", "subproc"):
-        raise bad("vec_env", "must be 'dummy' or 'subproc'")
-    norm = block["normalize"]
-    if norm is not False and not (isinstance(norm, dict) and set(norm) <= set(NORMALIZE_KEYS)):
-        raise bad("normalize", f"must be false or a mapping of {', '.join(NORMALIZE_KEYS)}")
-    for key in ("env_kwargs", "policy_kwargs"):
-        if not isinstance(block[key], dict):
-            raise bad(key, "must be a mapping")
-    act = block["policy_kwargs"].get("activation_fn")
-    if act is not None and act not in ACTIVATIONS:
-        raise ConfigError(f"{path}: policy_kwargs.activation_fn = {act!r}: one of {', '.join(ACTIVATIONS)}")
-    if block["noise_type"] not in (None, "normal", "ornstein-uhlenbeck"):
-        raise bad("noise_type", "must be null, 'normal' or 'ornstein-uhlenbeck'")
+def _validate(block: dict, where: str, algo_keys: set[str]) -> None:
+    """The training keys by :class:`TrainingKeys` (and the env options, the ``normalize`` mapping,
+    the activation by name), the rest must be ``algo_keys``; ConfigError naming the key."""
+    unknown = [k for k in block if k not in TRAIN_KEYS and k not in algo_keys]
+    if unknown:
+        raise unknown_key(where, unknown[0], [*TRAIN_KEYS, *sorted(algo_keys)])
+    train = build(TrainingKeys, {k: v for k, v in block.items() if k in TRAIN_KEYS}, where=where)
+    build(EnvOptions, train.env_kwargs, where=f"{where} env_kwargs")
+    if train.normalize is not False:
+        if not isinstance(train.normalize, dict):
+            raise ConfigError(f"{where} normalize = {train.normalize!r}: must be false or a mapping of "
+                              f"{', '.join(NORMALIZE_KEYS)}")
+        build(NormalizeOptions, train.normalize, where=f"{where} normalize")
+    if "activation_fn" in train.policy_kwargs:
+        check_value(str, train.policy_kwargs["activation_fn"], f"{where} policy_kwargs.activation_fn",
+                    choices=ACTIVATIONS)
     for key in ("learning_rate", "clip_range"):
         v = block.get(key)
         if isinstance(v, str) and not _is_linear(v):
-            raise bad(key, "a number or 'lin_<x>' (linear decay from x to 0)")
+            raise ConfigError(f"{where} {key} = {v!r}: must be a number or 'lin_<x>' (linear decay from "
+                              "x to 0)")
 
 
 def _is_linear(text: str) -> bool:

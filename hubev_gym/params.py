@@ -1,19 +1,29 @@
 """Typed, validated parameter sets built from YAML.
 
-Every parameter lives in a frozen dataclass. One loader (:func:`build`) turns a YAML mapping into
-those dataclasses; it rejects unknown keys, missing keys, wrong types and out-of-range values with a
-:class:`ConfigError` that names the file and the dotted field (``configs/vehicles/x.yaml:
-chassis.mass_kg = -1.0: must be > 0``). Units are in the field names (SI inside, ``_kmh`` / ``_deg``
-only where a config file is friendlier that way).
+Every parameter lives in a frozen dataclass. One loader (:func:`build`) turns a mapping into
+those dataclasses; it rejects unknown keys (suggesting close matches), missing keys, wrong types and
+out-of-range values with a :class:`ConfigError` that names where the mapping came from and the
+dotted field (``configs/vehicles/x.yaml: chassis.mass_kg = -1.0: must be > 0``). The same loader
+validates the environment's options (:mod:`hubev_gym.envs.options`), reward weights, randomisation
+ranges and the agents' hyper-parameter files. Units are in the field names (SI inside, ``_kmh`` /
+``_deg`` only where a config file is friendlier that way).
+
+Field types the loader knows: ``float`` and ``int`` (bounds ``gt``/``ge``/``lt``/``le``; a bool is
+not a number), ``bool``, ``str`` (``choices``), ``X | None``, ``tuple[X, ...]`` and fixed-length
+``tuple[X, X]`` (bounds apply to every item), ``dict`` (any mapping, checked by its user), nested
+dataclasses, and ``Any`` (anything, checked elsewhere).
 """
 
 from __future__ import annotations
 
 import copy
 import dataclasses
+import difflib
 import math
 import os
+import types
 import typing
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -44,13 +54,18 @@ def whole_multiple(value: float, step: float) -> int | None:
 
 
 class ConfigError(ValueError):
-    """A parameter file or override is invalid; the message names the file and the field."""
+    """A configuration (file, option, override) is invalid; the message names where and the field."""
 
 
 def _f(*, gt: float | None = None, ge: float | None = None, lt: float | None = None,
-       le: float | None = None, choices: tuple[str, ...] | None = None, default: Any = dataclasses.MISSING):
-    """A dataclass field with range metadata checked by the loader."""
-    meta = {"gt": gt, "ge": ge, "lt": lt, "le": le, "choices": choices}
+       le: float | None = None, choices: tuple[str, ...] | None = None,
+       renamed: dict[str, str] | None = None, default: Any = dataclasses.MISSING,
+       factory: Callable[[], Any] | None = None):
+    """A dataclass field with metadata checked by the loader: bounds, string ``choices`` (with
+    ``renamed`` old names hinted at) and a ``default`` or a ``factory`` (a fresh mutable default)."""
+    meta = {"gt": gt, "ge": ge, "lt": lt, "le": le, "choices": choices, "renamed": renamed or {}}
+    if factory is not None:
+        return field(default_factory=factory, metadata=meta)
     return field(default=default, metadata=meta)
 
 
@@ -438,30 +453,77 @@ class Setup:
 
 
 # ---------------------------------------------------------------------------------------- loader
-def _check_value(value: Any, meta: dict, where: str) -> None:
-    if meta.get("choices") is not None and value not in meta["choices"]:
-        raise ConfigError(f"{where} = {value!r}: must be one of {list(meta['choices'])}")
+_BOUNDS = (("gt", float.__gt__, ">"), ("ge", float.__ge__, ">="), ("lt", float.__lt__, "<"),
+           ("le", float.__le__, "<="))
+
+
+def _join(where: str, name: str) -> str:
+    """Label of field ``name`` under ``where``: ``x.yaml: name`` below a file (ends in ``:``),
+    ``HubEVEnv option name`` below a phrase (ends in a space), ``parent.name`` below a field."""
+    if not where or where.endswith(" "):
+        return f"{where}{name}"
+    return f"{where} {name}" if where.endswith(":") else f"{where}.{name}"
+
+
+def unknown_key(where: str, key: Any, known: Iterable[str]) -> ConfigError:
+    """The error for an unknown ``key`` under ``where``: close matches first, then every known key."""
+    known = list(known)
+    close = difflib.get_close_matches(str(key), known, n=3)
+    hint = f"did you mean {' or '.join(map(repr, close))}? " if close else ""
+    return ConfigError(f"{_join(where, str(key))}: unknown key ({hint}known: {', '.join(known)})")
+
+
+def _check_value(value: Any, shown: Any, meta: dict, where: str) -> None:
+    """Bounds and choices of one converted ``value`` (``shown`` as given); tuples item by item."""
+    if value is None:
+        return
+    if isinstance(value, tuple):
+        for i, (item, given) in enumerate(zip(value, shown, strict=True)):
+            _check_value(item, given, meta, f"{where}[{i}]")
+        return
+    choices = meta.get("choices")
+    if choices is not None and value not in choices:
+        new = meta.get("renamed", {}).get(value)
+        hint = f" ({value!r} is now {new!r})" if new else ""
+        raise ConfigError(f"{where} = {shown!r}: must be one of {list(choices)}{hint}")
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         if not math.isfinite(value):
-            raise ConfigError(f"{where} = {value!r}: must be finite")
-        for key, ok, text in (("gt", lambda v, b: v > b, ">"), ("ge", lambda v, b: v >= b, ">="),
-                              ("lt", lambda v, b: v < b, "<"), ("le", lambda v, b: v <= b, "<=")):
+            raise ConfigError(f"{where} = {shown!r}: must be finite")
+        for key, ok, text in _BOUNDS:
             bound = meta.get(key)
-            if bound is not None and not ok(value, bound):
-                raise ConfigError(f"{where} = {value!r}: must be {text} {bound}")
+            if bound is not None and not ok(float(value), float(bound)):
+                raise ConfigError(f"{where} = {shown!r}: must be {text} {bound}")
 
 
 def _convert(tp: Any, value: Any, where: str) -> Any:
+    """``value`` as type ``tp`` (lists become tuples, ints floats), or a ConfigError naming ``where``."""
     origin = typing.get_origin(tp)
+    if tp is Any:
+        return value
+    if origin in (typing.Union, types.UnionType):
+        args = typing.get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        (inner,) = [a for a in args if a is not type(None)]  # only ``X | None``
+        return _convert(inner, value, where)
     if dataclasses.is_dataclass(tp):
         if not isinstance(value, dict):
             raise ConfigError(f"{where}: expected a mapping, got {type(value).__name__}")
         return build(tp, value, where=where)
+    if tp is dict or origin is dict:
+        if not isinstance(value, dict):
+            raise ConfigError(f"{where} = {value!r}: expected a mapping")
+        return value
     if origin is tuple:
         if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"{where}: expected a list, got {type(value).__name__}")
-        (item_tp, _) = typing.get_args(tp)
-        return tuple(_convert(item_tp, v, f"{where}[{i}]") for i, v in enumerate(value))
+            raise ConfigError(f"{where} = {value!r}: expected a list")
+        args = typing.get_args(tp)
+        if len(args) == 2 and args[1] is Ellipsis:
+            args = (args[0],) * len(value)
+        elif len(value) != len(args):
+            raise ConfigError(f"{where} = {list(value)!r}: expected a list of {len(args)}")
+        return tuple(_convert(a, v, f"{where}[{i}]")
+                     for i, (a, v) in enumerate(zip(args, value, strict=True)))
     if tp is bool:
         if not isinstance(value, bool):
             raise ConfigError(f"{where} = {value!r}: expected true or false")
@@ -481,32 +543,65 @@ def _convert(tp: Any, value: Any, where: str) -> Any:
     raise TypeError(f"unsupported field type {tp!r} at {where}")
 
 
+def check_value(tp: Any, value: Any, where: str, **meta: Any) -> Any:
+    """One value outside a dataclass: converted to ``tp`` and checked against ``meta`` (the
+    keywords of ``_f``: bounds, ``choices``); ``where`` is the full label of the value."""
+    converted = _convert(tp, value, where)
+    _check_value(converted, value, meta, where)
+    return converted
+
+
 def build(cls: type, data: dict, where: str = "") -> Any:
-    """Build dataclass ``cls`` from mapping ``data``; errors name ``where`` + the dotted field."""
+    """Build dataclass ``cls`` from mapping ``data``; errors name ``where`` and the dotted field.
+
+    ``where`` labels the mapping: a file ``x.yaml:`` (``x.yaml: a.b``), a parent field
+    ``reward`` (``reward.a``) or a phrase ending in a space ``HubEVEnv option `` (``HubEVEnv
+    option a``). A message of ``cls.check()`` that starts with a field name is reported at that
+    field (``x.yaml: mpc.control_horizon = 30 must be ...``).
+    """
+    if not isinstance(data, dict):
+        raise ConfigError(f"{where.rstrip(': ') or cls.__name__}: expected a mapping, got "
+                          f"{type(data).__name__}")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
-    if not where:
-        prefix = ""
-    else:
-        prefix = where + (" " if where.endswith(":") else ".")
-    unknown = sorted(set(data) - set(fields))
+    unknown = [key for key in data if key not in fields]
     if unknown:
-        raise ConfigError(f"{prefix}{unknown[0]}: unknown key (allowed: {', '.join(fields)})")
+        raise unknown_key(where, unknown[0], fields)
     kwargs = {}
     for name, f in fields.items():
-        loc = f"{prefix}{name}"
+        loc = _join(where, name)
         if name not in data:
-            if f.default is dataclasses.MISSING:
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
                 raise ConfigError(f"{loc}: missing required key")
             continue
         value = _convert(hints[name], data[name], loc)
-        _check_value(value, f.metadata, loc)
+        _check_value(value, data[name], f.metadata, loc)
         kwargs[name] = value
     obj = cls(**kwargs)
     errors = obj.check() if hasattr(obj, "check") else []
     if errors:
-        raise ConfigError(f"{where}: {errors[0]}" if where else errors[0])
+        first = errors[0]
+        if first.split(" ", 1)[0] in fields:
+            raise ConfigError(_join(where, first))
+        label = where.rstrip(": ")
+        raise ConfigError(f"{label}: {first}" if label else first)
     return obj
+
+
+def field_defaults(cls: type) -> dict[str, Any]:
+    """``{name: default}`` of every field of dataclass ``cls`` with a default (a factory's fresh value)."""
+    out = {}
+    for f in dataclasses.fields(cls):
+        if f.default is not dataclasses.MISSING:
+            out[f.name] = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            out[f.name] = f.default_factory()
+    return out
+
+
+def as_dict(obj: Any) -> dict[str, Any]:
+    """Fields of dataclass instance ``obj`` as a shallow ``{name: value}`` (values not copied)."""
+    return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
 
 
 def _resolve(kind: str, name_or_path: str | Path) -> Path:

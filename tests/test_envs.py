@@ -70,7 +70,7 @@ def test_kwargs_override_and_validate():
     assert info["context"].speed_mps == pytest.approx(50 / 3.6)
     with pytest.raises(ConfigError, match="road.mu"):
         gym.make("HubEV-DLC-LowMu-v0", mu=-0.1)
-    with pytest.raises(ValueError, match="unknown option 'friction'"):
+    with pytest.raises(ConfigError, match="HubEVEnv option friction: unknown key"):
         gym.make("HubEV-DLC-LowMu-v0", friction=0.3)
     with pytest.raises(ValueError, match="action_mode"):
         gym.make("HubEV-DLC-LowMu-v0", action_mode="torque")
@@ -78,11 +78,11 @@ def test_kwargs_override_and_validate():
         gym.make("HubEV-DLC-LowMu-v0", reward={"loss": -1})
     with pytest.raises(ValueError, match="end_on_boundary = 'no'"):
         gym.make("HubEV-DLC-LowMu-v0", end_on_boundary="no")
-    with pytest.raises(ValueError, match="scenario_overrides must be a mapping"):
+    with pytest.raises(ConfigError, match=r"scenario_overrides = \[1\]: expected a mapping"):
         gym.make("HubEV-DLC-LowMu-v0", scenario_overrides=[1])
     with pytest.raises(ValueError, match="residual_base"):
         gym.make("HubEV-DLC-LowMu-v0", action_mode="residual", residual_base="greedy")
-    with pytest.raises(ConfigError, match="speed.initial_kmh"):
+    with pytest.raises(ConfigError, match="speed_kmh = nan: must be finite"):
         gym.make("HubEV-DLC-LowMu-v0", speed_kmh=float("nan"))
 
 

@@ -75,7 +75,6 @@ import numpy as np
 
 from hubev_gym.control.phase_region import phase_region
 from hubev_gym.envs.actions import (
-    ACTION_MODES,
     AbsoluteAction,
     ActionType,
     AxleSplitAction,
@@ -83,13 +82,14 @@ from hubev_gym.envs.actions import (
     ResidualAction,
 )
 from hubev_gym.envs.observations import OBS_CLIP, ObservationBuilder
+from hubev_gym.envs.options import EnvOptions
 from hubev_gym.envs.randomization import Randomization
 from hubev_gym.envs.reward import Reward
 from hubev_gym.maneuvers.speed import SpeedProfile
-from hubev_gym.params import IDLE_LOSS_MODELS, ConfigError, Setup, load_scenario, merge
+from hubev_gym.params import ConfigError, Setup, load_scenario, merge
 from hubev_gym.policy import AllocationPolicy, FunctionPolicy, is_torque_policy
 from hubev_gym.registry import make_torque_policy
-from hubev_gym.simulation import UPPER_LAYERS, AllocationContext, ClosedLoop
+from hubev_gym.simulation import AllocationContext, ClosedLoop
 
 
 class HubEVEnv(gym.Env):
@@ -100,61 +100,15 @@ class HubEVEnv(gym.Env):
 
     @classmethod
     def default_config(cls) -> dict[str, Any]:
-        """Every configuration key with its default; ``None`` = the scenario file's value."""
-        return {
-            "scenario": "dlc_low_mu",      # configs/scenarios/<name>.yaml or a path
-            "mu": None,                    # uniform road friction (replaces the scenario's road μ)
-            "mu_hat_scale": None,          # estimate μ̂ = scale · μ (road.estimate_scale)
-            "speed_kmh": None,             # initial speed; a ramp keeps its speed gain
-            "target_speed_kmh": None,      # final speed of the ramp
-            "mass_kg": None,               # vehicle mass
-            "idle_loss": None,             # motor idle-loss model: ideal-off | induction | pm | spinning
-            "scenario_overrides": {},      # any scenario field, nested mapping
-            "vehicle_overrides": {},
-            "controller_overrides": {},
-            "upper_layer": "mpc",          # "mpc" or "none" (ΔM_z = 0)
-            "action_mode": "absolute",
-            "residual_base": "uniform",    # a registered torque policy's name, a policy or callable(ctx)
-            "residual_range": 0.25,        # residual: |ΔT_i| <= r T_lim,i
-            "nullspace_range": 0.5,        # nullspace: |z_j| <= r T_peak
-            "end_on_boundary": True,
-            "initial_speed_noise_kmh": 0.0,
-            "randomize": False,            # True or ranges: a new scenario per reset (randomization.py)
-            "reward": {},
-            "cost": {},
-            "record_history": False,       # keep the time history (ClosedLoop.history)
-        }
+        """Every configuration key with its default; ``None`` = the scenario file's value (the keys
+        are documented on :class:`~hubev_gym.envs.options.EnvOptions`)."""
+        return EnvOptions.defaults()
 
     def __init__(self, config: dict | None = None, render_mode: str | None = None, **kwargs: Any):
-        cfg = self.default_config()
-        given = dict(config or {})
-        given.update(kwargs)
-        unknown = sorted(set(given) - set(cfg))
-        if unknown:
-            raise ValueError(f"HubEVEnv: unknown option {unknown[0]!r} (known: {', '.join(cfg)})")
-        cfg.update(given)
+        cfg = EnvOptions.from_mapping({**(config or {}), **kwargs}).as_config()
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, "
-                             f"got {render_mode!r}")
-        if cfg["upper_layer"] not in UPPER_LAYERS:
-            raise ValueError(f"upper_layer must be one of {UPPER_LAYERS}, got {cfg['upper_layer']!r}")
-        if cfg["idle_loss"] is not None and cfg["idle_loss"] not in IDLE_LOSS_MODELS:
-            hint = " ('de-energised' is now 'ideal-off')" if cfg["idle_loss"] == "de-energised" else ""
-            raise ValueError(f"idle_loss = {cfg['idle_loss']!r}: must be one of {IDLE_LOSS_MODELS}{hint}")
-        if cfg["action_mode"] not in ACTION_MODES:
-            raise ValueError(f"action_mode must be one of {ACTION_MODES}, got {cfg['action_mode']!r}")
-        for key in ("residual_range", "nullspace_range"):
-            if isinstance(cfg[key], bool) or not (isinstance(cfg[key], (int, float)) and 0 < cfg[key] <= 2):
-                raise ValueError(f"{key} = {cfg[key]!r}: must be a number in (0, 2]")
-        noise = cfg["initial_speed_noise_kmh"]
-        if not (isinstance(noise, (int, float)) and math.isfinite(noise) and noise >= 0):
-            raise ValueError(f"initial_speed_noise_kmh = {noise!r}: must be a finite number >= 0")
-        for key in ("end_on_boundary", "record_history"):
-            if not isinstance(cfg[key], bool):
-                raise ValueError(f"{key} = {cfg[key]!r}: must be true or false")
-        for key in ("scenario_overrides", "vehicle_overrides", "controller_overrides", "reward", "cost"):
-            if not isinstance(cfg[key], dict):
-                raise ValueError(f"{key} must be a mapping, got {type(cfg[key]).__name__}")
+            raise ConfigError(f"render_mode = {render_mode!r}: must be one of "
+                              f"{self.metadata['render_modes']}")
         self.randomization = (Randomization.from_config(cfg["randomize"])
                               if cfg["randomize"] is not False else None)
         self.config = cfg

@@ -25,75 +25,59 @@ template scenario (``configs/scenarios/random_dlc.yaml``).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from hubev_gym.maneuvers.path import quintic_peak_curvature
-from hubev_gym.params import GRAVITY_MPS2
+from hubev_gym.params import GRAVITY_MPS2, ConfigError, _f, build
 
 RANGES = ("mu", "mu_hat_scale", "mass_kg", "offset_m", "lateral_demand", "speed_gain_kmh", "accel_mps2")
+WHERE = "randomize"
+"""Label of the ranges in error messages (``randomize.mu = [0.9, 0.2]: ...``)."""
 
 
 @dataclass(frozen=True)
 class Randomization:
-    """Ranges (low, high) of the per-episode draw; see the module docstring."""
+    """Ranges (low, high) of the per-episode draw; see the module docstring. Each end must lie
+    within the field's bounds; built and validated by :meth:`from_config`."""
 
-    mu: tuple[float, float] = (0.2, 1.0)
-    mu_hat_scale: tuple[float, float] = (0.8, 1.2)
-    mass_kg: tuple[float, float] = (1400.0, 1900.0)
-    offset_m: tuple[float, float] = (2.5, 4.0)
-    lateral_demand: tuple[float, float] = (0.4, 0.85)
-    speed_gain_kmh: tuple[float, float] = (0.0, 20.0)
-    accel_mps2: tuple[float, float] = (1.0, 3.0)
-    mirror: bool = True                 # draw the side of the lane change
-    min_speed_kmh: float = 30.0
-    max_speed_kmh: float = 120.0
+    mu: tuple[float, float] = _f(ge=0.05, le=1.5, default=(0.2, 1.0))
+    mu_hat_scale: tuple[float, float] = _f(ge=0.1, le=3.0, default=(0.8, 1.2))
+    mass_kg: tuple[float, float] = _f(ge=500.0, le=5000.0, default=(1400.0, 1900.0))
+    offset_m: tuple[float, float] = _f(gt=0.0, le=10.0, default=(2.5, 4.0))  # a lane change needs |h| > 0
+    lateral_demand: tuple[float, float] = _f(ge=0.01, le=0.95, default=(0.4, 0.85))
+    speed_gain_kmh: tuple[float, float] = _f(ge=0.0, le=100.0, default=(0.0, 20.0))
+    accel_mps2: tuple[float, float] = _f(ge=0.0, le=10.0, default=(1.0, 3.0))
+    mirror: bool = _f(default=True)                 # draw the side of the lane change
+    min_speed_kmh: float = _f(gt=0, default=30.0)
+    max_speed_kmh: float = _f(gt=0, default=120.0)
 
     @classmethod
     def from_config(cls, value: bool | dict[str, Any]) -> Randomization:
-        """``True`` → the defaults; a mapping overrides some of them (unknown keys are errors)."""
+        """``True`` → the defaults; a mapping overrides some of them (ConfigError if invalid)."""
         if value is True:
             return cls()
         if not isinstance(value, dict):
-            raise ValueError(f"randomize = {value!r}: use false, true or a mapping of ranges")
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(value) - known)
-        if unknown:
-            raise ValueError(f"randomize: unknown key {unknown[0]!r} (known: {', '.join(sorted(known))})")
-        kwargs = {}
-        for key, v in value.items():
-            kwargs[key] = tuple(float(x) for x in v) if key in RANGES else v
-        return cls(**kwargs)
+            raise ConfigError(f"{WHERE} = {value!r}: use false, true or a mapping of ranges")
+        return build(cls, value, where=WHERE)
 
-    def __post_init__(self) -> None:
-        for name in RANGES:
-            lo_hi = getattr(self, name)
-            if len(lo_hi) != 2 or not all(math.isfinite(x) for x in lo_hi) or lo_hi[0] > lo_hi[1]:
-                raise ValueError(f"randomize.{name} = {lo_hi!r}: must be [low, high], finite, low <= high")
-        checks = {"mu": (0.05, 1.5), "mu_hat_scale": (0.1, 3.0), "mass_kg": (500.0, 5000.0),
-                  "offset_m": (0.0, 10.0), "lateral_demand": (0.01, 0.95), "speed_gain_kmh": (0.0, 100.0),
-                  "accel_mps2": (0.0, 10.0)}
-        for name, (lo, hi) in checks.items():
-            a, b = getattr(self, name)
-            if a < lo or b > hi:
-                raise ValueError(f"randomize.{name} = {(a, b)}: must lie within [{lo}, {hi}]")
-        if self.offset_m[0] <= 0:
-            raise ValueError("randomize.offset_m: the low end must be > 0 (a lane change needs an offset)")
-        if not 0 < self.min_speed_kmh <= self.max_speed_kmh:
-            raise ValueError(f"randomize speeds: need 0 < min_speed_kmh <= max_speed_kmh, got "
-                             f"{self.min_speed_kmh}, {self.max_speed_kmh}")
-        if not isinstance(self.mirror, bool):
-            raise ValueError(f"randomize.mirror = {self.mirror!r}: must be true or false")
+    def check(self) -> list[str]:
+        errs = [f"{name} = {list(getattr(self, name))}: must be [low, high] with low <= high"
+                for name in RANGES if getattr(self, name)[0] > getattr(self, name)[1]]
+        if self.min_speed_kmh > self.max_speed_kmh:
+            errs.append(f"min_speed_kmh = {self.min_speed_kmh}: must be <= max_speed_kmh = "
+                        f"{self.max_speed_kmh}")
+        return errs
 
     def draw(self, rng: np.random.Generator, change_length_m: float) -> dict[str, float]:
         """One scenario: the drawn values plus the derived ``initial_kmh`` and ``target_kmh``."""
         d = {name: float(rng.uniform(*getattr(self, name))) for name in RANGES}
         side = -1.0 if self.mirror and rng.random() < 0.5 else 1.0
         d["offset_m"] *= side
-        kappa = quintic_peak_curvature(d["offset_m"], change_length_m)
-        v_f = math.sqrt(d["lateral_demand"] * d["mu"] * GRAVITY_MPS2 / kappa) * 3.6
+        curvature = quintic_peak_curvature(d["offset_m"], change_length_m)  # peak path curvature [1/m]
+        v_f = math.sqrt(d["lateral_demand"] * d["mu"] * GRAVITY_MPS2 / curvature) * 3.6
         d["target_kmh"] = min(max(v_f, self.min_speed_kmh), self.max_speed_kmh)
         d["initial_kmh"] = max(d["target_kmh"] - d["speed_gain_kmh"], self.min_speed_kmh)
         return d

@@ -16,55 +16,70 @@ Costs (Safety-Gymnasium convention: ``info["cost"]`` = their sum, ``info["costs"
 constraint) are indicators, 1.0 on a step where the bound is violated: ``yaw_rate``
 (|e_γ| > ``yaw_rate_error_radps``), ``sideslip`` (|β| > ``sideslip_deg``), ``slip``
 (max κ_i > ``slip_ratio``).
+
+Weights and references are :class:`RewardWeights`, bounds :class:`CostBounds`; the ``reward`` and
+``cost`` options override some of them, validated by the parameter loader (``reward.loss_ref_w =
+-1: must be > 0``).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import Any
 
-DEFAULT_REWARD = {
-    "alive": 1.0,
-    "loss": 0.3, "loss_ref_w": 5000.0,
-    "yaw_rate": 0.5, "yaw_rate_ref_radps": 0.05,
-    "sideslip": 0.2, "sideslip_ref_rad": 0.05,
-    "slip": 0.5, "slip_threshold": 0.05, "slip_ref": 0.05,
-    "residual": 0.5, "residual_fx_ref_n": 500.0, "residual_mz_ref_nm": 250.0,
-    "term_cap": 5.0,
-    "termination_penalty": 100.0,
-}
-DEFAULT_COST = {"yaw_rate_error_radps": 0.05, "sideslip_deg": 8.0, "slip_ratio": 0.12}
-REF_KEYS = ("loss_ref_w", "yaw_rate_ref_radps", "sideslip_ref_rad", "slip_ref", "residual_fx_ref_n",
-            "residual_mz_ref_nm", "term_cap")
+from hubev_gym.params import _f, build
 
 
-def check_weights(name: str, given: dict, defaults: dict, positive: tuple[str, ...] = ()) -> dict:
-    """Merge ``given`` into ``defaults``; unknown keys, non-numbers, negatives or NaN are errors."""
-    if not isinstance(given, dict):
-        raise ValueError(f"{name} must be a mapping, got {type(given).__name__}")
-    unknown = sorted(set(given) - set(defaults))
-    if unknown:
-        raise ValueError(f"{name}.{unknown[0]}: unknown key (known: {', '.join(defaults)})")
-    out = dict(defaults)
-    for key, value in given.items():
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-            raise ValueError(f"{name}.{key} = {value!r}: must be a finite number")
-        if value < 0 or (key in positive and value == 0):
-            raise ValueError(f"{name}.{key} = {value!r}: must be {'> 0' if key in positive else '>= 0'}")
-        out[key] = float(value)
-    return out
+class _ByName:
+    """``obj["name"]`` reads field ``name`` (the mapping-style access of earlier versions)."""
+
+    def __getitem__(self, name: str) -> Any:
+        return getattr(self, name)
+
+
+@dataclass(frozen=True)
+class RewardWeights(_ByName):
+    """Weights (>= 0) and references (> 0) of the reward; the ``reward`` option overrides some."""
+
+    alive: float = _f(ge=0, default=1.0)                 # bonus per step
+    loss: float = _f(ge=0, default=0.3)                  # w_loss
+    loss_ref_w: float = _f(gt=0, default=5000.0)         # P_ref [W]
+    yaw_rate: float = _f(ge=0, default=0.5)              # w_yaw
+    yaw_rate_ref_radps: float = _f(gt=0, default=0.05)   # e_ref [rad/s]
+    sideslip: float = _f(ge=0, default=0.2)              # w_beta
+    sideslip_ref_rad: float = _f(gt=0, default=0.05)     # β_ref [rad]
+    slip: float = _f(ge=0, default=0.5)                  # w_slip
+    slip_threshold: float = _f(ge=0, default=0.05)       # κ_th
+    slip_ref: float = _f(gt=0, default=0.05)             # κ_ref
+    residual: float = _f(ge=0, default=0.5)              # w_res
+    residual_fx_ref_n: float = _f(gt=0, default=500.0)   # F_ref [N]
+    residual_mz_ref_nm: float = _f(gt=0, default=250.0)  # M_ref [N·m]
+    term_cap: float = _f(gt=0, default=5.0)              # c: cap of each term
+    termination_penalty: float = _f(ge=0, default=100.0)  # once, on failure
+
+
+@dataclass(frozen=True)
+class CostBounds(_ByName):
+    """Bounds (> 0) of the Safety-Gymnasium cost indicators; the ``cost`` option overrides some."""
+
+    yaw_rate_error_radps: float = _f(gt=0, default=0.05)
+    sideslip_deg: float = _f(gt=0, default=8.0)
+    slip_ratio: float = _f(gt=0, default=0.12)
 
 
 class Reward:
-    """Reward terms and costs of one step; parameters validated once."""
+    """Reward terms and costs of one step; ``reward`` / ``cost`` mappings override some of
+    :class:`RewardWeights` / :class:`CostBounds` (validated once: ConfigError naming the field)."""
 
     def __init__(self, reward: dict | None = None, cost: dict | None = None):
-        self.w = check_weights("reward", reward or {}, DEFAULT_REWARD, positive=REF_KEYS)
-        self.bounds = check_weights("cost", cost or {}, DEFAULT_COST, positive=tuple(DEFAULT_COST))
-        self._beta_bound = math.radians(self.bounds["sideslip_deg"])
+        self.w: RewardWeights = build(RewardWeights, {} if reward is None else reward, where="reward")
+        self.bounds: CostBounds = build(CostBounds, {} if cost is None else cost, where="cost")
+        self._beta_bound = math.radians(self.bounds.sideslip_deg)
         w = self.w  # per-step constants, looked up once
-        self._k = (w["loss"] / w["loss_ref_w"], w["yaw_rate"], 1.0 / w["yaw_rate_ref_radps"], w["sideslip"],
-                   1.0 / w["sideslip_ref_rad"], w["slip"], w["slip_threshold"], 1.0 / w["slip_ref"],
-                   w["residual"], 1.0 / w["residual_fx_ref_n"], 1.0 / w["residual_mz_ref_nm"], w["term_cap"])
+        self._k = (w.loss / w.loss_ref_w, w.yaw_rate, 1.0 / w.yaw_rate_ref_radps, w.sideslip,
+                   1.0 / w.sideslip_ref_rad, w.slip, w.slip_threshold, 1.0 / w.slip_ref,
+                   w.residual, 1.0 / w.residual_fx_ref_n, 1.0 / w.residual_mz_ref_nm, w.term_cap)
 
     def terms(self, loss_w: float, yaw_err: float, beta: float, slip: list[float], res_fx: float,
               res_mz: float) -> dict[str, float]:
@@ -81,9 +96,10 @@ class Reward:
         }
 
     def costs(self, yaw_err: float, beta: float, slip: list[float]) -> dict[str, float]:
+        """Cost indicators of one step: 1.0 where the bound is violated, else 0.0."""
         b = self.bounds
         return {
-            "yaw_rate": 1.0 if abs(yaw_err) > b["yaw_rate_error_radps"] else 0.0,
+            "yaw_rate": 1.0 if abs(yaw_err) > b.yaw_rate_error_radps else 0.0,
             "sideslip": 1.0 if abs(beta) > self._beta_bound else 0.0,
-            "slip": 1.0 if max(slip) > b["slip_ratio"] else 0.0,
+            "slip": 1.0 if max(slip) > b.slip_ratio else 0.0,
         }

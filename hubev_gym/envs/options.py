@@ -1,0 +1,64 @@
+"""Options of :class:`~hubev_gym.envs.hubev_env.HubEVEnv`: one frozen dataclass, validated by the
+parameter loader (:func:`hubev_gym.params.build`), so a bad option is a
+:class:`~hubev_gym.params.ConfigError` naming it (``HubEVEnv option residual_range = 3: must be <= 2``).
+
+``None`` means the scenario file's value; those values, the overrides and the ``reward`` / ``cost``
+mappings are checked where they are used (the scenario loader, :mod:`hubev_gym.envs.reward`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from hubev_gym.envs.actions import ACTION_MODES
+from hubev_gym.params import IDLE_LOSS_MODELS, _f, as_dict, build, field_defaults
+from hubev_gym.simulation import UPPER_LAYERS
+
+WHERE = "HubEVEnv option "
+"""Label of the options in error messages (a phrase: ``HubEVEnv option mu``)."""
+
+
+@dataclass(frozen=True)
+class EnvOptions:
+    """Every option of the environment with its default (``gym.make`` keywords)."""
+
+    scenario: str = _f(default="dlc_low_mu")      # configs/scenarios/<name>.yaml or a path
+    mu: float | None = _f(default=None)           # uniform road friction (replaces the scenario's road μ)
+    mu_hat_scale: float | None = _f(default=None)  # estimate μ̂ = scale · μ (road.estimate_scale)
+    speed_kmh: float | None = _f(default=None)    # initial speed; a ramp keeps its speed gain
+    target_speed_kmh: float | None = _f(default=None)  # final speed of the ramp
+    mass_kg: float | None = _f(default=None)      # vehicle mass
+    # motor idle-loss model: ideal-off | induction | pm | spinning
+    idle_loss: str | None = _f(choices=IDLE_LOSS_MODELS, renamed={"de-energised": "ideal-off"}, default=None)
+    scenario_overrides: dict = _f(factory=dict)   # any scenario field, nested mapping
+    vehicle_overrides: dict = _f(factory=dict)
+    controller_overrides: dict = _f(factory=dict)
+    upper_layer: str = _f(choices=UPPER_LAYERS, default="mpc")  # "mpc" or "none" (ΔM_z = 0)
+    action_mode: str = _f(choices=ACTION_MODES, default="absolute")
+    # a registered torque policy's name, a torque policy or a callable(ctx) -> torques
+    residual_base: Any = _f(default="uniform")
+    residual_range: float = _f(gt=0, le=2, default=0.25)   # residual: |ΔT_i| <= r T_lim,i
+    nullspace_range: float = _f(gt=0, le=2, default=0.5)   # nullspace: |z_j| <= r T_peak
+    end_on_boundary: bool = _f(default=True)
+    initial_speed_noise_kmh: float = _f(ge=0, default=0.0)
+    randomize: Any = _f(default=False)            # True or ranges: a new scenario per reset
+                                                  # (randomization.py)
+    reward: dict = _f(factory=dict)               # weights and references (reward.RewardWeights)
+    cost: dict = _f(factory=dict)                 # cost bounds (reward.CostBounds)
+    record_history: bool = _f(default=False)      # keep the time history (ClosedLoop.history)
+
+    @classmethod
+    def defaults(cls) -> dict[str, Any]:
+        """Every option with its default, as a plain dict (fresh mappings each call)."""
+        return field_defaults(cls)
+
+    @classmethod
+    def from_mapping(cls, given: Mapping[str, Any]) -> EnvOptions:
+        """Options from a mapping of some of them (the rest default); ConfigError if invalid."""
+        return build(cls, dict(given), where=WHERE)
+
+    def as_config(self) -> dict[str, Any]:
+        """Every option as a plain dict (``HubEVEnv.config``); values are not copied."""
+        return as_dict(self)
