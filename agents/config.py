@@ -25,7 +25,10 @@ key                    meaning
 =====================  ==========================================================================
 
 ``learning_rate`` (and PPO's ``clip_range``) may be ``lin_<x>``: linear decay from x to 0, as in
-rl-zoo3. Unknown keys are errors naming the file; nothing in the file is evaluated as Python.
+rl-zoo3. Nothing in the file is evaluated as Python. The training keys are :class:`TrainingKeys`
+(``normalize`` :class:`NormalizeOptions`, ``env_kwargs`` the env's
+:class:`~hubev_gym.envs.options.EnvOptions`), validated by the parameter loader: an unknown key or
+bad value is a :class:`~hubev_gym.params.ConfigError` naming the file and the dotted key.
 """
 
 from __future__ import annotations

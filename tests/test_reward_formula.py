@@ -77,7 +77,8 @@ def _expected_env_terms(w: dict, info: dict) -> dict[str, float]:
         "loss": w["loss"] * info["loss_power_w"] / w["loss_ref_w"],
         "yaw_rate": w["yaw_rate"] * min((e / w["yaw_rate_ref_radps"]) ** 2, c),
         "sideslip": w["sideslip"] * min((ctx.sideslip_rad / w["sideslip_ref_rad"]) ** 2, c),
-        "residual": w["residual"] * min(abs(r_f) / w["residual_fx_ref_n"] + abs(r_m) / w["residual_mz_ref_nm"], c),
+        "residual": w["residual"] * min(abs(r_f) / w["residual_fx_ref_n"]
+                                        + abs(r_m) / w["residual_mz_ref_nm"], c),
     }
 
 
