@@ -42,48 +42,50 @@ from hubev_gym._numba import compiled_entry
 from hubev_gym.plant.vehicle import WHEELS, EnergyTotals
 from hubev_gym.status import TerminationReason
 
-# accumulator layout
-_N, _SUM_SQ_YAW, _MAX_YAW, _MAX_BETA, _MAX_SLIP = 0, 1, 2, 3, 4  # _MAX_SLIP .. +3
-_MAX_LAT, _VIOL, _MAX_RES_FX, _MAX_RES_MZ, _SUM_SQ_RATE, _CTRL_S, _HAS_PREV = range(8, 15)
-_PREV = 15  # .. +3 previous torque command
-_SIZE = 19
+ACCUMULATOR = np.dtype([
+    ("steps", "f8"), ("sum_sq_yaw_err", "f8"), ("max_yaw_err", "f8"), ("max_beta", "f8"),
+    ("max_slip", "f8", (4,)), ("max_lat_err", "f8"), ("violations", "f8"), ("max_res_fx", "f8"),
+    ("max_res_mz", "f8"), ("sum_sq_cmd_rate", "f8"), ("controller_s", "f8"), ("has_prev", "f8"),
+    ("prev_cmd", "f8", (4,)),
+])
+"""The running sums and maxima of one episode (a structured record: the fields are the layout)."""
 
 
 @numba.njit(cache=True)
-def _update(acc: np.ndarray, yaw_err: float, beta: float, slip: np.ndarray, lat_err: float,
+def _update(accumulator: np.ndarray, yaw_err: float, beta: float, slip: np.ndarray, lat_err: float,
             violation: bool, res_fx: float, res_mz: float, cmd: np.ndarray, dt: float,
             controller_s: float) -> None:
-    acc[_N] += 1.0
-    acc[_SUM_SQ_YAW] += yaw_err * yaw_err
-    acc[_MAX_YAW] = max(acc[_MAX_YAW], abs(yaw_err))
-    acc[_MAX_BETA] = max(acc[_MAX_BETA], abs(beta))
+    acc = accumulator[0]
+    acc["steps"] += 1.0
+    acc["sum_sq_yaw_err"] += yaw_err * yaw_err
+    acc["max_yaw_err"] = max(acc["max_yaw_err"], abs(yaw_err))
+    acc["max_beta"] = max(acc["max_beta"], abs(beta))
     for i in range(4):
-        acc[_MAX_SLIP + i] = max(acc[_MAX_SLIP + i], slip[i])
-    acc[_MAX_LAT] = max(acc[_MAX_LAT], abs(lat_err))
-    acc[_VIOL] += 1.0 if violation else 0.0
-    acc[_MAX_RES_FX] = max(acc[_MAX_RES_FX], abs(res_fx))
-    acc[_MAX_RES_MZ] = max(acc[_MAX_RES_MZ], abs(res_mz))
-    if acc[_HAS_PREV] > 0.0:
+        acc["max_slip"][i] = max(acc["max_slip"][i], slip[i])
+    acc["max_lat_err"] = max(acc["max_lat_err"], abs(lat_err))
+    acc["violations"] += 1.0 if violation else 0.0
+    acc["max_res_fx"] = max(acc["max_res_fx"], abs(res_fx))
+    acc["max_res_mz"] = max(acc["max_res_mz"], abs(res_mz))
+    if acc["has_prev"] > 0.0:
         sq = 0.0
         for i in range(4):
-            r = (cmd[i] - acc[_PREV + i]) / dt
+            r = (cmd[i] - acc["prev_cmd"][i]) / dt
             sq += r * r
-        acc[_SUM_SQ_RATE] += 0.25 * sq
+        acc["sum_sq_cmd_rate"] += 0.25 * sq
     for i in range(4):
-        acc[_PREV + i] = cmd[i]
-    acc[_HAS_PREV] = 1.0
-    acc[_CTRL_S] += controller_s
+        acc["prev_cmd"][i] = cmd[i]
+    acc["has_prev"] = 1.0
+    acc["controller_s"] += controller_s
 
 
 class EpisodeMetrics:
     """Running accumulation of the episode metrics, one ``update`` per control step (compiled)."""
 
     def __init__(self) -> None:
-        self.acc = np.zeros(_SIZE)
+        self.acc = np.zeros(1, ACCUMULATOR)
         z = np.zeros(4)
-        self._update = compiled_entry(_update, np.zeros(_SIZE), 0.0, 0.0, z, 0.0, False, 0.0, 0.0, z,
-                                      0.01, 0.0)
-        self.acc[:] = 0.0
+        self._update = compiled_entry(_update, np.zeros(1, ACCUMULATOR), 0.0, 0.0, z, 0.0, False, 0.0,
+                                      0.0, z, 0.01, 0.0)
 
     def __getstate__(self) -> dict:
         return {"acc": self.acc.copy()}
@@ -106,9 +108,9 @@ class EpisodeMetrics:
     def result(self, energy: EnergyTotals, termination_reason: TerminationReason | str,
                duration_s: float, distance_m: float) -> dict:
         """The metrics dict; ``energy`` from :meth:`~hubev_gym.plant.vehicle.Plant.energy_totals`."""
-        a = self.acc
-        n = max(a[_N], 1.0)
-        max_slip = np.maximum(a[_MAX_SLIP:_MAX_SLIP + 4], 0.0)
+        a = self.acc[0]
+        n = max(a["steps"], 1.0)
+        max_slip = np.maximum(a["max_slip"], 0.0)
         idle_j = float(energy.idle_drag_j.sum())
         battery_j = float(energy.battery_j.sum())
         termination_reason = TerminationReason(termination_reason)
@@ -120,21 +122,21 @@ class EpisodeMetrics:
             "battery_wh_per_km": battery_j / 3.6 / max(float(distance_m), 1.0),
             "tyre_slip_work_kj": energy.slip_work_j / 1e3,
             "mechanical_energy_kj": float(energy.mechanical_j.sum()) / 1e3,
-            "max_abs_yaw_rate_error": float(a[_MAX_YAW]),
-            "rms_yaw_rate_error": math.sqrt(a[_SUM_SQ_YAW] / n),
-            "max_abs_sideslip_deg": math.degrees(a[_MAX_BETA]),
+            "max_abs_yaw_rate_error": float(a["max_yaw_err"]),
+            "rms_yaw_rate_error": math.sqrt(a["sum_sq_yaw_err"] / n),
+            "max_abs_sideslip_deg": math.degrees(a["max_beta"]),
             "max_slip_ratio": float(max_slip.max()),
         }
         out.update({f"max_slip_ratio_{w}": float(s) for w, s in zip(WHEELS, max_slip, strict=True)})
         out.update({
-            "max_lateral_deviation_m": float(a[_MAX_LAT]),
-            "boundary_violations": int(a[_VIOL]),
+            "max_lateral_deviation_m": float(a["max_lat_err"]),
+            "boundary_violations": int(a["violations"]),
             "completed": termination_reason == TerminationReason.COMPLETED,
             "termination_reason": termination_reason,
-            "max_allocation_residual": float(a[_MAX_RES_FX]),
-            "max_allocation_residual_mz_nm": float(a[_MAX_RES_MZ]),
-            "torque_smoothness_nm_per_s": math.sqrt(a[_SUM_SQ_RATE] / max(a[_N] - 1.0, 1.0)),
-            "controller_ms_per_step": 1e3 * float(a[_CTRL_S]) / n,
+            "max_allocation_residual": float(a["max_res_fx"]),
+            "max_allocation_residual_mz_nm": float(a["max_res_mz"]),
+            "torque_smoothness_nm_per_s": math.sqrt(a["sum_sq_cmd_rate"] / max(a["steps"] - 1.0, 1.0)),
+            "controller_ms_per_step": 1e3 * float(a["controller_s"]) / n,
             "duration_s": float(duration_s),
             "distance_m": float(distance_m),
         })
