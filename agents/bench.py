@@ -23,6 +23,7 @@ from pathlib import Path
 from agents.config import ALGOS
 from agents.extras import TRAINING_MODULES, MissingExtraError, require_rl
 from agents.train import train
+from hubev_gym.params import config_dir
 from hubev_gym.text_tables import HelpFormatter
 
 
@@ -41,8 +42,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(formatter_class=HelpFormatter,
         prog="hubev-bench-train",
         description="Training throughput: train each algorithm with its shipped hyper-parameters "
-                    "(configs/agents/<algo>.yaml) for --timesteps env steps, without validation or "
-                    "periodic checkpoints, and print env steps per second and the share of the "
+                    f"({config_dir() / 'agents'}/<algo>.yaml) for --timesteps env steps, without "
+                    "validation or periodic checkpoints, and print env steps per second and the share of the "
                     "trainer's wall time spent inside the env (step + reset, in-process envs). The "
                     "off-policy warm-up (learning_starts) is cut to --learning-starts so the figure is "
                     "the steady state.")

@@ -1,4 +1,5 @@
-"""Hyper-parameter files of ``hubev-train`` (``configs/agents/<algo>.yaml``), in the rl-zoo3 layout.
+"""Hyper-parameter files of ``hubev-train`` (``configs/agents/<algo>.yaml``, shipped as
+:func:`hubev_gym.params.config_dir` ``/ "agents"``), in the rl-zoo3 layout.
 
 A file maps env ids to blocks; ``default`` applies to every env and an env id's block overrides
 it key by key. A block holds the algorithm's constructor arguments plus these training keys:
@@ -43,11 +44,11 @@ import yaml
 
 from hubev_gym.envs.options import EnvOptions
 from hubev_gym.params import (
-    CONFIG_DIR,
     ConfigError,
     _f,
     build,
     check_value,
+    config_file,
     field_defaults,
     merge,
     unknown_key,
@@ -91,7 +92,8 @@ NORMALIZE_KEYS = tuple(f.name for f in fields(NormalizeOptions))
 
 
 def default_config_path(algo: str) -> Path:
-    return CONFIG_DIR / "agents" / f"{algo}.yaml"
+    """The shipped (or ``$HUBEV_CONFIG_DIR``'s) ``agents/<algo>.yaml``."""
+    return config_file("agents", algo)
 
 
 def algo_class(algo: str) -> type:

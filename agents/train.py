@@ -45,7 +45,7 @@ from agents.config import ALGOS, algo_class, algo_kwargs, default_config_path, l
 from agents.extras import TRAINING_MODULES, MissingExtraError, require_rl
 from hubev_gym.envs import HELD_OUT_SEEDS
 from hubev_gym.envs.actions import ACTION_MODES
-from hubev_gym.params import ConfigError
+from hubev_gym.params import ConfigError, config_dir
 from hubev_gym.text_tables import HelpFormatter
 
 VALIDATION_SEEDS = tuple(range(50_000, 50_100))
@@ -392,14 +392,14 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(formatter_class=HelpFormatter,
         prog="hubev-train",
         description="Train a Stable-Baselines3 allocator on a HubEV environment. Hyper-parameters come from "
-                    "an rl-zoo3-style YAML file (configs/agents/<algo>.yaml). Every run ends with a "
-                    "checkpoint in DIR/checkpoints; --resume continues from the newest one, which "
+                    f"an rl-zoo3-style YAML file ({config_dir() / 'agents'}/<algo>.yaml). Every run ends "
+                    "with a checkpoint in DIR/checkpoints; --resume continues from the newest one, which "
                     "unpickles it: resume only directories you trust.")
     ap.add_argument("--algo", required=True, choices=ALGOS, help="SB3 algorithm")
     ap.add_argument("--env", default="HubEV-Random-v0",
                     help="env id (default: HubEV-Random-v0, the training distribution)")
     ap.add_argument("--config", type=Path, default=None, metavar="YAML",
-                    help="hyper-parameter file (default: configs/agents/<algo>.yaml)")
+                    help=f"hyper-parameter file (default: {config_dir() / 'agents'}/<algo>.yaml)")
     ap.add_argument("--timesteps", type=int, default=None, metavar="N",
                     help="env steps in all, counting those of a resumed run (default: the file's "
                          "n_timesteps)")

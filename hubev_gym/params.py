@@ -19,6 +19,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import difflib
+import importlib.resources
 import math
 import os
 import types
@@ -26,14 +27,20 @@ import typing
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
-CONFIG_DIR = Path(os.environ.get("HUBEV_CONFIG_DIR",
-                                 Path(__file__).resolve().parent.parent / "configs"))
-"""The ``configs/`` folder (vehicles, controllers, scenarios): the checkout's, or
-``$HUBEV_CONFIG_DIR``."""
+if TYPE_CHECKING:
+    from importlib.resources.abc import Traversable
+
+CONFIG_ENV = "HUBEV_CONFIG_DIR"
+"""Environment variable naming a folder that replaces the shipped configs (same layout)."""
+CONFIG_KINDS = ("vehicles", "controllers", "scenarios", "agents")
+"""The sub-folders of a config folder, one per kind of file (``agents``: ``hubev-train``'s)."""
+CONFIG_PACKAGE = "hubev_gym.configs"
+"""The resource package of the shipped configs: pyproject.toml maps the top-level ``configs/``
+folder to it, so a wheel carries it and an editable install reads the checkout's files."""
 
 GRAVITY_MPS2 = 9.81
 IDLE_LOSS_MODELS = ("ideal-off", "induction", "pm", "spinning")
@@ -604,44 +611,99 @@ def as_dict(obj: Any) -> dict[str, Any]:
     return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
 
 
-def _resolve(kind: str, name_or_path: str | Path) -> Path:
+def config_dir() -> Path | Traversable:
+    """The config folder in use: ``$HUBEV_CONFIG_DIR`` if set, else the shipped configs.
+
+    The shipped configs are the resource package :data:`CONFIG_PACKAGE`, read with
+    :mod:`importlib.resources` (a real directory for a wheel or an editable install). A source
+    checkout put on ``sys.path`` without installing it (or an editable install made before the
+    package mapping existed) cannot import that package; it reads the checkout's ``configs/``, the
+    same files. The environment variable is read at every call (no state to reset).
+    """
+    override = os.environ.get(CONFIG_ENV)
+    if override:
+        path = Path(override).expanduser()
+        if not path.is_dir():
+            raise ConfigError(f"${CONFIG_ENV} = {override!r}: {path.absolute()} is not a directory "
+                              f"(it must hold the folders {', '.join(f'{k}/' for k in CONFIG_KINDS)})")
+        return path
+    try:
+        return importlib.resources.files(CONFIG_PACKAGE)
+    except ModuleNotFoundError:
+        checkout = Path(__file__).resolve().parent.parent
+        if (checkout / "pyproject.toml").is_file() and (checkout / "configs" / "__init__.py").is_file():
+            return checkout / "configs"
+        raise ConfigError(f"the shipped configs (package {CONFIG_PACKAGE}) are not installed: "
+                          f"reinstall hubev-gym, or set ${CONFIG_ENV}") from None
+
+
+def _kind_dir(kind: str) -> Path | Traversable:
+    if kind not in CONFIG_KINDS:
+        raise ValueError(f"unknown config kind {kind!r} (one of {', '.join(CONFIG_KINDS)})")
+    folder = config_dir() / kind
+    if not folder.is_dir():
+        if os.environ.get(CONFIG_ENV):
+            raise ConfigError(f"${CONFIG_ENV} = {os.environ[CONFIG_ENV]!r}: no folder {folder} (the "
+                              f"override replaces the shipped configs and needs their layout: "
+                              f"{', '.join(f'{k}/' for k in CONFIG_KINDS)})")
+        raise ConfigError(f"{folder}: the shipped {kind} configs are missing (a broken install?)")
+    return folder
+
+
+def config_names(kind: str) -> list[str]:
+    """Sorted names of the ``kind`` files in :func:`config_dir` (``config_names("scenarios")``)."""
+    return sorted(p.name[:-len(".yaml")] for p in _kind_dir(kind).iterdir()
+                  if p.name.endswith(".yaml") and p.is_file())
+
+
+def config_file(kind: str, name: str) -> Path | Traversable:
+    """``<config_dir()>/<kind>/<name>.yaml`` (it need not exist)."""
+    return _kind_dir(kind) / f"{name}.yaml"
+
+
+def _resolve(kind: str, name_or_path: str | Path) -> Path | Traversable:
     p = Path(name_or_path)
     if p.suffix in (".yaml", ".yml"):
         if not p.is_file():
             raise ConfigError(f"{p}: no such {kind} file")
         return p
-    candidate = CONFIG_DIR / kind / f"{name_or_path}.yaml"
+    candidate = config_file(kind, str(name_or_path))
     if not candidate.is_file():
-        known = sorted(x.stem for x in (CONFIG_DIR / kind).glob("*.yaml"))
-        raise ConfigError(f"unknown {kind[:-1]} {name_or_path!r} (known: {', '.join(known)})")
+        raise ConfigError(f"unknown {kind[:-1]} {name_or_path!r} (known: {', '.join(config_names(kind))})")
     return candidate
 
 
 _YAML_CACHE: dict[Path, tuple[int, int, dict]] = {}
 
 
-def read_yaml(path: Path) -> dict:
+def read_yaml(path: Path | Traversable) -> dict:
     """``yaml.safe_load`` a mapping, with errors that name the file.
 
     Parsed files are cached by (path, modification time, size) and returned as deep copies:
     randomised environments rebuild their setup every episode, and parsing is most of that cost.
+    (A resource that is not a file-system path, e.g. inside a zip, is parsed every time.)
     """
-    st = path.stat()
-    hit = _YAML_CACHE.get(path)
-    if hit is not None and hit[:2] == (st.st_mtime_ns, st.st_size):
-        return copy.deepcopy(hit[2])
+    key = None
+    if isinstance(path, Path):
+        st = path.stat()
+        key = (st.st_mtime_ns, st.st_size)
+        hit = _YAML_CACHE.get(path)
+        if hit is not None and hit[:2] == key:
+            return copy.deepcopy(hit[2])
     try:
-        data = yaml.safe_load(path.read_text())
+        data = yaml.safe_load(path.read_text(encoding="utf-8"))
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML ({exc})") from exc
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: top level must be a mapping")
-    _YAML_CACHE[path] = (st.st_mtime_ns, st.st_size, data)
+    if key is not None:
+        _YAML_CACHE[path] = (*key, data)
     return copy.deepcopy(data)
 
 
 def load(cls: type, kind: str, name_or_path: str | Path, overrides: dict | None = None) -> Any:
-    """Load ``configs/<kind>/<name>.yaml`` (or a path) into ``cls``, deep-merging ``overrides``."""
+    """Load ``<config_dir()>/<kind>/<name>.yaml`` (or a path) into ``cls``, deep-merging
+    ``overrides``."""
     path = _resolve(kind, name_or_path)
     data = read_yaml(path)
     if overrides:

@@ -17,7 +17,7 @@ import math
 import sys
 from pathlib import Path
 
-from hubev_gym.params import CONFIG_DIR, ConfigError, load_scenario
+from hubev_gym.params import ConfigError, config_dir, config_names, load_scenario
 from hubev_gym.policy import is_torque_policy
 from hubev_gym.registry import make_torque_policy, policy_names, policy_registry
 from hubev_gym.simulation import ClosedLoop
@@ -47,14 +47,14 @@ def format_metrics(metrics: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    scenarios = sorted(p.stem for p in (CONFIG_DIR / "scenarios").glob("*.yaml"))
+    scenarios = config_names("scenarios")
     ap = argparse.ArgumentParser(formatter_class=HelpFormatter,
         prog="hubev-sim",
         description="Run one closed-loop episode of a scenario with a named torque allocation; print "
                     "the episode metrics, optionally write history.csv and metrics.json.",
-        epilog=f"scenarios in {CONFIG_DIR / 'scenarios'}: {', '.join(scenarios)}")
+        epilog=f"scenarios in {config_dir() / 'scenarios'}: {', '.join(scenarios)}")
     ap.add_argument("--scenario", default="dlc_low_mu",
-                    help="scenario name in configs/scenarios or a YAML path (default dlc_low_mu)")
+                    help="scenario name (listed below) or a YAML path (default dlc_low_mu)")
     ap.add_argument("--allocation", default="uniform", metavar="NAME",
                     help=f"a registered torque policy ({', '.join(allocation_names())}; default uniform, "
                          "the paper's even split)")

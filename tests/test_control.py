@@ -16,11 +16,11 @@ import scipy.linalg
 from hubev_gym.control.mpc import SOLVERS, YawMomentMPC
 from hubev_gym.control.reference_model import ReferenceModel
 from hubev_gym.params import (
-    CONFIG_DIR,
     GRAVITY_MPS2,
     ConfigError,
     ControllerParams,
     build,
+    config_file,
     load_controller,
     load_vehicle,
     read_yaml,
@@ -468,7 +468,7 @@ def test_fixed_sample_time_override():
 def test_control_horizon_longer_than_prediction_horizon_is_a_config_error():
     with pytest.raises(ConfigError, match="control_horizon"):
         load_controller(overrides={"mpc": {"control_horizon": 25, "prediction_horizon": 20}})
-    data = read_yaml(CONFIG_DIR / "controllers" / "default.yaml")
+    data = read_yaml(config_file("controllers", "default"))
     data["mpc"]["control_horizon"] = data["mpc"]["prediction_horizon"] + 1
     with pytest.raises(ConfigError, match="control_horizon"):
         build(ControllerParams, data, where="default.yaml:")

@@ -4,8 +4,8 @@ import pytest
 import yaml
 
 from hubev_gym.params import (
-    CONFIG_DIR,
     ConfigError,
+    config_file,
     load_controller,
     load_scenario,
     load_vehicle,
@@ -13,7 +13,7 @@ from hubev_gym.params import (
 
 
 def _write(tmp_path, kind, overrides, name="bad.yaml"):
-    data = yaml.safe_load((CONFIG_DIR / kind / "default.yaml").read_text())
+    data = yaml.safe_load(config_file(kind, "default").read_text())
     for dotted, value in overrides.items():
         node = data
         *parents, leaf = dotted.split(".")
@@ -69,7 +69,7 @@ def test_invalid_values(tmp_path, field, value, match):
 
 
 def test_missing_key_and_unknown_name(tmp_path):
-    data = yaml.safe_load((CONFIG_DIR / "vehicles" / "default.yaml").read_text())
+    data = yaml.safe_load(config_file("vehicles", "default").read_text())
     del data["chassis"]["yaw_inertia_kgm2"]
     path = tmp_path / "missing.yaml"
     path.write_text(yaml.safe_dump(data))

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from straight_line_reference import StraightLine
 
-from hubev_gym.params import CONFIG_DIR, GRAVITY_MPS2, IDLE_LOSS_MODELS
+from hubev_gym.params import GRAVITY_MPS2, IDLE_LOSS_MODELS, config_file
 from hubev_gym.plant.motor import physical_loss_w
 from hubev_gym.plant.tire import tire_constants
 from hubev_gym.plant.vehicle import (
@@ -203,7 +203,7 @@ def test_plant_matches_independent_stiff_reference(vehicle, name, mu, segments):
     every millisecond. Tolerances: body speed 0.02 m/s, wheel speed 2 rad/s (measured at most
     0.007 m/s and 0.7 rad/s: first-order sub-steps of 1 ms against rtol 1e-9); a wheel update
     linearised at the slope at zero slip is 0.2 m/s off after 0.1 s of the first case."""
-    ref = StraightLine(CONFIG_DIR / "vehicles" / "default.yaml").simulate(mu, segments, v0=11.1)
+    ref = StraightLine(config_file("vehicles", "default")).simulate(mu, segments, v0=11.1)
     plant = Plant(_with_idle(vehicle, "ideal-off"))  # the reference has no motor drag
     plant.reset(11.1)
     v, omega = [plant.state[S_VX]], [plant.state[S_OMEGA:S_OMEGA + 4].copy()]

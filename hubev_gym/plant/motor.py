@@ -30,20 +30,27 @@ pay it back), never as battery-side bookkeeping: the off motor's shaft torque is
 
 from __future__ import annotations
 
+import importlib.resources
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numba
 import numpy as np
 
 from hubev_gym.params import IDLE_LOSS_MODELS, MotorParams
 
+if TYPE_CHECKING:
+    from importlib.resources.abc import Traversable
+
 IDLE_IDEAL_OFF, IDLE_INDUCTION, IDLE_PM, IDLE_SPINNING = range(4)  # codes of IDLE_LOSS_MODELS
 DRAG_SMOOTHING_RADPS = 0.5
 """Friction-type drags (motor bearings, rolling resistance) change sign through tanh(ω / this)."""
 
-DATA_DIR = Path(__file__).resolve().parent.parent / "data"
+DATA_PACKAGE = "hubev_gym"
+"""The stored motor maps are the package data ``hubev_gym/data/<map_file>``, read through
+:mod:`importlib.resources` (a real file in a wheel or an editable install)."""
 
 
 # --------------------------------------------------------------------------- envelope (Eq. 10)
@@ -155,8 +162,9 @@ def generate_map(p: MotorParams) -> MotorMap:
     return MotorMap(t, w, loss, efficiency_from_loss(tt, ww, loss))
 
 
-def map_path(p: MotorParams) -> Path:
-    return DATA_DIR / p.map_file
+def map_path(p: MotorParams) -> Path | Traversable:
+    """The stored map of ``p.map_file`` (package data ``hubev_gym/data/``)."""
+    return importlib.resources.files(DATA_PACKAGE) / "data" / p.map_file
 
 
 def save_map(m: MotorMap, path: Path) -> None:
@@ -169,7 +177,7 @@ def load_map(p: MotorParams) -> MotorMap:
     path = map_path(p)
     if not path.is_file():
         raise FileNotFoundError(f"motor map {path} missing: run `python -m hubev_gym.plant.motor_map`")
-    with np.load(path) as z:
+    with path.open("rb") as fh, np.load(fh) as z:
         m = MotorMap(z["torque_nm"], z["speed_radps"], z["loss_w"], z["efficiency"])
     expected = (2 * p.map_torque_points - 1, p.map_speed_points)
     ok = (m.loss_w.shape == expected
