@@ -4,16 +4,16 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
 import pytest
 
 pytest.importorskip("stable_baselines3")
 
+from agents import pretrained_dir  # noqa: E402
 from agents.sb3_policy import SB3Policy  # noqa: E402
 from hubev_gym.evaluation import evaluate  # noqa: E402
 
-PRETRAINED = Path(__file__).resolve().parents[1] / "agents" / "pretrained"
+PRETRAINED = pretrained_dir()
 MODELS = sorted(PRETRAINED.glob("*/model.zip"))
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from agents import pretrained_dir
 from hubev_gym.paper import PAPER, ablation, accel_sweep, idle_model_table
 
 README = Path(__file__).resolve().parents[1] / "README.md"
@@ -210,7 +211,7 @@ def test_idle_assumption_table(rear_only):
 # -------------------------------------------------------------------------------- leaderboard
 BOARD_ENVS = ("HubEV-DLC-HighMu-v0", "HubEV-DLC-LowMu-v0", "HubEV-Random-v0")
 BOARD_MARKERS = {f"board-{e}" for e in BOARD_ENVS}
-PRETRAINED = Path(__file__).resolve().parents[1] / "agents" / "pretrained"
+PRETRAINED = pretrained_dir()
 BOARD_POLICIES = ["reference", "stability_only", "uniform", "no_control",
                   *(str(PRETRAINED / name / "model.zip") for name in ("sac_axle_split", "ppo_axle_split",
                                                                      "td3_residual"))]
