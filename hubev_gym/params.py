@@ -622,9 +622,9 @@ def config_dir() -> Path | Traversable:
     """
     override = os.environ.get(CONFIG_ENV)
     if override:
-        path = Path(override).expanduser()
+        path = Path(override).expanduser().absolute()
         if not path.is_dir():
-            raise ConfigError(f"${CONFIG_ENV} = {override!r}: {path.absolute()} is not a directory "
+            raise ConfigError(f"${CONFIG_ENV} = {override!r}: {path} is not a directory "
                               f"(it must hold the folders {', '.join(f'{k}/' for k in CONFIG_KINDS)})")
         return path
     try:

@@ -107,6 +107,13 @@ def test_override_is_read_at_call_time(override, monkeypatch):
     assert load_scenario("dlc_low_mu").scenario.description == "my own low-mu lane change"
 
 
+def test_a_relative_override_is_shown_as_a_real_path(override, monkeypatch):
+    monkeypatch.chdir(override.parent)
+    monkeypatch.setenv(CONFIG_ENV, override.name)
+    assert config_dir() == override and config_dir().is_absolute()
+    assert load_scenario("dlc_low_mu").scenario.description == "my own low-mu lane change"
+
+
 def test_an_override_that_does_not_exist_is_a_clear_error(tmp_path, monkeypatch):
     missing = tmp_path / "nowhere"
     monkeypatch.setenv(CONFIG_ENV, str(missing))
