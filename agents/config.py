@@ -45,7 +45,7 @@ import yaml
 from hubev_gym.envs.options import EnvOptions
 from hubev_gym.params import (
     ConfigError,
-    _f,
+    bounded,
     build,
     check_value,
     config_file,
@@ -62,28 +62,28 @@ ACTIVATIONS = ("relu", "tanh", "elu", "leaky_relu")
 class TrainingKeys:
     """The training keys of a block (the table above); every other key is the algorithm's."""
 
-    policy: str = _f(default="MlpPolicy")
-    n_timesteps: int = _f(ge=1, default=100_000)
-    n_envs: int = _f(ge=1, default=1)
-    vec_env: str = _f(choices=("dummy", "subproc"), default="dummy")
-    normalize: Any = _f(default=False)         # false or NormalizeOptions keys
-    env_kwargs: dict = _f(factory=dict)        # EnvOptions keys
-    policy_kwargs: dict = _f(factory=dict)
-    noise_type: str | None = _f(choices=("normal", "ornstein-uhlenbeck"), default=None)
-    noise_std: float = _f(gt=0, default=0.1)
-    eval_freq: int = _f(ge=0, default=10_000)
-    eval_episodes: int = _f(ge=1, default=5)
-    save_freq: int = _f(ge=0, default=50_000)
+    policy: str = bounded(default="MlpPolicy")
+    n_timesteps: int = bounded(ge=1, default=100_000)
+    n_envs: int = bounded(ge=1, default=1)
+    vec_env: str = bounded(choices=("dummy", "subproc"), default="dummy")
+    normalize: Any = bounded(default=False)         # false or NormalizeOptions keys
+    env_kwargs: dict = bounded(factory=dict)        # EnvOptions keys
+    policy_kwargs: dict = bounded(factory=dict)
+    noise_type: str | None = bounded(choices=("normal", "ornstein-uhlenbeck"), default=None)
+    noise_std: float = bounded(gt=0, default=0.1)
+    eval_freq: int = bounded(ge=0, default=10_000)
+    eval_episodes: int = bounded(ge=1, default=5)
+    save_freq: int = bounded(ge=0, default=50_000)
 
 
 @dataclass(frozen=True)
 class NormalizeOptions:
     """Keys of a ``normalize`` mapping (VecNormalize's arguments, its defaults)."""
 
-    norm_obs: bool = _f(default=True)
-    norm_reward: bool = _f(default=True)
-    clip_obs: float = _f(gt=0, default=10.0)
-    clip_reward: float = _f(gt=0, default=10.0)
+    norm_obs: bool = bounded(default=True)
+    norm_reward: bool = bounded(default=True)
+    clip_obs: float = bounded(gt=0, default=10.0)
+    clip_reward: float = bounded(gt=0, default=10.0)
 
 
 TRAIN_KEYS = tuple(f.name for f in fields(TrainingKeys))

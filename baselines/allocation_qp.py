@@ -21,7 +21,7 @@ Departures from the printed equations, each a trap of the paper (DESIGN.md §7):
   J_2 a power in watts; literally weighted, J_2 swamps J_1 for every κ_c < 1. Each term is divided
   by its value at the even (least-norm) split of the same demand (with |u_i| floored at the g_i
   evaluation torque), so both are O(1) at every load level and road and κ_c really blends them.
-* **κ_c floor** (``kappa_min``): at κ_c = 0 Eq. 41 is a linear program whose optimum jumps between
+* **κ_c floor** (``kappa_c_min``): at κ_c = 0 Eq. 41 is a linear program whose optimum jumps between
   vertices; the floor keeps J strictly convex in u, the optimum unique and continuous.
 * **g_i** evaluated at |T| >= ``loss_eval_min_torque_nm`` and clamped (Eq. 9 at T -> 0, where η -> 0).
 * **Infeasible demand** (v_d outside the set B_d can reach inside the bounds, decided exactly by
@@ -388,10 +388,10 @@ class AllocationQP:
 
         ``lo``/``hi`` (4,) are the Eq. 45 bounds [N·m] (lo <= 0 <= hi); ``g_pos``/``g_neg`` (4,) the
         Eq. 9 loss coefficients when motoring / generating, both >= 0 [W/(N·m)]; ``h_diag`` (4,) the
-        Eq. 39 weights; ``kappa_c`` the Eq. 54 weight (floored at ``kappa_min``).
+        Eq. 39 weights; ``kappa_c`` the Eq. 54 weight (floored at ``kappa_c_min``).
         """
         p = self.params
-        kappa = min(max(float(kappa_c), p.kappa_min), 1.0)
+        kappa = min(max(float(kappa_c), p.kappa_c_min), 1.0)
         code, fx, mz = self._prepare(b_d, float(fx_n), float(mz_nm), lo, hi, g_pos, g_neg, h_diag, kappa,
                                      self.t_scale, self.row_scale, self._normalise, self._t_floor,
                                      self.P, self.c, self.A, self.b, self.xl, self.xu)

@@ -146,7 +146,7 @@ class ReferencePolicy(AllocationPolicy):
         torque = res.torque_nm
         if self.asr is not None:
             torque = self.asr.apply(torque, ctx.slip_ratio)
-        self.diagnostics = {"kappa_c": max(kappa, p.kappa_min), "qp_status": res.status,
+        self.diagnostics = {"kappa_c": max(kappa, p.kappa_c_min), "qp_status": res.status,
                             "qp_iterations": res.iterations,
                             "asr_active": None if self.asr is None else self.asr.active.copy()}
         return torque

@@ -64,7 +64,7 @@ class ConfigError(ValueError):
     """A configuration (file, option, override) is invalid; the message names where and the field."""
 
 
-def _f(*, gt: float | None = None, ge: float | None = None, lt: float | None = None,
+def bounded(*, gt: float | None = None, ge: float | None = None, lt: float | None = None,
        le: float | None = None, choices: tuple[str, ...] | None = None,
        renamed: dict[str, str] | None = None, default: Any = dataclasses.MISSING,
        factory: Callable[[], Any] | None = None):
@@ -81,17 +81,17 @@ def _f(*, gt: float | None = None, ge: float | None = None, lt: float | None = N
 class ChassisParams:
     """Rigid body and geometry (paper Table 1 plus what the paper leaves out)."""
 
-    mass_kg: float = _f(gt=0)
-    wheelbase_m: float = _f(gt=0)
-    cg_to_front_axle_m: float = _f(gt=0)
-    cg_to_rear_axle_m: float = _f(gt=0)
-    track_width_m: float = _f(gt=0)
-    cg_height_m: float = _f(gt=0)
-    wheel_radius_m: float = _f(gt=0)
-    yaw_inertia_kgm2: float = _f(gt=0)
-    wheel_inertia_kgm2: float = _f(gt=0)
-    roll_stiffness_front_share: float = _f(gt=0, lt=1)
-    load_transfer_time_constant_s: float = _f(gt=0, le=1)
+    mass_kg: float = bounded(gt=0)
+    wheelbase_m: float = bounded(gt=0)
+    cg_to_front_axle_m: float = bounded(gt=0)
+    cg_to_rear_axle_m: float = bounded(gt=0)
+    track_width_m: float = bounded(gt=0)
+    cg_height_m: float = bounded(gt=0)
+    wheel_radius_m: float = bounded(gt=0)
+    yaw_inertia_kgm2: float = bounded(gt=0)
+    wheel_inertia_kgm2: float = bounded(gt=0)
+    roll_stiffness_front_share: float = bounded(gt=0, lt=1)
+    load_transfer_time_constant_s: float = bounded(gt=0, le=1)
 
     def check(self) -> list[str]:
         a_b = self.cg_to_front_axle_m + self.cg_to_rear_axle_m
@@ -113,10 +113,10 @@ class ChassisParams:
 class ResistanceParams:
     """Aerodynamic drag and rolling resistance."""
 
-    drag_coefficient: float = _f(ge=0, le=2)
-    frontal_area_m2: float = _f(gt=0, le=10)
-    air_density_kgpm3: float = _f(gt=0, le=2)
-    rolling_resistance_coeff: float = _f(ge=0, le=0.1)
+    drag_coefficient: float = bounded(ge=0, le=2)
+    frontal_area_m2: float = bounded(gt=0, le=10)
+    air_density_kgpm3: float = bounded(gt=0, le=2)
+    rolling_resistance_coeff: float = bounded(ge=0, le=0.1)
 
     @property
     def drag_factor_kgpm(self) -> float:
@@ -133,48 +133,48 @@ class TireParams:
     weighting functions G_xα, G_yκ.
     """
 
-    nominal_load_n: float = _f(gt=0)
-    friction_load_sensitivity: float = _f(ge=-0.5, le=0)
-    long_stiffness_per_load: float = _f(gt=0)
-    long_shape_c: float = _f(gt=1, lt=2)
-    long_curvature_e: float = _f(ge=-10, lt=1)
-    lat_stiffness_peak_per_nominal_load: float = _f(gt=0)
-    lat_stiffness_load_at_peak_factor: float = _f(gt=0)
-    lat_shape_c: float = _f(gt=1, lt=2)
-    lat_curvature_e: float = _f(ge=-10, lt=1)
-    comb_rbx1: float = _f(gt=0)
-    comb_rbx2: float = _f(ge=0)
-    comb_rcx1: float = _f(gt=0)
-    comb_rby1: float = _f(gt=0)
-    comb_rby2: float = _f(ge=0)
-    comb_rcy1: float = _f(gt=0)
-    low_speed_eps_mps: float = _f(gt=0, le=2)
+    nominal_load_n: float = bounded(gt=0)
+    friction_load_sensitivity: float = bounded(ge=-0.5, le=0)
+    long_stiffness_per_load: float = bounded(gt=0)
+    long_shape_c: float = bounded(gt=1, lt=2)
+    long_curvature_e: float = bounded(ge=-10, lt=1)
+    lat_stiffness_peak_per_nominal_load: float = bounded(gt=0)
+    lat_stiffness_load_at_peak_factor: float = bounded(gt=0)
+    lat_shape_c: float = bounded(gt=1, lt=2)
+    lat_curvature_e: float = bounded(ge=-10, lt=1)
+    comb_rbx1: float = bounded(gt=0)
+    comb_rbx2: float = bounded(ge=0)
+    comb_rcx1: float = bounded(gt=0)
+    comb_rby1: float = bounded(gt=0)
+    comb_rby2: float = bounded(ge=0)
+    comb_rcy1: float = bounded(gt=0)
+    low_speed_eps_mps: float = bounded(gt=0, le=2)
 
 
 @dataclass(frozen=True)
 class MotorParams:
     """Direct-drive in-wheel motor: Eq. 10 envelope, torque lag and the physical loss model."""
 
-    peak_torque_nm: float = _f(gt=0)
-    max_power_w: float = _f(gt=0)
-    rated_speed_rpm: float = _f(gt=0)
-    max_speed_rpm: float = _f(gt=0)
-    overspeed_taper_rpm: float = _f(gt=0)
-    torque_time_constant_s: float = _f(gt=0, le=0.2)
-    idle_loss: str = _f(choices=IDLE_LOSS_MODELS)
-    off_torque_threshold_nm: float = _f(ge=0)
-    back_emf_limit_speed_rpm: float = _f(gt=0)  # pm: no-load back-EMF = bus voltage; no switch-off above
-    copper_loss_w_per_nm2: float = _f(ge=0)
-    iron_loss_w_at_max_speed: float = _f(ge=0)
-    iron_loss_speed_exponent: float = _f(ge=1, le=2)
-    friction_loss_w_per_radps: float = _f(ge=0)
-    windage_loss_w_per_radps3: float = _f(ge=0)
-    field_weakening_loss_w: float = _f(ge=0)
-    inverter_idle_loss_w: float = _f(ge=0)
-    inverter_loss_w_per_nm: float = _f(ge=0)
-    map_torque_points: int = _f(ge=5, le=501)
-    map_speed_points: int = _f(ge=5, le=501)
-    map_file: str = _f()
+    peak_torque_nm: float = bounded(gt=0)
+    max_power_w: float = bounded(gt=0)
+    rated_speed_rpm: float = bounded(gt=0)
+    max_speed_rpm: float = bounded(gt=0)
+    overspeed_taper_rpm: float = bounded(gt=0)
+    torque_time_constant_s: float = bounded(gt=0, le=0.2)
+    idle_loss: str = bounded(choices=IDLE_LOSS_MODELS)
+    off_torque_threshold_nm: float = bounded(ge=0)
+    back_emf_limit_speed_rpm: float = bounded(gt=0)  # pm: no-load back-EMF = bus voltage; no switch-off above
+    copper_loss_w_per_nm2: float = bounded(ge=0)
+    iron_loss_w_at_max_speed: float = bounded(ge=0)
+    iron_loss_speed_exponent: float = bounded(ge=1, le=2)
+    friction_loss_w_per_radps: float = bounded(ge=0)
+    windage_loss_w_per_radps3: float = bounded(ge=0)
+    field_weakening_loss_w: float = bounded(ge=0)
+    inverter_idle_loss_w: float = bounded(ge=0)
+    inverter_loss_w_per_nm: float = bounded(ge=0)
+    map_torque_points: int = bounded(ge=5, le=501)
+    map_speed_points: int = bounded(ge=5, le=501)
+    map_file: str = bounded()
 
     def check(self) -> list[str]:
         errs = []
@@ -209,11 +209,11 @@ class MotorParams:
 class VehicleParams:
     """A complete vehicle: body, resistances, four identical tyres and motors."""
 
-    name: str = _f()
-    chassis: ChassisParams = _f()
-    resistance: ResistanceParams = _f()
-    tire: TireParams = _f()
-    motor: MotorParams = _f()
+    name: str = bounded()
+    chassis: ChassisParams = bounded()
+    resistance: ResistanceParams = bounded()
+    tire: TireParams = bounded()
+    motor: MotorParams = bounded()
 
 
 # ------------------------------------------------------------------------------------ controller
@@ -221,27 +221,27 @@ class VehicleParams:
 class ReferenceModelParams:
     """2-DOF reference (Eq. 1-6)."""
 
-    cornering_stiffness_front_npr: float = _f(gt=0)
-    cornering_stiffness_rear_npr: float = _f(gt=0)
-    lateral_accel_margin: float = _f(gt=0, le=1)
-    min_speed_mps: float = _f(gt=0)
+    cornering_stiffness_front_npr: float = bounded(gt=0)
+    cornering_stiffness_rear_npr: float = bounded(gt=0)
+    lateral_accel_margin: float = bounded(gt=0, le=1)
+    min_speed_mps: float = bounded(gt=0)
 
 
 @dataclass(frozen=True)
 class MPCParams:
     """Incremental yaw-moment MPC (Eq. 11-34)."""
 
-    sample_time_s: float = _f(gt=0, le=0.1)
-    prediction_horizon: int = _f(ge=1, le=200)
-    control_horizon: int = _f(ge=1, le=200)
-    weight_sideslip: float = _f(ge=0)
-    weight_yaw_rate: float = _f(gt=0)
-    weight_increment: float = _f(gt=0)
-    yaw_moment_max_nm: float = _f(gt=0)
-    yaw_moment_increment_max_nm: float = _f(gt=0)
-    discretization: str = _f(choices=("euler", "exact"))
-    min_speed_mps: float = _f(gt=0)
-    unconstrained_shortcut: bool = _f(default=True)
+    sample_time_s: float = bounded(gt=0, le=0.1)
+    prediction_horizon: int = bounded(ge=1, le=200)
+    control_horizon: int = bounded(ge=1, le=200)
+    weight_sideslip: float = bounded(ge=0)
+    weight_yaw_rate: float = bounded(gt=0)
+    weight_increment: float = bounded(gt=0)
+    yaw_moment_max_nm: float = bounded(gt=0)
+    yaw_moment_increment_max_nm: float = bounded(gt=0)
+    discretization: str = bounded(choices=("euler", "exact"))
+    min_speed_mps: float = bounded(gt=0)
+    unconstrained_shortcut: bool = bounded(default=True)
 
     def check(self) -> list[str]:
         if self.control_horizon > self.prediction_horizon:
@@ -254,14 +254,13 @@ class MPCParams:
 class AllocationParams:
     """Lower layer, torque distribution QP (Eq. 35-48) and the DESIGN.md §7 care it needs."""
 
-    wheel_weights: tuple[float, ...] = _f()   # σ_i of Eq. 39, fl, fr, rl, rr
-    kappa_min: float = _f(ge=0, lt=1)         # floor on κ_c: J stays strictly convex (unique, continuous)
-    normalisation: str = _f(choices=("even_split", "none"))
-    loss_eval_min_torque_nm: float = _f(gt=0)  # g_i evaluated at |T| >= this (Eq. 9 at T -> 0)
-    loss_coefficient_max_w_per_nm: float = _f(gt=0)
-    wheel_load_floor_n: float = _f(gt=0)       # F_z floor in H (Eq. 39) for a lifted wheel
-    fallback_yaw_priority: float = _f(ge=1)    # infeasible demand: weight of the ΔM_z slack vs F_x
-    solver: str = _f(choices=("piqp", "daqp"), default="piqp")
+    wheel_weights: tuple[float, ...] = bounded()   # σ_i of Eq. 39, fl, fr, rl, rr
+    kappa_c_min: float = bounded(ge=0, lt=1)       # floor on κ_c: J strictly convex (unique optimum)
+    normalisation: str = bounded(choices=("even_split", "none"))
+    loss_eval_min_torque_nm: float = bounded(gt=0)  # g_i evaluated at |T| >= this (Eq. 9 at T -> 0)
+    loss_coefficient_max_w_per_nm: float = bounded(gt=0)
+    wheel_load_floor_n: float = bounded(gt=0)       # F_z floor in H (Eq. 39) for a lifted wheel
+    solver: str = bounded(choices=("piqp", "daqp"), default="piqp")
 
     def check(self) -> list[str]:
         if len(self.wheel_weights) != 4 or min(self.wheel_weights) <= 0:
@@ -277,24 +276,24 @@ class PhasePlaneParams:
     Δd = ``steer_shift`` · δ_f.
     """
 
-    slope_per_s: float = _f(gt=0)              # A*
-    half_width_radps: float = _f(gt=0)         # B*
-    k1_exponent: float = _f(ge=0, le=3)        # K_1(μ) = μ^p_1
-    k2_exponent: float = _f(ge=0, le=3)        # K_2(μ) = μ^p_2
-    steer_shift: float = _f()                  # Δd/δ_f [rad/rad]
-    coordination_ratio: float = _f(gt=0, lt=1)  # ξ of Eq. 52
-    min_mu: float = _f(gt=0, le=MU_MAX)        # K_1, K_2 evaluated at μ̂ >= this
+    slope_per_s: float = bounded(gt=0)              # A*
+    half_width_radps: float = bounded(gt=0)         # B*
+    k1_exponent: float = bounded(ge=0, le=3)        # K_1(μ) = μ^p_1
+    k2_exponent: float = bounded(ge=0, le=3)        # K_2(μ) = μ^p_2
+    steer_shift: float = bounded()                  # Δd/δ_f [rad/rad]
+    coordination_ratio: float = bounded(gt=0, lt=1)  # ξ of Eq. 52
+    min_mu: float = bounded(gt=0, le=MU_MAX)        # K_1, K_2 evaluated at μ̂ >= this
 
 
 @dataclass(frozen=True)
 class AntiSlipParams:
     """Anti-slip regulation, Eq. 55-60."""
 
-    slip_target: float = _f(gt=0, lt=1)   # s_opt
-    slip_on: float = _f(gt=0, lt=1)       # s_on
-    slip_off: float = _f(ge=0, lt=1)      # s_off
-    kp_nm: float = _f(gt=0)               # K_p [N·m per unit slip]
-    kd_nms: float = _f(ge=0)              # K_d [N·m·s per unit slip]
+    slip_target: float = bounded(gt=0, lt=1)   # s_opt
+    slip_on: float = bounded(gt=0, lt=1)       # s_on
+    slip_off: float = bounded(ge=0, lt=1)      # s_off
+    kp_nm: float = bounded(gt=0)               # K_p [N·m per unit slip]
+    kd_nms: float = bounded(ge=0)              # K_d [N·m·s per unit slip]
 
     def check(self) -> list[str]:
         if not self.slip_off < self.slip_target < self.slip_on:
@@ -308,12 +307,12 @@ class ControllerParams:
     """The paper's controller: upper layer (reference model, MPC) and lower layer (allocation QP,
     phase-plane weight, anti-slip regulation)."""
 
-    name: str = _f()
-    reference_model: ReferenceModelParams = _f()
-    mpc: MPCParams = _f()
-    allocation: AllocationParams = _f()
-    phase_plane: PhasePlaneParams = _f()
-    anti_slip: AntiSlipParams = _f()
+    name: str = bounded()
+    reference_model: ReferenceModelParams = bounded()
+    mpc: MPCParams = bounded()
+    allocation: AllocationParams = bounded()
+    phase_plane: PhasePlaneParams = bounded()
+    anti_slip: AntiSlipParams = bounded()
 
 
 # -------------------------------------------------------------------------------------- scenario
@@ -321,15 +320,15 @@ class ControllerParams:
 class RoadParams:
     """Road friction: true μ(x, y) and the estimate μ̂ that controllers see."""
 
-    kind: str = _f(choices=("uniform", "split", "segments"))
-    mu: float = _f(gt=0, le=MU_MAX)
-    mu_left: float = _f(ge=0, le=MU_MAX, default=0.0)
-    mu_right: float = _f(ge=0, le=MU_MAX, default=0.0)
-    segment_starts_m: tuple[float, ...] = _f(default=())
-    segment_mu: tuple[float, ...] = _f(default=())
-    split_line_y_m: float = _f(default=0.0)
-    estimate_scale: float = _f(gt=0, le=3, default=1.0)
-    estimate_time_constant_s: float = _f(ge=0, default=0.0)
+    kind: str = bounded(choices=("uniform", "split", "segments"))
+    mu: float = bounded(gt=0, le=MU_MAX)
+    mu_left: float = bounded(ge=0, le=MU_MAX, default=0.0)
+    mu_right: float = bounded(ge=0, le=MU_MAX, default=0.0)
+    segment_starts_m: tuple[float, ...] = bounded(default=())
+    segment_mu: tuple[float, ...] = bounded(default=())
+    split_line_y_m: float = bounded(default=0.0)
+    estimate_scale: float = bounded(gt=0, le=3, default=1.0)
+    estimate_time_constant_s: float = bounded(ge=0, default=0.0)
 
     def check(self) -> list[str]:
         errs = []
@@ -352,17 +351,17 @@ class RoadParams:
 class PathParams:
     """Double lane change: straight entry, lane change, hold, change back, straight exit."""
 
-    kind: str = _f(choices=("dlc",))
-    entry_length_m: float = _f(ge=0)
-    change_length_m: float = _f(gt=0)
-    hold_length_m: float = _f(ge=0)
-    return_length_m: float = _f(gt=0)
-    exit_length_m: float = _f(gt=0)
-    lateral_offset_m: float = _f()
-    cones: str = _f(choices=("none", "iso3888_1", "iso3888_2"), default="none")
-    vehicle_width_m: float = _f(gt=0, default=1.8)
-    road_half_width_m: float = _f(gt=0, default=6.0)
-    lane_half_width_m: float = _f(gt=0, default=1.75)  # cones 'none': lane = path ± this (violations)
+    kind: str = bounded(choices=("dlc",))
+    entry_length_m: float = bounded(ge=0)
+    change_length_m: float = bounded(gt=0)
+    hold_length_m: float = bounded(ge=0)
+    return_length_m: float = bounded(gt=0)
+    exit_length_m: float = bounded(gt=0)
+    lateral_offset_m: float = bounded()
+    cones: str = bounded(choices=("none", "iso3888_1", "iso3888_2"), default="none")
+    vehicle_width_m: float = bounded(gt=0, default=1.8)
+    road_half_width_m: float = bounded(gt=0, default=6.0)
+    lane_half_width_m: float = bounded(gt=0, default=1.75)  # cones 'none': lane = path ± this (violations)
 
     def check(self) -> list[str]:
         # the ISO 3888 cone gates stand on the straights: sections 1, 3 and 5 must fit there
@@ -382,10 +381,10 @@ class PathParams:
 class SpeedProfileParams:
     """v_ref(t) = v0 until start_time_s, then ramp at accel_mps2 to target."""
 
-    initial_kmh: float = _f(gt=0, le=250)
-    target_kmh: float = _f(gt=0, le=250)
-    accel_mps2: float = _f(ge=0, le=15)
-    start_time_s: float = _f(ge=0)
+    initial_kmh: float = bounded(gt=0, le=250)
+    target_kmh: float = bounded(gt=0, le=250)
+    accel_mps2: float = bounded(ge=0, le=15)
+    start_time_s: float = bounded(ge=0)
 
 
     def check(self) -> list[str]:
@@ -399,26 +398,26 @@ class SpeedProfileParams:
 class DriverParams:
     """Preview steering (pure-pursuit with understeer compensation) + PI speed control."""
 
-    preview_time_s: float = _f(gt=0, le=5)
-    min_preview_m: float = _f(gt=0)
-    steering_rate_max_radps: float = _f(gt=0)
-    steering_max_rad: float = _f(gt=0, le=1.0)
-    speed_kp_per_s: float = _f(ge=0)
-    speed_ki_per_s2: float = _f(ge=0)
-    fx_max_n: float = _f(gt=0)
-    fx_min_n: float = _f(lt=0)
-    speed_integral_limit_mps2: float = _f(ge=0, default=0.5)  # clamp of |k_i ∫e_v| (anti-windup)
+    preview_time_s: float = bounded(gt=0, le=5)
+    min_preview_m: float = bounded(gt=0)
+    steering_rate_max_radps: float = bounded(gt=0)
+    steering_max_rad: float = bounded(gt=0, le=1.0)
+    speed_kp_per_s: float = bounded(ge=0)
+    speed_ki_per_s2: float = bounded(ge=0)
+    fx_max_n: float = bounded(gt=0)
+    fx_min_n: float = bounded(lt=0)
+    speed_integral_limit_mps2: float = bounded(ge=0, default=0.5)  # clamp of |k_i ∫e_v| (anti-windup)
 
 
 @dataclass(frozen=True)
 class SimulationParams:
     """Step sizes and episode length."""
 
-    plant_dt_s: float = _f(gt=0, le=0.01)
-    control_dt_s: float = _f(gt=0, le=0.1)
-    max_duration_s: float = _f(gt=0)
-    sideslip_limit_deg: float = _f(gt=0, le=90, default=15.0)
-    heading_error_limit_deg: float = _f(gt=0, le=180, default=60.0)
+    plant_dt_s: float = bounded(gt=0, le=0.01)
+    control_dt_s: float = bounded(gt=0, le=0.1)
+    max_duration_s: float = bounded(gt=0)
+    sideslip_limit_deg: float = bounded(gt=0, le=90, default=15.0)
+    heading_error_limit_deg: float = bounded(gt=0, le=180, default=60.0)
 
     def check(self) -> list[str]:
         if whole_multiple(self.control_dt_s, self.plant_dt_s) is None:
@@ -435,16 +434,16 @@ class SimulationParams:
 class ScenarioParams:
     """A closed-loop scenario: names of vehicle and controller files plus road, path, driver."""
 
-    name: str = _f()
-    description: str = _f()
-    vehicle: str = _f()
-    controller: str = _f()
-    road: RoadParams = _f()
-    path: PathParams = _f()
-    speed: SpeedProfileParams = _f()
-    driver: DriverParams = _f()
-    simulation: SimulationParams = _f()
-    motor_idle_loss: str = _f(choices=("vehicle",) + IDLE_LOSS_MODELS, default="vehicle")
+    name: str = bounded()
+    description: str = bounded()
+    vehicle: str = bounded()
+    controller: str = bounded()
+    road: RoadParams = bounded()
+    path: PathParams = bounded()
+    speed: SpeedProfileParams = bounded()
+    driver: DriverParams = bounded()
+    simulation: SimulationParams = bounded()
+    motor_idle_loss: str = bounded(choices=("vehicle",) + IDLE_LOSS_MODELS, default="vehicle")
     """The idle-loss model this scenario runs (replaces the vehicle file's ``motor.idle_loss``
     unless a vehicle override names one; ``vehicle`` keeps it): the paper's scenarios name
     ``ideal-off``, the paper's reading of Eq. 7."""

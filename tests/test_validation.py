@@ -14,7 +14,7 @@ from hubev_gym.envs.hubev_env import HubEVEnv
 from hubev_gym.envs.options import EnvOptions
 from hubev_gym.envs.randomization import Randomization
 from hubev_gym.envs.reward import Reward
-from hubev_gym.params import ConfigError, _f, build, load_vehicle
+from hubev_gym.params import ConfigError, bounded, build, load_vehicle
 
 
 def _raises(call, *texts: str) -> str:
@@ -144,11 +144,11 @@ def test_parameter_files(overrides, texts):
 
 @dataclasses.dataclass(frozen=True)
 class _Kinds:
-    flag: bool = _f(default=False)
-    count: int = _f(ge=0, default=0)
-    ratio: float | None = _f(gt=0, lt=1, default=None)
-    pair: tuple[float, float] = _f(ge=0, default=(0.0, 1.0))
-    table: dict = _f(factory=dict)
+    flag: bool = bounded(default=False)
+    count: int = bounded(ge=0, default=0)
+    ratio: float | None = bounded(gt=0, lt=1, default=None)
+    pair: tuple[float, float] = bounded(ge=0, default=(0.0, 1.0))
+    table: dict = bounded(factory=dict)
 
 
 @pytest.mark.parametrize(("data", "texts"), [

@@ -27,15 +27,13 @@ allocation:
   wheel_weights: [1.0, 1.0, 1.25, 1.25]  # sigma_i of Eq. 39: rear utilisation counts 25 % more (the
                                   # paper: "increasing the rear-wheel weights helps handling stability";
                                   # the rear tyres carry the yaw-damping side force)
-  kappa_min: 0.02                 # floor on kappa_c (DESIGN.md section 7): J strictly convex, so the
+  kappa_c_min: 0.02                 # floor on kappa_c (DESIGN.md section 7): J strictly convex, so the
                                   # optimum is unique and moves continuously (Eq. 41 at kappa_c = 0 is an LP)
   normalisation: even_split       # J_1 and J_2 each divided by their value at the even split of the same
                                   # demand (DESIGN.md section 7: both O(1), kappa_c blends); 'none' = Eq. 41 literally
   loss_eval_min_torque_nm: 20.0   # g_i of Eq. 9 evaluated at |T| >= 20 N m (1.6 % of peak): eta -> 0 at T -> 0
   loss_coefficient_max_w_per_nm: 200.0  # |g_i| clamp (DESIGN.md section 7); the map's g at 20 N m, 1600 rpm is ~120
   wheel_load_floor_n: 100.0       # F_z floor in H of Eq. 39 (a lifted wheel: bound 0, weight finite)
-  fallback_yaw_priority: 100.0    # infeasible demand: a unit of Delta M_z shortfall (relative) costs 100x
-                                  # one of F_x: the yaw moment is kept, the drive force is scaled back
   solver: piqp                    # the paper's primal-dual interior point; 'daqp' = exact active set
 
 phase_plane:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from hubev_gym.envs.actions import ACTION_MODES
-from hubev_gym.params import IDLE_LOSS_MODELS, _f, as_dict, build, field_defaults
+from hubev_gym.params import IDLE_LOSS_MODELS, as_dict, bounded, build, field_defaults
 from hubev_gym.simulation import UPPER_LAYERS
 
 WHERE = "HubEVEnv option "
@@ -24,30 +24,31 @@ WHERE = "HubEVEnv option "
 class EnvOptions:
     """Every option of the environment with its default (``gym.make`` keywords)."""
 
-    scenario: str = _f(default="dlc_low_mu")      # configs/scenarios/<name>.yaml or a path
-    mu: float | None = _f(default=None)           # uniform road friction (replaces the scenario's road μ)
-    mu_hat_scale: float | None = _f(default=None)  # estimate μ̂ = scale · μ (road.estimate_scale)
-    speed_kmh: float | None = _f(default=None)    # initial speed; a ramp keeps its speed gain
-    target_speed_kmh: float | None = _f(default=None)  # final speed of the ramp
-    mass_kg: float | None = _f(default=None)      # vehicle mass
+    scenario: str = bounded(default="dlc_low_mu")      # configs/scenarios/<name>.yaml or a path
+    mu: float | None = bounded(default=None)           # uniform road friction (replaces the road μ)
+    mu_hat_scale: float | None = bounded(default=None)  # estimate μ̂ = scale · μ (road.estimate_scale)
+    speed_kmh: float | None = bounded(default=None)    # initial speed; a ramp keeps its speed gain
+    target_speed_kmh: float | None = bounded(default=None)  # final speed of the ramp
+    mass_kg: float | None = bounded(default=None)      # vehicle mass
     # motor idle-loss model: ideal-off | induction | pm | spinning
-    idle_loss: str | None = _f(choices=IDLE_LOSS_MODELS, renamed={"de-energised": "ideal-off"}, default=None)
-    scenario_overrides: dict = _f(factory=dict)   # any scenario field, nested mapping
-    vehicle_overrides: dict = _f(factory=dict)
-    controller_overrides: dict = _f(factory=dict)
-    upper_layer: str = _f(choices=UPPER_LAYERS, default="mpc")  # "mpc" or "none" (ΔM_z = 0)
-    action_mode: str = _f(choices=ACTION_MODES, default="absolute")
+    idle_loss: str | None = bounded(choices=IDLE_LOSS_MODELS, renamed={"de-energised": "ideal-off"},
+                                    default=None)
+    scenario_overrides: dict = bounded(factory=dict)   # any scenario field, nested mapping
+    vehicle_overrides: dict = bounded(factory=dict)
+    controller_overrides: dict = bounded(factory=dict)
+    upper_layer: str = bounded(choices=UPPER_LAYERS, default="mpc")  # "mpc" or "none" (ΔM_z = 0)
+    action_mode: str = bounded(choices=ACTION_MODES, default="absolute")
     # a registered torque policy's name, a torque policy or a callable(ctx) -> torques
-    residual_base: Any = _f(default="uniform")
-    residual_range: float = _f(gt=0, le=2, default=0.25)   # residual: |ΔT_i| <= r T_lim,i
-    nullspace_range: float = _f(gt=0, le=2, default=0.5)   # nullspace: |z_j| <= r T_peak
-    end_on_boundary: bool = _f(default=True)
-    initial_speed_noise_kmh: float = _f(ge=0, default=0.0)
-    randomize: Any = _f(default=False)            # True or ranges: a new scenario per reset
+    residual_base: Any = bounded(default="uniform")
+    residual_range: float = bounded(gt=0, le=2, default=0.25)   # residual: |ΔT_i| <= r T_lim,i
+    nullspace_range: float = bounded(gt=0, le=2, default=0.5)   # nullspace: |z_j| <= r T_peak
+    end_on_boundary: bool = bounded(default=True)
+    initial_speed_noise_kmh: float = bounded(ge=0, default=0.0)
+    randomize: Any = bounded(default=False)            # True or ranges: a new scenario per reset
                                                   # (randomization.py)
-    reward: dict = _f(factory=dict)               # weights and references (reward.RewardWeights)
-    cost: dict = _f(factory=dict)                 # cost bounds (reward.CostBounds)
-    record_history: bool = _f(default=False)      # keep the time history (ClosedLoop.history)
+    reward: dict = bounded(factory=dict)               # weights and references (reward.RewardWeights)
+    cost: dict = bounded(factory=dict)                 # cost bounds (reward.CostBounds)
+    record_history: bool = bounded(default=False)      # keep the time history (ClosedLoop.history)
 
     @classmethod
     def defaults(cls) -> dict[str, Any]:

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from hubev_gym.maneuvers.path import quintic_peak_curvature
-from hubev_gym.params import GRAVITY_MPS2, ConfigError, _f, build
+from hubev_gym.params import GRAVITY_MPS2, ConfigError, bounded, build
 
 RANGES = ("mu", "mu_hat_scale", "mass_kg", "offset_m", "lateral_demand", "speed_gain_kmh", "accel_mps2")
 WHERE = "randomize"
@@ -43,16 +43,16 @@ class Randomization:
     """Ranges (low, high) of the per-episode draw; see the module docstring. Each end must lie
     within the field's bounds; built and validated by :meth:`from_config`."""
 
-    mu: tuple[float, float] = _f(ge=0.05, le=1.5, default=(0.2, 1.0))
-    mu_hat_scale: tuple[float, float] = _f(ge=0.1, le=3.0, default=(0.8, 1.2))
-    mass_kg: tuple[float, float] = _f(ge=500.0, le=5000.0, default=(1400.0, 1900.0))
-    offset_m: tuple[float, float] = _f(gt=0.0, le=10.0, default=(2.5, 4.0))  # a lane change needs |h| > 0
-    lateral_demand: tuple[float, float] = _f(ge=0.01, le=0.95, default=(0.4, 0.85))
-    speed_gain_kmh: tuple[float, float] = _f(ge=0.0, le=100.0, default=(0.0, 20.0))
-    accel_mps2: tuple[float, float] = _f(ge=0.0, le=10.0, default=(1.0, 3.0))
-    mirror: bool = _f(default=True)                 # draw the side of the lane change
-    min_speed_kmh: float = _f(gt=0, default=30.0)
-    max_speed_kmh: float = _f(gt=0, default=120.0)
+    mu: tuple[float, float] = bounded(ge=0.05, le=1.5, default=(0.2, 1.0))
+    mu_hat_scale: tuple[float, float] = bounded(ge=0.1, le=3.0, default=(0.8, 1.2))
+    mass_kg: tuple[float, float] = bounded(ge=500.0, le=5000.0, default=(1400.0, 1900.0))
+    offset_m: tuple[float, float] = bounded(gt=0.0, le=10.0, default=(2.5, 4.0))  # |h| > 0
+    lateral_demand: tuple[float, float] = bounded(ge=0.01, le=0.95, default=(0.4, 0.85))
+    speed_gain_kmh: tuple[float, float] = bounded(ge=0.0, le=100.0, default=(0.0, 20.0))
+    accel_mps2: tuple[float, float] = bounded(ge=0.0, le=10.0, default=(1.0, 3.0))
+    mirror: bool = bounded(default=True)                 # draw the side of the lane change
+    min_speed_kmh: float = bounded(gt=0, default=30.0)
+    max_speed_kmh: float = bounded(gt=0, default=120.0)
 
     @classmethod
     def from_config(cls, value: bool | dict[str, Any]) -> Randomization:

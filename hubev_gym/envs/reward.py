@@ -28,7 +28,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from hubev_gym.params import _f, build
+from hubev_gym.params import bounded, build
 
 
 class _ByName:
@@ -42,30 +42,30 @@ class _ByName:
 class RewardWeights(_ByName):
     """Weights (>= 0) and references (> 0) of the reward; the ``reward`` option overrides some."""
 
-    alive: float = _f(ge=0, default=1.0)                 # bonus per step
-    loss: float = _f(ge=0, default=0.3)                  # w_loss
-    loss_ref_w: float = _f(gt=0, default=5000.0)         # P_ref [W]
-    yaw_rate: float = _f(ge=0, default=0.5)              # w_yaw
-    yaw_rate_ref_radps: float = _f(gt=0, default=0.05)   # e_ref [rad/s]
-    sideslip: float = _f(ge=0, default=0.2)              # w_beta
-    sideslip_ref_rad: float = _f(gt=0, default=0.05)     # β_ref [rad]
-    slip: float = _f(ge=0, default=0.5)                  # w_slip
-    slip_threshold: float = _f(ge=0, default=0.05)       # κ_th
-    slip_ref: float = _f(gt=0, default=0.05)             # κ_ref
-    residual: float = _f(ge=0, default=0.5)              # w_res
-    residual_fx_ref_n: float = _f(gt=0, default=500.0)   # F_ref [N]
-    residual_mz_ref_nm: float = _f(gt=0, default=250.0)  # M_ref [N·m]
-    term_cap: float = _f(gt=0, default=5.0)              # c: cap of each term
-    termination_penalty: float = _f(ge=0, default=100.0)  # once, on failure
+    alive: float = bounded(ge=0, default=1.0)                 # bonus per step
+    loss: float = bounded(ge=0, default=0.3)                  # w_loss
+    loss_ref_w: float = bounded(gt=0, default=5000.0)         # P_ref [W]
+    yaw_rate: float = bounded(ge=0, default=0.5)              # w_yaw
+    yaw_rate_ref_radps: float = bounded(gt=0, default=0.05)   # e_ref [rad/s]
+    sideslip: float = bounded(ge=0, default=0.2)              # w_beta
+    sideslip_ref_rad: float = bounded(gt=0, default=0.05)     # β_ref [rad]
+    slip: float = bounded(ge=0, default=0.5)                  # w_slip
+    slip_threshold: float = bounded(ge=0, default=0.05)       # κ_th
+    slip_ref: float = bounded(gt=0, default=0.05)             # κ_ref
+    residual: float = bounded(ge=0, default=0.5)              # w_res
+    residual_fx_ref_n: float = bounded(gt=0, default=500.0)   # F_ref [N]
+    residual_mz_ref_nm: float = bounded(gt=0, default=250.0)  # M_ref [N·m]
+    term_cap: float = bounded(gt=0, default=5.0)              # c: cap of each term
+    termination_penalty: float = bounded(ge=0, default=100.0)  # once, on failure
 
 
 @dataclass(frozen=True)
 class CostBounds(_ByName):
     """Bounds (> 0) of the Safety-Gymnasium cost indicators; the ``cost`` option overrides some."""
 
-    yaw_rate_error_radps: float = _f(gt=0, default=0.05)
-    sideslip_deg: float = _f(gt=0, default=8.0)
-    slip_ratio: float = _f(gt=0, default=0.12)
+    yaw_rate_error_radps: float = bounded(gt=0, default=0.05)
+    sideslip_deg: float = bounded(gt=0, default=8.0)
+    slip_ratio: float = bounded(gt=0, default=0.12)
 
 
 class Reward:
