@@ -170,6 +170,9 @@ def find_spec(name_or_path: str | os.PathLike) -> PolicySpec:
     hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
     patterns = sorted({s.file_pattern for s in policy_registry.values() if s.file_pattern})
     files = f", or a file matching {', '.join(patterns)}" if patterns else ""
+    if not policy_names():
+        hint += (" (no policies are registered: the package's entry points are missing, so hubev-gym "
+                 "is not installed — pip install -e . — or import baselines first)")
     raise ConfigError(f"unknown policy {text!r}{hint} (registered: {', '.join(policy_names())}{files})")
 
 
