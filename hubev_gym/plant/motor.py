@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -46,21 +47,66 @@ DRAG_SMOOTHING_RADPS = 0.5
 DATA_DIR = Path(__file__).resolve().parent.parent / "data"
 
 
+# ------------------------------------------------------------- constants the kernels read (SI)
+class MotorEnvelope(NamedTuple):
+    """The Eq. 10 torque envelope."""
+
+    peak_torque_nm: float
+    max_power_w: float
+    rated_speed_radps: float     # ω_N: end of the constant-torque range
+    max_speed_radps: float       # ω_max: no torque at or above
+    taper_radps: float           # linear taper to 0 over this last range below ω_max
+
+
+class IdleModel(NamedTuple):
+    """What a motor commanded to zero costs (the idle-loss table of the module docstring)."""
+
+    code: int                    # IDLE_* code of ``motor.idle_loss``
+    back_emf_limit_radps: float  # pm: no switch-off at or above this wheel speed
+    friction_w_per_radps: float  # bearing friction k_f
+    windage_w_per_radps3: float  # windage k_w
+    iron_loss_max_w: float       # iron loss P_fe,max at ω_max
+    iron_loss_exponent: float    # α of P_fe,max (|ω|/ω_max)^α
+    max_speed_radps: float       # ω_max
+
+
+class MotorGrid(NamedTuple):
+    """The loss map's uniform grid: ``loss_w[i, j]`` at torque ``torque0_nm + i torque_step_nm``
+    (signed in the direction of rotation) and speed ``speed0_radps + j speed_step_radps``."""
+
+    torque0_nm: float
+    torque_step_nm: float
+    speed0_radps: float
+    speed_step_radps: float
+    loss_w: np.ndarray
+
+
+def motor_envelope(p: MotorParams) -> MotorEnvelope:
+    return MotorEnvelope(p.peak_torque_nm, p.max_power_w, p.rated_speed_radps, p.max_speed_radps,
+                         p.overspeed_taper_radps)
+
+
+def idle_model(p: MotorParams) -> IdleModel:
+    return IdleModel(idle_code(p), p.back_emf_limit_speed_radps, p.friction_loss_w_per_radps,
+                     p.windage_loss_w_per_radps3, p.iron_loss_w_at_max_speed,
+                     p.iron_loss_speed_exponent, p.max_speed_radps)
+
+
 # --------------------------------------------------------------------------- envelope (Eq. 10)
 @numba.njit(cache=True)
-def torque_limit_nm(omega: float, t_peak: float, p_max: float, w_rated: float, w_max: float,
-                    w_taper: float) -> float:
-    """Eq. 10: T_peak up to ω_N, P_max/|ω| above, linear taper to 0 over the last ``w_taper``
+def torque_limit_nm(omega: float, env: MotorEnvelope) -> float:
+    """Eq. 10: T_peak up to ω_N, P_max/|ω| above, linear taper to 0 over the last ``taper_radps``
     below ω_max, 0 beyond [N·m]."""
     w = abs(omega)
-    if w <= w_rated:
-        return t_peak
+    if w <= env.rated_speed_radps:
+        return env.peak_torque_nm
+    w_max = env.max_speed_radps
     if w >= w_max:
         return 0.0
-    t = p_max / w
-    w_start = w_max - w_taper
+    t = env.max_power_w / w
+    w_start = w_max - env.taper_radps
     if w > w_start:
-        t *= (w_max - w) / w_taper
+        t *= (w_max - w) / env.taper_radps
     return t
 
 
@@ -90,37 +136,35 @@ def idle_code(p: MotorParams) -> int:
 
 
 @numba.njit(cache=True)
-def can_switch_off(omega: float, idle: int, w_emf: float) -> bool:
+def can_switch_off(omega: float, idle: IdleModel) -> bool:
     """Whether a motor of idle model ``idle`` may be switched off at wheel speed ω [rad/s]."""
-    if idle == IDLE_SPINNING:
+    if idle.code == IDLE_SPINNING:
         return False
-    return idle != IDLE_PM or abs(omega) < w_emf
+    return idle.code != IDLE_PM or abs(omega) < idle.back_emf_limit_radps
 
 
 @numba.njit(cache=True)
-def off_drag_torque_nm(omega: float, idle: int, k_f: float, k_w: float, p_fe_max: float,
-                       fe_exp: float, w_max: float) -> float:
+def off_drag_torque_nm(omega: float, idle: IdleModel) -> float:
     """Drag torque of a switched-off motor [N·m], signed like ω (it opposes the rotation):
     ``induction`` (k_f|ω| + k_w|ω|³)/|ω|, ``pm`` adds the iron loss P_fe,max (|ω|/ω_max)^α / |ω|,
     ``ideal-off`` 0; through tanh(ω / 0.5 rad/s) at standstill."""
-    if idle == IDLE_IDEAL_OFF or idle == IDLE_SPINNING:
+    code = idle.code
+    if code == IDLE_IDEAL_OFF or code == IDLE_SPINNING:
         return 0.0
     w = abs(omega)
-    t = k_f + k_w * w * w
-    if idle == IDLE_PM and w > 0.0:
-        t += p_fe_max * (w / w_max) ** fe_exp / w
+    t = idle.friction_w_per_radps + idle.windage_w_per_radps3 * w * w
+    if code == IDLE_PM and w > 0.0:
+        t += idle.iron_loss_max_w * (w / idle.max_speed_radps) ** idle.iron_loss_exponent / w
     return t * math.tanh(omega / DRAG_SMOOTHING_RADPS)
 
 
 @numba.njit(cache=True)
-def zero_command_loss_w(omega: float, idle: int, w_emf: float, k_f: float, k_w: float, p_fe_max: float,
-                        fe_exp: float, w_max: float, t0: float, dt: float, w0: float, dw: float,
-                        loss: np.ndarray) -> float:
+def zero_command_loss_w(omega: float, idle: IdleModel, grid: MotorGrid) -> float:
     """Power a motor commanded to zero torque dissipates at ω [W]: an off motor's drag power
     T_drag ω where the idle model lets it switch off, else the map's energised no-load loss."""
-    if can_switch_off(omega, idle, w_emf):
-        return omega * off_drag_torque_nm(omega, idle, k_f, k_w, p_fe_max, fe_exp, w_max)
-    return map_loss_w(0.0, omega, t0, dt, w0, dw, loss)
+    if can_switch_off(omega, idle):
+        return omega * off_drag_torque_nm(omega, idle)
+    return map_loss_w(0.0, omega, grid)
 
 
 def efficiency_from_loss(torque_nm, omega_radps, loss_w) -> np.ndarray:
@@ -182,13 +226,13 @@ def load_map(p: MotorParams) -> MotorMap:
 
 
 @numba.njit(cache=True)
-def map_loss_w(torque: float, omega: float, t0: float, dt: float, w0: float, dw: float,
-               loss: np.ndarray) -> float:
+def map_loss_w(torque: float, omega: float, grid: MotorGrid) -> float:
     """Bilinear interpolation of the loss grid at (T·sgn ω, |ω|), clamped to the grid [W]."""
     tq = torque if omega >= 0.0 else -torque
+    loss = grid.loss_w
     nt, nw = loss.shape
-    x = (tq - t0) / dt
-    y = (abs(omega) - w0) / dw
+    x = (tq - grid.torque0_nm) / grid.torque_step_nm
+    y = (abs(omega) - grid.speed0_radps) / grid.speed_step_radps
     x = min(max(x, 0.0), nt - 1.000001)
     y = min(max(y, 0.0), nw - 1.000001)
     i = int(x)
@@ -200,9 +244,10 @@ def map_loss_w(torque: float, omega: float, t0: float, dt: float, w0: float, dw:
 
 
 @numba.njit(cache=True)
-def loss_coefficient_w_per_nm(torque: float, omega: float, min_torque_nm: float, max_abs_w_per_nm: float,
-                              t0: float, dt: float, w0: float, dw: float, loss: np.ndarray) -> float:
-    """Eq. 9 loss coefficient g = P_loss/T [W/(N·m)]: ω(1/η − 1) motoring, ω(η − 1) generating.
+def grid_loss_coefficient_w_per_nm(torque: float, omega: float, min_torque_nm: float,
+                                   max_abs_w_per_nm: float, grid: MotorGrid) -> float:
+    """Eq. 9 loss coefficient g = P_loss/T [W/(N·m)] of the loss grid: ω(1/η − 1) motoring,
+    ω(η − 1) generating.
 
     Eq. 7 gives P_loss = g T, so g is the secant of the loss map at the operating point. η is taken
     at |T| ≥ ``min_torque_nm`` (as T → 0 the map's η → 0 and g explodes, DESIGN.md §7) and |g| is
@@ -211,8 +256,19 @@ def loss_coefficient_w_per_nm(torque: float, omega: float, min_torque_nm: float,
     """
     sign = -1.0 if torque < 0.0 else 1.0
     t_eval = sign * max(abs(torque), min_torque_nm)
-    g = map_loss_w(t_eval, omega, t0, dt, w0, dw, loss) / t_eval
+    g = map_loss_w(t_eval, omega, grid) / t_eval
     return min(max(g, -max_abs_w_per_nm), max_abs_w_per_nm)
+
+
+@numba.njit(cache=True)
+def loss_coefficient_w_per_nm(torque: float, omega: float, min_torque_nm: float, max_abs_w_per_nm: float,
+                              t0: float, dt: float, w0: float, dw: float, loss: np.ndarray) -> float:
+    """:func:`grid_loss_coefficient_w_per_nm` with the grid as positional values (``*MotorGrid``).
+
+    Transitional: kept for callers not yet passing a :class:`MotorGrid`; remove with the last one.
+    """
+    return grid_loss_coefficient_w_per_nm(torque, omega, min_torque_nm, max_abs_w_per_nm,
+                                          MotorGrid(t0, dt, w0, dw, loss))
 
 
 # ------------------------------------------------------------------------------ user-facing model
@@ -227,54 +283,45 @@ class MotorModel:
         self.params = params
         self.map = motor_map if motor_map is not None else load_map(params)
         t, w = self.map.torque_nm, self.map.speed_radps
-        self.grid = (float(t[0]), float(t[1] - t[0]), float(w[0]), float(w[1] - w[0]),
-                     np.ascontiguousarray(self.map.loss_w))
-
-    @property
-    def drag_args(self) -> tuple[int, float, float, float, float, float]:
-        """(idle code, k_f, k_w, P_fe,max, α, ω_max): the arguments of :func:`off_drag_torque_nm`."""
-        p = self.params
-        return (idle_code(p), p.friction_loss_w_per_radps, p.windage_loss_w_per_radps3,
-                p.iron_loss_w_at_max_speed, p.iron_loss_speed_exponent, p.max_speed_radps)
+        self.grid = MotorGrid(float(t[0]), float(t[1] - t[0]), float(w[0]), float(w[1] - w[0]),
+                              np.ascontiguousarray(self.map.loss_w))
+        """The loss grid as the kernels read it (:class:`MotorGrid`; ``*grid`` gives its fields)."""
+        self.envelope = motor_envelope(params)
+        """The Eq. 10 envelope as the kernels read it (:class:`MotorEnvelope`)."""
+        self.idle_model = idle_model(params)
+        """The idle-loss model as the kernels read it (:class:`IdleModel`)."""
 
     def can_switch_off(self, omega_radps) -> np.ndarray:
         """Whether the motor may be off at wheel speed ω (the idle model and, for ``pm``, the
         back-EMF limit speed)."""
-        code, w_emf = idle_code(self.params), self.params.back_emf_limit_speed_radps
-        return np.vectorize(lambda w: can_switch_off(w, code, w_emf), otypes=[bool])(omega_radps)
+        idle = self.idle_model
+        return np.vectorize(lambda w: can_switch_off(w, idle), otypes=[bool])(omega_radps)
 
     def off_drag_torque_nm(self, omega_radps) -> np.ndarray:
         """Drag torque of a switched-off motor at ω [N·m], signed like ω (0 where it cannot be off
         or the model has none)."""
-        args = self.drag_args
-        drag = np.vectorize(lambda w: off_drag_torque_nm(w, *args), otypes=[float])(omega_radps)
+        idle = self.idle_model
+        drag = np.vectorize(lambda w: off_drag_torque_nm(w, idle), otypes=[float])(omega_radps)
         return np.where(self.can_switch_off(omega_radps), drag, 0.0)
 
     def idle_loss_w(self, omega_radps) -> np.ndarray:
         """Power a motor commanded to zero torque dissipates at ω [W]: the off motor's drag power
         T_drag ω where it may switch off, else the map's energised no-load loss."""
-        code, k_f, k_w, p_fe, fe_exp, w_max = self.drag_args
-        w_emf = self.params.back_emf_limit_speed_radps
-        return np.vectorize(lambda w: zero_command_loss_w(w, code, w_emf, k_f, k_w, p_fe, fe_exp, w_max,
-                                                          *self.grid), otypes=[float])(omega_radps)
-
-    @property
-    def envelope_args(self) -> tuple[float, float, float, float, float]:
-        p = self.params
-        return (p.peak_torque_nm, p.max_power_w, p.rated_speed_radps, p.max_speed_radps,
-                p.overspeed_taper_radps)
+        idle, grid = self.idle_model, self.grid
+        return np.vectorize(lambda w: zero_command_loss_w(w, idle, grid), otypes=[float])(omega_radps)
 
     def torque_limit_nm(self, omega_radps) -> np.ndarray:
         """Eq. 10 available torque magnitude at wheel speed ω [N·m]."""
-        args = self.envelope_args
-        return np.vectorize(lambda w: torque_limit_nm(w, *args), otypes=[float])(omega_radps)
+        env = self.envelope
+        return np.vectorize(lambda w: torque_limit_nm(w, env), otypes=[float])(omega_radps)
 
     def loss_w(self, torque_nm, omega_radps) -> np.ndarray:
         """Power the motor dissipates holding a command T at ω [W]: the Eq. 7 map loss when
         energised, the idle model's loss (:meth:`idle_loss_w`) below the switch-off threshold
         where the motor may switch off."""
         t, w = np.broadcast_arrays(np.asarray(torque_nm, float), np.asarray(omega_radps, float))
-        out = np.vectorize(lambda a, b: map_loss_w(a, b, *self.grid), otypes=[float])(t, w)
+        grid = self.grid
+        out = np.vectorize(lambda a, b: map_loss_w(a, b, grid), otypes=[float])(t, w)
         off = (np.abs(t) < self.params.off_torque_threshold_nm) & self.can_switch_off(w)
         return np.where(off, self.idle_loss_w(w), out)
 
@@ -287,5 +334,5 @@ class MotorModel:
         """Eq. 9 loss coefficient g_i = P_loss/T (= ω(1/η − 1) motoring, ω(η − 1) generating) [W/N·m],
         vectorised :func:`loss_coefficient_w_per_nm`."""
         return np.vectorize(
-            lambda t, w: loss_coefficient_w_per_nm(t, w, min_torque_nm, max_abs_w_per_nm, *self.grid),
+            lambda t, w: grid_loss_coefficient_w_per_nm(t, w, min_torque_nm, max_abs_w_per_nm, self.grid),
             otypes=[float])(np.asarray(torque_nm, float), np.asarray(omega_radps, float))

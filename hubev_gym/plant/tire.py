@@ -103,11 +103,12 @@ def slip_angle(vxw: float, vyw: float, eps_v: float) -> float:
 
 
 @numba.njit(cache=True)
-def tire_forces(kappa: float, alpha: float, fz: float, mu: float,
+def tire_forces(slip: float, alpha: float, fz: float, mu: float,
                 tc: TireConstants) -> tuple[float, float, float]:
     """Combined-slip forces (F_x, F_y) [N] in the wheel frame and the local longitudinal slope
-    ∂F_x/∂κ [N per unit slip] at (κ, α), weighting and cap included (the wheel update
-    linearises the tyre there; it is negative past the force peak)."""
+    ∂F_x/∂κ [N per unit slip] at slip ratio κ = ``slip`` and slip angle α = ``alpha`` [rad],
+    weighting and cap included (the wheel update linearises the tyre there; it is negative past
+    the force peak)."""
     if fz <= 1.0:
         return 0.0, 0.0, 0.0
     mu_pk = peak_friction(fz, mu, tc)
@@ -116,11 +117,11 @@ def tire_forces(kappa: float, alpha: float, fz: float, mu: float,
     bx = kx / (tc.cx * d)
     ky = cornering_stiffness(fz, tc)
     by = ky / (tc.cy * d)
-    fx0 = _mf(bx, tc.cx, d, tc.ex, kappa)
-    dfx0 = _mf_slope(bx, tc.cx, d, tc.ex, kappa)
+    fx0 = _mf(bx, tc.cx, d, tc.ex, slip)
+    dfx0 = _mf_slope(bx, tc.cx, d, tc.ex, slip)
     fy0 = -_mf(by, tc.cy, d, tc.ey, alpha)
     # weighting on slips normalised by λ_μ (the pure-slip peaks sit at slips ∝ λ_μ)
-    kn = kappa / mu
+    kn = slip / mu
     an = alpha / mu
     u = tc.rbx2 * kn
     bxa = tc.rbx1 * math.cos(math.atan(u))

@@ -62,10 +62,14 @@ from hubev_gym._numba import compiled_entry
 from hubev_gym.params import GRAVITY_MPS2, MU_MAX, VehicleParams
 from hubev_gym.plant.motor import (
     DRAG_SMOOTHING_RADPS,
+    IdleModel,
+    MotorEnvelope,
+    MotorGrid,
     MotorModel,
     can_switch_off,
-    idle_code,
+    idle_model,
     map_loss_w,
+    motor_envelope,
     off_drag_torque_nm,
     torque_limit_nm,
     zero_command_loss_w,
@@ -99,11 +103,13 @@ E_IDLE = 15  # .. 18 ∫ T_drag ω dt per wheel, off motors (paid by the vehicle
 N_ENERGY = 19
 
 # per-wheel outputs of the last sub-step, rows of ``Plant.wheel``
-W_FZ, W_KAPPA, W_ALPHA, W_FX, W_FY, W_TLIM, W_PLOSS, W_DMAX, W_PSLIP, W_PIDLE, W_IDLE_LOSS = range(11)
+W_FZ, W_SLIP, W_ALPHA, W_FX, W_FY, W_TLIM, W_PLOSS, W_DMAX, W_PSLIP, W_PIDLE, W_IDLE_LOSS = range(11)
 N_WHEEL_OUT = 11
-# W_FX, W_FY: the forces the body received; W_DMAX the tyre's friction limit D; W_PSLIP tyre slip
-# power; W_PLOSS energised loss power; W_PIDLE an off motor's drag power; W_IDLE_LOSS the power a
-# zero command would cost at this speed (drag if the motor may switch off, else no-load loss)
+W_KAPPA = W_SLIP  # transitional alias of W_SLIP (the slip ratio), until its last users move
+# W_SLIP: the slip ratio; W_FX, W_FY: the forces the body received; W_DMAX the tyre's friction
+# limit D; W_PSLIP tyre slip power; W_PLOSS energised loss power; W_PIDLE an off motor's drag
+# power; W_IDLE_LOSS the power a zero command would cost at this speed (drag if the motor may
+# switch off, else no-load loss)
 # body outputs of the last sub-step
 B_AX, B_AY, B_BETA_DOT, B_RDOT = range(4)
 
@@ -171,7 +177,7 @@ class EnergyTotals(NamedTuple):
 
 
 class PlantConstants(NamedTuple):
-    """Scalars the compiled kernel reads (SI)."""
+    """Scalars and motor groups the compiled kernel reads (SI)."""
 
     m: float
     iz: float
@@ -186,19 +192,10 @@ class PlantConstants(NamedTuple):
     drag_k: float  # ½ ρ C_d A
     f_roll: float
     g: float
-    t_peak: float
-    p_max: float
-    w_rated: float
-    w_max: float
-    w_taper: float
     tau_motor: float
-    idle: int        # idle-loss model code, hubev_gym.plant.motor.IDLE_*
-    t_off: float
-    w_emf: float     # pm: no switch-off above this wheel speed [rad/s]
-    k_fric: float    # motor bearing friction [W/(rad/s)]
-    k_wind: float    # windage [W/(rad/s)³]
-    p_fe_max: float  # iron loss at top speed [W]
-    fe_exp: float    # iron-loss speed exponent
+    t_off: float     # switch-off torque threshold [N·m]
+    envelope: MotorEnvelope
+    idle: IdleModel
     fz_front: float  # static load per front wheel [N]
     fz_rear: float   # static load per rear wheel [N]
 
@@ -209,13 +206,33 @@ def plant_constants(v: VehicleParams) -> PlantConstants:
         c.mass_kg, c.yaw_inertia_kgm2, c.cg_to_front_axle_m, c.cg_to_rear_axle_m,
         0.5 * c.track_width_m, c.cg_height_m, c.wheel_radius_m, c.wheel_inertia_kgm2,
         c.roll_stiffness_front_share, c.load_transfer_time_constant_s,
-        r.drag_factor_kgpm,
-        r.rolling_resistance_coeff, GRAVITY_MPS2, mo.peak_torque_nm, mo.max_power_w,
-        mo.rated_speed_radps, mo.max_speed_radps, mo.overspeed_taper_radps,
-        mo.torque_time_constant_s, idle_code(mo), mo.off_torque_threshold_nm,
-        mo.back_emf_limit_speed_radps, mo.friction_loss_w_per_radps, mo.windage_loss_w_per_radps3,
-        mo.iron_loss_w_at_max_speed, mo.iron_loss_speed_exponent,
+        r.drag_factor_kgpm, r.rolling_resistance_coeff, GRAVITY_MPS2,
+        mo.torque_time_constant_s, mo.off_torque_threshold_nm, motor_envelope(mo), idle_model(mo),
         c.static_wheel_loads_n[0], c.static_wheel_loads_n[2])
+
+
+class _Contacts(NamedTuple):
+    """Where the wheels sit (body frame x, y [m]) and how they are steered (cos δ, sin δ), (4,) each."""
+
+    xs: np.ndarray
+    ys: np.ndarray
+    cs: np.ndarray
+    sn: np.ndarray
+
+
+class _SubStep(NamedTuple):
+    """Per-wheel scratch of one sub-step, (4,) each: set by steps 1-5, read by step 6."""
+
+    fz: np.ndarray       # vertical load
+    fxw: np.ndarray      # force handed to the body, wheel frame
+    fyw: np.ndarray
+    w_start: np.ndarray  # ω at the start
+    rim_mid: np.ndarray  # R ω at the midpoint with no tyre force
+    v_long0: np.ndarray  # contact velocity at the start, wheel frame
+    v_lat0: np.ndarray
+    m_roll: np.ndarray   # rolling-resistance torque
+    torque: np.ndarray   # motor shaft torque
+    on: np.ndarray       # motor energised (bool)
 
 
 @numba.njit(cache=True)
@@ -236,10 +253,38 @@ def wheel_loads(ax: float, ay: float, pc: PlantConstants, out: np.ndarray) -> No
 
 
 @numba.njit(cache=True, inline="always")
+def _contacts(delta: float, pc: PlantConstants) -> _Contacts:
+    """Wheel positions and steer (front wheels at the road-wheel angle ``delta`` [rad])."""
+    cd = math.cos(delta)
+    sd = math.sin(delta)
+    ht = pc.half_track
+    return _Contacts(np.array([pc.a, pc.a, -pc.b, -pc.b]),
+                     np.array([WHEEL_SIDE[0] * ht, WHEEL_SIDE[1] * ht, WHEEL_SIDE[2] * ht,
+                               WHEEL_SIDE[3] * ht]),
+                     np.array([cd, cd, 1.0, 1.0]), np.array([sd, sd, 0.0, 0.0]))
+
+
+@numba.njit(cache=True, inline="always")
+def _new_sub_step() -> _SubStep:
+    return _SubStep(np.empty(4), np.empty(4), np.empty(4), np.empty(4), np.empty(4), np.empty(4),
+                    np.empty(4), np.empty(4), np.empty(4), np.empty(4, dtype=np.bool_))
+
+
+@numba.njit(cache=True, inline="always")
+def _wheel_frame_velocity(vx: float, vy: float, r: float, ct: _Contacts, i: int
+                          ) -> tuple[float, float]:
+    """(longitudinal, lateral) velocity [m/s] of wheel ``i``'s centre in its own frame, for body
+    velocity (v_x, v_y) and yaw rate r (body frame, then rotated by the wheel's steer)."""
+    vxb = vx - r * ct.ys[i]
+    vyb = vy + r * ct.xs[i]
+    return ct.cs[i] * vxb + ct.sn[i] * vyb, -ct.sn[i] * vxb + ct.cs[i] * vyb
+
+
+@numba.njit(cache=True, inline="always")
 def _motor(cmd: float, t_prev: float, on_prev: float, w: float, tlim: float, alpha_lag: float,
            pc: PlantConstants) -> tuple[float, bool]:
     """(shaft torque [N·m], energised) after one sub-step; see the module docstring, step 3."""
-    may_off = can_switch_off(w, pc.idle, pc.w_emf)
+    may_off = can_switch_off(w, pc.idle)
     # a command below the threshold asks the inverter to switch off: the torque decays
     # through the lag and the inverter stops once it is below the threshold too
     if may_off and abs(cmd) < pc.t_off:
@@ -249,18 +294,73 @@ def _motor(cmd: float, t_prev: float, on_prev: float, w: float, tlim: float, alp
     t_em += alpha_lag * (target - t_em)
     t_em = min(max(t_em, -tlim), tlim)
     if may_off and cmd == 0.0 and abs(t_em) < pc.t_off:
-        return -off_drag_torque_nm(w, pc.idle, pc.k_fric, pc.k_wind, pc.p_fe_max, pc.fe_exp,
-                                   pc.w_max), False
+        return -off_drag_torque_nm(w, pc.idle), False
     return t_em, True
 
 
 @numba.njit(cache=True, inline="always")
 def _slip_rate(omega_r: float, vxw: float, radius: float, eps_v: float) -> float:
-    """∂κ/∂ω of :func:`~hubev_gym.plant.tire.slip_ratio` [1/(rad/s)], ≥ 0 while ω and v_x,w do
-    not point opposite ways."""
+    """∂κ/∂ω of the slip ratio κ of :func:`~hubev_gym.plant.tire.slip_ratio` [1/(rad/s)], ≥ 0
+    while ω and v_x,w do not point opposite ways."""
     if abs(omega_r) >= abs(vxw) and abs(omega_r) >= eps_v:
         return radius * vxw * math.copysign(1.0, omega_r) / (omega_r * omega_r)
     return radius / max(abs(vxw), eps_v)
+
+
+@numba.njit(cache=True, inline="always")
+def _tyre(omega: float, vxw: float, vyw: float, fz: float, mu: float, radius: float,
+          tc: TireConstants) -> tuple[float, float, float, float, float, float]:
+    """Step 2 for one wheel: (slip ratio κ, slip angle α [rad], F_x, F_y [N], ∂F_x/∂κ, friction limit
+    D [N]) at wheel speed ``omega`` and wheel-frame centre velocity (vxw, vyw)."""
+    slip = slip_ratio(radius * omega, vxw, tc.eps_v)
+    alpha = slip_angle(vxw, vyw, tc.eps_v)
+    fx0, fy, slope = tire_forces(slip, alpha, fz, mu, tc)
+    d_max = peak_friction(fz, mu, tc) * fz if fz > 1.0 else 0.0
+    return slip, alpha, fx0, fy, slope, d_max
+
+
+@numba.njit(cache=True, inline="always")
+def _linearised_wheel_force(w0: float, vxw: float, torque: float, m_roll: float, fx0: float,
+                            fy: float, slope: float, d_max: float, dt: float, pc: PlantConstants,
+                            eps_v: float) -> float:
+    """Steps 4-5: F_x + k (ω⁺ − ω) of the linearly implicit wheel update, k = max(∂F_x/∂κ ∂κ/∂ω, 0),
+    held to the friction circle after F_y, |F| ≤ √(D² − F_y²) [N]."""
+    R = pc.radius
+    k = max(slope * _slip_rate(R * w0, vxw, R, eps_v), 0.0)
+    dw = dt * (torque - R * fx0 - m_roll) / (pc.j_wheel + dt * R * k)
+    f_cap = math.sqrt(max(d_max * d_max - fy * fy, 0.0))
+    return min(max(fx0 + k * dw, -f_cap), f_cap)
+
+
+@numba.njit(cache=True, inline="always")
+def _start_wheel(i: int, x: np.ndarray, wheel: np.ndarray, cmd: float, mu: float, vx: float,
+                 vy: float, r: float, alpha_lag: float, dt: float, ct: _Contacts, sub: _SubStep,
+                 pc: PlantConstants, tc: TireConstants) -> None:
+    """Steps 2-5 of wheel ``i`` at the sub-step's start: motor torque, tyre forces linearised in ω,
+    the force handed to the body (before the second-law rule) into ``sub``; outputs into ``wheel``."""
+    vxw, vyw = _wheel_frame_velocity(vx, vy, r, ct, i)
+    w0 = x[S_OMEGA + i]
+    fz = sub.fz[i]
+    R = pc.radius
+    tlim = torque_limit_nm(w0, pc.envelope)
+    torque, on = _motor(cmd, x[S_TORQUE + i], x[S_ON + i], w0, tlim, alpha_lag, pc)
+    slip, alpha, fx0, fy, slope, d_max = _tyre(w0, vxw, vyw, fz, mu, R, tc)
+    m_roll = pc.f_roll * fz * R * math.tanh(w0 / DRAG_SMOOTHING_RADPS)
+    sub.fxw[i] = _linearised_wheel_force(w0, vxw, torque, m_roll, fx0, fy, slope, d_max, dt, pc,
+                                         tc.eps_v)
+    sub.fyw[i] = fy
+    sub.w_start[i] = w0
+    sub.rim_mid[i] = R * (w0 + 0.5 * dt * (torque - m_roll) / pc.j_wheel)
+    sub.v_long0[i] = vxw
+    sub.v_lat0[i] = vyw
+    sub.m_roll[i] = m_roll
+    sub.torque[i] = torque
+    sub.on[i] = on
+    wheel[W_FZ, i] = fz
+    wheel[W_SLIP, i] = slip
+    wheel[W_ALPHA, i] = alpha
+    wheel[W_TLIM, i] = tlim
+    wheel[W_DMAX, i] = d_max
 
 
 @numba.njit(cache=True, inline="always")
@@ -270,192 +370,175 @@ def _between_zero_and(f: float, f_stop: float) -> float:
 
 
 @numba.njit(cache=True)
-def _body_accel(fxw: np.ndarray, fyw: np.ndarray, cs: np.ndarray, sn: np.ndarray, xs: np.ndarray,
-                ys: np.ndarray, f_drag: float, pc: PlantConstants) -> tuple[float, float, float]:
+def _body_accel(fxw: np.ndarray, fyw: np.ndarray, ct: _Contacts, f_drag: float,
+                pc: PlantConstants) -> tuple[float, float, float]:
     """(a_x, a_y, ṙ) of the body from wheel-frame forces (kick accelerations, body frame)."""
     sum_fx = -f_drag
     sum_fy = 0.0
     mz = 0.0
     for i in range(4):
-        fxb = cs[i] * fxw[i] - sn[i] * fyw[i]
-        fyb = sn[i] * fxw[i] + cs[i] * fyw[i]
+        fxb = ct.cs[i] * fxw[i] - ct.sn[i] * fyw[i]
+        fyb = ct.sn[i] * fxw[i] + ct.cs[i] * fyw[i]
         sum_fx += fxb
         sum_fy += fyb
-        mz += xs[i] * fyb - ys[i] * fxb
+        mz += ct.xs[i] * fyb - ct.ys[i] * fxb
     return sum_fx / pc.m, sum_fy / pc.m, mz / pc.iz
 
 
-@numba.njit(cache=True)
-def _hold_to_second_law(fxw: np.ndarray, fyw: np.ndarray, w_start: np.ndarray, rim_mid: np.ndarray,
-                        v_long0: np.ndarray, v_lat0: np.ndarray, cs: np.ndarray, sn: np.ndarray,
-                        xs: np.ndarray, ys: np.ndarray, vx: float, vy: float, r: float, f_drag: float,
-                        dt: float, pc: PlantConstants) -> tuple[float, float, float]:
-    """Step 5's sign rule, in place: each force component moves towards zero until it drives the
-    sliding it opposes neither at the sub-step's midpoint (slip work ≥ 0) nor past zero by its
-    end (a friction force stops sliding, it does not reverse it). Returns the body's (a_x, a_y, ṙ)
-    under the final forces.
-
-    ``w_start`` is ω at the start, ``rim_mid`` R ω at the midpoint with no tyre force;
-    ``v_long0``/``v_lat0`` the contact velocities at the start (wheel frame). The body couples the
-    wheels, so the rule is applied wheel by wheel with the body's accelerations updated after each
-    change (Gauss-Seidel: four wheels pushing the same body mode must not each remove all of it)
-    until no force moves by more than 1e-9 N."""
+@numba.njit(cache=True, inline="always")
+def _second_law_forces(i: int, ax: float, ay: float, rdot: float, vx: float, vy: float, r: float,
+                       dt: float, ct: _Contacts, sub: _SubStep, pc: PlantConstants
+                       ) -> tuple[float, float]:
+    """Step 5's rule for wheel ``i`` under the body accelerations (a_x, a_y, ṙ): its force
+    components (F_x, F_y) moved towards zero until they drive the sliding they oppose neither at
+    the sub-step's midpoint nor past zero by its end."""
     half = 0.5 * dt
     r2_j = pc.radius * pc.radius / pc.j_wheel
-    ax, ay, rdot = _body_accel(fxw, fyw, cs, sn, xs, ys, f_drag, pc)
+    vxm, vym, rm = vx + half * ax, vy + half * ay, r + half * rdot
+    v_long, v_lat = _wheel_frame_velocity(vxm, vym, rm, ct, i)
+    xs, ys, cs, sn = ct.xs[i], ct.ys[i], ct.cs[i], ct.sn[i]
+    # the body's mobility at the contact along each wheel axis [1/kg]
+    lever_x = xs * sn - ys * cs
+    lever_y = xs * cs + ys * sn
+    mob_x = 1.0 / pc.m + lever_x * lever_x / pc.iz
+    mob_y = 1.0 / pc.m + lever_y * lever_y / pc.iz
+    fx, fy = sub.fxw[i], sub.fyw[i]
+    # longitudinal: slip velocity R ω − v at the midpoint and the end, falling in F_x
+    s_mid = sub.rim_mid[i] - v_long + half * mob_x * fx
+    s_end = 2.0 * s_mid - (pc.radius * sub.w_start[i] - sub.v_long0[i])
+    f = _between_zero_and(fx, s_mid / (half * (r2_j + mob_x)))
+    f = _between_zero_and(f, s_end / (dt * (r2_j + mob_x)))
+    # lateral: the sliding velocity v_y at the midpoint and the end, rising in F_y
+    g = _between_zero_and(fy, fy - v_lat / (half * mob_y))
+    g = _between_zero_and(g, fy - (2.0 * v_lat - sub.v_lat0[i]) / (dt * mob_y))
+    return f, g
+
+
+@numba.njit(cache=True)
+def _hold_to_second_law(sub: _SubStep, ct: _Contacts, vx: float, vy: float, r: float, f_drag: float,
+                        dt: float, pc: PlantConstants) -> tuple[float, float, float]:
+    """Step 5's sign rule on ``sub.fxw``, ``sub.fyw`` in place (:func:`_second_law_forces`, the
+    midpoint: slip work ≥ 0; the end: a friction force stops sliding, it does not reverse it).
+    Returns the body's (a_x, a_y, ṙ) under the final forces.
+
+    The body couples the wheels, so the rule is applied wheel by wheel with the body's
+    accelerations updated after each change (Gauss-Seidel: four wheels pushing the same body mode
+    must not each remove all of it) until no force moves by more than 1e-9 N."""
+    fxw, fyw = sub.fxw, sub.fyw
+    ax, ay, rdot = _body_accel(fxw, fyw, ct, f_drag, pc)
     for _ in range(N_SECOND_LAW_PASSES):
         moved = False
         for i in range(4):
-            vxm, vym, rm = vx + half * ax, vy + half * ay, r + half * rdot
-            vxb = vxm - rm * ys[i]
-            vyb = vym + rm * xs[i]
-            v_long = cs[i] * vxb + sn[i] * vyb
-            v_lat = -sn[i] * vxb + cs[i] * vyb
-            # the body's mobility at the contact along each wheel axis [1/kg]
-            lever_x = xs[i] * sn[i] - ys[i] * cs[i]
-            lever_y = xs[i] * cs[i] + ys[i] * sn[i]
-            mob_x = 1.0 / pc.m + lever_x * lever_x / pc.iz
-            mob_y = 1.0 / pc.m + lever_y * lever_y / pc.iz
-            # longitudinal: slip velocity R ω − v at the midpoint and the end, falling in F_x
-            s_mid = rim_mid[i] - v_long + half * mob_x * fxw[i]
-            s_end = 2.0 * s_mid - (pc.radius * w_start[i] - v_long0[i])
-            f = _between_zero_and(fxw[i], s_mid / (half * (r2_j + mob_x)))
-            f = _between_zero_and(f, s_end / (dt * (r2_j + mob_x)))
-            # lateral: the sliding velocity v_y at the midpoint and the end, rising in F_y
-            g = _between_zero_and(fyw[i], fyw[i] - v_lat / (half * mob_y))
-            g = _between_zero_and(g, fyw[i] - (2.0 * v_lat - v_lat0[i]) / (dt * mob_y))
+            f, g = _second_law_forces(i, ax, ay, rdot, vx, vy, r, dt, ct, sub, pc)
             dfx, dfy = f - fxw[i], g - fyw[i]
             if dfx != 0.0 or dfy != 0.0:
                 moved = moved or abs(dfx) + abs(dfy) > 1e-9
-                dfxb = cs[i] * dfx - sn[i] * dfy
-                dfyb = sn[i] * dfx + cs[i] * dfy
+                dfxb = ct.cs[i] * dfx - ct.sn[i] * dfy
+                dfyb = ct.sn[i] * dfx + ct.cs[i] * dfy
                 ax += dfxb / pc.m
                 ay += dfyb / pc.m
-                rdot += (xs[i] * dfyb - ys[i] * dfxb) / pc.iz
+                rdot += (ct.xs[i] * dfyb - ct.ys[i] * dfxb) / pc.iz
                 fxw[i] = f
                 fyw[i] = g
         if not moved:
             break
-    return _body_accel(fxw, fyw, cs, sn, xs, ys, f_drag, pc)
+    return _body_accel(fxw, fyw, ct, f_drag, pc)
+
+
+@numba.njit(cache=True, inline="always")
+def _body_velocity(vx: float, vy: float, r: float, ax: float, ay: float, rdot: float, dt: float
+                   ) -> tuple[float, float, float]:
+    """Step 6: (v_x, v_y, r) after the force kick and the exact rotation of the body-frame
+    velocity by −r dt (the frame rotates; the rotation does no work, so ΔKE = dt (v + dt a/2)·F)."""
+    ux = vx + dt * ax
+    uy = vy + dt * ay
+    cr = math.cos(r * dt)
+    sr = math.sin(r * dt)
+    return cr * ux + sr * uy, -sr * ux + cr * uy, r + dt * rdot
+
+
+@numba.njit(cache=True, inline="always")
+def _finish_wheel(i: int, x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, vxm: float,
+                  vym: float, rm: float, dt: float, ct: _Contacts, sub: _SubStep,
+                  pc: PlantConstants, grid: MotorGrid) -> None:
+    """Wheel ``i`` at the sub-step's end: ω⁺ = ω + dt (T − R F − M_rr) / J with the force the body
+    received (step 5), and its energy over the sub-step at the midpoint speeds (vxm, vym, rm)."""
+    w0 = sub.w_start[i]
+    torque = sub.torque[i]
+    fx, fy = sub.fxw[i], sub.fyw[i]
+    m_roll = sub.m_roll[i]
+    w1 = w0 + dt * (torque - pc.radius * fx - m_roll) / pc.j_wheel
+    x[S_OMEGA + i] = w1
+    x[S_TORQUE + i] = torque
+    x[S_ON + i] = 1.0 if sub.on[i] else 0.0
+    w_mid = 0.5 * (w0 + w1)
+    v_long, v_lat = _wheel_frame_velocity(vxm, vym, rm, ct, i)
+    p_slip = fx * (pc.radius * w_mid - v_long) - fy * v_lat
+    pmech = torque * w_mid
+    energy[E_MECH + i] += pmech * dt
+    energy[E_SLIP] += p_slip * dt
+    energy[E_ROLL] += m_roll * w_mid * dt
+    if sub.on[i]:
+        ploss = map_loss_w(torque, w_mid, grid)
+        energy[E_LOSS + i] += ploss * dt
+        energy[E_BATT + i] += (pmech + ploss) * dt
+        wheel[W_PLOSS, i] = ploss
+        wheel[W_PIDLE, i] = 0.0
+    else:
+        energy[E_IDLE + i] -= pmech * dt
+        wheel[W_PLOSS, i] = 0.0
+        wheel[W_PIDLE, i] = -pmech
+    wheel[W_FX, i] = fx
+    wheel[W_FY, i] = fy
+    wheel[W_PSLIP, i] = p_slip
+
+
+@numba.njit(cache=True, inline="always")
+def _finish_body(x: np.ndarray, body: np.ndarray, vx: float, vy: float, r: float, vx1: float,
+                 vy1: float, r1: float, ax: float, ay: float, rdot: float, alpha_load: float,
+                 dt: float) -> None:
+    """Step 6's end: the new velocities; X, Y, ψ from them (semi-implicit Euler); the filtered
+    accelerations the load transfer reads; the body outputs of the sub-step."""
+    x[S_VX], x[S_VY], x[S_R] = vx1, vy1, r1
+    psi = x[S_PSI]
+    x[S_X] += dt * (vx1 * math.cos(psi) - vy1 * math.sin(psi))
+    x[S_Y] += dt * (vx1 * math.sin(psi) + vy1 * math.cos(psi))
+    x[S_PSI] = psi + dt * r1
+    x[S_AX] += alpha_load * (ax - x[S_AX])
+    x[S_AY] += alpha_load * (ay - x[S_AY])
+    v2 = vx * vx + vy * vy
+    body[B_AX] = ax
+    body[B_AY] = ay
+    body[B_RDOT] = rdot
+    body[B_BETA_DOT] = ((vx * (ay - r * vx) - vy * (ax + r * vy)) / v2) if v2 > 1e-6 else 0.0
 
 
 @numba.njit(cache=True)
 def advance(x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, body: np.ndarray,
             t_cmd: np.ndarray, delta: float, mu: np.ndarray, n_sub: int, dt: float,
-            pc: PlantConstants, tc: TireConstants, mt0: float, mdt: float, mw0: float, mdw: float,
-            mloss: np.ndarray) -> None:
+            pc: PlantConstants, tc: TireConstants, grid: MotorGrid) -> None:
     """Advance the plant ``n_sub`` sub-steps of ``dt`` with wheel torque commands ``t_cmd`` [N·m],
-    road-wheel steer angle ``delta`` [rad] (front wheels) and road friction ``mu`` per wheel."""
-    fz = np.empty(4)
-    fxw = np.empty(4)
-    fyw = np.empty(4)
-    rim_mid = np.empty(4)
-    v_long0 = np.empty(4)
-    v_lat0 = np.empty(4)
-    w_start = np.empty(4)
-    m_roll = np.empty(4)
-    torque = np.empty(4)
-    on = np.empty(4, dtype=np.bool_)
-    xs = np.array([pc.a, pc.a, -pc.b, -pc.b])
-    ys = np.array([WHEEL_SIDE[0] * pc.half_track, WHEEL_SIDE[1] * pc.half_track,
-                   WHEEL_SIDE[2] * pc.half_track, WHEEL_SIDE[3] * pc.half_track])
-    cd = math.cos(delta)
-    sd = math.sin(delta)
-    cs = np.array([cd, cd, 1.0, 1.0])
-    sn = np.array([sd, sd, 0.0, 0.0])
+    road-wheel steer angle ``delta`` [rad] (front wheels) and road friction ``mu`` per wheel
+    (steps 1-6 of the module docstring)."""
+    ct = _contacts(delta, pc)
+    sub = _new_sub_step()
     alpha_lag = 1.0 - math.exp(-dt / pc.tau_motor)
     alpha_load = 1.0 - math.exp(-dt / pc.tau_load)
-    R = pc.radius
-    J = pc.j_wheel
     for _ in range(n_sub):
         vx, vy, r = x[S_VX], x[S_VY], x[S_R]
-        wheel_loads(x[S_AX], x[S_AY], pc, fz)
-        for i in range(4):
-            # wheel-centre velocity, body then wheel frame
-            vxb = vx - r * ys[i]
-            vyb = vy + r * xs[i]
-            vxw = cs[i] * vxb + sn[i] * vyb
-            vyw = -sn[i] * vxb + cs[i] * vyb
-            w0 = x[S_OMEGA + i]
-            tlim = torque_limit_nm(w0, pc.t_peak, pc.p_max, pc.w_rated, pc.w_max, pc.w_taper)
-            torque[i], on[i] = _motor(t_cmd[i], x[S_TORQUE + i], x[S_ON + i], w0, tlim, alpha_lag, pc)
-            # tyre at the start of the step, linearised in ω at its operating point
-            kappa = slip_ratio(R * w0, vxw, tc.eps_v)
-            alpha = slip_angle(vxw, vyw, tc.eps_v)
-            fx0, fy, slope = tire_forces(kappa, alpha, fz[i], mu[i], tc)
-            d_max = peak_friction(fz[i], mu[i], tc) * fz[i] if fz[i] > 1.0 else 0.0
-            m_roll[i] = pc.f_roll * fz[i] * R * math.tanh(w0 / DRAG_SMOOTHING_RADPS)
-            k = max(slope * _slip_rate(R * w0, vxw, R, tc.eps_v), 0.0)
-            dw = dt * (torque[i] - R * fx0 - m_roll[i]) / (J + dt * R * k)
-            f_cap = math.sqrt(max(d_max * d_max - fy * fy, 0.0))
-            fxw[i] = min(max(fx0 + k * dw, -f_cap), f_cap)
-            fyw[i] = fy
-            w_start[i] = w0
-            rim_mid[i] = R * (w0 + 0.5 * dt * (torque[i] - m_roll[i]) / J)
-            v_long0[i] = vxw
-            v_lat0[i] = vyw
-            wheel[W_FZ, i] = fz[i]
-            wheel[W_KAPPA, i] = kappa
-            wheel[W_ALPHA, i] = alpha
-            wheel[W_TLIM, i] = tlim
-            wheel[W_DMAX, i] = d_max
+        wheel_loads(x[S_AX], x[S_AY], pc, sub.fz)                           # step 1
+        for i in range(4):                                                  # steps 2-5
+            _start_wheel(i, x, wheel, t_cmd[i], mu[i], vx, vy, r, alpha_lag, dt, ct, sub, pc, tc)
         f_drag = pc.drag_k * vx * abs(vx)
-        ax, ay, rdot = _hold_to_second_law(fxw, fyw, w_start, rim_mid, v_long0, v_lat0, cs, sn, xs, ys,
-                                           vx, vy, r, f_drag, dt, pc)
-        # force kick, then the body-frame velocity turns exactly by −r dt (the frame rotates):
-        # the rotation does no work, so ΔKE = dt (v + dt a/2)·F exactly
-        ux = vx + dt * ax
-        uy = vy + dt * ay
-        cr = math.cos(r * dt)
-        sr = math.sin(r * dt)
-        vx1 = cr * ux + sr * uy
-        vy1 = -sr * ux + cr * uy
-        r1 = r + dt * rdot
+        ax, ay, rdot = _hold_to_second_law(sub, ct, vx, vy, r, f_drag, dt, pc)  # step 5
+        vx1, vy1, r1 = _body_velocity(vx, vy, r, ax, ay, rdot, dt)         # step 6
         vxm, vym, rm = vx + 0.5 * dt * ax, vy + 0.5 * dt * ay, 0.5 * (r + r1)
         for i in range(4):
-            w0 = w_start[i]
-            w1 = w0 + dt * (torque[i] - R * fxw[i] - m_roll[i]) / J
-            x[S_OMEGA + i] = w1
-            x[S_TORQUE + i] = torque[i]
-            x[S_ON + i] = 1.0 if on[i] else 0.0
-            w_mid = 0.5 * (w0 + w1)
-            v_long = cs[i] * (vxm - rm * ys[i]) + sn[i] * (vym + rm * xs[i])
-            v_lat = -sn[i] * (vxm - rm * ys[i]) + cs[i] * (vym + rm * xs[i])
-            p_slip = fxw[i] * (R * w_mid - v_long) - fyw[i] * v_lat
-            pmech = torque[i] * w_mid
-            energy[E_MECH + i] += pmech * dt
-            energy[E_SLIP] += p_slip * dt
-            energy[E_ROLL] += m_roll[i] * w_mid * dt
-            if on[i]:
-                ploss = map_loss_w(torque[i], w_mid, mt0, mdt, mw0, mdw, mloss)
-                energy[E_LOSS + i] += ploss * dt
-                energy[E_BATT + i] += (pmech + ploss) * dt
-                wheel[W_PLOSS, i] = ploss
-                wheel[W_PIDLE, i] = 0.0
-            else:
-                energy[E_IDLE + i] -= pmech * dt
-                wheel[W_PLOSS, i] = 0.0
-                wheel[W_PIDLE, i] = -pmech
-            wheel[W_FX, i] = fxw[i]
-            wheel[W_FY, i] = fyw[i]
-            wheel[W_PSLIP, i] = p_slip
+            _finish_wheel(i, x, energy, wheel, vxm, vym, rm, dt, ct, sub, pc, grid)
         energy[E_DRAG] += f_drag * vxm * dt
-        x[S_VX], x[S_VY], x[S_R] = vx1, vy1, r1
-        psi = x[S_PSI]
-        x[S_X] += dt * (vx1 * math.cos(psi) - vy1 * math.sin(psi))
-        x[S_Y] += dt * (vx1 * math.sin(psi) + vy1 * math.cos(psi))
-        x[S_PSI] = psi + dt * r1
-        x[S_AX] += alpha_load * (ax - x[S_AX])
-        x[S_AY] += alpha_load * (ay - x[S_AY])
-        v2 = vx * vx + vy * vy
-        body[B_AX] = ax
-        body[B_AY] = ay
-        body[B_RDOT] = rdot
-        body[B_BETA_DOT] = ((vx * (ay - r * vx) - vy * (ax + r * vy)) / v2) if v2 > 1e-6 else 0.0
+        _finish_body(x, body, vx, vy, r, vx1, vy1, r1, ax, ay, rdot, alpha_load, dt)
     for i in range(4):  # what a zero command would cost at the final speed (read once per call)
-        wheel[W_IDLE_LOSS, i] = zero_command_loss_w(x[S_OMEGA + i], pc.idle, pc.w_emf, pc.k_fric, pc.k_wind,
-                                                    pc.p_fe_max, pc.fe_exp, pc.w_max, mt0, mdt, mw0, mdw,
-                                                    mloss)
+        wheel[W_IDLE_LOSS, i] = zero_command_loss_w(x[S_OMEGA + i], pc.idle, grid)
 
 
 @numba.njit(cache=True)
@@ -502,7 +585,7 @@ class Plant:
         self.pc = plant_constants(vehicle)
         self.tc = tire_constants(vehicle.tire)
         self.motor = motor if motor is not None else MotorModel(vehicle.motor)
-        self._grid = self.motor.grid
+        self._grid: MotorGrid = self.motor.grid
         self.state = np.zeros(N_STATE)
         self.energy = np.zeros(N_ENERGY)
         self.wheel = np.zeros((N_WHEEL_OUT, 4))
@@ -510,14 +593,14 @@ class Plant:
         self.time_s = 0.0
         w, st = self.wheel, self.state
         self.wheels = WheelView(*(_read_only(a) for a in (
-            st[S_OMEGA:S_OMEGA + 4], st[S_TORQUE:S_TORQUE + 4], st[S_ON:S_ON + 4], w[W_KAPPA],
+            st[S_OMEGA:S_OMEGA + 4], st[S_TORQUE:S_TORQUE + 4], st[S_ON:S_ON + 4], w[W_SLIP],
             w[W_ALPHA], w[W_FX], w[W_FY], w[W_FZ], w[W_DMAX], w[W_TLIM], w[W_PLOSS], w[W_PIDLE],
             w[W_PSLIP], w[W_IDLE_LOSS])))
         """Named read-only views of the per-wheel state and outputs (:class:`WheelView`)."""
         # one type-checked call (n_sub = 0 changes nothing), then the compiled overload directly
         self._advance = compiled_entry(
             advance, self.state, self.energy, self.wheel, self.body, np.zeros(4), 0.0, np.ones(4), 0,
-            self.dt, self.pc, self.tc, *self._grid)
+            self.dt, self.pc, self.tc, self._grid)
 
     def reset(self, speed_mps: float, x_m: float = 0.0, y_m: float = 0.0, heading_rad: float = 0.0,
               yaw_rate_radps: float = 0.0, lateral_speed_mps: float = 0.0) -> None:
@@ -542,8 +625,7 @@ class Plant:
         pc = self.pc
         omega = s[S_OMEGA:S_OMEGA + 4]
         for i in range(4):
-            self.wheel[W_TLIM, i] = torque_limit_nm(omega[i], pc.t_peak, pc.p_max, pc.w_rated,
-                                                    pc.w_max, pc.w_taper)
+            self.wheel[W_TLIM, i] = torque_limit_nm(omega[i], pc.envelope)
         off = self.motor.can_switch_off(omega)
         s[S_ON:S_ON + 4] = np.where(off, 0.0, 1.0)
         s[S_TORQUE:S_TORQUE + 4] = -self.motor.off_drag_torque_nm(omega)
@@ -568,7 +650,7 @@ class Plant:
         float64 (4,) finite array (:func:`torque_command`), ``delta_rad`` a finite float, ``mu`` a
         float64 (4,) array in (0, 1.5], ``n_sub`` an int ≥ 0. Anything else is undefined."""
         self._advance(self.state, self.energy, self.wheel, self.body, torque_cmd_nm, delta_rad, mu,
-                      n_sub, self.dt, self.pc, self.tc, *self._grid)
+                      n_sub, self.dt, self.pc, self.tc, self._grid)
         self.time_s += n_sub * self.dt
 
     # ---- named read-only views
