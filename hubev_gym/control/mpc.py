@@ -71,35 +71,85 @@ high -> 2-11 % steady yaw-rate error) an offset remains.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
 from hubev_gym._numba import compiled_entry
-from hubev_gym.control.reference_model import single_track_coefficients
+from hubev_gym.control.reference_model import (
+    SingleTrackConstants,
+    single_track_coefficients,
+    single_track_constants,
+)
 from hubev_gym.params import ChassisParams, ControllerParams
-
-# Indices into the constants vector the kernel reads.
-(_M, _IZ, _A, _B, _CF, _CR, _TS, _QB, _QG, _WI, _DUMAX, _UMAX, _VMIN, _NP, _NC,
- _EXACT) = range(16)
-_N_CONST = 16
 
 SOLVERS = ("piqp", "qpsolvers")
 """Solver back-ends of :class:`YawMomentMPC` (the first is the default)."""
 
 
-def _layout(n_p: int, n_c: int) -> dict[str, tuple[int, tuple[int, ...]]]:
-    """Offsets and shapes of the arrays inside the flat workspace (same order as the kernel)."""
-    shapes = [("Aa", (3, 3)), ("Ba", (3,)), ("Ea", (3,)), ("Sxi", (2 * n_p, 3)),
-              ("Su", (2 * n_p, n_c)), ("Sw", (2 * n_p,)), ("Mb", (n_p, 2)), ("e0", (2 * n_p,)),
-              ("P", (n_c, n_c)), ("c", (n_c,)), ("Ps", (n_c, n_c)), ("cs", (n_c,)),
-              ("hl", (n_c,)), ("hu", (n_c,))]
-    out, off = {}, 0
-    for name, shape in shapes:
-        out[name] = (off, shape)
-        off += int(np.prod(shape))
-    out["_size"] = (off, ())
-    return out
+class MPCConstants(NamedTuple):
+    """What the compiled kernels read (SI): the prediction model and the QP's weights and limits."""
+
+    model: SingleTrackConstants
+    sample_time_s: float           # T_s
+    weight_sideslip: float         # q_beta of Q (Eq. 28)
+    weight_yaw_rate: float         # q_gamma of Q
+    weight_increment: float        # w of W = w I
+    increment_max_nm: float        # Delta u_max (Eq. 30)
+    moment_max_nm: float           # u_max (Eq. 31)
+    min_speed_mps: float           # every 1/v at max(v, this)
+    n_p: int                       # prediction horizon N_p
+    n_c: int                       # control horizon N_c
+    exact: bool                    # exact ZOH (else forward Euler, Eq. 17-18)
+
+
+class WorkspaceLayout(NamedTuple):
+    """Offsets of the arrays inside the flat workspace (:func:`workspace_layout`), in storage
+    order; ``size`` is the workspace's length."""
+
+    Aa: int    # augmented A (3, 3), Eq. 20
+    Ba: int    # augmented B (3,)
+    Ea: int    # augmented E (3,)
+    Sxi: int   # S_xi (2 N_p, 3), Eq. 24
+    Su: int    # S_u (2 N_p, N_c), Eq. 25
+    Sw: int    # S_w (2 N_p,), Eq. 26 corrected
+    Mb: int    # Markov parameters C A^j B (N_p, 2)
+    e0: int    # free-response error (2 N_p,)
+    P: int     # P = 2 H (N_c, N_c)
+    c: int     # c = F (N_c,)
+    Ps: int    # scaled P (N_c, N_c)
+    cs: int    # scaled c (N_c,)
+    hl: int    # Eq. 31 lower bounds on L z (N_c,)
+    hu: int    # Eq. 31 upper bounds (N_c,)
+    size: int
+
+
+@numba.njit(cache=True)
+def workspace_layout(n_p: int, n_c: int) -> WorkspaceLayout:
+    """The one definition of the workspace's layout (the kernels and the controller's views)."""
+    o_sxi = 15
+    o_su = o_sxi + 6 * n_p
+    o_sw = o_su + 2 * n_p * n_c
+    o_mb = o_sw + 2 * n_p
+    o_e0 = o_mb + 2 * n_p
+    o_p = o_e0 + 2 * n_p
+    o_c = o_p + n_c * n_c
+    o_ps = o_c + n_c
+    o_cs = o_ps + n_c * n_c
+    o_hl = o_cs + n_c
+    o_hu = o_hl + n_c
+    return WorkspaceLayout(0, 9, 12, o_sxi, o_su, o_sw, o_mb, o_e0, o_p, o_c, o_ps, o_cs, o_hl, o_hu,
+                           o_hu + n_c)
+
+
+def _mpc_constants(cp: ControllerParams, ch: ChassisParams, ts: float, exact: bool) -> MPCConstants:
+    mp = cp.mpc
+    return MPCConstants(single_track_constants(ch, cp.reference_model), ts, float(mp.weight_sideslip),
+                        float(mp.weight_yaw_rate), float(mp.weight_increment),
+                        float(mp.yaw_moment_increment_max_nm), float(mp.yaw_moment_max_nm),
+                        float(mp.min_speed_mps), int(mp.prediction_horizon), int(mp.control_horizon),
+                        bool(exact))
 
 
 # --------------------------------------------------------------------------- numba kernels
@@ -133,18 +183,18 @@ def _expm_taylor(M: np.ndarray) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _discrete_model(v: float, delta: float, cst: np.ndarray, Aa: np.ndarray, Ba: np.ndarray,
+def _discrete_model(v: float, delta: float, cst: MPCConstants, Aa: np.ndarray, Ba: np.ndarray,
                     Ea: np.ndarray) -> None:
     """Augmented discrete model (Eq. 20-22) ``Aa`` (3x3), ``Ba`` (3), ``Ea`` (3) at ``(v, delta)``.
 
     Continuous Eq. 14-15 at the guarded speed ``max(v, v_min)``; Euler (Eq. 17-18) or exact ZOH.
     """
-    m, iz, a, b, cf, cr, ts = cst[_M], cst[_IZ], cst[_A], cst[_B], cst[_CF], cst[_CR], cst[_TS]
-    if v < cst[_VMIN]:
-        v = cst[_VMIN]
-    a11, a12, a21, a22, e1, e2 = single_track_coefficients(v, delta, m, iz, a, b, cf, cr)
-    b2 = 1.0 / iz                      # B~ = [0, 1/I_z]
-    if cst[_EXACT] == 0.0:
+    ts = cst.sample_time_s
+    if v < cst.min_speed_mps:
+        v = cst.min_speed_mps
+    a11, a12, a21, a22, e1, e2 = single_track_coefficients(v, delta, cst.model)
+    b2 = 1.0 / cst.model.iz            # B~ = [0, 1/I_z]
+    if not cst.exact:
         Aa[0, 0] = 1.0 + a11 * ts
         Aa[0, 1] = a12 * ts
         Aa[1, 0] = a21 * ts
@@ -180,53 +230,19 @@ def _discrete_model(v: float, delta: float, cst: np.ndarray, Aa: np.ndarray, Ba:
     Ea[2] = 0.0
 
 
-@numba.njit(cache=True)
-def _build(v: float, delta: float, beta: float, gamma: float, u_prev: float, beta_d: float,
-           gamma_d: float, cst: np.ndarray, ws: np.ndarray, with_prediction: bool) -> float:
-    """Fill the flat workspace ``ws`` (layout: :func:`_layout`) and return the cost scale kappa.
-
-    ``with_prediction`` also fills ``S_xi``, ``S_u`` and ``S_w`` (for inspection and the tests);
-    the QP itself needs only the Markov parameters and ``e0``, so the per-step solve skips them.
-
-    1. Augmented discrete model ``A, B, E`` (Eq. 20-22).
-    2. ``S_xi``, ``S_u``, ``S_w`` (Eq. 24-26, S_w corrected) from the block structure
-       ``A = [[A_d, B_d], [0, 1]]``: ``A^j = [[A_d^j, s_j], [0, 1]]`` with
-       ``s_j = sum_{i<j} A_d^i B_d``, so ``C A^j = [A_d^j, s_j]``, the Markov parameters
-       ``C A^j B = s_{j+1}`` and ``C A^j E = A_d^j E_d`` -- scalar recursions, no allocation.
-    3. Free-response error ``e0 = S_xi xi + S_w w - R``, ``P = 2 (S_u^T Q S_u + W)``,
-       ``c = F = 2 S_u^T Q e0``, using the Toeplitz structure of ``S_u`` (column l = column 0
-       shifted down l blocks).
-    4. Scaled copy for the solver, ``z = Delta U / du``: ``Ps = P du^2 / kappa``,
-       ``cs = c du / kappa`` with ``kappa = max diag(P) du^2``, and the cumulative bounds
-       ``hl <= L z <= hu`` of Eq. 31.
-    """
-    n_p = int(cst[_NP])
-    n_c = int(cst[_NC])
-    # offsets (must match _layout)
-    oA = 0
-    oE = 12
-    oSxi = 15
-    oSu = oSxi + 6 * n_p
-    oSw = oSu + 2 * n_p * n_c
-    oMb = oSw + 2 * n_p
-    oe0 = oMb + 2 * n_p
-    oP = oe0 + 2 * n_p
-    oc = oP + n_c * n_c
-    oPs = oc + n_c
-    ocs = oPs + n_c * n_c
-    ohl = ocs + n_c
-    ohu = ohl + n_c
-    Aa = ws[oA:oA + 9].reshape((3, 3))
-    _discrete_model(v, delta, cst, Aa, ws[9:12], ws[12:15])
-    d00, d01, d10, d11 = ws[0], ws[1], ws[3], ws[4]
-    bd0, bd1 = ws[2], ws[5]
+@numba.njit(cache=True, inline="always")
+def _predict(delta: float, beta: float, gamma: float, u_prev: float, beta_d: float, gamma_d: float,
+             n_p: int, ws: np.ndarray, lay: WorkspaceLayout, with_prediction: bool) -> None:
+    """Stage 2 (and ``e0`` of stage 3): per prediction step j+1 the Markov parameter
+    ``C A^j B = s_{j+1}`` and ``e0 = C A^{j+1} xi + S_w w - R``; with ``with_prediction`` also
+    ``S_xi`` (``C A^{j+1} = [A_d^{j+1}, s_{j+1}]``) and ``S_w`` (Eq. 24, 26 corrected)."""
+    oA, oE, oSxi, oSw, oMb, oe0 = lay.Aa, lay.Ea, lay.Sxi, lay.Sw, lay.Mb, lay.e0
+    d00, d01, d10, d11 = ws[oA], ws[oA + 1], ws[oA + 3], ws[oA + 4]
+    bd0, bd1 = ws[oA + 2], ws[oA + 5]
     ed0, ed1 = ws[oE], ws[oE + 1]
-
     p00, p01, p10, p11 = 1.0, 0.0, 0.0, 1.0      # A_d^j
     s0, s1 = 0.0, 0.0                           # s_j
     w0, w1 = 0.0, 0.0                           # sum_{i<j} A_d^i E_d
-    ref_b = beta_d
-    ref_g = gamma_d
     for j in range(n_p):
         # s_{j+1} = A_d^j B_d + s_j ;  sum_{i<=j} A_d^i E_d ;  then A_d^{j+1}
         s0, s1 = p00 * bd0 + p01 * bd1 + s0, p10 * bd0 + p11 * bd1 + s1
@@ -245,37 +261,54 @@ def _build(v: float, delta: float, beta: float, gamma: float, u_prev: float, bet
             ws[oSw + 2 * j + 1] = w1
         ws[oMb + 2 * j] = s0                    # Markov parameter C A^j B = s_{j+1}
         ws[oMb + 2 * j + 1] = s1
-        ws[oe0 + 2 * j] = p00 * beta + p01 * gamma + s0 * u_prev + w0 * delta - ref_b
-        ws[oe0 + 2 * j + 1] = p10 * beta + p11 * gamma + s1 * u_prev + w1 * delta - ref_g
-    for j in range(n_p if with_prediction else 0):  # S_u block (j, l) = C A^(j-l) B, l <= j
-        r0 = oSu + 2 * j * n_c
+        ws[oe0 + 2 * j] = p00 * beta + p01 * gamma + s0 * u_prev + w0 * delta - beta_d
+        ws[oe0 + 2 * j + 1] = p10 * beta + p11 * gamma + s1 * u_prev + w1 * delta - gamma_d
+
+
+@numba.njit(cache=True, inline="always")
+def _fill_su(n_p: int, n_c: int, ws: np.ndarray, lay: WorkspaceLayout) -> None:
+    """``S_u`` (Eq. 25): block (j, l) = ``C A^(j-l) B`` for l <= j, else 0 (inspection only)."""
+    for j in range(n_p):
+        r0 = lay.Su + 2 * j * n_c
         for col in range(n_c):
             if col <= j:
-                ws[r0 + col] = ws[oMb + 2 * (j - col)]
-                ws[r0 + n_c + col] = ws[oMb + 2 * (j - col) + 1]
+                ws[r0 + col] = ws[lay.Mb + 2 * (j - col)]
+                ws[r0 + n_c + col] = ws[lay.Mb + 2 * (j - col) + 1]
             else:
                 ws[r0 + col] = 0.0
                 ws[r0 + n_c + col] = 0.0
 
-    qb2 = 2.0 * cst[_QB]
-    qg2 = 2.0 * cst[_QG]
-    w2 = 2.0 * cst[_WI]
-    du = cst[_DUMAX]
-    umax = cst[_UMAX]
+
+@numba.njit(cache=True, inline="always")
+def _gradient(cst: MPCConstants, ws: np.ndarray, lay: WorkspaceLayout) -> None:
+    """Stage 3, ``c = F = 2 S_u^T Q e0`` (Toeplitz ``S_u``): ``c_i = 2 sum_{j>=i} q M_{j-i} e0_j``."""
+    qb2 = 2.0 * cst.weight_sideslip
+    qg2 = 2.0 * cst.weight_yaw_rate
     use_b = qb2 != 0.0                          # default config: yaw rate only
-    for i in range(n_c):
-        # c_i = 2 sum_{j>=i} q M_{j-i} e0_j
+    oMb, oe0 = lay.Mb, lay.e0
+    for i in range(cst.n_c):
         acc_b = 0.0
         acc_g = 0.0
-        for j in range(i, n_p):
+        for j in range(i, cst.n_p):
             t = oMb + 2 * (j - i)
             acc_g += ws[t + 1] * ws[oe0 + 2 * j + 1]
             if use_b:
                 acc_b += ws[t] * ws[oe0 + 2 * j]
-        ws[oc + i] = qb2 * acc_b + qg2 * acc_g
-    # P_{i,i+d} = 2 sum_{t=0}^{N_p-1-i-d} q M_{t+d} M_t (+ 2 w if d = 0): one running sum per
-    # diagonal d, read off at the N_c - d lengths it is needed for
-    kappa = 0.0
+        ws[lay.c + i] = qb2 * acc_b + qg2 * acc_g
+
+
+@numba.njit(cache=True, inline="always")
+def _hessian(cst: MPCConstants, ws: np.ndarray, lay: WorkspaceLayout) -> float:
+    """Stage 3, ``P = 2 (S_u^T Q S_u + W)``; returns its largest diagonal entry.
+
+    ``P_{i,i+d} = 2 sum_{t=0}^{N_p-1-i-d} q M_{t+d} M_t (+ 2 w if d = 0)``: one running sum per
+    diagonal d, read off at the N_c - d lengths it is needed for."""
+    n_p, n_c, oMb, oP = cst.n_p, cst.n_c, lay.Mb, lay.P
+    qb2 = 2.0 * cst.weight_sideslip
+    qg2 = 2.0 * cst.weight_yaw_rate
+    w2 = 2.0 * cst.weight_increment
+    use_b = qb2 != 0.0
+    diag_max = 0.0
     for d in range(n_c):
         acc_b = 0.0
         acc_g = 0.0
@@ -290,22 +323,66 @@ def _build(v: float, delta: float, beta: float, gamma: float, u_prev: float, bet
                 val = qb2 * acc_b + qg2 * acc_g
                 if d == 0:
                     val += w2
-                    if val > kappa:
-                        kappa = val
+                    if val > diag_max:
+                        diag_max = val
                 ws[oP + i * n_c + i + d] = val
                 ws[oP + (i + d) * n_c + i] = val
-    kappa *= du * du
-    sp = du * du / kappa
-    sc = du / kappa
+    return diag_max
+
+
+@numba.njit(cache=True, inline="always")
+def _scaled_qp(u_prev: float, cost_scale: float, cst: MPCConstants, ws: np.ndarray,
+               lay: WorkspaceLayout) -> None:
+    """Stage 4: ``Ps = P du^2 / cost_scale``, ``cs = c du / cost_scale`` and the Eq. 31 bounds
+    ``hl <= L z <= hu`` in ``z = Delta U / du``."""
+    n_c = cst.n_c
+    du = cst.increment_max_nm
+    umax = cst.moment_max_nm
+    sp = du * du / cost_scale
+    sc = du / cost_scale
     lo = (-umax - u_prev) / du
     hi = (umax - u_prev) / du
     for i in range(n_c):
-        ws[ocs + i] = ws[oc + i] * sc
-        ws[ohl + i] = lo
-        ws[ohu + i] = hi
+        ws[lay.cs + i] = ws[lay.c + i] * sc
+        ws[lay.hl + i] = lo
+        ws[lay.hu + i] = hi
     for i in range(n_c * n_c):
-        ws[oPs + i] = ws[oP + i] * sp
-    return kappa
+        ws[lay.Ps + i] = ws[lay.P + i] * sp
+
+
+@numba.njit(cache=True)
+def _build(v: float, delta: float, beta: float, gamma: float, u_prev: float, beta_d: float,
+           gamma_d: float, cst: MPCConstants, ws: np.ndarray, with_prediction: bool) -> float:
+    """Fill the flat workspace ``ws`` (layout: :func:`workspace_layout`) and return the cost scale
+    (the solver's cost is the physical one divided by it).
+
+    ``with_prediction`` also fills ``S_xi``, ``S_u`` and ``S_w`` (for inspection and the tests);
+    the QP itself needs only the Markov parameters and ``e0``, so the per-step solve skips them.
+
+    1. Augmented discrete model ``A, B, E`` (Eq. 20-22), :func:`_discrete_model`.
+    2. ``S_xi``, ``S_u``, ``S_w`` (Eq. 24-26, S_w corrected) from the block structure
+       ``A = [[A_d, B_d], [0, 1]]``: ``A^j = [[A_d^j, s_j], [0, 1]]`` with
+       ``s_j = sum_{i<j} A_d^i B_d``, so ``C A^j = [A_d^j, s_j]``, the Markov parameters
+       ``C A^j B = s_{j+1}`` and ``C A^j E = A_d^j E_d`` -- scalar recursions, no allocation
+       (:func:`_predict`, :func:`_fill_su`).
+    3. Free-response error ``e0 = S_xi xi + S_w w - R``, ``P = 2 (S_u^T Q S_u + W)``,
+       ``c = F = 2 S_u^T Q e0``, using the Toeplitz structure of ``S_u`` (column l = column 0
+       shifted down l blocks) (:func:`_gradient`, :func:`_hessian`).
+    4. Scaled copy for the solver, ``z = Delta U / du``: ``Ps = P du^2 / cost_scale``,
+       ``cs = c du / cost_scale`` with ``cost_scale = max diag(P) du^2``, and the cumulative
+       bounds ``hl <= L z <= hu`` of Eq. 31 (:func:`_scaled_qp`).
+    """
+    lay = workspace_layout(cst.n_p, cst.n_c)
+    Aa = ws[lay.Aa:lay.Ba].reshape((3, 3))
+    _discrete_model(v, delta, cst, Aa, ws[lay.Ba:lay.Ea], ws[lay.Ea:lay.Sxi])
+    _predict(delta, beta, gamma, u_prev, beta_d, gamma_d, cst.n_p, ws, lay, with_prediction)
+    if with_prediction:
+        _fill_su(cst.n_p, cst.n_c, ws, lay)
+    _gradient(cst, ws, lay)
+    du = cst.increment_max_nm
+    cost_scale = _hessian(cst, ws, lay) * (du * du)
+    _scaled_qp(u_prev, cost_scale, cst, ws, lay)
+    return cost_scale
 
 
 @numba.njit(cache=True)
@@ -374,7 +451,6 @@ class YawMomentMPC:
                  sample_time_s: float | None = None, solver: str = "piqp",
                  discretization: str | None = None, unconstrained_shortcut: bool | None = None):
         mp = controller_params.mpc
-        rp = controller_params.reference_model
         ts = mp.sample_time_s if sample_time_s is None else float(sample_time_s)
         if not (math.isfinite(ts) and ts > 0):
             raise ValueError(f"sample_time_s = {sample_time_s!r}: must be a finite number > 0")
@@ -400,37 +476,8 @@ class YawMomentMPC:
         # below this |u(k-1)| the cumulative constraints (Eq. 31) are implied by Eq. 30
         self._u_free = self.yaw_moment_max_nm - n_c * self.yaw_moment_increment_max_nm
 
-        cst = np.zeros(_N_CONST)
-        cst[_M] = chassis_params.mass_kg
-        cst[_IZ] = chassis_params.yaw_inertia_kgm2
-        cst[_A] = chassis_params.cg_to_front_axle_m
-        cst[_B] = chassis_params.cg_to_rear_axle_m
-        cst[_CF] = rp.cornering_stiffness_front_npr
-        cst[_CR] = rp.cornering_stiffness_rear_npr
-        cst[_TS] = ts
-        cst[_QB] = mp.weight_sideslip
-        cst[_QG] = mp.weight_yaw_rate
-        cst[_WI] = mp.weight_increment
-        cst[_DUMAX] = mp.yaw_moment_increment_max_nm
-        cst[_UMAX] = mp.yaw_moment_max_nm
-        cst[_VMIN] = mp.min_speed_mps
-        cst[_NP] = n_p
-        cst[_NC] = n_c
-        cst[_EXACT] = 1.0 if disc == "exact" else 0.0
-        self._cst = cst
-
-        lay = _layout(n_p, n_c)
-        self._ws = ws = np.zeros(lay["_size"][0])
-
-        def view(name, order="C"):
-            off, shape = lay[name]
-            return ws[off:off + int(np.prod(shape))].reshape(shape, order=order)
-
-        self._Aa, self._Ba, self._Ea = view("Aa"), view("Ba"), view("Ea")
-        self._Sxi, self._Su, self._Sw, self._e0 = view("Sxi"), view("Su"), view("Sw"), view("e0")
-        self._P, self._c = view("P", "F"), view("c")
-        self._Ps, self._cs = view("Ps", "F"), view("cs")    # piqp wants f-contiguous matrices
-        self._hl, self._hu = view("hl"), view("hu")
+        self._cst = cst = _mpc_constants(controller_params, chassis_params, ts, disc == "exact")
+        self._workspace_views(n_p, n_c)
         # constant structure of Eq. 30-31
         self._L = np.asfortranarray(np.tril(np.ones((n_c, n_c))))
         self._G = np.asfortranarray(np.vstack([np.eye(n_c), self._L]))
@@ -440,7 +487,8 @@ class YawMomentMPC:
         self._x_free = np.zeros(n_c)
         self._chol = np.zeros(n_c * n_c)
         # compiled overloads for exactly these (owned) arrays: no per-call type dispatch
-        self._build_entry = compiled_entry(_build, 20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, cst, ws, False)
+        self._build_entry = compiled_entry(_build, 20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, cst, self._ws,
+                                           False)
         self._unconstrained_entry = compiled_entry(
             _unconstrained_optimum, self._Ps, self._cs, self._hl, self._hu, True, self._x_free,
             self._chol)
@@ -455,6 +503,23 @@ class YawMomentMPC:
         self.reset()
 
     # ------------------------------------------------------------------ setup
+    def _workspace_views(self, n_p: int, n_c: int) -> None:
+        """The flat workspace and the named views on it (layout: :func:`workspace_layout`)."""
+        lay = workspace_layout.py_func(n_p, n_c)
+        self._ws = ws = np.zeros(lay.size)
+        ends = dict(zip(WorkspaceLayout._fields, lay[1:], strict=False))
+
+        def view(name, columns=None, order="C"):
+            off = getattr(lay, name)
+            block = ws[off:ends[name]]
+            return block if columns is None else block.reshape((-1, columns), order=order)
+
+        self._Aa, self._Ba, self._Ea = view("Aa", 3), view("Ba"), view("Ea")
+        self._Sxi, self._Su, self._Sw, self._e0 = view("Sxi", 3), view("Su", n_c), view("Sw"), view("e0")
+        self._P, self._c = view("P", n_c, "F"), view("c")
+        self._Ps, self._cs = view("Ps", n_c, "F"), view("cs")    # piqp wants f-contiguous matrices
+        self._hl, self._hu = view("hl"), view("hu")
+
     def _setup_native(self) -> None:
         import piqp
 

@@ -25,6 +25,7 @@ direction, which is the sensible choice and what this implementation does.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -32,12 +33,31 @@ import numpy as np
 from hubev_gym.params import GRAVITY_MPS2, ChassisParams, ReferenceModelParams
 
 
+class SingleTrackConstants(NamedTuple):
+    """Constants of the linear single-track model (Eq. 1-3), SI."""
+
+    m: float   # mass [kg]
+    iz: float  # yaw inertia [kg m²]
+    a: float   # CG to front axle [m]
+    b: float   # CG to rear axle [m]
+    cf: float  # front axle cornering stiffness C_f [N/rad]
+    cr: float  # rear axle cornering stiffness C_r [N/rad]
+
+
+def single_track_constants(chassis: ChassisParams, ref: ReferenceModelParams) -> SingleTrackConstants:
+    return SingleTrackConstants(float(chassis.mass_kg), float(chassis.yaw_inertia_kgm2),
+                                float(chassis.cg_to_front_axle_m), float(chassis.cg_to_rear_axle_m),
+                                float(ref.cornering_stiffness_front_npr),
+                                float(ref.cornering_stiffness_rear_npr))
+
+
 @numba.njit(cache=True)
-def single_track_coefficients(v: float, delta: float, m: float, iz: float, a: float, b: float,
-                              cf: float, cr: float) -> tuple[float, float, float, float, float, float]:
+def single_track_coefficients(v: float, delta: float, st: SingleTrackConstants
+                              ) -> tuple[float, float, float, float, float, float]:
     """Entries of the linear single-track model with C_f cos δ_f (Eq. 14-15; Eq. 2-3 at δ_f = 0):
     (ã11, ã12, ã21, ã22, e1, e2) with Ã = [[ã11, ã12], [ã21, ã22]] and E_c = [e1, e2] (= B of
     Eq. 3 at δ_f = 0). ``v`` must already be guarded (> 0)."""
+    m, iz, a, b, cf, cr = st
     cfc = cf * math.cos(delta)
     return (-(cfc + cr) / (m * v), -(a * cfc - b * cr) / (m * v * v) - 1.0,
             -(a * cfc - b * cr) / iz, -(a * a * cfc + b * b * cr) / (iz * v),
@@ -69,6 +89,7 @@ class ReferenceModel:
         self._l = float(chassis_params.wheelbase_m)
         self._cf = float(ref_params.cornering_stiffness_front_npr)
         self._cr = float(ref_params.cornering_stiffness_rear_npr)
+        self._single_track = single_track_constants(chassis_params, ref_params)
         self._vmin = float(ref_params.min_speed_mps)
         self._margin_g = float(ref_params.lateral_accel_margin) * GRAVITY_MPS2
         m, a, b, l_, cr = self._m, self._a, self._b, self._l, self._cr
@@ -88,8 +109,8 @@ class ReferenceModel:
 
     def state_matrices(self, v_mps: float) -> tuple[np.ndarray, np.ndarray]:
         """``A(v)`` (2x2, Eq. 2) and ``B(v)`` (2,, Eq. 3) at the guarded speed."""
-        a11, a12, a21, a22, b1, b2 = single_track_coefficients(
-            self.guarded_speed(v_mps), 0.0, self._m, self._iz, self._a, self._b, self._cf, self._cr)
+        a11, a12, a21, a22, b1, b2 = single_track_coefficients(self.guarded_speed(v_mps), 0.0,
+                                                               self._single_track)
         return np.array([[a11, a12], [a21, a22]]), np.array([b1, b2])
 
     def steady_state(self, v_mps: float, delta_rad: float) -> tuple[float, float]:
