@@ -30,7 +30,7 @@ kernel, :func:`driver_step` (``numba.njit``, cached), that calls the same compil
 :func:`~hubev_gym.maneuvers.path.path_point_at`) and :func:`speed_profile_ref`, the compiled
 v_ref / a_ref of :class:`~hubev_gym.maneuvers.speed.SpeedProfile` (read from its v0, v1, t0, t1,
 sign, accel).
-It reads the constants from a float64 parameter array, updates a small state array (δ, ∫e_v dt,
+It reads the constants from a :class:`DriverConstants` named tuple, updates a small state array (δ, ∫e_v dt,
 path hint) in place and writes every intermediate to an output array, which the public attributes
 of :class:`Driver` read. Per :meth:`Driver.act`: one kernel call, no array allocation, ≈ 2-3 µs in
 the warm closed loop on the development machine (mostly the call's argument unboxing), against
@@ -40,6 +40,7 @@ the warm closed loop on the development machine (mostly the call's argument unbo
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -47,17 +48,33 @@ import numpy as np
 from hubev_gym._numba import compiled_entry
 from hubev_gym.control.reference_model import stability_factor
 from hubev_gym.maneuvers.path import SAMPLES_TYPE, Path, path_point_at, path_project
-from hubev_gym.maneuvers.speed import SpeedProfile, speed_profile_ref
+from hubev_gym.maneuvers.speed import SpeedProfile, SpeedProfileConstants, speed_profile_ref
 from hubev_gym.params import GRAVITY_MPS2, ChassisParams, DriverParams, ResistanceParams
 
 _TWO_PI = 2.0 * math.pi
 
-# layout of the kernel's parameter array (driver constants, then the speed profile)
-P_PREVIEW_TIME, P_MIN_PREVIEW, P_RATE_MAX, P_DELTA_MAX = 0, 1, 2, 3
-P_KP, P_KI, P_FX_MAX, P_FX_MIN, P_INTEGRAL_MAX = 4, 5, 6, 7, 8
-P_WHEELBASE, P_STABILITY, P_MASS_EQ, P_DRAG_K, P_ROLLING = 9, 10, 11, 12, 13
-P_V0, P_V1, P_T0, P_T1, P_SIGN, P_ACCEL = 14, 15, 16, 17, 18, 19
-N_PARAMS = 20
+
+class DriverConstants(NamedTuple):
+    """The driver's constants as the compiled kernel reads them (SI; the laws of the module
+    docstring)."""
+
+    preview_time_s: float
+    min_preview_m: float
+    steering_rate_max_radps: float
+    steering_max_rad: float
+    speed_kp_per_s: float
+    speed_ki_per_s2: float
+    fx_max_n: float
+    fx_min_n: float
+    integral_max_m: float      # |∫e_v dt| ≤ this (speed_integral_limit_mps2 / k_i)
+    wheelbase_m: float         # L
+    stability_factor: float    # K of Eq. 4 [s²/m²]
+    equivalent_mass_kg: float  # m_eq = m + 4 J_w / R²
+    drag_k: float              # ½ρC_dA [kg/m]
+    rolling_n: float           # f_r m g [N]
+    speed: SpeedProfileConstants
+
+
 # the kernel's state array (updated in place): previous steer angle, ∫e_v dt, path hint (< 0: none)
 S_DELTA, S_INTEGRAL, S_HINT = 0, 1, 2
 N_STATE = 3
@@ -69,29 +86,21 @@ N_OUT = 12
 
 _F8 = numba.float64
 _F8_ARRAY = numba.float64[::1]
+_CONSTANTS_TYPE = numba.typeof(DriverConstants(*([0.0] * 14),
+                                               SpeedProfileConstants(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)))
 
 
-@numba.njit(numba.types.UniTuple(_F8, 2)(SAMPLES_TYPE, _F8, _F8, _F8_ARRAY, _F8_ARRAY, _F8_ARRAY,
-                                         _F8, _F8, _F8, _F8, _F8, _F8, _F8), cache=True)
-def driver_step(samples: np.ndarray, s0: float, ds: float, prm: np.ndarray, state: np.ndarray,
-                out: np.ndarray, t_s: float, x_m: float, y_m: float, psi_rad: float, vx_mps: float,
-                vy_mps: float, dt_s: float) -> tuple[float, float]:
-    """One driver control step (the laws of the module docstring) on the path ``samples`` (rows
-    x, y, ψ_p, κ on the grid s0 + i·ds, :attr:`Path.samples`); constants ``prm`` (``P_*`` layout),
-    ``state`` (``S_*``) updated in place, every intermediate written to ``out`` (``O_*``).
-    Returns (δ, F_x)."""
-    # ---- where am I on the path
-    s, e, hp, idx = path_project(samples, s0, ds, x_m, y_m, int(state[S_HINT]))
-    state[S_HINT] = idx
-    out[O_STATION] = s
-    out[O_LATERAL] = e
-    out[O_HEADING] = (psi_rad - hp + math.pi) % _TWO_PI - math.pi
-    # ---- preview steering
+@numba.njit(cache=True, inline="always")
+def _steer(samples: np.ndarray, s0: float, ds: float, prm: DriverConstants, state: np.ndarray,
+           out: np.ndarray, s: float, x_m: float, y_m: float, psi_rad: float, vx_mps: float,
+           vy_mps: float, dt_s: float) -> float:
+    """Steps 2-5 of the steering law at station ``s``: preview point, pure pursuit along the
+    course, understeer-compensated steer (Eq. 4), rate and angle limits. Returns δ [rad]."""
     # (the C library's hypot: can differ from CPython's math.hypot in the last bit, rarely)
     v = math.hypot(vx_mps, vy_mps)
-    lp = prm[P_PREVIEW_TIME] * v
-    if lp < prm[P_MIN_PREVIEW]:
-        lp = prm[P_MIN_PREVIEW]
+    lp = prm.preview_time_s * v
+    if lp < prm.min_preview_m:
+        lp = prm.min_preview_m
     out[O_PREVIEW] = lp
     px, py, _, _ = path_point_at(samples, s0, ds, s + lp)
     chi = psi_rad + math.atan2(vy_mps, vx_mps if vx_mps > 1.0 else 1.0)
@@ -99,39 +108,46 @@ def driver_step(samples: np.ndarray, s0: float, ds: float, prm: np.ndarray, stat
     dy = py - y_m
     l2 = dx * dx + dy * dy
     y_loc = -math.sin(chi) * dx + math.cos(chi) * dy
-    kappa = 2.0 * y_loc / l2 if l2 > 1e-6 else 0.0
-    out[O_CURVATURE] = kappa
+    curvature = 2.0 * y_loc / l2 if l2 > 1e-6 else 0.0
+    out[O_CURVATURE] = curvature
     vx = vx_mps if vx_mps > 0.0 else 0.0
-    d_cmd = math.atan(prm[P_WHEELBASE] * kappa * (1.0 + prm[P_STABILITY] * vx * vx))
+    d_cmd = math.atan(prm.wheelbase_m * curvature * (1.0 + prm.stability_factor * vx * vx))
     out[O_DELTA_UNLIMITED] = d_cmd
-    step = prm[P_RATE_MAX] * dt_s
+    step = prm.steering_rate_max_radps * dt_s
     d_prev = state[S_DELTA]
     if d_cmd > d_prev + step:
         d_cmd = d_prev + step
     elif d_cmd < d_prev - step:
         d_cmd = d_prev - step
-    dmax = prm[P_DELTA_MAX]
+    dmax = prm.steering_max_rad
     if d_cmd > dmax:
         d_cmd = dmax
     elif d_cmd < -dmax:
         d_cmd = -dmax
     state[S_DELTA] = d_cmd
     out[O_DELTA] = d_cmd
-    # ---- PI speed control with feed-forward and conditional integration
-    v_ref, a_ref = speed_profile_ref(t_s, prm[P_V0], prm[P_V1], prm[P_T0], prm[P_T1], prm[P_SIGN],
-                                     prm[P_ACCEL])
+    return d_cmd
+
+
+@numba.njit(cache=True, inline="always")
+def _speed_control(prm: DriverConstants, state: np.ndarray, out: np.ndarray, t_s: float,
+                   vx_mps: float, dt_s: float) -> float:
+    """PI speed control with feed-forward and conditional integration (module docstring).
+    Returns F_x [N]."""
+    v_ref, a_ref = speed_profile_ref(t_s, prm.speed)
     ev = v_ref - vx_mps
     out[O_V_REF] = v_ref
     out[O_SPEED_ERROR] = ev
-    f = (prm[P_MASS_EQ] * (a_ref + prm[P_KP] * ev + prm[P_KI] * state[S_INTEGRAL])
-         + prm[P_DRAG_K] * vx_mps * abs(vx_mps) + (prm[P_ROLLING] if vx_mps > 0.0 else 0.0))
+    f = (prm.equivalent_mass_kg * (a_ref + prm.speed_kp_per_s * ev
+                                   + prm.speed_ki_per_s2 * state[S_INTEGRAL])
+         + prm.drag_k * vx_mps * abs(vx_mps) + (prm.rolling_n if vx_mps > 0.0 else 0.0))
     out[O_FX_UNSATURATED] = f
-    if f > prm[P_FX_MAX]:
-        fx = prm[P_FX_MAX]
+    if f > prm.fx_max_n:
+        fx = prm.fx_max_n
         sat = True
         windup = ev > 0.0
-    elif f < prm[P_FX_MIN]:
-        fx = prm[P_FX_MIN]
+    elif f < prm.fx_min_n:
+        fx = prm.fx_min_n
         sat = True
         windup = ev < 0.0
     else:
@@ -140,10 +156,30 @@ def driver_step(samples: np.ndarray, s0: float, ds: float, prm: np.ndarray, stat
         windup = False
     if not windup:
         i = state[S_INTEGRAL] + ev * dt_s
-        imax = prm[P_INTEGRAL_MAX]
+        imax = prm.integral_max_m
         state[S_INTEGRAL] = imax if i > imax else (-imax if i < -imax else i)
     out[O_SATURATED] = 1.0 if sat else 0.0
     out[O_FX] = fx
+    return fx
+
+
+@numba.njit(numba.types.UniTuple(_F8, 2)(SAMPLES_TYPE, _F8, _F8, _CONSTANTS_TYPE, _F8_ARRAY,
+                                         _F8_ARRAY, _F8, _F8, _F8, _F8, _F8, _F8, _F8), cache=True)
+def driver_step(samples: np.ndarray, s0: float, ds: float, prm: DriverConstants, state: np.ndarray,
+                out: np.ndarray, t_s: float, x_m: float, y_m: float, psi_rad: float, vx_mps: float,
+                vy_mps: float, dt_s: float) -> tuple[float, float]:
+    """One driver control step (the laws of the module docstring) on the path ``samples`` (rows
+    x, y, ψ_p, κ on the grid s0 + i·ds, :attr:`Path.samples`); constants ``prm``, ``state``
+    (``S_*``) updated in place, every intermediate written to ``out`` (``O_*``).
+    Returns (δ, F_x)."""
+    # ---- where am I on the path
+    s, e, hp, idx = path_project(samples, s0, ds, x_m, y_m, int(state[S_HINT]))
+    state[S_HINT] = idx
+    out[O_STATION] = s
+    out[O_LATERAL] = e
+    out[O_HEADING] = (psi_rad - hp + math.pi) % _TWO_PI - math.pi
+    d_cmd = _steer(samples, s0, ds, prm, state, out, s, x_m, y_m, psi_rad, vx_mps, vy_mps, dt_s)
+    fx = _speed_control(prm, state, out, t_s, vx_mps, dt_s)
     return d_cmd, fx
 
 
@@ -152,17 +188,17 @@ def _output(index: int, doc: str) -> property:
     return property(lambda self: self._out.item(index), doc=doc)
 
 
-def _constant(index: int, doc: str) -> property:
-    """Attribute backed by entry ``index`` of the kernel's parameter array (settable)."""
+def _constant(field: str, doc: str) -> property:
+    """Attribute backed by field ``field`` of the kernel's constants (settable)."""
     def fset(self, value: float) -> None:
-        self._prm[index] = value
-    return property(lambda self: self._prm.item(index), fset, doc=doc)
+        self._set_constants(**{field: float(value)})
+    return property(lambda self: getattr(self._prm, field), fset, doc=doc)
 
 
 class Driver:
     """Path-following and speed-tracking driver; see the module docstring for the laws.
 
-    The constants live in a float64 parameter array, the memory (steer angle, speed integral, path
+    The constants live in a :class:`DriverConstants`, the memory (steer angle, speed integral, path
     hint) in a state array and the last step's intermediates in an output array, all read and
     written by the compiled :func:`driver_step`; the public attributes below are views on them.
     """
@@ -174,29 +210,24 @@ class Driver:
             raise ValueError("cornering stiffnesses must be > 0")
         self.params = params
         p = params
-        prm = np.zeros(N_PARAMS)
-        prm[P_PREVIEW_TIME], prm[P_MIN_PREVIEW] = p.preview_time_s, p.min_preview_m
-        prm[P_RATE_MAX], prm[P_DELTA_MAX] = p.steering_rate_max_radps, p.steering_max_rad
-        prm[P_KP], prm[P_KI] = p.speed_kp_per_s, p.speed_ki_per_s2
-        prm[P_FX_MAX], prm[P_FX_MIN] = p.fx_max_n, p.fx_min_n
-        prm[P_INTEGRAL_MAX] = (p.speed_integral_limit_mps2 / p.speed_ki_per_s2
-                               if p.speed_ki_per_s2 > 0 else 0.0)
-        self._prm = prm
+        if resistance is not None:
+            drag_k = resistance.drag_factor_kgpm
+            rolling_n = resistance.rolling_resistance_coeff * chassis.mass_kg * GRAVITY_MPS2
+        else:
+            drag_k = rolling_n = 0.0
+        constants = (
+            p.preview_time_s, p.min_preview_m, p.steering_rate_max_radps, p.steering_max_rad,
+            p.speed_kp_per_s, p.speed_ki_per_s2, p.fx_max_n, p.fx_min_n,
+            p.speed_integral_limit_mps2 / p.speed_ki_per_s2 if p.speed_ki_per_s2 > 0 else 0.0,
+            chassis.wheelbase_m,
+            stability_factor(chassis, cornering_stiffness_front, cornering_stiffness_rear),
+            chassis.mass_kg + 4.0 * chassis.wheel_inertia_kgm2 / chassis.wheel_radius_m ** 2,
+            drag_k, rolling_n)
+        self._prm = DriverConstants(*(float(c) for c in constants), speed_profile.constants)
         self._state = np.zeros(N_STATE)
         self._out = np.zeros(N_OUT)
-        self.wheelbase_m = chassis.wheelbase_m
-        self.stability_factor = stability_factor(chassis, cornering_stiffness_front,
-                                                 cornering_stiffness_rear)
-        self.equivalent_mass_kg = (chassis.mass_kg
-                                   + 4.0 * chassis.wheel_inertia_kgm2 / chassis.wheel_radius_m ** 2)
-        if resistance is not None:
-            self.drag_k = resistance.drag_factor_kgpm
-            self.rolling_n = resistance.rolling_resistance_coeff * chassis.mass_kg * GRAVITY_MPS2
-        else:
-            self.drag_k = 0.0
-            self.rolling_n = 0.0
+        self._speed_profile = speed_profile
         self.path = path
-        self.speed_profile = speed_profile
         self.reset()
 
     # ------------------------------------------------------- path, speed profile and constants
@@ -207,12 +238,18 @@ class Driver:
     @path.setter
     def path(self, path: Path) -> None:
         self._path = path
-        self._head = (path.samples, float(path.s_start_m), float(path.ds_m), self._prm,
-                      self._state, self._out)
+        self._set_constants()
         # compiled overload for these argument types (a type-checked call on copies first)
         self._step = compiled_entry(driver_step, path.samples, float(path.s_start_m),
-                                    float(path.ds_m), self._prm.copy(), self._state.copy(),
+                                    float(path.ds_m), self._prm, self._state.copy(),
                                     self._out.copy(), 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.01)
+
+    def _set_constants(self, **changes) -> None:
+        """Replace fields of the kernel's constants and rebind the kernel's leading arguments."""
+        self._prm = self._prm._replace(**changes)
+        path = self._path
+        self._head = (path.samples, float(path.s_start_m), float(path.ds_m), self._prm,
+                      self._state, self._out)
 
     @property
     def speed_profile(self) -> SpeedProfile:
@@ -221,13 +258,13 @@ class Driver:
     @speed_profile.setter
     def speed_profile(self, sp: SpeedProfile) -> None:
         self._speed_profile = sp
-        self._prm[P_V0:P_ACCEL + 1] = (sp.v0, sp.v1, sp.t0, sp.t1, sp.sign, sp.accel)
+        self._set_constants(speed=sp.constants)
 
-    wheelbase_m = _constant(P_WHEELBASE, "Wheelbase L [m].")
-    stability_factor = _constant(P_STABILITY, "Understeer stability factor K of Eq. 4 [s²/m²].")
-    equivalent_mass_kg = _constant(P_MASS_EQ, "m_eq = m + 4 J_w / R² [kg].")
-    drag_k = _constant(P_DRAG_K, "½ρC_dA [kg/m] (F_aero = drag_k v_x|v_x|).")
-    rolling_n = _constant(P_ROLLING, "Rolling resistance f_r m g [N].")
+    wheelbase_m = _constant("wheelbase_m", "Wheelbase L [m].")
+    stability_factor = _constant("stability_factor", "Understeer stability factor K of Eq. 4 [s²/m²].")
+    equivalent_mass_kg = _constant("equivalent_mass_kg", "m_eq = m + 4 J_w / R² [kg].")
+    drag_k = _constant("drag_k", "½ρC_dA [kg/m] (F_aero = drag_k v_x|v_x|).")
+    rolling_n = _constant("rolling_n", "Rolling resistance f_r m g [N].")
 
     # ------------------------------------------------------------------------- state / outputs
     @property

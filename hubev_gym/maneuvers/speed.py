@@ -10,6 +10,7 @@ the vehicle starts at s = 0 at t = 0 and follows v_ref exactly).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -19,13 +20,28 @@ from hubev_gym.params import SpeedProfileParams
 _F8 = numba.float64
 
 
-@numba.njit(numba.types.UniTuple(_F8, 2)(_F8, _F8, _F8, _F8, _F8, _F8, _F8), cache=True)
-def speed_profile_ref(t_s: float, v0: float, v1: float, t0: float, t1: float, sign: float,
-                      accel: float) -> tuple[float, float]:
+class SpeedProfileConstants(NamedTuple):
+    """The hold–ramp–hold profile as the compiled kernels read it (SI)."""
+
+    v0: float     # initial speed [m/s]
+    v1: float     # target speed [m/s]
+    t0: float     # ramp start [s]
+    t1: float     # ramp end [s]
+    sign: float   # +1 accelerating, −1 decelerating, 0 no ramp
+    accel: float  # ramp rate magnitude a [m/s²]
+
+
+SPEED_PROFILE_TYPE = numba.typeof(SpeedProfileConstants(0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+"""numba type of :class:`SpeedProfileConstants` (for explicit kernel signatures)."""
+
+
+@numba.njit(numba.types.UniTuple(_F8, 2)(_F8, SPEED_PROFILE_TYPE), cache=True)
+def speed_profile_ref(t_s: float, sp: SpeedProfileConstants) -> tuple[float, float]:
     """(v_ref, a_ref) of the hold–ramp–hold profile of :class:`SpeedProfile` at time ``t_s``: v0
     for t ≤ t0, v0 + sign·a (t − t0) inside the ramp, v1 for t ≥ t1; a_ref = sign·a strictly inside
     the ramp, 0 outside. The one implementation of the law: ``SpeedProfile.v_ref`` / ``a_ref`` and
     the compiled driver kernel both call it."""
+    v0, v1, t0, t1, sign, accel = sp
     if t_s <= t0:
         v = v0
     elif t_s >= t1:
@@ -57,6 +73,9 @@ class SpeedProfile:
         # stations at the ramp start and end (s = 0 at t = 0)
         self.s0 = self.v0 * self.t0
         self.s1 = self.s0 + 0.5 * (self.v0 + self.v1) * (self.t1 - self.t0)
+        self.constants = SpeedProfileConstants(float(self.v0), float(self.v1), self.t0,
+                                               float(self.t1), float(self.sign), float(self.accel))
+        """The profile as the compiled kernels read it (:class:`SpeedProfileConstants`)."""
 
     @property
     def max_speed_mps(self) -> float:
@@ -68,10 +87,10 @@ class SpeedProfile:
         return self.t1
 
     def v_ref(self, t_s: float) -> float:
-        return speed_profile_ref(t_s, self.v0, self.v1, self.t0, self.t1, self.sign, self.accel)[0]
+        return speed_profile_ref(t_s, self.constants)[0]
 
     def a_ref(self, t_s: float) -> float:
-        return speed_profile_ref(t_s, self.v0, self.v1, self.t0, self.t1, self.sign, self.accel)[1]
+        return speed_profile_ref(t_s, self.constants)[1]
 
     def station_at(self, t_s: float) -> float:
         """Distance covered by v_ref from t = 0 to t_s [m]."""
