@@ -32,7 +32,7 @@ import warnings
 import numpy as np
 
 from hubev_gym.maneuvers.path import ConeLayout, RoadEdges
-from hubev_gym.plant.vehicle import B_BETA_DOT, S_PSI, S_R, S_TORQUE, S_VX, S_VY, S_X, S_Y, WHEEL_SIDE
+from hubev_gym.plant.vehicle import WHEEL_SIDE
 
 # colours (RGB in [0, 1])
 _ASPHALT = np.array([0.86, 0.86, 0.84])
@@ -62,6 +62,16 @@ def mu_colour(mu: np.ndarray) -> np.ndarray:
     mu = np.asarray(mu, dtype=float)
     w = np.where(mu < _LOW_MU, 0.3 + 0.7 * np.clip((_LOW_MU - mu) / 0.4, 0.0, 1.0), 0.0)
     return (1.0 - w)[..., None] * _ASPHALT + w[..., None] * _ICE
+
+
+def _checked_phase_region(phase_region) -> tuple[float, float] | None:
+    """``(slope_per_s, half_width_radps)`` as floats, or ``ValueError``; ``None`` passes."""
+    if phase_region is None:
+        return None
+    slope, half = (float(v) for v in phase_region)
+    if not (math.isfinite(slope) and math.isfinite(half) and half > 0):
+        raise ValueError("phase_region must be (finite slope_per_s, half_width_radps > 0)")
+    return slope, half
 
 
 def _boxes(cx: np.ndarray, cy: np.ndarray, length: np.ndarray, width: float | np.ndarray,
@@ -187,9 +197,7 @@ class TopViewRenderer:
                  phase_region: tuple[float, float] | None = None):
         try:
             from matplotlib.backends.backend_agg import FigureCanvasAgg
-            from matplotlib.collections import PolyCollection
             from matplotlib.figure import Figure
-            from matplotlib.patches import Polygon, Rectangle
         except ImportError as exc:  # pragma: no cover - depends on the environment
             raise ImportError("TopViewRenderer needs matplotlib (a core dependency of hubev-gym): "
                               "pip install matplotlib") from exc
@@ -197,32 +205,12 @@ class TopViewRenderer:
             raise ValueError("width_px and height_px must be >= 16")
         if not view_length_m > 0:
             raise ValueError("view_length_m must be > 0")
-        if phase_region is not None:
-            slope, half = (float(v) for v in phase_region)
-            if not (math.isfinite(slope) and math.isfinite(half) and half > 0):
-                raise ValueError("phase_region must be (finite slope_per_s, half_width_radps > 0)")
-            phase_region = (slope, half)
         self.loop = loop
         self.width_px, self.height_px = int(width_px), int(height_px)
         self.view_length_m = float(view_length_m)
         self.view_height_m = self.view_length_m * self.height_px / self.width_px
-        self.phase_region = phase_region
-
-        setup = loop.setup
-        ch, pp = setup.vehicle.chassis, setup.scenario.path
-        self._a, self._b = ch.cg_to_front_axle_m, ch.cg_to_rear_axle_m
-        self._half_track = 0.5 * ch.track_width_m
-        self._wheel_len = 2.0 * ch.wheel_radius_m
-        body_len = max(BODY_LENGTH_M, ch.wheelbase_m + 0.8)
-        overhang = 0.5 * (body_len - ch.wheelbase_m)
-        self._body_len = body_len
-        self._body_width = pp.vehicle_width_m
-        self._body_dx = 0.5 * ((self._a + overhang) - (self._b + overhang))  # body centre ahead of CG
-        self._wheel_x = np.array([self._a, self._a, -self._b, -self._b])
-        self._side = np.array(WHEEL_SIDE)
-        self._wheel_y = self._half_track * self._side
-        self._bar_y = (max(0.5 * self._body_width, self._half_track + 0.15) + 0.3) * self._side
-        self._peak_torque = setup.vehicle.motor.peak_torque_nm
+        self.phase_region = _checked_phase_region(phase_region)
+        self._car_geometry(loop.setup)
 
         dpi = 100.0
         # + 1e-3 px: the canvas size is truncated to whole pixels
@@ -233,6 +221,36 @@ class TopViewRenderer:
         ax.set_axis_off()
         ax.set_xlim(0.0, self.view_length_m)
         ax.set_ylim(0.0, self.view_height_m)
+        self._font = _GlyphText(Figure, FigureCanvasAgg, TEXT_PT, dpi)
+        self._road_artists(ax, loop.path, loop.setup.scenario.path.lane_half_width_m)
+        self._car_artists(ax)
+        self._inset_artists(fig)
+        self._status = ""
+        self._drive_rgb, self._regen_rgb = _rgb255(_DRIVE), _rgb255(_REGEN)
+        self.origin_m = (0.0, 0.0)  # world (x, y) of the frame's lower-left corner
+        self.reset()
+
+    def _car_geometry(self, setup) -> None:
+        """Body, wheel and torque-bar positions in the car frame [m] (x forward from the CG, y left)."""
+        ch = setup.vehicle.chassis
+        self._a, self._b = ch.cg_to_front_axle_m, ch.cg_to_rear_axle_m
+        self._half_track = 0.5 * ch.track_width_m
+        self._wheel_len = 2.0 * ch.wheel_radius_m
+        body_len = max(BODY_LENGTH_M, ch.wheelbase_m + 0.8)
+        overhang = 0.5 * (body_len - ch.wheelbase_m)
+        self._body_len = body_len
+        self._body_width = setup.scenario.path.vehicle_width_m
+        self._body_dx = 0.5 * ((self._a + overhang) - (self._b + overhang))  # body centre ahead of CG
+        self._wheel_x = np.array([self._a, self._a, -self._b, -self._b])
+        self._side = np.array(WHEEL_SIDE)
+        self._wheel_y = self._half_track * self._side
+        self._bar_y = (max(0.5 * self._body_width, self._half_track + 0.15) + 0.3) * self._side
+        self._peak_torque = setup.vehicle.motor.peak_torque_nm
+
+    def _road_artists(self, ax, path, lane_half_width_m: float) -> None:
+        """The friction patches (filled per frame), the dashed reference path and the corridor:
+        ISO cones or lane edges (drawn once, in world coordinates)."""
+        from matplotlib.collections import PolyCollection
 
         nx, ny = self.MU_GRID
         self._mu_u = (np.arange(nx) + 0.5) / nx
@@ -241,8 +259,7 @@ class TopViewRenderer:
         self._mu_patches = PolyCollection([], closed=True, edgecolors="none", antialiased=False,
                                           zorder=0)
         ax.add_collection(self._mu_patches)
-
-        path = loop.path
+        self._mu_labels: list[tuple[int, int, str]] = []  # (row, column, text) of the μ labels
         step = max(1, int(round(0.5 / path.ds_m)))  # ≈ 0.5 m between drawn vertices
         ax.plot(path.x[::step], path.y[::step], color="0.35", lw=1.0, ls=(0, (6, 4)), zorder=2)
         corridor = getattr(path, "corridor", None)
@@ -250,12 +267,16 @@ class TopViewRenderer:
             cones = corridor.positions()
             ax.plot(cones[:, 0], cones[:, 1], ls="none", marker="^", ms=4.5, mfc=_CONE,
                     mec="0.2", mew=0.5, zorder=4)
-        else:
-            if not isinstance(corridor, RoadEdges):  # no corridor attached: path ± lane half width
-                from hubev_gym.maneuvers.path import road_edges
-                corridor = road_edges(path, pp.lane_half_width_m)
-            for edge in (corridor.left_xy, corridor.right_xy):
-                ax.plot(edge[::step, 0], edge[::step, 1], color="white", lw=1.8, zorder=2)
+            return
+        if not isinstance(corridor, RoadEdges):  # no corridor attached: path ± lane half width
+            from hubev_gym.maneuvers.path import road_edges
+            corridor = road_edges(path, lane_half_width_m)
+        for edge in (corridor.left_xy, corridor.right_xy):
+            ax.plot(edge[::step, 0], edge[::step, 1], color="white", lw=1.8, zorder=2)
+
+    def _car_artists(self, ax) -> None:
+        """The driven trail, the body, the wheels and the torque bars (moved per frame)."""
+        from matplotlib.patches import Polygon
 
         (self._trail,) = ax.plot([], [], color="#8c564b", lw=1.4, alpha=0.9, zorder=3)
         self._body = Polygon(np.zeros((4, 2)), closed=True, fc=_BODY, ec="black", lw=0.6, zorder=5)
@@ -266,13 +287,12 @@ class TopViewRenderer:
                       for _ in range(4)]
         for p in self._wheels + self._bars:
             ax.add_patch(p)
-        self._status = ""
-        self._phase_label: list[str] = []
-        self._mu_labels: list[tuple[int, int, str]] = []  # (row, column, text) of the μ labels
-        self._font = _GlyphText(Figure, FigureCanvasAgg, TEXT_PT, dpi)
 
-        # β–β̇ inset: a white box, text lines at its top (title, scale, legend), the plot below
-        # them; no axis machinery (ticks are slow to lay out): the scale is written out
+    def _inset_artists(self, fig) -> None:
+        """The β–β̇ inset: a white box, text lines at its top (title, scale, legend), the plot below
+        them; no axis machinery (ticks are slow to lay out): the scale is written out."""
+        from matplotlib.patches import Rectangle
+
         left, bottom, width, height = INSET_RECT
         fig.add_artist(Rectangle((left, bottom), width, height, transform=fig.transFigure, fc="white",
                                  ec="0.5", lw=0.8, alpha=_PANEL_ALPHA, zorder=1))
@@ -284,13 +304,11 @@ class TopViewRenderer:
         ins.axhline(0.0, color="0.6", lw=0.7)
         ins.axvline(0.0, color="0.6", lw=0.7)
         self._region = [ins.plot([], [], color=_REGION, lw=1.3, ls="--")[0]
-                        for _ in range(2 if phase_region else 0)]
+                        for _ in range(2 if self.phase_region else 0)]
         (self._phase,) = ins.plot([], [], color="#1f77b4", lw=1.4)
         (self._phase_now,) = ins.plot([], [], "o", color="#d62728", ms=5)
         self._phase_lim = (0.0, 0.0)
-        self._drive_rgb, self._regen_rgb = _rgb255(_DRIVE), _rgb255(_REGEN)
-        self.origin_m = (0.0, 0.0)  # world (x, y) of the frame's lower-left corner
-        self.reset()
+        self._phase_label: list[str] = []
 
     # ------------------------------------------------------------------------------ episode
     def reset(self) -> None:
@@ -313,73 +331,20 @@ class TopViewRenderer:
         if self._fig is None:
             raise RuntimeError("TopViewRenderer is closed")
         loop = self.loop
-        state, ctx = loop.plant.state, loop.context
-        x, y, psi = float(state[S_X]), float(state[S_Y]), float(state[S_PSI])
-        beta = loop.plant.sideslip_rad
-        beta_dot = float(loop.plant.body[B_BETA_DOT])
-
-        # trail and phase points: one per distinct step; an earlier step means the loop was reset
-        key = (int(loop.steps), float(loop.plant.time_s))
-        if self._last_key is not None and key[1] < self._last_key[1]:
-            self.reset()
-        if key != self._last_key:
-            self._trail_xy.append((x, y))
-            self._phase_pts.append((math.degrees(beta), math.degrees(beta_dot)))
-            self._last_key = key
-
-        # camera: window ahead of the car, axis-aligned in the world frame
-        cx = x + self.LOOK_AHEAD * self.view_length_m * math.cos(psi)
-        cy = y + self.LOOK_AHEAD * self.view_length_m * math.sin(psi)
-        x0, x1 = cx - 0.5 * self.view_length_m, cx + 0.5 * self.view_length_m
-        y0, y1 = cy - 0.5 * self.view_height_m, cy + 0.5 * self.view_height_m
-        self.origin_m = (x0, y0)
-        ax = self._ax
-        ax.set_xlim(x0, x1)
-        ax.set_ylim(y0, y1)
-
-        self._update_mu(x0, x1, y0, y1)
-
+        body, ctx = loop.plant.body_state(), loop.context
+        self._record(body)
+        self._follow(body)
         trail = np.asarray(self._trail_xy)
         self._trail.set_data(trail[:, 0], trail[:, 1])
-
-        # car: body, wheels (front steered), torque bars
-        c, s = math.cos(psi), math.sin(psi)
-        self._body.set_xy(_boxes(x + c * self._body_dx, y + s * self._body_dx, self._body_len,
-                                 self._body_width, psi)[0])
-        wx = x + c * self._wheel_x - s * self._wheel_y
-        wy = y + s * self._wheel_x + c * self._wheel_y
-        steer = np.array([ctx.delta_rad, ctx.delta_rad, 0.0, 0.0])
-        for p, box in zip(self._wheels, _boxes(wx, wy, self._wheel_len, 0.22, psi + steer), strict=True):
-            p.set_xy(box)
-        torque = state[S_TORQUE:S_TORQUE + 4]
+        torque = loop.plant.wheels.shaft_torque_nm
         limit = np.asarray(ctx.torque_limit_nm, dtype=float)
         limit = np.where(limit > 1e-6, limit, self._peak_torque)
         frac = np.clip(torque / limit, -1.0, 1.0)
-        length = np.maximum(np.abs(frac) * TORQUE_BAR_MAX_M, 1e-3)
-        bx_body = self._wheel_x + 0.5 * frac * TORQUE_BAR_MAX_M  # bar starts at the wheel centre
-        bx = x + c * bx_body - s * self._bar_y
-        by = y + s * bx_body + c * self._bar_y
-        for p, box, f in zip(self._bars, _boxes(bx, by, length, TORQUE_BAR_WIDTH_M, psi), frac,
-                             strict=True):
-            p.set_xy(box)
-            p.set_facecolor(_DRIVE if f >= 0.0 else _REGEN)
-
-        v_kmh = 3.6 * math.hypot(float(state[S_VX]), float(state[S_VY]))
-        line = (f"t={ctx.time_s:5.2f} s  v={v_kmh:5.1f} km/h  β={math.degrees(beta):+5.2f}°  "
-                f"γ={math.degrees(float(state[S_R])):+6.2f}°/s  ΔMz={ctx.yaw_moment_demand_nm:+6.0f} N·m")
-        if kappa_c is not None:
-            line += f"  κc={float(kappa_c):.3f}"
-        self._status = line
-
+        self._update_car(body, ctx.delta_rad, frac)
+        self._status = self._status_line(body, ctx, kappa_c)
         self._update_phase()
         self._canvas.draw()
-        buf = np.asarray(self._canvas.buffer_rgba())
-        frame = buf[: self.height_px, : self.width_px, :3]
-        if frame.shape[:2] != (self.height_px, self.width_px):  # pragma: no cover - canvas rounding
-            out = np.zeros((self.height_px, self.width_px, 3), dtype=np.uint8)
-            out[: frame.shape[0], : frame.shape[1]] = frame
-        else:
-            out = np.ascontiguousarray(frame)
+        out = self._frame()
         self._font.draw(out, 4, 5, self._status)
         for row, col, text in self._mu_labels:
             self._font.draw(out, row, col, text)
@@ -390,6 +355,68 @@ class TopViewRenderer:
             self._font.draw(out, top + k * self._font.height, int(left * self.width_px) + 3, text,
                             box_alpha=0.0)
         return out
+
+    def _record(self, body) -> None:
+        """Trail and phase points: one per distinct step; an earlier step means the loop was reset."""
+        key = (int(self.loop.steps), float(self.loop.plant.time_s))
+        if self._last_key is not None and key[1] < self._last_key[1]:
+            self.reset()
+        if key != self._last_key:
+            self._trail_xy.append((body.x_m, body.y_m))
+            self._phase_pts.append((math.degrees(body.sideslip_rad),
+                                    math.degrees(body.sideslip_rate_radps)))
+            self._last_key = key
+
+    def _follow(self, body) -> None:
+        """Camera: the window ahead of the car, axis-aligned in the world frame; the μ patches in it."""
+        x, y, psi = body.x_m, body.y_m, body.psi_rad
+        cx = x + self.LOOK_AHEAD * self.view_length_m * math.cos(psi)
+        cy = y + self.LOOK_AHEAD * self.view_length_m * math.sin(psi)
+        x0, x1 = cx - 0.5 * self.view_length_m, cx + 0.5 * self.view_length_m
+        y0, y1 = cy - 0.5 * self.view_height_m, cy + 0.5 * self.view_height_m
+        self.origin_m = (x0, y0)
+        self._ax.set_xlim(x0, x1)
+        self._ax.set_ylim(y0, y1)
+        self._update_mu(x0, x1, y0, y1)
+
+    def _update_car(self, body, delta_rad: float, frac: np.ndarray) -> None:
+        """Body, wheels (front steered by ``delta_rad``) and torque bars of length ∝ ``frac`` = T/T_lim."""
+        x, y, psi = body.x_m, body.y_m, body.psi_rad
+        c, s = math.cos(psi), math.sin(psi)
+        self._body.set_xy(_boxes(x + c * self._body_dx, y + s * self._body_dx, self._body_len,
+                                 self._body_width, psi)[0])
+        wx = x + c * self._wheel_x - s * self._wheel_y
+        wy = y + s * self._wheel_x + c * self._wheel_y
+        steer = np.array([delta_rad, delta_rad, 0.0, 0.0])
+        for p, box in zip(self._wheels, _boxes(wx, wy, self._wheel_len, 0.22, psi + steer), strict=True):
+            p.set_xy(box)
+        length = np.maximum(np.abs(frac) * TORQUE_BAR_MAX_M, 1e-3)
+        bx_body = self._wheel_x + 0.5 * frac * TORQUE_BAR_MAX_M  # bar starts at the wheel centre
+        bx = x + c * bx_body - s * self._bar_y
+        by = y + s * bx_body + c * self._bar_y
+        for p, box, f in zip(self._bars, _boxes(bx, by, length, TORQUE_BAR_WIDTH_M, psi), frac,
+                             strict=True):
+            p.set_xy(box)
+            p.set_facecolor(_DRIVE if f >= 0.0 else _REGEN)
+
+    @staticmethod
+    def _status_line(body, ctx, kappa_c: float | None) -> str:
+        v_kmh = 3.6 * math.hypot(body.vx_mps, body.vy_mps)
+        line = (f"t={ctx.time_s:5.2f} s  v={v_kmh:5.1f} km/h  β={math.degrees(body.sideslip_rad):+5.2f}°  "
+                f"γ={math.degrees(body.yaw_rate_radps):+6.2f}°/s  ΔMz={ctx.yaw_moment_demand_nm:+6.0f} N·m")
+        if kappa_c is not None:
+            line += f"  κc={float(kappa_c):.3f}"
+        return line
+
+    def _frame(self) -> np.ndarray:
+        """The drawn canvas as a fresh (height_px, width_px, 3) uint8 array."""
+        buf = np.asarray(self._canvas.buffer_rgba())
+        frame = buf[: self.height_px, : self.width_px, :3]
+        if frame.shape[:2] != (self.height_px, self.width_px):  # pragma: no cover - canvas rounding
+            out = np.zeros((self.height_px, self.width_px, 3), dtype=np.uint8)
+            out[: frame.shape[0], : frame.shape[1]] = frame
+            return out
+        return np.ascontiguousarray(frame)
 
     def _draw_torque_panel(self, frame: np.ndarray, torque: np.ndarray, limit: np.ndarray,
                            frac: np.ndarray) -> None:
