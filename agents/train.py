@@ -35,7 +35,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -231,39 +231,40 @@ def _save_interrupted(model: Any, ckpt_dir: Path, env_kwargs: dict, stage: str,
     _close_logs(model)
 
 
-def train(algo: str, env_id: str, config: str | Path | None = None, timesteps: int | None = None,
-          seed: int = 0, out: str | Path = "runs/agent", action_mode: str | None = None,
-          resume: bool = False, n_envs: int | None = None, vec_env: str | None = None,
-          progress: bool = True, threads: int = 1, verbose: int = 0, command: str | None = None,
-          overrides: dict | None = None, callbacks: list | None = None, eta: bool = True) -> TrainingRun:
-    """Train ``algo`` on ``env_id`` (``overrides``: keys replacing the config file's, e.g.
-    ``{"eval_freq": 0}``; ``callbacks``: more SB3 callbacks, run after validation and checkpoints;
-    ``eta``: print the one-line time estimate); writes ``out`` (module docstring) and returns a
-    :class:`TrainingRun`.
+@dataclass
+class _Plan:
+    """A run's request, resolved: the config block (overrides and CLI options applied), the env
+    options, the step budget and where the outputs go."""
 
-    Every run ends with a checkpoint of its final model (also one shorter than ``save_freq``, and
-    on Ctrl-C), so ``resume=True`` with a larger ``timesteps`` always continues it: the model's
-    step count, learning-rate schedules, the validation and checkpoint schedules, the replay
-    buffer and each training env's generator continue where the checkpoint left them.
-    """
-    require_rl("training", TRAINING_MODULES)
-    import torch
-    from stable_baselines3.common.utils import set_random_seed
+    algo: str
+    env_id: str
+    config: Path
+    block: dict
+    env_kwargs: dict
+    total: int
+    seed: int
+    out: Path
 
-    import hubev_gym  # noqa: F401  (registers the envs)
-    from agents.callbacks import (
-        BUFFER_FILE,
-        MODEL_FILE,
-        CheckpointCallback,
-        EtaCallback,
-        ProgressBar,
-        RolloutStart,
-        ValidationCallback,
-        save_checkpoint,
-        save_model,
-    )
-    from agents.sb3_policy import stats_path
+    @property
+    def ckpt_dir(self) -> Path:
+        return self.out / "checkpoints"
 
+
+class _Callbacks(NamedTuple):
+    """The SB3 callbacks of a run, and those :func:`train` reads back."""
+
+    all: list
+    rollout: Any
+    checkpoints: Any
+    validation: Any
+    bar: Any
+
+
+def _plan(algo: str, env_id: str, config: str | Path | None, timesteps: int | None, seed: int,
+          out: str | Path, action_mode: str | None, n_envs: int | None, vec_env: str | None,
+          overrides: dict | None) -> _Plan:
+    """Resolve the config file, the overrides and the CLI options into a :class:`_Plan`
+    (``ConfigError`` for what cannot run)."""
     if env_id not in gym.registry:
         raise ConfigError(f"unknown env id {env_id!r}")
     config = Path(config) if config is not None else default_config_path(algo)
@@ -283,85 +284,142 @@ def train(algo: str, env_id: str, config: str | Path | None = None, timesteps: i
     if total < 1:
         raise ConfigError(f"--timesteps {total}: must be >= 1")
     _check_seed(seed, block["n_envs"])
-    out = Path(out)
-    ckpt_dir = out / "checkpoints"
+    return _Plan(algo, env_id, config, block, env_kwargs, total, seed, Path(out))
+
+
+def _start(plan: _Plan, resume: bool, threads: int, verbose: int) -> tuple[Any, Any, Path | None]:
+    """The training envs and the model: a new one, or the newest checkpoint's with its replay
+    buffer and env generators (``resume``). Writes ``config.yaml``; returns (venv, model,
+    checkpoint resumed from or None)."""
+    import torch
+    from stable_baselines3.common.utils import set_random_seed
+
+    from agents.sb3_policy import stats_path
+
+    out, block = plan.out, plan.block
     if resume:
-        resume_from, latest = _resume_point(out, total)
+        resume_from, latest = _resume_point(out, plan.total)
     else:
         _refuse_existing_run(out)
         resume_from, latest = None, None
     out.mkdir(parents=True, exist_ok=True)
-
     torch.set_num_threads(threads)
-    set_random_seed(seed)
-    gamma = float(block.get("gamma", 0.99))
-    venv = make_training_env(env_id, env_kwargs, block["n_envs"], seed, block["vec_env"], block["normalize"],
-                             gamma, stats=stats_path(resume_from) if resume_from else None)
-    cls = algo_class(algo)
-    kwargs = algo_kwargs(block, int(venv.action_space.shape[0]))
+    set_random_seed(plan.seed)
+    venv = make_training_env(plan.env_id, plan.env_kwargs, block["n_envs"], plan.seed, block["vec_env"],
+                             block["normalize"], float(block.get("gamma", 0.99)),
+                             stats=stats_path(resume_from) if resume_from else None)
     if resume_from is not None:
-        model = cls.load(resume_from, env=venv, device="cpu", tensorboard_log=str(out / "tb"))
-        if hasattr(model, "load_replay_buffer") and (ckpt_dir / BUFFER_FILE).is_file():
-            model.load_replay_buffer(ckpt_dir / BUFFER_FILE)
-        for i, state in enumerate(latest.get("env_rng") or []):
-            venv.env_method("resume_rng", state, indices=i)
+        model = _load_model(plan, venv, resume_from, latest)
     else:
-        try:
-            model = cls(block["policy"], venv, seed=seed, device="cpu", verbose=verbose,
-                        tensorboard_log=str(out / "tb"), **kwargs)
-        except (TypeError, ValueError) as exc:
-            raise ConfigError(f"{config}: {algo.upper()} rejected the hyper-parameters: {exc}") from exc
-    for text in budget_warnings(model, algo, total):
+        model = _new_model(plan, venv, verbose)
+    for text in budget_warnings(model, plan.algo, plan.total):
         _warn(text)
-    resolved = {"algo": algo, "env_id": env_id, "seed": seed, "timesteps": total, "config_file": str(config),
-                **{k: v for k, v in block.items() if k != "env_kwargs"}, "env_kwargs": env_kwargs}
+    resolved = {"algo": plan.algo, "env_id": plan.env_id, "seed": plan.seed, "timesteps": plan.total,
+                "config_file": str(plan.config), **{k: v for k, v in block.items() if k != "env_kwargs"},
+                "env_kwargs": plan.env_kwargs}
     (out / "config.yaml").write_text(yaml.safe_dump(resolved, sort_keys=False))
+    return venv, model, resume_from
 
-    done_before = model.num_timesteps
+
+def _new_model(plan: _Plan, venv: Any, verbose: int) -> Any:
+    cls = algo_class(plan.algo)
+    kwargs = algo_kwargs(plan.block, int(venv.action_space.shape[0]))
+    try:
+        return cls(plan.block["policy"], venv, seed=plan.seed, device="cpu", verbose=verbose,
+                   tensorboard_log=str(plan.out / "tb"), **kwargs)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{plan.config}: {plan.algo.upper()} rejected the hyper-parameters: {exc}") from exc
+
+
+def _load_model(plan: _Plan, venv: Any, resume_from: Path, latest: dict) -> Any:
+    """The checkpoint's model on ``venv``, its replay buffer, and each env's saved generator."""
+    from agents.callbacks import BUFFER_FILE
+
+    model = algo_class(plan.algo).load(resume_from, env=venv, device="cpu",
+                                       tensorboard_log=str(plan.out / "tb"))
+    buffer = plan.ckpt_dir / BUFFER_FILE
+    if hasattr(model, "load_replay_buffer") and buffer.is_file():
+        model.load_replay_buffer(buffer)
+    for i, state in enumerate(latest.get("env_rng") or []):
+        venv.env_method("resume_rng", state, indices=i)
+    return model
+
+
+def _callbacks(plan: _Plan, model: Any, eta: bool, progress: bool, extra: list | None,
+               verbose: int) -> _Callbacks:
+    """Rollout tracking, checkpoints, validation, the time estimate, ``extra``, the progress bar."""
+    from agents.callbacks import (
+        CheckpointCallback,
+        EtaCallback,
+        ProgressBar,
+        RolloutStart,
+        ValidationCallback,
+    )
+
+    block, out = plan.block, plan.out
     checkpoints = validation = None
     rollout = RolloutStart()
     cbs: list = [rollout]
     if block["save_freq"] > 0:
-        checkpoints = CheckpointCallback(block["save_freq"], ckpt_dir, env_kwargs)
+        checkpoints = CheckpointCallback(block["save_freq"], plan.ckpt_dir, plan.env_kwargs)
         cbs.append(checkpoints)
     if block["eval_freq"] > 0:
-        validation = ValidationCallback(env_id, env_kwargs, list(VALIDATION_SEEDS[:block["eval_episodes"]]),
+        validation = ValidationCallback(plan.env_id, plan.env_kwargs,
+                                        list(VALIDATION_SEEDS[:block["eval_episodes"]]),
                                         block["eval_freq"], out / "best", out / "evaluations.csv", verbose)
         cbs.append(validation)
-    planned = planned_timesteps(model, total)
+    planned = planned_timesteps(model, plan.total)
     if eta:
-        cbs.append(EtaCallback(planned, max(done_before, getattr(model, "learning_starts", 0))))
-    cbs.extend(callbacks or [])
+        cbs.append(EtaCallback(planned, max(model.num_timesteps, getattr(model, "learning_starts", 0))))
+    cbs.extend(extra or [])
     bar = ProgressBar(planned) if progress else None
     if bar is not None:
         cbs.append(bar)
+    return _Callbacks(cbs, rollout, checkpoints, validation, bar)
+
+
+def _learn(plan: _Plan, model: Any, cbs: _Callbacks, fresh: bool) -> float:
+    """``model.learn`` up to the budget, the final checkpoint, ``model.zip`` and the final
+    validation; returns the wall time of ``learn`` [s]. Ctrl-C: a checkpoint of what was trained
+    (:func:`_save_interrupted`), then the ``KeyboardInterrupt`` goes on."""
+    from agents.callbacks import MODEL_FILE, save_checkpoint, save_model
+
     on_policy = _on_policy(model)
+    done_before = model.num_timesteps
     stage = "learn"
     t0 = time.perf_counter()
     try:
-        model.learn(total_timesteps=max(total - done_before, 0), callback=cbs,
-                    reset_num_timesteps=resume_from is None, tb_log_name=algo)
+        model.learn(total_timesteps=max(plan.total - done_before, 0), callback=cbs.all,
+                    reset_num_timesteps=fresh, tb_log_name=plan.algo)
         wall = time.perf_counter() - t0
         stage = "final checkpoint"
-        save_checkpoint(model, ckpt_dir, env_kwargs, scheduled=checkpoints is not None and checkpoints.due())
+        save_checkpoint(model, plan.ckpt_dir, plan.env_kwargs,
+                        scheduled=cbs.checkpoints is not None and cbs.checkpoints.due())
         stage = "outputs"
-        save_model(model, out / MODEL_FILE, env_kwargs)
-        if validation is not None and validation.last_timesteps != model.num_timesteps:
-            validation.validate()  # the final model, on the same seeds
+        save_model(model, plan.out / MODEL_FILE, plan.env_kwargs)
+        if cbs.validation is not None and cbs.validation.last_timesteps != model.num_timesteps:
+            cbs.validation.validate()  # the final model, on the same seeds
     except KeyboardInterrupt:
-        if bar is not None:
-            bar.close()
-        _save_interrupted(model, ckpt_dir, env_kwargs, stage, rollout.steps if on_policy else None)
+        if cbs.bar is not None:
+            cbs.bar.close()
+        _save_interrupted(model, plan.ckpt_dir, plan.env_kwargs, stage,
+                          cbs.rollout.steps if on_policy else None)
         raise
-    _close_logs(model)
+    return wall
+
+
+def _summary(plan: _Plan, model: Any, venv: Any, wall: float, done_before: int, validation: Any,
+             threads: int, command: str | None) -> dict:
+    """What ``training.json`` holds (module docstring)."""
+    block, algo, env_id, total = plan.block, plan.algo, plan.env_id, plan.total
     env_time = sum(venv.get_attr("env_time_s"))
     steps = model.num_timesteps - done_before
-    summary = {
-        "command": command or f"hubev-train --algo {algo} --env {env_id} --config {config} "
-                              f"--timesteps {total} --seed {seed} --out {out}",
-        "algo": algo, "env_id": env_id, "seed": seed, "timesteps": model.num_timesteps,
+    return {
+        "command": command or f"hubev-train --algo {algo} --env {env_id} --config {plan.config} "
+                              f"--timesteps {total} --seed {plan.seed} --out {plan.out}",
+        "algo": algo, "env_id": env_id, "seed": plan.seed, "timesteps": model.num_timesteps,
         "timesteps_requested": total,
-        "env_kwargs": env_kwargs, "n_envs": block["n_envs"], "vec_env": block["vec_env"],
+        "env_kwargs": plan.env_kwargs, "n_envs": block["n_envs"], "vec_env": block["vec_env"],
         "wall_time_s": wall, "env_steps_per_s": steps / wall if wall > 0 else float("nan"),
         "env_time_s": env_time,
         # in-process envs: the share of the trainer's wall time spent stepping them
@@ -369,9 +427,36 @@ def train(algo: str, env_id: str, config: str | Path | None = None, timesteps: i
         "torch_threads": threads, "best_validation": validation.best_key if validation else None,
         "versions": _versions(),
     }
+
+
+def train(algo: str, env_id: str, config: str | Path | None = None, timesteps: int | None = None,
+          seed: int = 0, out: str | Path = "runs/agent", action_mode: str | None = None,
+          resume: bool = False, n_envs: int | None = None, vec_env: str | None = None,
+          progress: bool = True, threads: int = 1, verbose: int = 0, command: str | None = None,
+          overrides: dict | None = None, callbacks: list | None = None, eta: bool = True) -> TrainingRun:
+    """Train ``algo`` on ``env_id`` (``overrides``: keys replacing the config file's, e.g.
+    ``{"eval_freq": 0}``; ``callbacks``: more SB3 callbacks, run after validation and checkpoints;
+    ``eta``: print the one-line time estimate); writes ``out`` (module docstring) and returns a
+    :class:`TrainingRun`.
+
+    Every run ends with a checkpoint of its final model (also one shorter than ``save_freq``, and
+    on Ctrl-C), so ``resume=True`` with a larger ``timesteps`` always continues it: the model's
+    step count, learning-rate schedules, the validation and checkpoint schedules, the replay
+    buffer and each training env's generator continue where the checkpoint left them.
+    """
+    require_rl("training", TRAINING_MODULES)
+    import hubev_gym  # noqa: F401  (registers the envs)
+
+    plan = _plan(algo, env_id, config, timesteps, seed, out, action_mode, n_envs, vec_env, overrides)
+    venv, model, resume_from = _start(plan, resume, threads, verbose)
+    done_before = model.num_timesteps
+    cbs = _callbacks(plan, model, eta, progress, callbacks, verbose)
+    wall = _learn(plan, model, cbs, fresh=resume_from is None)
+    _close_logs(model)
+    summary = _summary(plan, model, venv, wall, done_before, cbs.validation, threads, command)
     if resume_from is not None:
         summary["resumed_from"], summary["resumed_at_timesteps"] = str(resume_from), done_before
-    (out / "training.json").write_text(json.dumps(summary, indent=2))
+    (plan.out / "training.json").write_text(json.dumps(summary, indent=2))
     venv.close()
     return TrainingRun(summary, model)
 
