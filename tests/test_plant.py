@@ -15,7 +15,7 @@ from hubev_gym.plant.tire import (
     tire_constants,
     tire_forces,
 )
-from hubev_gym.plant.vehicle import B_AX, B_AY, S_R, S_VX, S_VY, W_FZ, W_KAPPA, Plant
+from hubev_gym.plant.vehicle import B_AX, B_AY, S_R, S_VX, S_VY, W_FZ, W_SLIP, Plant
 
 MU_DRY = np.full(4, 0.8)
 
@@ -73,9 +73,9 @@ def test_spin_on_ice_with_90_percent_torque(plant, vehicle):
     t = np.full(4, 0.9 * vehicle.motor.peak_torque_nm)
     for _ in range(100):  # 1 s
         plant.step(t, 0.0, np.full(4, 0.2), 10)
-        if np.all(plant.wheel[W_KAPPA] > 0.3):
+        if np.all(plant.wheel[W_SLIP] > 0.3):
             break
-    assert np.all(plant.wheel[W_KAPPA] > 0.3), plant.wheel[W_KAPPA]
+    assert np.all(plant.wheel[W_SLIP] > 0.3), plant.wheel[W_SLIP]
     assert plant.time_s <= 1.0 + 1e-9
 
 
@@ -83,7 +83,7 @@ def test_no_spin_on_dry_with_moderate_torque(plant):
     plant.reset(40 / 3.6)
     for _ in range(100):
         plant.step(np.full(4, 300.0), 0.0, MU_DRY, 10)
-        assert np.all(plant.wheel[W_KAPPA] < 0.05)
+        assert np.all(plant.wheel[W_SLIP] < 0.05)
     # the car accelerates by about ΣT/R / (m + 4J/R²) less resistances
     assert plant.state[S_VX] > 40 / 3.6 + 1.5
 
@@ -107,7 +107,7 @@ def test_coasting_deceleration_is_drag_plus_rolling(vehicle):
     m_eff = pc.m + 4 * pc.j_wheel / pc.radius**2
     assert (v1 - v2) / 0.5 == pytest.approx(expected * pc.m / m_eff, rel=0.005)
     # free rolling: only the rolling-resistance moment, κ = −f_r F_z / K_x ≈ −7e-4
-    assert np.all(np.abs(plant.wheel[W_KAPPA]) < 2e-3)
+    assert np.all(np.abs(plant.wheel[W_SLIP]) < 2e-3)
 
 
 def test_wheel_loads_and_transfer(plant, vehicle):
@@ -138,9 +138,9 @@ def test_mu_scales_peak_not_stiffness(vehicle):
     f_ice = tire_forces(k_small, 0.0, fz, 0.2, tc)[0]
     f_dry = tire_forces(k_small, 0.0, fz, 0.8, tc)[0]
     assert f_ice == pytest.approx(f_dry, rel=1e-2)  # same slip stiffness
-    kappa = np.linspace(0, 1, 2001)
-    peak_ice = max(tire_forces(k, 0.0, fz, 0.2, tc)[0] for k in kappa)
-    peak_dry = max(tire_forces(k, 0.0, fz, 0.8, tc)[0] for k in kappa)
+    slips = np.linspace(0, 1, 2001)
+    peak_ice = max(tire_forces(k, 0.0, fz, 0.2, tc)[0] for k in slips)
+    peak_dry = max(tire_forces(k, 0.0, fz, 0.8, tc)[0] for k in slips)
     assert peak_dry / peak_ice == pytest.approx(4.0, rel=1e-3)
     assert peak_ice == pytest.approx(0.2 * fz, rel=1e-3)  # F_z = F_z0: no load sensitivity
 
