@@ -211,28 +211,16 @@ def plant_constants(v: VehicleParams) -> PlantConstants:
         c.static_wheel_loads_n[0], c.static_wheel_loads_n[2])
 
 
-class _Contacts(NamedTuple):
-    """Where the wheels sit (body frame x, y [m]) and how they are steered (cos δ, sin δ), (4,) each."""
-
-    xs: np.ndarray
-    ys: np.ndarray
-    cs: np.ndarray
-    sn: np.ndarray
-
-
-class _SubStep(NamedTuple):
-    """Per-wheel scratch of one sub-step, (4,) each: set by steps 1-5, read by step 6."""
-
-    fz: np.ndarray       # vertical load
-    fxw: np.ndarray      # force handed to the body, wheel frame
-    fyw: np.ndarray
-    w_start: np.ndarray  # ω at the start
-    rim_mid: np.ndarray  # R ω at the midpoint with no tyre force
-    v_long0: np.ndarray  # contact velocity at the start, wheel frame
-    v_lat0: np.ndarray
-    m_roll: np.ndarray   # rolling-resistance torque
-    torque: np.ndarray   # motor shaft torque
-    on: np.ndarray       # motor energised (bool)
+# Rows of the kernel's private work arrays, (rows, 4) per wheel: one 2-D array each rather than a
+# named tuple of arrays, whose field reads cost a reference count each in the hot loop.
+# The wheel contacts: body-frame position x, y [m], cos δ and sin δ of the wheel's steer.
+_XS, _YS, _CS, _SN = range(4)
+# The sub-step's scratch, set by steps 1-5, read by step 6: vertical load; the force handed to the
+# body (wheel frame); ω at the start; R ω at the midpoint with no tyre force; the contact velocity
+# at the start (wheel frame); rolling-resistance torque; motor shaft torque; motor energised (1/0).
+(_FZ, _FXW, _FYW, _W_START, _RIM_MID, _V_LONG0, _V_LAT0, _M_ROLL, _TORQUE,
+ _ON) = range(10)
+_N_SCRATCH = 10
 
 
 @numba.njit(cache=True)
@@ -253,31 +241,29 @@ def wheel_loads(ax: float, ay: float, pc: PlantConstants, out: np.ndarray) -> No
 
 
 @numba.njit(cache=True, inline="always")
-def _contacts(delta: float, pc: PlantConstants) -> _Contacts:
-    """Wheel positions and steer (front wheels at the road-wheel angle ``delta`` [rad])."""
+def _contacts(delta: float, pc: PlantConstants) -> np.ndarray:
+    """Wheel contacts (rows ``_XS``, ``_YS``, ``_CS``, ``_SN``), the front wheels steered by the
+    road-wheel angle ``delta`` [rad]."""
     cd = math.cos(delta)
     sd = math.sin(delta)
     ht = pc.half_track
-    return _Contacts(np.array([pc.a, pc.a, -pc.b, -pc.b]),
-                     np.array([WHEEL_SIDE[0] * ht, WHEEL_SIDE[1] * ht, WHEEL_SIDE[2] * ht,
-                               WHEEL_SIDE[3] * ht]),
-                     np.array([cd, cd, 1.0, 1.0]), np.array([sd, sd, 0.0, 0.0]))
+    ct = np.empty((4, 4))
+    for i in range(4):
+        ct[_XS, i] = pc.a if i < 2 else -pc.b
+        ct[_YS, i] = WHEEL_SIDE[i] * ht
+        ct[_CS, i] = cd if i < 2 else 1.0
+        ct[_SN, i] = sd if i < 2 else 0.0
+    return ct
 
 
 @numba.njit(cache=True, inline="always")
-def _new_sub_step() -> _SubStep:
-    return _SubStep(np.empty(4), np.empty(4), np.empty(4), np.empty(4), np.empty(4), np.empty(4),
-                    np.empty(4), np.empty(4), np.empty(4), np.empty(4, dtype=np.bool_))
-
-
-@numba.njit(cache=True, inline="always")
-def _wheel_frame_velocity(vx: float, vy: float, r: float, ct: _Contacts, i: int
+def _wheel_frame_velocity(vx: float, vy: float, r: float, ct: np.ndarray, i: int
                           ) -> tuple[float, float]:
     """(longitudinal, lateral) velocity [m/s] of wheel ``i``'s centre in its own frame, for body
     velocity (v_x, v_y) and yaw rate r (body frame, then rotated by the wheel's steer)."""
-    vxb = vx - r * ct.ys[i]
-    vyb = vy + r * ct.xs[i]
-    return ct.cs[i] * vxb + ct.sn[i] * vyb, -ct.sn[i] * vxb + ct.cs[i] * vyb
+    vxb = vx - r * ct[_YS, i]
+    vyb = vy + r * ct[_XS, i]
+    return ct[_CS, i] * vxb + ct[_SN, i] * vyb, -ct[_SN, i] * vxb + ct[_CS, i] * vyb
 
 
 @numba.njit(cache=True, inline="always")
@@ -334,28 +320,28 @@ def _linearised_wheel_force(w0: float, vxw: float, torque: float, m_roll: float,
 
 @numba.njit(cache=True, inline="always")
 def _start_wheel(i: int, x: np.ndarray, wheel: np.ndarray, cmd: float, mu: float, vx: float,
-                 vy: float, r: float, alpha_lag: float, dt: float, ct: _Contacts, sub: _SubStep,
+                 vy: float, r: float, alpha_lag: float, dt: float, ct: np.ndarray, sub: np.ndarray,
                  pc: PlantConstants, tc: TireConstants) -> None:
     """Steps 2-5 of wheel ``i`` at the sub-step's start: motor torque, tyre forces linearised in ω,
     the force handed to the body (before the second-law rule) into ``sub``; outputs into ``wheel``."""
     vxw, vyw = _wheel_frame_velocity(vx, vy, r, ct, i)
     w0 = x[S_OMEGA + i]
-    fz = sub.fz[i]
+    fz = sub[_FZ, i]
     R = pc.radius
     tlim = torque_limit_nm(w0, pc.envelope)
     torque, on = _motor(cmd, x[S_TORQUE + i], x[S_ON + i], w0, tlim, alpha_lag, pc)
     slip, alpha, fx0, fy, slope, d_max = _tyre(w0, vxw, vyw, fz, mu, R, tc)
     m_roll = pc.f_roll * fz * R * math.tanh(w0 / DRAG_SMOOTHING_RADPS)
-    sub.fxw[i] = _linearised_wheel_force(w0, vxw, torque, m_roll, fx0, fy, slope, d_max, dt, pc,
+    sub[_FXW, i] = _linearised_wheel_force(w0, vxw, torque, m_roll, fx0, fy, slope, d_max, dt, pc,
                                          tc.eps_v)
-    sub.fyw[i] = fy
-    sub.w_start[i] = w0
-    sub.rim_mid[i] = R * (w0 + 0.5 * dt * (torque - m_roll) / pc.j_wheel)
-    sub.v_long0[i] = vxw
-    sub.v_lat0[i] = vyw
-    sub.m_roll[i] = m_roll
-    sub.torque[i] = torque
-    sub.on[i] = on
+    sub[_FYW, i] = fy
+    sub[_W_START, i] = w0
+    sub[_RIM_MID, i] = R * (w0 + 0.5 * dt * (torque - m_roll) / pc.j_wheel)
+    sub[_V_LONG0, i] = vxw
+    sub[_V_LAT0, i] = vyw
+    sub[_M_ROLL, i] = m_roll
+    sub[_TORQUE, i] = torque
+    sub[_ON, i] = 1.0 if on else 0.0
     wheel[W_FZ, i] = fz
     wheel[W_SLIP, i] = slip
     wheel[W_ALPHA, i] = alpha
@@ -370,79 +356,79 @@ def _between_zero_and(f: float, f_stop: float) -> float:
 
 
 @numba.njit(cache=True)
-def _body_accel(fxw: np.ndarray, fyw: np.ndarray, ct: _Contacts, f_drag: float,
-                pc: PlantConstants) -> tuple[float, float, float]:
-    """(a_x, a_y, ṙ) of the body from wheel-frame forces (kick accelerations, body frame)."""
+def _body_accel(sub: np.ndarray, ct: np.ndarray, f_drag: float, pc: PlantConstants
+                ) -> tuple[float, float, float]:
+    """(a_x, a_y, ṙ) of the body from the wheel-frame forces in ``sub`` (kick accelerations, body
+    frame)."""
     sum_fx = -f_drag
     sum_fy = 0.0
     mz = 0.0
     for i in range(4):
-        fxb = ct.cs[i] * fxw[i] - ct.sn[i] * fyw[i]
-        fyb = ct.sn[i] * fxw[i] + ct.cs[i] * fyw[i]
+        fxb = ct[_CS, i] * sub[_FXW, i] - ct[_SN, i] * sub[_FYW, i]
+        fyb = ct[_SN, i] * sub[_FXW, i] + ct[_CS, i] * sub[_FYW, i]
         sum_fx += fxb
         sum_fy += fyb
-        mz += ct.xs[i] * fyb - ct.ys[i] * fxb
+        mz += ct[_XS, i] * fyb - ct[_YS, i] * fxb
     return sum_fx / pc.m, sum_fy / pc.m, mz / pc.iz
 
 
 @numba.njit(cache=True, inline="always")
 def _second_law_forces(i: int, ax: float, ay: float, rdot: float, vx: float, vy: float, r: float,
-                       dt: float, ct: _Contacts, sub: _SubStep, pc: PlantConstants
+                       dt: float, r2_j: float, ct: np.ndarray, sub: np.ndarray, pc: PlantConstants
                        ) -> tuple[float, float]:
     """Step 5's rule for wheel ``i`` under the body accelerations (a_x, a_y, ṙ): its force
     components (F_x, F_y) moved towards zero until they drive the sliding they oppose neither at
-    the sub-step's midpoint nor past zero by its end."""
+    the sub-step's midpoint nor past zero by its end (``r2_j`` = R²/J, the wheel's mobility)."""
     half = 0.5 * dt
-    r2_j = pc.radius * pc.radius / pc.j_wheel
     vxm, vym, rm = vx + half * ax, vy + half * ay, r + half * rdot
     v_long, v_lat = _wheel_frame_velocity(vxm, vym, rm, ct, i)
-    xs, ys, cs, sn = ct.xs[i], ct.ys[i], ct.cs[i], ct.sn[i]
+    xs, ys, cs, sn = ct[_XS, i], ct[_YS, i], ct[_CS, i], ct[_SN, i]
     # the body's mobility at the contact along each wheel axis [1/kg]
     lever_x = xs * sn - ys * cs
     lever_y = xs * cs + ys * sn
     mob_x = 1.0 / pc.m + lever_x * lever_x / pc.iz
     mob_y = 1.0 / pc.m + lever_y * lever_y / pc.iz
-    fx, fy = sub.fxw[i], sub.fyw[i]
+    fx, fy = sub[_FXW, i], sub[_FYW, i]
     # longitudinal: slip velocity R ω − v at the midpoint and the end, falling in F_x
-    s_mid = sub.rim_mid[i] - v_long + half * mob_x * fx
-    s_end = 2.0 * s_mid - (pc.radius * sub.w_start[i] - sub.v_long0[i])
+    s_mid = sub[_RIM_MID, i] - v_long + half * mob_x * fx
+    s_end = 2.0 * s_mid - (pc.radius * sub[_W_START, i] - sub[_V_LONG0, i])
     f = _between_zero_and(fx, s_mid / (half * (r2_j + mob_x)))
     f = _between_zero_and(f, s_end / (dt * (r2_j + mob_x)))
     # lateral: the sliding velocity v_y at the midpoint and the end, rising in F_y
     g = _between_zero_and(fy, fy - v_lat / (half * mob_y))
-    g = _between_zero_and(g, fy - (2.0 * v_lat - sub.v_lat0[i]) / (dt * mob_y))
+    g = _between_zero_and(g, fy - (2.0 * v_lat - sub[_V_LAT0, i]) / (dt * mob_y))
     return f, g
 
 
 @numba.njit(cache=True)
-def _hold_to_second_law(sub: _SubStep, ct: _Contacts, vx: float, vy: float, r: float, f_drag: float,
+def _hold_to_second_law(sub: np.ndarray, ct: np.ndarray, vx: float, vy: float, r: float, f_drag: float,
                         dt: float, pc: PlantConstants) -> tuple[float, float, float]:
-    """Step 5's sign rule on ``sub.fxw``, ``sub.fyw`` in place (:func:`_second_law_forces`, the
+    """Step 5's sign rule on the forces in ``sub`` in place (:func:`_second_law_forces`, the
     midpoint: slip work ≥ 0; the end: a friction force stops sliding, it does not reverse it).
     Returns the body's (a_x, a_y, ṙ) under the final forces.
 
     The body couples the wheels, so the rule is applied wheel by wheel with the body's
     accelerations updated after each change (Gauss-Seidel: four wheels pushing the same body mode
     must not each remove all of it) until no force moves by more than 1e-9 N."""
-    fxw, fyw = sub.fxw, sub.fyw
-    ax, ay, rdot = _body_accel(fxw, fyw, ct, f_drag, pc)
+    r2_j = pc.radius * pc.radius / pc.j_wheel
+    ax, ay, rdot = _body_accel(sub, ct, f_drag, pc)
     for _ in range(N_SECOND_LAW_PASSES):
         moved = False
         for i in range(4):
-            f, g = _second_law_forces(i, ax, ay, rdot, vx, vy, r, dt, ct, sub, pc)
-            dfx, dfy = f - fxw[i], g - fyw[i]
+            f, g = _second_law_forces(i, ax, ay, rdot, vx, vy, r, dt, r2_j, ct, sub, pc)
+            dfx, dfy = f - sub[_FXW, i], g - sub[_FYW, i]
             if dfx != 0.0 or dfy != 0.0:
                 moved = moved or abs(dfx) + abs(dfy) > 1e-9
-                dfxb = ct.cs[i] * dfx - ct.sn[i] * dfy
-                dfyb = ct.sn[i] * dfx + ct.cs[i] * dfy
+                dfxb = ct[_CS, i] * dfx - ct[_SN, i] * dfy
+                dfyb = ct[_SN, i] * dfx + ct[_CS, i] * dfy
                 ax += dfxb / pc.m
                 ay += dfyb / pc.m
-                rdot += (ct.xs[i] * dfyb - ct.ys[i] * dfxb) / pc.iz
-                fxw[i] = f
-                fyw[i] = g
+                rdot += (ct[_XS, i] * dfyb - ct[_YS, i] * dfxb) / pc.iz
+                sub[_FXW, i] = f
+                sub[_FYW, i] = g
         if not moved:
             break
-    return _body_accel(fxw, fyw, ct, f_drag, pc)
+    return _body_accel(sub, ct, f_drag, pc)
 
 
 @numba.njit(cache=True, inline="always")
@@ -459,18 +445,18 @@ def _body_velocity(vx: float, vy: float, r: float, ax: float, ay: float, rdot: f
 
 @numba.njit(cache=True, inline="always")
 def _finish_wheel(i: int, x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, vxm: float,
-                  vym: float, rm: float, dt: float, ct: _Contacts, sub: _SubStep,
+                  vym: float, rm: float, dt: float, ct: np.ndarray, sub: np.ndarray,
                   pc: PlantConstants, grid: MotorGrid) -> None:
     """Wheel ``i`` at the sub-step's end: ω⁺ = ω + dt (T − R F − M_rr) / J with the force the body
     received (step 5), and its energy over the sub-step at the midpoint speeds (vxm, vym, rm)."""
-    w0 = sub.w_start[i]
-    torque = sub.torque[i]
-    fx, fy = sub.fxw[i], sub.fyw[i]
-    m_roll = sub.m_roll[i]
+    w0 = sub[_W_START, i]
+    torque = sub[_TORQUE, i]
+    fx, fy = sub[_FXW, i], sub[_FYW, i]
+    m_roll = sub[_M_ROLL, i]
     w1 = w0 + dt * (torque - pc.radius * fx - m_roll) / pc.j_wheel
     x[S_OMEGA + i] = w1
     x[S_TORQUE + i] = torque
-    x[S_ON + i] = 1.0 if sub.on[i] else 0.0
+    x[S_ON + i] = sub[_ON, i]
     w_mid = 0.5 * (w0 + w1)
     v_long, v_lat = _wheel_frame_velocity(vxm, vym, rm, ct, i)
     p_slip = fx * (pc.radius * w_mid - v_long) - fy * v_lat
@@ -478,7 +464,7 @@ def _finish_wheel(i: int, x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, 
     energy[E_MECH + i] += pmech * dt
     energy[E_SLIP] += p_slip * dt
     energy[E_ROLL] += m_roll * w_mid * dt
-    if sub.on[i]:
+    if sub[_ON, i] != 0.0:
         ploss = map_loss_w(torque, w_mid, grid)
         energy[E_LOSS + i] += ploss * dt
         energy[E_BATT + i] += (pmech + ploss) * dt
@@ -521,12 +507,12 @@ def advance(x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, body: np.ndarr
     road-wheel steer angle ``delta`` [rad] (front wheels) and road friction ``mu`` per wheel
     (steps 1-6 of the module docstring)."""
     ct = _contacts(delta, pc)
-    sub = _new_sub_step()
+    sub = np.empty((_N_SCRATCH, 4))
     alpha_lag = 1.0 - math.exp(-dt / pc.tau_motor)
     alpha_load = 1.0 - math.exp(-dt / pc.tau_load)
     for _ in range(n_sub):
         vx, vy, r = x[S_VX], x[S_VY], x[S_R]
-        wheel_loads(x[S_AX], x[S_AY], pc, sub.fz)                           # step 1
+        wheel_loads(x[S_AX], x[S_AY], pc, sub[_FZ])                         # step 1
         for i in range(4):                                                  # steps 2-5
             _start_wheel(i, x, wheel, t_cmd[i], mu[i], vx, vy, r, alpha_lag, dt, ct, sub, pc, tc)
         f_drag = pc.drag_k * vx * abs(vx)
