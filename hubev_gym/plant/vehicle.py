@@ -223,6 +223,17 @@ _XS, _YS, _CS, _SN = range(4)
 _N_SCRATCH = 10
 
 
+class _TyreState(NamedTuple):
+    """One tyre at the sub-step's start (step 2)."""
+
+    slip: float              # slip ratio κ
+    slip_angle_rad: float    # α
+    fx_n: float              # combined-slip forces, wheel frame
+    fy_n: float
+    slope: float             # ∂F_x/∂κ [N per unit slip]
+    friction_limit_n: float  # D
+
+
 @numba.njit(cache=True)
 def wheel_loads(ax: float, ay: float, pc: PlantConstants, out: np.ndarray) -> None:
     """Quasi-static vertical loads fl, fr, rl, rr [N] into ``out`` (never negative)."""
@@ -295,27 +306,27 @@ def _slip_rate(omega_r: float, vxw: float, radius: float, eps_v: float) -> float
 
 @numba.njit(cache=True, inline="always")
 def _tyre(omega: float, vxw: float, vyw: float, fz: float, mu: float, radius: float,
-          tc: TireConstants) -> tuple[float, float, float, float, float, float]:
-    """Step 2 for one wheel: (slip ratio κ, slip angle α [rad], F_x, F_y [N], ∂F_x/∂κ, friction limit
-    D [N]) at wheel speed ``omega`` and wheel-frame centre velocity (vxw, vyw)."""
+          tc: TireConstants) -> _TyreState:
+    """Step 2 for one wheel at wheel speed ``omega`` [rad/s] and wheel-frame centre velocity
+    (vxw, vyw) [m/s]."""
     slip = slip_ratio(radius * omega, vxw, tc.eps_v)
     alpha = slip_angle(vxw, vyw, tc.eps_v)
-    fx0, fy, slope = tire_forces(slip, alpha, fz, mu, tc)
+    fx, fy, slope = tire_forces(slip, alpha, fz, mu, tc)
     d_max = peak_friction(fz, mu, tc) * fz if fz > 1.0 else 0.0
-    return slip, alpha, fx0, fy, slope, d_max
+    return _TyreState(slip, alpha, fx, fy, slope, d_max)
 
 
 @numba.njit(cache=True, inline="always")
-def _linearised_wheel_force(w0: float, vxw: float, torque: float, m_roll: float, fx0: float,
-                            fy: float, slope: float, d_max: float, dt: float, pc: PlantConstants,
-                            eps_v: float) -> float:
+def _linearised_wheel_force(w0: float, vxw: float, torque: float, m_roll: float, tyre: _TyreState,
+                            dt: float, pc: PlantConstants, eps_v: float) -> float:
     """Steps 4-5: F_x + k (ω⁺ − ω) of the linearly implicit wheel update, k = max(∂F_x/∂κ ∂κ/∂ω, 0),
     held to the friction circle after F_y, |F| ≤ √(D² − F_y²) [N]."""
     R = pc.radius
-    k = max(slope * _slip_rate(R * w0, vxw, R, eps_v), 0.0)
-    dw = dt * (torque - R * fx0 - m_roll) / (pc.j_wheel + dt * R * k)
+    k = max(tyre.slope * _slip_rate(R * w0, vxw, R, eps_v), 0.0)
+    dw = dt * (torque - R * tyre.fx_n - m_roll) / (pc.j_wheel + dt * R * k)
+    d_max, fy = tyre.friction_limit_n, tyre.fy_n
     f_cap = math.sqrt(max(d_max * d_max - fy * fy, 0.0))
-    return min(max(fx0 + k * dw, -f_cap), f_cap)
+    return min(max(tyre.fx_n + k * dw, -f_cap), f_cap)
 
 
 @numba.njit(cache=True, inline="always")
@@ -330,11 +341,10 @@ def _start_wheel(i: int, x: np.ndarray, wheel: np.ndarray, cmd: float, mu: float
     R = pc.radius
     tlim = torque_limit_nm(w0, pc.envelope)
     torque, on = _motor(cmd, x[S_TORQUE + i], x[S_ON + i], w0, tlim, alpha_lag, pc)
-    slip, alpha, fx0, fy, slope, d_max = _tyre(w0, vxw, vyw, fz, mu, R, tc)
+    tyre = _tyre(w0, vxw, vyw, fz, mu, R, tc)
     m_roll = pc.f_roll * fz * R * math.tanh(w0 / DRAG_SMOOTHING_RADPS)
-    sub[_FXW, i] = _linearised_wheel_force(w0, vxw, torque, m_roll, fx0, fy, slope, d_max, dt, pc,
-                                         tc.eps_v)
-    sub[_FYW, i] = fy
+    sub[_FXW, i] = _linearised_wheel_force(w0, vxw, torque, m_roll, tyre, dt, pc, tc.eps_v)
+    sub[_FYW, i] = tyre.fy_n
     sub[_W_START, i] = w0
     sub[_RIM_MID, i] = R * (w0 + 0.5 * dt * (torque - m_roll) / pc.j_wheel)
     sub[_V_LONG0, i] = vxw
@@ -343,10 +353,10 @@ def _start_wheel(i: int, x: np.ndarray, wheel: np.ndarray, cmd: float, mu: float
     sub[_TORQUE, i] = torque
     sub[_ON, i] = 1.0 if on else 0.0
     wheel[W_FZ, i] = fz
-    wheel[W_SLIP, i] = slip
-    wheel[W_ALPHA, i] = alpha
+    wheel[W_SLIP, i] = tyre.slip
+    wheel[W_ALPHA, i] = tyre.slip_angle_rad
     wheel[W_TLIM, i] = tlim
-    wheel[W_DMAX, i] = d_max
+    wheel[W_DMAX, i] = tyre.friction_limit_n
 
 
 @numba.njit(cache=True, inline="always")
@@ -373,12 +383,15 @@ def _body_accel(sub: np.ndarray, ct: np.ndarray, f_drag: float, pc: PlantConstan
 
 
 @numba.njit(cache=True, inline="always")
-def _second_law_forces(i: int, ax: float, ay: float, rdot: float, vx: float, vy: float, r: float,
+def _second_law_forces(i: int, accel: tuple[float, float, float], velocity: tuple[float, float, float],
                        dt: float, r2_j: float, ct: np.ndarray, sub: np.ndarray, pc: PlantConstants
                        ) -> tuple[float, float]:
-    """Step 5's rule for wheel ``i`` under the body accelerations (a_x, a_y, ṙ): its force
-    components (F_x, F_y) moved towards zero until they drive the sliding they oppose neither at
-    the sub-step's midpoint nor past zero by its end (``r2_j`` = R²/J, the wheel's mobility)."""
+    """Step 5's rule for wheel ``i`` under the body accelerations ``accel`` (a_x, a_y, ṙ) from
+    ``velocity`` (v_x, v_y, r) at the sub-step's start: its force components (F_x, F_y) moved
+    towards zero until they drive the sliding they oppose neither at the sub-step's midpoint nor
+    past zero by its end (``r2_j`` = R²/J, the wheel's mobility)."""
+    ax, ay, rdot = accel
+    vx, vy, r = velocity
     half = 0.5 * dt
     vxm, vym, rm = vx + half * ax, vy + half * ay, r + half * rdot
     v_long, v_lat = _wheel_frame_velocity(vxm, vym, rm, ct, i)
@@ -415,7 +428,7 @@ def _hold_to_second_law(sub: np.ndarray, ct: np.ndarray, vx: float, vy: float, r
     for _ in range(N_SECOND_LAW_PASSES):
         moved = False
         for i in range(4):
-            f, g = _second_law_forces(i, ax, ay, rdot, vx, vy, r, dt, r2_j, ct, sub, pc)
+            f, g = _second_law_forces(i, (ax, ay, rdot), (vx, vy, r), dt, r2_j, ct, sub, pc)
             dfx, dfy = f - sub[_FXW, i], g - sub[_FYW, i]
             if dfx != 0.0 or dfy != 0.0:
                 moved = moved or abs(dfx) + abs(dfy) > 1e-9
@@ -480,11 +493,14 @@ def _finish_wheel(i: int, x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, 
 
 
 @numba.njit(cache=True, inline="always")
-def _finish_body(x: np.ndarray, body: np.ndarray, vx: float, vy: float, r: float, vx1: float,
-                 vy1: float, r1: float, ax: float, ay: float, rdot: float, alpha_load: float,
-                 dt: float) -> None:
-    """Step 6's end: the new velocities; X, Y, ψ from them (semi-implicit Euler); the filtered
-    accelerations the load transfer reads; the body outputs of the sub-step."""
+def _finish_body(x: np.ndarray, body: np.ndarray, velocity: tuple[float, float, float],
+                 accel: tuple[float, float, float], alpha_load: float, dt: float) -> None:
+    """Step 6's end: the new ``velocity`` (v_x, v_y, r); X, Y, ψ from it (semi-implicit Euler); the
+    filtered accelerations the load transfer reads; the body outputs of the sub-step under the
+    kick ``accel`` (a_x, a_y, ṙ), β̇ at the sub-step's start."""
+    vx, vy, r = x[S_VX], x[S_VY], x[S_R]
+    vx1, vy1, r1 = velocity
+    ax, ay, rdot = accel
     x[S_VX], x[S_VY], x[S_R] = vx1, vy1, r1
     psi = x[S_PSI]
     x[S_X] += dt * (vx1 * math.cos(psi) - vy1 * math.sin(psi))
@@ -522,7 +538,7 @@ def advance(x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, body: np.ndarr
         for i in range(4):
             _finish_wheel(i, x, energy, wheel, vxm, vym, rm, dt, ct, sub, pc, grid)
         energy[E_DRAG] += f_drag * vxm * dt
-        _finish_body(x, body, vx, vy, r, vx1, vy1, r1, ax, ay, rdot, alpha_load, dt)
+        _finish_body(x, body, (vx1, vy1, r1), (ax, ay, rdot), alpha_load, dt)
     for i in range(4):  # what a zero command would cost at the final speed (read once per call)
         wheel[W_IDLE_LOSS, i] = zero_command_loss_w(x[S_OMEGA + i], pc.idle, grid)
 
