@@ -28,13 +28,13 @@ Implementation: the whole step (projection, preview, pure pursuit, limits, speed
 kernel, :func:`driver_step` (``numba.njit``, cached), that calls the same compiled path queries as
 :meth:`Path.project` / :meth:`Path.point_at` (:func:`~hubev_gym.maneuvers.path.path_project`,
 :func:`~hubev_gym.maneuvers.path.path_point_at`) and :func:`speed_profile_ref`, the compiled
-v_ref / a_ref of :class:`~hubev_gym.maneuvers.speed.SpeedProfile` (read from its v0, v1, t0, t1,
-sign, accel).
-It reads the constants from a :class:`DriverConstants` named tuple, updates a small state array (δ, ∫e_v dt,
-path hint) in place and writes every intermediate to an output array, which the public attributes
-of :class:`Driver` read. Per :meth:`Driver.act`: one kernel call, no array allocation, ≈ 2-3 µs in
-the warm closed loop on the development machine (mostly the call's argument unboxing), against
-≈ 13-17 µs for the former pure-Python version.
+v_ref / a_ref of :class:`~hubev_gym.maneuvers.speed.SpeedProfile` (read from its
+:class:`~hubev_gym.maneuvers.speed.SpeedProfileConstants`).
+It reads the constants from a :class:`DriverConstants` named tuple, updates a small state array
+(δ, ∫e_v dt, path hint) in place and writes every intermediate to an output array, which the
+public attributes of :class:`Driver` read. Per :meth:`Driver.act`: one kernel call, no array
+allocation, ≈ 2-3 µs in the warm closed loop on the development machine (mostly the call's
+argument unboxing), against ≈ 13-17 µs for the former pure-Python version.
 """
 
 from __future__ import annotations
