@@ -1,7 +1,7 @@
 """Paper-style figures for any env id and any set of policies: the ``hubev-report`` command.
 
     hubev-report --env HubEV-DLC-LowMu-v0 --policies reference mpc_uniform \\
-        agents/pretrained/sac_nullspace/model.zip --seed 0 --out runs/report
+        agents/pretrained/sac_axle_split/model.zip --seed 0 --out runs/report
 
 One episode per policy from ``reset(seed)`` (:func:`hubev_gym.evaluation.evaluate`, the code path
 of ``hubev-eval``; labels: :func:`hubev_gym.leaderboard.display_names` with ``-`` for ``_``), then
@@ -28,8 +28,9 @@ import gymnasium as gym
 import numpy as np
 
 from hubev_gym.control.phase_region import phase_region
-from hubev_gym.evaluation import evaluate, parse_env_kwargs, policy_names
+from hubev_gym.evaluation import evaluate, parse_env_kwargs
 from hubev_gym.leaderboard import display_names
+from hubev_gym.registry import policy_names
 from hubev_gym.simulation import write_columns_csv
 from hubev_gym.text_tables import HelpFormatter
 
@@ -47,7 +48,7 @@ def scenario_figures(env_id: str, runs: Mapping[str, Mapping[str, np.ndarray]], 
     env.reset(seed=seed)
     base = env.unwrapped
     region = phase_region(base.setup.controller.phase_plane, base.setup.scenario.road.mu)
-    paths = paper_figures(runs, out, path=base.loop.path, corridor=base.loop.path.corridor,
+    paths = paper_figures(runs, out, path=base.path, corridor=base.path.corridor,
                           phase_region=region, title=title or f"{env_id} ({base.setup.scenario.name})",
                           outcomes=outcomes)
     env.close()

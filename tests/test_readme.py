@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from agents import pretrained_dir
 from hubev_gym.paper import PAPER, ablation, accel_sweep, idle_model_table
 
 README = Path(__file__).resolve().parents[1] / "README.md"
@@ -179,12 +180,11 @@ def test_paper_ablation():
 def test_sim_uniform_table():
     from baselines.uniform import uniform_torques
     from hubev_gym.params import load_scenario
-    from hubev_gym.sim import run_episode
     from hubev_gym.simulation import ClosedLoop
 
     for row in pinned_table("sim-uniform")[1:]:
         upper = "mpc" if row[1] == "MPC" else "none"
-        m = run_episode(ClosedLoop(load_scenario(row[0]), upper_layer=upper, record=False), uniform_torques)
+        m = ClosedLoop(load_scenario(row[0]), upper_layer=upper, record=False).run(uniform_torques)
         assert row[2].startswith(result_text(m) if not m["completed"] else "completed"), (row, m)
         check(row[2], m["duration_s"])
         for cell, key in zip(row[3:], ("motor_loss_kj", "battery_energy_kj", "max_abs_yaw_rate_error",
@@ -196,13 +196,12 @@ def test_sim_uniform_table():
 def test_idle_assumption_table(rear_only):
     from baselines.uniform import uniform_torques
     from hubev_gym.params import load_scenario
-    from hubev_gym.sim import run_episode
     from hubev_gym.simulation import ClosedLoop
 
     for row in pinned_table("idle-assumption")[1:]:
         setup = load_scenario("dlc_high_mu", {"motor_idle_loss": row[0].split()[0]})
-        even = run_episode(ClosedLoop(setup, record=False), uniform_torques)
-        rear = run_episode(ClosedLoop(setup, record=False), rear_only)
+        even = ClosedLoop(setup, record=False).run(uniform_torques)
+        rear = ClosedLoop(setup, record=False).run(rear_only)
         check(row[1], even["motor_loss_kj"], even["battery_energy_kj"])
         check(row[2], rear["motor_loss_kj"], rear["battery_energy_kj"])
         check(row[3], 100 * (1 - rear["motor_loss_kj"] / even["motor_loss_kj"]),
@@ -212,7 +211,7 @@ def test_idle_assumption_table(rear_only):
 # -------------------------------------------------------------------------------- leaderboard
 BOARD_ENVS = ("HubEV-DLC-HighMu-v0", "HubEV-DLC-LowMu-v0", "HubEV-Random-v0")
 BOARD_MARKERS = {f"board-{e}" for e in BOARD_ENVS}
-PRETRAINED = Path(__file__).resolve().parents[1] / "agents" / "pretrained"
+PRETRAINED = pretrained_dir()
 BOARD_POLICIES = ["reference", "stability_only", "uniform", "no_control",
                   *(str(PRETRAINED / name / "model.zip") for name in ("sac_axle_split", "ppo_axle_split",
                                                                      "td3_residual"))]
@@ -261,3 +260,17 @@ def test_markers_are_all_checked():
               "paper-ablation", "sim-uniform", "idle-assumption"} | BOARD_MARKERS
     assert names == tested, names ^ tested
 
+
+
+def test_readme_python_examples_run(tmp_path, monkeypatch):
+    """Every ```python block of the README runs, in order, in one namespace (from a temporary
+    directory: the examples write files)."""
+    blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+    assert len(blocks) >= 3
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {}
+    for block in blocks:
+        exec(compile(block, "README.md", "exec"), namespace)  # noqa: S102 - our own README
+    assert isinstance(namespace["policy"], namespace["RearHeavy"]) and namespace["policy"].rear_share == 0.7
+    assert namespace["metrics"]["termination_reason"] in ("completed", "spin_out", "off_road")
+    assert (tmp_path / "rear_only.csv").is_file()
