@@ -47,7 +47,7 @@ import numpy as np
 from hubev_gym._numba import compiled_entry
 from hubev_gym.control.effectiveness import least_norm_torques
 from hubev_gym.params import AllocationParams
-from hubev_gym.plant.motor import loss_coefficient_w_per_nm
+from hubev_gym.plant.motor import MotorGrid, loss_coefficient_w_per_nm
 from hubev_gym.status import AllocationStatus
 
 STATUSES = tuple(AllocationStatus)  # indexed by the kernel's status code
@@ -158,14 +158,34 @@ def _max_fraction(b_d: np.ndarray, lo: np.ndarray, hi: np.ndarray, fx: float, mz
 
 
 # ------------------------------------------------------------------------------- QP data
+class Scaling(NamedTuple):
+    """How the QP is scaled and normalised (fixed per vehicle)."""
+
+    t_scale: float          # variables in units of the motor's peak torque [N·m]
+    row_scale: np.ndarray   # (2,) equality rows to ~1 for a full-torque wheel
+    normalise: bool         # divide J_1, J_2 by their even-split values
+    t_floor: float          # |u_i| floor of that even split [N·m]
+
+
+class QPData(NamedTuple):
+    """The solver's arrays, filled in place every step (piqp reads them)."""
+
+    P: np.ndarray    # (8, 8), Fortran order
+    c: np.ndarray    # (8,)
+    A: np.ndarray    # (2, 8), Fortran order
+    b: np.ndarray    # (2,)
+    xl: np.ndarray   # (8,)
+    xu: np.ndarray   # (8,)
+
+
 @numba.njit(cache=True)
 def _fill(b_d: np.ndarray, fx: float, mz: float, lo: np.ndarray, hi: np.ndarray, g_pos: np.ndarray,
-          g_neg: np.ndarray, h_diag: np.ndarray, kappa: float, t_scale: float, row_scale: np.ndarray,
-          normalise: bool, t_floor: float, P: np.ndarray, c: np.ndarray, A: np.ndarray, b: np.ndarray,
-          xl: np.ndarray, xu: np.ndarray) -> None:
+          g_neg: np.ndarray, h_diag: np.ndarray, kappa_c: float, sc: Scaling, qp: QPData) -> None:
     """Scaled split QP in x = [p; n] / t_scale: P = w_1 t² [[H, −H], [−H, H]], c = w_2 t [g⁺; |g⁻|]."""
+    t_scale, row_scale, t_floor = sc.t_scale, sc.row_scale, sc.t_floor
+    P, c, A, b, xl, xu = qp
     j1 = j2 = 1.0
-    if normalise:
+    if sc.normalise:
         v = np.empty(2)
         v[0] = fx
         v[1] = mz
@@ -175,8 +195,8 @@ def _fill(b_d: np.ndarray, fx: float, mz: float, lo: np.ndarray, hi: np.ndarray,
             mag = max(abs(u0[i]), t_floor)
             j1 += 0.5 * h_diag[i] * mag * mag
             j2 += (g_pos[i] if u0[i] >= 0.0 else g_neg[i]) * mag
-    w1 = kappa / j1 * t_scale * t_scale
-    w2 = (1.0 - kappa) / j2 * t_scale
+    w1 = kappa_c / j1 * t_scale * t_scale
+    w2 = (1.0 - kappa_c) / j2 * t_scale
     # ε (p² + n²): strictly convex in the split variables (unique p, n even at κ_c = 1, where the
     # p + n direction would be free); at the optimum p n = 0, so it adds ε u² — 1e-6 relative
     eps = _SPLIT_REG * w1 * 0.25 * h_diag.sum() + 1e-12
@@ -202,14 +222,13 @@ def _fill(b_d: np.ndarray, fx: float, mz: float, lo: np.ndarray, hi: np.ndarray,
 
 @numba.njit(cache=True)
 def _prepare(b_d: np.ndarray, fx: float, mz: float, lo: np.ndarray, hi: np.ndarray, g_pos: np.ndarray,
-             g_neg: np.ndarray, h_diag: np.ndarray, kappa: float, t_scale: float, row_scale: np.ndarray,
-             normalise: bool, t_floor: float, P: np.ndarray, c: np.ndarray, A: np.ndarray, b: np.ndarray,
-             xl: np.ndarray, xu: np.ndarray) -> tuple[int, float, float]:
+             g_neg: np.ndarray, h_diag: np.ndarray, kappa_c: float, sc: Scaling,
+             qp: QPData) -> tuple[int, float, float]:
     """Feasibility test, prioritised scaling if needed, QP data. Returns (status index, F_x, ΔM_z
     to be met)."""
     code = 0
-    if _slack(b_d, lo, hi, fx, mz, row_scale) < 0.0:
-        lam_f, lam_m = _max_fraction(b_d, lo, hi, fx, mz, row_scale)
+    if _slack(b_d, lo, hi, fx, mz, sc.row_scale) < 0.0:
+        lam_f, lam_m = _max_fraction(b_d, lo, hi, fx, mz, sc.row_scale)
         # inside the reachable set by a hair: an interior-point method needs a non-empty interior
         fx *= lam_f * (1.0 - _SCALE_MARGIN)
         if lam_m < 1.0:
@@ -217,8 +236,7 @@ def _prepare(b_d: np.ndarray, fx: float, mz: float, lo: np.ndarray, hi: np.ndarr
             mz *= lam_m * (1.0 - _SCALE_MARGIN)
         else:
             code = 1
-    _fill(b_d, fx, mz, lo, hi, g_pos, g_neg, h_diag, kappa, t_scale, row_scale, normalise, t_floor,
-          P, c, A, b, xl, xu)
+    _fill(b_d, fx, mz, lo, hi, g_pos, g_neg, h_diag, kappa_c, sc, qp)
     return code, fx, mz
 
 
@@ -237,8 +255,7 @@ def _finish(x: np.ndarray, t_scale: float, lo: np.ndarray, hi: np.ndarray,
 
 @numba.njit(cache=True)
 def quadrant_loss_coefficients(torque_nm: np.ndarray, omega_radps: np.ndarray, min_torque_nm: float,
-                               max_abs_w_per_nm: float, t0: float, dt: float, w0: float, dw: float,
-                               loss: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+                               max_abs_w_per_nm: float, grid: MotorGrid) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 9 on both sides of zero at each wheel's speed: (g⁺, |g⁻|) >= 0 [W/(N·m)].
 
     The side the motor is on is evaluated at its present |T|, the other side at the floor torque
@@ -249,9 +266,9 @@ def quadrant_loss_coefficients(torque_nm: np.ndarray, omega_radps: np.ndarray, m
     for i in range(4):
         t = torque_nm[i]
         g_pos[i] = loss_coefficient_w_per_nm(max(t, min_torque_nm), omega_radps[i], min_torque_nm,
-                                             max_abs_w_per_nm, t0, dt, w0, dw, loss)
+                                             max_abs_w_per_nm, grid)
         g_neg[i] = -loss_coefficient_w_per_nm(min(t, -min_torque_nm), omega_radps[i], min_torque_nm,
-                                              max_abs_w_per_nm, t0, dt, w0, dw, loss)
+                                              max_abs_w_per_nm, grid)
     return g_pos, g_neg
 
 
@@ -276,17 +293,32 @@ def torque_bounds(mu_hat: np.ndarray, wheel_load_n: np.ndarray, radius_m: float,
     return t
 
 
+class InputConstants(NamedTuple):
+    """What :func:`allocation_inputs` needs besides the context (SI)."""
+
+    sigma: np.ndarray           # σ_i of Eq. 39
+    radius_m: float
+    load_floor_n: float         # F_z floor in H (a lifted wheel)
+    min_torque_nm: float        # g_i evaluated at |T| >= this
+    max_abs_w_per_nm: float     # |g_i| clamp
+    grid: MotorGrid             # the motor's loss map
+
+
+def input_constants(params: AllocationParams, radius_m: float, grid: MotorGrid) -> InputConstants:
+    return InputConstants(np.asarray(params.wheel_weights, float), float(radius_m),
+                          params.wheel_load_floor_n, params.loss_eval_min_torque_nm,
+                          params.loss_coefficient_max_w_per_nm, grid)
+
+
 @numba.njit(cache=True)
 def allocation_inputs(mu_hat: np.ndarray, wheel_load_n: np.ndarray, torque_limit_nm: np.ndarray,
-                      torque_nm: np.ndarray, omega_radps: np.ndarray, sigma: np.ndarray, radius_m: float,
-                      load_floor_n: float, min_torque_nm: float, max_abs_w_per_nm: float, t0: float,
-                      dt: float, w0: float, dw: float,
-                      loss: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                      torque_nm: np.ndarray, omega_radps: np.ndarray,
+                      k: InputConstants) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """One call for the per-step QP data: (T_max of Eq. 45, g⁺, |g⁻| of Eq. 9, H of Eq. 39)."""
-    hi = torque_bounds(mu_hat, wheel_load_n, radius_m, torque_limit_nm)
-    g_pos, g_neg = quadrant_loss_coefficients(torque_nm, omega_radps, min_torque_nm, max_abs_w_per_nm,
-                                              t0, dt, w0, dw, loss)
-    h = adhesion_weights(sigma, mu_hat, wheel_load_n, radius_m, load_floor_n)
+    hi = torque_bounds(mu_hat, wheel_load_n, k.radius_m, torque_limit_nm)
+    g_pos, g_neg = quadrant_loss_coefficients(torque_nm, omega_radps, k.min_torque_nm, k.max_abs_w_per_nm,
+                                              k.grid)
+    h = adhesion_weights(k.sigma, mu_hat, wheel_load_n, k.radius_m, k.load_floor_n)
     return hi, g_pos, g_neg, h
 
 
@@ -317,8 +349,9 @@ class AllocationQP:
         self.xl = np.zeros(8)
         self.xu = np.ones(8)
         self.iterations = 0
-        self._normalise = params.normalisation == "even_split"
-        self._t_floor = float(params.loss_eval_min_torque_nm)
+        self.scaling = Scaling(self.t_scale, self.row_scale, params.normalisation == "even_split",
+                               float(params.loss_eval_min_torque_nm))
+        self.data = QPData(self.P, self.c, self.A, self.b, self.xl, self.xu)
         self._solver = None
         self._bind_kernels()
         if params.solver == "piqp":
@@ -330,9 +363,8 @@ class AllocationQP:
         b_d[0] = 1.0
         b_d[1] = [-1.0, 1.0, -1.0, 1.0]
         v4, one = np.ones(4), np.ones(4)
-        self._prepare = compiled_entry(_prepare, b_d, 0.0, 0.0, -v4, v4, one, one, one, 0.5, 1.0,
-                                       self.row_scale, True, 1.0, self.P, self.c, self.A, self.b,
-                                       self.xl, self.xu)
+        self._prepare = compiled_entry(_prepare, b_d, 0.0, 0.0, -v4, v4, one, one, one, 0.5, self.scaling,
+                                       self.data)
         self._finish = compiled_entry(_finish, np.zeros(8), 1.0, -v4, v4, b_d)
 
     def _setup_piqp(self) -> None:
@@ -393,8 +425,7 @@ class AllocationQP:
         p = self.params
         kappa = min(max(float(kappa_c), p.kappa_c_min), 1.0)
         code, fx, mz = self._prepare(b_d, float(fx_n), float(mz_nm), lo, hi, g_pos, g_neg, h_diag, kappa,
-                                     self.t_scale, self.row_scale, self._normalise, self._t_floor,
-                                     self.P, self.c, self.A, self.b, self.xl, self.xu)
+                                     self.scaling, self.data)
         x = self._solve_scaled()
         if x is None:
             code = 3

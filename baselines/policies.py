@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from baselines.allocation_qp import AllocationQP, allocation_inputs
+from baselines.allocation_qp import AllocationQP, allocation_inputs, input_constants
 from baselines.anti_slip import AntiSlip
 from baselines.phase_plane import kappa_c
 from baselines.uniform import uniform_torques
@@ -111,15 +111,11 @@ class ReferencePolicy(AllocationPolicy):
         if fixed_kappa_c is not None and not 0.0 <= fixed_kappa_c <= 1.0:
             raise ConfigError(f"fixed_kappa_c = {fixed_kappa_c}: must be in [0, 1]")
         self.fixed_kappa_c = fixed_kappa_c
-        self.radius = ch.wheel_radius_m
         self.qp = AllocationQP(ctl.allocation, veh.motor.peak_torque_nm, ch.wheel_radius_m,
                                0.5 * ch.track_width_m)
-        self.sigma = np.asarray(ctl.allocation.wheel_weights, float)
-        a = ctl.allocation
-        self._input_args = (self.sigma, self.radius, a.wheel_load_floor_n, a.loss_eval_min_torque_nm,
-                            a.loss_coefficient_max_w_per_nm, *MotorModel(veh.motor).grid)
+        self._constants = input_constants(ctl.allocation, ch.wheel_radius_m, MotorModel(veh.motor).grid)
         z = np.ones(4)
-        self._inputs = compiled_entry(allocation_inputs, z, z, z, z, z, *self._input_args)
+        self._inputs = compiled_entry(allocation_inputs, z, z, z, z, z, self._constants)
         self.asr = AntiSlip(ctl.anti_slip, setup.scenario.simulation.control_dt_s) if anti_slip else None
 
     def reset(self) -> None:
@@ -139,7 +135,7 @@ class ReferencePolicy(AllocationPolicy):
         p = self.alloc_params
         # Eq. 45 bound, Eq. 9 loss coefficients on both sides of zero, Eq. 39 weights
         hi, g_pos, g_neg, h = self._inputs(ctx.mu_hat, ctx.wheel_load_n, ctx.torque_limit_nm, ctx.torque_nm,
-                                           ctx.omega_radps, *self._input_args)
+                                           ctx.omega_radps, self._constants)
         kappa = self.kappa_c(ctx)
         res = self.qp.solve(ctx.effectiveness, ctx.fx_demand_n, ctx.yaw_moment_demand_nm, -hi, hi,
                             g_pos, g_neg, h, kappa)

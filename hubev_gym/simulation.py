@@ -33,7 +33,7 @@ from hubev_gym.maneuvers.path import double_lane_change
 from hubev_gym.maneuvers.speed import SpeedProfile
 from hubev_gym.metrics import EpisodeMetrics
 from hubev_gym.params import ConfigError, Setup, whole_multiple
-from hubev_gym.plant.motor import loss_coefficient_w_per_nm
+from hubev_gym.plant.motor import MotorGrid, loss_coefficient_w_per_nm
 from hubev_gym.plant.road import FrictionEstimator, Road
 from hubev_gym.plant.tire import slip_ratio
 from hubev_gym.plant.vehicle import WHEEL_SIDE, WHEELS, EnergyTotals, Plant, torque_command
@@ -128,8 +128,7 @@ class StepOutcome(NamedTuple):
 def _sense(omega: np.ndarray, shaft_torque: np.ndarray, motor_on: np.ndarray, fz: np.ndarray,
            torque_limit: np.ndarray, idle_loss: np.ndarray, vx: float, yaw_rate: float,
            mu_hat: np.ndarray, prev_cmd: np.ndarray, delta: float, geometry: Geometry,
-           g_min_torque: float, g_max: float, t0: float, dt: float, w0: float, dw: float,
-           loss: np.ndarray, out: np.ndarray, b_d: np.ndarray) -> None:
+           g_min_torque: float, g_max: float, grid: MotorGrid, out: np.ndarray, b_d: np.ndarray) -> None:
     """Fill the per-wheel context rows (see :class:`AllocationContext`) and B_d (Eq. 37) from the
     plant's wheel views."""
     slip = measured_slip_ratio(omega, vx, yaw_rate, geometry.radius_m, 0.5 * geometry.track_m,
@@ -142,8 +141,7 @@ def _sense(omega: np.ndarray, shaft_torque: np.ndarray, motor_on: np.ndarray, fz
         out[4, i] = torque_limit[i]
         out[5, i] = shaft_torque[i]
         out[6, i] = prev_cmd[i]
-        out[7, i] = loss_coefficient_w_per_nm(shaft_torque[i], omega[i], g_min_torque, g_max, t0, dt,
-                                              w0, dw, loss)
+        out[7, i] = loss_coefficient_w_per_nm(shaft_torque[i], omega[i], g_min_torque, g_max, grid)
         out[8, i] = idle_loss[i]
         out[9, i] = motor_on[i]
     effectiveness_matrix(delta, geometry.a_m, geometry.track_m, geometry.radius_m, b_d)
@@ -272,7 +270,7 @@ class ClosedLoop:
         self._prev_cmd = np.zeros(4)
         alloc = ctl.allocation
         self._g_args = (alloc.loss_eval_min_torque_nm, alloc.loss_coefficient_max_w_per_nm,
-                        *self.plant.motor.grid)
+                        self.plant.motor.grid)
         self._sense = compiled_entry(_sense, *self._wheel_inputs(), 0.0, 0.0, self.estimator.mu_hat,
                                      self._prev_cmd, 0.0, self.geometry, *self._g_args,
                                      np.empty((N_CONTEXT_ROWS, 4)), np.empty((2, 4)))

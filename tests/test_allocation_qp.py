@@ -44,7 +44,7 @@ def random_problem(rng, vehicle, controller, motor, feasible: bool | None = None
     hi = torque_bounds(mu, fz, ch.wheel_radius_m, t_lim)
     torque_now = rng.uniform(-0.5, 1.0, 4) * hi
     g_pos, g_neg = quadrant_loss_coefficients(torque_now, omega, a.loss_eval_min_torque_nm,
-                                              a.loss_coefficient_max_w_per_nm, *motor.grid)
+                                              a.loss_coefficient_max_w_per_nm, motor.grid)
     h = adhesion_weights(np.asarray(a.wheel_weights), mu, fz, ch.wheel_radius_m, a.wheel_load_floor_n)
     if feasible:  # a fraction of a random reachable point
         v = b_d @ (rng.uniform(-1, 1, 4) * hi) * rng.uniform(0.1, 0.95)

@@ -251,8 +251,8 @@ def map_loss_w(torque: float, omega: float, grid: MotorGrid) -> float:
 
 
 @numba.njit(cache=True)
-def grid_loss_coefficient_w_per_nm(torque: float, omega: float, min_torque_nm: float,
-                                   max_abs_w_per_nm: float, grid: MotorGrid) -> float:
+def loss_coefficient_w_per_nm(torque: float, omega: float, min_torque_nm: float,
+                              max_abs_w_per_nm: float, grid: MotorGrid) -> float:
     """Eq. 9 loss coefficient g = P_loss/T [W/(N·m)] of the loss grid: ω(1/η − 1) motoring,
     ω(η − 1) generating.
 
@@ -265,17 +265,6 @@ def grid_loss_coefficient_w_per_nm(torque: float, omega: float, min_torque_nm: f
     t_eval = sign * max(abs(torque), min_torque_nm)
     g = map_loss_w(t_eval, omega, grid) / t_eval
     return min(max(g, -max_abs_w_per_nm), max_abs_w_per_nm)
-
-
-@numba.njit(cache=True)
-def loss_coefficient_w_per_nm(torque: float, omega: float, min_torque_nm: float, max_abs_w_per_nm: float,
-                              t0: float, dt: float, w0: float, dw: float, loss: np.ndarray) -> float:
-    """:func:`grid_loss_coefficient_w_per_nm` with the grid as positional values (``*MotorGrid``).
-
-    Transitional: kept for callers not yet passing a :class:`MotorGrid`; remove with the last one.
-    """
-    return grid_loss_coefficient_w_per_nm(torque, omega, min_torque_nm, max_abs_w_per_nm,
-                                          MotorGrid(t0, dt, w0, dw, loss))
 
 
 # ------------------------------------------------------------------------------ user-facing model
@@ -341,5 +330,5 @@ class MotorModel:
         """Eq. 9 loss coefficient g_i = P_loss/T (= ω(1/η − 1) motoring, ω(η − 1) generating) [W/N·m],
         vectorised :func:`loss_coefficient_w_per_nm`."""
         return np.vectorize(
-            lambda t, w: grid_loss_coefficient_w_per_nm(t, w, min_torque_nm, max_abs_w_per_nm, self.grid),
+            lambda t, w: loss_coefficient_w_per_nm(t, w, min_torque_nm, max_abs_w_per_nm, self.grid),
             otypes=[float])(np.asarray(torque_nm, float), np.asarray(omega_radps, float))

@@ -105,7 +105,6 @@ N_ENERGY = 19
 # per-wheel outputs of the last sub-step, rows of ``Plant.wheel``
 W_FZ, W_SLIP, W_ALPHA, W_FX, W_FY, W_TLIM, W_PLOSS, W_DMAX, W_PSLIP, W_PIDLE, W_IDLE_LOSS = range(11)
 N_WHEEL_OUT = 11
-W_KAPPA = W_SLIP  # transitional alias of W_SLIP (the slip ratio), until its last users move
 # W_SLIP: the slip ratio; W_FX, W_FY: the forces the body received; W_DMAX the tyre's friction
 # limit D; W_PSLIP tyre slip power; W_PLOSS energised loss power; W_PIDLE an off motor's drag
 # power; W_IDLE_LOSS the power a zero command would cost at this speed (drag if the motor may
