@@ -36,7 +36,7 @@ from hubev_gym.params import ConfigError, Setup, whole_multiple
 from hubev_gym.plant.motor import MotorGrid, loss_coefficient_w_per_nm
 from hubev_gym.plant.road import FrictionEstimator, Road
 from hubev_gym.plant.tire import slip_ratio
-from hubev_gym.plant.vehicle import WHEEL_SIDE, WHEELS, EnergyTotals, Plant, torque_command
+from hubev_gym.plant.vehicle import WHEEL_SIDE, WHEELS, Plant, torque_command
 from hubev_gym.status import TerminationReason
 
 UPPER_LAYERS = ("mpc", "none")
@@ -334,10 +334,10 @@ class ClosedLoop:
             slip=slip, lat_err=lat, violation=outside,
             res_fx=res_fx, res_mz=res_mz, torque_cmd=cmd, dt=self.dt,
             controller_s=self._upper_s + allocation_time_s)
-        energy = self.plant.energy_totals()
-        loss_w = (energy.motor_loss_j - self._motor_loss_j) / self.dt
-        self._motor_loss_j = energy.motor_loss_j
-        self._record(cmd, ctx, energy)
+        motor_loss_j = self.plant.motor_loss_j()
+        loss_w = (motor_loss_j - self._motor_loss_j) / self.dt
+        self._motor_loss_j = motor_loss_j
+        self._record(cmd, ctx)
         self._check_termination(new.sideslip_rad, lat, outside)
         return StepOutcome(new, cmd, loss_w, slip, res_fx, res_mz, self.termination_reason)
 
@@ -408,12 +408,13 @@ class ClosedLoop:
         self._upper_s = (time.perf_counter() - t0) - (t2 - t1)
 
     # --------------------------------------------------------------------------- history
-    def _record(self, cmd: np.ndarray, applied: AllocationContext, energy: EnergyTotals) -> None:
+    def _record(self, cmd: np.ndarray, applied: AllocationContext) -> None:
         """One row for the step just taken: the state and its reference at the end of the step,
         the demands (δ_f, F_x, ΔM_z) and torque commands that were applied during it."""
         if self._hist is None:
             return
         b, w, now = self.plant.body_state(), self.plant.wheels, self.context
+        energy = self.plant.energy_totals()
         row = np.concatenate((
             [self.plant.time_s, b.x_m, b.y_m, b.psi_rad, b.vx_mps, b.vy_mps, now.sideslip_rad,
              now.sideslip_rate_radps, b.yaw_rate_radps, now.yaw_rate_ref_radps, applied.delta_rad,

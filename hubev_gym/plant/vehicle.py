@@ -661,6 +661,7 @@ class Plant:
 
     @property
     def sideslip_rad(self) -> float:
+        """β = atan2(v_y, max(|v_x|, 1 mm/s)) [rad]."""
         return math.atan2(self.state[S_VY], max(abs(self.state[S_VX]), 1e-3))
 
     @property
@@ -673,10 +674,15 @@ class Plant:
 
     def body_state(self) -> BodyState:
         """The body's state after the last sub-step (:class:`BodyState`)."""
-        s = self.state
-        return BodyState(float(s[S_VX]), float(s[S_VY]), float(s[S_R]), float(s[S_X]), float(s[S_Y]),
-                         float(s[S_PSI]), float(self.body[B_AX]), float(self.body[B_AY]),
-                         self.sideslip_rad, float(self.body[B_BETA_DOT]))
+        vx, vy, r, x, y, psi = self.state[S_VX:S_PSI + 1].tolist()  # S_VX .. S_PSI are 0 .. 5
+        ax, ay, beta_dot = self.body[B_AX:B_BETA_DOT + 1].tolist()   # B_AX .. B_BETA_DOT are 0 .. 2
+        return BodyState(vx, vy, r, x, y, psi, ax, ay, math.atan2(vy, max(abs(vx), 1e-3)), beta_dot)
+
+    def motor_loss_j(self) -> np.ndarray:
+        """Motor loss per wheel since reset [J] (4,): energised loss + idle drag (a copy; the
+        same as ``energy_totals().motor_loss_j``, cheaper)."""
+        e = self.energy
+        return e[E_LOSS:E_LOSS + 4] + e[E_IDLE:E_IDLE + 4]
 
     def energy_totals(self) -> EnergyTotals:
         """Energy since reset (:class:`EnergyTotals`, copies)."""
