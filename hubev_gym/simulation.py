@@ -87,13 +87,17 @@ class AllocationContext(NamedTuple):
 N_CONTEXT_ROWS = 10  # omega, slip, load, mu_hat, torque limit, torque, previous command, g, idle, on
 
 
-class Geometry(NamedTuple):
-    """Vehicle geometry the sensing kernel reads (SI)."""
+class SenseConstants(NamedTuple):
+    """What the sensing kernel reads besides the plant's views (SI)."""
 
-    a_m: float          # CG to front axle
+    a_m: float                  # CG to front axle
     track_m: float
     radius_m: float
-    eps_v_mps: float    # slip's low-speed regularisation (tyre.low_speed_eps_mps)
+    eps_v_mps: float            # slip's low-speed regularisation (tyre.low_speed_eps_mps)
+    g_min_torque_nm: float      # g_i of Eq. 9 evaluated at |T| >= this
+    g_max_w_per_nm: float       # |g_i| clamp
+    control_dt_s: float
+    grid: MotorGrid             # the motor's loss map
 
 
 class StepOutcome(NamedTuple):
@@ -126,13 +130,15 @@ class StepOutcome(NamedTuple):
 
 @numba.njit(cache=True)
 def _sense(omega: np.ndarray, shaft_torque: np.ndarray, motor_on: np.ndarray, fz: np.ndarray,
-           torque_limit: np.ndarray, idle_loss: np.ndarray, vx: float, yaw_rate: float,
-           mu_hat: np.ndarray, prev_cmd: np.ndarray, delta: float, geometry: Geometry,
-           g_min_torque: float, g_max: float, grid: MotorGrid, out: np.ndarray, b_d: np.ndarray) -> None:
-    """Fill the per-wheel context rows (see :class:`AllocationContext`) and B_d (Eq. 37) from the
-    plant's wheel views."""
-    slip = measured_slip_ratio(omega, vx, yaw_rate, geometry.radius_m, 0.5 * geometry.track_m,
-                               geometry.eps_v_mps)
+           torque_limit: np.ndarray, idle_loss: np.ndarray, energised_loss_j: np.ndarray,
+           idle_drag_j: np.ndarray, true_slip: np.ndarray, vx: float, yaw_rate: float, delta: float,
+           mu_hat: np.ndarray, prev_cmd: np.ndarray, motor_loss_j: np.ndarray, k: SenseConstants,
+           out: np.ndarray, b_d: np.ndarray, step_out: np.ndarray) -> None:
+    """From the plant's views, after a step: the per-wheel context rows ``out`` (see
+    :class:`AllocationContext`), B_d (Eq. 37), and ``step_out`` = [mean motor loss power over the
+    step (W), true slip] per wheel (:class:`StepOutcome`); ``motor_loss_j`` (energised loss + idle
+    drag at the step's start) moves on to the step's end."""
+    slip = measured_slip_ratio(omega, vx, yaw_rate, k.radius_m, 0.5 * k.track_m, k.eps_v_mps)
     for i in range(4):
         out[0, i] = omega[i]
         out[1, i] = slip[i]
@@ -141,10 +147,15 @@ def _sense(omega: np.ndarray, shaft_torque: np.ndarray, motor_on: np.ndarray, fz
         out[4, i] = torque_limit[i]
         out[5, i] = shaft_torque[i]
         out[6, i] = prev_cmd[i]
-        out[7, i] = loss_coefficient_w_per_nm(shaft_torque[i], omega[i], g_min_torque, g_max, grid)
+        out[7, i] = loss_coefficient_w_per_nm(shaft_torque[i], omega[i], k.g_min_torque_nm, k.g_max_w_per_nm,
+                                              k.grid)
         out[8, i] = idle_loss[i]
         out[9, i] = motor_on[i]
-    effectiveness_matrix(delta, geometry.a_m, geometry.track_m, geometry.radius_m, b_d)
+        now = energised_loss_j[i] + idle_drag_j[i]
+        step_out[0, i] = (now - motor_loss_j[i]) / k.control_dt_s
+        motor_loss_j[i] = now
+        step_out[1, i] = true_slip[i]
+    effectiveness_matrix(delta, k.a_m, k.track_m, k.radius_m, b_d)
 
 
 @numba.njit(cache=True)
@@ -235,8 +246,6 @@ class ClosedLoop:
         self.dt = self.sim.control_dt_s
         self.max_steps = int(math.ceil(self.sim.max_duration_s / self.dt))
         ch = veh.chassis
-        self.geometry = Geometry(ch.cg_to_front_axle_m, ch.track_width_m, ch.wheel_radius_m,
-                                 veh.tire.low_speed_eps_mps)
         self.wheel_x = np.array([ch.cg_to_front_axle_m] * 2 + [-ch.cg_to_rear_axle_m] * 2)
         self.wheel_y = 0.5 * ch.track_width_m * np.array(WHEEL_SIDE)
         self.plant = Plant(veh, dt=self.sim.plant_dt_s)
@@ -269,16 +278,19 @@ class ClosedLoop:
         self._mu = np.zeros(4)
         self._prev_cmd = np.zeros(4)
         alloc = ctl.allocation
-        self._g_args = (alloc.loss_eval_min_torque_nm, alloc.loss_coefficient_max_w_per_nm,
-                        self.plant.motor.grid)
-        self._sense = compiled_entry(_sense, *self._wheel_inputs(), 0.0, 0.0, self.estimator.mu_hat,
-                                     self._prev_cmd, 0.0, self.geometry, *self._g_args,
-                                     np.empty((N_CONTEXT_ROWS, 4)), np.empty((2, 4)))
+        self._sense_constants = SenseConstants(
+            ch.cg_to_front_axle_m, ch.track_width_m, ch.wheel_radius_m, veh.tire.low_speed_eps_mps,
+            alloc.loss_eval_min_torque_nm, alloc.loss_coefficient_max_w_per_nm, self.dt,
+            self.plant.motor.grid)
+        w, e = self.plant.wheels, self.plant.wheel_energy
+        self._sense_views = (w.omega_radps, w.shaft_torque_nm, w.motor_on, w.fz_n, w.torque_limit_nm,
+                             w.idle_loss_w, e.energised_loss_j, e.idle_drag_j, w.slip_ratio)
+        self._motor_loss_j = np.zeros(4)
+        self._sense = compiled_entry(_sense, *self._sense_views, 0.0, 0.0, 0.0, self.estimator.mu_hat,
+                                     self._prev_cmd, self._motor_loss_j, self._sense_constants,
+                                     np.empty((N_CONTEXT_ROWS, 4)), np.empty((2, 4)), np.empty((2, 4)))
         self.reset()
 
-    def _wheel_inputs(self) -> tuple[np.ndarray, ...]:
-        w = self.plant.wheels
-        return (w.omega_radps, w.shaft_torque_nm, w.motor_on, w.fz_n, w.torque_limit_nm, w.idle_loss_w)
 
     # ------------------------------------------------------------------------------ episode
     def reset(self) -> AllocationContext:
@@ -328,15 +340,12 @@ class ClosedLoop:
         new = self.context
         lat = new.lateral_error_m
         outside = self._outside_corridor()
-        slip = self.plant.wheels.slip_ratio.copy()
+        loss_w, slip = self._step_rows
         self.metrics.update(
             yaw_err=new.yaw_rate_radps - new.yaw_rate_ref_radps, beta=new.sideslip_rad,
             slip=slip, lat_err=lat, violation=outside,
             res_fx=res_fx, res_mz=res_mz, torque_cmd=cmd, dt=self.dt,
             controller_s=self._upper_s + allocation_time_s)
-        motor_loss_j = self.plant.motor_loss_j()
-        loss_w = (motor_loss_j - self._motor_loss_j) / self.dt
-        self._motor_loss_j = motor_loss_j
         self._record(cmd, ctx)
         self._check_termination(new.sideslip_rad, lat, outside)
         return StepOutcome(new, cmd, loss_w, slip, res_fx, res_mz, self.termination_reason)
@@ -396,10 +405,13 @@ class ClosedLoop:
             mz = self.mpc.delta_mz_nm
         wheel = np.empty((N_CONTEXT_ROWS, 4))
         b_d = np.empty((2, 4))
-        self._sense(*self._wheel_inputs(), vx, gamma, mu_hat, self._prev_cmd, float(delta), self.geometry,
-                    *self._g_args, wheel, b_d)
+        rows = np.empty((2, 4))
+        self._sense(*self._sense_views, vx, gamma, float(delta), mu_hat, self._prev_cmd, self._motor_loss_j,
+                    self._sense_constants, wheel, b_d, rows)
         wheel.flags.writeable = False  # the context's arrays are views of these two
         b_d.flags.writeable = False
+        rows.flags.writeable = False
+        self._step_rows = rows  # the outcome's loss power and slip (read-only views of a fresh array)
         self.context = AllocationContext(
             t, float(fx), float(mz), float(delta), vx, body.vy_mps, beta, body.sideslip_rate_radps, gamma,
             float(gamma_d), self.driver.lateral_error_m, self.driver.heading_error_rad,

@@ -148,6 +148,16 @@ class WheelView(NamedTuple):
     idle_loss_w: np.ndarray        # what a zero command would cost at this speed (idle model)
 
 
+class EnergyView(NamedTuple):
+    """Per-wheel energy accumulators since reset [J], (4,) each: read-only views that follow the
+    plant (:meth:`Plant.energy_totals` adds the vehicle totals, as copies)."""
+
+    mechanical_j: np.ndarray       # ∫ T ω dt (an off motor's drag counts negative)
+    energised_loss_j: np.ndarray   # ∫ P_loss dt of energised motors (map)
+    idle_drag_j: np.ndarray        # ∫ T_drag ω dt of switched-off motors
+    battery_j: np.ndarray          # ∫ (T ω + P_loss) dt of energised motors
+
+
 class BodyState(NamedTuple):
     """The body's state after the last sub-step (SI; body frame for velocities and accelerations)."""
 
@@ -159,8 +169,8 @@ class BodyState(NamedTuple):
     psi_rad: float
     ax_mps2: float
     ay_mps2: float
-    sideslip_rad: float
     sideslip_rate_radps: float
+    sideslip_rad: float
 
 
 class EnergyTotals(NamedTuple):
@@ -598,6 +608,9 @@ class Plant:
             w[W_ALPHA], w[W_FX], w[W_FY], w[W_FZ], w[W_DMAX], w[W_TLIM], w[W_PLOSS], w[W_PIDLE],
             w[W_PSLIP], w[W_IDLE_LOSS])))
         """Named read-only views of the per-wheel state and outputs (:class:`WheelView`)."""
+        e = self.energy
+        self.wheel_energy = EnergyView(*(_read_only(e[k:k + 4]) for k in (E_MECH, E_LOSS, E_IDLE, E_BATT)))
+        """Named read-only views of the per-wheel energy accumulators (:class:`EnergyView`)."""
         # one type-checked call (n_sub = 0 changes nothing), then the compiled overload directly
         self._advance = compiled_entry(
             advance, self.state, self.energy, self.wheel, self.body, np.zeros(4), 0.0, np.ones(4), 0,
@@ -674,23 +687,17 @@ class Plant:
 
     def body_state(self) -> BodyState:
         """The body's state after the last sub-step (:class:`BodyState`)."""
-        vx, vy, r, x, y, psi = self.state[S_VX:S_PSI + 1].tolist()  # S_VX .. S_PSI are 0 .. 5
-        ax, ay, beta_dot = self.body[B_AX:B_BETA_DOT + 1].tolist()   # B_AX .. B_BETA_DOT are 0 .. 2
-        return BodyState(vx, vy, r, x, y, psi, ax, ay, math.atan2(vy, max(abs(vx), 1e-3)), beta_dot)
+        s = self.state[S_VX:S_PSI + 1].tolist()  # v_x, v_y, r, X, Y, ψ (indices 0 .. 5)
+        s += self.body[B_AX:B_BETA_DOT + 1].tolist()  # a_x, a_y, β̇ (indices 0 .. 2)
+        s.append(math.atan2(s[1], max(abs(s[0]), 1e-3)))
+        return BodyState._make(s)
 
-    def motor_loss_j(self) -> np.ndarray:
-        """Motor loss per wheel since reset [J] (4,): energised loss + idle drag (a copy; the
-        same as ``energy_totals().motor_loss_j``, cheaper)."""
-        e = self.energy
-        return e[E_LOSS:E_LOSS + 4] + e[E_IDLE:E_IDLE + 4]
 
     def energy_totals(self) -> EnergyTotals:
         """Energy since reset (:class:`EnergyTotals`, copies)."""
-        e = self.energy
-        idle = e[E_IDLE:E_IDLE + 4].copy()
-        return EnergyTotals(e[E_MECH:E_MECH + 4].copy(), e[E_LOSS:E_LOSS + 4] + idle, idle,
-                            e[E_BATT:E_BATT + 4].copy(), float(e[E_SLIP]), float(e[E_DRAG]),
-                            float(e[E_ROLL]))
+        e, w = self.energy, self.wheel_energy
+        return EnergyTotals(w.mechanical_j.copy(), w.energised_loss_j + w.idle_drag_j, w.idle_drag_j.copy(),
+                            w.battery_j.copy(), float(e[E_SLIP]), float(e[E_DRAG]), float(e[E_ROLL]))
 
     def kinetic_energy_j(self) -> float:
         """Translational + yaw + wheel-spin kinetic energy [J]."""
