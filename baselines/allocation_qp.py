@@ -1,4 +1,4 @@
-"""Torque distribution QP of the paper's lower layer (Eq. 35-48), with DESIGN.md §7 care.
+"""Torque distribution QP of the paper's lower layer (Eq. 35-48), with docs/design.md §7 care.
 
 Problem at one control step (wheel order fl, fr, rl, rr; u in N·m)::
 
@@ -9,7 +9,7 @@ Problem at one control step (wheel order fl, fr, rl, rr; u in N·m)::
     J_1 = ½ uᵀ H u,  H = diag(σ_i / (μ̂ R F_z,i)²)                              (Eq. 38-39)
     J_2 = Σ P_loss,i = Σ g_i u_i                                               (Eq. 40, Eq. 9)
 
-Departures from the printed equations, each a trap of the paper (DESIGN.md §7):
+Departures from the printed equations, each a trap of the paper (docs/design.md §7):
 
 * **Both quadrants of Eq. 9.** g_i has the sign of the torque it was evaluated at, so Gᵀu read
   literally rewards driving one wheel and braking another (a "negative loss"). The loss is

@@ -44,7 +44,7 @@ folder to it, so a wheel carries it and an editable install reads the checkout's
 
 GRAVITY_MPS2 = 9.81
 IDLE_LOSS_MODELS = ("ideal-off", "induction", "pm", "spinning")
-"""What a motor commanded below ``motor.off_torque_threshold_nm`` costs (DESIGN.md §5,
+"""What a motor commanded below ``motor.off_torque_threshold_nm`` costs (docs/design.md §5,
 :mod:`hubev_gym.plant.motor`): ``ideal-off`` nothing (the paper's reading of Eq. 7, an
 idealisation); ``induction`` friction + windage as a drag torque on the wheel; ``pm`` magnet iron
 loss + friction + windage as a drag torque, and no switch-off above the back-EMF limit speed;
@@ -252,7 +252,7 @@ class MPCParams:
 
 @dataclass(frozen=True)
 class AllocationParams:
-    """Lower layer, torque distribution QP (Eq. 35-48) and the DESIGN.md §7 care it needs."""
+    """Lower layer, torque distribution QP (Eq. 35-48) and the docs/design.md §7 care it needs."""
 
     wheel_weights: tuple[float, ...] = bounded()   # σ_i of Eq. 39, fl, fr, rl, rr
     kappa_c_min: float = bounded(ge=0, lt=1)       # floor on κ_c: J strictly convex (unique optimum)
@@ -490,7 +490,7 @@ def _check_value(value: Any, shown: Any, meta: dict, where: str) -> None:
     choices = meta.get("choices")
     if choices is not None and value not in choices:
         new = meta.get("renamed", {}).get(value)
-        hint = f" ({value!r} is now {new!r})" if new else ""
+        hint = f" ({value!r} is called {new!r})" if new else ""
         raise ConfigError(f"{where} = {shown!r}: must be one of {list(choices)}{hint}")
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         if not math.isfinite(value):

@@ -190,7 +190,7 @@ def test_kappa_blends_loss_and_adhesion_optima(setup):
 
 
 def test_literal_eq41_lets_loss_swamp_adhesion(setup, controller, vehicle):
-    """Documented trap (DESIGN.md §7): without normalisation, J_2 in watts dominates J_1 for every
+    """Documented trap (docs/design.md §7): without normalisation, J_2 in watts dominates J_1 for every
     κ_c < 1 — the optimum stays at the loss vertex up to κ_c = 0.9."""
     _, _, _, motor = setup
     ch = vehicle.chassis

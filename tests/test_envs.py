@@ -56,7 +56,7 @@ def test_idle_loss_model_per_env_id():
     explicit = gym.make("HubEV-DLC-HighMu-v0", idle_loss="pm",
                         vehicle_overrides={"motor": {"idle_loss": "spinning"}})
     assert explicit.unwrapped.setup.vehicle.motor.idle_loss == "spinning"
-    with pytest.raises(ValueError, match="idle_loss = 'de-energised': must be one of.*now 'ideal-off'"):
+    with pytest.raises(ValueError, match="idle_loss = 'de-energised': must be one of.*called 'ideal-off'"):
         gym.make("HubEV-DLC-HighMu-v0", idle_loss="de-energised")
 
 

@@ -2,7 +2,7 @@
 
 Physics checks, not "it runs": the path's geometry against its analytic form, projection against
 points placed at known normal distances, cone gates against the ISO 3888 formulas, the scenario
-files against the 0.85 μ g feasibility rule (DESIGN.md §8), and the driver closed around the real
+files against the 0.85 μ g feasibility rule (docs/design.md §8), and the driver closed around the real
 plant on the paper's scenario 1.
 """
 

@@ -167,7 +167,7 @@ def test_torque_lag_is_first_order(vehicle):
 
 @pytest.mark.parametrize("mode, zero_loss", [("ideal-off", True), ("spinning", False)])
 def test_idle_loss_choice_decides_coasting_loss(vehicle, mode, zero_loss):
-    """DESIGN.md §5: coasting with zero torque costs nothing under ideal-off, and the no-load loss
+    """docs/design.md §5: coasting with zero torque costs nothing under ideal-off, and the no-load loss
     of four spinning motors when they cannot switch off (the other models: test_plant_bounds)."""
     from hubev_gym.plant.vehicle import E_BATT, E_LOSS, Plant
 

@@ -1,4 +1,4 @@
-"""Physical bounds of the plant that its own definitions cannot make true (DESIGN.md §4 trap).
+"""Physical bounds of the plant that its own definitions cannot make true (docs/design.md §4 trap).
 
 The energy balance closes by construction (slip work is defined from the force the body gets), so
 it cannot see a tyre handing over more force than friction allows. These tests check the bounds

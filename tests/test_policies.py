@@ -50,7 +50,7 @@ def test_residual_on_the_reference_base():
 
 
 def test_reference_torques_are_smooth_on_high_mu(paper_results):
-    """κ_c floor: no chatter between vertices (DESIGN.md §7). Against the even split the torque
+    """κ_c floor: no chatter between vertices (docs/design.md §7). Against the even split the torque
     rate may grow (it concentrates torque) but stays of the same order; 99 % of steps change a
     torque by less than 5 N·m (a motor switching off or on is the rare larger step)."""
     runs = paper_results["scenario1"]

@@ -34,7 +34,7 @@ def test_draws_lie_in_the_documented_ranges():
 
 
 def test_every_drawn_path_is_followable(env):
-    """DESIGN.md §8: the path itself asks at most 0.85 μ g at the final (highest) speed."""
+    """docs/design.md §8: the path itself asks at most 0.85 μ g at the final (highest) speed."""
     base = env.unwrapped
     for seed in range(40):
         base.reset(seed=seed)

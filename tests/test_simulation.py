@@ -52,7 +52,7 @@ def test_high_mu_uniform_with_mpc_completes(high_mu):
 
 
 def test_low_mu_without_anti_slip_spins_the_wheels(low_mu):
-    """Scenario calibration (DESIGN.md §8): the driver demands more than μ = 0.2 can transmit, so
+    """Scenario calibration (docs/design.md §8): the driver demands more than μ = 0.2 can transmit, so
     with uniform torque and no ASR the wheels spin (paper Fig. 15: slip > 0.3 without control)."""
     loop = ClosedLoop(low_mu, upper_layer="none", record=False)
     m = loop.run(uniform_torques)
@@ -185,7 +185,7 @@ IDLE_SAVINGS = {"ideal-off": (0.454, 0.064), "induction": (0.408, 0.058), "pm": 
 
 @pytest.mark.parametrize("idle_loss", sorted(IDLE_SAVINGS))
 def test_idle_loss_assumption_decides_whether_concentrating_torque_saves_energy(idle_loss, rear_only):
-    """DESIGN.md §5 on the high-μ scenario: carrying the demand on two motors instead of four saves
+    """docs/design.md §5 on the high-μ scenario: carrying the demand on two motors instead of four saves
     45 % of motor loss when an idle motor costs nothing (the paper reports 42 %), 41 % when its
     friction and windage still drag (induction), and nothing when it cannot switch off (pm above
     its back-EMF limit speed, spinning). In battery energy the saving is 6.4 % at most: most of the

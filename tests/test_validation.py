@@ -38,7 +38,7 @@ def _raises(call, *texts: str) -> str:
     ({"residual_rang": 0.1}, ("HubEVEnv option residual_rang: unknown key", "did you mean 'residual_range'",
                               "known: scenario, mu,")),
     ({"action_mode": "torque"}, ("HubEVEnv option action_mode = 'torque': must be one of",)),
-    ({"idle_loss": "de-energised"}, ("HubEVEnv option idle_loss", "'de-energised' is now 'ideal-off'")),
+    ({"idle_loss": "de-energised"}, ("HubEVEnv option idle_loss", "'de-energised' is called 'ideal-off'")),
 ])
 def test_env_options(given, texts):
     _raises(lambda: EnvOptions.from_mapping(given), *texts)

@@ -9,8 +9,8 @@ default:
   normalize: {norm_obs: true, norm_reward: true}
   env_kwargs:
     action_mode: axle_split     # see sac.yaml
-    reward: {loss: 1.0}         # training weight of motor loss power (env default 0.3): at 0.3 agents
-                                # kept the even split's energy (README, learned allocators)
+    reward: {loss: 1.0}         # training weight of motor loss power (env default 0.3; README,
+                                # learned allocators)
   policy_kwargs:
     net_arch: {pi: [128, 128], vf: [128, 128]}
     activation_fn: tanh

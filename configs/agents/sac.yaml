@@ -10,13 +10,14 @@ default:
   normalize: {norm_obs: true, norm_reward: false}   # observations are already scaled; this centres them
   env_kwargs:
     action_mode: axle_split     # 2-D: rear-axle shares of F_x and dMz, both always met; the
-                                # de-energised rear-only vertex is reachable (README, learned allocators)
-    reward: {loss: 1.0}         # training weight of motor loss power (env default 0.3): at 0.3 agents
-                                # kept the even split's energy (README, learned allocators)
+                                # rear-only vertex (front motors at exactly 0 N m) is reachable
+                                # (docs/design.md section 10)
+    reward: {loss: 1.0}         # training weight of motor loss power (env default 0.3; README,
+                                # learned allocators)
   policy_kwargs:
     net_arch: [256, 256]
   learning_rate: 3.0e-4
-  buffer_size: 300000           # ~100 MB of float32 transitions (39 obs + 2 actions)
+  buffer_size: 300000           # ~110 MB of float32 transitions (obs and next obs of 43, 2 actions)
   learning_starts: 5000
   batch_size: 256
   tau: 0.005

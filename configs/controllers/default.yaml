@@ -7,7 +7,7 @@ reference_model:
   cornering_stiffness_front_npr: 140209.0
   cornering_stiffness_rear_npr: 105698.0
   lateral_accel_margin: 0.85      # Eq. 6: |gamma_d| <= 0.85 mu g / v
-  min_speed_mps: 1.0              # guard of every 1/v (DESIGN.md section 6)
+  min_speed_mps: 1.0              # guard of every 1/v (docs/design.md section 6)
 
 mpc:
   sample_time_s: 0.01             # T_s = the environment's control step
@@ -27,12 +27,12 @@ allocation:
   wheel_weights: [1.0, 1.0, 1.25, 1.25]  # sigma_i of Eq. 39: rear utilisation counts 25 % more (the
                                   # paper: "increasing the rear-wheel weights helps handling stability";
                                   # the rear tyres carry the yaw-damping side force)
-  kappa_c_min: 0.02                 # floor on kappa_c (DESIGN.md section 7): J strictly convex, so the
+  kappa_c_min: 0.02                 # floor on kappa_c (docs/design.md section 7): J strictly convex, so the
                                   # optimum is unique and moves continuously (Eq. 41 at kappa_c = 0 is an LP)
   normalisation: even_split       # J_1 and J_2 each divided by their value at the even split of the same
-                                  # demand (DESIGN.md section 7: both O(1), kappa_c blends); 'none' = Eq. 41 literally
+                                  # demand (docs/design.md section 7: both O(1), kappa_c blends); 'none' = Eq. 41 literally
   loss_eval_min_torque_nm: 20.0   # g_i of Eq. 9 evaluated at |T| >= 20 N m (1.6 % of peak): eta -> 0 at T -> 0
-  loss_coefficient_max_w_per_nm: 200.0  # |g_i| clamp (DESIGN.md section 7); the map's g at 20 N m, 1600 rpm is ~120
+  loss_coefficient_max_w_per_nm: 200.0  # |g_i| clamp (docs/design.md section 7); the map's g at 20 N m, 1600 rpm is ~120
   wheel_load_floor_n: 100.0       # F_z floor in H of Eq. 39 (a lifted wheel: bound 0, weight finite)
   solver: piqp                    # the paper's primal-dual interior point; 'daqp' = exact active set
 
@@ -54,7 +54,7 @@ phase_plane:
 
 anti_slip:
   # Our tyre's longitudinal force peaks at kappa = 0.145 mu (0.029 on mu = 0.2, 0.115 on mu = 0.8;
-  # plant/tire.py, lambda_mu scales D only). The paper's s_opt = 0.1 lies past the peak on ice: there
+  # hubev_gym/plant/tire.py, lambda_mu scales D only). The paper's s_opt = 0.1 lies past the peak on ice: there
   # Fx is 80 % of its peak and the side force at 1 deg slip angle 22 % of its free-rolling value.
   # The targets are set for the low-mu tyre, the condition anti-slip exists for; on high mu a
   # wheel never reaches 0.04 in these scenarios (max 0.005 at 100 km/h).

@@ -1,6 +1,6 @@
 # Paper scenario 1 (section 5.1): double lane change on a high-adhesion road, mu = 0.8, 100 km/h.
 #
-# Path calibration (DESIGN.md section 8: the path itself may demand at most 0.85 mu g):
+# Path calibration (docs/design.md section 8: the path itself may demand at most 0.85 mu g):
 #   each lane change is the quintic y = h (10u^3 - 15u^4 + 6u^5), u = (x - x0) / L_c, whose peak
 #   curvature is kappa_max = 5.7735 h / L_c^2 (at u = 0.211; the (1 + y'^2)^1.5 term lowers it by 0.3 %).
 #   h = 3.5 m, L_c = 62 m:  kappa_max = 5.7735 * 3.5 / 62^2 = 5.257e-3 1/m  (R_min = 190 m)

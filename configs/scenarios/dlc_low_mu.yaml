@@ -1,7 +1,7 @@
 # Paper scenario 2 (section 5.2): double lane change on a low-adhesion (icy / snowy) road, mu = 0.2,
 # accelerating from 40 km/h to 60 km/h on "the same double-lane-change path as in Scenario 1".
 #
-# Path calibration (DESIGN.md section 8: the path itself may demand at most 0.85 mu g):
+# Path calibration (docs/design.md section 8: the path itself may demand at most 0.85 mu g):
 #   same path as dlc_high_mu: quintic lane changes y = h (10u^3 - 15u^4 + 6u^5), h = 3.5 m,
 #   L_c = 62 m  ->  kappa_max = 5.7735 h / L_c^2 = 5.7735 * 3.5 / 62^2 = 5.257e-3 1/m.
 #   Checked at the profile's MAXIMUM speed 60 km/h = 16.67 m/s (conservative: the reference reaches

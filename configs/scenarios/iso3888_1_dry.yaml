@@ -1,7 +1,7 @@
 # ISO 3888-1 double lane change on dry asphalt at 60 km/h, with the standard's cone gates: the
 # cone option of the path in use (not a paper scenario).
 #
-# Path calibration (DESIGN.md section 8): the standard's section lengths, lane change over
+# Path calibration (docs/design.md section 8): the standard's section lengths, lane change over
 # section 2 (30 m) and back over section 4 (25 m), lateral offset 3.5 m, quintic changes:
 #   kappa_max = 5.7735 h / L_c^2: change 5.7735 * 3.5 / 30^2 = 0.02245 1/m, back 5.7735 * 3.5 / 25^2
 #   = 0.03233 1/m.  At 60 km/h = 16.67 m/s (v^2 = 277.8 m^2/s^2):

@@ -3,7 +3,7 @@
 # draw from the documented ranges; the rest (path lengths, driver, time step) is this file.
 #
 # Speeds: the final speed is chosen so that the path demands r = 0.4 .. 0.85 mu g at its peak
-# curvature (DESIGN.md section 8), v_f = sqrt(r mu g / kappa_max), kappa_max = 5.7735 |h| / L_c^2;
+# curvature (docs/design.md section 8), v_f = sqrt(r mu g / kappa_max), kappa_max = 5.7735 |h| / L_c^2;
 # e.g. mu = 0.2, r = 0.4, h = 4.0 m: kappa = 6.01e-3 1/m, v_f = sqrt(0.4 * 1.962 / 6.01e-3)
 # = 11.4 m/s = 41 km/h; mu = 1.0, r = 0.85, h = 2.5 m: 47 m/s, clipped to 120 km/h.
 # Duration: 259 m at the slowest start (30 km/h = 8.3 m/s) takes 31 s; max_duration_s = 35 s.

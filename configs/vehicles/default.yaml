@@ -49,8 +49,8 @@ motor:
   rated_speed_rpm: 611.15         # n_N = 9550 P_max / T_max,peak (continuity of Eq. 10), ~36 km/h at R = 0.313 m
   max_speed_rpm: 1600.0           # n_max, ~189 km/h
   overspeed_taper_rpm: 50.0       # torque falls linearly to zero over the last 50 rpm below n_max (Eq. 10 "zero at n_max")
-  torque_time_constant_s: 0.015   # current-loop + inverter torque lag, 10-20 ms (DESIGN.md section 4)
-  # What a motor commanded below the threshold costs (DESIGN.md section 5; hubev_gym/plant/motor.py):
+  torque_time_constant_s: 0.015   # current-loop + inverter torque lag, 10-20 ms (docs/design.md section 4)
+  # What a motor commanded below the threshold costs (docs/design.md section 5; hubev_gym/plant/motor.py):
   # ideal-off | induction | pm | spinning. The Pd18 class is a permanent-magnet outer-rotor machine:
   # with the inverter off its magnets still induce stator iron loss, and bearings and windage drag,
   # as a braking torque on the wheel; above the back-EMF limit speed it cannot be switched off.

@@ -20,7 +20,7 @@ Prediction (Eq. 23-26), ``Y = S_xi xi + S_u Delta U + S_w w`` with ``Y = [y(k+1)
 * ``S_u`` block ``(j, l)``, ``l = 1..N_c``: ``C A^(j-l) B`` if ``l <= j`` else 0 (``Delta u = 0``
   beyond ``N_c``);
 * ``S_w``: ``sum_{i=0}^{j-1} C A^i E`` -- a *cumulative* sum. The printed Eq. 26 repeats
-  ``sum_{i=0}^{N_p-1}`` in every row below the first, which is wrong (DESIGN.md section 6).
+  ``sum_{i=0}^{N_p-1}`` in every row below the first, which is wrong (docs/design.md section 6).
 
 Cost (Eq. 28) ``J = (Y - R)^T Q (Y - R) + Delta U^T W Delta U``, ``Q = diag(q_beta, q_gamma, ...)``,
 ``W = w I``. With the free-response error ``e0 = S_xi xi + S_w w - R``,
@@ -58,9 +58,7 @@ Numerics and speed
 Solvers (``solver=``): ``"piqp"`` -- piqp's native ``DenseSolver``, set up once, ``update()`` per step
 (default: measured fastest, see ``hubev-bench``); ``"qpsolvers"`` --
 ``qpsolvers.solve_qp(..., solver="piqp")``, which builds a new problem and solver every call.
-Measured here (2-core Xeon at 2.1 GHz, N_p = 20, N_c = 5, ``hubev-bench``), median of a
-whole :meth:`YawMomentMPC.step`: native piqp 23 us (box-only QP 23 us, with the cumulative rows
-45 us), qpsolvers 46 us (73 us).
+``hubev-bench`` measures both (README, "Results of the simulation core").
 
 Known limitation of the paper's formulation (not changed here): the incremental form is
 offset-free only while the plant has the prediction model's equilibria. There is no disturbance

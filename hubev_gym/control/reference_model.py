@@ -12,7 +12,7 @@ States ``x = [beta, gamma]`` (sideslip [rad], yaw rate [rad/s]), input the front
 * Eq. 5-6: friction cap ``gamma_d = min(|gamma_d*|, |margin mu g / v|) sgn(delta_f)``,
   ``beta_d = 0``; the margin (0.85 in the paper) comes from the config.
 
-Every ``1/v`` uses ``max(v, min_speed_mps)`` (DESIGN.md section 6): at standstill the 2-DOF matrices
+Every ``1/v`` uses ``max(v, min_speed_mps)`` (docs/design.md section 6): at standstill the 2-DOF matrices
 and the cap ``mu g / v`` would blow up.
 
 Remark on Eq. 6 (paper): ``sgn(delta_f)`` equals ``sgn(gamma_d*)`` only while ``1 + K v^2 > 0``, i.e.

@@ -18,8 +18,9 @@ mode           shape  wheel torques [N·m]
                       ΔM_z; each axle's two torques solve its own 2×2 block of B_d for its share,
                       so B_d T = [F_x, ΔM_z] exactly, then P (as above) if a motor limit binds.
                       a = 0 is the even axle split; a_0 = a_1 = +1 puts everything on the rear
-                      motors with the front ones at exactly 0 N·m (de-energised, design notes §5)
-                      — a vertex a clipped or squashed policy reaches, unlike a null-space point.
+                      motors with the front ones at exactly 0 N·m (switched off where the idle
+                      model allows it, docs/design.md §5) — a vertex a clipped or squashed policy
+                      reaches, unlike a null-space point (docs/design.md §10).
 =============  =====  ==========================================================================
 
 Null-space directions (continuous in δ_f, h = c/2): ``n_axle`` = [1, 1, −cos δ + a sin δ / h,

@@ -10,7 +10,7 @@ name                default range         what it sets
 ``mass_kg``         1400 … 1900           vehicle mass (driver only … full load; default car 1580)
 ``offset_m``        2.5 … 4.0             lane-change offset |h|; the side is a fair coin
 ``lateral_demand``  0.4 … 0.85            the path's peak a_y at the final speed, as a fraction
-                                          of μ g (DESIGN.md §8: at most 0.85 μ g)
+                                          of μ g (docs/design.md §8: at most 0.85 μ g)
 ``speed_gain_kmh``  0 … 20                ramp: initial = final − gain (0 = constant speed)
 ``accel_mps2``      1.0 … 3.0             ramp acceleration (above μ g on low μ: wheel spin)
 ==================  ====================  ==========================================================

@@ -484,7 +484,7 @@ def cone_layout(p: PathParams, cones_per_line: int = 3) -> ConeLayout | None:
     hold, section 5 starts where the change back ends; with change/hold/return lengths equal to the
     standard's sections 2/3/4 the layout is exactly the standard track, otherwise sections 2 and 4
     stretch to the path's lane-change lengths (the calibrated benchmark paths are longer than the
-    standard's, see DESIGN.md §8).
+    standard's, see docs/design.md §8).
     """
     if p.cones == "none":
         return None
@@ -519,7 +519,7 @@ def cone_positions(p: PathParams, cones_per_line: int = 3) -> np.ndarray:
 
 
 def boundaries(p: PathParams, path: Path | None = None) -> ConeLayout | RoadEdges:
-    """The corridor a run should stay in (violations are counted, DESIGN.md §9): the ISO cone
+    """The corridor a run should stay in (violations are counted, docs/design.md §9): the ISO cone
     gates, or for ``cones: none`` the lane path ± ``lane_half_width_m``. (``road_half_width_m`` is
     the wider off-road limit on the CG's lateral error that ends an episode.)"""
     layout = cone_layout(p)

@@ -6,7 +6,7 @@ The efficiency map is generated from a physical loss model (:func:`physical_loss
 interpolated bilinearly; η is derived from it by Eq. 7. (Interpolating η itself is ill-conditioned
 near T = 0, where η → 0 and Eq. 7's 1/η blows up; both grids are in the file.)
 
-Idle loss by motor technology (``motor.idle_loss``, DESIGN.md §5). A command below
+Idle loss by motor technology (``motor.idle_loss``, docs/design.md §5). A command below
 ``off_torque_threshold_nm`` asks the inverter to switch off; what an off motor still costs:
 
 =============  ==========================================================================
@@ -257,7 +257,7 @@ def loss_coefficient_w_per_nm(torque: float, omega: float, min_torque_nm: float,
     ω(η − 1) generating.
 
     Eq. 7 gives P_loss = g T, so g is the secant of the loss map at the operating point. η is taken
-    at |T| ≥ ``min_torque_nm`` (as T → 0 the map's η → 0 and g explodes, DESIGN.md §7) and |g| is
+    at |T| ≥ ``min_torque_nm`` (as T → 0 the map's η → 0 and g explodes, docs/design.md §7) and |g| is
     clamped to ``max_abs_w_per_nm``. The sign follows T (T = 0 counts as motoring): g < 0 when
     generating, so that g T stays the (positive) loss.
     """
