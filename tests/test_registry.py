@@ -44,6 +44,16 @@ def setup():
     return load_scenario("dlc_high_mu")
 
 
+@pytest.fixture(autouse=True)
+def _registry_restored():
+    """Each test's registrations are gone after it (the registry is process-wide)."""
+    list(policy_registry)  # plugins loaded before the snapshot
+    saved = dict(policy_registry._specs)
+    yield
+    policy_registry._specs.clear()
+    policy_registry._specs.update(saved)
+
+
 def test_baselines_register_through_the_entry_point():
     from baselines import make_policy as from_baselines
 
@@ -214,3 +224,14 @@ def test_run_episode_signals_each_episode_start(setup):
     pol_loop = make_policy("test_rear_only", loop)
     loop.run(pol_loop)
     assert pol_loop.resets == 1
+
+
+def test_hubev_sim_runs_any_registered_torque_policy(capsys):
+    from hubev_gym.sim import allocation_names, main
+
+    register_policy("test_rear_only", RearOnly, {"share": 0.5}, override=True)
+    assert "test_rear_only" in allocation_names() and "sb3" not in allocation_names()
+    assert main(["--scenario", "dlc_high_mu", "--allocation", "test_rear_only", "--no-progress"]) == 0
+    assert "allocation test_rear_only" in capsys.readouterr().out
+    assert main(["--allocation", "referense", "--no-progress"]) == 2
+    assert "did you mean 'reference'" in capsys.readouterr().err
