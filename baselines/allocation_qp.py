@@ -423,8 +423,8 @@ class AllocationQP:
         Eq. 39 weights; ``kappa_c`` the Eq. 54 weight (floored at ``kappa_c_min``).
         """
         p = self.params
-        kappa = min(max(float(kappa_c), p.kappa_c_min), 1.0)
-        code, fx, mz = self._prepare(b_d, float(fx_n), float(mz_nm), lo, hi, g_pos, g_neg, h_diag, kappa,
+        k_c = min(max(float(kappa_c), p.kappa_c_min), 1.0)
+        code, fx, mz = self._prepare(b_d, float(fx_n), float(mz_nm), lo, hi, g_pos, g_neg, h_diag, k_c,
                                      self.scaling, self.data)
         x = self._solve_scaled()
         if x is None:

@@ -136,13 +136,13 @@ class ReferencePolicy(AllocationPolicy):
         # Eq. 45 bound, Eq. 9 loss coefficients on both sides of zero, Eq. 39 weights
         hi, g_pos, g_neg, h = self._inputs(ctx.mu_hat, ctx.wheel_load_n, ctx.torque_limit_nm, ctx.torque_nm,
                                            ctx.omega_radps, self._constants)
-        kappa = self.kappa_c(ctx)
+        k_c = self.kappa_c(ctx)
         res = self.qp.solve(ctx.effectiveness, ctx.fx_demand_n, ctx.yaw_moment_demand_nm, -hi, hi,
-                            g_pos, g_neg, h, kappa)
+                            g_pos, g_neg, h, k_c)
         torque = res.torque_nm
         if self.asr is not None:
             torque = self.asr.apply(torque, ctx.slip_ratio)
-        self.diagnostics = {"kappa_c": max(kappa, p.kappa_c_min), "qp_status": res.status,
+        self.diagnostics = {"kappa_c": max(k_c, p.kappa_c_min), "qp_status": res.status,
                             "qp_iterations": res.iterations,
                             "asr_active": None if self.asr is None else self.asr.active.copy()}
         return torque

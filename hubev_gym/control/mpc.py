@@ -593,36 +593,42 @@ class YawMomentMPC:
         self._build_entry(v_mps, delta_rad, beta, gamma, u_prev, beta_d, gamma_d, self._cst, self._ws,
                           False)
         free = abs(u_prev) <= self._u_free           # Eq. 31 implied by Eq. 30: box-only QP
+        return self._apply(u_prev, self._solve(free))
+
+    def _solve(self, free: bool) -> np.ndarray | None:
+        """The scaled QP's solution z = ΔU / Δu_max (``None`` on failure; ``_status`` says why);
+        ``free``: the cumulative rows of Eq. 31 cannot bind (box-only QP)."""
         try:
             if self.unconstrained_shortcut and self._unconstrained_entry(
                     self._Ps, self._cs, self._hl, self._hu, not free, self._x_free, self._chol):
-                x = self._x_free
                 self._status = "solved (unconstrained)"
-            elif self.solver == "piqp":
+                return self._x_free
+            if self.solver == "piqp":
                 if free:
                     self._box_update(self._Ps, self._cs)
-                    status = self._box_solve()
-                    result = self._box_result
+                    status, result = self._box_solve(), self._box_result
                 else:
                     self._full_update(P=self._Ps, c=self._cs, h_l=self._hl, h_u=self._hu)
-                    status = self._full_solve()
-                    result = self._full_result
+                    status, result = self._full_solve(), self._full_result
                 self._status = status
-                x = result.x if status == self._solved else None
+                return result.x if status == self._solved else None
+            if free:
+                x = self._solve_qp(self._Ps, self._cs, lb=self._xl, ub=self._xu, solver="piqp")
             else:
-                if free:
-                    x = self._solve_qp(self._Ps, self._cs, lb=self._xl, ub=self._xu, solver="piqp")
-                else:
-                    n_c = self.n_c
-                    qh = self._qp_h
-                    qh[:n_c] = self._hu
-                    qh[n_c:] = -self._hl
-                    x = self._solve_qp(self._Ps, self._cs, self._qp_G, qh, lb=self._xl,
-                                       ub=self._xu, solver="piqp")
-                self._status = "solved" if x is not None else "qpsolvers: no solution"
+                n_c, qh = self.n_c, self._qp_h
+                qh[:n_c] = self._hu
+                qh[n_c:] = -self._hl
+                x = self._solve_qp(self._Ps, self._cs, self._qp_G, qh, lb=self._xl, ub=self._xu,
+                                   solver="piqp")
+            self._status = "solved" if x is not None else "qpsolvers: no solution"
+            return x
         except Exception as exc:                      # noqa: BLE001 - a solve must never raise
-            x = None
             self._status = f"error: {type(exc).__name__}: {exc}"
+            return None
+
+    def _apply(self, u_prev: float, x: np.ndarray | None) -> float:
+        """Eq. 34 with the first increment of ``x``, clipped to Eq. 30-31; holds ΔM_z(k−1) when
+        the solve failed or is not finite."""
         du_max = self.yaw_moment_increment_max_nm
         du = math.nan if x is None else float(x[0]) * du_max
         if du - du != 0.0:                            # failed or non-finite: hold Delta M_z
@@ -634,16 +640,9 @@ class YawMomentMPC:
             return u_prev
         np.multiply(x, du_max, out=self._dU)
         # clip: the interior-point iterate may sit ~1e-9 outside an active bound
-        if du > du_max:
-            du = du_max
-        elif du < -du_max:
-            du = -du_max
-        u = u_prev + du
+        du = min(max(du, -du_max), du_max)
         u_max = self.yaw_moment_max_nm
-        if u > u_max:
-            u = u_max
-        elif u < -u_max:
-            u = -u_max
+        u = min(max(u_prev + du, -u_max), u_max)
         self.last_increment_nm = u - u_prev
         self.delta_mz_nm = u
         return u
