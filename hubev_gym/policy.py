@@ -99,13 +99,10 @@ def is_policy(obj: Any) -> bool:
 class FunctionPolicy(AllocationPolicy):
     """A stateless ``function(context) -> torques`` as a torque policy (residual bases, tests)."""
 
-    def __init__(self, setup: Setup | None, function: Any, name: str | None = None):
+    def __init__(self, setup: Setup, function: Any, name: str | None = None):
         if not callable(function):
             raise TypeError(f"FunctionPolicy needs a callable(context) -> torques, got {function!r}")
-        self.setup = setup
-        self.diagnostics = {}
-        self.action_type = AbsoluteAction()
-        self._env = None
+        super().__init__(setup)
         self.function = function
         self.name = name or getattr(function, "__name__", "function")
 

@@ -44,8 +44,8 @@ class EnvOptions:
     nullspace_range: float = bounded(gt=0, le=2, default=0.5)   # nullspace: |z_j| <= r T_peak
     end_on_boundary: bool = bounded(default=True)
     initial_speed_noise_kmh: float = bounded(ge=0, default=0.0)
-    randomize: Any = bounded(default=False)            # True or ranges: a new scenario per reset
-                                                  # (randomization.py)
+    # True or ranges (hubev_gym/envs/randomization.py): a new scenario per reset
+    randomize: Any = bounded(default=False)
     reward: dict = bounded(factory=dict)               # weights and references (reward.RewardWeights)
     cost: dict = bounded(factory=dict)                 # cost bounds (reward.CostBounds)
     record_history: bool = bounded(default=False)      # keep the time history (ClosedLoop.history)
