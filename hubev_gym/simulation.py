@@ -36,7 +36,7 @@ from hubev_gym.params import ConfigError, Setup, whole_multiple
 from hubev_gym.plant.motor import MotorGrid, loss_coefficient_w_per_nm
 from hubev_gym.plant.road import FrictionEstimator, Road
 from hubev_gym.plant.tire import slip_ratio
-from hubev_gym.plant.vehicle import WHEEL_SIDE, WHEELS, Plant, torque_command
+from hubev_gym.plant.vehicle import WHEEL_SIDE, WHEELS, Plant, motor_loss_j, torque_command
 from hubev_gym.status import TerminationReason
 
 UPPER_LAYERS = ("mpc", "none")
@@ -132,11 +132,11 @@ class StepOutcome(NamedTuple):
 def _sense(omega: np.ndarray, shaft_torque: np.ndarray, motor_on: np.ndarray, fz: np.ndarray,
            torque_limit: np.ndarray, idle_loss: np.ndarray, energised_loss_j: np.ndarray,
            idle_drag_j: np.ndarray, true_slip: np.ndarray, vx: float, yaw_rate: float, delta: float,
-           mu_hat: np.ndarray, prev_cmd: np.ndarray, motor_loss_j: np.ndarray, k: SenseConstants,
+           mu_hat: np.ndarray, prev_cmd: np.ndarray, loss_start_j: np.ndarray, k: SenseConstants,
            out: np.ndarray, b_d: np.ndarray, step_out: np.ndarray) -> None:
     """From the plant's views, after a step: the per-wheel context rows ``out`` (see
     :class:`AllocationContext`), B_d (Eq. 37), and ``step_out`` = [mean motor loss power over the
-    step (W), true slip] per wheel (:class:`StepOutcome`); ``motor_loss_j`` (energised loss + idle
+    step (W), true slip] per wheel (:class:`StepOutcome`); ``loss_start_j`` (energised loss + idle
     drag at the step's start) moves on to the step's end."""
     slip = measured_slip_ratio(omega, vx, yaw_rate, k.radius_m, 0.5 * k.track_m, k.eps_v_mps)
     for i in range(4):
@@ -151,9 +151,9 @@ def _sense(omega: np.ndarray, shaft_torque: np.ndarray, motor_on: np.ndarray, fz
                                               k.grid)
         out[8, i] = idle_loss[i]
         out[9, i] = motor_on[i]
-        now = energised_loss_j[i] + idle_drag_j[i]
-        step_out[0, i] = (now - motor_loss_j[i]) / k.control_dt_s
-        motor_loss_j[i] = now
+        now = motor_loss_j(energised_loss_j[i], idle_drag_j[i])
+        step_out[0, i] = (now - loss_start_j[i]) / k.control_dt_s
+        loss_start_j[i] = now
         step_out[1, i] = true_slip[i]
     effectiveness_matrix(delta, k.a_m, k.track_m, k.radius_m, b_d)
 
@@ -290,7 +290,6 @@ class ClosedLoop:
                                      self._prev_cmd, self._motor_loss_j, self._sense_constants,
                                      np.empty((N_CONTEXT_ROWS, 4)), np.empty((2, 4)), np.empty((2, 4)))
         self.reset()
-
 
     # ------------------------------------------------------------------------------ episode
     def reset(self) -> AllocationContext:

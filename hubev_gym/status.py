@@ -39,7 +39,6 @@ class TerminationReason(_Words):
 
 
 _FAILURES = frozenset((TerminationReason.SPIN_OUT, TerminationReason.OFF_ROAD, TerminationReason.BOUNDARY))
-FAILURES: tuple[TerminationReason, ...] = tuple(sorted(_FAILURES, key=list(TerminationReason).index))
 
 
 class AllocationStatus(_Words):

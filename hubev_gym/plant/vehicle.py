@@ -115,10 +115,11 @@ B_AX, B_AY, B_BETA_DOT, B_RDOT = range(4)
 N_SECOND_LAW_PASSES = 8
 
 
-def motor_loss_j(energy: np.ndarray) -> float:
-    """Motor loss [J] from the energy accumulator: the energised motors' loss plus the idle drag
-    of the switched-off ones (everything dissipated in the motors)."""
-    return float(energy[E_LOSS:E_LOSS + 4].sum() + energy[E_IDLE:E_IDLE + 4].sum())
+@numba.njit(cache=True)
+def motor_loss_j(energised_loss_j, idle_drag_j):
+    """Motor loss [J]: the energised motors' loss plus the idle drag of the switched-off ones
+    (everything dissipated in the motors); per wheel (arrays) or for one wheel (floats)."""
+    return energised_loss_j + idle_drag_j
 
 
 def _read_only(a: np.ndarray) -> np.ndarray:
@@ -696,8 +697,9 @@ class Plant:
     def energy_totals(self) -> EnergyTotals:
         """Energy since reset (:class:`EnergyTotals`, copies)."""
         e, w = self.energy, self.wheel_energy
-        return EnergyTotals(w.mechanical_j.copy(), w.energised_loss_j + w.idle_drag_j, w.idle_drag_j.copy(),
-                            w.battery_j.copy(), float(e[E_SLIP]), float(e[E_DRAG]), float(e[E_ROLL]))
+        return EnergyTotals(w.mechanical_j.copy(), motor_loss_j(w.energised_loss_j, w.idle_drag_j),
+                            w.idle_drag_j.copy(), w.battery_j.copy(), float(e[E_SLIP]), float(e[E_DRAG]),
+                            float(e[E_ROLL]))
 
     def kinetic_energy_j(self) -> float:
         """Translational + yaw + wheel-spin kinetic energy [J]."""
