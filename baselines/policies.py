@@ -55,11 +55,10 @@ class UniformPolicy(AllocationPolicy):
 
     name = "uniform"
 
-    def __init__(self, setup: Setup, require_mpc: bool = False):
+    def __init__(self, setup: Setup, require_mpc: bool = False, name: str = "uniform"):
         super().__init__(setup)
         self.require_mpc = bool(require_mpc)
-        if require_mpc:
-            self.name = "mpc_uniform"
+        self.name = name
 
     def attach(self, target: Any) -> None:
         layer = getattr(getattr(target, "unwrapped", target), "upper_layer", None)

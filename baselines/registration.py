@@ -20,7 +20,8 @@ def register() -> None:
     register_policy("stability_only", ref, {"fixed_kappa_c": 1.0, "name": "stability_only"},
                     description="the reference with κ_c = 1 (adhesion use only)")
     register_policy("uniform", f"{_POLICIES}:UniformPolicy", description="even split of F_x and ΔM_z")
-    register_policy("mpc_uniform", f"{_POLICIES}:UniformPolicy", {"require_mpc": True},
+    register_policy("mpc_uniform", f"{_POLICIES}:UniformPolicy",
+                    {"require_mpc": True, "name": "mpc_uniform"},
                     description="uniform, insisting on the MPC upper layer (paper scheme 2)")
     register_policy("no_control", f"{_POLICIES}:NoControlPolicy", description="even split of F_x, "
                     "ΔM_z ignored, no anti-slip (paper scheme 1)")
