@@ -8,24 +8,17 @@ traceback.
 
 from __future__ import annotations
 
-import importlib.util
+from hubev_gym.extras import MissingExtraError, require_extra
+
+__all__ = ["MODEL_MODULES", "RL_INSTALL", "TRAINING_MODULES", "MissingExtraError", "require_rl"]
 
 RL_INSTALL = "pip install 'hubev-gym[rl]'"
 MODEL_MODULES = ("stable_baselines3", "torch")            # loading a saved model
 TRAINING_MODULES = (*MODEL_MODULES, "tensorboard", "rich")  # + DIR/tb logs and the progress bar
 
 
-class MissingExtraError(ImportError, ValueError):
-    """A module of the ``rl`` extra is not installed. Also a :class:`ValueError`, so every
-    command's one-line error report (``hubev-eval``, ``hubev-leaderboard``, ``hubev-report``)
-    prints it."""
-
-
 def require_rl(what: str, modules: tuple[str, ...] = MODEL_MODULES) -> None:
     """Check that ``modules`` are installed (without importing them); if one is missing raise
-    :class:`MissingExtraError`: ``"<what> needs the `rl` extra: pip install 'hubev-gym[rl]' (no
-    module 'torch')"``."""
-    for name in modules:
-        if importlib.util.find_spec(name) is None:
-            raise MissingExtraError(f"{what} needs the `rl` extra: {RL_INSTALL} (no module {name!r})",
-                                    name=name)
+    :class:`~hubev_gym.extras.MissingExtraError`: ``"<what> needs the `rl` extra: pip install
+    'hubev-gym[rl]' (no module 'torch')"`` (:func:`hubev_gym.extras.require_extra`)."""
+    require_extra("rl", what, modules)

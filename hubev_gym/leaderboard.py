@@ -45,12 +45,12 @@ import sys
 import time
 from collections import Counter
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 from scipy import stats
 
+from hubev_gym.backends import BACKENDS, check_backend, run_tasks
 from hubev_gym.cli import CliParser, add_overwrite, cli
 from hubev_gym.evaluation import (
     add_trust_pickle_argument,
@@ -224,24 +224,30 @@ def check_policies(policies: list[str], env_id: str, env_kwargs: dict | None = N
 
 def leaderboard(policies: list[str], env_ids: list[str], episodes: int = 10, seed: int | None = None,
                 env_kwargs: dict | None = None, jobs: int = 1, progress: bool = False,
-                trust_pickle: bool = False) -> dict[str, list[dict]]:
-    """{env id: ranked entries} for every policy on every env (see the module docstring)."""
+                trust_pickle: bool = False, backend: str = "local",
+                address: str | None = None) -> dict[str, list[dict]]:
+    """{env id: ranked entries} for every policy on every env (see the module docstring);
+    ``backend``, ``address``: where the runs go (:func:`hubev_gym.backends.run_tasks`)."""
     if episodes < 1:
         raise ValueError(f"episodes = {episodes}: must be >= 1")
     if not env_ids:
         raise ValueError("need at least one policy and one env id")
     entries = [SuiteEntryParams(env=e, seed=default_seed(e) if seed is None else seed, episodes=episodes,
                                 env_kwargs=dict(env_kwargs or {})) for e in env_ids]
-    return run_entries(policies, entries, jobs, progress, trust_pickle)
+    return run_entries(policies, entries, jobs, progress, trust_pickle, backend, address)
 
 
 def run_entries(policies: list[str], entries: list[SuiteEntryParams], jobs: int = 1,
-                progress: bool = False, trust_pickle: bool = False) -> dict[str, list[dict]]:
+                progress: bool = False, trust_pickle: bool = False, backend: str = "local",
+                address: str | None = None) -> dict[str, list[dict]]:
     """{entry title: ranked entries} for every policy on every suite entry (env id, seeds, env
     options; :class:`~hubev_gym.suites.SuiteEntryParams`). Every env and policy is built once
-    before the first episode."""
+    before the first episode. The (env, policy, seeds) runs go to ``backend`` (``local``: this
+    process or ``jobs`` worker processes; ``ray``: Ray tasks, at ``address`` if given;
+    :func:`hubev_gym.backends.run_tasks`); the board does not depend on where they ran."""
     if not policies or not entries:
         raise ValueError("need at least one policy and one env id")
+    check_backend(backend, jobs, address)
     titles = [e.title for e in entries]
     if len(set(titles)) != len(titles):
         raise ValueError(f"entry labels must be unique, got {titles}")
@@ -263,15 +269,9 @@ def run_entries(policies: list[str], entries: list[SuiteEntryParams], jobs: int 
     tasks = [(e.env, p, e.episodes, e.seed, dict(e.env_kwargs), trust_pickle) for e in entries
              for p in policies if p not in not_run[e.title]]
     labels = [e.title for e in entries for p in policies if p not in not_run[e.title]]
-    if jobs > 1:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
-            summaries = list(pool.map(_run, *zip(*tasks, strict=True)))
-    else:
-        summaries = []
-        for i, t in enumerate(tasks):
-            if progress:
-                print(f"[{i + 1}/{len(tasks)}] {names[t[1]]} on {labels[i]}", file=sys.stderr)
-            summaries.append(_run(*t))
+    shown = ([f"{names[t[1]]} on {label}" for t, label in zip(tasks, labels, strict=True)]
+             if progress else None)
+    summaries = run_tasks(_run, tasks, jobs, backend, address, shown)
     board: dict[str, list[dict]] = {}
     for entry in entries:
         yaw, beta, family, _ = facts[entry.title]
@@ -519,7 +519,15 @@ def main(argv: list[str] | None = None) -> int:
                     help="first seed (default 0; HubEV-Random-v0: the held-out test seeds from 100000)")
     ap.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE",
                     help="env option for every run, repeatable")
-    ap.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    ap.add_argument("--jobs", type=int, default=1,
+                    help="worker processes (default 1); with --backend ray and no --address, the CPUs "
+                         "of the local Ray instance")
+    ap.add_argument("--backend", choices=BACKENDS, default="local",
+                    help="where the runs go: local (this process, or --jobs worker processes; "
+                         "default) or ray (Ray tasks; needs the scale extra); the tables are the same")
+    ap.add_argument("--address", default=None, metavar="ADDR",
+                    help="with --backend ray: the cluster to join (auto: the one running on this "
+                         "machine; ray://HOST:10001: Ray Client); default: start a local instance")
     ap.add_argument("--out", type=Path, default=Path("runs/leaderboard"), metavar="DIR",
                     help="output directory (default runs/leaderboard); checked before the first episode, "
                          "refused if not empty")
@@ -531,14 +539,15 @@ def main(argv: list[str] | None = None) -> int:
     kwargs = parse_env_kwargs(args.env_kwarg)
     suite = load_suite(args.suite) if args.suite is not None else None
     check_output_dir(args.out, overwrite=args.overwrite)
+    where = {"backend": args.backend, "address": args.address}
     if suite is not None:
         entries = [SuiteEntryParams(**{**as_dict(e), "env_kwargs": {**e.env_kwargs, **kwargs}})
                    for e in suite.entries]
         board = run_entries(args.policies, entries, jobs=args.jobs, progress=True,
-                            trust_pickle=args.trust_pickle)
+                            trust_pickle=args.trust_pickle, **where)
     else:
         board = leaderboard(args.policies, args.envs, args.episodes, args.seed, kwargs, jobs=args.jobs,
-                            progress=True, trust_pickle=args.trust_pickle)
+                            progress=True, trust_pickle=args.trust_pickle, **where)
     suite_name = None if args.suite is None else suite.name
     paths = write_outputs(board, args.out, command, suite=suite_name)
     if suite_name is not None:
