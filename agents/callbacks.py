@@ -9,6 +9,7 @@ import io
 import json
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -124,14 +125,19 @@ class ValidationCallback(_EveryNSteps):
     run past the checkpoint it resumes from; a new model starts a new log) and the best so far
     is taken from the rows kept. A best model saved past the checkpoint stays in ``best_dir``
     until a better validation replaces it.
+
+    ``on_result(row)``, if given, is called after each validation with its row; when it returns
+    ``False`` training stops at the next env step (``stopped``; ``hubev-tune``'s pruning).
     """
 
     FIELDS = ("timesteps", "completion_rate", "mean_return", "mean_motor_loss_kj", "mean_max_slip",
               "failures")
 
     def __init__(self, env_id: str, env_kwargs: dict, seeds: list[int], eval_freq: int, best_dir: Path,
-                 log_path: Path, verbose: int = 0):
+                 log_path: Path, verbose: int = 0, on_result: Callable[[dict], bool] | None = None):
         super().__init__(eval_freq, verbose)
+        self.on_result = on_result
+        self.stopped = False
         self.env_id = env_id
         self.env_kwargs = dict(env_kwargs)
         self.seeds = list(seeds)
@@ -206,7 +212,13 @@ class ValidationCallback(_EveryNSteps):
             print(f"validation at {row['timesteps']} steps: {row['completion_rate']:.0%} completed, "
                   f"return {row['mean_return']:.1f}, loss {row['mean_motor_loss_kj']:.2f} kJ")
         self.last, self.last_timesteps = row, row["timesteps"]
+        if self.on_result is not None and self.on_result(row) is False:
+            self.stopped = True
         return row
+
+    def _on_step(self) -> bool:
+        super()._on_step()
+        return not self.stopped
 
     def _on_training_end(self) -> None:
         if self._env is not None:

@@ -42,6 +42,7 @@ import platform
 import shlex
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -417,7 +418,7 @@ def _load_model(plan: _Plan, venv: Any, resume_from: Path, latest: dict) -> Any:
 
 
 def _callbacks(plan: _Plan, model: Any, eta: bool, progress: bool, extra: list | None,
-               verbose: int) -> _Callbacks:
+               verbose: int, on_validation: Callable[[dict], bool] | None = None) -> _Callbacks:
     """Rollout tracking, checkpoints, validation, the time estimate, ``extra``, the progress bar."""
     from agents.callbacks import (
         CheckpointCallback,
@@ -437,7 +438,8 @@ def _callbacks(plan: _Plan, model: Any, eta: bool, progress: bool, extra: list |
     if block["eval_freq"] > 0:
         validation = ValidationCallback(plan.env_id, plan.env_kwargs,
                                         list(VALIDATION_SEEDS[:block["eval_episodes"]]),
-                                        block["eval_freq"], out / "best", out / "evaluations.csv", verbose)
+                                        block["eval_freq"], out / "best", out / "evaluations.csv", verbose,
+                                        on_validation)
         cbs.append(validation)
     planned = planned_timesteps(model, plan.total)
     if eta:
@@ -468,7 +470,8 @@ def _learn(plan: _Plan, model: Any, cbs: _Callbacks, fresh: bool) -> float:
                         scheduled=cbs.checkpoints is not None and cbs.checkpoints.due())
         stage = "outputs"
         save_model(model, plan.out / MODEL_FILE, plan.env_kwargs)
-        if cbs.validation is not None and cbs.validation.last_timesteps != model.num_timesteps:
+        if (cbs.validation is not None and cbs.validation.last_timesteps != model.num_timesteps
+                and not cbs.validation.stopped):
             cbs.validation.validate()  # the final model, on the same seeds
     except KeyboardInterrupt as exc:
         if cbs.bar is not None:
@@ -525,10 +528,12 @@ def train(algo: str, env_id: str, config: str | Path | None = None, timesteps: i
           resume: bool = False, n_envs: int | None = None, vec_env: str | None = None,
           progress: bool = True, threads: int = 1, verbose: int = 0, command: str | None = None,
           overrides: dict | None = None, callbacks: list | None = None, eta: bool = True,
-          overwrite: bool = False) -> TrainingRun:
+          overwrite: bool = False, on_validation: Callable[[dict], bool] | None = None) -> TrainingRun:
     """Train ``algo`` on ``env_id`` (``overrides``: keys replacing the config file's, e.g.
     ``{"eval_freq": 0}``; ``callbacks``: more SB3 callbacks, run after validation and checkpoints;
-    ``eta``: print the one-line time estimate); writes ``out`` (module docstring) and returns a
+    ``eta``: print the one-line time estimate; ``on_validation(row)``: called with each
+    validation's row, returning ``False`` stops training there, as if the budget were reached:
+    :class:`agents.callbacks.ValidationCallback`); writes ``out`` (module docstring) and returns a
     :class:`TrainingRun`.
 
     Every run ends with a checkpoint of its final model (also one shorter than ``save_freq``, and
@@ -545,7 +550,7 @@ def train(algo: str, env_id: str, config: str | Path | None = None, timesteps: i
     plan = _plan(algo, env_id, config, timesteps, seed, out, action_mode, n_envs, vec_env, overrides)
     venv, model, resume_from = _start(plan, resume, threads, verbose, overwrite)
     done_before = model.num_timesteps
-    cbs = _callbacks(plan, model, eta, progress, callbacks, verbose)
+    cbs = _callbacks(plan, model, eta, progress, callbacks, verbose, on_validation)
     resumed = {} if resume_from is None else {"resumed_from": str(resume_from),
                                                "resumed_at_timesteps": done_before}
     t0 = time.perf_counter()

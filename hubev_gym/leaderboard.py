@@ -32,6 +32,10 @@ A model path is loaded without unpickling anything (:mod:`agents.model_files`); 
 unpickling is refused unless ``--trust-pickle`` (``trust_pickle=True``). Baselines are named; no
 file is read unless its path is given (or it is a documented sidecar of a given model:
 ``<stem>_env.json``, ``<stem>_vecnormalize.json``).
+
+The (env, policy, seeds) runs go to ``--jobs`` worker processes or, with ``--backend ray``, to Ray
+tasks on a local instance or a cluster (``--address``; :mod:`hubev_gym.backends`): the same
+function, the results in the same order, the same tables.
 """
 
 from __future__ import annotations

@@ -62,8 +62,8 @@ def test_ray_board_equals_local_board(tmp_path):
     assert "--backend ray" in ray["meta"]["command"]
     assert without_timing(local) == without_timing(ray)
     assert [e["policy"] for e in ray["board"][ENV]] == [e["policy"] for e in local["board"][ENV]]
-    with (tmp_path / "local" / "leaderboard.csv").open() as a, (tmp_path / "ray" / "leaderboard.csv").open() as b:
-        rows_local, rows_ray = list(csv.DictReader(a)), list(csv.DictReader(b))
+    rows_local, rows_ray = (list(csv.DictReader(io.StringIO((tmp_path / d / "leaderboard.csv").read_text())))
+                            for d in ("local", "ray"))
     assert len(rows_local) == 4
     for r_local, r_ray in zip(rows_local, rows_ray, strict=True):
         assert {k: v for k, v in r_local.items() if not k.startswith(TIMING)} == \
