@@ -57,8 +57,8 @@ def test_model_commands_without_the_extra(tmp_path, monkeypatch, capsys):
                  id="train"),
     pytest.param("hubev-bench-train", "from agents.bench import main; sys.exit(main(['--algos', 'sac']))",
                  id="bench-train"),
-    pytest.param("hubev-tune", "from agents.tune import main; sys.exit(main(['--algo=ppo', '--timesteps=100', "
-                 "'--out', OUT]))", id="tune"),
+    pytest.param("hubev-tune", "from agents.tune import main; "
+                 "sys.exit(main(['--algo=ppo', '--timesteps=100', '--out', OUT]))", id="tune"),
 ])
 def test_training_commands_without_the_extra(tmp_path, command, call):
     """In a fresh interpreter where the extra's modules cannot be imported."""

@@ -286,7 +286,8 @@ def test_check_output_dir_creates_and_probes(tmp_path):
 
 
 # ---------------------------------------------------------------- one-line errors
-REQUIRED = {"hubev-train": ["--algo", "sac", "--out", "unused"]}
+REQUIRED = {"hubev-train": ["--algo", "sac", "--out", "unused"],
+            "hubev-tune": ["--algo", "sac", "--timesteps", "100", "--out", "unused"]}
 
 
 @pytest.mark.parametrize("command", sorted(console_scripts()))
