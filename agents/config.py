@@ -10,7 +10,8 @@ key                    meaning
 ``policy``             SB3 policy class name (``MlpPolicy``)
 ``n_timesteps``        default budget (``--timesteps`` wins)
 ``n_envs``             number of training envs (``make_vec_env``)
-``vec_env``            ``dummy`` (in-process) or ``subproc`` (one process per env)
+``vec_env``            ``dummy`` (in-process), ``subproc`` (one process per env) or ``batched``
+                       (the id's batched vector env through :mod:`agents.vec_env`)
 ``normalize``          ``false`` or VecNormalize options (``norm_obs``, ``norm_reward``, ``clip_obs``,
                        ``clip_reward``); saved with the model
 ``env_kwargs``         env options (:meth:`hubev_gym.envs.hubev_env.HubEVEnv.default_config`),
@@ -55,6 +56,7 @@ from hubev_gym.params import (
 
 ALGOS = ("ppo", "sac", "td3")
 ACTIVATIONS = ("relu", "tanh", "elu", "leaky_relu")
+VEC_ENVS = ("dummy", "subproc", "batched")
 
 
 @dataclass(frozen=True)
@@ -64,7 +66,7 @@ class TrainingKeys:
     policy: str = bounded(default="MlpPolicy")
     n_timesteps: int = bounded(ge=1, default=100_000)
     n_envs: int = bounded(ge=1, default=1)
-    vec_env: str = bounded(choices=("dummy", "subproc"), default="dummy")
+    vec_env: str = bounded(choices=VEC_ENVS, default="dummy")
     normalize: Any = bounded(default=False)         # false or NormalizeOptions keys
     env_kwargs: dict = bounded(factory=dict)        # EnvOptions keys
     policy_kwargs: dict = bounded(factory=dict)

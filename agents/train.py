@@ -47,10 +47,9 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import gymnasium as gym
-import numpy as np
 import yaml
 
-from agents.config import ALGOS, algo_class, algo_kwargs, default_config_path, load_agent_config
+from agents.config import ALGOS, VEC_ENVS, algo_class, algo_kwargs, default_config_path, load_agent_config
 from agents.extras import TRAINING_MODULES, require_rl
 from hubev_gym.cli import CliParser, cli
 from hubev_gym.envs import HELD_OUT_SEEDS
@@ -74,6 +73,8 @@ RUN_FILES = ("model.zip", "model_vecnormalize.pkl", "model_env.json", "best", "c
 MANIFEST_FILES = ("model.zip", "model_vecnormalize.pkl", "model_env.json", "evaluations.csv", "config.yaml",
                   "training.json")
 """The files of a finished run listed in its manifest (with every file under ``best/``)."""
+IN_PROCESS = ("dummy", "batched")
+"""The ``vec_env`` values whose envs step in the trainer's process (env share of wall time)."""
 
 
 class TrainingInterrupted(KeyboardInterrupt):
@@ -107,9 +108,9 @@ class EnvTimer(gym.Wrapper):
 
     def reset(self, **kwargs):
         if self._rng_state is not None:
-            gen = np.random.Generator(getattr(np.random, self._rng_state["bit_generator"])())
-            gen.bit_generator.state = self._rng_state
-            self.env.np_random = gen
+            from agents.vec_env import generator_from_state
+
+            self.env.np_random = generator_from_state(self._rng_state)
             kwargs.pop("seed", None)
             self._rng_state = None
         t0 = time.perf_counter()
@@ -142,16 +143,22 @@ def _check_seed(seed: int, n_envs: int) -> None:
 
 def make_training_env(env_id: str, env_kwargs: dict, n_envs: int, seed: int, vec_env: str,
                       normalize: dict | bool, gamma: float, stats: Path | None = None):
-    """``make_vec_env`` (each env inside :class:`EnvTimer`), wrapped in VecNormalize when asked;
+    """``make_vec_env`` (each env inside Monitor and :class:`EnvTimer`) for ``dummy`` and
+    ``subproc``, the id's batched vector env for ``batched`` (:func:`agents.vec_env.make_batched_env`:
+    VecMonitor, the adapter's own timer and generator resume), wrapped in VecNormalize when asked;
     ``stats`` = saved statistics to continue from (``*_vecnormalize.json``; a ``.pkl`` of an older
     run is unpickled, as resuming unpickles the checkpoint)."""
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
     from agents.model_files import read_stats, vecnormalize_from_stats
+    from agents.vec_env import make_batched_env
 
-    venv = make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs, wrapper_class=EnvTimer,
-                        vec_env_cls=SubprocVecEnv if vec_env == "subproc" else DummyVecEnv)
+    if vec_env == "batched":
+        venv = make_batched_env(env_id, n_envs, env_kwargs, seed)
+    else:
+        venv = make_vec_env(env_id, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs, wrapper_class=EnvTimer,
+                            vec_env_cls=SubprocVecEnv if vec_env == "subproc" else DummyVecEnv)
     if normalize is False:
         return venv
     if stats is not None and stats.is_file():
@@ -330,6 +337,10 @@ def _plan(algo: str, env_id: str, config: str | Path | None, timesteps: int | No
         block["n_envs"] = n_envs
     if vec_env is not None:
         block["vec_env"] = vec_env
+    if block["vec_env"] == "batched":
+        from agents.vec_env import check_batched
+
+        check_batched(env_id)
     env_kwargs = dict(block["env_kwargs"])
     if action_mode is not None:
         if action_mode not in ACTION_MODES:
@@ -405,14 +416,20 @@ def _new_model(plan: _Plan, venv: Any, verbose: int) -> Any:
 def _load_model(plan: _Plan, venv: Any, resume_from: Path, latest: dict) -> Any:
     """The checkpoint's model on ``venv``, its replay buffer, and each env's saved generator."""
     from agents.callbacks import BUFFER_FILE
+    from agents.vec_env import GymVectorAdapter
 
     model = algo_class(plan.algo).load(resume_from, env=venv, device="cpu",
                                        tensorboard_log=str(plan.out / "tb"))
     buffer = plan.ckpt_dir / BUFFER_FILE
     if hasattr(model, "load_replay_buffer") and buffer.is_file():
         model.load_replay_buffer(buffer)
-    for i, state in enumerate(latest.get("env_rng") or []):
-        venv.env_method("resume_rng", state, indices=i)
+    states = latest.get("env_rng") or []
+    if isinstance(venv.unwrapped, GymVectorAdapter):
+        if states:
+            venv.unwrapped.resume_rng(states)
+    else:
+        for i, state in enumerate(states):
+            venv.env_method("resume_rng", state, indices=i)
     return model
 
 
@@ -494,7 +511,7 @@ def _summary(plan: _Plan, model: Any, venv: Any, wall: float, done_before: int, 
         "wall_time_s": wall, "env_steps_per_s": steps / wall if wall > 0 else float("nan"),
         "env_time_s": env_time,
         # in-process envs: the share of the trainer's wall time spent stepping them
-        "env_share_of_wall_time": env_time / wall if block["vec_env"] == "dummy" and wall > 0 else None,
+        "env_share_of_wall_time": env_time / wall if block["vec_env"] in IN_PROCESS and wall > 0 else None,
         "torch_threads": threads, "best_validation": validation.best_key if validation else None,
         "versions": _versions(),
     }
@@ -503,6 +520,10 @@ def _summary(plan: _Plan, model: Any, venv: Any, wall: float, done_before: int, 
 def _env_time(venv: Any) -> float:
     """Seconds spent inside the training envs; NaN if they cannot answer (subprocess envs
     stopped by Ctrl-C)."""
+    from agents.vec_env import GymVectorAdapter
+
+    if isinstance(venv.unwrapped, GymVectorAdapter):
+        return venv.unwrapped.env_time_s
     try:
         return float(sum(venv.get_attr("env_time_s")))
     except (EOFError, OSError):
@@ -607,7 +628,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--action-mode", choices=ACTION_MODES, default=None,
                     help="override env_kwargs.action_mode (residual uses the reference policy as base)")
     ap.add_argument("--n-envs", type=int, default=None, metavar="N", help="override n_envs")
-    ap.add_argument("--vec-env", choices=("dummy", "subproc"), default=None, help="override vec_env")
+    ap.add_argument("--vec-env", choices=VEC_ENVS, default=None,
+                    help="override vec_env: dummy (in-process), subproc (a process per env), batched "
+                         "(the id's batched vector env, gym.make_vec vector_entry_point)")
     ap.add_argument("--threads", type=int, default=1, metavar="N", help="torch threads (default 1)")
     ap.add_argument("--resume", action="store_true",
                     help="continue the run in DIR from its newest checkpoint, up to --timesteps (a run "

@@ -118,7 +118,7 @@ def test_randomization_converts_lists():
     ({"env_kwargs": {"residual_range": 3}}, ("env_kwargs.residual_range = 3: must be <= 2",)),
     ({"learning_rat": 1e-3}, ("learning_rat: unknown key", "did you mean 'learning_rate'", "known: policy,")),
     ({"normalize": {"norm_ob": True}}, ("normalize.norm_ob: unknown key", "did you mean 'norm_obs'")),
-    ({"vec_env": "threads"}, ("vec_env = 'threads': must be one of ['dummy', 'subproc']",)),
+    ({"vec_env": "threads"}, ("vec_env = 'threads': must be one of ['dummy', 'subproc', 'batched']",)),
     ({"policy_kwargs": {"activation_fn": "gelu"}}, ("policy_kwargs.activation_fn = 'gelu': must be one of",)),
     ({"noise_type": "pink"}, ("noise_type = 'pink': must be one of",)),
 ])
