@@ -1,4 +1,5 @@
-"""Call a compiled kernel without numba's per-call type dispatch (hot paths only).
+"""Call a compiled kernel without numba's per-call type dispatch (hot paths only); the cold-start
+notice (:class:`CompileNotice`) and where the compiled kernels are cached (:func:`kernel_cache_dir`).
 
 A numba dispatcher resolves the types of every argument on every call; for the plant kernel,
 whose constants travel as NamedTuples, that costs ~6 µs of a ~25 µs control step. After one
@@ -9,8 +10,13 @@ layout, Python floats and ints); the plant normalises its inputs before every ca
 
 from __future__ import annotations
 
+import os
+import sys
 from collections.abc import Callable
 from typing import Any
+
+import numba
+import numba.core.event
 
 
 def compiled_entry(dispatcher: Any, *example_args: Any) -> Callable[..., Any]:
@@ -23,3 +29,55 @@ def compiled_entry(dispatcher: Any, *example_args: Any) -> Callable[..., Any]:
         return dispatcher.overloads[types].entry_point
     except (AttributeError, KeyError):  # pragma: no cover - depends on numba internals
         return dispatcher
+
+
+COMPILE_NOTICE_ENV = "HUBEV_COMPILE_NOTICE"
+"""Set to ``0`` to silence the one-line compile notice (the test suite does)."""
+
+
+def kernel_cache_dir(dispatcher: Any) -> str | None:
+    """The folder numba caches ``dispatcher``'s compiled code in: ``$NUMBA_CACHE_DIR``, else the
+    ``__pycache__`` next to its source if writable, else the user cache folder (numba's own
+    fallback, e.g. ``~/.cache/numba``, for an install in a read-only site-packages); None if
+    this numba version does not say."""
+    try:
+        return str(dispatcher._cache.cache_path)
+    except AttributeError:  # pragma: no cover - depends on numba internals
+        return None
+
+
+class CompileNotice(numba.core.event.Listener):
+    """Prints :data:`NOTICE` once on stderr when numba starts compiling one of this package's
+    kernels: numba broadcasts ``numba:compile`` only after a cache miss, so a run that loads
+    every kernel from the cache stays silent."""
+
+    NOTICE = "hubev_gym: compiling kernels, first run only (10-30 s; cached in {where})"
+
+    def __init__(self) -> None:
+        self.shown = False
+
+    def on_start(self, event: Any) -> None:
+        dispatcher = event.data["dispatcher"]
+        module = getattr(dispatcher.py_func, "__module__", "") or ""
+        if self.shown or module.partition(".")[0] != __name__.partition(".")[0]:
+            return
+        if os.environ.get(COMPILE_NOTICE_ENV, "1") == "0":
+            return
+        self.shown = True
+        print(self.NOTICE.format(where=kernel_cache_dir(dispatcher) or "numba's cache"), file=sys.stderr,
+              flush=True)
+
+    def on_end(self, event: Any) -> None:
+        pass
+
+
+_NOTICE: CompileNotice | None = None
+
+
+def install_compile_notice() -> CompileNotice:
+    """Register the :class:`CompileNotice` listener (once per process); returns it."""
+    global _NOTICE
+    if _NOTICE is None:
+        _NOTICE = CompileNotice()
+        numba.core.event.register("numba:compile", _NOTICE)
+    return _NOTICE

@@ -1,7 +1,11 @@
+import os
+
 import numpy as np
 import pytest
 
-from hubev_gym.params import load_controller, load_vehicle
+os.environ.setdefault("HUBEV_COMPILE_NOTICE", "0")  # no cold-start line in tests (tests/test_numba_cache.py)
+
+from hubev_gym.params import load_controller, load_vehicle  # noqa: E402
 
 
 @pytest.fixture(scope="session")

@@ -1,0 +1,94 @@
+"""The cold-start notice (hubev_gym._numba.CompileNotice) and the kernel cache of a read-only install."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numba
+import pytest
+
+from hubev_gym._numba import COMPILE_NOTICE_ENV, CompileNotice, install_compile_notice, kernel_cache_dir
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _kernel(module: str):
+    """A fresh (never compiled, not cached) kernel whose ``__module__`` is ``module``."""
+    namespace: dict = {"__name__": module}
+    exec("def probe(x):\n    return x + 1\n", namespace)
+    return numba.njit(namespace["probe"])
+
+
+def test_notice_once_on_compile_of_own_kernels(monkeypatch, capsys):
+    notice = install_compile_notice()
+    assert install_compile_notice() is notice  # one listener per process
+    monkeypatch.setattr(notice, "shown", False)
+    monkeypatch.setenv(COMPILE_NOTICE_ENV, "1")
+    _kernel("other_package.kernels")(1)
+    assert capsys.readouterr().err == ""  # another package's compile: not ours to announce
+    _kernel("hubev_gym.probe")(1)
+    _kernel("hubev_gym.probe2")(2)
+    err = capsys.readouterr().err
+    assert err.count("compiling kernels, first run only") == 1
+    assert CompileNotice.NOTICE.split("(")[0] in err
+
+
+def test_notice_silenced(monkeypatch, capsys):
+    notice = install_compile_notice()
+    monkeypatch.setattr(notice, "shown", False)
+    monkeypatch.setenv(COMPILE_NOTICE_ENV, "0")
+    _kernel("hubev_gym.probe3")(1)
+    assert capsys.readouterr().err == ""
+    assert not notice.shown  # a later compile with the notice on still says it
+
+
+READ_ONLY = """
+import numba.core.caching as caching
+
+def read_only(self):  # what a non-writable site-packages __pycache__ does (the tests run as root)
+    if self.get_cache_path().startswith({root!r}):
+        raise PermissionError(13, "Permission denied", self.get_cache_path())
+    return original(self)
+
+original = caching.InTreeCacheLocator.ensure_cache_path
+caching.InTreeCacheLocator.ensure_cache_path = read_only
+import hubev_gym.maneuvers.path as path
+stats = path.path_point_at.stats
+print(sum(stats.cache_hits.values()), sum(stats.cache_misses.values()))
+"""
+
+
+@pytest.mark.parametrize("where", ["numba_cache_dir", "read_only_package"])
+def test_cache_outside_the_package(tmp_path, where):
+    """An install whose package folder is not writable (or ``NUMBA_CACHE_DIR``) caches the kernels
+    elsewhere: the first import compiles and says so once, naming the folder; the second loads
+    them and is silent."""
+    cache = tmp_path / "cache"
+    env = {**os.environ, COMPILE_NOTICE_ENV: "1", "PYTHONPATH": str(ROOT), "XDG_CACHE_HOME": str(cache)}
+    env.pop("NUMBA_CACHE_DIR", None)
+    if where == "numba_cache_dir":
+        env["NUMBA_CACHE_DIR"] = str(cache / "numba")
+    code = READ_ONLY.format(root=str(ROOT))
+
+    def run() -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                              timeout=600, cwd=tmp_path)
+
+    first, second = run(), run()
+    assert first.returncode == 0, first.stderr
+    notices = [line for line in first.stderr.splitlines() if "compiling kernels, first run only" in line]
+    assert len(notices) == 1 and str(cache / "numba") in notices[0]
+    assert "compiling kernels" not in second.stderr, second.stderr
+    assert first.stdout.split() == ["0", "1"]  # a kernel compiled at import: a miss
+    assert second.returncode == 0 and second.stdout.split() == ["1", "0"]  # loaded from the cache
+    assert list((cache / "numba").rglob("*.nbi"))  # the index files are there
+
+
+def test_kernel_cache_dir_of_a_shipped_kernel():
+    from hubev_gym.plant.vehicle import advance
+
+    where = kernel_cache_dir(advance)
+    assert where is not None and Path(where).is_dir()
