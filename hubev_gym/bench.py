@@ -7,7 +7,8 @@ closed loop with an even torque split on both paper scenarios, with the share of
 the MPC had to call piqp; env steps per second through ``gym.make`` with a zero action and with
 the reference policy (QP + κ_c + anti-slip) acting; and the allocation QP's median solve time next
 to piqp's own ``update`` + ``solve`` of the same problems. The first episode of each closed loop
-is a warm-up (numba cache load).
+is a warm-up (numba cache load). ``--scaling`` prints env steps/s against the number of envs per
+vectorisation instead (:mod:`hubev_gym.bench_scaling`).
 """
 
 from __future__ import annotations
@@ -17,6 +18,13 @@ import time
 
 import numpy as np
 
+from hubev_gym.bench_scaling import (
+    add_scaling_arguments,
+    bench_scaling,
+    check_scaling_arguments,
+    format_scaling,
+    gym_vectorisations,
+)
 from hubev_gym.cli import CliParser, cli
 from hubev_gym.control.effectiveness import even_split
 from hubev_gym.control.mpc import SOLVERS, YawMomentMPC
@@ -215,9 +223,19 @@ def main(argv: list[str] | None = None) -> int:
         prog="hubev-bench",
         description="Speed figures: plant sub-steps/s, MPC solves/s per solver back-end, closed-loop "
                     "control steps/s, env steps/s (zero action and with the reference policy), and "
-                    "the allocation QP's solve time next to piqp's own solve of the same problems.")
+                    "the allocation QP's solve time next to piqp's own solve of the same problems; or, "
+                    "with --scaling, env steps/s against the number of envs per vectorisation (batched "
+                    "env, Gymnasium sync and async).")
     ap.add_argument("--quick", action="store_true", help="fewer repetitions (noisier figures)")
+    add_scaling_arguments(ap)
     args = ap.parse_args(argv)
+    if args.scaling:
+        check_scaling_arguments(args)
+        table = bench_scaling(args.scaling_env, gym_vectorisations(args.scaling_env, args.async_max),
+                              args.ns, args.env_steps)
+        print(format_scaling(table, args.scaling_env))
+        print("SB3's DummyVecEnv and PPO training throughput per vectorisation: hubev-bench-train --scaling")
+        return 0
     n = 2000 if args.quick else 20000
     results = {}
     results.update(bench_plant(n_calls=n))

@@ -1,6 +1,7 @@
 """hubev-bench runs and reports its figures (a smoke test: no timing is asserted here)."""
 
 from hubev_gym.bench import benchmark_mpc, main
+from hubev_gym.bench_scaling import ACTIONS, bench_scaling, format_scaling, gym_vectorisations
 from hubev_gym.control.mpc import SOLVERS
 
 
@@ -17,3 +18,26 @@ def test_hubev_bench_prints_the_figures(capsys):
     out = capsys.readouterr().out
     for key in ("plant_substeps_per_s", "mpc_piqp_solves_per_s", "closed_loop_us_per_step_dlc_low_mu"):
         assert key in out
+
+
+def test_scaling_table(capsys):
+    """hubev-bench --scaling: a row per vectorisation and action, a column per N; the batched env
+    is n/a until the id registers one, AsyncVectorEnv stops at --async-max."""
+    env_id = "HubEV-DLC-HighMu-v0"
+    table = bench_scaling(env_id, gym_vectorisations(env_id, async_max=1), ns=(1, 2), env_steps=20)
+    assert table["batched (vector_entry_point)"]["zero"] == {1: "n/a (not registered)", 2: "n/a (not registered)"}
+    for action in ACTIONS:
+        assert all(v > 0 for v in table["gymnasium SyncVectorEnv"][action].values())
+        assert table["gymnasium AsyncVectorEnv"][action][2] == "- (N > 1)"
+        assert table["gymnasium AsyncVectorEnv"][action][1] > 0
+    text = format_scaling(table, env_id).splitlines()
+    assert text[0].split()[-2:] == ["N=1", "N=2"] and len(text) == 1 + 3 * len(ACTIONS)
+    assert main(["--scaling", "--ns", "1", "--env-steps", "10", "--async-max", "1",
+                 "--scaling-env", env_id]) == 0
+    out = capsys.readouterr().out
+    assert "gymnasium AsyncVectorEnv, random action" in out and "hubev-bench-train --scaling" in out
+
+
+def test_scaling_refuses_bad_options(capsys):
+    assert main(["--scaling", "--ns", "0"]) == 2
+    assert "--ns 0: every N must be >= 1" in capsys.readouterr().err

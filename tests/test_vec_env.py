@@ -100,9 +100,9 @@ def _assert_same(a, b, where: str = "info") -> None:
 
 def _compare(ours, theirs, steps: int, seed: int) -> int:
     """Step both with the same random actions; assert SB3's step results agree; return the
-    number of episode ends seen."""
+    number of episode ends seen (``reset_infos`` of the base VecEnvs: SB3's wrappers keep their own)."""
     np.testing.assert_array_equal(ours.reset(), theirs.reset())
-    _assert_same(ours.reset_infos, theirs.reset_infos, "reset_infos")
+    _assert_same(ours.unwrapped.reset_infos, theirs.unwrapped.reset_infos, "reset_infos")
     rng, ends = np.random.default_rng(seed), 0
     space = theirs.action_space
     for _ in range(steps):
@@ -114,7 +114,7 @@ def _compare(ours, theirs, steps: int, seed: int) -> int:
         assert r1.dtype == r2.dtype and d1.dtype == d2.dtype
         np.testing.assert_array_equal(d1, d2)
         _assert_same(i1, i2, "infos")  # terminal_observation and TimeLimit.truncated included
-        _assert_same(ours.reset_infos, theirs.reset_infos, "reset_infos")
+        _assert_same(ours.unwrapped.reset_infos, theirs.unwrapped.reset_infos, "reset_infos")
         ends += int(d2.sum())
     return ends
 
@@ -242,3 +242,50 @@ def test_rejects_non_box_observations():
     venv.single_observation_space = gym.spaces.Discrete(3)
     with pytest.raises(TypeError, match="Box observation spaces"):
         GymVectorAdapter(venv)
+
+
+def _toy_batched(num_envs: int, max_episode_steps: int = 15, **kwargs) -> gym.vector.VectorEnv:
+    """A stand-in for a batched vector_entry_point (SAME_STEP, as a batched env may declare)."""
+    return gym.vector.SyncVectorEnv(
+        [lambda: gym.wrappers.TimeLimit(ToyEnv(**kwargs), max_episode_steps) for _ in range(num_envs)],
+        autoreset_mode="SameStep")
+
+
+TOY_BATCHED = "VecAdapterToyBatched-v0"
+if TOY_BATCHED not in gym.registry:
+    gym.register(TOY_BATCHED, entry_point=ToyEnv, vector_entry_point=_toy_batched, max_episode_steps=15)
+
+
+def test_make_batched_env_through_a_vector_entry_point():
+    """The path hubev-train takes once an id registers its batched env."""
+    check_batched(TOY_BATCHED)
+    ours = make_batched_env(TOY_BATCHED, 3, {}, seed=4).unwrapped  # the adapter, inside VecMonitor
+    assert ours.autoreset_mode.name == "SAME_STEP"
+    assert _compare(ours, _dummy(TOY, 3, 4), 100, 5) > 10
+
+
+def test_training_scaling_adds_dummy_vec_env_and_ppo_rows(monkeypatch, capsys):
+    """hubev-bench-train --scaling: hubev-bench's table with SB3's DummyVecEnv, then PPO per
+    vec_env (the runs stubbed here, except batched: its refusal is the real one)."""
+    import agents.bench as bench
+
+    real = bench.bench_training
+    calls = []
+
+    def fake(algo, timesteps, env_id, threads=1, vec_env=None, **kw):
+        calls.append((algo, vec_env))
+        if vec_env == "batched":
+            return real(algo, timesteps, env_id, threads=threads, vec_env=vec_env)
+        return {"n_envs": 8, "timesteps": 4096, "wall_time_s": 2.0, "env_steps_per_s": 2048.0,
+                "env_share_of_wall_time": 0.25 if vec_env == "dummy" else None}
+
+    monkeypatch.setattr(bench, "bench_training", fake)
+    assert bench.main(["--scaling", "--ns", "1", "2", "--env-steps", "10", "--async-max", "1",
+                       "--scaling-env", "HubEV-DLC-HighMu-v0", "--ppo-timesteps", "64"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    dummy = next(line for line in lines if line.startswith("SB3 DummyVecEnv, random action"))
+    assert all(float(v.replace(",", "")) > 0 for v in dummy.split()[-2:])
+    assert calls == [("ppo", "dummy"), ("ppo", "subproc"), ("ppo", "batched")]
+    ppo = {line.split()[0]: line.split()[1:] for line in lines[lines.index("") + 2:]}
+    assert ppo["dummy"][-1] == "25.0%" and ppo["subproc"][-1] == "-"
+    assert ppo["batched"] == ["n/a", "(not", "registered)"]
