@@ -62,7 +62,8 @@ def gym_vectorisations(env_id: str, async_max: int = ASYNC_MAX) -> list[Vectoris
     import hubev_gym  # noqa: F401  (registers the ids)
 
     batched = None if gym.spec(env_id).vector_entry_point is not None else "n/a (not registered)"
-    return [Vectorisation("batched (vector_entry_point)", _gym_vector("vector_entry_point"), unavailable=batched),
+    return [Vectorisation("batched (vector_entry_point)", _gym_vector("vector_entry_point"),
+                          unavailable=batched),
             Vectorisation("gymnasium SyncVectorEnv", _gym_vector("sync")),
             Vectorisation("gymnasium AsyncVectorEnv", _gym_vector("async"), max_n=async_max)]
 

@@ -25,7 +25,8 @@ def test_scaling_table(capsys):
     is n/a until the id registers one, AsyncVectorEnv stops at --async-max."""
     env_id = "HubEV-DLC-HighMu-v0"
     table = bench_scaling(env_id, gym_vectorisations(env_id, async_max=1), ns=(1, 2), env_steps=20)
-    assert table["batched (vector_entry_point)"]["zero"] == {1: "n/a (not registered)", 2: "n/a (not registered)"}
+    na = "n/a (not registered)"
+    assert table["batched (vector_entry_point)"]["zero"] == {1: na, 2: na}
     for action in ACTIONS:
         assert all(v > 0 for v in table["gymnasium SyncVectorEnv"][action].values())
         assert table["gymnasium AsyncVectorEnv"][action][2] == "- (N > 1)"

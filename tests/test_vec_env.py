@@ -10,14 +10,13 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from stable_baselines3.common.env_util import make_vec_env  # noqa: E402
 from stable_baselines3.common.monitor import Monitor  # noqa: E402
 from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormalize  # noqa: E402
 
 import agents.vec_env as vec_env_module  # noqa: E402
 import hubev_gym  # noqa: E402, F401  (registers the ids)
-from agents.train import train  # noqa: E402
 from agents.train import main as train_main  # noqa: E402
+from agents.train import train  # noqa: E402
 from agents.vec_env import GymVectorAdapter, check_batched, make_batched_env  # noqa: E402
 from hubev_gym.params import ConfigError  # noqa: E402
 
@@ -87,7 +86,7 @@ def _assert_same(a, b, where: str = "info") -> None:
             _assert_same(a[k], b[k], f"{where}.{k}")
     elif isinstance(b, (list, tuple)):
         assert len(a) == len(b), where
-        for i, (x, y) in enumerate(zip(a, b)):
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
             _assert_same(x, y, f"{where}[{i}]")
     elif isinstance(b, np.ndarray):
         np.testing.assert_array_equal(a, b, err_msg=where)
@@ -128,7 +127,7 @@ def test_matches_dummy_vec_env_on_toy_env(mode):
 
     def record():
         out = orig()
-        truncated.extend(info["TimeLimit.truncated"] for info, d in zip(out[3], out[2]) if d)
+        truncated.extend(info["TimeLimit.truncated"] for info, d in zip(out[3], out[2], strict=True) if d)
         return out
 
     theirs.step_wait = record
@@ -142,7 +141,7 @@ def test_matches_dummy_vec_env_on_hubev(mode):
     """The real env across episode ends (30-step episodes), its nested infos compared in full."""
     kw = {"max_episode_steps": 30}
     ours, theirs = _adapter("HubEV-Random-v0", 2, 11, mode, **kw), _dummy("HubEV-Random-v0", 2, 11, **kw)
-    assert _compare(ours, theirs, 200, 2) == 2 * (200 // 30)
+    assert _compare(ours, theirs, 300, 2) == 2 * (300 // 30)
 
 
 def test_async_vector_env():
@@ -217,7 +216,7 @@ def test_make_batched_env_monitor_and_normalize(batched_over_sync):
     episodes = []
     for _ in range(60):
         _, _, dones, infos = venv.step(np.zeros((2, 2), np.float32))
-        episodes += [info["episode"] for info, d in zip(infos, dones) if d]
+        episodes += [info["episode"] for info, d in zip(infos, dones, strict=True) if d]
     assert episodes and all(1 <= e["l"] <= 15 for e in episodes)
     assert venv.unwrapped.env_time_s > 0
 
