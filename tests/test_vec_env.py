@@ -118,7 +118,7 @@ def _compare(ours, theirs, steps: int, seed: int) -> int:
     return ends
 
 
-@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("mode", [*MODES, "Disabled"])  # Disabled: the adapter resets, as for NextStep
 def test_matches_dummy_vec_env_on_toy_env(mode):
     """Episodes ending at different steps in different envs, terminated and truncated."""
     ours, theirs = _adapter(TOY, 3, 7, mode), _dummy(TOY, 3, 7)
