@@ -23,6 +23,12 @@ key                    meaning
                        (0 = never)
 ``eval_episodes``      validation episodes per evaluation
 ``save_freq``          checkpoint every this many env steps (0 = only the one every run ends with)
+``bc_epochs``          ``--init-from``: epochs of behaviour cloning (:mod:`agents.imitation`)
+``bc_batch_size``      its minibatch size
+``bc_learning_rate``   its Adam learning rate
+``bc_validation_fraction``  share of the dataset's episodes held out for the validation loss
+``bc_critic_warmup_steps``  TD3 / SAC: critic gradient steps on the dataset, actor frozen, before
+                       fine-tuning (0 = none)
 =====================  ==========================================================================
 
 ``learning_rate`` (and PPO's ``clip_range``) may be ``lin_<x>``: linear decay from x to 0, as in
@@ -73,6 +79,11 @@ class TrainingKeys:
     eval_freq: int = bounded(ge=0, default=10_000)
     eval_episodes: int = bounded(ge=1, default=5)
     save_freq: int = bounded(ge=0, default=50_000)
+    bc_epochs: int = bounded(ge=1, default=30)
+    bc_batch_size: int = bounded(ge=1, default=256)
+    bc_learning_rate: float = bounded(gt=0, default=1e-3)
+    bc_validation_fraction: float = bounded(ge=0, lt=1, default=0.2)
+    bc_critic_warmup_steps: int = bounded(ge=0, default=5_000)
 
 
 @dataclass(frozen=True)

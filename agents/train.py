@@ -28,6 +28,18 @@ first. Ctrl-C (also after ``learn`` returned) leaves a checkpoint of what was tr
 ``training.json`` saying where it stopped; ``--resume`` finishes it. ``--resume`` on a finished
 run says so and exits with 2 (nothing to do at that ``--timesteps``).
 
+Warm start (``--init-from DATASET``, a ``hubev-dataset`` directory, :mod:`agents.imitation`): the
+actor is behaviour-cloned on the dataset's (observation, action) pairs before ``learn``; the
+training VecNormalize starts from the dataset's observation statistics; TD3 / SAC get the
+dataset's transitions in their replay buffer, ``learning_starts`` 0 (no random-action warm-up:
+the buffer is full of the expert's) and ``bc_critic_warmup_steps`` critic updates with the actor
+frozen (all three only when it fine-tunes: ``--timesteps`` > 0). The env's action interface
+(``action_mode`` and the options that mode reads, ``upper_layer``, ``safety_layer``; set them
+with ``--action-mode`` and ``--env-kwarg``) must be the dataset's, and so must the observation
+shape (``ConfigError`` otherwise). ``--timesteps 0`` trains nothing after the cloning: the supervised
+allocator, saved as any run's ``model.zip`` (its VecNormalize statistics exactly the dataset's).
+``training.json`` records the dataset (path, id, episodes, steps) and the cloning losses.
+
 Seeds: training env ``i`` is first reset with ``seed + i`` (later resets continue its generator,
 also across ``--resume``: the checkpoint holds it);
 validation uses :data:`VALIDATION_SEEDS`, the leaderboard's test set
@@ -55,7 +67,7 @@ from agents.extras import TRAINING_MODULES, require_rl
 from hubev_gym.cli import CliParser, cli
 from hubev_gym.envs import HELD_OUT_SEEDS
 from hubev_gym.envs.actions import ACTION_MODES
-from hubev_gym.evaluation import require_hubev_env
+from hubev_gym.evaluation import make_env, parse_env_kwargs, require_hubev_env
 from hubev_gym.outputs import (
     MANIFEST,
     OutputDirError,
@@ -141,10 +153,11 @@ def _check_seed(seed: int, n_envs: int) -> None:
 
 
 def make_training_env(env_id: str, env_kwargs: dict, n_envs: int, seed: int, vec_env: str,
-                      normalize: dict | bool, gamma: float, stats: Path | None = None):
+                      normalize: dict | bool, gamma: float, stats: Path | dict | None = None):
     """``make_vec_env`` (each env inside :class:`EnvTimer`), wrapped in VecNormalize when asked;
     ``stats`` = saved statistics to continue from (``*_vecnormalize.json``; a ``.pkl`` of an older
-    run is unpickled, as resuming unpickles the checkpoint)."""
+    run is unpickled, as resuming unpickles the checkpoint), or statistics to start from (a dict
+    as :func:`agents.model_files.read_stats` returns, e.g. a dataset's)."""
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
@@ -154,6 +167,8 @@ def make_training_env(env_id: str, env_kwargs: dict, n_envs: int, seed: int, vec
                         vec_env_cls=SubprocVecEnv if vec_env == "subproc" else DummyVecEnv)
     if normalize is False:
         return venv
+    if isinstance(stats, dict):
+        return vecnormalize_from_stats(stats, venv)
     if stats is not None and stats.is_file():
         if stats.suffix == ".json":  # plain statistics (agents.model_files)
             return vecnormalize_from_stats(read_stats(stats), venv)
@@ -299,6 +314,7 @@ class _Plan:
     total: int
     seed: int
     out: Path
+    init_from: Path | None = None
 
     @property
     def ckpt_dir(self) -> Path:
@@ -317,7 +333,7 @@ class _Callbacks(NamedTuple):
 
 def _plan(algo: str, env_id: str, config: str | Path | None, timesteps: int | None, seed: int,
           out: str | Path, action_mode: str | None, n_envs: int | None, vec_env: str | None,
-          overrides: dict | None) -> _Plan:
+          overrides: dict | None, init_from: str | Path | None = None) -> _Plan:
     """Resolve the config file, the overrides and the CLI options into a :class:`_Plan`
     (``ConfigError`` for what cannot run)."""
     try:
@@ -338,23 +354,32 @@ def _plan(algo: str, env_id: str, config: str | Path | None, timesteps: int | No
     if env_kwargs.get("action_mode") == "residual":
         env_kwargs.setdefault("residual_base", "reference")
     total = int(timesteps if timesteps is not None else block["n_timesteps"])
-    if total < 1:
-        raise ConfigError(f"--timesteps {total}: must be >= 1")
+    if total < (0 if init_from is not None else 1):
+        raise ConfigError(f"--timesteps {total}: must be >= 1 (0 only with --init-from: the "
+                          "supervised allocator)")
+    if init_from is not None and "learning_starts" in block:
+        block["learning_starts"] = 0  # the replay buffer starts with the dataset's transitions
     _check_seed(seed, block["n_envs"])
-    return _Plan(algo, env_id, config, block, env_kwargs, total, seed, Path(out))
+    return _Plan(algo, env_id, config, block, env_kwargs, total, seed, Path(out),
+                 None if init_from is None else Path(init_from))
 
 
 def _start(plan: _Plan, resume: bool, threads: int, verbose: int,
-           overwrite: bool = False) -> tuple[Any, Any, Path | None]:
-    """The training envs and the model: a new one, or the newest checkpoint's with its replay
-    buffer and env generators (``resume``); ``overwrite`` removes a previous run first. Writes
-    ``config.yaml``; returns (venv, model, checkpoint resumed from or None)."""
+           overwrite: bool = False) -> tuple[Any, Any, Path | None, dict | None]:
+    """The training envs and the model: a new one (warm-started from ``plan.init_from``), or the
+    newest checkpoint's with its replay buffer and env generators (``resume``); ``overwrite``
+    removes a previous run first. Writes ``config.yaml``; returns (venv, model, checkpoint resumed
+    from or None, the warm start's record or None)."""
     import torch
     from stable_baselines3.common.utils import set_random_seed
 
     out, block = plan.out, plan.block
     if resume and overwrite:
         raise ConfigError("--resume and --overwrite: choose one (continue the run, or replace it)")
+    if resume and plan.init_from is not None:
+        raise ConfigError("--resume and --init-from: a resumed run continues its checkpoint (its warm "
+                          "start is already in it); drop --init-from")
+    dataset = _init_dataset(plan) if plan.init_from is not None else None
     if resume:
         resume_from, latest = _resume_point(out, plan.total)
         check_output_dir(out, resume=True)
@@ -368,20 +393,101 @@ def _start(plan: _Plan, resume: bool, threads: int, verbose: int,
         resume_from, latest = None, None
     torch.set_num_threads(threads)
     set_random_seed(plan.seed)
+    gamma = float(block.get("gamma", 0.99))
+    stats = _resume_stats(resume_from) if resume_from else None
+    if dataset is not None and block["normalize"] is not False:
+        from agents.imitation import dataset_stats
+
+        stats = dataset_stats(dataset, block["normalize"], gamma)
     venv = make_training_env(plan.env_id, plan.env_kwargs, block["n_envs"], plan.seed, block["vec_env"],
-                             block["normalize"], float(block.get("gamma", 0.99)),
-                             stats=_resume_stats(resume_from) if resume_from else None)
+                             block["normalize"], gamma, stats=stats)
     if resume_from is not None:
         model = _load_model(plan, venv, resume_from, latest)
     else:
         model = _new_model(plan, venv, verbose)
-    for text in budget_warnings(model, plan.algo, plan.total):
-        _warn(text)
+    warm = None
+    if dataset is not None:
+        try:
+            warm = _warm_start(plan, dataset, model, venv)
+        except BaseException:
+            venv.close()
+            raise
+    if not (dataset is not None and plan.total == 0):  # supervised only: nothing to warn about
+        for text in budget_warnings(model, plan.algo, plan.total):
+            _warn(text)
     resolved = {"algo": plan.algo, "env_id": plan.env_id, "seed": plan.seed, "timesteps": plan.total,
                 "config_file": str(plan.config), **{k: v for k, v in block.items() if k != "env_kwargs"},
                 "env_kwargs": plan.env_kwargs}
+    if plan.init_from is not None:
+        resolved["init_from"] = str(plan.init_from)
     atomic_write_text(out / "config.yaml", yaml.safe_dump(resolved, sort_keys=False))
-    return venv, model, resume_from
+    return venv, model, resume_from, warm
+
+
+INTERFACE_OPTIONS = {"residual": ("residual_base", "residual_range", "residual_deadband"),
+                     "nullspace": ("nullspace_range",)}
+"""The env options an action mode reads besides ``action_mode`` (the dataset must agree on them)."""
+
+
+def _init_dataset(plan: _Plan) -> Any:
+    """The ``--init-from`` dataset, refused (``ConfigError``) if its observation or action shape is
+    not the training env's, or its env's action interface: ``action_mode``, the options that
+    mode reads, ``upper_layer`` and ``safety_layer`` (defaults where unset)."""
+    from agents.dataset import load_dataset
+    from hubev_gym.envs.options import EnvOptions
+
+    dataset = load_dataset(plan.init_from)
+    defaults = EnvOptions.defaults()
+    theirs, ours = dataset.meta["env_kwargs"], plan.env_kwargs
+
+    def value(kwargs: dict, key: str) -> Any:
+        return kwargs.get(key, defaults[key])
+
+    mode = value(ours, "action_mode")
+    if value(theirs, "action_mode") != mode:
+        raise ConfigError(f"--init-from {plan.init_from}: the dataset's actions are in action_mode "
+                          f"{value(theirs, 'action_mode')!r}, the training env's is {mode!r}: pass "
+                          f"--action-mode {value(theirs, 'action_mode')} (or write the dataset with "
+                          f"hubev-dataset --action-mode {mode})")
+    for key in (*INTERFACE_OPTIONS.get(mode, ()), "upper_layer", "safety_layer"):
+        if value(theirs, key) != value(ours, key):
+            raise ConfigError(f"--init-from {plan.init_from}: the dataset's env has {key} = "
+                              f"{value(theirs, key)!r}, the training env {value(ours, key)!r} (env_kwargs "
+                              "in the config): the actions would mean other torques")
+    env = make_env(plan.env_id, **plan.env_kwargs)
+    for what, theirs_shape, space in (("observations", dataset.obs.shape[1:], env.observation_space),
+                                      ("actions", dataset.actions.shape[1:], env.action_space)):
+        if theirs_shape != tuple(space.shape):
+            raise ConfigError(f"--init-from {plan.init_from}: the dataset's {what} have shape {theirs_shape}, "
+                              f"the training env's {tuple(space.shape)} (another env, action mode or "
+                              "fault_features setting)")
+    env.close()
+    return dataset
+
+
+def _warm_start(plan: _Plan, dataset: Any, model: Any, venv: Any) -> dict:
+    """Behaviour cloning of the new model's actor on ``dataset`` (and for TD3 / SAC the replay
+    buffer and the critic warm-up, :mod:`agents.imitation`); returns what ``training.json``
+    records."""
+    from agents.imitation import behaviour_clone, critic_warmup, prefill_replay_buffer
+
+    vecnorm = model.get_vec_normalize_env()  # its normalize_obs is what the model sees in training
+    normalize = vecnorm.normalize_obs if vecnorm is not None else (lambda obs: obs)
+    block = plan.block
+    record: dict = {"dataset": str(dataset.path), "dataset_id": dataset.dataset_id,
+                    "episodes": dataset.n_episodes, "steps": int(len(dataset.obs)),
+                    "policy": dataset.meta["policy"], "policy_kwargs": dataset.meta["policy_kwargs"]}
+    record["bc"] = behaviour_clone(model, dataset, normalize, block["bc_epochs"], block["bc_batch_size"],
+                                   block["bc_learning_rate"], block["bc_validation_fraction"], plan.seed)
+    if getattr(model, "replay_buffer", None) is not None and plan.total > 0:  # only for fine-tuning
+        if len(dataset.obs) > model.buffer_size:
+            _warn(f"--init-from: the dataset's {len(dataset.obs):,} steps exceed buffer_size "
+                  f"{model.buffer_size:,}: the buffer keeps the last ones")
+        record["replay_buffer_prefill"] = prefill_replay_buffer(model, dataset)
+        record["critic_warmup"] = critic_warmup(model, block["bc_critic_warmup_steps"])
+    if plan.total == 0 and vecnorm is not None:
+        vecnorm.training = False  # supervised only: the saved statistics stay exactly the dataset's
+    return record
 
 
 def _resume_stats(checkpoint: Path) -> Path:
@@ -525,7 +631,7 @@ def train(algo: str, env_id: str, config: str | Path | None = None, timesteps: i
           resume: bool = False, n_envs: int | None = None, vec_env: str | None = None,
           progress: bool = True, threads: int = 1, verbose: int = 0, command: str | None = None,
           overrides: dict | None = None, callbacks: list | None = None, eta: bool = True,
-          overwrite: bool = False) -> TrainingRun:
+          overwrite: bool = False, init_from: str | Path | None = None) -> TrainingRun:
     """Train ``algo`` on ``env_id`` (``overrides``: keys replacing the config file's, e.g.
     ``{"eval_freq": 0}``; ``callbacks``: more SB3 callbacks, run after validation and checkpoints;
     ``eta``: print the one-line time estimate); writes ``out`` (module docstring) and returns a
@@ -538,16 +644,21 @@ def train(algo: str, env_id: str, config: str | Path | None = None, timesteps: i
     ``out`` must be empty for a new run; ``overwrite=True`` removes a previous run's files
     (:data:`RUN_FILES`) first. Ctrl-C: :class:`TrainingInterrupted` (a ``KeyboardInterrupt``)
     after the checkpoint and a ``training.json`` marked ``"interrupted"`` are written.
+    ``init_from``: a ``hubev-dataset`` directory to warm-start from (module docstring; with
+    ``timesteps=0`` the supervised allocator).
     """
     require_rl("training", TRAINING_MODULES)
     import hubev_gym  # noqa: F401  (registers the envs)
 
-    plan = _plan(algo, env_id, config, timesteps, seed, out, action_mode, n_envs, vec_env, overrides)
-    venv, model, resume_from = _start(plan, resume, threads, verbose, overwrite)
+    plan = _plan(algo, env_id, config, timesteps, seed, out, action_mode, n_envs, vec_env, overrides,
+                 init_from)
+    venv, model, resume_from, warm = _start(plan, resume, threads, verbose, overwrite)
     done_before = model.num_timesteps
     cbs = _callbacks(plan, model, eta, progress, callbacks, verbose)
     resumed = {} if resume_from is None else {"resumed_from": str(resume_from),
                                                "resumed_at_timesteps": done_before}
+    if warm is not None:
+        resumed["init_from"] = warm
     t0 = time.perf_counter()
     logs_open = True
     try:
@@ -606,6 +717,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="output directory; must be empty for a new run (see --resume, --overwrite)")
     ap.add_argument("--action-mode", choices=ACTION_MODES, default=None,
                     help="override env_kwargs.action_mode (residual uses the reference policy as base)")
+    ap.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE",
+                    help="override env_kwargs.KEY, repeatable (e.g. safety_layer=asr)")
     ap.add_argument("--n-envs", type=int, default=None, metavar="N", help="override n_envs")
     ap.add_argument("--vec-env", choices=("dummy", "subproc"), default=None, help="override vec_env")
     ap.add_argument("--threads", type=int, default=1, metavar="N", help="torch threads (default 1)")
@@ -615,6 +728,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--overwrite", action="store_true",
                     help="start a new run in DIR, removing the run there first (its model, best/, "
                          "checkpoints/, tb/, logs)")
+    ap.add_argument("--init-from", type=Path, default=None, metavar="DATASET",
+                    help="a hubev-dataset directory: behaviour-clone the actor on it first (TD3/SAC: and "
+                         "pre-fill the replay buffer, warm up the critic); --timesteps 0 = the "
+                         "supervised allocator only")
     ap.add_argument("--no-progress", action="store_true",
                     help="no progress bar (it shows the steps done, the rate and the time left)")
     ap.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2),
@@ -622,10 +739,12 @@ def main(argv: list[str] | None = None) -> int:
                          "2: SB3 debug")
     args = ap.parse_args(argv)
     command = "hubev-train " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
+    overrides = {"env_kwargs": parse_env_kwargs(args.env_kwarg)} if args.env_kwarg else None
     try:
         summary = train(args.algo, args.env, args.config, args.timesteps, args.seed, args.out,
                         args.action_mode, args.resume, args.n_envs, args.vec_env, not args.no_progress,
-                        args.threads, args.verbose, command=command, overwrite=args.overwrite).summary
+                        args.threads, args.verbose, command=command, overwrite=args.overwrite,
+                        init_from=args.init_from, overrides=overrides).summary
     except TrainingInterrupted:  # the checkpoint is written and named on stderr, in one line
         return 130
     print(_done_line(summary, args.out))

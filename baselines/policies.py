@@ -28,6 +28,14 @@ Each is a torque policy (:class:`hubev_gym.policy.AllocationPolicy`) built from 
 env, ``act(observation, info)`` maps the torques into its action space: exact in ``absolute``
 mode, the nearest representable action in ``residual`` and ``nullspace`` envs (the nullspace
 plane cannot express anti-slip's change of F_x).
+
+**The allocation before anti-slip.** Every policy with an anti-slip stage (the reference and its
+variants, ``exact_loss``) takes ``anti_slip=False`` (``make_policy(name, env, anti_slip=False)``):
+its ``allocate`` then returns the allocation before Eq. 55-60, everything else unchanged. That is
+the torque to give an env with ``safety_layer="asr"``, which applies the same stage (the setup's
+gains and control period) itself: ``hubev-dataset`` builds its expert that way in such an env
+(:mod:`agents.dataset`), so ASR runs once and a demand-meeting action mode (``pattern``) can
+represent the expert's allocation.
 """
 
 from __future__ import annotations
@@ -166,8 +174,10 @@ class ReferencePolicy(AllocationPolicy):
         return torque
 
 
-def kappa_floor_policy(setup: Setup, name: str = "reference_kappa_floor") -> ReferencePolicy:
+def kappa_floor_policy(setup: Setup, name: str = "reference_kappa_floor",
+                       anti_slip: bool = True) -> ReferencePolicy:
     """The reference with κ_c fixed at the setup's floor ``controller.allocation.kappa_c_min``: the
     loss-weighted allocation everywhere, whatever the phase plane says (the ESC series shows what
-    the adaptive κ_c buys against it)."""
-    return ReferencePolicy(setup, fixed_kappa_c=setup.controller.allocation.kappa_c_min, name=name)
+    the adaptive κ_c buys against it); ``anti_slip`` as :class:`ReferencePolicy`'s."""
+    return ReferencePolicy(setup, fixed_kappa_c=setup.controller.allocation.kappa_c_min, anti_slip=anti_slip,
+                           name=name)

@@ -298,12 +298,13 @@ def format_table(summary: dict) -> str:
     return "\n".join(lines)
 
 
-def parse_env_kwargs(items: list[str]) -> dict:
-    """``key=value`` pairs; values parsed as JSON where they can be (numbers, true, lists)."""
+def parse_env_kwargs(items: list[str], flag: str = "--env-kwarg") -> dict:
+    """``key=value`` pairs; values parsed as JSON where they can be (numbers, true, lists);
+    ``flag`` names the option in the error."""
     out = {}
     for item in items:
         if "=" not in item:
-            raise ValueError(f"--env-kwarg {item!r}: expected key=value")
+            raise ValueError(f"{flag} {item!r}: expected key=value")
         key, text = item.split("=", 1)
         try:
             out[key] = json.loads(text)

@@ -1,0 +1,372 @@
+"""Expert rollouts as a Minari dataset: the ``hubev-dataset`` command (warm starts, issue 12).
+
+    hubev-dataset --policy exact_loss --env HubEV-Random-v0 --action-mode pattern \\
+        --env-kwarg safety_layer=asr --episodes 30 --seed 0 --out datasets/exact_loss-pattern
+
+Runs a policy (a registered name, or a model file, through :func:`hubev_gym.make_policy` as
+``hubev-eval`` does) on a HubEV env and writes its episodes as a `Minari
+<https://minari.farama.org>`_ dataset (HDF5). **The stored action is the one the env was stepped
+with**: a torque policy's torques are mapped into the env's action mode by the env's own
+``action_for`` (:meth:`hubev_gym.policy.AllocationPolicy.act`, what ``hubev-eval`` does in a
+non-absolute env), an observation policy's action is clipped to the action space first; both are
+float32 and the env is stepped with exactly that array, so replaying the actions reproduces the
+episode.
+
+**The expert's anti-slip and the env's safety layer.** ``reference``, ``exact_loss`` and their
+variants end with the anti-slip stage (ASR, Eq. 55-60). In an env with ``safety_layer="asr"``
+the env applies the same stage (same gains, same control period, reset with the episode) after
+the action's torques, so the expert is built with its own stage off (``anti_slip=False``, the
+constructor option of :class:`baselines.policies.ReferencePolicy` and
+:class:`baselines.exact_loss.ExactLossPolicy`): the stored action is its allocation *before*
+ASR, and the env's layer supplies the ASR. Otherwise ASR would run twice, and a demand-meeting
+mode (``pattern``, ``axle_split``, ``nullspace``) would be asked to represent ASR-reduced
+torques, which miss F_x by construction. ``--policy-kwarg anti_slip=true`` keeps the expert's own
+stage. In an env without a safety layer the expert keeps its ASR (the dataset then holds the
+post-ASR torques, as ``hubev-eval`` runs it). What a demand-meeting mode still cannot represent:
+an allocation that deliberately misses the demand, e.g. the oracle's and the reference's F_x
+scaled down to the adhesion bounds (Eq. 45) on a slippery launch; the action then meets the full
+demand (``expert_demand_residual`` says where this happened) and the env's ASR pulls it back.
+
+Layout: ``--out DIR`` is the dataset's own directory, what Minari calls
+``$MINARI_DATASETS_PATH/<dataset id>``: ``DIR/data/metadata.json`` and
+``DIR/data/main_data.hdf5`` (Minari's), plus ``DIR/manifest.json`` (:mod:`hubev_gym.outputs`:
+staged and committed as one set; a non-empty ``DIR`` is refused without ``--overwrite``).
+``MINARI_DATASETS_PATH`` is neither read nor changed: load the dataset with
+:func:`load_dataset` (``DIR`` or ``DIR/data``) or ``minari.MinariDataset("DIR/data")``; to have
+``minari.load_dataset(id)`` find it, pass ``--out $MINARI_DATASETS_PATH/<id>`` (the id defaults
+to ``hubev/<policy>-<action mode>[-asr]-v0``; ``--dataset-id`` sets it).
+
+Per episode (Minari's convention: T steps, T + 1 observations and infos, the first of each from
+``reset``): ``observations`` (T+1, n_obs) float32, ``actions`` (T, n_act) float32, ``rewards``,
+``terminations``, ``truncations``, the reset ``seed`` (episode ``k`` is reset with ``--seed`` +
+k), and ``infos``: ``cost`` [-], ``loss_power_w`` [W], ``torque_cmd_nm`` (4,) [N·m] sent to the
+plant, ``expert_torque_nm`` (4,) [N·m] the torque policy's own allocation and
+``expert_demand_residual`` (2,) [N, N·m] its B_d T − [F_x, ΔM_z] (NaN for an observation
+policy), ``action_clipped``, ``safety_layer_acted``, ``demand_reachable`` (False /
+NaN on the reset row). Episode metadata: the scenario draw (``scenario_draw/<key>``) and the
+metrics ``completed``, ``motor_loss_kj``, ``termination_reason``. The dataset metadata's
+:data:`METADATA_KEY` entry holds what a replay needs (:data:`DATASET_FORMAT`): ``env_id``,
+``env_kwargs``, ``policy``, ``policy_kwargs``, ``seeds``, the hubev-gym version.
+
+Seeds are training seeds: a range reaching :data:`agents.train.VALIDATION_SEEDS` or
+:data:`hubev_gym.envs.HELD_OUT_SEEDS` is refused (an expert's episodes on them would leak the
+evaluation sets into a warm start).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from hubev_gym.cli import CliParser, add_overwrite, cli, command_line
+from hubev_gym.envs.actions import ACTION_MODES
+from hubev_gym.evaluation import (
+    add_trust_pickle_argument,
+    loader_kwargs,
+    make_env,
+    parse_env_kwargs,
+    policy_env_kwargs,
+    policy_label,
+)
+from hubev_gym.outputs import OutputSet, check_output_dir
+from hubev_gym.params import ConfigError
+from hubev_gym.registry import make_policy
+from hubev_gym.policy import is_torque_policy
+
+DATASET_FORMAT = "hubev-gym/dataset/1"
+METADATA_KEY = "hubev"
+DATA_DIR = "data"
+_ID_PART = re.compile(r"[^-_\w]+")
+
+
+@dataclass
+class Dataset:
+    """A HubEV dataset as flat arrays (all episodes' steps, in order).
+
+    ``obs`` (N, n_obs) float32 and ``next_obs`` (N, n_obs) the observations before and after each
+    step, ``actions`` (N, n_act) float32, ``rewards`` (N,), ``terminations`` / ``truncations``
+    (N,) bool, ``episode`` (N,) the episode index of each step; ``meta`` the
+    :data:`METADATA_KEY` metadata, ``dataset_id`` Minari's id, ``path`` the ``data`` directory."""
+
+    obs: np.ndarray
+    next_obs: np.ndarray
+    actions: np.ndarray
+    rewards: np.ndarray
+    terminations: np.ndarray
+    truncations: np.ndarray
+    episode: np.ndarray
+    meta: dict
+    dataset_id: str
+    path: Path
+
+    @property
+    def n_episodes(self) -> int:
+        return int(self.episode.max()) + 1 if self.episode.size else 0
+
+    @property
+    def action_mode(self) -> str:
+        return str(self.meta["env_kwargs"].get("action_mode", "absolute"))
+
+
+def _check_seeds(seed: int, episodes: int) -> None:
+    """``--seed``..``--seed + episodes - 1`` must be training seeds (:func:`agents.train._check_seed`)."""
+    from agents.train import _check_seed
+
+    _check_seed(seed, episodes)
+
+
+def expert_policy(policy: str, env: gym.Env, policy_kwargs: dict | None = None,
+                  trust_pickle: bool = False) -> tuple[Any, dict]:
+    """The policy for the dataset and the keyword arguments it was built with: with
+    ``safety_layer="asr"`` a torque policy that has its own anti-slip stage (an ``asr``
+    attribute that is not None) is rebuilt with ``anti_slip=False`` unless ``policy_kwargs``
+    says ``anti_slip`` (module docstring)."""
+    kwargs = dict(policy_kwargs or {})
+    kwargs.update(loader_kwargs(policy, trust_pickle))
+    pol = make_policy(policy, env, **kwargs)
+    if (env.unwrapped.config["safety_layer"] == "asr" and "anti_slip" not in kwargs
+            and getattr(pol, "asr", None) is not None):
+        kwargs["anti_slip"] = False
+        try:
+            pol = make_policy(policy, env, **kwargs)
+        except TypeError as exc:
+            raise ConfigError(f"policy {policy!r} has its own anti-slip stage and cannot be built without "
+                              f"it (anti_slip=False: {exc}); the env's safety_layer=asr would apply ASR "
+                              "twice: pass --policy-kwarg anti_slip=true to keep both, or "
+                              "--env-kwarg safety_layer=none") from exc
+    kwargs.pop("trust_pickle", None)
+    return pol, kwargs
+
+
+def _reset_info_row() -> dict:
+    return {"cost": 0.0, "loss_power_w": np.nan, "torque_cmd_nm": np.full(4, np.nan),
+            "expert_torque_nm": np.full(4, np.nan), "expert_demand_residual": np.full(2, np.nan),
+            "action_clipped": False}
+
+
+def rollout(env: gym.Env, policy: Any, seed: int) -> tuple[dict, dict]:
+    """One episode of ``policy`` from ``env.reset(seed=seed)`` (the policy reset with it): the
+    episode's arrays (module docstring) and its metadata."""
+    from hubev_gym.evaluation import _action, _start
+
+    base = env.unwrapped
+    space = env.action_space
+    obs, info = _start(env, policy, seed)
+    torque_policy = is_torque_policy(policy)
+    observations, actions, rewards, terms, truncs = [obs], [], [], [], []
+    rows = [_reset_info_row()]
+    extra_keys: set[str] = set()
+    while True:
+        if torque_policy:  # the policy's allocation, mapped by the env's action type (policy.act)
+            ctx = info["context"]
+            torque = np.asarray(policy.allocate(ctx), float)
+            action = policy.action_type.action_for(torque, ctx)
+            residual = ctx.effectiveness @ torque - np.array([ctx.fx_demand_n, ctx.yaw_moment_demand_nm])
+        else:
+            torque, residual = np.full(4, np.nan), np.full(2, np.nan)
+            action = _action(policy, obs, info)
+        action = np.clip(np.asarray(action, np.float32), space.low, space.high).astype(np.float32)
+        obs, reward, terminated, truncated, info = env.step(action)
+        observations.append(obs)
+        actions.append(action)
+        rewards.append(float(reward))
+        terms.append(bool(terminated))
+        truncs.append(bool(truncated))
+        row = {"cost": float(info["cost"]), "loss_power_w": float(info["loss_power_w"]),
+               "torque_cmd_nm": np.asarray(info["torque_cmd_nm"], float), "expert_torque_nm": torque,
+               "expert_demand_residual": residual, "action_clipped": bool(info["action_clipped"])}
+        for key in ("safety_layer_acted", "demand_reachable"):
+            if key in info:
+                row[key] = bool(info[key])
+                extra_keys.add(key)
+        rows.append(row)
+        if terminated or truncated:
+            break
+    for key in extra_keys:
+        rows[0][key] = False
+    infos = {key: np.asarray([r[key] for r in rows]) for key in rows[0]}
+    metrics = info.get("episode_metrics") or base.episode_metrics()
+    meta = {"completed": bool(metrics["completed"]), "motor_loss_kj": float(metrics["motor_loss_kj"]),
+            "termination_reason": str(metrics.get("termination_reason", "")),
+            **{f"scenario_draw/{k}": float(v) for k, v in (base.scenario_draw or {}).items()}}
+    episode = {"observations": np.asarray(observations, np.float32), "actions": np.asarray(actions, np.float32),
+               "rewards": np.asarray(rewards, float), "terminations": np.asarray(terms),
+               "truncations": np.asarray(truncs), "infos": infos}
+    return episode, meta
+
+
+def default_dataset_id(policy: str, env_kwargs: dict) -> str:
+    """``hubev/<policy label>-<action mode>[-asr]-v0`` (characters Minari refuses become ``_``)."""
+    mode = env_kwargs.get("action_mode", "absolute")
+    asr = "-asr" if env_kwargs.get("safety_layer") == "asr" else ""
+    return f"hubev/{_ID_PART.sub('_', policy_label(policy))}-{mode}{asr}-v0"
+
+
+def write_dataset(out: str | Path, policy: str, env_id: str = "HubEV-Random-v0", episodes: int = 30,
+                  seed: int = 0, env_kwargs: dict | None = None, policy_kwargs: dict | None = None,
+                  dataset_id: str | None = None, overwrite: bool = False, trust_pickle: bool = False,
+                  progress: bool = False, command: str | None = None) -> dict:
+    """Roll ``policy`` out for ``episodes`` training seeds from ``seed`` and write the dataset into
+    ``out`` (module docstring); returns a summary (id, episodes, steps, wall time [s], completion,
+    mean motor loss [kJ])."""
+    import minari
+    from minari.data_collector import EpisodeBuffer
+    from minari.dataset.minari_dataset import parse_dataset_id
+    from minari.dataset.minari_storage import MinariStorage
+    from tqdm import tqdm
+
+    import hubev_gym
+
+    if episodes < 1:
+        raise ConfigError(f"--episodes {episodes}: must be >= 1")
+    _check_seeds(seed, episodes)
+    env_kwargs = {**policy_env_kwargs(policy), **(env_kwargs or {})}
+    dataset_id = dataset_id or default_dataset_id(policy, env_kwargs)
+    try:
+        parse_dataset_id(dataset_id)
+    except ValueError as exc:
+        raise ConfigError(f"--dataset-id {dataset_id!r}: {exc}") from exc
+    out = check_output_dir(out, overwrite=overwrite)
+    env = make_env(env_id, **env_kwargs)
+    pol, used_kwargs = expert_policy(policy, env, policy_kwargs, trust_pickle)
+    t0 = time.perf_counter()
+    buffers, metas = [], []
+    seeds = list(range(seed, seed + episodes))
+    for k, s in enumerate(tqdm(seeds, desc=f"{policy_label(policy)} on {env_id}", unit="episode",
+                               disable=not progress, leave=False)):
+        ep, meta = rollout(env, pol, s)
+        buffers.append(EpisodeBuffer(id=k, seed=s, **ep))
+        metas.append(meta)
+    env.close()
+    wall = time.perf_counter() - t0
+    hubev_meta = {"format": DATASET_FORMAT, "env_id": env_id, "env_kwargs": env_kwargs, "policy": policy,
+                  "policy_kwargs": used_kwargs, "seeds": seeds, "hubev_gym_version": hubev_gym.__version__,
+                  "command": command}
+    with OutputSet(out, command=command) as staged:
+        storage = MinariStorage.new(staged.dir / DATA_DIR, observation_space=env.observation_space,
+                                    action_space=env.action_space, env_spec=env.spec)
+        storage.update_metadata({"dataset_id": dataset_id, "minari_version": minari.__version__,
+                                 "algorithm_name": policy_label(policy),
+                                 "description": f"{policy_label(policy)} on {env_id} {env_kwargs}, "
+                                                f"seeds {seed}..{seed + episodes - 1} (hubev-dataset)",
+                                 "author": {"hubev-gym"}, "code_permalink": "hubev-gym " + hubev_gym.__version__,
+                                 METADATA_KEY: hubev_meta})
+        storage.update_episodes(buffers)
+        storage.update_episode_metadata(metas, range(len(metas)))
+        staged.commit()
+    steps = sum(len(b.rewards) for b in buffers)
+    return {"dataset_id": dataset_id, "path": str(out / DATA_DIR), "episodes": episodes, "steps": steps,
+            "wall_time_s": wall, "completed": float(np.mean([m["completed"] for m in metas])),
+            "motor_loss_kj": float(np.mean([m["motor_loss_kj"] for m in metas])),
+            "policy_kwargs": used_kwargs}
+
+
+def data_path(path: str | Path) -> Path:
+    """The Minari ``data`` directory of a dataset given as ``DIR`` or ``DIR/data``
+    (``ConfigError`` if neither holds a dataset)."""
+    path = Path(path)
+    for candidate in (path / DATA_DIR, path):
+        if (candidate / "metadata.json").is_file():
+            return candidate
+    raise ConfigError(f"dataset {path}: no Minari dataset there (no {path / DATA_DIR / 'metadata.json'}; "
+                      "write one with hubev-dataset)")
+
+
+def open_dataset(path: str | Path) -> Any:
+    """The ``minari.MinariDataset`` at ``path`` (``DIR`` or ``DIR/data``)."""
+    import minari
+
+    return minari.MinariDataset(data_path(path))
+
+
+def hubev_metadata(ds: Any, where: str | Path) -> dict:
+    """The :data:`METADATA_KEY` metadata of a Minari dataset, checked (``ConfigError`` if it is
+    not a hubev-dataset)."""
+    meta = ds.storage.metadata.get(METADATA_KEY)
+    if not isinstance(meta, dict) or meta.get("format") != DATASET_FORMAT:
+        raise ConfigError(f"dataset {where}: not a {DATASET_FORMAT} dataset (no {METADATA_KEY!r} metadata; "
+                          "write one with hubev-dataset)")
+    return meta
+
+
+def load_dataset(path: str | Path) -> Dataset:
+    """A hubev-dataset as flat arrays (:class:`Dataset`)."""
+    ds = open_dataset(path)
+    meta = hubev_metadata(ds, path)
+    parts: dict[str, list] = {k: [] for k in ("obs", "next_obs", "actions", "rewards", "terminations",
+                                              "truncations", "episode")}
+    for k, ep in enumerate(ds.iterate_episodes()):
+        obs = np.asarray(ep.observations, np.float32)
+        parts["obs"].append(obs[:-1])
+        parts["next_obs"].append(obs[1:])
+        parts["actions"].append(np.asarray(ep.actions, np.float32))
+        parts["rewards"].append(np.asarray(ep.rewards, float))
+        parts["terminations"].append(np.asarray(ep.terminations, bool))
+        parts["truncations"].append(np.asarray(ep.truncations, bool))
+        parts["episode"].append(np.full(len(ep.rewards), k))
+    if not parts["obs"]:
+        raise ConfigError(f"dataset {path}: holds no episodes")
+    flat = {k: np.concatenate(v) for k, v in parts.items()}
+    return Dataset(**flat, meta=meta, dataset_id=ds.spec.dataset_id, path=data_path(path))
+
+
+def replay_env(meta: dict, **overrides: Any) -> gym.Env:
+    """A fresh env of a dataset's metadata (:data:`METADATA_KEY`): its env id and options."""
+    return make_env(meta["env_id"], **{**meta["env_kwargs"], **overrides})
+
+
+@cli("hubev-dataset")
+def main(argv: list[str] | None = None) -> int:
+    import hubev_gym  # noqa: F401  (registers the envs)
+    from hubev_gym.registry import policy_names
+
+    ap = CliParser(
+        prog="hubev-dataset",
+        description="Write rollouts of a policy as a Minari dataset (observations, the actions the env "
+                    "was stepped with in the chosen action mode, rewards, terminations, costs, seeds), "
+                    "for behaviour cloning and warm starts (hubev-train --init-from). With "
+                    "safety_layer=asr the expert's own anti-slip stage is switched off: the env applies it.")
+    ap.add_argument("--policy", required=True,
+                    help=f"baseline name ({', '.join(policy_names())}) or a saved SB3 model (.zip)")
+    ap.add_argument("--env", default="HubEV-Random-v0", help="env id (default HubEV-Random-v0)")
+    ap.add_argument("--action-mode", choices=ACTION_MODES, default=None,
+                    help="the env's action mode, the actions stored (default: the env's, or the model's)")
+    ap.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE",
+                    help="env option, repeatable (e.g. safety_layer=asr)")
+    ap.add_argument("--policy-kwarg", action="append", default=[], metavar="KEY=VALUE",
+                    help="policy constructor option, repeatable (e.g. anti_slip=true, hysteresis_w=50)")
+    ap.add_argument("--episodes", type=int, default=30, metavar="N", help="episodes (default 30)")
+    ap.add_argument("--seed", type=int, default=0,
+                    help="episode k is reset with SEED + k; training seeds only (default 0)")
+    ap.add_argument("--out", type=Path, required=True, metavar="DIR",
+                    help="the dataset directory (DIR/data is Minari's; MINARI_DATASETS_PATH is not used)")
+    ap.add_argument("--dataset-id", default=None, metavar="ID",
+                    help="Minari dataset id (default hubev/<policy>-<action mode>[-asr]-v0)")
+    add_overwrite(ap, "the dataset there")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_trust_pickle_argument(ap)
+    args = ap.parse_args(argv)
+    env_kwargs = parse_env_kwargs(args.env_kwarg)
+    if args.action_mode is not None:
+        env_kwargs["action_mode"] = args.action_mode
+    summary = write_dataset(args.out, args.policy, args.env, args.episodes, args.seed, env_kwargs,
+                            parse_env_kwargs(args.policy_kwarg, "--policy-kwarg"), args.dataset_id,
+                            args.overwrite, args.trust_pickle, not args.no_progress,
+                            command_line("hubev-dataset", argv))
+    print(f"wrote {summary['dataset_id']} to {summary['path']}: {summary['episodes']} episodes, "
+          f"{summary['steps']} steps in {summary['wall_time_s']:.0f} s; completed "
+          f"{summary['completed']:.0%}, mean motor loss {summary['motor_loss_kj']:.2f} kJ"
+          + (f"; policy options {summary['policy_kwargs']}" if summary["policy_kwargs"] else ""))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
