@@ -240,16 +240,17 @@ def summarise(episodes: list[Episode]) -> dict:
 
 
 def evaluate(env_id: str, policy: str, episodes: int = 1, seed: int = 0, env_kwargs: dict | None = None,
-             progress: bool = False, record: bool = True,
-             trust_pickle: bool = False) -> tuple[dict, list[Episode]]:
+             progress: bool = False, record: bool = True, trust_pickle: bool = False,
+             policy_kwargs: dict | None = None) -> tuple[dict, list[Episode]]:
     """Evaluate ``policy`` on ``env_id`` for ``episodes`` seeds; returns (summary, episodes).
     ``trust_pickle``: a model file that needs unpickling is unpickled (with a warning) instead of
-    refused (the module docstring)."""
+    refused (the module docstring); ``policy_kwargs``: options of the policy's constructor
+    (``make_policy``'s keywords, e.g. ``anti_slip=False``)."""
     if episodes < 1:
         raise ValueError(f"episodes = {episodes}: must be >= 1")
     env_kwargs = {**policy_env_kwargs(policy), **(env_kwargs or {})}
     env = make_env(env_id, **{**env_kwargs, "record_history": record})
-    pol = make_policy(policy, env, **loader_kwargs(policy, trust_pickle))
+    pol = make_policy(policy, env, **{**(policy_kwargs or {}), **loader_kwargs(policy, trust_pickle)})
     warm_up(env, pol, seed)
     results = []
     for k in tqdm(range(episodes), desc=f"{policy_label(policy)} on {env_id}", unit="episode",
@@ -257,7 +258,7 @@ def evaluate(env_id: str, policy: str, episodes: int = 1, seed: int = 0, env_kwa
         results.append(run_episode(env, pol, seed + k, record=record))
     env.close()
     summary = {"env_id": env_id, "policy": policy, "env_kwargs": env_kwargs, "seed": seed,
-               **summarise(results)}
+               **({"policy_kwargs": policy_kwargs} if policy_kwargs else {}), **summarise(results)}
     return summary, results
 
 
@@ -357,6 +358,9 @@ def main(argv: list[str] | None = None) -> int:
     add_overwrite(ap, "the files of the run there")
     ap.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE",
                     help="env option, repeatable (e.g. mu=0.3, upper_layer=none)")
+    ap.add_argument("--policy-kwarg", action="append", default=[], metavar="KEY=VALUE",
+                    help="policy constructor option, repeatable (e.g. anti_slip=false: the reference's or "
+                         "exact_loss's allocation before its anti-slip stage)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_trust_pickle_argument(ap)
     args = ap.parse_args(argv)
@@ -365,7 +369,8 @@ def main(argv: list[str] | None = None) -> int:
         check_output_dir(args.out, overwrite=args.overwrite)
     summary, episodes = evaluate(args.env, args.policy, args.episodes, args.seed, kwargs,
                                  progress=not args.no_progress, record=args.out is not None,
-                                 trust_pickle=args.trust_pickle)
+                                 trust_pickle=args.trust_pickle,
+                                 policy_kwargs=parse_env_kwargs(args.policy_kwarg, "--policy-kwarg"))
     print(f"{args.env}, policy {args.policy}, {args.episodes} episode(s) from seed {args.seed}")
     print(plain_text(format_table(summary)))
     if args.out is not None:
