@@ -55,7 +55,6 @@ evaluation sets into a warm start).
 
 from __future__ import annotations
 
-import json
 import re
 import sys
 import time
@@ -78,8 +77,8 @@ from hubev_gym.evaluation import (
 )
 from hubev_gym.outputs import OutputSet, check_output_dir
 from hubev_gym.params import ConfigError
-from hubev_gym.registry import make_policy
 from hubev_gym.policy import is_torque_policy
+from hubev_gym.registry import make_policy
 
 DATASET_FORMAT = "hubev-gym/dataset/1"
 METADATA_KEY = "hubev"
@@ -197,9 +196,9 @@ def rollout(env: gym.Env, policy: Any, seed: int) -> tuple[dict, dict]:
     meta = {"completed": bool(metrics["completed"]), "motor_loss_kj": float(metrics["motor_loss_kj"]),
             "termination_reason": str(metrics.get("termination_reason", "")),
             **{f"scenario_draw/{k}": float(v) for k, v in (base.scenario_draw or {}).items()}}
-    episode = {"observations": np.asarray(observations, np.float32), "actions": np.asarray(actions, np.float32),
-               "rewards": np.asarray(rewards, float), "terminations": np.asarray(terms),
-               "truncations": np.asarray(truncs), "infos": infos}
+    episode = {"observations": np.asarray(observations, np.float32),
+               "actions": np.asarray(actions, np.float32), "rewards": np.asarray(rewards, float),
+               "terminations": np.asarray(terms), "truncations": np.asarray(truncs), "infos": infos}
     return episode, meta
 
 
@@ -257,7 +256,8 @@ def write_dataset(out: str | Path, policy: str, env_id: str = "HubEV-Random-v0",
                                  "algorithm_name": policy_label(policy),
                                  "description": f"{policy_label(policy)} on {env_id} {env_kwargs}, "
                                                 f"seeds {seed}..{seed + episodes - 1} (hubev-dataset)",
-                                 "author": {"hubev-gym"}, "code_permalink": "hubev-gym " + hubev_gym.__version__,
+                                 "author": {"hubev-gym"},
+                                 "code_permalink": "hubev-gym " + hubev_gym.__version__,
                                  METADATA_KEY: hubev_meta})
         storage.update_episodes(buffers)
         storage.update_episode_metadata(metas, range(len(metas)))

@@ -71,7 +71,8 @@ def loss_weights(actions: np.ndarray, action_mode: str) -> np.ndarray:
     return w
 
 
-def split_episodes(episode: np.ndarray, validation_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+def split_episodes(episode: np.ndarray, validation_fraction: float,
+                   seed: int) -> tuple[np.ndarray, np.ndarray]:
     """Step indices of the training and validation sets: ``round(fraction × episodes)`` whole
     episodes (at least one when there are two or more and the fraction is > 0), drawn with ``seed``."""
     episodes = np.unique(episode)

@@ -458,9 +458,9 @@ def _init_dataset(plan: _Plan) -> Any:
     for what, theirs_shape, space in (("observations", dataset.obs.shape[1:], env.observation_space),
                                       ("actions", dataset.actions.shape[1:], env.action_space)):
         if theirs_shape != tuple(space.shape):
-            raise ConfigError(f"--init-from {plan.init_from}: the dataset's {what} have shape {theirs_shape}, "
-                              f"the training env's {tuple(space.shape)} (another env, action mode or "
-                              "fault_features setting)")
+            raise ConfigError(f"--init-from {plan.init_from}: the dataset's {what} have shape "
+                              f"{theirs_shape}, the training env's {tuple(space.shape)} (another env, "
+                              "action mode or fault_features setting)")
     env.close()
     return dataset
 

@@ -88,7 +88,23 @@ def test_the_expert_allocates_before_the_envs_anti_slip(dataset_dir):
     assert np.all(sent[met & acted] <= np.maximum(expert[met & acted], 0.0) + 1e-6)
     env = make_env(ENV, safety_layer="none")
     assert expert_policy("exact_loss", env)[0].asr is not None  # no safety layer: its own ASR stays
-    assert expert_policy("reference", make_env(ENV, safety_layer="asr"))[0].asr is None
+    asr_env = make_env(ENV, safety_layer="asr")
+    for name in ("reference", "stability_only", "reference_kappa_floor", "exact_loss_no_hysteresis"):
+        policy, kwargs = expert_policy(name, asr_env)
+        assert policy.asr is None and kwargs == {"anti_slip": False}
+    assert expert_policy("uniform", asr_env)[1] == {}  # no stage of its own: nothing to switch off
+
+
+def test_eval_policy_kwarg_builds_the_expert_without_its_anti_slip():
+    """``hubev-eval --policy-kwarg anti_slip=false`` is the registered ablation reference_no_asr
+    (on the low-μ manoeuvre, where the reference's ASR does act: the results differ from it)."""
+    runs = [evaluate("HubEV-DLC-LowMu-v0", name, seed=0, record=False, policy_kwargs=kwargs)[0]
+            for name, kwargs in (("reference", {"anti_slip": False}), ("reference_no_asr", None),
+                                 ("reference", None))]
+    assert runs[0]["policy_kwargs"] == {"anti_slip": False}
+    loss = [r["episodes"][0]["motor_loss_kj"] for r in runs]
+    slip = [r["episodes"][0]["max_slip_ratio"] for r in runs]
+    assert loss[0] == loss[1] and slip[0] == slip[1] and slip[2] < slip[1]
 
 
 def test_dataset_refuses_evaluation_seeds_and_bad_ids(tmp_path):
@@ -172,7 +188,8 @@ def test_init_from_fine_tunes_td3_from_the_clone(dataset_dir, tmp_path):
 def test_init_from_refuses_what_does_not_fit(dataset_dir, tmp_path, capsys):
     cfg = tiny_config(tmp_path)
     with pytest.raises(ConfigError, match="no Minari dataset"):
-        train("td3", ENV, cfg, timesteps=0, out=tmp_path / "a", progress=False, init_from=tmp_path / "nothing")
+        train("td3", ENV, cfg, timesteps=0, out=tmp_path / "a", progress=False,
+              init_from=tmp_path / "nothing")
     with pytest.raises(ConfigError, match="action_mode 'pattern'.*'nullspace'"):
         train("td3", ENV, cfg, timesteps=0, out=tmp_path / "b", progress=False, init_from=dataset_dir,
               action_mode="nullspace")
@@ -198,6 +215,7 @@ def test_sac_mean_and_ppo_gaussian_mean_are_cloned(dataset_dir, tmp_path, algo):
              "normalize": {"norm_obs": True, "norm_reward": False}, "bc_epochs": 15,
              **({"buffer_size": 1000} if algo == "sac" else {})}
     path.write_text(yaml.safe_dump({"default": block}))
-    run = train(algo, ENV, str(path), timesteps=0, out=tmp_path / "run", progress=False, init_from=dataset_dir)
+    run = train(algo, ENV, str(path), timesteps=0, out=tmp_path / "run", progress=False,
+                init_from=dataset_dir)
     bc = run.summary["init_from"]["bc"]
     assert bc["validation_mse"] < 0.25 * bc["initial_validation_mse"]
