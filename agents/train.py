@@ -691,8 +691,13 @@ def _done_line(summary: dict, out: Path) -> str:
         steps += f" ({summary['timesteps'] - resumed} after resuming at {resumed})"
     rate = f"{summary['env_steps_per_s']:.0f} env steps/s" + (f", env {share:.0%} of wall time"
                                                               if share is not None else "")
+    bc, cloned = (summary.get("init_from") or {}).get("bc"), ""
+    if bc is not None:
+        mse = "no validation episodes" if bc["validation_mse"] is None else \
+            f"validation MSE {bc['validation_mse']:.4g} (untrained {bc['initial_validation_mse']:.4g})"
+        cloned = f"; cloned on {summary['init_from']['dataset_id']} in {bc['wall_time_s']:.0f} s, {mse}"
     return (f"trained {summary['algo']} on {summary['env_id']}: {steps} in {summary['wall_time_s']:.0f} s "
-            f"({rate}); model {out / 'model.zip'}")
+            f"({rate}){cloned}; model {out / 'model.zip'}")
 
 
 @cli("hubev-train")
