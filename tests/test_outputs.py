@@ -204,6 +204,7 @@ def test_leaderboard_failing_between_its_files_keeps_the_previous_board(tmp_path
 @pytest.fixture
 def no_episodes(monkeypatch):
     """Every way a command runs an episode or trains, recorded instead."""
+    import agents.dataset
     from hubev_gym.simulation import ClosedLoop
 
     sb3 = importlib.util.find_spec("stable_baselines3") is not None
@@ -221,6 +222,7 @@ def no_episodes(monkeypatch):
     monkeypatch.setattr(evaluation, "run_episode", spy("run_episode"))
     monkeypatch.setattr(evaluation, "warm_up", spy("warm_up"))
     monkeypatch.setattr(ClosedLoop, "run", spy("ClosedLoop.run"))
+    monkeypatch.setattr(agents.dataset, "rollout", spy("agents.dataset.rollout"))
     if sb3:
         monkeypatch.setattr(agents.train, "make_training_env", spy("make_training_env"))
     return ran
@@ -233,6 +235,7 @@ OUT_COMMANDS = {
     "hubev-paper": ["--no-sweep", "--no-figures"],
     "hubev-sim": ["--scenario", "dlc_high_mu", "--no-progress"],
     "hubev-train": ["--algo", "sac", "--env", ENV, "--timesteps", "64", "--no-progress"],
+    "hubev-dataset": ["--policy", "uniform", "--env", ENV, "--episodes", "1", "--no-progress"],
 }
 
 
@@ -286,7 +289,8 @@ def test_check_output_dir_creates_and_probes(tmp_path):
 
 
 # ---------------------------------------------------------------- one-line errors
-REQUIRED = {"hubev-train": ["--algo", "sac", "--out", "unused"]}
+REQUIRED = {"hubev-train": ["--algo", "sac", "--out", "unused"],
+            "hubev-dataset": ["--policy", "uniform", "--out", "unused"]}
 
 
 @pytest.mark.parametrize("command", sorted(console_scripts()))
