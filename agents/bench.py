@@ -1,13 +1,21 @@
-"""Training throughput benchmark: ``hubev-bench-train``.
+"""Agents' benchmarks: ``hubev-bench-train`` (training throughput) and ``hubev-bench-policy``
+(per-step compute of a saved policy).
 
     hubev-bench-train --algos sac ppo --timesteps 10000
+    hubev-bench-policy                      # every shipped model: torch predict vs the NumPy path
 
-Trains each algorithm with its shipped hyper-parameters (``configs/agents/<algo>.yaml``) on
-``HubEV-Random-v0`` for ``--timesteps`` env steps, without validation or periodic checkpoints, and
-prints env steps per second of training and the share of the trainer's wall time spent inside the env
-(``step`` + ``reset``, timed by :class:`agents.train.EnvTimer`; in-process envs). Off-policy
-warm-up (``learning_starts``) is cut to ``--learning-starts`` so the figure is the steady state.
-``--profile`` runs the first algorithm under cProfile once and prints where the time goes.
+``hubev-bench-train`` trains each algorithm with its shipped hyper-parameters
+(``configs/agents/<algo>.yaml``) on ``HubEV-Random-v0`` for ``--timesteps`` env steps, without
+validation or periodic checkpoints, and prints env steps per second of training and the share of
+the trainer's wall time spent inside the env (``step`` + ``reset``, timed by
+:class:`agents.train.EnvTimer`; in-process envs). Off-policy warm-up (``learning_starts``) is cut
+to ``--learning-starts`` so the figure is the steady state. ``--profile`` runs the first
+algorithm under cProfile once and prints where the time goes.
+
+``hubev-bench-policy`` times one ``act(obs)`` of a saved model (:class:`agents.sb3_policy.SB3Policy`,
+normaliser included) on the observations of one env run, through SB3's ``predict`` on one torch
+thread and through the NumPy path (:mod:`agents.fast_mlp`; its matrices are below OpenBLAS's
+threading threshold: one thread too), interleaved call by call so machine load hits both alike.
 """
 
 from __future__ import annotations
@@ -17,8 +25,12 @@ import io
 import pstats
 import sys
 import tempfile
+import time
 from pathlib import Path
 
+import numpy as np
+
+from agents import pretrained_dir
 from agents.config import ALGOS
 from agents.extras import TRAINING_MODULES, require_rl
 from agents.train import train
@@ -35,6 +47,88 @@ def bench_training(algo: str, timesteps: int, env_id: str = "HubEV-Random-v0", l
     with tempfile.TemporaryDirectory() as tmp:
         return train(algo, env_id, timesteps=timesteps, out=Path(tmp) / algo, progress=False,
                      threads=threads, overrides=overrides, eta=False).summary
+
+
+def bench_policy(model: str | Path, steps: int = 2000, env_id: str = "HubEV-Random-v0", seed: int = 0) -> dict:
+    """Wall time of one ``act(obs)`` of the saved ``model`` through SB3's torch ``predict``
+    (``inference="torch"``) and through the NumPy path, on the ``steps`` observations of a run of
+    ``env_id`` (the NumPy policy acting, reset at each episode end) after 50 untimed calls each.
+
+    Returns ``{"model", "algorithm", "layers"`` (widths, input first), ``"inference"`` (the path
+    the default policy takes), ``"torch_median_us"``, ``"torch_p95_us"``, ``"numpy_median_us"``,
+    ``"numpy_p95_us"``, ``"speedup"`` (torch / NumPy medians), ``"max_abs_diff"`` (largest
+    action difference between the paths)}``; the NumPy figures are NaN for a network that stays
+    on torch.
+    """
+    import gymnasium as gym
+
+    import hubev_gym  # noqa: F401  (registers the ids)
+    from agents.sb3_policy import SB3Policy
+    from hubev_gym.evaluation import policy_env_kwargs
+
+    if steps < 1:
+        raise ValueError(f"steps = {steps}: must be >= 1")
+    env = gym.make(env_id, **policy_env_kwargs(str(model)))
+    fast, slow = SB3Policy(model, env), SB3Policy(model, env, inference="torch")
+    actor = fast if fast.inference == "numpy" else slow
+    observations = []
+    obs, _ = env.reset(seed=seed)
+    while len(observations) < steps:
+        observations.append(obs)
+        obs, _, term, trunc, _ = env.step(actor.act(obs))
+        if term or trunc:
+            obs, _ = env.reset()
+    for o in observations[:50]:  # warm-up: lazy imports, allocator, caches
+        slow.act(o), fast.act(o)
+    perf = time.perf_counter_ns
+    t_torch, t_numpy, diff = np.empty(steps), np.empty(steps), 0.0
+    for i, o in enumerate(observations):
+        t0 = perf()
+        a_torch = slow.act(o)
+        t1 = perf()
+        a_numpy = fast.act(o)
+        t2 = perf()
+        t_torch[i], t_numpy[i] = t1 - t0, t2 - t1
+        diff = max(diff, float(np.max(np.abs(a_numpy - a_torch))))
+    layers = [] if fast.inference != "numpy" else \
+        [fast._actor.layers[0][0].shape[0], *(w.shape[1] for w, _, _ in fast._actor.layers)]
+    nan = float("nan")
+    out = {"model": str(model), "algorithm": fast.algorithm, "layers": layers, "inference": fast.inference,
+           "torch_median_us": float(np.median(t_torch)) * 1e-3, "torch_p95_us": float(np.percentile(t_torch, 95)) * 1e-3,
+           "numpy_median_us": nan, "numpy_p95_us": nan, "speedup": nan, "max_abs_diff": nan}
+    if fast.inference == "numpy":
+        out.update(numpy_median_us=float(np.median(t_numpy)) * 1e-3,
+                   numpy_p95_us=float(np.percentile(t_numpy, 95)) * 1e-3, max_abs_diff=diff)
+        out["speedup"] = out["torch_median_us"] / out["numpy_median_us"]
+    return out
+
+
+@cli("hubev-bench-policy")
+def policy_main(argv: list[str] | None = None) -> int:
+    ap = CliParser(
+        prog="hubev-bench-policy",
+        description="Per-step compute of saved SB3 policies: microseconds per act(obs) (normaliser "
+                    "included) through SB3's predict on one torch thread and through the NumPy path "
+                    "(agents/fast_mlp.py), interleaved call by call on the observations of one env run; "
+                    "and the largest action difference between the two.")
+    ap.add_argument("--models", nargs="+", metavar="ZIP",
+                    help=f"model files (default: every model.zip under {pretrained_dir()})")
+    ap.add_argument("--steps", type=int, default=2000, metavar="N", help="timed calls per path (default 2000)")
+    ap.add_argument("--env", default="HubEV-Random-v0", help="env id of the run (default: HubEV-Random-v0)")
+    args = ap.parse_args(argv)
+    require_rl("timing SB3 policies")
+    models = args.models or [str(p) for p in sorted(pretrained_dir().glob("**/model.zip"))]
+    if not models:
+        raise ValueError(f"no model.zip under {pretrained_dir()}: pass --models")
+    print(f"{'model':<28} {'algo':<4} {'layers':<16} {'torch us':>8} {'p95':>6} {'numpy us':>8} {'p95':>6} "
+          f"{'speed-up':>8} {'max |da|':>9}")
+    for model in models:
+        r = bench_policy(model, args.steps, args.env)
+        name = f"{Path(model).parent.name}/{Path(model).stem}"
+        layers = "-".join(map(str, r["layers"])) or "(torch only)"
+        print(f"{name:<28} {r['algorithm']:<4} {layers:<16} {r['torch_median_us']:>8.1f} {r['torch_p95_us']:>6.1f} "
+              f"{r['numpy_median_us']:>8.1f} {r['numpy_p95_us']:>6.1f} {r['speedup']:>7.1f}x {r['max_abs_diff']:>9.1e}")
+    return 0
 
 
 @cli("hubev-bench-train")

@@ -170,20 +170,26 @@ def read_stats(path: Path) -> dict:
 
 class ObsNormalizer:
     """``normalize_obs`` of a VecNormalize, from plain statistics: the same arithmetic
-    (``clip((obs - mean) / sqrt(var + epsilon), ±clip_obs)`` in float64, then float32)."""
+    (``clip((obs - mean) / sqrt(var + epsilon), ±clip_obs)`` in float64, then float32), bit for
+    bit; ``sqrt(var + epsilon)`` is computed once (the statistics are frozen: read-only arrays)."""
 
     def __init__(self, stats: dict):
-        self.mean = stats["obs_rms"]["mean"]
-        self.var = stats["obs_rms"]["var"]
+        self.mean = np.array(stats["obs_rms"]["mean"], np.float64)
+        self.var = np.array(stats["obs_rms"]["var"], np.float64)
         self.epsilon = stats["epsilon"]
         self.clip_obs = stats["clip_obs"]
         self.norm_obs = stats["norm_obs"]
+        self._std = np.sqrt(self.var + self.epsilon)
+        for a in (self.mean, self.var, self._std):
+            a.flags.writeable = False
 
     def normalize_obs(self, obs: np.ndarray) -> np.ndarray:
         if not self.norm_obs:
             return np.array(obs, copy=True)
-        return np.clip((obs - self.mean) / np.sqrt(self.var + self.epsilon), -self.clip_obs,
-                       self.clip_obs).astype(np.float32)
+        z = (obs - self.mean) / self._std  # a new float64 array: clipped in place (np.clip is slower)
+        np.minimum(z, self.clip_obs, out=z)
+        np.maximum(z, -self.clip_obs, out=z)
+        return z.astype(np.float32)
 
 
 def vecnormalize_from_stats(stats: dict, venv: Any) -> Any:

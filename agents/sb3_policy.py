@@ -15,9 +15,16 @@ SB3's pickle ``<stem>_vecnormalize.pkl`` is refused with one line naming the fil
 stderr. Loading needs the ``rl`` extra (:func:`agents.extras.require_rl`: without it, one line
 naming the extra).
 
-Inference sets torch to one thread (``torch_threads``): for one observation through a small MLP
-that is the fastest on a loaded CPU (0.4 ms per step here against 2.7 ms with two threads while
-other processes train), and it keeps the leaderboard's compute-time column comparable.
+Deterministic actions of the plain MLP policies (PPO, A2C, SAC, TD3, DDPG; ReLU, Tanh, ELU or
+LeakyReLU) are computed in NumPy (:mod:`agents.fast_mlp`: the weights copied out once, the
+observation normaliser in the same call), equal to SB3's ``predict(deterministic=True)`` to
+float32 round-off and ~10x faster for one observation (SB3's per-call overhead, not the network,
+costs ~0.2-0.4 ms); ``inference="torch"`` keeps SB3's ``predict``, which any other network
+(gSDE, a custom activation or extractor, a CNN) and stochastic actions always use. The attribute
+``inference`` says which path ``act`` takes (``"numpy"`` or ``"torch"``), ``inference_note`` why
+not NumPy. Torch is set to one thread (``torch_threads``): for one observation through a small
+MLP that is the fastest on a loaded CPU (0.4 ms per step here against 2.7 ms with two threads
+while other processes train), and it keeps the leaderboard's compute-time column comparable.
 """
 
 from __future__ import annotations
@@ -41,7 +48,9 @@ from agents.model_files import (
     warn_unpickling,
 )
 
-__all__ = ["ALGORITHMS", "SB3Policy", "algorithm_of", "register", "stats_path"]
+__all__ = ["ALGORITHMS", "INFERENCE", "SB3Policy", "algorithm_of", "register", "stats_path"]
+
+INFERENCE = ("auto", "numpy", "torch")  # auto: numpy where the network allows it, else torch
 
 
 def algorithm_of(path: Path) -> str:
@@ -89,10 +98,14 @@ class SB3Policy:
     setup_or_env:
         The setup it is made for (unused: a model reads observations), or an env to check the
         model's observation and action shapes against (:meth:`attach`).
+    inference:
+        ``"auto"`` (NumPy for a supported network, else torch), ``"numpy"`` (ValueError naming
+        what is not supported) or ``"torch"`` (SB3's ``predict``).
     """
 
     def __init__(self, path: str | Path, setup_or_env: Any = None, deterministic: bool = True,
-                 algorithm: str | None = None, torch_threads: int | None = 1, trust_pickle: bool = False):
+                 algorithm: str | None = None, torch_threads: int | None = 1, trust_pickle: bool = False,
+                 inference: str = "auto"):
         require_rl(f"loading the SB3 model {path}")
         import torch
 
@@ -103,12 +116,15 @@ class SB3Policy:
             raise ValueError(f"{self.path}: no such model file")
         if algorithm is not None and algorithm not in ALGORITHMS:
             raise ValueError(f"algorithm {algorithm!r}: one of {ALGORITHMS}")
+        if inference not in INFERENCE:
+            raise ValueError(f"inference {inference!r}: one of {INFERENCE}")
         self.name = f"{self.path.parent.name}/{self.path.stem}"
         self.trust_pickle = bool(trust_pickle)
         env = setup_or_env if hasattr(setup_or_env, "observation_space") else None
         self.model = self._load_model(algorithm, env)
         self.deterministic = deterministic
         self.normalizer = self._load_normalizer()
+        self._actor, self._why_torch = self._numpy_actor(inference)
         self.diagnostics: dict = {}
         if env is not None:
             self.attach(env)
@@ -130,6 +146,33 @@ class SB3Policy:
         if env is not None and self._shapes_fit(desc, env):  # the env's spaces (the bounds it acts in)
             obs_space, action_space = env.observation_space, env.action_space
         return _SafeModel(build_policy(self.path, desc, obs_space, action_space))
+
+    def _numpy_actor(self, inference: str) -> tuple[Any, str]:
+        """(the NumPy actor or None, why not NumPy: "" when it is used)."""
+        from agents.fast_mlp import UnsupportedNetwork, numpy_actor
+
+        if inference == "torch":
+            return None, "inference='torch' asked for"
+        try:
+            return numpy_actor(self.model.policy, self.normalizer), ""
+        except UnsupportedNetwork as exc:
+            if inference == "numpy":
+                raise ValueError(f"{self.path}: no NumPy inference for this network: {exc}") from exc
+            return None, str(exc)
+
+    @property
+    def inference(self) -> str:
+        """The path :meth:`act` takes: ``"numpy"`` (:mod:`agents.fast_mlp`) or ``"torch"``."""
+        if self._actor is None:
+            return "torch"
+        return "numpy" if self.deterministic else "torch"
+
+    @property
+    def inference_note(self) -> str:
+        """Why :attr:`inference` is torch (``""`` when it is NumPy)."""
+        if self._actor is None:
+            return self._why_torch
+        return "" if self.deterministic else "stochastic actions (deterministic=False)"
 
     @staticmethod
     def _shapes_fit(desc: dict, env: Any) -> bool:
@@ -182,10 +225,12 @@ class SB3Policy:
 
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool | None = None) -> tuple[np.ndarray, Any]:
+        det = self.deterministic if deterministic is None else deterministic
+        if det and self._actor is not None:  # normaliser + network in NumPy
+            return self._actor(observation), state
         obs = observation
         if self.normalizer is not None:
             obs = self.normalizer.normalize_obs(np.asarray(observation, np.float32))
-        det = self.deterministic if deterministic is None else deterministic
         return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=det)
 
     def act(self, observation: np.ndarray, info: dict | None = None) -> np.ndarray:

@@ -240,16 +240,17 @@ def summarise(episodes: list[Episode]) -> dict:
 
 
 def evaluate(env_id: str, policy: str, episodes: int = 1, seed: int = 0, env_kwargs: dict | None = None,
-             progress: bool = False, record: bool = True,
-             trust_pickle: bool = False) -> tuple[dict, list[Episode]]:
+             progress: bool = False, record: bool = True, trust_pickle: bool = False,
+             policy_kwargs: dict | None = None) -> tuple[dict, list[Episode]]:
     """Evaluate ``policy`` on ``env_id`` for ``episodes`` seeds; returns (summary, episodes).
     ``trust_pickle``: a model file that needs unpickling is unpickled (with a warning) instead of
-    refused (the module docstring)."""
+    refused (the module docstring); ``policy_kwargs``: more keywords for the policy's loader
+    (``make_policy``)."""
     if episodes < 1:
         raise ValueError(f"episodes = {episodes}: must be >= 1")
     env_kwargs = {**policy_env_kwargs(policy), **(env_kwargs or {})}
     env = make_env(env_id, **{**env_kwargs, "record_history": record})
-    pol = make_policy(policy, env, **loader_kwargs(policy, trust_pickle))
+    pol = make_policy(policy, env, **loader_kwargs(policy, trust_pickle), **(policy_kwargs or {}))
     warm_up(env, pol, seed)
     results = []
     for k in tqdm(range(episodes), desc=f"{policy_label(policy)} on {env_id}", unit="episode",

@@ -83,9 +83,11 @@ def test_train_save_reload_evaluate(tmp_path, algo):
     assert 0.0 < run.summary["env_share_of_wall_time"] < 1.0
     assert json.loads((out / "model_env.json").read_text()) == {"action_mode": "nullspace"}
 
-    # the reloaded model acts exactly like the trained one for the same observations
-    policy = SB3Policy(out / "model.zip")
+    # the reloaded model acts exactly like the trained one for the same observations (through
+    # SB3's predict: the default NumPy path is equal to float32 round-off, tests/test_fast_mlp.py)
+    policy = SB3Policy(out / "model.zip", inference="torch")
     assert policy.algorithm == algo.upper()
+    assert SB3Policy(out / "model.zip").inference == "numpy"
     env = gym.make(ENV, action_mode="nullspace")
     obs, _ = env.reset(seed=0)
     observations = [obs]

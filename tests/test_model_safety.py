@@ -36,6 +36,9 @@ AGENT = "sac_axle_split"
 # before the safe format (commit 7a8fbf1, SB3 load + pickled VecNormalize): one HighMu episode
 SHIPPED_HIGHMU = {"ppo_axle_split": (932, 160.63762161257515), "sac_axle_split": (932, 160.7913855755808),
                   "td3_residual": (933, 169.47998493844884)}
+# SB3's own predict: bit-identical to SB3's load (the NumPy path, tests/test_fast_mlp.py, is
+# equal to float32 round-off only)
+TORCH = {"inference": "torch"}
 
 
 class Payload:
@@ -97,7 +100,7 @@ def test_a_payload_in_the_data_json_never_runs(tmp_path, capsys, described):
     never runs, with or without --trust-pickle (nothing needs unpickling)."""
     model, marker = _copy_agent(tmp_path), tmp_path / "marker"
     _rewrite_zip(model, _poison_every_pickle(marker), drop=() if described else (DESCRIPTION_ENTRY,))
-    summary, _ = evaluate(ENV, str(model), record=False)
+    summary, _ = evaluate(ENV, str(model), record=False, policy_kwargs=TORCH)
     assert not marker.exists()
     steps, energy = SHIPPED_HIGHMU[AGENT]
     assert (summary["episodes"][0]["steps"], summary["episodes"][0]["battery_energy_kj"]) == (steps, energy)
@@ -168,7 +171,7 @@ def test_a_pickled_vecnormalize_needs_the_flag(tmp_path, capsys):
     assert "--trust-pickle" in capsys.readouterr().err
     assert not marker.exists()
 
-    summary, _ = evaluate(ENV, str(model), record=False, trust_pickle=True)
+    summary, _ = evaluate(ENV, str(model), record=False, trust_pickle=True, policy_kwargs=TORCH)
     assert f"warning: unpickling {legacy}" in capsys.readouterr().err
     assert marker.exists()
     steps, energy = SHIPPED_HIGHMU[AGENT]  # the same statistics: the same episode
@@ -223,10 +226,10 @@ def test_shipped_agents_evaluate_as_before(name):
     import stable_baselines3 as sb3
 
     model = pretrained_dir() / name / "model.zip"
-    summary, _ = evaluate(ENV, str(model), record=False)
+    summary, _ = evaluate(ENV, str(model), record=False, policy_kwargs=TORCH)
     ep = summary["episodes"][0]
     assert (ep["steps"], ep["battery_energy_kj"]) == SHIPPED_HIGHMU[name]
-    policy = SB3Policy(model, gym.make(ENV, **policy_env_kwargs(str(model))))
+    policy = SB3Policy(model, gym.make(ENV, **policy_env_kwargs(str(model))), **TORCH)
     reference = getattr(sb3, policy.algorithm).load(model, device="cpu")  # trusted: the shipped file
     env = gym.make("HubEV-Random-v0", **policy_env_kwargs(str(model)))
     obs, _ = env.reset(seed=100_000)
