@@ -49,7 +49,8 @@ def bench_training(algo: str, timesteps: int, env_id: str = "HubEV-Random-v0", l
                      threads=threads, overrides=overrides, eta=False).summary
 
 
-def bench_policy(model: str | Path, steps: int = 2000, env_id: str = "HubEV-Random-v0", seed: int = 0) -> dict:
+def bench_policy(model: str | Path, steps: int = 2000, env_id: str = "HubEV-Random-v0",
+                 seed: int = 0) -> dict:
     """Wall time of one ``act(obs)`` of the saved ``model`` through SB3's torch ``predict``
     (``inference="torch"``) and through the NumPy path, on the ``steps`` observations of a run of
     ``env_id`` (the NumPy policy acting, reset at each episode end) after 50 untimed calls each.
@@ -94,7 +95,8 @@ def bench_policy(model: str | Path, steps: int = 2000, env_id: str = "HubEV-Rand
         [fast._actor.layers[0][0].shape[0], *(w.shape[1] for w, _, _ in fast._actor.layers)]
     nan = float("nan")
     out = {"model": str(model), "algorithm": fast.algorithm, "layers": layers, "inference": fast.inference,
-           "torch_median_us": float(np.median(t_torch)) * 1e-3, "torch_p95_us": float(np.percentile(t_torch, 95)) * 1e-3,
+           "torch_median_us": float(np.median(t_torch)) * 1e-3,
+           "torch_p95_us": float(np.percentile(t_torch, 95)) * 1e-3,
            "numpy_median_us": nan, "numpy_p95_us": nan, "speedup": nan, "max_abs_diff": nan}
     if fast.inference == "numpy":
         out.update(numpy_median_us=float(np.median(t_numpy)) * 1e-3,
@@ -113,7 +115,8 @@ def policy_main(argv: list[str] | None = None) -> int:
                     "and the largest action difference between the two.")
     ap.add_argument("--models", nargs="+", metavar="ZIP",
                     help=f"model files (default: every model.zip under {pretrained_dir()})")
-    ap.add_argument("--steps", type=int, default=2000, metavar="N", help="timed calls per path (default 2000)")
+    ap.add_argument("--steps", type=int, default=2000, metavar="N",
+                    help="timed calls per path (default 2000)")
     ap.add_argument("--env", default="HubEV-Random-v0", help="env id of the run (default: HubEV-Random-v0)")
     args = ap.parse_args(argv)
     require_rl("timing SB3 policies")
@@ -126,8 +129,9 @@ def policy_main(argv: list[str] | None = None) -> int:
         r = bench_policy(model, args.steps, args.env)
         name = f"{Path(model).parent.name}/{Path(model).stem}"
         layers = "-".join(map(str, r["layers"])) or "(torch only)"
-        print(f"{name:<28} {r['algorithm']:<4} {layers:<16} {r['torch_median_us']:>8.1f} {r['torch_p95_us']:>6.1f} "
-              f"{r['numpy_median_us']:>8.1f} {r['numpy_p95_us']:>6.1f} {r['speedup']:>7.1f}x {r['max_abs_diff']:>9.1e}")
+        print(f"{name:<28} {r['algorithm']:<4} {layers:<16} {r['torch_median_us']:>8.1f} "
+              f"{r['torch_p95_us']:>6.1f} {r['numpy_median_us']:>8.1f} {r['numpy_p95_us']:>6.1f} "
+              f"{r['speedup']:>7.1f}x {r['max_abs_diff']:>9.1e}")
     return 0
 
 

@@ -17,7 +17,8 @@ LeakyReLU, Identity; gSDE, a subclass, another module (LayerNorm, Dropout, a cus
 CNN) raise :class:`UnsupportedNetwork` naming it (the caller then keeps torch). The observation
 normaliser (``normalize_obs`` of :class:`agents.model_files.ObsNormalizer`) runs first, in the
 same call. Results equal torch's to float32 round-off (a different summation order in the matrix
-products), not bit for bit.
+products), not bit for bit. One thread: matrices up to 256 x 256 stay below OpenBLAS's
+threading threshold (checked on numpy's OpenBLAS 0.3.31: its worker thread stays idle).
 """
 
 from __future__ import annotations

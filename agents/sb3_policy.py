@@ -18,13 +18,16 @@ naming the extra).
 Deterministic actions of the plain MLP policies (PPO, A2C, SAC, TD3, DDPG; ReLU, Tanh, ELU or
 LeakyReLU) are computed in NumPy (:mod:`agents.fast_mlp`: the weights copied out once, the
 observation normaliser in the same call), equal to SB3's ``predict(deterministic=True)`` to
-float32 round-off and ~10x faster for one observation (SB3's per-call overhead, not the network,
-costs ~0.2-0.4 ms); ``inference="torch"`` keeps SB3's ``predict``, which any other network
-(gSDE, a custom activation or extractor, a CNN) and stochastic actions always use. The attribute
+float32 round-off and 7-10x faster for one observation (``hubev-bench-policy``: SB3's per-call
+overhead, not the network, costs ~0.15-0.4 ms); ``inference="torch"`` keeps SB3's ``predict``,
+which any other network (gSDE, a custom activation or extractor, a CNN) and stochastic actions
+always use. The attribute
 ``inference`` says which path ``act`` takes (``"numpy"`` or ``"torch"``), ``inference_note`` why
-not NumPy. Torch is set to one thread (``torch_threads``): for one observation through a small
-MLP that is the fastest on a loaded CPU (0.4 ms per step here against 2.7 ms with two threads
-while other processes train), and it keeps the leaderboard's compute-time column comparable.
+not NumPy. For SB3's ``predict`` torch is set to one thread (``torch_threads``): for one
+observation through a small MLP that is the fastest on a loaded CPU (0.4 ms per step here against
+2.7 ms with two threads while other processes train), and it keeps the leaderboard's compute-time
+column comparable; the NumPy path runs on one thread as well (the shipped sizes, up to 256 x 256,
+stay below OpenBLAS's threading threshold).
 """
 
 from __future__ import annotations

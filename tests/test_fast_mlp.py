@@ -207,3 +207,18 @@ def test_bad_arguments_are_named(tmp_path):
     policy = SB3Policy(path)
     with pytest.raises(ValueError, match=r"observation of shape \(3,\)"):
         policy.act(np.zeros(3, np.float32))
+
+
+# ----------------------------------------------------------------- hubev-bench-policy
+def test_hubev_bench_policy_reports_both_paths(tmp_path, capsys):
+    """The benchmark runs and reports (a smoke test: no timing is asserted)."""
+    from agents.bench import bench_policy, policy_main
+
+    path = _save_tiny(tmp_path, "SAC", torch.nn.ReLU)
+    r = bench_policy(path, steps=30, env_id=ENV)
+    assert r["inference"] == "numpy" and r["layers"][1:3] == [32, 24]
+    assert r["torch_median_us"] > 0 and r["numpy_median_us"] > 0 and r["max_abs_diff"] < 1e-4
+    assert policy_main(["--models", str(path), "--steps", "20", "--env", ENV]) == 0
+    assert "numpy us" in capsys.readouterr().out
+    assert policy_main(["--models", str(path), "--steps", "0"]) == 2
+    assert "steps = 0" in capsys.readouterr().err
