@@ -47,7 +47,7 @@ def _tanh(x: np.ndarray) -> np.ndarray:
 
 def _elu(alpha: float) -> Activation:
     a = np.float32(alpha)
-    return lambda x: np.where(x > 0.0, x, a * np.expm1(x))
+    return lambda x: np.where(x > 0.0, x, a * np.expm1(np.minimum(x, 0.0)))  # no overflow for x > 88
 
 
 def _leaky_relu(slope: float) -> Activation:

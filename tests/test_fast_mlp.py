@@ -137,6 +137,7 @@ def _save_tiny(tmp_path, algo: str, activation: type, output_gain: float = 1.0, 
     return path
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")  # no overflow (ELU's expm1 of a large input)
 @pytest.mark.parametrize(("algo", "activation"), [("PPO", torch.nn.Tanh), ("PPO", torch.nn.ELU),
                                                   ("SAC", torch.nn.ReLU), ("SAC", torch.nn.LeakyReLU),
                                                   ("TD3", torch.nn.ReLU), ("TD3", torch.nn.Tanh)])
@@ -155,6 +156,23 @@ def test_a2c_and_ddpg_take_the_numpy_path(tmp_path):
     for algo in ("A2C", "DDPG"):
         (tmp_path / algo).mkdir()
         assert_numpy_matches_torch(_save_tiny(tmp_path / algo, algo, torch.nn.ReLU))
+
+
+@pytest.mark.filterwarnings("error::RuntimeWarning")
+@pytest.mark.parametrize("module", [torch.nn.ReLU(), torch.nn.Tanh(), torch.nn.ELU(), torch.nn.ELU(alpha=0.5),
+                                    torch.nn.LeakyReLU(), torch.nn.LeakyReLU(0.2), torch.nn.Identity()],
+                         ids=repr)
+def test_each_activation_is_torchs(module):
+    """On [-200, 200] (tanh saturated, ELU's expm1 beyond float32 overflow at 88): within 4 ulp
+    of torch's (each library's tanh / expm1 within 2 ulp), keeping torch's parameters."""
+    from agents.fast_mlp import _activation
+
+    x = np.concatenate([np.linspace(-200, 200, 4001), np.linspace(-3, 3, 4001)]).astype(np.float32)
+    expected = module(torch.from_numpy(x)).numpy()
+    act = _activation(module)
+    got = x.copy() if act is None else act(x.copy())
+    assert got.dtype == np.float32
+    assert np.all(np.abs(got - expected) <= 4 * np.spacing(np.abs(expected)) + 1e-45)
 
 
 # ----------------------------------------------------------------- the shipped agents
