@@ -64,7 +64,7 @@ def test_hubev_eval_runs_a_saved_sb3_model(tmp_path):
     model.learn(64)
     path = tmp_path / "tiny_ppo.zip"
     model.save(path)
-    pol = SB3Policy(path, env)
+    pol = SB3Policy(path, env, inference="torch")  # SB3's predict (the NumPy path: tests/test_fast_mlp.py)
     assert pol.algorithm == "PPO"
     obs, _ = env.reset(seed=0)
     np.testing.assert_array_equal(pol.predict(obs)[0], model.predict(obs, deterministic=True)[0])
