@@ -83,7 +83,7 @@ def test_configs_resolve_through_importlib_resources(shipped):
 def test_config_names_lists_the_shipped_scenarios(default_dir):
     assert config_names("scenarios") == SHIPPED_SCENARIOS
     assert config_names("vehicles") == ["default"] and config_names("controllers") == ["default"]
-    assert config_names("agents") == ["ppo", "ppo_pattern", "sac", "td3"]
+    assert config_names("agents") == ["ppo", "ppo_pattern", "sac", "td3", "td3_pattern"]
     with pytest.raises(ValueError, match="unknown config kind 'scenario'"):
         config_names("scenario")
 
