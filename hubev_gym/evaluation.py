@@ -58,7 +58,8 @@ def policy_label(policy: str) -> str:
     return f"{path.parent.name}/{path.stem}" if path.parent.name else path.stem
 
 
-MODEL_ENV_KEYS = ("action_mode", "residual_base", "residual_range", "nullspace_range", "upper_layer")
+MODEL_ENV_KEYS = ("action_mode", "residual_base", "residual_range", "nullspace_range", "residual_deadband",
+                  "upper_layer", "safety_layer")
 """The env options a model's ``<stem>_env.json`` may hold (its action interface)."""
 MAX_SIDECAR_BYTES = 65536
 
