@@ -6,20 +6,44 @@
 
 Each (env, policy) pair is run by :func:`hubev_gym.evaluation.evaluate`, the code path of
 ``hubev-eval``, for ``--episodes`` seeds from ``--seed`` (default 0; on ``HubEV-Random-v0`` the
-held-out test seeds :data:`hubev_gym.envs.HELD_OUT_SEEDS`, which training never uses). Per metric:
-mean ± the half-width of the 95 % confidence interval of the mean (Student t, n − 1 degrees of
-freedom); on the deterministic paper scenarios every seed gives the same episode, and the table
-says so.
+held-out test seeds :data:`hubev_gym.envs.HELD_OUT_SEEDS`, which training never uses).
+Statistics (:mod:`hubev_gym.board_stats`): the completion and within-bounds rates are shares of
+episodes with their **Wilson 95 % interval** (``90 [70, 97]``: binomial, inside [0, 100], finite
+at 0 and all episodes); every other metric is the mean ± the half-width of the 95 % Student-t
+interval of the mean (n − 1 degrees of freedom). On the deterministic paper scenarios every seed
+gives the same episode: the table says so and shows no interval (a repeated episode is one
+observation).
 
-**Ranking rule** (per env id): first the completion rate (higher is better), then the share of
-episodes that stay within the stability bounds — max |γ − γ_d| and max |β| below the env's cost
-bounds (0.05 rad/s, 8°) — (higher), then the mean battery energy (lower): what a driver's range
-sees, motor loss, the idle drag of switched-off motors (paid back by the others) and the tyre slip
-work of concentrated torque included. Energy only ranks policies that are equally safe: a car that
-spins out early also uses little energy.
+**Ranking rule** (per env id): policies that complete every episode rank above any policy that
+fails one. Among those that complete all: the share of episodes within the stability bounds —
+max |γ − γ_d| and max |β| below the env's cost bounds (0.05 rad/s, 8°) — (higher first), then
+the mean battery energy (lower first): what a driver's range sees, motor loss, the idle drag of
+switched-off motors (paid back by the others) and the tyre slip work of concentrated torque
+included. Among those that fail an episode: completion rate, then within-bounds share (higher
+first), and **never energy** (a car that leaves the road early also uses little energy, over a
+shorter run): policies equal on both share a rank, printed ``5=``, listed by name.
 
-Outputs: ``leaderboard.md`` (one table per env), ``leaderboard.csv`` (one row per env × policy, a
-``<metric>_mean`` and ``<metric>_ci95`` column per metric) and ``leaderboard.json`` (the same plus
+**Energy against the oracle.** When the ``exact_loss`` oracle (baselines/exact_loss.py: the exact
+per-step minimum of the true motor loss) is among the policies, the column ``motor loss vs
+oracle %`` is 100 (L − L_oracle)/L_oracle, L the mean motor loss over the env seeds where both
+the policy and the oracle completed (paired); a policy that failed an episode shows ``—`` (its
+loss covers a shorter run). Without the oracle the column is absent.
+
+**Training-seed configurations.** A policy argument naming a directory that holds
+``seed<S>/model.zip`` (e.g. ``agents/pretrained/<config>/seed0``, ``seed1000``, ``seed2000``) is
+one configuration, shown as ``<config> (3 seeds)``: every seed's model runs on the same env seeds;
+each metric is the mean over training seeds of each seed's per-episode mean; the rates' Wilson
+interval and the others' Student-t interval are over the pooled episodes (env-seed noise); the
+spread over training seeds, ``(seeds min to max)`` of the per-seed values, is shown for
+completion, within bounds, battery energy, motor loss and the oracle comparison.
+``leaderboard.json`` keeps every episode with its ``training_seed`` and each seed's means
+(``per_seed``). This works with ``--jobs`` and with ``--suite`` (the suite summary pools the
+episodes).
+
+Outputs: ``leaderboard.md`` (one table per env), ``leaderboard.csv`` (one row per env × policy:
+``<rate>_mean``, ``<rate>_lo``, ``<rate>_hi`` (Wilson, %) for the two rates, ``<metric>_mean`` and
+``<metric>_ci95`` for the others, ``motor_loss_vs_oracle_pct``, and for configurations the
+training seeds and ``<key>_seed_min``/``_seed_max``) and ``leaderboard.json`` (the same plus
 every episode, the seeds, the command and the package versions). The terminal gets the same
 tables as plain text (:func:`plain_text`: aligned columns, no Markdown escapes).
 
@@ -40,17 +64,29 @@ import csv
 import json
 import math
 import platform
+import re
 import shlex
 import sys
 import time
 from collections import Counter
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
 
+from hubev_gym.board_stats import (
+    SPREAD,
+    VS_ORACLE,
+    add_vs_oracle,
+    combine_seeds,
+    mean_ci95,
+    rank,
+    ranking_key,
+    rate_stats,
+    wilson_interval,
+)
 from hubev_gym.cli import CliParser, add_overwrite, cli
 from hubev_gym.evaluation import (
     add_trust_pickle_argument,
@@ -63,7 +99,7 @@ from hubev_gym.evaluation import (
     require_hubev_env,
 )
 from hubev_gym.outputs import OutputSet, check_output_dir
-from hubev_gym.params import as_dict
+from hubev_gym.params import ConfigError, as_dict
 from hubev_gym.registry import make_policy, policy_names
 from hubev_gym.suites import SuiteEntryParams, load_suite, suite_names
 from hubev_gym.text_tables import plain_text
@@ -96,9 +132,12 @@ MD_COLUMNS = ("completed", "within_bounds", "battery_energy_kj", "battery_wh_per
               "idle_drag_kj", "max_abs_yaw_rate_error",
               "max_abs_sideslip_deg", "max_slip_ratio", "max_lateral_deviation_m", "max_allocation_residual",
               "controller_ms_per_step", "return")
-RANKING_RULE = ("rank: completion rate (higher first), then share of episodes within the stability bounds "
-                "(max |γ−γd| ≤ {yaw} rad/s and max |β| ≤ {beta}°, higher first), then mean battery "
-                "energy (lower first)")
+RANKING_RULE = ("rank: policies that complete every episode first, by share of episodes within the "
+                "stability bounds (max |γ−γd| ≤ {yaw} rad/s and max |β| ≤ {beta}°, higher first), then "
+                "mean battery energy (lower first); then the others by completion rate, then "
+                "within-bounds share, never by energy (equal ones share a rank, 5=, listed by name)")
+VS_ORACLE_HEADER = "motor loss vs oracle %"
+SEED_DIR = re.compile(r"seed(\d+)")
 
 
 def default_seed(env_id: str) -> int:
@@ -108,14 +147,21 @@ def default_seed(env_id: str) -> int:
     return HELD_OUT_SEEDS[0] if ENV_OPTIONS.get(env_id, {}).get("randomize") else 0
 
 
-def mean_ci95(values: list[float]) -> tuple[float, float]:
-    """Mean and the half-width of its 95 % Student-t confidence interval (NaN for one value)."""
-    x = np.asarray(values, dtype=float)
-    mean = float(np.mean(x))
-    if len(x) < 2:
-        return mean, math.nan
-    half = float(stats.t.ppf(0.975, len(x) - 1) * np.std(x, ddof=1) / math.sqrt(len(x)))
-    return mean, half
+def configuration_models(policy: str) -> list[tuple[int, str]] | None:
+    """[(training seed S, ``<policy>/seed<S>/model.zip``)] sorted by S when ``policy`` is a
+    directory of training seeds (one configuration); ``None`` for a name or a model file.
+    :class:`ConfigError` for a directory without any ``seed<S>/model.zip``."""
+    if policy in policy_names():
+        return None
+    path = Path(policy)
+    if not path.is_dir():
+        return None
+    found = sorted((int(m.group(1)), str(d / "model.zip")) for d in path.iterdir()
+                   if (m := SEED_DIR.fullmatch(d.name)) and (d / "model.zip").is_file())
+    if not found:
+        raise ConfigError(f"policy {policy!r}: a directory without seed<S>/model.zip (a training-seed "
+                          "configuration holds one model per seed: seed0/model.zip, seed1000/model.zip, ...)")
+    return found
 
 
 def display_names(policies: list[str]) -> dict[str, str]:
@@ -123,16 +169,19 @@ def display_names(policies: list[str]) -> dict[str, str]:
     :func:`~hubev_gym.evaluation.policy_label` (``<dir>/<stem>``) with parent directories added
     in front until no other policy has the same name (``a/best/model`` vs ``b/best/model``); a
     name still shared once the whole path is used becomes the spec as given. The same spec
-    listed twice keeps one name."""
+    listed twice keeps one name. A training-seed configuration (:func:`configuration_models`) is
+    its directory's name (parents added the same way) plus ``(N seeds)``."""
     baselines = set(policy_names())
-    names = {p: policy_label(p) for p in policies}
+    seeds = {p: configuration_models(p) for p in policies}
+    names = {p: Path(p).name if seeds[p] else policy_label(p) for p in policies}
     depth = {p: names[p].count("/") + 1 for p in policies if p not in baselines}
     while True:
         count = Counter(names[p] for p in dict.fromkeys(policies))
         clashing = [p for p in depth if count[names[p]] > 1]
         grown = False
         for p in clashing:
-            parts = [q for q in Path(p).with_suffix("").parts if q != Path(p).anchor]
+            path = Path(p) if seeds[p] else Path(p).with_suffix("")
+            parts = [q for q in path.parts if q != path.anchor]
             if depth[p] < len(parts):
                 depth[p] += 1
                 names[p] = "/".join(parts[-depth[p]:])
@@ -140,7 +189,7 @@ def display_names(policies: list[str]) -> dict[str, str]:
         if not grown:
             for p in clashing:
                 names[p] = p
-            return names
+            return {p: f"{n} ({len(seeds[p])} seeds)" if seeds[p] else n for p, n in names.items()}
 
 
 def _env_facts(env_id: str, env_kwargs: dict) -> tuple[float, float, str, tuple]:
@@ -174,8 +223,28 @@ def _run(env_id: str, policy: str, episodes: int, seed: int, env_kwargs: dict,
     return summary
 
 
+def episode_stats(rows: list[dict]) -> dict:
+    """Statistics of episode rows (module docstring): the rates' share and Wilson interval (%,
+    :func:`~hubev_gym.board_stats.rate_stats`), the other metrics' mean and Student-t
+    half-width, the family criteria's means, and whether every episode was the same."""
+    out: dict = {}
+    for key, *_ in METRICS:
+        if key in PERCENT:
+            out.update(rate_stats(rows, key))
+        else:
+            out[f"{key}_mean"], out[f"{key}_ci95"] = mean_ci95([r[key] for r in rows])
+    known = {k for k, *_ in METRICS} | {"seed", "return", "cost"}
+    for key, value in rows[0].items():  # a family's criteria (hubev_gym.criteria): means only
+        if key not in known and key.startswith(CRITERIA_PREFIXES) and isinstance(value, (bool, int, float)):
+            out[f"{key}_mean"] = float(np.mean([float(r[key]) for r in rows]))
+    out["deterministic"] = len(rows) > 1 and all(len({round(float(r[k]), 9) for r in rows}) == 1
+                                                 for k, *_ in METRICS if k != "controller_ms_per_step")
+    return out
+
+
 def score(summary: dict, yaw_bound: float, beta_bound_deg: float) -> dict:
-    """Mean and CI of every metric of one (env, policy) evaluation, plus its ranking key."""
+    """Statistics (:func:`episode_stats`) of one (env, policy) evaluation and its episode rows,
+    each with its ``within_bounds`` (0/1)."""
     rows = summary["episodes"]
     for r in rows:
         r["within_bounds"] = float(r["max_abs_yaw_rate_error"] <= yaw_bound
@@ -185,30 +254,10 @@ def score(summary: dict, yaw_bound: float, beta_bound_deg: float) -> dict:
            "policy_spec": summary["policy"],
            "episodes": len(rows), "seeds": [r["seed"] for r in rows], "wall_time_s": summary["wall_time_s"],
            "env_kwargs": summary["env_kwargs"],
-           "failures": sorted({r["termination_reason"] for r in rows if not r["completed"]})}
-    for key, *_ in METRICS:
-        mean, ci = mean_ci95([r[key] for r in rows])
-        scale = 100.0 if key in PERCENT else 1.0
-        out[f"{key}_mean"], out[f"{key}_ci95"] = mean * scale, ci * scale
-    known = {k for k, *_ in METRICS} | {"seed", "return", "cost"}
-    for key, value in rows[0].items():  # a family's criteria (hubev_gym.criteria): means only
-        if key not in known and key.startswith(CRITERIA_PREFIXES) and isinstance(value, (bool, int, float)):
-            out[f"{key}_mean"] = float(np.mean([float(r[key]) for r in rows]))
-    out["deterministic"] = all(len({round(float(r[k]), 9) for r in rows}) == 1 for k, *_ in METRICS
-                               if k != "controller_ms_per_step")
+           "failures": sorted({r["termination_reason"] for r in rows if not r["completed"]}),
+           **episode_stats(rows)}
     out["episode_rows"] = rows
     return out
-
-
-def rank(entries: list[dict]) -> list[dict]:
-    """Entries of one env sorted by the ranking rule, with ``rank`` (ties share a rank)."""
-    def key(e: dict) -> tuple[float, float, float]:
-        return (-e["completed_mean"], -e["within_bounds_mean"], e["battery_energy_kj_mean"])
-
-    ordered = sorted(entries, key=key)
-    for i, e in enumerate(ordered):
-        e["rank"] = ordered[i - 1]["rank"] if i and key(e) == key(ordered[i - 1]) else i + 1
-    return ordered
 
 
 def check_policies(policies: list[str], env_id: str, env_kwargs: dict | None = None,
@@ -239,68 +288,66 @@ def run_entries(policies: list[str], entries: list[SuiteEntryParams], jobs: int 
                 progress: bool = False, trust_pickle: bool = False) -> dict[str, list[dict]]:
     """{entry title: ranked entries} for every policy on every suite entry (env id, seeds, env
     options; :class:`~hubev_gym.suites.SuiteEntryParams`). Every env and policy is built once
-    before the first episode."""
+    before the first episode. A training-seed directory (:func:`configuration_models`) runs each
+    seed's model and becomes one entry (:func:`~hubev_gym.board_stats.combine_seeds`); a spec
+    listed twice runs once."""
     if not policies or not entries:
         raise ValueError("need at least one policy and one env id")
+    policies = list(dict.fromkeys(policies))
+    members = {p: configuration_models(p) or [(None, p)] for p in policies}
+    models = [m for p in policies for _, m in members[p]]
     titles = [e.title for e in entries]
     if len(set(titles)) != len(titles):
         raise ValueError(f"entry labels must be unique, got {titles}")
     for e in entries:
         require_hubev_env(e.env)
     facts = {e.title: _env_facts(e.env, e.env_kwargs) for e in entries}
-    check_policies(policies, entries[0].env, entries[0].env_kwargs, trust_pickle)  # a typo: now, not later
+    check_policies(models, entries[0].env, entries[0].env_kwargs, trust_pickle)  # a typo: now, not later
     # policies that cannot act on some entries (observation shape): those pairs are not run
     by_shape: dict[tuple, dict[str, str]] = {facts[entries[0].title][3]: {}}
     for e in entries:
         shape = facts[e.title][3]
         if shape not in by_shape:
-            by_shape[shape] = _unfit(policies, e, trust_pickle)
+            unfit = _unfit(models, e, trust_pickle)
+            by_shape[shape] = {p: next(unfit[m] for _, m in members[p] if m in unfit) for p in policies
+                               if any(m in unfit for _, m in members[p])}
     not_run = {e.title: by_shape[facts[e.title][3]] for e in entries}
     for e in entries:
         if len(not_run[e.title]) == len(policies):
             raise ValueError(f"{e.title}: no policy can act on it ({'; '.join(not_run[e.title].values())})")
     names = display_names(policies)
-    tasks = [(e.env, p, e.episodes, e.seed, dict(e.env_kwargs), trust_pickle) for e in entries
-             for p in policies if p not in not_run[e.title]]
-    labels = [e.title for e in entries for p in policies if p not in not_run[e.title]]
+    runs = [(e, p, s, m) for e in entries for p in policies if p not in not_run[e.title]
+            for s, m in members[p]]
+    tasks = [(e.env, m, e.episodes, e.seed, dict(e.env_kwargs), trust_pickle) for e, _, _, m in runs]
     if jobs > 1:
         with ProcessPoolExecutor(max_workers=jobs) as pool:
             summaries = list(pool.map(_run, *zip(*tasks, strict=True)))
     else:
         summaries = []
-        for i, t in enumerate(tasks):
+        for i, (t, (e, p, s, _)) in enumerate(zip(tasks, runs, strict=True)):
             if progress:
-                print(f"[{i + 1}/{len(tasks)}] {names[t[1]]} on {labels[i]}", file=sys.stderr)
+                seed_note = "" if s is None else f" (training seed {s})"
+                print(f"[{i + 1}/{len(tasks)}] {names[p]}{seed_note} on {e.title}", file=sys.stderr)
             summaries.append(_run(*t))
     board: dict[str, list[dict]] = {}
     for entry in entries:
         yaw, beta, family, _ = facts[entry.title]
-        scored = [score(s, yaw, beta) for s, label in zip(summaries, labels, strict=True)
-                  if label == entry.title]
-        for e in scored:
-            e["bounds"] = {"yaw_rate_error_radps": yaw, "sideslip_deg": beta}
-            e["policy"] = names[e["policy_spec"]]
-            e["label"] = entry.title
-            e["family"] = family
-            e["group"] = entry.group or family
-        board[entry.title] = rank(scored)
+        scored: dict[str, list[tuple[int | None, dict]]] = {}
+        for (e, p, s, _), summary in zip(runs, summaries, strict=True):
+            if e.title == entry.title:
+                scored.setdefault(p, []).append((s, score(summary, yaw, beta)))
+        rows = []
+        for p, seeds in scored.items():
+            row = seeds[0][1] if seeds[0][0] is None else combine_seeds(seeds, episode_stats)
+            row.update(policy_spec=p, policy=names[p], label=entry.title, family=family,
+                       group=entry.group or family,
+                       bounds={"yaw_rate_error_radps": yaw, "sideslip_deg": beta})
+            rows.append(row)
+        add_vs_oracle(rows)
+        board[entry.title] = rank(rows)
         if not_run[entry.title]:
             board[entry.title][0]["not_run"] = {names[p]: why for p, why in not_run[entry.title].items()}
     return board
-
-
-def wilson_interval(successes: int, trials: int, z: float = 1.959964) -> tuple[float, float]:
-    """The Wilson score interval of a binomial proportion (95 % by default), as fractions in [0, 1]:
-    (p̂ + z²/2n ± z √(p̂(1 − p̂)/n + z²/4n²)) / (1 + z²/n). Never outside [0, 1], finite at 0 and n
-    successes (unlike the Student-t interval of a mean)."""
-    if trials < 1 or not 0 <= successes <= trials:
-        raise ValueError(f"wilson_interval: need 0 <= successes <= trials and trials >= 1, "
-                         f"got {successes}/{trials}")
-    p = successes / trials
-    denom = 1.0 + z * z / trials
-    centre = (p + z * z / (2 * trials)) / denom
-    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def _rate(rows: list[dict], key: str) -> str:
@@ -350,7 +397,9 @@ def suite_summary(board: dict[str, list[dict]]) -> list[dict]:
     """One row per (group, policy) of a suite's board: episodes, completion and the family's own
     pass rate with Wilson 95 % intervals, mean battery energy and motor loss per episode, and the
     family's summary (:data:`FAMILY_SUMMARY`: e.g. the largest near-limit demand passed). Policies
-    within a group are ordered as the leaderboard ranks: completion, then pass rate, then energy."""
+    within a group are ordered by the leaderboard's ranking rule, with the family's pass rate for
+    within bounds (:func:`~hubev_gym.board_stats.ranking_key`: energy only among policies that
+    complete every episode); a configuration's episodes are pooled over its training seeds."""
     groups: dict[str, dict[str, list[tuple[dict, list[dict]]]]] = {}
     for entries in board.values():
         for e in entries:
@@ -367,13 +416,14 @@ def suite_summary(board: dict[str, list[dict]]) -> list[dict]:
                    "passed": _rate(rows, pkey) if pkey else "—",
                    "battery_energy_kj": float(np.mean([r["battery_energy_kj"] for r in rows])),
                    "motor_loss_kj": float(np.mean([r["motor_loss_kj"] for r in rows])),
-                   "_key": (-np.mean([float(r["completed"]) for r in rows]),
-                            -np.mean([float(r[pkey]) for r in rows]) if pkey else 0.0,
-                            float(np.mean([r["battery_energy_kj"] for r in rows])))}
+                   "_key": ranking_key(Fraction(sum(bool(r["completed"]) for r in rows), len(rows)),
+                                       Fraction(sum(bool(r[pkey]) for r in rows), len(rows)) if pkey
+                                       else Fraction(0),
+                                       float(np.mean([r["battery_energy_kj"] for r in rows])))}
             extra = FAMILY_SUMMARY.get(family)
             row["family_summary"] = f"{extra[0]}: {extra[1](ent)}" if extra else "—"
             rows_out.append(row)
-        rows_out.sort(key=lambda r: r["_key"])
+        rows_out.sort(key=lambda r: (r["_key"], r["policy"]))  # ties: by name, as on the board
         for r in rows_out:
             del r["_key"]
         out.extend(rows_out)
@@ -394,12 +444,35 @@ def suite_markdown(summary: list[dict], suite: str) -> str:
     return "\n".join(lines + [""])
 
 
+def _spread(e: dict, key: str, fmt: str) -> str:
+    """`` (seeds min to max)`` of a configuration's per-seed values, or nothing."""
+    lo, hi = e.get(f"{key}_seed_min"), e.get(f"{key}_seed_max")
+    return "" if lo is None else f" (seeds {fmt.format(lo)} to {fmt.format(hi)})"
+
+
 def _cell(e: dict, key: str, fmt: str) -> str:
-    mean, ci = e[f"{key}_mean"], e[f"{key}_ci95"]
-    text = fmt.format(mean)
-    if math.isfinite(ci) and float(fmt.format(ci)) != 0.0:  # not shown where it rounds to 0
-        text += " ± " + fmt.format(ci)
-    return text
+    """A metric's cell: a rate with its Wilson interval ``90 [70, 97]``, another metric as mean ±
+    Student-t half-width (not shown where it rounds to 0); no interval on a deterministic entry's
+    rates; a configuration's training-seed spread after it."""
+    text = fmt.format(e[f"{key}_mean"])
+    if key in PERCENT:
+        if not e["deterministic"]:
+            text += f" [{fmt.format(e[f'{key}_lo'])}, {fmt.format(e[f'{key}_hi'])}]"
+    else:
+        ci = e[f"{key}_ci95"]
+        if math.isfinite(ci) and float(fmt.format(ci)) != 0.0:
+            text += " ± " + fmt.format(ci)
+    return text + _spread(e, key, fmt)
+
+
+def _vs_oracle_cell(e: dict) -> str:
+    value = e.get(VS_ORACLE)
+    return "—" if value is None else f"{value:+.1f}" + _spread(e, VS_ORACLE, "{:+.1f}")
+
+
+def rank_text(e: dict) -> str:
+    """``5`` or, for a rank shared with another entry, ``5=``."""
+    return f"{e['rank']}=" if e.get("rank_shared") else str(e["rank"])
 
 
 def markdown(board: dict[str, list[dict]], command: str | None = None) -> str:
@@ -409,19 +482,34 @@ def markdown(board: dict[str, list[dict]], command: str | None = None) -> str:
     if command:
         lines += [f"Reproduce: `{command}`", ""]
     first = next(iter(board.values()))[0]
-    lines += ["Mean ± half-width of the 95 % confidence interval over the seeds (Student t). "
+    every = [e for entries in board.values() for e in entries]
+    lines += ["Completed and within bounds: % of episodes [Wilson 95 % interval]; other metrics: mean ± "
+              "half-width of the 95 % Student-t interval of the mean over the seeds. "
               + RANKING_RULE.format(yaw=first["bounds"]["yaw_rate_error_radps"],
-                                    beta=first["bounds"]["sideslip_deg"]) + ".", ""]
+                                    beta=first["bounds"]["sideslip_deg"]) + "."]
+    if any(VS_ORACLE in e for e in every):
+        lines += ["", f"{VS_ORACLE_HEADER}: 100 (L − L_oracle)/L_oracle, L the mean motor loss over the "
+                  "seeds both this policy and the exact_loss oracle completed; — for a policy that "
+                  "failed an episode."]
+    if any("training_seeds" in e for e in every):
+        lines += ["", "(N seeds): a configuration's training seeds, each evaluated on the same env seeds; "
+                  "values are means over training seeds of each seed's mean, intervals over the pooled "
+                  "episodes, (seeds a to b) the smallest and largest per-seed value."]
+    lines.append("")
     for env_id, entries in board.items():
         seeds = entries[0]["seeds"]
         note = (" Deterministic scenario and policies: every seed gives the same episode."
                 if all(e["deterministic"] for e in entries) else "")
         lines += [f"## {env_id}", "", f"{len(seeds)} episodes, seeds {seeds[0]}..{seeds[-1]}.{note}", ""]
         extra = [k[:-5] for k in entries[0] if k.endswith("_mean") and k.startswith(CRITERIA_PREFIXES)]
-        cols = ["rank", "policy"] + [headers[k] for k in MD_COLUMNS] + extra + ["failures"]
+        oracle = VS_ORACLE in entries[0]
+        cut = MD_COLUMNS.index("motor_loss_kj") + 1
+        cols = (["rank", "policy"] + [headers[k] for k in MD_COLUMNS[:cut]] + [VS_ORACLE_HEADER] * oracle
+                + [headers[k] for k in MD_COLUMNS[cut:]] + extra + ["failures"])
         lines += ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
         for e in entries:
-            cells = [str(e["rank"]), e["policy"]] + [_cell(e, k, fmts[k]) for k in MD_COLUMNS]
+            cells = [rank_text(e), e["policy"]] + [_cell(e, k, fmts[k]) for k in MD_COLUMNS[:cut]]
+            cells += [_vs_oracle_cell(e)] * oracle + [_cell(e, k, fmts[k]) for k in MD_COLUMNS[cut:]]
             cells += [f"{e[k + '_mean']:.3g}" for k in extra]
             cells.append(", ".join(e["failures"]) or "—")
             lines.append("| " + " | ".join(cells) + " |")
@@ -458,10 +546,12 @@ def _write_board_files(board: dict[str, list[dict]], out: Path, command: str | N
             writer.writeheader()
             writer.writerows(summary)
         paths.append(sp)
-    rows = [e for entries in board.values() for e in entries]
+    rows = [{**e, "training_seeds": " ".join(map(str, e.get("training_seeds", [])))}
+            for entries in board.values() for e in entries]
     head = ["label", "env_id", "group", "rank", "policy", "policy_spec", "episodes", "wall_time_s"]
     for key, *_ in METRICS:
-        head += [f"{key}_mean", f"{key}_ci95"]
+        head += [f"{key}_mean"] + ([f"{key}_lo", f"{key}_hi"] if key in PERCENT else [f"{key}_ci95"])
+    head += [VS_ORACLE, "training_seeds"] + [f"{k}_seed_{m}" for k in SPREAD for m in ("min", "max")]
     csv_path = out / "leaderboard.csv"
     with csv_path.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=head, extrasaction="ignore")
@@ -501,12 +591,15 @@ def main(argv: list[str] | None = None) -> int:
     ap = CliParser(
         prog="hubev-leaderboard",
         description="Rank allocation policies (baseline names and saved SB3 models) on HubEV environments: "
-                    "mean ± 95 % CI per metric over seeds, Markdown + CSV + JSON. Model files are "
+                    "completion and within-bounds rates with Wilson 95 % intervals, other metrics "
+                    "mean ± 95 % Student-t CI over seeds, Markdown + CSV + JSON. Model files are "
                     "loaded without unpickling anything (one that needs unpickling is refused unless "
                     "--trust-pickle). No file is loaded unless you list its path.")
     ap.add_argument("--policies", nargs="+", default=["reference", "stability_only", "uniform", "no_control"],
-                    help=f"baseline names ({', '.join(policy_names())}) and/or SB3 model paths "
-                         "(.zip; they need the rl extra)")
+                    help=f"baseline names ({', '.join(policy_names())}), SB3 model paths "
+                         "(.zip; they need the rl extra) and/or training-seed directories (holding "
+                         "seed<S>/model.zip: one row over the seeds); add exact_loss for the "
+                         "'motor loss vs oracle %%' column")
     ap.add_argument("--envs", nargs="+",
                     default=["HubEV-DLC-HighMu-v0", "HubEV-DLC-LowMu-v0", "HubEV-Random-v0"],
                     help=f"env ids ({', '.join(ENV_SCENARIOS)})")

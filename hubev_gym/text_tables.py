@@ -9,7 +9,10 @@ import textwrap
 _CELL_BORDER = re.compile(r"(?<!\\)\|")  # a "|" that is not escaped
 _MD_ESCAPE = re.compile(r"\\([\\`*_{}\[\]()#+\-.!|<>~])")
 _RULE = re.compile(r"^:?-{3,}:?$")
-_NUMBER = re.compile(r"^[-+]?\d[\d.,]*( ± \d[\d.,]*)?$|^—$|^nan$")
+_NUM = r"[-+]?\d[\d.,]*"
+_NUMBER = re.compile(rf"^{_NUM}=?( ± {_NUM})?( \[{_NUM}, {_NUM}\])?( \(seeds {_NUM} to {_NUM}\))?$|^—$|^nan$")
+"""A numeric cell (right-aligned): ``5``, ``5=`` (shared rank), ``1.5 ± 0.2``, ``90 [70, 97]``,
+with a training-seed spread ``(seeds 1.2 to 1.8)``, ``—``."""
 
 
 def plain_text(md: str) -> str:

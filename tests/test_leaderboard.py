@@ -1,4 +1,5 @@
-"""hubev-leaderboard: outputs, statistics, ranking rule, agreement with hubev-eval, display names,
+"""hubev-leaderboard: outputs, statistics (Wilson rates, Student-t means), ranking rule, energy
+against the oracle, training-seed configurations, agreement with hubev-eval, display names,
 terminal tables, the timing warm-up."""
 
 from __future__ import annotations
@@ -8,16 +9,18 @@ import csv
 import io
 import json
 import math
+import shutil
 
 import gymnasium as gym
 import pytest
 from scipy import stats
 
 from hubev_gym import leaderboard as lb
+from hubev_gym.board_stats import add_vs_oracle, rate_stats, vs_oracle_pct, wilson_interval
 from hubev_gym.envs import HELD_OUT_SEEDS
 from hubev_gym.evaluation import evaluate, make_policy, run_episode
 from hubev_gym.evaluation import main as eval_main
-from hubev_gym.leaderboard import METRICS, display_names, main, mean_ci95, plain_text, rank
+from hubev_gym.leaderboard import METRICS, PERCENT, display_names, main, mean_ci95, plain_text, rank
 
 ENV = "HubEV-Random-v0"   # seeds give different scenarios, so the intervals are not degenerate
 
@@ -25,7 +28,8 @@ ENV = "HubEV-Random-v0"   # seeds give different scenarios, so the intervals are
 @pytest.fixture(scope="module")
 def tiny_board(tmp_path_factory):
     out = tmp_path_factory.mktemp("board")
-    args = ["--policies", "reference", "uniform", "--envs", ENV, "--episodes", "2", "--out", str(out)]
+    args = ["--policies", "reference", "uniform", "exact_loss", "--envs", ENV, "--episodes", "2",
+            "--out", str(out)]
     terminal = io.StringIO()
     with contextlib.redirect_stdout(terminal):
         assert main(args) == 0
@@ -39,10 +43,12 @@ def test_tiny_board_writes_all_three_outputs(tiny_board):
     assert f"seeds {HELD_OUT_SEEDS[0]}..{HELD_OUT_SEEDS[1]}" in md   # the held-out test seeds by default
     with (tiny_board / "leaderboard.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    assert [r["policy"] for r in rows] and {r["policy"] for r in rows} == {"reference", "uniform"}
-    expected = {"env_id", "rank", "policy", "episodes"}
-    expected |= {f"{k}_{s}" for k, *_ in METRICS for s in ("mean", "ci95")}
+    assert {r["policy"] for r in rows} == {"reference", "uniform", "exact_loss"}
+    expected = {"env_id", "rank", "policy", "episodes", "motor_loss_vs_oracle_pct"}
+    expected |= {f"{k}_{s}" for k, *_ in METRICS
+                 for s in (("mean", "lo", "hi") if k in PERCENT else ("mean", "ci95"))}
     assert expected <= set(rows[0])
+    assert not {f"{k}_ci95" for k in PERCENT} & set(rows[0])   # rates have no Student-t interval
     data = json.loads((tiny_board / "leaderboard.json").read_text())
     entry = data["board"][ENV][0]
     assert len(entry["episode_rows"]) == 2 and entry["seeds"] == list(HELD_OUT_SEEDS[:2])
@@ -67,9 +73,37 @@ def test_board_numbers_equal_hubev_eval(tiny_board, tmp_path, policy):
 
 def test_equally_safe_policies_rank_by_battery_energy(tiny_board):
     board = json.loads((tiny_board / "leaderboard.json").read_text())["board"][ENV]
-    assert len(board) == 2 and board[0]["completed_mean"] == board[1]["completed_mean"] == 100.0
-    assert board[0]["within_bounds_mean"] == board[1]["within_bounds_mean"]
-    assert board[0]["battery_energy_kj_mean"] <= board[1]["battery_energy_kj_mean"]
+    assert len(board) == 3 and all(e["completed_mean"] == 100.0 for e in board)
+    assert len({e["within_bounds_mean"] for e in board}) == 1
+    energy = [e["battery_energy_kj_mean"] for e in board]
+    assert energy == sorted(energy)
+
+
+def test_rates_print_wilson_intervals_not_student_t(tiny_board):
+    """Completion and within-bounds cells are ``share [lo, hi]`` (Wilson, inside 0..100), the
+    continuous metrics keep mean ± half-width; 1 of 2 episodes is ``50 [9, 91]``, never
+    ``50 ± 635``."""
+    md = (tiny_board / "leaderboard.md").read_text()
+    header = next(ln for ln in md.splitlines() if ln.startswith("| rank"))
+    row = next(ln for ln in md.splitlines() if ln.startswith("| 1 "))
+    cells = dict(zip(header.split(" | "), row.split(" | "), strict=True))
+    assert cells["completed %"] == cells["within bounds %"] == "100 [34, 100]"   # 2/2
+    assert " ± " in cells["battery kJ"]
+    rows = json.loads((tiny_board / "leaderboard.json").read_text())["board"][ENV][0]["episode_rows"]
+    half = [{**rows[0], "completed": 1.0}, {**rows[1], "completed": 0.0}]
+    entry = {**lb.episode_stats(half), "rank": 1}
+    assert lb._cell(entry, "completed", "{:.0f}") == "50 [9, 91]"
+    assert entry["completed_mean"] == 50.0 and "completed_ci95" not in entry
+
+
+@pytest.mark.parametrize(("k", "n"), [(0, 1), (1, 1), (0, 20), (20, 20), (18, 20), (1, 2), (3, 7), (81, 263)])
+def test_wilson_interval_equals_scipy(k, n):
+    ci = stats.binomtest(k, n).proportion_ci(method="wilson")
+    assert wilson_interval(k, n) == pytest.approx((ci.low, ci.high), abs=1e-12)
+    rs = rate_stats([{"x": float(i < k)} for i in range(n)], "x")
+    assert (rs["x_count"], rs["x_n"]) == (k, n)
+    assert (rs["x_lo"], rs["x_hi"]) == pytest.approx((100 * ci.low, 100 * ci.high), abs=1e-10)
+    assert 0.0 <= rs["x_lo"] <= rs["x_mean"] <= rs["x_hi"] <= 100.0
 
 
 def test_reference_ranks_first_on_scenario_1_under_ideal_off(tmp_path):
@@ -98,19 +132,85 @@ def test_mean_ci95_is_the_student_t_interval():
     assert mean_ci95([4.0, 4.0])[1] == 0.0
 
 
-def _entry(name, completed, within, energy):
-    return {"policy": name, "completed_mean": completed, "within_bounds_mean": within,
-            "battery_energy_kj_mean": energy}
+def _entry(name, completed, within, energy, n=10):
+    """A board entry with ``completed`` and ``within`` episodes of ``n`` and a mean energy (kJ)."""
+    return {"policy": name, "completed_count": completed, "completed_n": n, "within_bounds_count": within,
+            "within_bounds_n": n, "battery_energy_kj_mean": energy}
 
 
 def test_ranking_rule_safety_before_energy():
-    entries = [_entry("frugal_but_spins", 50.0, 100.0, 5.0), _entry("safe_costly", 100.0, 100.0, 30.0),
-               _entry("safe_cheap", 100.0, 100.0, 20.0), _entry("completes_unstable", 100.0, 50.0, 10.0),
-               _entry("tie", 100.0, 100.0, 20.0)]
+    entries = [_entry("frugal_but_spins", 5, 10, 5.0), _entry("safe_costly", 10, 10, 30.0),
+               _entry("safe_cheap", 10, 10, 20.0), _entry("completes_unstable", 10, 5, 10.0),
+               _entry("tie", 10, 10, 20.0)]
     ranked = rank(entries)
     assert [e["policy"] for e in ranked] == ["safe_cheap", "tie", "safe_costly", "completes_unstable",
                                              "frugal_but_spins"]
     assert [e["rank"] for e in ranked] == [1, 1, 3, 4, 5]
+    assert [lb.rank_text(e) for e in ranked] == ["1=", "1=", "3", "4", "5"]
+
+
+def test_a_failing_policy_ranks_below_every_completer_whatever_its_energy():
+    """9 of 10 completed and all within bounds, at a tenth of the energy, still ranks below a
+    completer with half its episodes out of bounds."""
+    ranked = rank([_entry("fails_one_cheap", 9, 9, 1.0), _entry("completes_wobbly", 10, 5, 100.0)])
+    assert [e["policy"] for e in ranked] == ["completes_wobbly", "fails_one_cheap"]
+
+
+def test_failing_policies_never_rank_by_energy():
+    """Among policies that fail an episode: completion, then within bounds; equal ones share a
+    rank (``3=``) in name order whatever their energy, also at different episode counts (a
+    configuration pools its seeds: 27/30 = 9/10)."""
+    entries = [_entry("z_frugal", 9, 8, 1.0), _entry("a_costly", 9, 8, 500.0),
+               _entry("pooled", 27, 24, 50.0, n=30), _entry("less_safe", 9, 7, 0.5),
+               _entry("completes_less", 8, 8, 0.1), _entry("completer", 10, 10, 900.0)]
+    ranked = rank(entries)
+    assert [e["policy"] for e in ranked] == ["completer", "a_costly", "pooled", "z_frugal", "less_safe",
+                                             "completes_less"]
+    assert [lb.rank_text(e) for e in ranked] == ["1", "2=", "2=", "2=", "5", "6"]
+    # swapping the energies changes nothing
+    swapped = rank([{**e, "battery_energy_kj_mean": -e["battery_energy_kj_mean"]} for e in entries])
+    assert [(e["policy"], e["rank"]) for e in swapped] == [(e["policy"], e["rank"]) for e in ranked]
+
+
+def _rows(losses, completed, training_seed=None):
+    rows = [{"seed": s, "motor_loss_kj": loss, "completed": float(c)}
+            for s, (loss, c) in enumerate(zip(losses, completed, strict=True))]
+    return rows if training_seed is None else [{**r, "training_seed": training_seed} for r in rows]
+
+
+def test_motor_loss_vs_oracle_is_paired_over_seeds_both_completed():
+    oracle = _rows([10.0, 20.0, 5.0], [1, 1, 0])          # the oracle fails seed 2
+    policy = _rows([11.0, 23.0, 50.0], [1, 1, 1])
+    # seeds 0 and 1 only: L = 17, L_oracle = 15
+    assert vs_oracle_pct(policy, oracle) == pytest.approx(100 * (17.0 - 15.0) / 15.0, rel=1e-12)
+    assert vs_oracle_pct(_rows([11.0, 23.0, 50.0], [1, 0, 1]), oracle) is None   # failed an episode
+    assert vs_oracle_pct(policy, _rows([1.0, 1.0, 1.0], [0, 0, 0])) is None       # nothing paired
+    config = {"policy_spec": "cfg", "per_seed": [{"training_seed": 0}, {"training_seed": 1000}],
+              "episode_rows": _rows([11.0, 23.0, 50.0], [1, 1, 1], 0)
+              + _rows([12.0, 18.0, 1.0], [1, 1, 1], 1000)}
+    entries = [{"policy_spec": "exact_loss", "episode_rows": oracle},
+               {"policy_spec": "p", "episode_rows": policy}, config]
+    assert add_vs_oracle(entries)
+    seed_values = [100 * 2.0 / 15.0, 100 * (15.0 - 15.0) / 15.0]
+    assert config["motor_loss_vs_oracle_pct"] == pytest.approx(sum(seed_values) / 2, rel=1e-12)
+    assert (config["motor_loss_vs_oracle_pct_seed_min"], config["motor_loss_vs_oracle_pct_seed_max"]) == \
+        pytest.approx((min(seed_values), max(seed_values)), abs=1e-12)
+    assert entries[0]["motor_loss_vs_oracle_pct"] is None   # the oracle itself failed seed 2
+    assert not add_vs_oracle(entries[1:])                   # no oracle: no column
+
+
+def test_board_column_motor_loss_vs_oracle(tiny_board):
+    board = json.loads((tiny_board / "leaderboard.json").read_text())["board"][ENV]
+    by = {e["policy"]: e for e in board}
+    assert all(r["completed"] for e in board for r in e["episode_rows"])   # every seed paired
+    for e in board:
+        expected = 100 * (e["motor_loss_kj_mean"] / by["exact_loss"]["motor_loss_kj_mean"] - 1)
+        assert e["motor_loss_vs_oracle_pct"] == pytest.approx(expected, rel=1e-9, abs=1e-9)
+    md = (tiny_board / "leaderboard.md").read_text()
+    assert "| motor loss vs oracle % |" in md
+    without = [{k: v for k, v in e.items() if k != "motor_loss_vs_oracle_pct"} for e in board
+               if e["policy"] != "exact_loss"]
+    assert "motor loss vs oracle %" not in lb.markdown({ENV: without})   # no oracle: no column
 
 
 def test_bad_input_is_reported(tmp_path, capsys):
@@ -119,6 +219,10 @@ def test_bad_input_is_reported(tmp_path, capsys):
     assert main(["--policies", "uniform", "--envs", "HubEV-Nope-v0", "--out", str(tmp_path)]) == 2
     assert "unknown env id" in capsys.readouterr().err
     assert main(["--policies", "uniform", "--envs", ENV, "--episodes", "0", "--out", str(tmp_path)]) == 2
+    (tmp_path / "cfg" / "seed0").mkdir(parents=True)
+    assert main(["--policies", str(tmp_path / "cfg"), "--envs", ENV, "--episodes", "1",
+                 "--out", str(tmp_path / "out")]) == 2
+    assert "a directory without seed<S>/model.zip" in capsys.readouterr().err
 
 
 def test_terminal_tables_are_plain_text(tiny_board):
@@ -131,7 +235,7 @@ def test_terminal_tables_are_plain_text(tiny_board):
     assert "max |γ−γd| rad/s" in header and "max |β| °" in header
     lines = text.splitlines()
     start = lines.index(header) + 2   # after the header's rule
-    assert sorted(ln.split()[1] for ln in lines[start:start + 2]) == ["reference", "uniform"]
+    assert sorted(ln.split()[1] for ln in lines[start:start + 3]) == ["exact_loss", "reference", "uniform"]
     md = (tiny_board / "leaderboard.md").read_text()
     assert "max \\|γ−γd\\| rad/s" in md
 
@@ -187,3 +291,62 @@ def test_warm_up_leaves_the_episodes_unchanged():
     for key, value in cold.metrics.items():
         if key != "controller_ms_per_step":
             assert warm.metrics[key] == value, key
+
+
+SEED_FILES = ("model.zip", "model_vecnormalize.json", "model_env.json")
+
+
+@pytest.fixture(scope="module")
+def seed_config(tmp_path_factory):
+    """A training-seed configuration of two identical models: the shipped PPO agent as seed0 and
+    seed1000."""
+    pytest.importorskip("stable_baselines3")
+    from agents import pretrained_dir
+
+    shipped = pretrained_dir() / "ppo_axle_split"
+    cfg = tmp_path_factory.mktemp("configs") / "ppo_twins"
+    for seed in (0, 1000):
+        (cfg / f"seed{seed}").mkdir(parents=True)
+        for name in SEED_FILES:
+            shutil.copy(shipped / name, cfg / f"seed{seed}" / name)
+    return cfg, str(shipped / "model.zip")
+
+
+def test_a_seed_directory_is_one_configuration(seed_config, tmp_path):
+    """Identical models as two training seeds: the configuration's means equal the single
+    model's, its training-seed spread is zero, its rates' Wilson interval is over the 4 pooled
+    episodes, it is compared with the oracle, and the process pool gives the same numbers."""
+    cfg, single = seed_config
+    policies = [str(cfg), single, "exact_loss"]
+    board = lb.leaderboard(policies, [ENV], episodes=2, jobs=2)[ENV]
+    by = {e["policy_spec"]: e for e in board}
+    conf, one = by[str(cfg)], by[single]
+    assert conf["policy"] == "ppo_twins (2 seeds)" and conf["training_seeds"] == [0, 1000]
+    for key, *_ in METRICS:
+        if key != "controller_ms_per_step":
+            assert conf[f"{key}_mean"] == pytest.approx(one[f"{key}_mean"], rel=1e-12, abs=1e-12), key
+    for key in lb.SPREAD:
+        mean = conf[f"{key}_mean"] if key != "motor_loss_vs_oracle_pct" else conf[key]
+        assert conf[f"{key}_seed_min"] == pytest.approx(mean, rel=1e-12)
+        assert conf[f"{key}_seed_max"] == pytest.approx(mean, rel=1e-12)
+    assert conf["motor_loss_vs_oracle_pct"] == pytest.approx(one["motor_loss_vs_oracle_pct"], rel=1e-12)
+    k, n = conf["completed_count"], conf["completed_n"]
+    assert (k, n) == (2 * one["completed_count"], 4)
+    assert (conf["completed_lo"], conf["completed_hi"]) == pytest.approx(
+        tuple(100 * v for v in wilson_interval(k, n)), abs=1e-12)
+    assert [r["training_seed"] for r in conf["episode_rows"]] == [0, 0, 1000, 1000]
+    assert [s["training_seed"] for s in conf["per_seed"]] == [0, 1000]
+    md = lb.markdown({ENV: board})
+    row = next(ln for ln in md.splitlines() if "ppo_twins (2 seeds)" in ln)
+    assert "(seeds " in row and "(N seeds)" in md
+    paths = lb.write_outputs({ENV: board}, tmp_path / "out")
+    with next(p for p in paths if p.suffix == ".csv").open() as fh:
+        csv_row = next(r for r in csv.DictReader(fh) if r["policy"] == "ppo_twins (2 seeds)")
+    assert csv_row["training_seeds"] == "0 1000" and float(csv_row["motor_loss_kj_seed_min"]) == \
+        pytest.approx(conf["motor_loss_kj_seed_min"])
+    # the suite path pools the configuration's episodes
+    from hubev_gym.suites import SuiteEntryParams
+
+    suite = lb.suite_summary(lb.run_entries([str(cfg)], [SuiteEntryParams(env=ENV, seed=HELD_OUT_SEEDS[0],
+                                                                           episodes=1)]))
+    assert [(r["policy"], r["episodes"]) for r in suite] == [("ppo_twins (2 seeds)", 2)]

@@ -1,0 +1,169 @@
+"""The leaderboard's statistics: intervals, the ranking rule, energy against the oracle, and the
+pooling of a configuration's training seeds (:mod:`hubev_gym.leaderboard` prints them).
+
+- Rates (completion, within bounds): share of episodes with the Wilson 95 % score interval
+  (:func:`wilson_interval`), which stays in [0, 1] and is finite at 0/n and n/n.
+- Continuous metrics: the mean and the half-width of its 95 % Student-t interval (:func:`mean_ci95`).
+- Ranking (:func:`rank`): policies that complete every episode first, by within-bounds share
+  (higher), then battery energy (lower); then the others by completion rate, then within-bounds
+  share, never by energy; ties share a rank and are listed by name.
+- ``motor loss vs oracle %`` (:func:`add_vs_oracle`): 100 (L − L_oracle)/L_oracle, L the mean
+  motor loss over the env seeds both completed; ``None`` for a policy that failed an episode.
+- A configuration (:func:`combine_seeds`): one row from several training seeds' entries.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from fractions import Fraction
+
+import numpy as np
+from scipy import stats
+
+Z95 = float(stats.norm.ppf(0.975))
+ORACLE = "exact_loss"
+"""The registered name of the motor-loss oracle (baselines/exact_loss.py) the board compares to."""
+VS_ORACLE = "motor_loss_vs_oracle_pct"
+SPREAD = ("completed", "within_bounds", "battery_energy_kj", "motor_loss_kj", VS_ORACLE)
+"""Keys whose spread over training seeds (min and max of the per-seed values) a configuration
+reports as ``<key>_seed_min`` / ``<key>_seed_max``."""
+
+
+def mean_ci95(values: list[float]) -> tuple[float, float]:
+    """Mean and the half-width of its 95 % Student-t confidence interval (NaN for one value)."""
+    x = np.asarray(values, dtype=float)
+    mean = float(np.mean(x))
+    if len(x) < 2:
+        return mean, math.nan
+    half = float(stats.t.ppf(0.975, len(x) - 1) * np.std(x, ddof=1) / math.sqrt(len(x)))
+    return mean, half
+
+
+def wilson_interval(successes: int, trials: int, z: float = Z95) -> tuple[float, float]:
+    """The Wilson score interval of a binomial proportion (95 % by default), as fractions in [0, 1]:
+    (p̂ + z²/2n ± z √(p̂(1 − p̂)/n + z²/4n²)) / (1 + z²/n). Never outside [0, 1], finite at 0 and n
+    successes (unlike the Student-t interval of a mean)."""
+    if trials < 1 or not 0 <= successes <= trials:
+        raise ValueError(f"wilson_interval: need 0 <= successes <= trials and trials >= 1, "
+                         f"got {successes}/{trials}")
+    p = successes / trials
+    denom = 1.0 + z * z / trials
+    centre = (p + z * z / (2 * trials)) / denom
+    half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def rate_stats(rows: list[dict], key: str) -> dict:
+    """``<key>_count``, ``<key>_n``, ``<key>_mean`` (%), ``<key>_lo``/``<key>_hi`` (Wilson 95 %, %)
+    of the 0/1 episode values ``row[key]``."""
+    k, n = sum(bool(r[key]) for r in rows), len(rows)
+    lo, hi = wilson_interval(k, n)
+    return {f"{key}_count": k, f"{key}_n": n, f"{key}_mean": 100.0 * k / n,
+            f"{key}_lo": 100.0 * lo, f"{key}_hi": 100.0 * hi}
+
+
+def _share(e: dict, key: str) -> Fraction:
+    return Fraction(e[f"{key}_count"], e[f"{key}_n"])
+
+
+def ranking_key(completed: Fraction, safe: Fraction, energy_kj: float) -> tuple:
+    """Sort key of the ranking rule (module docstring) from the completion share, the share of
+    a safety criterion (within bounds; a suite family's pass) and the mean battery energy (kJ):
+    energy only orders policies that complete every episode."""
+    if completed == 1:
+        return (0, -safe, energy_kj)
+    return (1, -completed, -safe)
+
+
+def rank_key(e: dict) -> tuple:
+    """:func:`ranking_key` of a board entry, from its exact shares (counts), so equal rates tie
+    whatever the number of episodes."""
+    return ranking_key(_share(e, "completed"), _share(e, "within_bounds"), e["battery_energy_kj_mean"])
+
+
+def rank(entries: list[dict]) -> list[dict]:
+    """Entries of one env sorted by the ranking rule, with ``rank`` (ties share the rank and are
+    listed by name) and ``rank_shared`` (another entry has the same rank)."""
+    ordered = sorted(sorted(entries, key=lambda e: e["policy"]), key=rank_key)
+    for i, e in enumerate(ordered):
+        e["rank"] = ordered[i - 1]["rank"] if i and rank_key(e) == rank_key(ordered[i - 1]) else i + 1
+    counts = {r: sum(e["rank"] == r for e in ordered) for r in {e["rank"] for e in ordered}}
+    for e in ordered:
+        e["rank_shared"] = counts[e["rank"]] > 1
+    return ordered
+
+
+def vs_oracle_pct(rows: list[dict], oracle_rows: list[dict]) -> float | None:
+    """100 (L − L_oracle)/L_oracle, L the mean ``motor_loss_kj`` over the env seeds where both
+    completed (paired by ``seed``); ``None`` if the policy failed an episode (its loss covers a
+    shorter run) or no seed is paired."""
+    if not all(r["completed"] for r in rows):
+        return None
+    oracle = {r["seed"]: r["motor_loss_kj"] for r in oracle_rows if r["completed"]}
+    paired = [r for r in rows if r["seed"] in oracle]
+    if not paired:
+        return None
+    loss = float(np.mean([r["motor_loss_kj"] for r in paired]))
+    ref = float(np.mean([oracle[r["seed"]] for r in paired]))
+    if ref <= 0.0:
+        raise ValueError(f"oracle motor loss {ref} kJ over seeds {[r['seed'] for r in paired]}: "
+                         "must be > 0 to compare against")
+    return 100.0 * (loss - ref) / ref
+
+
+def add_vs_oracle(entries: list[dict]) -> bool:
+    """Set :data:`VS_ORACLE` on every entry of one env (a configuration: the mean over its
+    training seeds, each paired with the oracle, and the seeds' spread) if the oracle is among
+    them; returns whether it was."""
+    oracle = next((e for e in entries if e["policy_spec"] == ORACLE), None)
+    if oracle is None:
+        return False
+    for e in entries:
+        seeds = e.get("per_seed")
+        if seeds is None:
+            e[VS_ORACLE] = vs_oracle_pct(e["episode_rows"], oracle["episode_rows"])
+            continue
+        values = [vs_oracle_pct([r for r in e["episode_rows"] if r["training_seed"] == s["training_seed"]],
+                                oracle["episode_rows"]) for s in seeds]
+        for s, v in zip(seeds, values, strict=True):
+            s[VS_ORACLE] = v
+        known = None if any(v is None for v in values) else values
+        e[VS_ORACLE] = None if known is None else float(np.mean(known))
+        e[f"{VS_ORACLE}_seed_min"] = None if known is None else min(known)
+        e[f"{VS_ORACLE}_seed_max"] = None if known is None else max(known)
+    return True
+
+
+def combine_seeds(seed_entries: list[tuple[int, dict]], stats_of: Callable[[list[dict]], dict]) -> dict:
+    """One entry for a configuration from its training seeds' scored entries
+    [(training seed, entry)], evaluated on the same env seeds. ``stats_of(rows)`` gives an
+    entry's statistics from episode rows (:func:`hubev_gym.leaderboard.episode_stats`).
+
+    Each metric's ``_mean`` is the mean over training seeds of each seed's per-episode mean;
+    intervals (Wilson for the rates, Student t otherwise) are over the pooled episodes; the
+    :data:`SPREAD` keys also get ``_seed_min``/``_seed_max`` over the seeds. The pooled
+    ``episode_rows`` carry their ``training_seed``; ``per_seed`` keeps each seed's means."""
+    seeds = [e["seeds"] for _, e in seed_entries]
+    if any(s != seeds[0] for s in seeds):
+        raise ValueError(f"training seeds evaluated on different env seeds: {seeds}")
+    rows = [{**r, "training_seed": s} for s, e in seed_entries for r in e["episode_rows"]]
+    first = seed_entries[0][1]
+    statistics = ("_mean", "_ci95", "_lo", "_hi", "_count", "_n")
+    out = {**{k: v for k, v in first.items() if not k.endswith(statistics)}, **stats_of(rows)}
+    means = [k for k in first if k.endswith("_mean")]
+    for key in means:
+        out[key] = float(np.mean([e[key] for _, e in seed_entries]))
+    for key in SPREAD:
+        if f"{key}_mean" in first:
+            values = [e[f"{key}_mean"] for _, e in seed_entries]
+            out[f"{key}_seed_min"], out[f"{key}_seed_max"] = min(values), max(values)
+    out["episodes"] = len(rows)
+    out["wall_time_s"] = sum(e["wall_time_s"] for _, e in seed_entries)
+    out["failures"] = sorted({f for _, e in seed_entries for f in e["failures"]})
+    out["deterministic"] = all(e["deterministic"] for _, e in seed_entries)
+    out["training_seeds"] = [s for s, _ in seed_entries]
+    out["per_seed"] = [{"training_seed": s, "policy_spec": e["policy_spec"], "wall_time_s": e["wall_time_s"],
+                        **{k: e[k] for k in means}} for s, e in seed_entries]
+    out["episode_rows"] = rows
+    return out
