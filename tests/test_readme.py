@@ -212,7 +212,7 @@ def test_idle_assumption_table(rear_only):
 BOARD_ENVS = ("HubEV-DLC-HighMu-v0", "HubEV-DLC-LowMu-v0", "HubEV-Random-v0")
 BOARD_MARKERS = {f"board-{e}" for e in BOARD_ENVS}
 PRETRAINED = pretrained_dir()
-BOARD_POLICIES = ["reference", "stability_only", "uniform", "no_control",
+BOARD_POLICIES = ["reference", "stability_only", "uniform", "no_control", "exact_loss",
                   *(str(PRETRAINED / name / "model.zip") for name in ("sac_axle_split", "ppo_axle_split",
                                                                      "td3_residual"))]
 
@@ -231,25 +231,50 @@ def board():
 
 
 @pytest.mark.parametrize("env_id", BOARD_ENVS)
+def board_values(e: dict, key: str, cell: str) -> list[float]:
+    """The numbers a board cell prints, in order: the mean (the oracle comparison's value), the
+    Wilson bounds ``[lo, hi]`` of a rate or the Student-t half-width ``± h`` of another metric,
+    and a configuration's training-seed spread ``(seeds min to max)``."""
+    from hubev_gym.board_stats import VS_ORACLE
+    from hubev_gym.leaderboard import PERCENT
+
+    values = [e[VS_ORACLE] if key == VS_ORACLE else e[f"{key}_mean"]]
+    if key in PERCENT:
+        assert "±" not in cell, cell   # rates: Wilson, never a Student-t interval
+        values += [e[f"{key}_lo"], e[f"{key}_hi"]] if "[" in cell else []
+    elif "±" in cell:
+        values.append(e[f"{key}_ci95"])
+    if "(seeds" in cell:
+        values += [e[f"{key}_seed_min"], e[f"{key}_seed_max"]]
+    return values
+
+
+@pytest.mark.parametrize("env_id", BOARD_ENVS)
 def test_leaderboard_tables(board, env_id):
-    """Rank order, completion, energy, stability and return columns (mean and, where printed, the
-    95 % half-width) of each README board; ``ctrl ms/step`` is wall time and not pinned."""
-    from hubev_gym.leaderboard import METRICS
+    """Rank order and shared ranks, completion and within-bounds (share and, where printed, the
+    Wilson interval), energy, motor loss against the oracle (``—`` for a policy that failed an
+    episode), stability and return columns (mean and, where printed, the 95 % half-width) of each
+    README board; ``ctrl ms/step`` is wall time and not pinned."""
+    from hubev_gym.board_stats import VS_ORACLE
+    from hubev_gym.leaderboard import METRICS, VS_ORACLE_HEADER, rank_text
 
     table = pinned_table(f"board-{env_id}")
     header, rows = table[0], table[1:]
-    key_of = {h.replace("\\|", "|"): k for k, h, _, _ in METRICS}
+    key_of = {h.replace("\\|", "|"): k for k, h, _, _ in METRICS} | {VS_ORACLE_HEADER: VS_ORACLE}
+    assert VS_ORACLE_HEADER in header   # the oracle is on the board
     entries = {e["policy"]: e for e in board[env_id]}
     assert [r[1] for r in rows] == [e["policy"] for e in board[env_id]]  # the ranking
     for row in rows:
         e = entries[row[1]]
-        assert row[0] == str(e["rank"])
+        assert row[0] == rank_text(e)
         for col, cell in zip(header[2:-1], row[2:-1], strict=True):
             key = key_of[col]
             if key == "controller_ms_per_step":
                 continue
-            values = [e[f"{key}_mean"]] + ([e[f"{key}_ci95"]] if "±" in cell else [])
-            check(cell, *values)
+            if key == VS_ORACLE and e[VS_ORACLE] is None:
+                assert cell == "—", (row[1], cell)
+                continue
+            check(cell, *board_values(e, key, cell))
         assert row[-1] == (", ".join(e["failures"]) or "—")
 
 
