@@ -141,6 +141,18 @@ class SenseConstants(NamedTuple):
     grid: MotorGrid             # the motor's loss map
 
 
+class PendingStep(NamedTuple):
+    """A control step between :meth:`ClosedLoop.begin_step` and :meth:`ClosedLoop.finish_step`:
+    the checked commands [N·m] (4,), the steer angle they run with [rad], the context they were
+    chosen in and their allocation residual B_d u − v_d [N, N·m]."""
+
+    torque_cmd_nm: np.ndarray
+    delta_rad: float
+    context: AllocationContext
+    residual_fx_n: float
+    residual_mz_nm: float
+
+
 class StepOutcome(NamedTuple):
     """What one :meth:`ClosedLoop.step` did (SI; arrays (4,) in wheel order fl, fr, rl, rr).
 
@@ -403,13 +415,37 @@ class ClosedLoop:
 
     def step(self, torque_cmd_nm: np.ndarray, allocation_time_s: float = 0.0) -> StepOutcome:
         """Apply four torque commands [N·m] for one control step (:class:`StepOutcome`)."""
+        pending = self.begin_step(torque_cmd_nm)
+        self.advance_plant(pending)
+        return self.finish_step(pending, allocation_time_s)
+
+    def advance_plant(self, pending: PendingStep) -> None:
+        """The plant's part of a step begun by :meth:`begin_step` (``n_sub`` sub-steps)."""
+        # cmd checked by begin_step; δ from the driver is finite; μ comes from the validated road
+        self.plant.step_trusted(pending.torque_cmd_nm, pending.delta_rad, self._mu, self.n_sub)
+
+    def begin_step(self, torque_cmd_nm: np.ndarray) -> PendingStep:
+        """The first half of :meth:`step`, before the plant: the commands checked and their
+        allocation residual. The caller then advances the plant ``n_sub`` sub-steps with
+        (``torque_cmd_nm``, ``delta_rad``, :attr:`plant_mu`) and calls :meth:`finish_step`
+        (:meth:`advance_plant` does that for one loop; :class:`~hubev_gym.envs.vector_env.HubEVVectorEnv`
+        advances many plants in one call)."""
         if self.done:
             raise RuntimeError("episode has ended; call reset()")
         cmd = torque_command(torque_cmd_nm)
         ctx = self.context
         res_fx, res_mz = self._residual(ctx.effectiveness, cmd, ctx.fx_demand_n, ctx.yaw_moment_demand_nm)
-        # cmd checked above; δ from the driver is finite; μ comes from the validated road
-        self.plant.step_trusted(cmd, ctx.delta_rad, self._mu, self.n_sub)
+        return PendingStep(cmd, ctx.delta_rad, ctx, res_fx, res_mz)
+
+    @property
+    def plant_mu(self) -> np.ndarray:
+        """The road μ per wheel the plant reads during the coming step (the loop's own array,
+        float64 (4,), updated in place every step: a batched plant keeps a reference to it)."""
+        return self._mu
+
+    def finish_step(self, pending: PendingStep, allocation_time_s: float = 0.0) -> StepOutcome:
+        """The second half of :meth:`step`, after the plant advanced (:meth:`begin_step`)."""
+        cmd, _, ctx, res_fx, res_mz = pending
         self.steps += 1
         self._prev_cmd = cmd
         self._update_upper_layer()

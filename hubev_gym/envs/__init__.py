@@ -45,7 +45,10 @@ The test set of learned allocators is the two paper scenarios plus ``HubEV-Rando
 with the fixed held-out seeds :data:`HELD_OUT_SEEDS`; training never resets with those seeds
 (``hubev-train`` refuses a seed range that overlaps them).
 
-Keyword arguments of ``gym.make`` are :meth:`HubEVEnv.default_config` keys.
+Keyword arguments of ``gym.make`` are :meth:`HubEVEnv.default_config` keys. Every id's
+``vector_entry_point`` is :class:`~hubev_gym.envs.vector_env.HubEVVectorEnv`:
+``gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point")`` steps N copies
+together, the plants in one compiled call, each copy bit for bit the single env's episode.
 """
 
 from __future__ import annotations
@@ -55,6 +58,7 @@ import math
 import gymnasium as gym
 
 from hubev_gym.envs.hubev_env import HubEVEnv
+from hubev_gym.envs.vector_env import HubEVVectorEnv
 from hubev_gym.families.near_limit import (
     NEAR_LIMIT_DEMANDS,
     NEAR_LIMIT_SCENARIO,
@@ -126,11 +130,13 @@ def register_envs() -> None:
                 ENV_OPTIONS[env_id] = options
             steps = _max_steps(scenario)
         except (ConfigError, OSError) as exc:  # OSError: an unreadable file
-            gym.register(id=env_id, entry_point=UnavailableEnv(env_id, exc))
+            unavailable = UnavailableEnv(env_id, exc)
+            gym.register(id=env_id, entry_point=unavailable, vector_entry_point=unavailable)
             continue
         gym.register(id=env_id, entry_point="hubev_gym.envs.hubev_env:HubEVEnv",
+                     vector_entry_point="hubev_gym.envs.vector_env:HubEVVectorEnv",
                      kwargs={"scenario": scenario, **options}, max_episode_steps=steps)
 
 
 __all__ = ["ENV_OPTIONS", "ENV_SCENARIOS", "FAULT_DETECTION_DELAY_S", "HELD_OUT_SEEDS", "HubEVEnv",
-           "UnavailableEnv", "register_envs"]
+           "HubEVVectorEnv", "UnavailableEnv", "register_envs"]

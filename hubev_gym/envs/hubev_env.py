@@ -96,7 +96,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import time
-from typing import Any
+from typing import Any, NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -133,7 +133,19 @@ from hubev_gym.params import (
 from hubev_gym.plant.motor import MotorModel, command_loss_sum_w
 from hubev_gym.policy import AllocationPolicy, FunctionPolicy, is_torque_policy
 from hubev_gym.registry import check_registered_name, make_torque_policy
-from hubev_gym.simulation import AllocationContext, ClosedLoop
+from hubev_gym.simulation import AllocationContext, ClosedLoop, PendingStep
+
+
+class _PendingEnvStep(NamedTuple):
+    """An env step between :meth:`HubEVEnv.begin_step` and :meth:`HubEVEnv.finish_step`."""
+
+    loop: PendingStep                # the closed loop's half step (commands, steer, residual)
+    clipped: bool                    # the action was out of range and clipped
+    torque: np.ndarray               # the torques sent to the plant [N·m] (4,)
+    safety_acted: bool | None        # the safety layer reduced a torque (None: no safety layer)
+    counterfactual_w: float | None   # P_loss(T_even) of the even-split energy signal [W]
+    signal_w: float | None           # P_loss(T) − P_loss(T_even) [W]
+    allocation_time_s: float         # the caller's policy time + the action mapping's
 
 
 def _changed(value: Any, default: Any) -> bool:
@@ -418,6 +430,16 @@ class HubEVEnv(gym.Env):
         self._allocation_time_s = float(seconds)
 
     def step(self, action):
+        pending = self.begin_step(action)
+        self.loop.advance_plant(pending.loop)
+        return self.finish_step(pending)
+
+    def begin_step(self, action) -> _PendingEnvStep:
+        """The first half of :meth:`step`, before the plant (the action checked and mapped to
+        torques, the safety layer, the counterfactual loss); the caller advances the plant
+        (:meth:`~hubev_gym.simulation.ClosedLoop.advance_plant` of ``pending.loop``) and calls
+        :meth:`finish_step` (:class:`~hubev_gym.envs.vector_env.HubEVVectorEnv` advances the
+        plants of all its copies in one call)."""
         a = as_action(action, self.action_space.shape)
         clipped = bool((a < -1.0).any() or (a > 1.0).any())
         if clipped:  # finite but out of range, however large (1e308): clipped and flagged
@@ -425,6 +447,7 @@ class HubEVEnv(gym.Env):
         ctx = self.loop.context
         t0 = time.perf_counter()
         torque = self.action_type.torques(a, ctx)
+        acted = None
         if self._asr is not None:  # the safety layer after the agent's torques, as the paper layers it
             allocated = torque
             torque = self._asr.apply(allocated, ctx.slip_ratio)
@@ -432,20 +455,27 @@ class HubEVEnv(gym.Env):
             acted = bool((torque < allocated).any())
             self._safety_acted += acted
         map_s = time.perf_counter() - t0
-        counterfactual_w = None
+        counterfactual_w = signal_w = None
         if self.reward_fn.w.loss_baseline == "even_split":  # reward.py: the counterfactual signal
             m = self._motor_model()
             thr, omega = m.params.off_torque_threshold_nm, ctx.omega_radps
             counterfactual_w = command_loss_sum_w(uniform_base(ctx), omega, thr, m.idle_model, m.grid)
             signal_w = command_loss_sum_w(np.asarray(torque, float), omega, thr, m.idle_model,
                                           m.grid) - counterfactual_w
-        out = self.loop.step(torque, allocation_time_s=self._allocation_time_s + map_s)
+        return _PendingEnvStep(self.loop.begin_step(torque), clipped, torque, acted, counterfactual_w,
+                               signal_w, self._allocation_time_s + map_s)
+
+    def finish_step(self, pending: _PendingEnvStep):
+        """The second half of :meth:`step`, after the plant advanced (:meth:`begin_step`):
+        ``(observation, reward, terminated, truncated, info)``."""
+        out = self.loop.finish_step(pending.loop, allocation_time_s=pending.allocation_time_s)
+        torque, counterfactual_w, acted = pending.torque, pending.counterfactual_w, pending.safety_acted
         new = out.context
         self._allocation_time_s = 0.0
         loss_w = float(out.loss_power_w.sum())
         slip = out.slip_ratio.tolist()
         yaw_err = new.yaw_rate_radps - new.yaw_rate_ref_radps
-        loss_signal_w = loss_w if counterfactual_w is None else signal_w
+        loss_signal_w = loss_w if counterfactual_w is None else pending.signal_w
         terms = self.reward_fn.terms(loss_signal_w, yaw_err, new.sideslip_rad, slip, out.residual_fx_n,
                                      out.residual_mz_nm)
         terminated, truncated = out.terminated, out.truncated
@@ -454,7 +484,7 @@ class HubEVEnv(gym.Env):
             reward -= self.reward_fn.w["termination_penalty"]
         costs = self.reward_fn.costs(yaw_err, new.sideslip_rad, slip)
         info = self._info(new)
-        info.update(action_clipped=clipped, torque_cmd_nm=torque, loss_power_w=loss_w,
+        info.update(action_clipped=pending.clipped, torque_cmd_nm=torque, loss_power_w=loss_w,
                     reward_terms=terms, cost=sum(costs.values()), costs=costs,
                     allocation_residual=(out.residual_fx_n, out.residual_mz_nm))
         if counterfactual_w is not None:

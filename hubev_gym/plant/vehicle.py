@@ -603,6 +603,20 @@ def advance(x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, body: np.ndarr
 
 
 @numba.njit(cache=True)
+def advance_batch(states, energies, wheels, bodies, faults, t_cmd: np.ndarray, delta: np.ndarray, mus,
+                  active: np.ndarray, n_sub: int, dt: np.ndarray, pcs, tcs, grids) -> None:
+    """:func:`advance` for N plants in one call: plant ``k`` (its arrays ``states[k]``, ...,
+    ``faults[k]``, road μ ``mus[k]`` and constants ``pcs[k]``, ``tcs[k]``, ``grids[k]``; typed
+    lists of length N) runs ``n_sub`` sub-steps of ``dt[k]`` with commands ``t_cmd[k]`` (N, 4) [N·m]
+    and steer ``delta[k]`` [rad] where ``active[k]``. The same kernel as one plant's step, so each
+    plant's result is bit for bit that of :meth:`Plant.step_trusted`."""
+    for k in range(t_cmd.shape[0]):
+        if active[k]:
+            advance(states[k], energies[k], wheels[k], bodies[k], faults[k], t_cmd[k], delta[k], mus[k],
+                    n_sub, dt[k], pcs[k], tcs[k], grids[k])
+
+
+@numba.njit(cache=True)
 def _all_finite(x: np.ndarray) -> bool:
     for v in x:
         if not math.isfinite(v):
@@ -721,6 +735,11 @@ class Plant:
         float64 (4,) array in (0, 1.5], ``n_sub`` an int ≥ 0. Anything else is undefined."""
         self._advance(self.state, self.energy, self.wheel, self.body, self.fault_state, torque_cmd_nm,
                       delta_rad, mu, n_sub, self.dt, self.pc, self.tc, self._grid)
+        self.advance_clock(n_sub)
+
+    def advance_clock(self, n_sub: int) -> None:
+        """Move :attr:`time_s` on by ``n_sub`` sub-steps (after the kernel ran them; a
+        :class:`PlantBatch` calls it for each plant it advanced)."""
         self.time_s += n_sub * self.dt
 
     # ---- named read-only views
@@ -772,3 +791,47 @@ class Plant:
         s, pc = self.state, self.pc
         return (0.5 * pc.m * (s[S_VX] ** 2 + s[S_VY] ** 2) + 0.5 * pc.iz * s[S_R] ** 2
                 + 0.5 * pc.j_wheel * float(np.sum(s[S_OMEGA:S_OMEGA + 4] ** 2)))
+
+
+class PlantBatch:
+    """N plants advanced by one compiled call (:func:`advance_batch`), each on its own arrays: slot
+    ``k`` holds a :class:`Plant` and the road-μ array it reads (:meth:`set`, again whenever the
+    slot's plant is replaced), :meth:`step` advances the active ones. A plant in a batch stays an
+    ordinary plant (its views, its own :meth:`Plant.step`)."""
+
+    def __init__(self, n: int):
+        if not isinstance(n, (int, np.integer)) or n < 1:
+            raise ValueError(f"PlantBatch size must be an integer >= 1, got {n!r}")
+        self.n = int(n)
+        self.plants: list[Plant | None] = [None] * self.n
+        self.dt = np.zeros(self.n)
+        self._lists: tuple | None = None
+        self._entry = None
+
+    def set(self, k: int, plant: Plant, mu: np.ndarray) -> None:
+        """Slot ``k`` runs ``plant`` on road μ ``mu`` (float64 (4,), read at every step: the
+        caller updates it in place)."""
+        items = (plant.state, plant.energy, plant.wheel, plant.body, plant.fault_state, mu, plant.pc,
+                 plant.tc, plant._grid)
+        if self._lists is None:  # typed lists, typed by the first plant (all plants share the types)
+            self._lists = tuple(numba.typed.List([v] * self.n) for v in items)
+        for lst, v in zip(self._lists, items):
+            lst[k] = v
+        self.plants[k] = plant
+        self.dt[k] = plant.dt
+
+    def step(self, torque_cmd_nm: np.ndarray, delta_rad: np.ndarray, active: np.ndarray,
+             n_sub: int) -> None:
+        """Advance every plant ``k`` with ``active[k]`` by ``n_sub`` sub-steps with commands
+        ``torque_cmd_nm[k]`` ((N, 4) float64 C-contiguous, finite) and steer ``delta_rad[k]`` ((N,),
+        finite); inputs unchecked, as :meth:`Plant.step_trusted`."""
+        if any(p is None for p in self.plants):
+            raise RuntimeError("PlantBatch.step: every slot needs a plant (set)")
+        st, en, wh, bo, fa, mu, pcs, tcs, grids = self._lists
+        if self._entry is None:
+            self._entry = compiled_entry(advance_batch, st, en, wh, bo, fa, torque_cmd_nm, delta_rad, mu,
+                                         np.zeros(self.n, np.bool_), 0, self.dt, pcs, tcs, grids)
+        self._entry(st, en, wh, bo, fa, torque_cmd_nm, delta_rad, mu, active, n_sub, self.dt, pcs, tcs,
+                    grids)
+        for k in np.flatnonzero(active):
+            self.plants[k].advance_clock(n_sub)

@@ -1,0 +1,297 @@
+"""HubEVVectorEnv: N copies of a HubEV environment stepped as one Gymnasium ``VectorEnv``.
+
+Every id is registered with this class as its ``vector_entry_point``, so::
+
+    envs = gym.make_vec("HubEV-Random-v0", num_envs=64, vectorization_mode="vector_entry_point")
+    obs, info = envs.reset(seed=0)            # copy i seeded 0 + i
+    obs, reward, terminated, truncated, info = envs.step(actions)   # actions (64, *action shape)
+
+or directly ``HubEVVectorEnv(num_envs, **env_kwargs)`` with the :meth:`HubEVEnv.default_config
+<hubev_gym.envs.hubev_env.HubEVEnv.default_config>` keys of the single env (plus gymnasium's
+``max_episode_steps``, a time limit in control steps as ``gym.make``'s ``TimeLimit``, and
+``autoreset_mode``).
+
+## What is batched
+
+Copy i is a :class:`~hubev_gym.envs.hubev_env.HubEVEnv` (its action mapping, safety layer,
+closed loop, observation, reward, costs, metrics): a step runs the single env's own
+:meth:`~hubev_gym.envs.hubev_env.HubEVEnv.begin_step` for every copy, then advances **all the
+plants in one compiled call** (:class:`~hubev_gym.plant.vehicle.PlantBatch`: the plant is most of
+a step's arithmetic), then :meth:`~hubev_gym.envs.hubev_env.HubEVEnv.finish_step` for every copy
+(driver, 2-DOF reference, MPC — its unconstrained shortcut or piqp per vehicle, as the single env —,
+context, observation, reward). The same code as the single env, not a copy of it, so copy i reset
+with seed s runs **bit for bit** the episode of ``gym.make(id).reset(seed=s)`` under the same
+actions (tests/test_vector_env.py checks every action mode and every id).
+
+## Autoreset, seeding, info
+
+``metadata["autoreset_mode"]`` is :attr:`autoreset_mode` (``next_step``, the default, as
+Gymnasium's own vector envs; ``same_step`` and ``disabled`` on request, with
+``reset(options={"reset_mask": mask})`` as in ``SyncVectorEnv``). ``next_step``: the step after a
+copy's episode ended resets that copy (reward 0, not terminated or truncated, the reset's
+observation and info) and ignores its action; ``same_step``: the ending step returns the reset
+observation, the last one in ``info["final_obs"]`` and its info in ``info["final_info"]``.
+
+``reset(seed=s)`` seeds copy i with s + i (a list: one seed per copy; None: fresh entropy), and
+an autoreset continues each copy's own generator, as the single env's ``reset()`` without a seed.
+
+``info`` follows Gymnasium's vector convention: every key of the copies' infos holds an array
+over the copies with a boolean mask ``info["_key"]`` (nested dicts recurse). ``info["context"]``
+is one :class:`~hubev_gym.simulation.AllocationContext` whose fields are batched arrays: floats
+(N,), wheel arrays (N, 4), ``effectiveness`` (N, 2, 4), for model-based policies.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from hubev_gym.envs.actions import as_action
+from hubev_gym.envs.hubev_env import HubEVEnv
+from hubev_gym.params import ConfigError, short
+from hubev_gym.plant.vehicle import PlantBatch
+from hubev_gym.simulation import AllocationContext
+
+
+def batch_contexts(contexts: Sequence[AllocationContext]) -> AllocationContext:
+    """The contexts of N copies as one :class:`AllocationContext` of arrays with a leading axis N
+    (floats (N,), wheel arrays (N, 4), ``effectiveness`` (N, 2, 4)); fresh, writeable arrays."""
+    return AllocationContext(*(np.array(field) for field in zip(*contexts)))
+
+
+def _batch_value(values: list, present: list[int], n: int) -> np.ndarray:
+    """One info key's values of the copies ``present`` as Gymnasium's ``VectorEnv._add_info``
+    batches them: numbers into an array of their type, arrays stacked, anything else an object
+    array."""
+    first = values[0]
+    if type(first) in (int, float, bool) or isinstance(first, np.number):
+        out = np.zeros(n, dtype=type(first))
+    elif isinstance(first, np.ndarray):
+        out = np.zeros((n, *first.shape), dtype=first.dtype)
+    else:
+        out = np.full(n, None, dtype=object)
+    if len(present) == n:
+        if out.dtype == object:
+            for k, v in enumerate(values):
+                out[k] = v
+        else:
+            out[:] = values
+    else:
+        for k, v in zip(present, values):
+            out[k] = v
+    return out
+
+
+def batch_infos(infos: Sequence[dict | None], n: int) -> dict:
+    """The per-copy ``infos`` (None: that copy has none) as one vector-env info dict: ``key`` →
+    array over the copies, ``_key`` → mask of the copies that have it; dicts recurse, ``context``
+    becomes a batched :class:`AllocationContext` (:func:`batch_contexts`) where every copy has one,
+    ``final_obs`` an object array of observations."""
+    keys: dict[str, None] = {}
+    for info in infos:
+        if info:
+            keys.update(dict.fromkeys(info))
+    out: dict[str, Any] = {}
+    for key in keys:
+        present = [k for k, info in enumerate(infos) if info is not None and key in info]
+        values = [infos[k][key] for k in present]
+        mask = np.zeros(n, np.bool_)
+        mask[present] = True
+        if isinstance(values[0], dict):
+            sub: list[dict | None] = [None] * n
+            for k, v in zip(present, values):
+                sub[k] = v
+            out[key] = batch_infos(sub, n)
+        elif key == "context" and len(present) == n:
+            out[key] = batch_contexts(values)
+        elif key == "final_obs":
+            arr = np.full(n, None, dtype=object)
+            for k, v in zip(present, values):
+                arr[k] = v
+            out[key] = arr
+        else:
+            out[key] = _batch_value(values, present, n)
+        out[f"_{key}"] = mask
+    return out
+
+
+def _autoreset_mode(mode: str | AutoresetMode) -> AutoresetMode:
+    """An :class:`AutoresetMode`, its value (``"NextStep"``) or its snake-case name (``"next_step"``)."""
+    if isinstance(mode, AutoresetMode):
+        return mode
+    for m in AutoresetMode:
+        if mode in (m.value, m.name.lower()):
+            return m
+    raise ConfigError(f"HubEVVectorEnv autoreset_mode = {short(mode)}: must be one of "
+                      f"{[m.name.lower() for m in AutoresetMode]} (or an AutoresetMode)")
+
+
+class HubEVVectorEnv(VectorEnv):
+    """``num_envs`` copies of the HubEV env of ``config`` / ``kwargs`` (the
+    :meth:`HubEVEnv.default_config <hubev_gym.envs.hubev_env.HubEVEnv.default_config>` keys),
+    stepped together (module docstring). ``max_episode_steps`` truncates an episode after that
+    many steps (``gym.make``'s ``TimeLimit``; the ids' limits equal the scenario's own
+    ``time_limit``); ``autoreset_mode`` one of ``next_step`` (default), ``same_step``,
+    ``disabled``. The copies are :attr:`envs`."""
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 100, "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int = 1, config: dict | None = None, render_mode: str | None = None,
+                 max_episode_steps: int | None = None,
+                 autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, **kwargs: Any):
+        if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ConfigError(f"HubEVVectorEnv num_envs = {short(num_envs)}: must be an integer >= 1")
+        if max_episode_steps is not None and (
+                isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, (int, np.integer))
+                or max_episode_steps < 1):
+            raise ConfigError(f"HubEVVectorEnv max_episode_steps = {short(max_episode_steps)}: must be "
+                              "an integer >= 1 or None")
+        self.autoreset_mode = _autoreset_mode(autoreset_mode)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ConfigError(f"HubEVVectorEnv render_mode = {short(render_mode)}: must be one of "
+                              f"{self.metadata['render_modes']}")
+        self.num_envs = int(num_envs)
+        self.render_mode = render_mode
+        self.metadata = dict(self.metadata, autoreset_mode=self.autoreset_mode)
+        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
+        self.envs: list[HubEVEnv] = [HubEVEnv(config, render_mode=render_mode, **kwargs)
+                                     for _ in range(self.num_envs)]
+        first = self.envs[0]
+        self.config = first.config
+        self.single_observation_space = first.observation_space
+        self.single_action_space = first.action_space
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_names = first.observation_names
+        self._n_sub = first.loop.n_sub
+        self._plants = PlantBatch(self.num_envs)
+        for k in range(self.num_envs):
+            self._sync_plant(k)
+        self._cmd = np.zeros((self.num_envs, 4))
+        self._delta = np.zeros(self.num_envs)
+        self._elapsed = np.zeros(self.num_envs, np.int64)
+        self._done = np.zeros(self.num_envs, np.bool_)  # episode ended on the last step
+        self._reset_once = False
+
+    # ----------------------------------------------------------------------------- helpers
+    def _sync_plant(self, k: int) -> None:
+        """Put copy ``k``'s present plant (a randomised reset builds a new one) into the batch."""
+        loop = self.envs[k].loop
+        if self._plants.plants[k] is loop.plant:
+            return
+        if loop.n_sub != self._n_sub:  # every copy has the same simulation section
+            raise ConfigError(f"HubEVVectorEnv: copy {k} runs {loop.n_sub} plant sub-steps per control "
+                              f"step, copy 0 {self._n_sub}")
+        self._plants.set(k, loop.plant, loop.plant_mu)
+
+    def _reset_copy(self, k: int, seed: int | None, options: dict | None) -> tuple[np.ndarray, dict]:
+        obs, info = self.envs[k].reset(seed=seed, options=options)
+        self._sync_plant(k)
+        self._elapsed[k] = 0
+        self._done[k] = False
+        return obs, info
+
+    def _seeds(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
+        if seed is None:
+            return [None] * self.num_envs
+        if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            return [int(seed) + k for k in range(self.num_envs)]
+        seeds = list(seed)
+        if len(seeds) != self.num_envs:
+            raise ValueError(f"reset seed: {len(seeds)} seeds for num_envs = {self.num_envs}")
+        return seeds
+
+    @staticmethod
+    def _reset_mask(options: dict | None, n: int) -> tuple[np.ndarray | None, dict | None]:
+        if not options or "reset_mask" not in options:
+            return None, options
+        options = dict(options)
+        mask = options.pop("reset_mask")
+        if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (n,):
+            raise ValueError(f"options['reset_mask'] = {short(mask)}: must be a bool numpy array of shape "
+                             f"({n},)")
+        if not mask.any():
+            raise ValueError("options['reset_mask'] selects no copy")
+        return mask, options or None
+
+    # --------------------------------------------------------------------------------- API
+    @property
+    def np_random_seed(self) -> tuple[int | None, ...]:
+        """The copies' seeds (``np_random_seed`` of each)."""
+        return tuple(env.np_random_seed for env in self.envs)
+
+    @property
+    def np_random(self) -> tuple[np.random.Generator, ...]:
+        """The copies' generators (each draws its own randomisation and speed noise)."""
+        return tuple(env.np_random for env in self.envs)
+
+    def reset(self, *, seed: int | Sequence[int | None] | None = None, options: dict | None = None):
+        """Reset every copy (or those of ``options["reset_mask"]``): ``(obs (N, n_obs), info)``."""
+        seeds = self._seeds(seed)
+        mask, options = self._reset_mask(options, self.num_envs)
+        ks = range(self.num_envs) if mask is None else np.flatnonzero(mask)
+        obs = np.zeros((self.num_envs, *self.single_observation_space.shape), np.float32)
+        if mask is not None:
+            for k in range(self.num_envs):
+                obs[k] = self.envs[k].obs_builder(self.envs[k].context)
+        infos: list[dict | None] = [None] * self.num_envs
+        for k in ks:
+            obs[k], infos[k] = self._reset_copy(k, seeds[k], options)
+        self._reset_once = True
+        return obs, batch_infos(infos, self.num_envs)
+
+    def step(self, actions):
+        """Step every copy with its row of ``actions`` ((N, *single action shape), real, finite;
+        a bad batch raises ``ValueError`` before any copy moves)."""
+        if not self._reset_once:
+            raise RuntimeError("HubEVVectorEnv.step before reset(): call reset() first")
+        a = as_action(actions, (self.num_envs, *self.single_action_space.shape))
+        n = self.num_envs
+        resetting = self._done.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
+        if self.autoreset_mode == AutoresetMode.DISABLED and self._done.any():
+            raise RuntimeError(f"HubEVVectorEnv (autoreset_mode disabled): copies "
+                               f"{np.flatnonzero(self._done).tolist()} ended; reset them first "
+                               "(reset(options={'reset_mask': mask}))")
+        active = ~resetting
+        pending: list = [None] * n
+        for k in np.flatnonzero(active):
+            p = pending[k] = self.envs[k].begin_step(a[k])
+            self._cmd[k] = p.loop.torque_cmd_nm
+            self._delta[k] = p.loop.delta_rad
+        self._plants.step(self._cmd, self._delta, active, self._n_sub)
+        obs = np.zeros((n, *self.single_observation_space.shape), np.float32)
+        rewards = np.zeros(n)
+        terminated = np.zeros(n, np.bool_)
+        truncated = np.zeros(n, np.bool_)
+        infos: list[dict | None] = [None] * n
+        for k in range(n):
+            if resetting[k]:
+                obs[k], infos[k] = self._reset_copy(k, None, None)
+                continue
+            obs[k], rewards[k], terminated[k], truncated[k], infos[k] = self.envs[k].finish_step(pending[k])
+            self._elapsed[k] += 1
+            if self.max_episode_steps is not None and self._elapsed[k] >= self.max_episode_steps:
+                truncated[k] = True  # gym.make's TimeLimit
+        self._done = terminated | truncated
+        if self.autoreset_mode == AutoresetMode.SAME_STEP:
+            for k in np.flatnonzero(self._done):
+                final_obs, final_info = obs[k].copy(), infos[k]
+                obs[k], info = self._reset_copy(k, None, None)
+                infos[k] = {**info, "final_obs": final_obs, "final_info": final_info}
+        return obs, rewards, terminated, truncated, batch_infos(infos, n)
+
+    def render(self) -> tuple[Any, ...] | None:
+        """The copies' frames (``render_mode="rgb_array"``), as ``SyncVectorEnv``."""
+        if self.render_mode is None:
+            gym.logger.warn("HubEVVectorEnv.render() called without a render_mode (use 'rgb_array')")
+            return None
+        return tuple(env.render() for env in self.envs)
+
+    def close_extras(self, **kwargs: Any) -> None:
+        for env in self.envs:
+            env.close()

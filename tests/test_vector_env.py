@@ -1,0 +1,241 @@
+"""HubEVVectorEnv: copy i of the batched env is, bit for bit, the single env with the same seed
+and actions (every action mode, every id); autoreset modes; seeding; Gymnasium's vector API."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+
+import hubev_gym  # noqa: F401  (registers the ids)
+from hubev_gym.envs import ENV_SCENARIOS
+from hubev_gym.envs.vector_env import HubEVVectorEnv, batch_contexts
+from hubev_gym.params import ConfigError, load_scenario
+from hubev_gym.plant.vehicle import Plant, PlantBatch
+from hubev_gym.simulation import AllocationContext
+
+TIMING_METRICS = ("controller_ms_per_step",)  # wall time: the only metric that may differ
+
+
+def _same_info(single: dict, batched: dict, k: int) -> None:
+    """Copy k's entries of the batched info equal the single env's info."""
+    ctx = batched["context"]
+    for name, value in zip(AllocationContext._fields, single["context"]):
+        assert np.array_equal(getattr(ctx, name)[k], value), name
+    for key in ("termination_reason", "loss_power_w", "cost", "action_clipped"):
+        if key in single:
+            assert batched[f"_{key}"][k]
+            assert batched[key][k] == single[key], key
+    if "torque_cmd_nm" in single:
+        assert np.array_equal(batched["torque_cmd_nm"][k], single["torque_cmd_nm"])
+        for term, v in single["reward_terms"].items():
+            assert batched["reward_terms"][term][k] == v, term
+    if "episode_metrics" in single:
+        assert batched["_episode_metrics"][k]
+        for name, v in single["episode_metrics"].items():
+            if name not in TIMING_METRICS:
+                got = batched["episode_metrics"][name][k]
+                assert got == v or (isinstance(v, float) and math.isnan(v) and math.isnan(got)), name
+
+
+def _compare(env_id: str, n: int, steps: int, seed: int = 3, action_seed: int = 0,
+             action: str = "random", **kwargs) -> int:
+    """Step ``HubEVVectorEnv`` (n copies, next-step autoreset) and n single envs through
+    ``gym.make`` side by side with the same actions; assert every copy's transition equals its
+    single env's bit for bit. Returns the number of episode ends seen."""
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+    singles = [gym.make(env_id, **kwargs) for _ in range(n)]
+    obs, info = venv.reset(seed=seed)
+    for k, env in enumerate(singles):
+        o, i = env.reset(seed=seed + k)
+        assert np.array_equal(obs[k], o)
+        _same_info(i, info, k)
+    rng = np.random.default_rng(action_seed)
+    done = np.zeros(n, bool)
+    ends = 0
+    for _ in range(steps):
+        shape = (n, *venv.single_action_space.shape)
+        a = (rng.uniform(-1.0, 1.0, shape) if action == "random" else np.zeros(shape)).astype(np.float32)
+        obs, rew, term, trunc, info = venv.step(a)
+        for k, env in enumerate(singles):
+            if done[k]:  # next-step autoreset: the single env's reset() (no seed: its own stream)
+                o, i = env.reset()
+                r, te, tr = 0.0, False, False
+            else:
+                o, r, te, tr, i = env.step(a[k])
+            assert np.array_equal(obs[k], o)
+            assert (rew[k], term[k], trunc[k]) == (r, te, tr)
+            _same_info(i, info, k)
+        done = term | trunc
+        ends += int(done.sum())
+    venv.close()
+    return ends
+
+
+@pytest.mark.parametrize("mode", ["absolute", "residual", "nullspace", "axle_split", "pattern"])
+def test_every_action_mode_matches_the_single_env_bit_for_bit(mode):
+    # HubEV-Random-v0: every reset draws a new scenario, so the autoresets swap plants in the batch
+    ends = _compare("HubEV-Random-v0", 3, 900, action_mode=mode)
+    assert ends >= 1  # the run went through an autoreset (a new draw, a new plant in the batch)
+
+
+def test_options_that_change_the_step_match_too():
+    # the safety layer, the counterfactual energy signal, the speed noise of the reset
+    ends = _compare("HubEV-DLC-LowMu-v0", 2, 1200, safety_layer="asr",
+                    reward={"loss_baseline": "even_split"}, initial_speed_noise_kmh=3.0)
+    assert ends >= 1
+
+
+@pytest.mark.parametrize("env_id", sorted(ENV_SCENARIOS))
+def test_every_id_matches_the_single_env(env_id):
+    steps = gym.spec(env_id).max_episode_steps
+    # zero action to the end of the first episode and into the second (coasting may end early)
+    assert _compare(env_id, 2, min(steps, 700) + 2, action="zero") >= 0
+    assert gym.spec(env_id).vector_entry_point == "hubev_gym.envs.vector_env:HubEVVectorEnv"
+
+
+def test_next_step_autoreset_semantics():
+    venv = HubEVVectorEnv(2, scenario="dlc_high_mu", max_episode_steps=5)
+    assert venv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    obs0, _ = venv.reset(seed=1)
+    a = np.zeros((2, 4), np.float32)
+    for _ in range(4):
+        _, _, term, trunc, _ = venv.step(a)
+        assert not (term | trunc).any()
+    _, rew, term, trunc, info = venv.step(a)
+    assert trunc.all() and not term.any()  # the time limit
+    assert "episode_metrics" not in info  # as gym.make's TimeLimit: the loop itself did not end
+    obs, rew, term, trunc, info = venv.step(np.ones((2, 4), np.float32))  # ignored: reset step
+    assert np.array_equal(obs, obs0)  # same scenario, no noise: the start again
+    assert (rew == 0.0).all() and not (term | trunc).any()
+    assert "torque_cmd_nm" not in info  # a reset's info, not a step's
+    assert (info["context"].time_s == 0.0).all()
+
+
+def test_same_step_autoreset_returns_the_final_observation():
+    venv = HubEVVectorEnv(2, scenario="dlc_high_mu", max_episode_steps=3, autoreset_mode="same_step")
+    assert venv.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    obs0, _ = venv.reset(seed=1)
+    single = gym.make("HubEV-DLC-HighMu-v0", max_episode_steps=3)
+    single.reset(seed=1)
+    a = np.zeros((2, 4), np.float32)
+    for _ in range(3):
+        obs, rew, term, trunc, info = venv.step(a)
+        last = single.step(a[0])
+    assert trunc.all()
+    assert np.array_equal(obs, obs0)  # already reset
+    assert np.array_equal(info["final_obs"][0], last[0])
+    assert info["final_info"]["_torque_cmd_nm"].all()  # the last step's info
+    assert np.array_equal(info["final_info"]["torque_cmd_nm"][0], last[4]["torque_cmd_nm"])
+    assert rew[0] == last[1]
+
+
+def test_disabled_autoreset_needs_a_masked_reset():
+    venv = HubEVVectorEnv(2, scenario="dlc_high_mu", max_episode_steps=2, autoreset_mode="disabled")
+    venv.reset(seed=0)
+    a = np.zeros((2, 4), np.float32)
+    venv.step(a)
+    venv.step(a)
+    with pytest.raises(RuntimeError, match="reset them first"):
+        venv.step(a)
+    obs, info = venv.reset(options={"reset_mask": np.array([True, False])})
+    assert info["_context"].tolist() == [True, False]
+    with pytest.raises(RuntimeError, match=r"copies \[1\]"):
+        venv.step(a)
+    venv.reset(options={"reset_mask": np.array([False, True])})
+    venv.step(a)
+
+
+def test_seeding():
+    kw = dict(num_envs=3, vectorization_mode="vector_entry_point")
+    a, b = gym.make_vec("HubEV-Random-v0", **kw), gym.make_vec("HubEV-Random-v0", **kw)
+    oa, ia = a.reset(seed=7)
+    ob, ib = b.reset(seed=[7, 8, 9])  # an int seeds copy i with seed + i
+    assert np.array_equal(oa, ob)
+    assert a.np_random_seed == (7, 8, 9)
+    draws = ia["scenario_draw"]["mu"]
+    assert len(set(draws.tolist())) == 3  # the copies draw different scenarios
+    single = gym.make("HubEV-Random-v0")
+    _, info = single.reset(seed=8)
+    assert draws[1] == info["scenario_draw"]["mu"]
+    with pytest.raises(ValueError, match="2 seeds for num_envs = 3"):
+        a.reset(seed=[1, 2])
+
+
+def test_batched_context_has_a_leading_copy_axis():
+    venv = HubEVVectorEnv(4, scenario="dlc_low_mu")
+    _, info = venv.reset(seed=0)
+    ctx = info["context"]
+    assert isinstance(ctx, AllocationContext)
+    assert ctx.speed_mps.shape == (4,) and ctx.omega_radps.shape == (4, 4)
+    assert ctx.effectiveness.shape == (4, 2, 4)
+    single = batch_contexts([venv.envs[2].context])
+    assert np.array_equal(single.effectiveness[0], ctx.effectiveness[2])
+
+
+def test_bad_input_is_refused_with_the_state_untouched():
+    venv = HubEVVectorEnv(2, scenario="dlc_high_mu")
+    with pytest.raises(RuntimeError, match="before reset"):
+        venv.step(np.zeros((2, 4), np.float32))
+    venv.reset(seed=0)
+    before = [env.loop.plant.state.copy() for env in venv.envs]
+    bad = np.zeros((2, 4), np.float32)
+    bad[1, 2] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        venv.step(bad)
+    with pytest.raises(ValueError, match="shape"):
+        venv.step(np.zeros((3, 4), np.float32))
+    assert all(np.array_equal(b, env.loop.plant.state) for b, env in zip(before, venv.envs))
+    assert all(env.loop.steps == 0 for env in venv.envs)
+    for kwargs, match in (({"num_envs": 0}, "num_envs"), ({"num_envs": 2.5}, "num_envs"),
+                          ({"num_envs": 2, "max_episode_steps": 0}, "max_episode_steps"),
+                          ({"num_envs": 2, "autoreset_mode": "sometimes"}, "autoreset_mode"),
+                          ({"num_envs": 2, "action_mode": "torque"}, "action_mode")):
+        with pytest.raises((ConfigError, ValueError), match=match):
+            HubEVVectorEnv(scenario="dlc_high_mu", **kwargs)
+
+
+def test_gymnasium_vector_api():
+    venv = gym.make_vec("HubEV-DLC-HighMu-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    assert isinstance(venv, gym.vector.VectorEnv) and venv.num_envs == 3
+    obs, info = venv.reset(seed=0)
+    assert venv.observation_space.contains(obs)
+    assert venv.single_observation_space.shape == (43,)
+    act = venv.action_space.sample()
+    assert act.shape == (3, 4)
+    obs, rew, term, trunc, info = venv.step(act)
+    assert venv.observation_space.contains(obs)
+    assert rew.dtype == np.float64 and term.dtype == np.bool_ and trunc.dtype == np.bool_
+    assert venv.spec.id == "HubEV-DLC-HighMu-v0"
+    # Gymnasium's own wrappers run on it
+    wrapped = gym.wrappers.vector.RecordEpisodeStatistics(venv)
+    wrapped.reset(seed=0)
+    wrapped.step(np.zeros((3, 4), np.float32))
+    venv.close()
+
+
+def test_plant_batch_is_the_plants_own_step():
+    setup = load_scenario("dlc_high_mu")
+    plants = [Plant(setup.vehicle) for _ in range(3)]
+    twins = [Plant(setup.vehicle) for _ in range(3)]
+    mus = [np.full(4, m) for m in (0.8, 0.3, 1.0)]
+    batch = PlantBatch(3)
+    for k, (p, t) in enumerate(zip(plants, twins)):
+        p.reset(20.0 + k)
+        t.reset(20.0 + k)
+        batch.set(k, p, mus[k])
+    cmd = np.array([[300.0, 200.0, -100.0, 50.0], [0.0, 0.0, 0.0, 0.0], [900.0, 900.0, 900.0, 900.0]])
+    delta = np.array([0.02, -0.05, 0.1])
+    active = np.array([True, False, True])
+    for _ in range(30):
+        batch.step(cmd, delta, active, 10)
+        for k, t in enumerate(twins):
+            if active[k]:
+                t.step_trusted(cmd[k].copy(), float(delta[k]), mus[k], 10)
+    for p, t in zip(plants, twins):
+        assert np.array_equal(p.state, t.state) and np.array_equal(p.energy, t.energy)
+        assert np.array_equal(p.wheel, t.wheel) and p.time_s == t.time_s
+    assert plants[1].time_s == 0.0  # inactive: untouched
+    with pytest.raises(ValueError, match="PlantBatch size"):
+        PlantBatch(0)
