@@ -7,7 +7,9 @@ closed loop with an even torque split on both paper scenarios, with the share of
 the MPC had to call piqp; env steps per second through ``gym.make`` with a zero action and with
 the reference policy (QP + κ_c + anti-slip) acting; and the allocation QP's median solve time next
 to piqp's own ``update`` + ``solve`` of the same problems. The first episode of each closed loop
-is a warm-up (numba cache load).
+is a warm-up (numba cache load). ``--vector`` prints instead the batched env's zero-action steps/s
+(:class:`~hubev_gym.envs.vector_env.HubEVVectorEnv`) at N = 1, 4, 16, 64, 256 copies next to the
+single env's in the same run (:func:`bench_vector_env`).
 """
 
 from __future__ import annotations
@@ -158,6 +160,71 @@ def bench_env(env_id: str, episodes: int = 3, policy: str | None = None) -> dict
     return {"steps_per_s": steps / wall, "us_per_step": 1e6 * wall / steps}
 
 
+VECTOR_SIZES = (1, 4, 16, 64, 256)
+"""Copy counts of :func:`bench_vector_env` (``hubev-bench --vector``)."""
+
+
+def _steps_per_s(step, n_copies: int, vehicle_steps: int) -> float:
+    """Vehicle steps per second of ``step()`` (one call steps ``n_copies`` vehicles), over at
+    least ``vehicle_steps`` vehicle steps and 20 calls."""
+    calls = max(20, vehicle_steps // n_copies)
+    t0 = time.perf_counter()
+    for _ in range(calls):
+        step()
+    return calls * n_copies / (time.perf_counter() - t0)
+
+
+def bench_vector_env(env_id: str = "HubEV-DLC-HighMu-v0", sizes: tuple[int, ...] = VECTOR_SIZES,
+                     vehicle_steps: int = 6000) -> dict:
+    """Zero-action env steps per second (vehicle steps, autoresets included) of
+    :class:`~hubev_gym.envs.vector_env.HubEVVectorEnv` through
+    ``gym.make_vec(..., vectorization_mode="vector_entry_point")`` at each copy count of ``sizes``,
+    next to the single env through ``gym.make`` in the same run (timed before and after the
+    vector runs; its figure is the mean) and to the batched plant alone at the largest size
+    (:class:`~hubev_gym.plant.vehicle.PlantBatch`: the ceiling while everything else is per copy).
+    ``speedup_<N>`` = vector / single. Each timing follows a warm-up of 50 calls."""
+    import gymnasium as gym
+
+    import hubev_gym  # noqa: F401  (registers the ids)
+
+    single = gym.make(env_id)
+    single.reset(seed=0)
+    zero1 = np.zeros(single.action_space.shape, np.float32)
+
+    def single_step():
+        _, _, term, trunc, _ = single.step(zero1)
+        if term or trunc:
+            single.reset()
+
+    def single_rate() -> float:
+        for _ in range(50):
+            single_step()
+        return _steps_per_s(single_step, 1, vehicle_steps)
+
+    before = single_rate()
+    out: dict = {}
+    for n in sizes:
+        venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
+        venv.reset(seed=0)
+        zero = np.zeros((n, *zero1.shape), np.float32)
+        for _ in range(50):
+            venv.step(zero)
+        out[f"vector_env_steps_per_s_{n}"] = _steps_per_s(lambda: venv.step(zero), n, vehicle_steps)
+        if n == max(sizes):
+            plants = venv.unwrapped._plants
+            cmd, delta, active = np.zeros((n, 4)), np.zeros(n), np.ones(n, np.bool_)
+            sub = venv.unwrapped._n_sub
+            out[f"plant_batch_steps_per_s_{n}"] = _steps_per_s(lambda: plants.step(cmd, delta, active, sub),
+                                                              n, vehicle_steps)
+        venv.close()
+    after = single_rate()
+    out["single_env_steps_per_s"] = 0.5 * (before + after)
+    out["single_env_drift"] = after / before
+    for n in sizes:
+        out[f"speedup_{n}"] = out[f"vector_env_steps_per_s_{n}"] / out["single_env_steps_per_s"]
+    return out
+
+
 def bench_allocation_qp(env_id: str = "HubEV-DLC-LowMu-v0", max_problems: int = 2000) -> dict:
     """Median time of :meth:`baselines.allocation_qp.AllocationQP.solve` (feasibility test,
     prioritised scaling, data fill, piqp, unscaling) over the QPs of one reference episode, next to
@@ -217,9 +284,17 @@ def main(argv: list[str] | None = None) -> int:
                     "control steps/s, env steps/s (zero action and with the reference policy), and "
                     "the allocation QP's solve time next to piqp's own solve of the same problems.")
     ap.add_argument("--quick", action="store_true", help="fewer repetitions (noisier figures)")
+    ap.add_argument("--vector", action="store_true",
+                    help="only the batched env: HubEVVectorEnv zero-action steps/s at "
+                         f"N = {', '.join(map(str, VECTOR_SIZES))} next to the single env's")
     args = ap.parse_args(argv)
     n = 2000 if args.quick else 20000
     results = {}
+    if args.vector:
+        sizes = VECTOR_SIZES[:3] if args.quick else VECTOR_SIZES
+        results.update(bench_vector_env(sizes=sizes, vehicle_steps=1000 if args.quick else 6000))
+        _print(results)
+        return 0
     results.update(bench_plant(n_calls=n))
     for key, value in benchmark_mpc(n=n // 4).items():
         if isinstance(value, dict):  # per solver back-end
@@ -237,10 +312,14 @@ def main(argv: list[str] | None = None) -> int:
     for env_id in ("HubEV-DLC-HighMu-v0", "HubEV-DLC-LowMu-v0"):
         res = bench_allocation_qp(env_id)
         results.update({f"allocation_qp_{k}_{env_id}": v for k, v in res.items()})
+    _print(results)
+    return 0
+
+
+def _print(results: dict) -> None:
     width = max(len(k) for k in results)
     for k, v in results.items():
         print(f"{k:<{width}}  {v:,.2f}" if isinstance(v, float) else f"{k:<{width}}  {v}")
-    return 0
 
 
 if __name__ == "__main__":

@@ -87,6 +87,12 @@ def test_options_that_change_the_step_match_too():
     assert ends >= 1
 
 
+def test_randomised_motor_faults_match_too():
+    # a fault drawn per episode: each plant's fault constants and fault state travel with it
+    ends = _compare("HubEV-Random-v0", 2, 700, action="zero", randomize={"fault": {"probability": 1.0}})
+    assert ends >= 1
+
+
 @pytest.mark.parametrize("env_id", sorted(ENV_SCENARIOS))
 def test_every_id_matches_the_single_env(env_id):
     steps = gym.spec(env_id).max_episode_steps

@@ -44,6 +44,7 @@ is one :class:`~hubev_gym.simulation.AllocationContext` whose fields are batched
 from __future__ import annotations
 
 from collections.abc import Sequence
+from operator import itemgetter
 from typing import Any
 
 import gymnasium as gym
@@ -60,8 +61,26 @@ from hubev_gym.simulation import AllocationContext
 
 def batch_contexts(contexts: Sequence[AllocationContext]) -> AllocationContext:
     """The contexts of N copies as one :class:`AllocationContext` of arrays with a leading axis N
-    (floats (N,), wheel arrays (N, 4), ``effectiveness`` (N, 2, 4)); fresh, writeable arrays."""
-    return AllocationContext(*(np.array(field) for field in zip(*contexts)))
+    (floats (N,), wheel arrays (N, 4), ``effectiveness`` (N, 2, 4)); fresh, writeable arrays,
+    gathered with one call per kind of field (floats, wheel rows, the rest)."""
+    first, n = contexts[0], len(contexts)
+    scalar = [i for i, v in enumerate(first) if not isinstance(v, np.ndarray)]
+    wheel = [i for i, v in enumerate(first) if isinstance(v, np.ndarray) and v.shape == (4,)]
+    fields: list[Any] = [None] * len(first)
+    get = itemgetter(*scalar)
+    rows = np.fromiter((x for c in contexts for x in get(c)), float, n * len(scalar))
+    rows = rows.reshape(n, len(scalar)).T.copy()  # each field contiguous
+    for j, i in enumerate(scalar):
+        fields[i] = rows[j]
+    get = itemgetter(*wheel)
+    rows = np.concatenate([a for c in contexts for a in get(c)]).reshape(n, len(wheel), 4)
+    rows = rows.transpose(1, 0, 2).copy()
+    for j, i in enumerate(wheel):
+        fields[i] = rows[j]
+    for i, v in enumerate(fields):
+        if v is None:
+            fields[i] = np.array([c[i] for c in contexts])
+    return AllocationContext(*fields)
 
 
 def _batch_value(values: list, present: list[int], n: int) -> np.ndarray:
@@ -92,16 +111,23 @@ def batch_infos(infos: Sequence[dict | None], n: int) -> dict:
     array over the copies, ``_key`` → mask of the copies that have it; dicts recurse, ``context``
     becomes a batched :class:`AllocationContext` (:func:`batch_contexts`) where every copy has one,
     ``final_obs`` an object array of observations."""
-    keys: dict[str, None] = {}
-    for info in infos:
-        if info:
-            keys.update(dict.fromkeys(info))
+    key_sets = {tuple(info) if info is not None else None for info in infos}
+    if len(key_sets) == 1 and None not in key_sets:  # the usual step: every copy, the same keys
+        keys = next(iter(key_sets))
+        everyone = list(range(n))
+    else:
+        keys = tuple(dict.fromkeys(k for info in infos if info for k in info))
+        everyone = None
     out: dict[str, Any] = {}
     for key in keys:
-        present = [k for k, info in enumerate(infos) if info is not None and key in info]
-        values = [infos[k][key] for k in present]
-        mask = np.zeros(n, np.bool_)
-        mask[present] = True
+        if everyone is not None:
+            present, values = everyone, [info[key] for info in infos]
+            mask = np.ones(n, np.bool_)
+        else:
+            present = [k for k, info in enumerate(infos) if info is not None and key in info]
+            values = [infos[k][key] for k in present]
+            mask = np.zeros(n, np.bool_)
+            mask[present] = True
         if isinstance(values[0], dict):
             sub: list[dict | None] = [None] * n
             for k, v in zip(present, values):
