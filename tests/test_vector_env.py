@@ -89,7 +89,7 @@ def test_options_that_change_the_step_match_too():
 
 def test_randomised_motor_faults_match_too():
     # a fault drawn per episode: each plant's fault constants and fault state travel with it
-    ends = _compare("HubEV-Random-v0", 2, 700, action="zero", randomize={"fault": {"probability": 1.0}})
+    ends = _compare("HubEV-Random-v0", 2, 900, randomize={"fault": {"probability": 1.0}})
     assert ends >= 1
 
 
