@@ -83,26 +83,22 @@ def batch_contexts(contexts: Sequence[AllocationContext]) -> AllocationContext:
     return AllocationContext(*fields)
 
 
-def _batch_value(values: list, present: list[int], n: int) -> np.ndarray:
+def _batch_value(values: list, present: Sequence[int], n: int) -> np.ndarray:
     """One info key's values of the copies ``present`` as Gymnasium's ``VectorEnv._add_info``
     batches them: numbers into an array of their type, arrays stacked, anything else an object
-    array."""
+    array (zeros / None for the copies without the key)."""
     first = values[0]
     if type(first) in (int, float, bool) or isinstance(first, np.number):
-        out = np.zeros(n, dtype=type(first))
+        dtype, shape = type(first), (n,)
     elif isinstance(first, np.ndarray):
-        out = np.zeros((n, *first.shape), dtype=first.dtype)
+        dtype, shape = first.dtype, (n, *first.shape)
     else:
-        out = np.full(n, None, dtype=object)
-    if len(present) == n:
-        if out.dtype == object:
-            for k, v in enumerate(values):
-                out[k] = v
-        else:
-            out[:] = values
-    else:
-        for k, v in zip(present, values):
-            out[k] = v
+        dtype, shape = object, (n,)
+    if len(present) == n and dtype is not object:
+        return np.array(values, dtype=dtype)
+    out = np.zeros(shape, dtype=dtype) if dtype is not object else np.full(n, None, dtype=object)
+    for k, v in zip(present, values):
+        out[k] = v
     return out
 
 
@@ -114,15 +110,15 @@ def batch_infos(infos: Sequence[dict | None], n: int) -> dict:
     key_sets = {tuple(info) if info is not None else None for info in infos}
     if len(key_sets) == 1 and None not in key_sets:  # the usual step: every copy, the same keys
         keys = next(iter(key_sets))
-        everyone = list(range(n))
+        everyone = range(n)
+        all_true = np.ones((len(keys), n), np.bool_)  # one allocation, a row (own mask) per key
     else:
         keys = tuple(dict.fromkeys(k for info in infos if info for k in info))
         everyone = None
     out: dict[str, Any] = {}
-    for key in keys:
+    for j, key in enumerate(keys):
         if everyone is not None:
-            present, values = everyone, [info[key] for info in infos]
-            mask = np.ones(n, np.bool_)
+            present, values, mask = everyone, [info[key] for info in infos], all_true[j]
         else:
             present = [k for k, info in enumerate(infos) if info is not None and key in info]
             values = [infos[k][key] for k in present]
@@ -284,8 +280,9 @@ class HubEVVectorEnv(VectorEnv):
                                f"{np.flatnonzero(self._done).tolist()} ended; reset them first "
                                "(reset(options={'reset_mask': mask}))")
         active = ~resetting
+        stepping = np.flatnonzero(active) if resetting.any() else range(n)
         pending: list = [None] * n
-        for k in np.flatnonzero(active):
+        for k in stepping:
             p = pending[k] = self.envs[k].begin_step(a[k])
             self._cmd[k] = p.loop.torque_cmd_nm
             self._delta[k] = p.loop.delta_rad

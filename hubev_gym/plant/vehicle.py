@@ -833,5 +833,6 @@ class PlantBatch:
                                          np.zeros(self.n, np.bool_), 0, self.dt, pcs, tcs, grids)
         self._entry(st, en, wh, bo, fa, torque_cmd_nm, delta_rad, mu, active, n_sub, self.dt, pcs, tcs,
                     grids)
-        for k in np.flatnonzero(active):
-            self.plants[k].advance_clock(n_sub)
+        for plant, on in zip(self.plants, active.tolist()):
+            if on:
+                plant.advance_clock(n_sub)
