@@ -214,6 +214,9 @@ def test_gymnasium_vector_api():
     assert venv.observation_space.contains(obs)
     assert rew.dtype == np.float64 and term.dtype == np.bool_ and trunc.dtype == np.bool_
     assert venv.spec.id == "HubEV-DLC-HighMu-v0"
+    assert isinstance(gym.make_vec("HubEV-DLC-HighMu-v0", num_envs=2), HubEVVectorEnv)  # the default mode
+    sync = gym.make_vec("HubEV-DLC-HighMu-v0", num_envs=2, vectorization_mode="sync")
+    assert isinstance(sync, gym.vector.SyncVectorEnv)
     # Gymnasium's own wrappers run on it
     wrapped = gym.wrappers.vector.RecordEpisodeStatistics(venv)
     wrapped.reset(seed=0)
