@@ -22,12 +22,11 @@ def test_hubev_bench_prints_the_figures(capsys):
 
 def test_scaling_table(capsys):
     """hubev-bench --scaling: a row per vectorisation and action, a column per N; the batched env
-    is n/a until the id registers one, AsyncVectorEnv stops at --async-max."""
+    (HubEVVectorEnv), AsyncVectorEnv stops at --async-max."""
     env_id = "HubEV-DLC-HighMu-v0"
     table = bench_scaling(env_id, gym_vectorisations(env_id, async_max=1), ns=(1, 2), env_steps=20)
-    na = "n/a (not registered)"
-    assert table["batched (vector_entry_point)"]["zero"] == {1: na, 2: na}
     for action in ACTIONS:
+        assert all(v > 0 for v in table["batched (vector_entry_point)"][action].values())
         assert all(v > 0 for v in table["gymnasium SyncVectorEnv"][action].values())
         assert table["gymnasium AsyncVectorEnv"][action][2] == "- (N > 1)"
         assert table["gymnasium AsyncVectorEnv"][action][1] > 0
@@ -42,3 +41,13 @@ def test_scaling_table(capsys):
 def test_scaling_refuses_bad_options(capsys):
     assert main(["--scaling", "--ns", "0"]) == 2
     assert "--ns 0: every N must be >= 1" in capsys.readouterr().err
+
+
+def test_vector_benchmark_reports_every_size_next_to_the_single_env(capsys):
+    from hubev_gym.bench import bench_vector_env
+
+    r = bench_vector_env(sizes=(1, 3), vehicle_steps=60)
+    for n in (1, 3):
+        assert r[f"vector_env_steps_per_s_{n}"] > 0
+        assert r[f"speedup_{n}"] == r[f"vector_env_steps_per_s_{n}"] / r["single_env_steps_per_s"]
+    assert r["plant_batch_steps_per_s_3"] > 0
