@@ -7,7 +7,9 @@
 (the batched env of an id's ``vector_entry_point``, ``SyncVectorEnv``, ``AsyncVectorEnv``):
 
 * ``step_wait`` returns ``(obs, rewards float32, dones, infos)`` with one info dict per env
-  (Gymnasium's dict of arrays split by :class:`gymnasium.wrappers.vector.DictInfoToList`); an env
+  (Gymnasium's dict of arrays split per env by :func:`split_infos`, as
+  :class:`gymnasium.wrappers.vector.DictInfoToList` does, batched NamedTuples such as
+  ``info["context"]`` included); an env
   that finished is reset in the same call: ``infos[i]["terminal_observation"]`` is its last
   observation, ``obs[i]`` the first of the next episode, ``reset_infos[i]`` that reset's info;
   every info has ``"TimeLimit.truncated"`` (truncated and not terminated).
@@ -37,7 +39,6 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, SyncVectorEnv, VectorEnv
-from gymnasium.wrappers.vector import DictInfoToList
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from hubev_gym.params import ConfigError
@@ -55,6 +56,28 @@ def generator_from_state(state: dict) -> np.random.Generator:
     return gen
 
 
+def split_infos(infos: dict, n: int) -> list[dict[str, Any]]:
+    """Gymnasium's batched infos (``key`` → values over the envs, ``_key`` → which envs have it;
+    dicts nested) as one dict per env, like ``DictInfoToList``; a NamedTuple of batched arrays (the
+    HubEV vector env's ``info["context"]``, an :class:`~hubev_gym.simulation.AllocationContext`
+    with a leading axis N) becomes each env's own NamedTuple."""
+    out: list[dict[str, Any]] = [{} for _ in range(n)]
+    for key, value in infos.items():
+        if key.startswith("_"):
+            continue
+        mask = infos.get(f"_{key}")
+        if isinstance(value, dict):
+            parts = split_infos(value, n)
+        elif isinstance(value, tuple) and hasattr(value, "_fields"):
+            parts = [type(value)(*(field[i] for field in value)) for i in range(n)]
+        else:
+            parts = list(value)
+        for i in range(n):
+            if mask is None or mask[i]:
+                out[i][key] = parts[i]
+    return out
+
+
 class GymVectorAdapter(VecEnv):
     """SB3 ``VecEnv`` over a Gymnasium ``VectorEnv`` (module docstring). Box observations only
     (every HubEV id); observations shaped ``(num_envs, *single_observation_space.shape)``."""
@@ -68,14 +91,13 @@ class GymVectorAdapter(VecEnv):
         mode = venv.metadata.get("autoreset_mode", AutoresetMode.NEXT_STEP)  # gymnasium's default
         self.autoreset_mode = mode if isinstance(mode, AutoresetMode) else AutoresetMode(mode)
         self.venv = venv
-        self._lists = DictInfoToList(venv)  # its converter only: dict of arrays -> list of dicts
         self._actions: np.ndarray | None = None
         self._rng_states: list[dict] | None = None
         self.env_time_s = 0.0
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
 
     def _infos(self, infos: dict) -> list[dict[str, Any]]:
-        return self._lists._convert_info_to_list(infos)
+        return split_infos(infos, self.num_envs)
 
     def _timed(self, fn, *args, **kwargs):
         t0 = time.perf_counter()

@@ -15,7 +15,6 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormali
 
 import agents.vec_env as vec_env_module  # noqa: E402
 import hubev_gym  # noqa: E402, F401  (registers the ids)
-from agents.train import main as train_main  # noqa: E402
 from agents.train import train  # noqa: E402
 from agents.vec_env import GymVectorAdapter, check_batched, make_batched_env  # noqa: E402
 from hubev_gym.params import ConfigError  # noqa: E402
@@ -194,18 +193,40 @@ def test_seed_and_resume_rng():
 
 
 def test_batched_refused_without_vector_entry_point(tmp_path):
-    with pytest.raises(ConfigError, match="HubEV-Random-v0 has no batched vector env"):
-        check_batched("HubEV-Random-v0")
-    with pytest.raises(ConfigError, match="HubEV-DLC-LowMu-v0 has no batched vector env"):
-        train("ppo", "HubEV-DLC-LowMu-v0", vec_env="batched", out=tmp_path / "run", progress=False)
-    assert not (tmp_path / "run").exists()  # refused before anything was written
-    assert train_main(["--algo", "ppo", "--env", "HubEV-DLC-LowMu-v0", "--vec-env", "batched",
-                       "--out", str(tmp_path / "cli")]) == 2
+    with pytest.raises(ConfigError, match=f"{TOY} has no batched vector env"):
+        check_batched(TOY)
+    check_batched("HubEV-Random-v0")  # every HubEV id registers HubEVVectorEnv
+
+
+def test_adapter_over_the_batched_hubev_env_matches_dummy_vec_env():
+    """The real batched env (HubEVVectorEnv, next-step autoreset) behind the adapter gives SB3 the
+    steps of a DummyVecEnv of single envs: observations, rewards, dones, terminal observations."""
+    venv = gym.make_vec("HubEV-Random-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                        max_episode_steps=30)
+    ours = GymVectorAdapter(venv)
+    ours.seed(11)
+    theirs = _dummy("HubEV-Random-v0", 2, 11, max_episode_steps=30)
+    rng = np.random.default_rng(0)
+    np.testing.assert_array_equal(ours.reset(), theirs.reset())
+    ends = 0
+    for _ in range(100):
+        act = rng.uniform(-1, 1, (2, *theirs.action_space.shape)).astype(np.float32)
+        o1, r1, d1, i1 = ours.step(act)
+        o2, r2, d2, i2 = theirs.step(act)
+        np.testing.assert_array_equal(o1, o2)
+        np.testing.assert_array_equal(r1, r2)
+        np.testing.assert_array_equal(d1, d2)
+        for a, b, d in zip(i1, i2, d2, strict=True):
+            if d:
+                np.testing.assert_array_equal(a["terminal_observation"], b["terminal_observation"])
+                assert a["TimeLimit.truncated"] == b["TimeLimit.truncated"]
+        ends += int(d2.sum())
+    assert ends >= 4
 
 
 @pytest.fixture
 def batched_over_sync(monkeypatch):
-    """The ``batched`` training path over a SyncVectorEnv (the ids have no vector_entry_point yet)."""
+    """The ``batched`` training path over a SyncVectorEnv (for the toy env, which has no batched env)."""
     monkeypatch.setattr(vec_env_module, "BATCHED_VECTORIZATION", "sync")
 
 
@@ -265,7 +286,7 @@ def test_make_batched_env_through_a_vector_entry_point():
 
 def test_training_scaling_adds_dummy_vec_env_and_ppo_rows(monkeypatch, capsys):
     """hubev-bench-train --scaling: hubev-bench's table with SB3's DummyVecEnv, then PPO per
-    vec_env (the runs stubbed here, except batched: its refusal is the real one)."""
+    vec_env (the runs stubbed here, except batched: a real PPO run on HubEVVectorEnv)."""
     import agents.bench as bench
 
     real = bench.bench_training
@@ -287,4 +308,4 @@ def test_training_scaling_adds_dummy_vec_env_and_ppo_rows(monkeypatch, capsys):
     assert calls == [("ppo", "dummy"), ("ppo", "subproc"), ("ppo", "batched")]
     ppo = {line.split()[0]: line.split()[1:] for line in lines[lines.index("") + 2:]}
     assert ppo["dummy"][-1] == "25.0%" and ppo["subproc"][-1] == "-"
-    assert ppo["batched"] == ["n/a", "(not", "registered)"]
+    assert ppo["batched"][0] == "8" and ppo["batched"][-1].endswith("%")  # the real batched run

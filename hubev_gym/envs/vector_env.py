@@ -308,6 +308,29 @@ class HubEVVectorEnv(VectorEnv):
                 infos[k] = {**info, "final_obs": final_obs, "final_info": final_info}
         return obs, rewards, terminated, truncated, batch_infos(infos, n)
 
+    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
+        """Each copy's method ``name`` called with the arguments (or its attribute), as
+        ``SyncVectorEnv.call``."""
+        out = []
+        for env in self.envs:
+            attr = env.get_wrapper_attr(name)
+            out.append(attr(*args, **kwargs) if callable(attr) else attr)
+        return tuple(out)
+
+    def get_attr(self, name: str) -> tuple[Any, ...]:
+        """Each copy's attribute ``name`` (e.g. ``np_random`` for a resumed training run)."""
+        return self.call(name)
+
+    def set_attr(self, name: str, values: Any) -> None:
+        """Set attribute ``name`` of the copies: one value each (a list or tuple of N) or the same
+        for all, as ``SyncVectorEnv.set_attr``."""
+        if not isinstance(values, (list, tuple)):
+            values = [values] * self.num_envs
+        if len(values) != self.num_envs:
+            raise ValueError(f"set_attr({name!r}): {len(values)} values for {self.num_envs} copies")
+        for env, value in zip(self.envs, values, strict=True):
+            env.set_wrapper_attr(name, value)
+
     def render(self) -> tuple[Any, ...] | None:
         """The copies' frames (``render_mode="rgb_array"``), as ``SyncVectorEnv``."""
         if self.render_mode is None:
