@@ -8,9 +8,9 @@ the MPC had to call piqp; env steps per second through ``gym.make`` with a zero 
 the reference policy (QP + κ_c + anti-slip) acting; and the allocation QP's median solve time next
 to piqp's own ``update`` + ``solve`` of the same problems. The first episode of each closed loop
 is a warm-up (numba cache load). ``--scaling`` prints env steps/s against the number of envs per
-vectorisation instead (:mod:`hubev_gym.bench_scaling`). ``--vector`` prints instead the batched env's zero-action steps/s
-(:class:`~hubev_gym.envs.vector_env.HubEVVectorEnv`) at N = 1, 4, 16, 64, 256 copies next to the
-single env's in the same run (:func:`bench_vector_env`).
+vectorisation instead (:mod:`hubev_gym.bench_scaling`). ``--vector`` prints instead the batched
+env's zero-action steps/s (:class:`~hubev_gym.envs.vector_env.HubEVVectorEnv`) at N = 1, 4, 16,
+64, 256 copies next to the single env's in the same run (:func:`bench_vector_env`).
 """
 
 from __future__ import annotations
@@ -217,13 +217,13 @@ def bench_vector_env(env_id: str = "HubEV-DLC-HighMu-v0", sizes: tuple[int, ...]
         zero = np.zeros((n, *zero1.shape), np.float32)
         for _ in range(50):
             venv.step(zero)
-        out[f"vector_env_steps_per_s_{n}"] = _steps_per_s(lambda: venv.step(zero), n, vehicle_steps)
+        out[f"vector_env_steps_per_s_{n}"] = _steps_per_s(lambda v=venv, z=zero: v.step(z), n, vehicle_steps)
         if n == max(sizes):
             plants = venv.unwrapped._plants
             cmd, delta, active = np.zeros((n, 4)), np.zeros(n), np.ones(n, np.bool_)
             sub = venv.unwrapped._n_sub
-            out[f"plant_batch_steps_per_s_{n}"] = _steps_per_s(lambda: plants.step(cmd, delta, active, sub),
-                                                              n, vehicle_steps)
+            out[f"plant_batch_steps_per_s_{n}"] = _steps_per_s(
+                lambda p=plants, c=cmd, d=delta, a=active, k=sub: p.step(c, d, a, k), n, vehicle_steps)
         venv.close()
     after = single_rate()
     out["single_env_steps_per_s"] = 0.5 * (before + after)

@@ -141,7 +141,9 @@ def combine_seeds(seed_entries: list[tuple[int, dict]], stats_of: Callable[[list
     entry's statistics from episode rows (:func:`hubev_gym.leaderboard.episode_stats`).
 
     Each metric's ``_mean`` is the mean over training seeds of each seed's per-episode mean;
-    intervals (Wilson for the rates, Student t otherwise) are over the pooled episodes; the
+    intervals (Wilson for the rates, Student t otherwise) are over the pooled episodes, except
+    where every seed's episodes are one repeated episode (a deterministic scenario): there the
+    Student-t intervals are over the per-seed means (n = the number of seeds); the
     :data:`SPREAD` keys also get ``_seed_min``/``_seed_max`` over the seeds. The pooled
     ``episode_rows`` carry their ``training_seed``; ``per_seed`` keeps each seed's means."""
     seeds = [e["seeds"] for _, e in seed_entries]
@@ -162,8 +164,40 @@ def combine_seeds(seed_entries: list[tuple[int, dict]], stats_of: Callable[[list
     out["wall_time_s"] = sum(e["wall_time_s"] for _, e in seed_entries)
     out["failures"] = sorted({f for _, e in seed_entries for f in e["failures"]})
     out["deterministic"] = all(e["deterministic"] for _, e in seed_entries)
+    if out["deterministic"]:  # each seed repeats one episode: the seeds are the only samples
+        for key in means:
+            ci = f"{key[:-len('_mean')]}_ci95"
+            if ci in out:
+                out[ci] = mean_ci95([e[key] for _, e in seed_entries])[1]
     out["training_seeds"] = [s for s, _ in seed_entries]
     out["per_seed"] = [{"training_seed": s, "policy_spec": e["policy_spec"], "wall_time_s": e["wall_time_s"],
                         **{k: e[k] for k in means}} for s, e in seed_entries]
     out["episode_rows"] = rows
+    return out
+
+
+def goal_figures(board: dict[str, list[dict]], policy: str, held_out: str, paper: list[str],
+                 reference: str = "reference", oracle: str = "exact_loss") -> dict:
+    """Issue 12's goal figure for one board row ``policy``: on ``held_out`` its completion rate
+    [%], motor loss and battery energy relative to the ``reference`` row's [%] (negative = less;
+    ``_seed_min``/``_seed_max`` over training seeds for a configuration), and the share of the
+    reference-to-oracle motor-loss gap it closes [%] (100 = the oracle's loss, 0 = the
+    reference's); on each ``paper`` env its within-bounds rate [%]."""
+    def row(env: str, name: str) -> dict:
+        found = [e for e in board[env] if e["policy"] == name]
+        if not found:
+            raise ValueError(f"{env}: no board row {name!r}")
+        return found[0]
+
+    e, ref, orc = row(held_out, policy), row(held_out, reference), row(held_out, oracle)
+    out = {"completed_pct": e["completed_mean"],
+           "paper_within_bounds_pct": [row(env, policy)["within_bounds_mean"] for env in paper]}
+    for key, name in (("motor_loss_kj", "motor_loss_vs_reference_pct"),
+                      ("battery_energy_kj", "battery_vs_reference_pct")):
+        base = ref[f"{key}_mean"]
+        for suffix in ("_mean", "_seed_min", "_seed_max"):
+            if f"{key}{suffix}" in e:
+                out[name + suffix.replace("_mean", "")] = 100.0 * (e[f"{key}{suffix}"] / base - 1.0)
+    gap = ref["motor_loss_kj_mean"] - orc["motor_loss_kj_mean"]
+    out["oracle_gap_closed_pct"] = 100.0 * (ref["motor_loss_kj_mean"] - e["motor_loss_kj_mean"]) / gap
     return out

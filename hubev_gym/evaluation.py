@@ -102,7 +102,7 @@ def policy_env_kwargs(policy: str) -> dict:
         raise ValueError(f"{sidecar}: {', '.join(map(repr, unknown))}: not an action-interface option "
                          f"(allowed: {', '.join(MODEL_ENV_KEYS)})")
     for key, value in data.items():
-        if key in ("action_mode", "residual_base", "upper_layer"):
+        if key in ("action_mode", "residual_base", "upper_layer", "safety_layer"):
             if not isinstance(value, str):
                 raise ValueError(f"{sidecar}: {key} = {str(value)[:80]}: must be a string")
         elif isinstance(value, bool) or not isinstance(value, (int, float)):

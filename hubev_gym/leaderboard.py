@@ -1,7 +1,7 @@
 """The leaderboard: every policy × every env id × a list of seeds, and the ``hubev-leaderboard`` command.
 
     hubev-leaderboard --policies reference stability_only uniform no_control \\
-        agents/pretrained/sac_axle_split/model.zip --envs HubEV-DLC-HighMu-v0 HubEV-Random-v0 \\
+        agents/pretrained/bc_oracle_pattern/seed0/model.zip --envs HubEV-DLC-HighMu-v0 HubEV-Random-v0 \\
         --episodes 10 --out runs/leaderboard
 
 Each (env, policy) pair is run by :func:`hubev_gym.evaluation.evaluate`, the code path of

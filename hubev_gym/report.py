@@ -1,7 +1,7 @@
 """Paper-style figures for any env id and any set of policies: the ``hubev-report`` command.
 
     hubev-report --env HubEV-DLC-LowMu-v0 --policies reference mpc_uniform \\
-        agents/pretrained/sac_axle_split/model.zip --seed 0 --out runs/report
+        agents/pretrained/bc_oracle_pattern/seed0/model.zip --seed 0 --out runs/report
 
 One episode per policy from ``reset(seed)`` (:func:`hubev_gym.evaluation.evaluate`, the code path
 of ``hubev-eval``; labels: :func:`hubev_gym.leaderboard.display_names` with ``-`` for ``_``), then

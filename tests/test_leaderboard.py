@@ -303,7 +303,7 @@ def seed_config(tmp_path_factory):
     pytest.importorskip("stable_baselines3")
     from agents import pretrained_dir
 
-    shipped = pretrained_dir() / "ppo_axle_split"
+    shipped = pretrained_dir() / "ppo_axle_split" / "seed0"
     cfg = tmp_path_factory.mktemp("configs") / "ppo_twins"
     for seed in (0, 1000):
         (cfg / f"seed{seed}").mkdir(parents=True)
@@ -350,3 +350,27 @@ def test_a_seed_directory_is_one_configuration(seed_config, tmp_path):
     suite = lb.suite_summary(lb.run_entries([str(cfg)], [SuiteEntryParams(env=ENV, seed=HELD_OUT_SEEDS[0],
                                                                            episodes=1)]))
     assert [(r["policy"], r["episodes"]) for r in suite] == [("ppo_twins (2 seeds)", 2)]
+
+
+def test_a_deterministic_configuration_takes_its_intervals_from_the_training_seeds():
+    """Each seed repeating one episode (a paper scenario): the pooled episodes are copies, so a
+    configuration's Student-t interval is over its seeds' values (n = 3), not over 15 episodes."""
+    from hubev_gym.board_stats import combine_seeds
+    from hubev_gym.leaderboard import METRICS, PERCENT, episode_stats
+
+    def entry(value: float, episodes: int = 5, spread: float = 0.0) -> dict:
+        rows = [{**{k: (True if k in PERCENT else value + spread * s) for k, *_ in METRICS}, "seed": s}
+                for s in range(episodes)]
+        return {"seeds": list(range(episodes)), "episode_rows": rows, "wall_time_s": 1.0, "failures": [],
+                "policy_spec": "x", **episode_stats(rows)}
+
+    seeds = [(0, entry(1.0)), (1000, entry(2.0)), (2000, entry(4.0))]
+    out = combine_seeds(seeds, episode_stats)
+    assert out["deterministic"] and out["episodes"] == 15
+    mean, half = mean_ci95([1.0, 2.0, 4.0])
+    assert out["motor_loss_kj_mean"] == pytest.approx(mean)
+    assert out["motor_loss_kj_ci95"] == pytest.approx(half)   # 3.8, not the pooled 0.9
+    pooled = combine_seeds([(0, entry(1.0, spread=0.1)), (1000, entry(2.0, spread=0.1))], episode_stats)
+    assert not pooled["deterministic"]
+    rows = [r["motor_loss_kj"] for r in pooled["episode_rows"]]
+    assert pooled["motor_loss_kj_ci95"] == pytest.approx(mean_ci95(rows)[1])

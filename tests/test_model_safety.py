@@ -6,6 +6,7 @@ registered name, never a module path (env kwarg or sidecar)."""
 from __future__ import annotations
 
 import base64
+import functools
 import json
 import pickle
 import shutil
@@ -32,13 +33,19 @@ from hubev_gym.params import ConfigError  # noqa: E402
 from hubev_gym.report import main as report_main  # noqa: E402
 
 ENV = "HubEV-DLC-HighMu-v0"
-AGENT = "sac_axle_split"
-# before the safe format (commit 7a8fbf1, SB3 load + pickled VecNormalize): one HighMu episode
-SHIPPED_HIGHMU = {"ppo_axle_split": (932, 160.63762161257515), "sac_axle_split": (932, 160.7913855755808),
-                  "td3_residual": (933, 169.47998493844884)}
+AGENT = "ppo_axle_split/seed0"
+SHIPPED = sorted(str(p.relative_to(pretrained_dir()).parent)
+                 for p in pretrained_dir().glob("*/seed*/model.zip"))
 # SB3's own predict: bit-identical to SB3's load (the NumPy path, tests/test_fast_mlp.py, is
 # equal to float32 round-off only)
 TORCH = {"inference": "torch"}
+
+
+@functools.cache
+def shipped_episode(name: str = AGENT) -> tuple[int, float]:
+    """(steps, battery kJ) of one HighMu episode of the shipped, unmodified agent ``name``."""
+    summary, _ = evaluate(ENV, str(pretrained_dir() / name / "model.zip"), record=False, policy_kwargs=TORCH)
+    return summary["episodes"][0]["steps"], summary["episodes"][0]["battery_energy_kj"]
 
 
 class Payload:
@@ -60,7 +67,7 @@ def _copy_agent(tmp_path: Path, name: str = AGENT) -> Path:
     """The shipped agent's model, its sidecars, in ``tmp_path/<name>``; returns the model path."""
     src = pretrained_dir() / name
     dst = tmp_path / name
-    dst.mkdir()
+    dst.mkdir(parents=True)
     for f in ("model.zip", "model_env.json", "model_vecnormalize.json"):
         shutil.copy(src / f, dst / f)
     return dst / "model.zip"
@@ -102,7 +109,7 @@ def test_a_payload_in_the_data_json_never_runs(tmp_path, capsys, described):
     _rewrite_zip(model, _poison_every_pickle(marker), drop=() if described else (DESCRIPTION_ENTRY,))
     summary, _ = evaluate(ENV, str(model), record=False, policy_kwargs=TORCH)
     assert not marker.exists()
-    steps, energy = SHIPPED_HIGHMU[AGENT]
+    steps, energy = shipped_episode()
     assert (summary["episodes"][0]["steps"], summary["episodes"][0]["battery_energy_kj"]) == (steps, energy)
     assert _eval(model, tmp_path, "--trust-pickle") == 0
     assert not marker.exists()
@@ -174,7 +181,7 @@ def test_a_pickled_vecnormalize_needs_the_flag(tmp_path, capsys):
     summary, _ = evaluate(ENV, str(model), record=False, trust_pickle=True, policy_kwargs=TORCH)
     assert f"warning: unpickling {legacy}" in capsys.readouterr().err
     assert marker.exists()
-    steps, energy = SHIPPED_HIGHMU[AGENT]  # the same statistics: the same episode
+    steps, energy = shipped_episode()  # the same statistics: the same episode
     assert (summary["episodes"][0]["steps"], summary["episodes"][0]["battery_energy_kj"]) == (steps, energy)
 
 
@@ -205,7 +212,7 @@ def test_loading_a_shipped_agent_unpickles_nothing(monkeypatch):
         assert kwargs.get("weights_only") is True
         return real_load(*args, **kwargs)
 
-    for name in SHIPPED_HIGHMU:
+    for name in SHIPPED:
         model = pretrained_dir() / name / "model.zip"
         env = gym.make(ENV, **policy_env_kwargs(str(model)))
         obs, _ = env.reset(seed=0)
@@ -219,16 +226,13 @@ def test_loading_a_shipped_agent_unpickles_nothing(monkeypatch):
         assert np.all(np.isfinite(action))
 
 
-@pytest.mark.parametrize("name", sorted(SHIPPED_HIGHMU))
-def test_shipped_agents_evaluate_as_before(name):
-    """The converted agents give the pre-conversion episode to the last digit, and act exactly as
-    SB3's own (unpickling) load of the same zip with the same statistics."""
+@pytest.mark.parametrize("name", SHIPPED)
+def test_shipped_agents_act_as_sb3s_own_load(name):
+    """Every shipped agent, loaded without unpickling, acts exactly as SB3's own (unpickling)
+    load of the same zip with the same statistics."""
     import stable_baselines3 as sb3
 
     model = pretrained_dir() / name / "model.zip"
-    summary, _ = evaluate(ENV, str(model), record=False, policy_kwargs=TORCH)
-    ep = summary["episodes"][0]
-    assert (ep["steps"], ep["battery_energy_kj"]) == SHIPPED_HIGHMU[name]
     policy = SB3Policy(model, gym.make(ENV, **policy_env_kwargs(str(model))), **TORCH)
     reference = getattr(sb3, policy.algorithm).load(model, device="cpu")  # trusted: the shipped file
     env = gym.make("HubEV-Random-v0", **policy_env_kwargs(str(model)))
@@ -246,7 +250,7 @@ def test_residual_base_is_a_registered_name_never_a_module():
         with pytest.raises(ConfigError, match="module:attribute.*never imported"):
             gym.make(ENV, action_mode="residual", residual_base=base)
     with pytest.raises(ConfigError, match="model file cannot be used"):
-        gym.make(ENV, action_mode="residual", residual_base="agents/pretrained/td3_residual/model.zip")
+        gym.make(ENV, action_mode="residual", residual_base="agents/pretrained/x/seed0/model.zip")
     gym.make(ENV, action_mode="residual", residual_base="reference").close()  # names stay allowed
     gym.make(ENV, action_mode="residual", residual_base=lambda ctx: np.zeros(4)).close()  # callables too
 
@@ -259,7 +263,7 @@ def test_residual_base_is_a_registered_name_never_a_module():
     ({"action_mode": "residual", "residual_range": "0.1"}, "must be a number"),
 ])
 def test_the_sidecar_names_only_registered_policies(tmp_path, capsys, sidecar, match):
-    model, marker = _copy_agent(tmp_path, "td3_residual"), tmp_path / "marker"
+    model, marker = _copy_agent(tmp_path), tmp_path / "marker"
     model.with_name("model_env.json").write_text(json.dumps(sidecar))
     with pytest.raises(ValueError, match=match):
         policy_env_kwargs(str(model))

@@ -34,7 +34,8 @@ ROOT = Path(__file__).resolve().parents[1]
 SHIPPED_SCENARIOS = ["dlc_high_mu", "dlc_low_mu", "dlc_mu_drop", "dlc_near_limit", "esc_sine_with_dwell",
                      "fault_dlc_high_mu", "fault_dlc_low_mu", "iso3888_1_dry", "random_dlc",
                      "split_mu_launch", "split_mu_launch_mirrored"]
-PRETRAINED = ("ppo_axle_split", "sac_axle_split", "td3_residual")
+PRETRAINED = ("bc_oracle_pattern", "ppo_axle_split", "ppo_pattern", "td3_bc_pattern")
+TRAINING_SEEDS = ("seed0", "seed1000", "seed2000")
 AGENT_FILES = ("config.yaml", "evaluations.csv", "model.zip", "model_env.json", "model_vecnormalize.json",
                "training.json", "validation_best.json")
 
@@ -183,9 +184,10 @@ def test_pretrained_files_are_reachable_through_the_helper():
     assert root == Path(agents.__file__).parent / "pretrained"
     assert (root / "README.md").is_file()
     for name in PRETRAINED:
-        for f in AGENT_FILES:
-            assert (root / name / f).is_file(), f"{name}/{f}"
-        assert zipfile.is_zipfile(root / name / "model.zip")
+        for seed in TRAINING_SEEDS:
+            for f in AGENT_FILES:
+                assert (root / name / seed / f).is_file(), f"{name}/{seed}/{f}"
+            assert zipfile.is_zipfile(root / name / seed / "model.zip")
 
 
 # ------------------------------------------------------------------- what the wheel carries

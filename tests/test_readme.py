@@ -210,11 +210,11 @@ def test_idle_assumption_table(rear_only):
 
 # -------------------------------------------------------------------------------- leaderboard
 BOARD_ENVS = ("HubEV-DLC-HighMu-v0", "HubEV-DLC-LowMu-v0", "HubEV-Random-v0")
-BOARD_MARKERS = {f"board-{e}" for e in BOARD_ENVS}
+BOARD_MARKERS = {f"board-{e}" for e in BOARD_ENVS} | {"board-goal"}
 PRETRAINED = pretrained_dir()
 BOARD_POLICIES = ["reference", "stability_only", "uniform", "no_control", "exact_loss",
-                  *(str(PRETRAINED / name / "model.zip") for name in ("sac_axle_split", "ppo_axle_split",
-                                                                     "td3_residual"))]
+                  *(str(PRETRAINED / name) for name in ("bc_oracle_pattern", "td3_bc_pattern", "ppo_pattern",
+                                                        "ppo_axle_split"))]
 
 
 @pytest.fixture(scope="module")
@@ -276,6 +276,25 @@ def test_leaderboard_tables(board, env_id):
                 continue
             check(cell, *board_values(e, key, cell))
         assert row[-1] == (", ".join(e["failures"]) or "—")
+
+
+def test_goal_table(board):
+    """The issue-12 goal figure of each learned configuration (and stability_only), from the same
+    recomputed boards: held-out completion, paper-scenario within-bounds shares, motor loss and
+    battery against the reference (with the training-seed spread), the oracle gap closed."""
+    from hubev_gym.board_stats import goal_figures
+
+    table = pinned_table("board-goal")
+    assert len(table) == 5
+    for name, completed, paper, loss, battery, gap in table[1:]:
+        g = goal_figures(board, name, BOARD_ENVS[2], list(BOARD_ENVS[:2]))
+        check(completed, g["completed_pct"])
+        check(paper, *g["paper_within_bounds_pct"])
+        for cell, key in ((loss, "motor_loss_vs_reference_pct"), (battery, "battery_vs_reference_pct")):
+            spread = [g[f"{key}_seed_min"], g[f"{key}_seed_max"]] if "(" in cell else []
+            assert bool(spread) == name.endswith("(3 seeds)"), (name, cell)
+            check(cell, g[key], *spread)
+        check(gap, g["oracle_gap_closed_pct"])
 
 
 def test_markers_are_all_checked():

@@ -207,14 +207,14 @@ def test_suite_skips_a_model_that_cannot_see_the_env_and_says_why():
     from hubev_gym.leaderboard import markdown, run_entries
     from hubev_gym.suites import SuiteEntryParams
 
-    model = str(pretrained_dir() / "sac_axle_split" / "model.zip")
+    model = str(pretrained_dir() / "ppo_axle_split" / "seed0" / "model.zip")
     board = run_entries(["reference", model], [SuiteEntryParams(env="HubEV-DLC-HighMu-v0"),
                                                SuiteEntryParams(env="HubEV-Fault-HighMu-v0")])
     assert len(board["HubEV-DLC-HighMu-v0"]) == 2
     fault = board["HubEV-Fault-HighMu-v0"]
     assert [e["policy"] for e in fault] == ["reference"]
     assert "observation shape (43,)" in next(iter(fault[0]["not_run"].values()))
-    assert "Not run: sac_axle_split/model" in markdown(board)
+    assert "Not run: seed0/model" in markdown(board)
 
 
 def test_hubev_eval_table_shows_the_family_pass_column():

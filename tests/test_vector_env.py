@@ -21,7 +21,7 @@ TIMING_METRICS = ("controller_ms_per_step",)  # wall time: the only metric that 
 def _same_info(single: dict, batched: dict, k: int) -> None:
     """Copy k's entries of the batched info equal the single env's info."""
     ctx = batched["context"]
-    for name, value in zip(AllocationContext._fields, single["context"]):
+    for name, value in zip(AllocationContext._fields, single["context"], strict=False):
         assert np.array_equal(getattr(ctx, name)[k], value), name
     for key in ("termination_reason", "loss_power_w", "cost", "action_clipped"):
         if key in single:
@@ -192,7 +192,7 @@ def test_bad_input_is_refused_with_the_state_untouched():
         venv.step(bad)
     with pytest.raises(ValueError, match="shape"):
         venv.step(np.zeros((3, 4), np.float32))
-    assert all(np.array_equal(b, env.loop.plant.state) for b, env in zip(before, venv.envs))
+    assert all(np.array_equal(b, env.loop.plant.state) for b, env in zip(before, venv.envs, strict=False))
     assert all(env.loop.steps == 0 for env in venv.envs)
     for kwargs, match in (({"num_envs": 0}, "num_envs"), ({"num_envs": 2.5}, "num_envs"),
                           ({"num_envs": 2, "max_episode_steps": 0}, "max_episode_steps"),
@@ -230,7 +230,7 @@ def test_plant_batch_is_the_plants_own_step():
     twins = [Plant(setup.vehicle) for _ in range(3)]
     mus = [np.full(4, m) for m in (0.8, 0.3, 1.0)]
     batch = PlantBatch(3)
-    for k, (p, t) in enumerate(zip(plants, twins)):
+    for k, (p, t) in enumerate(zip(plants, twins, strict=False)):
         p.reset(20.0 + k)
         t.reset(20.0 + k)
         batch.set(k, p, mus[k])
@@ -242,7 +242,7 @@ def test_plant_batch_is_the_plants_own_step():
         for k, t in enumerate(twins):
             if active[k]:
                 t.step_trusted(cmd[k].copy(), float(delta[k]), mus[k], 10)
-    for p, t in zip(plants, twins):
+    for p, t in zip(plants, twins, strict=False):
         assert np.array_equal(p.state, t.state) and np.array_equal(p.energy, t.energy)
         assert np.array_equal(p.wheel, t.wheel) and p.time_s == t.time_s
     assert plants[1].time_s == 0.0  # inactive: untouched

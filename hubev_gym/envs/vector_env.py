@@ -97,7 +97,7 @@ def _batch_value(values: list, present: Sequence[int], n: int) -> np.ndarray:
     if len(present) == n and dtype is not object:
         return np.array(values, dtype=dtype)
     out = np.zeros(shape, dtype=dtype) if dtype is not object else np.full(n, None, dtype=object)
-    for k, v in zip(present, values):
+    for k, v in zip(present, values, strict=False):
         out[k] = v
     return out
 
@@ -126,14 +126,14 @@ def batch_infos(infos: Sequence[dict | None], n: int) -> dict:
             mask[present] = True
         if isinstance(values[0], dict):
             sub: list[dict | None] = [None] * n
-            for k, v in zip(present, values):
+            for k, v in zip(present, values, strict=False):
                 sub[k] = v
             out[key] = batch_infos(sub, n)
         elif key == "context" and len(present) == n:
             out[key] = batch_contexts(values)
         elif key == "final_obs":
             arr = np.full(n, None, dtype=object)
-            for k, v in zip(present, values):
+            for k, v in zip(present, values, strict=False):
                 arr[k] = v
             out[key] = arr
         else:

@@ -815,7 +815,7 @@ class PlantBatch:
                  plant.tc, plant._grid)
         if self._lists is None:  # typed lists, typed by the first plant (all plants share the types)
             self._lists = tuple(numba.typed.List([v] * self.n) for v in items)
-        for lst, v in zip(self._lists, items):
+        for lst, v in zip(self._lists, items, strict=False):
             lst[k] = v
         self.plants[k] = plant
         self.dt[k] = plant.dt
@@ -833,6 +833,6 @@ class PlantBatch:
                                          np.zeros(self.n, np.bool_), 0, self.dt, pcs, tcs, grids)
         self._entry(st, en, wh, bo, fa, torque_cmd_nm, delta_rad, mu, active, n_sub, self.dt, pcs, tcs,
                     grids)
-        for plant, on in zip(self.plants, active.tolist()):
+        for plant, on in zip(self.plants, active.tolist(), strict=False):
             if on:
                 plant.advance_clock(n_sub)

@@ -1,0 +1,41 @@
+algo: ppo
+env_id: HubEV-Random-v0
+seed: 1000
+timesteps: 500000
+config_file: configs/agents/ppo.yaml
+policy: MlpPolicy
+n_timesteps: 2000000
+n_envs: 8
+vec_env: dummy
+normalize:
+  norm_obs: true
+  norm_reward: true
+policy_kwargs:
+  net_arch:
+    pi:
+    - 128
+    - 128
+    vf:
+    - 128
+    - 128
+  activation_fn: tanh
+  log_std_init: -2.0
+noise_type: null
+noise_std: 0.1
+eval_freq: 100000
+eval_episodes: 10
+save_freq: 200000
+n_steps: 512
+batch_size: 256
+n_epochs: 10
+learning_rate: 0.0003
+gamma: 0.99
+gae_lambda: 0.95
+clip_range: 0.2
+ent_coef: 0.0
+vf_coef: 0.5
+max_grad_norm: 0.5
+env_kwargs:
+  action_mode: axle_split
+  reward:
+    loss: 1.0
