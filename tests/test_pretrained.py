@@ -22,9 +22,9 @@ def test_every_shipped_configuration_has_three_training_seeds():
     """Issue 12: every shipped learned configuration is trained on >= 3 seeds (seed<S>/ each)."""
     assert len(CONFIGS) >= 3
     for config in CONFIGS:
-        seeds = sorted(p.name for p in (PRETRAINED / config).glob("seed*/model.zip"))
+        seeds = sorted(p.parent.name for p in (PRETRAINED / config).glob("seed*/model.zip"))
         assert len(seeds) >= 3, f"{config}: {seeds}"
-        trained = {json.loads((PRETRAINED / config / s.split("/")[0] / "training.json").read_text())["seed"]
+        trained = {json.loads((PRETRAINED / config / s / "training.json").read_text())["seed"]
                    for s in seeds}
         assert len(trained) == len(seeds), f"{config}: the seed directories hold runs of seeds {trained}"
     algos = {SB3Policy(m).algorithm for m in MODELS}
