@@ -301,8 +301,10 @@ class ClosedLoop:
     time, at :attr:`SteeringProgram.end_time_s <hubev_gym.maneuvers.steering.SteeringProgram.end_time_s>`
     (COS + ``run_after_completion_s``), not by station (docs/design.md §13).
 
-    ``reset()`` returns the first :class:`AllocationContext`; ``step(torques)`` a
-    :class:`StepOutcome`; ``run(policy)`` a whole episode. The plant's state is read through its
+    ``reset()`` returns the first :class:`AllocationContext` (:attr:`context`; its wheel arrays,
+    the (4,) fields in field order, are the rows of one read-only (N_CONTEXT_ROWS, 4) array,
+    :attr:`context_rows`); ``step(torques)`` a :class:`StepOutcome`; ``run(policy)`` a whole
+    episode. The plant's state is read through its
     named views (``plant.wheels``, ``plant.body_state()``, ``plant.energy_totals()``).
     """
 
@@ -531,6 +533,7 @@ class ClosedLoop:
         b_d.flags.writeable = False
         rows.flags.writeable = False
         self._step_rows = rows  # the outcome's loss power and slip (read-only views of a fresh array)
+        self.context_rows = wheel  # the context's wheel arrays are its rows (a batch stacks them)
         self.context = AllocationContext(
             t, float(fx), float(mz), float(delta), vx, body.vy_mps, beta, body.sideslip_rate_radps, gamma,
             float(gamma_d), self.driver.lateral_error_m, self.driver.heading_error_rad,

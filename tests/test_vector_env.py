@@ -10,7 +10,7 @@ from gymnasium.vector import AutoresetMode
 
 import hubev_gym  # noqa: F401  (registers the ids)
 from hubev_gym.envs import ENV_SCENARIOS
-from hubev_gym.envs.vector_env import HubEVVectorEnv, batch_contexts
+from hubev_gym.envs.vector_env import HubEVVectorEnv, batch_contexts, batch_infos
 from hubev_gym.params import ConfigError, load_scenario
 from hubev_gym.plant.vehicle import Plant, PlantBatch
 from hubev_gym.simulation import AllocationContext
@@ -248,3 +248,42 @@ def test_plant_batch_is_the_plants_own_step():
     assert plants[1].time_s == 0.0  # inactive: untouched
     with pytest.raises(ValueError, match="PlantBatch size"):
         PlantBatch(0)
+
+
+def _same_batch(ours: dict, theirs: dict) -> None:
+    """Two vector-env info dicts hold the same keys, dtypes, shapes and values."""
+    assert list(ours) == list(theirs)
+    for key, want in theirs.items():
+        got = ours[key]
+        if isinstance(want, dict):
+            _same_batch(got, want)
+        else:
+            assert got.dtype == want.dtype and got.shape == want.shape, key
+            assert all(np.array_equal(g, w) if isinstance(w, np.ndarray) else g == w
+                       for g, w in zip(got, want, strict=True)), key
+
+
+@pytest.mark.parametrize("present", ["all", "some"])
+def test_info_batching_is_gymnasiums(present):
+    """batch_infos (the usual step's gathered path and the general one) builds what Gymnasium's
+    own ``VectorEnv._add_info`` builds copy by copy (the batched context aside: tested above)."""
+    env = gym.make("HubEV-DLC-HighMu-v0", safety_layer="asr")
+    env.reset(seed=0)
+    infos = []
+    while True:
+        obs, _, term, trunc, info = env.step(np.full(4, 0.3, np.float32))
+        infos.append(info)
+        if term or trunc:
+            break
+    picked = [infos[0], infos[1], infos[2]] if present == "all" else [infos[0], None, infos[-1]]
+    if present == "some":
+        picked[0] = {**picked[0], "final_obs": obs, "final_info": infos[1]}
+    fake = type("Fake", (), {"num_envs": 3, "_add_info": gym.vector.VectorEnv._add_info})()
+    theirs: dict = {}
+    for k, info in enumerate(picked):
+        if info is not None:
+            theirs = fake._add_info(theirs, {**info, "context": None}, k)
+    ours = batch_infos(picked, 3)
+    assert isinstance(ours.pop("context"), AllocationContext) or present == "some"
+    theirs.pop("context")
+    _same_batch(ours, theirs)

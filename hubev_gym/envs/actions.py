@@ -154,6 +154,16 @@ def as_action(action, shape: tuple[int, ...]) -> np.ndarray:
     return a.astype(float)
 
 
+def clip_actions(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Checked actions ``a`` (:func:`as_action`; one action (n,) or a batch (N, n)) clipped to
+    [−1, 1], and whether each was out of range (a bool array of shape ``a.shape[:-1]``): the
+    single env and :class:`~hubev_gym.envs.vector_env.HubEVVectorEnv` (its whole batch at once)."""
+    clipped = np.abs(a).max(axis=-1) > 1.0  # a is finite
+    if clipped.any():  # finite but out of range, however large (1e308)
+        a = np.clip(a, -1.0, 1.0)
+    return a, clipped
+
+
 class ActionType:
     """Maps an action in :attr:`space` to four wheel torques, and back (for model-based policies)."""
 

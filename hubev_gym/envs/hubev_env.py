@@ -111,6 +111,7 @@ from hubev_gym.envs.actions import (
     PatternAction,
     ResidualAction,
     as_action,
+    clip_actions,
     uniform_base,
 )
 from hubev_gym.envs.observations import OBS_CLIP, ObservationBuilder
@@ -434,16 +435,19 @@ class HubEVEnv(gym.Env):
         self.loop.advance_plant(pending.loop)
         return self.finish_step(pending)
 
-    def begin_step(self, action) -> _PendingEnvStep:
+    def begin_step(self, action, clipped: bool | None = None) -> _PendingEnvStep:
         """The first half of :meth:`step`, before the plant (the action checked and mapped to
         torques, the safety layer, the counterfactual loss); the caller advances the plant
         (:meth:`~hubev_gym.simulation.ClosedLoop.advance_plant` of ``pending.loop``) and calls
         :meth:`finish_step` (:class:`~hubev_gym.envs.vector_env.HubEVVectorEnv` advances the
-        plants of all its copies in one call)."""
-        a = as_action(action, self.action_space.shape)
-        clipped = bool((a < -1.0).any() or (a > 1.0).any())
-        if clipped:  # finite but out of range, however large (1e308): clipped and flagged
-            a = np.clip(a, -1.0, 1.0)
+        plants of all its copies in one call). With ``clipped`` given, ``action`` is already
+        checked and clipped (:func:`~hubev_gym.envs.actions.clip_actions` of :func:`as_action`,
+        as the vector env does for its whole batch) and ``clipped`` says whether it was."""
+        if clipped is None:
+            a, flag = clip_actions(as_action(action, self.action_space.shape))
+            clipped = bool(flag)
+        else:
+            a = action
         ctx = self.loop.context
         t0 = time.perf_counter()
         torque = self.action_type.torques(a, ctx)

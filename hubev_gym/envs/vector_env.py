@@ -52,31 +52,38 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from hubev_gym.envs.actions import as_action
+from hubev_gym.envs.actions import as_action, clip_actions
 from hubev_gym.envs.hubev_env import HubEVEnv
 from hubev_gym.params import ConfigError, short
 from hubev_gym.plant.vehicle import PlantBatch
 from hubev_gym.simulation import AllocationContext
 
 
-def batch_contexts(contexts: Sequence[AllocationContext]) -> AllocationContext:
+def batch_contexts(contexts: Sequence[AllocationContext],
+                   rows: Sequence[np.ndarray] | None = None) -> AllocationContext:
     """The contexts of N copies as one :class:`AllocationContext` of arrays with a leading axis N
     (floats (N,), wheel arrays (N, 4), ``effectiveness`` (N, 2, 4)); fresh, writeable arrays,
-    gathered with one call per kind of field (floats, wheel rows, the rest)."""
+    gathered with one call per kind of field (floats, wheel rows, the rest). ``rows``: each
+    context's :attr:`ClosedLoop.context_rows <hubev_gym.simulation.ClosedLoop.context_rows>` (its
+    wheel arrays as one array), stacked in one call where each context's arrays are views of it."""
     first, n = contexts[0], len(contexts)
     scalar = [i for i, v in enumerate(first) if not isinstance(v, np.ndarray)]
     wheel = [i for i, v in enumerate(first) if isinstance(v, np.ndarray) and v.shape == (4,)]
     fields: list[Any] = [None] * len(first)
     get = itemgetter(*scalar)
-    rows = np.fromiter((x for c in contexts for x in get(c)), float, n * len(scalar))
-    rows = rows.reshape(n, len(scalar)).T.copy()  # each field contiguous
+    block = np.fromiter((x for c in contexts for x in get(c)), float, n * len(scalar))
+    block = block.reshape(n, len(scalar)).T.copy()  # each field contiguous
     for j, i in enumerate(scalar):
-        fields[i] = rows[j]
-    get = itemgetter(*wheel)
-    rows = np.concatenate([a for c in contexts for a in get(c)]).reshape(n, len(wheel), 4)
-    rows = rows.transpose(1, 0, 2).copy()
+        fields[i] = block[j]
+    w0 = wheel[0]
+    if rows is not None and all(c[w0].base is r for c, r in zip(contexts, rows, strict=True)):
+        block = np.stack(rows)
+    else:
+        get = itemgetter(*wheel)
+        block = np.concatenate([a for c in contexts for a in get(c)]).reshape(n, len(wheel), 4)
+    block = block.transpose(1, 0, 2).copy()
     for j, i in enumerate(wheel):
-        fields[i] = rows[j]
+        fields[i] = block[j]
     for i, v in enumerate(fields):
         if v is None:
             fields[i] = np.array([c[i] for c in contexts])
@@ -102,40 +109,79 @@ def _batch_value(values: list, present: Sequence[int], n: int) -> np.ndarray:
     return out
 
 
-def batch_infos(infos: Sequence[dict | None], n: int) -> dict:
-    """The per-copy ``infos`` (None: that copy has none) as one vector-env info dict: ``key`` →
-    array over the copies, ``_key`` → mask of the copies that have it; dicts recurse, ``context``
-    becomes a batched :class:`AllocationContext` (:func:`batch_contexts`) where every copy has one,
-    ``final_obs`` an object array of observations."""
-    key_sets = {tuple(info) if info is not None else None for info in infos}
-    if len(key_sets) == 1 and None not in key_sets:  # the usual step: every copy, the same keys
-        keys = next(iter(key_sets))
-        everyone = range(n)
-        all_true = np.ones((len(keys), n), np.bool_)  # one allocation, a row (own mask) per key
-    else:
-        keys = tuple(dict.fromkeys(k for info in infos if info for k in info))
-        everyone = None
+def _object_array(values: list, present: Sequence[int], n: int) -> np.ndarray:
+    """An object array (N,) holding the ``values`` of the copies ``present`` (None elsewhere)."""
+    arr = np.full(n, None, dtype=object)
+    for k, v in zip(present, values, strict=False):
+        arr[k] = v
+    return arr
+
+
+_NUMBER_TYPES = (float, bool, int)
+"""Value types whose keys :func:`batch_infos` gathers together, one array per type."""
+
+
+def _same_keys_infos(infos: Sequence[dict], n: int, context_rows: Sequence[np.ndarray] | None) -> dict:
+    """:func:`batch_infos` of the usual step: every copy has an info with the same keys. The keys
+    whose first value is a Python float (bool, int) are gathered together, one (N, keys) array of
+    that type, each key a contiguous row of its transpose: the same values and dtype as one array
+    per key, in one pass over the copies."""
+    first = infos[0]
+    keys = tuple(first)
+    by_type: dict[type, list[str]] = {}
+    for key, v in first.items():
+        if type(v) in _NUMBER_TYPES:
+            by_type.setdefault(type(v), []).append(key)
+    gathered: dict[str, np.ndarray] = {}
+    for kind, group in by_type.items():
+        get = itemgetter(*group)
+        flat = (x for info in infos for x in get(info)) if len(group) > 1 else map(get, infos)
+        block = np.fromiter(flat, kind, n * len(group)).reshape(n, len(group)).T.copy()
+        gathered.update(zip(group, block, strict=True))
+    mask = np.ones((len(keys), n), np.bool_)  # one allocation, a row (own mask) per key
     out: dict[str, Any] = {}
     for j, key in enumerate(keys):
-        if everyone is not None:
-            present, values, mask = everyone, [info[key] for info in infos], all_true[j]
+        if key in gathered:
+            out[key] = gathered[key]
         else:
-            present = [k for k, info in enumerate(infos) if info is not None and key in info]
-            values = [infos[k][key] for k in present]
-            mask = np.zeros(n, np.bool_)
-            mask[present] = True
+            values = [info[key] for info in infos]
+            if isinstance(values[0], dict):
+                out[key] = batch_infos(values, n)
+            elif key == "context":
+                out[key] = batch_contexts(values, context_rows)
+            elif key == "final_obs":
+                out[key] = _object_array(values, range(n), n)
+            else:
+                out[key] = _batch_value(values, range(n), n)
+        out[f"_{key}"] = mask[j]
+    return out
+
+
+def batch_infos(infos: Sequence[dict | None], n: int,
+                context_rows: Sequence[np.ndarray] | None = None) -> dict:
+    """The per-copy ``infos`` (None: that copy has none) as one vector-env info dict: ``key`` →
+    array over the copies, ``_key`` → mask of the copies that have it; dicts recurse, ``context``
+    becomes a batched :class:`AllocationContext` (:func:`batch_contexts`, with ``context_rows``)
+    where every copy has one, ``final_obs`` an object array of observations."""
+    first = infos[0]
+    if first is not None and all(info is not None and info.keys() == first.keys() for info in infos):
+        return _same_keys_infos(infos, n, context_rows)  # the usual step
+    keys = tuple(dict.fromkeys(k for info in infos if info for k in info))
+    out: dict[str, Any] = {}
+    for key in keys:
+        present = [k for k, info in enumerate(infos) if info is not None and key in info]
+        values = [infos[k][key] for k in present]
+        mask = np.zeros(n, np.bool_)
+        mask[present] = True
         if isinstance(values[0], dict):
             sub: list[dict | None] = [None] * n
             for k, v in zip(present, values, strict=False):
                 sub[k] = v
             out[key] = batch_infos(sub, n)
         elif key == "context" and len(present) == n:
-            out[key] = batch_contexts(values)
+            out[key] = batch_contexts(values, context_rows)
         elif key == "final_obs":
-            arr = np.full(n, None, dtype=object)
-            for k, v in zip(present, values, strict=False):
-                arr[k] = v
-            out[key] = arr
+            out[key] = _object_array(values, present, n)
         else:
             out[key] = _batch_value(values, present, n)
         out[f"_{key}"] = mask
@@ -265,48 +311,55 @@ class HubEVVectorEnv(VectorEnv):
         for k in ks:
             obs[k], infos[k] = self._reset_copy(k, seeds[k], options)
         self._reset_once = True
-        return obs, batch_infos(infos, self.num_envs)
+        return obs, batch_infos(infos, self.num_envs, [env.loop.context_rows for env in self.envs])
 
     def step(self, actions):
         """Step every copy with its row of ``actions`` ((N, *single action shape), real, finite;
         a bad batch raises ``ValueError`` before any copy moves)."""
         if not self._reset_once:
             raise RuntimeError("HubEVVectorEnv.step before reset(): call reset() first")
-        a = as_action(actions, (self.num_envs, *self.single_action_space.shape))
-        n = self.num_envs
+        a, clipped = clip_actions(as_action(actions, (self.num_envs, *self.single_action_space.shape)))
+        clipped = clipped.tolist()  # Python bools, as the single env's info
+        n, envs = self.num_envs, self.envs
         resetting = self._done.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
         if self.autoreset_mode == AutoresetMode.DISABLED and self._done.any():
             raise RuntimeError(f"HubEVVectorEnv (autoreset_mode disabled): copies "
                                f"{np.flatnonzero(self._done).tolist()} ended; reset them first "
                                "(reset(options={'reset_mask': mask}))")
         active = ~resetting
-        stepping = np.flatnonzero(active) if resetting.any() else range(n)
+        any_reset = bool(resetting.any())
+        stepping = np.flatnonzero(active).tolist() if any_reset else range(n)
         pending: list = [None] * n
+        cmd, delta = self._cmd, self._delta
         for k in stepping:
-            p = pending[k] = self.envs[k].begin_step(a[k])
-            self._cmd[k] = p.loop.torque_cmd_nm
-            self._delta[k] = p.loop.delta_rad
-        self._plants.step(self._cmd, self._delta, active, self._n_sub)
-        obs = np.zeros((n, *self.single_observation_space.shape), np.float32)
-        rewards = np.zeros(n)
-        terminated = np.zeros(n, np.bool_)
-        truncated = np.zeros(n, np.bool_)
+            p = pending[k] = envs[k].begin_step(a[k], clipped[k])
+            cmd[k] = p.loop.torque_cmd_nm
+            delta[k] = p.loop.delta_rad
+        self._plants.step(cmd, delta, active, self._n_sub)
+        # per copy into lists, into arrays once
+        obs_l: list = [None] * n
+        rewards_l, terminated_l, truncated_l = [0.0] * n, [False] * n, [False] * n
         infos: list[dict | None] = [None] * n
-        for k in range(n):
-            if resetting[k]:
-                obs[k], infos[k] = self._reset_copy(k, None, None)
-                continue
-            obs[k], rewards[k], terminated[k], truncated[k], infos[k] = self.envs[k].finish_step(pending[k])
-            self._elapsed[k] += 1
-            if self.max_episode_steps is not None and self._elapsed[k] >= self.max_episode_steps:
-                truncated[k] = True  # gym.make's TimeLimit
+        for k in stepping:
+            obs_l[k], rewards_l[k], terminated_l[k], truncated_l[k], infos[k] = envs[k].finish_step(
+                pending[k])
+        if any_reset:
+            for k in np.flatnonzero(resetting).tolist():
+                obs_l[k], infos[k] = self._reset_copy(k, None, None)
+        obs = np.stack(obs_l)
+        rewards = np.array(rewards_l)
+        terminated = np.array(terminated_l, np.bool_)
+        truncated = np.array(truncated_l, np.bool_)
+        self._elapsed += active  # a reset copy's count restarts at 0
+        if self.max_episode_steps is not None:
+            truncated |= active & (self._elapsed >= self.max_episode_steps)  # gym.make's TimeLimit
         self._done = terminated | truncated
         if self.autoreset_mode == AutoresetMode.SAME_STEP:
             for k in np.flatnonzero(self._done):
                 final_obs, final_info = obs[k].copy(), infos[k]
                 obs[k], info = self._reset_copy(k, None, None)
                 infos[k] = {**info, "final_obs": final_obs, "final_info": final_info}
-        return obs, rewards, terminated, truncated, batch_infos(infos, n)
+        return obs, rewards, terminated, truncated, batch_infos(infos, n, [e.loop.context_rows for e in envs])
 
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
         """Each copy's method ``name`` called with the arguments (or its attribute), as
