@@ -529,9 +529,9 @@ class ClosedLoop:
             mode = FAULT_NONE
         self._sense(*self._sense_views, vx, gamma, float(delta), mu_hat, self._prev_cmd, self._motor_loss_j,
                     self._sense_constants, mode, wheel_i, derate, wheel, b_d, rows)
-        wheel.flags.writeable = False  # the context's arrays are views of these two
-        b_d.flags.writeable = False
-        rows.flags.writeable = False
+        wheel.setflags(write=False)  # the context's arrays are views of these two
+        b_d.setflags(write=False)
+        rows.setflags(write=False)
         self._step_rows = rows  # the outcome's loss power and slip (read-only views of a fresh array)
         self.context_rows = wheel  # the context's wheel arrays are its rows (a batch stacks them)
         self.context = AllocationContext(
