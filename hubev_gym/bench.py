@@ -190,7 +190,12 @@ def bench_vector_env(env_id: str = "HubEV-DLC-HighMu-v0", sizes: tuple[int, ...]
     next to the single env through ``gym.make`` in the same run (timed before and after the
     vector runs; its figure is the mean) and to the batched plant alone at the largest size
     (:class:`~hubev_gym.plant.vehicle.PlantBatch`: the ceiling while everything else is per copy).
-    ``speedup_<N>`` = vector / single. Each timing follows a warm-up of 50 calls."""
+    ``speedup_<N>`` = vector / single. Each timing follows a warm-up of 50 calls. A step's cost
+    depends on the episode's phase (the first steps, straight ahead, are cheaper) and each N times
+    a different window (steps 50 .. 50 + max(20, vehicle_steps // N)) while the single env's figure
+    spans whole episodes, so ``single_env_window_steps_per_s_<N>`` times the single env over N's
+    window (every copy's seed) and ``speedup_window_<N>`` = vector / that: the like-for-like
+    ratio."""
     import gymnasium as gym
 
     import hubev_gym  # noqa: F401  (registers the ids)
@@ -209,6 +214,22 @@ def bench_vector_env(env_id: str = "HubEV-DLC-HighMu-v0", sizes: tuple[int, ...]
             single_step()
         return _steps_per_s(single_step, 1, vehicle_steps)
 
+    def single_window_rate(n: int) -> float:
+        """The single env over the vector run's window of each copy: reset(seed=k), 50 untimed
+        steps, then the same number of timed steps, for k = 0 .. n − 1."""
+        calls, steps, wall = max(20, vehicle_steps // n), 0, 0.0
+        for k in range(n):
+            single.reset(seed=k)
+            for _ in range(50):
+                single_step()
+            t0 = time.perf_counter()
+            for _ in range(calls):
+                single_step()
+            wall += time.perf_counter() - t0
+            steps += calls
+        single.reset(seed=0)
+        return steps / wall
+
     before = single_rate()
     out: dict = {}
     for n in sizes:
@@ -218,6 +239,7 @@ def bench_vector_env(env_id: str = "HubEV-DLC-HighMu-v0", sizes: tuple[int, ...]
         for _ in range(50):
             venv.step(zero)
         out[f"vector_env_steps_per_s_{n}"] = _steps_per_s(lambda v=venv, z=zero: v.step(z), n, vehicle_steps)
+        out[f"single_env_window_steps_per_s_{n}"] = single_window_rate(n)
         if n == max(sizes):
             plants = venv.unwrapped._plants
             cmd, delta, active = np.zeros((n, 4)), np.zeros(n), np.ones(n, np.bool_)
@@ -230,6 +252,9 @@ def bench_vector_env(env_id: str = "HubEV-DLC-HighMu-v0", sizes: tuple[int, ...]
     out["single_env_drift"] = after / before
     for n in sizes:
         out[f"speedup_{n}"] = out[f"vector_env_steps_per_s_{n}"] / out["single_env_steps_per_s"]
+    for n in sizes:
+        out[f"speedup_window_{n}"] = (out[f"vector_env_steps_per_s_{n}"]
+                                      / out[f"single_env_window_steps_per_s_{n}"])
     return out
 
 

@@ -50,4 +50,6 @@ def test_vector_benchmark_reports_every_size_next_to_the_single_env(capsys):
     for n in (1, 3):
         assert r[f"vector_env_steps_per_s_{n}"] > 0
         assert r[f"speedup_{n}"] == r[f"vector_env_steps_per_s_{n}"] / r["single_env_steps_per_s"]
+        assert r[f"speedup_window_{n}"] == (r[f"vector_env_steps_per_s_{n}"]
+                                            / r[f"single_env_window_steps_per_s_{n}"])
     assert r["plant_batch_steps_per_s_3"] > 0

@@ -77,11 +77,11 @@ def batch_contexts(contexts: Sequence[AllocationContext],
         fields[i] = block[j]
     w0 = wheel[0]
     if rows is not None and all(c[w0].base is r for c, r in zip(contexts, rows, strict=True)):
-        block = np.stack(rows)
+        block = np.stack(rows, axis=1)  # (fields, N, 4), each field contiguous
     else:
         get = itemgetter(*wheel)
         block = np.concatenate([a for c in contexts for a in get(c)]).reshape(n, len(wheel), 4)
-    block = block.transpose(1, 0, 2).copy()
+        block = block.transpose(1, 0, 2).copy()
     for j, i in enumerate(wheel):
         fields[i] = block[j]
     for i, v in enumerate(fields):
