@@ -301,8 +301,10 @@ class ClosedLoop:
     time, at :attr:`SteeringProgram.end_time_s <hubev_gym.maneuvers.steering.SteeringProgram.end_time_s>`
     (COS + ``run_after_completion_s``), not by station (docs/design.md §13).
 
-    ``reset()`` returns the first :class:`AllocationContext`; ``step(torques)`` a
-    :class:`StepOutcome`; ``run(policy)`` a whole episode. The plant's state is read through its
+    ``reset()`` returns the first :class:`AllocationContext` (:attr:`context`; its wheel arrays,
+    the (4,) fields in field order, are the rows of one read-only (N_CONTEXT_ROWS, 4) array,
+    :attr:`context_rows`); ``step(torques)`` a :class:`StepOutcome`; ``run(policy)`` a whole
+    episode. The plant's state is read through its
     named views (``plant.wheels``, ``plant.body_state()``, ``plant.energy_totals()``).
     """
 
@@ -527,10 +529,11 @@ class ClosedLoop:
             mode = FAULT_NONE
         self._sense(*self._sense_views, vx, gamma, float(delta), mu_hat, self._prev_cmd, self._motor_loss_j,
                     self._sense_constants, mode, wheel_i, derate, wheel, b_d, rows)
-        wheel.flags.writeable = False  # the context's arrays are views of these two
-        b_d.flags.writeable = False
-        rows.flags.writeable = False
+        wheel.setflags(write=False)  # the context's arrays are views of these two
+        b_d.setflags(write=False)
+        rows.setflags(write=False)
         self._step_rows = rows  # the outcome's loss power and slip (read-only views of a fresh array)
+        self.context_rows = wheel  # the context's wheel arrays are its rows (a batch stacks them)
         self.context = AllocationContext(
             t, float(fx), float(mz), float(delta), vx, body.vy_mps, beta, body.sideslip_rate_radps, gamma,
             float(gamma_d), self.driver.lateral_error_m, self.driver.heading_error_rad,
