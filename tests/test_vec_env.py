@@ -200,28 +200,13 @@ def test_batched_refused_without_vector_entry_point(tmp_path):
 
 def test_adapter_over_the_batched_hubev_env_matches_dummy_vec_env():
     """The real batched env (HubEVVectorEnv, next-step autoreset) behind the adapter gives SB3 the
-    steps of a DummyVecEnv of single envs: observations, rewards, dones, terminal observations."""
+    steps of a DummyVecEnv of single envs: observations, rewards, dones, every info (the context
+    included) and the reset infos, across episode ends."""
     venv = gym.make_vec("HubEV-Random-v0", num_envs=2, vectorization_mode="vector_entry_point",
                         max_episode_steps=30)
     ours = GymVectorAdapter(venv)
     ours.seed(11)
-    theirs = _dummy("HubEV-Random-v0", 2, 11, max_episode_steps=30)
-    rng = np.random.default_rng(0)
-    np.testing.assert_array_equal(ours.reset(), theirs.reset())
-    ends = 0
-    for _ in range(100):
-        act = rng.uniform(-1, 1, (2, *theirs.action_space.shape)).astype(np.float32)
-        o1, r1, d1, i1 = ours.step(act)
-        o2, r2, d2, i2 = theirs.step(act)
-        np.testing.assert_array_equal(o1, o2)
-        np.testing.assert_array_equal(r1, r2)
-        np.testing.assert_array_equal(d1, d2)
-        for a, b, d in zip(i1, i2, d2, strict=True):
-            if d:
-                np.testing.assert_array_equal(a["terminal_observation"], b["terminal_observation"])
-                assert a["TimeLimit.truncated"] == b["TimeLimit.truncated"]
-        ends += int(d2.sum())
-    assert ends >= 4
+    assert _compare(ours, _dummy("HubEV-Random-v0", 2, 11, max_episode_steps=30), 100, 0) >= 4
 
 
 @pytest.fixture
