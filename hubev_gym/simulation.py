@@ -128,6 +128,17 @@ N_CONTEXT_ROWS = 12  # omega, slip, load, mu_hat, torque limit, torque, previous
 #                      announced torque min, max
 
 
+CONTEXT_SCALARS = AllocationContext._fields[:12]
+"""The context's float fields, in order (a batch keeps them as the columns of one (N, 12) block)."""
+
+
+def context_from_batch(scalars: np.ndarray, rows: np.ndarray, b_d: np.ndarray, k: int) -> AllocationContext:
+    """Row ``k`` of a batch's context blocks (:meth:`ClosedLoop.set_batch_context`) as one
+    :class:`AllocationContext`: Python floats and read-only views of the blocks."""
+    w = rows[k]
+    return AllocationContext(*scalars[k].tolist(), *w[:10], b_d[k], w[10], w[11])
+
+
 class SenseConstants(NamedTuple):
     """What the sensing kernel reads besides the plant's views (SI)."""
 
@@ -360,7 +371,9 @@ class ClosedLoop:
                         math.inf if self.steering is None else self.steering.end_time_s - 1e-9)
         self._hist = np.zeros((self.max_steps + 1, len(HISTORY_COLUMNS))) if record else None
         self._mu = np.zeros(4)
-        self._prev_cmd = np.zeros(4)
+        self._prev_cmd = np.zeros(4)  # these arrays are the loop's for good (a LoopBatch holds them)
+        self._step_count = np.zeros(1, np.int64)
+        self._batch_context: tuple | None = None
         alloc = ctl.allocation
         self._sense_constants = SenseConstants(
             ch.cg_to_front_axle_m, ch.track_width_m, ch.wheel_radius_m, veh.tire.low_speed_eps_mps,
@@ -387,8 +400,8 @@ class ClosedLoop:
         self.metrics.reset()
         self.steps = 0
         self.termination_reason = TerminationReason.RUNNING
-        self._prev_cmd = np.zeros(4)
-        self._motor_loss_j = np.zeros(4)
+        self._prev_cmd[:] = 0.0
+        self._motor_loss_j[:] = 0.0
         self._upper_s = 0.0
         self._update_upper_layer()
         for c in self.criteria:
@@ -403,6 +416,37 @@ class ClosedLoop:
     def fault_announced(self) -> bool:
         """The scenario's motor fault is announced in the present context (docs/design.md §14)."""
         return self.plant.substeps >= self._announce_at
+
+    @property
+    def steps(self) -> int:
+        """Control steps since reset."""
+        return int(self._step_count[0])
+
+    @steps.setter
+    def steps(self, value: int) -> None:
+        self._step_count[0] = value
+
+    @property
+    def context(self) -> AllocationContext:
+        """The present :class:`AllocationContext` (the next step's)."""
+        if self._context is None:
+            self._context = context_from_batch(*self._batch_context)
+        return self._context
+
+    @context.setter
+    def context(self, ctx: AllocationContext) -> None:
+        self._context = ctx
+
+    def set_batch_context(self, scalars: np.ndarray, rows: np.ndarray, b_d: np.ndarray,
+                          step_rows: np.ndarray, k: int) -> None:
+        """The present context is row ``k`` of a batch's read-only blocks (a
+        :class:`~hubev_gym.loop_batch.LoopBatch` stepped this loop): :data:`CONTEXT_SCALARS`
+        (N, 12), wheel rows (N, N_CONTEXT_ROWS, 4), B_d (N, 2, 4), the outcome's rows (N, 2, 4);
+        :attr:`context` builds the named tuple when first read."""
+        self._context = None
+        self._batch_context = (scalars, rows, b_d, k)
+        self.context_rows = rows[k]
+        self._step_rows = step_rows[k]
 
     @property
     def done(self) -> bool:
@@ -449,7 +493,7 @@ class ClosedLoop:
         """The second half of :meth:`step`, after the plant advanced (:meth:`begin_step`)."""
         cmd, _, ctx, res_fx, res_mz = pending
         self.steps += 1
-        self._prev_cmd = cmd
+        self._prev_cmd[:] = cmd
         self._update_upper_layer()
         new = self.context
         lat = new.lateral_error_m

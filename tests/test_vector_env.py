@@ -19,18 +19,24 @@ TIMING_METRICS = ("controller_ms_per_step",)  # wall time: the only metric that 
 
 
 def _same_info(single: dict, batched: dict, k: int) -> None:
-    """Copy k's entries of the batched info equal the single env's info."""
+    """Copy k's entries of the batched info equal the single env's info: every key (masked in)
+    and value, the context's fields, the reward terms and costs, the metrics (wall time aside)."""
     ctx = batched["context"]
     for name, value in zip(AllocationContext._fields, single["context"], strict=False):
         assert np.array_equal(getattr(ctx, name)[k], value), name
-    for key in ("termination_reason", "loss_power_w", "cost", "action_clipped"):
-        if key in single:
-            assert batched[f"_{key}"][k]
-            assert batched[key][k] == single[key], key
-    if "torque_cmd_nm" in single:
-        assert np.array_equal(batched["torque_cmd_nm"][k], single["torque_cmd_nm"])
-        for term, v in single["reward_terms"].items():
-            assert batched["reward_terms"][term][k] == v, term
+    for key, value in single.items():
+        assert batched[f"_{key}"][k], key
+        if key in ("context", "episode_metrics", "scenario_draw"):
+            continue
+        got = batched[key]
+        if isinstance(value, dict):
+            assert {t: got[t][k] for t in value} == value, key
+        elif isinstance(value, np.ndarray):
+            assert np.array_equal(got[k], value) and got.dtype == value.dtype, key
+        else:
+            assert got[k] == value and type(got[k]) in (type(value), np.dtype(type(value)).type), key
+    present = {key for key in batched if not key.startswith("_") and batched[f"_{key}"][k]}
+    assert present == set(single)  # nothing more either
     if "episode_metrics" in single:
         assert batched["_episode_metrics"][k]
         for name, v in single["episode_metrics"].items():
@@ -287,3 +293,57 @@ def test_info_batching_is_gymnasiums(present):
     assert isinstance(ours.pop("context"), AllocationContext) or present == "some"
     theirs.pop("context")
     _same_batch(ours, theirs)
+
+
+def _same_batched(a, b, where: str = "info") -> None:
+    """Two vector infos are the same: keys in order, masks, dtypes and values (contexts field by
+    field, object arrays element by element)."""
+    if isinstance(a, dict):
+        assert list(a) == list(b), where
+        for key in a:
+            if key not in TIMING_METRICS:
+                _same_batched(a[key], b[key], f"{where}[{key!r}]")
+    elif isinstance(a, AllocationContext):
+        for name, x, y in zip(a._fields, a, b, strict=True):
+            assert x.dtype == y.dtype and np.array_equal(x, y), f"{where}.{name}"
+    else:
+        assert isinstance(a, np.ndarray) and isinstance(b, np.ndarray), where
+        assert a.dtype == b.dtype and a.shape == b.shape, where
+        if a.dtype == object:
+            for x, y in zip(a, b, strict=True):
+                if isinstance(x, dict):
+                    _same_batched(x, y, where)
+                else:
+                    assert x == y and type(x) is type(y), where
+        else:
+            assert np.array_equal(a, b), where
+
+
+@pytest.mark.parametrize(("env_id", "options"), [
+    ("HubEV-Random-v0", {"action_mode": "pattern"}),
+    ("HubEV-DLC-HighMu-v0", {"safety_layer": "asr", "action_mode": "axle_split"}),
+    ("HubEV-DLC-LowMu-v0", {"safety_layer": "asr", "reward": {"loss_baseline": "even_split"}}),
+    ("HubEV-Fault-LowMu-Delayed-v0", {"action_mode": "nullspace"}),
+])
+def test_the_batched_step_is_the_per_copy_step(env_id, options):
+    # the compiled batch (LoopBatch + EnvOutputs, infos built from its arrays) against the per-copy
+    # finish_step and batch_infos: observations, rewards, flags and the whole info, step by step,
+    # through episode ends (irregular steps) and autoresets
+    n = 3
+    envs = [gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", batched_step=b, **options)
+            for b in (True, False)]
+    outs = [e.reset(seed=11) for e in envs]
+    _same_batched(outs[0][1], outs[1][1])
+    rng = np.random.default_rng(5)
+    ends = 0
+    for _ in range(1000):
+        a = rng.uniform(-1.0, 1.0, (n, *envs[0].single_action_space.shape)).astype(np.float32)
+        (o1, r1, te1, tr1, i1), (o2, r2, te2, tr2, i2) = (e.step(a) for e in envs)
+        assert np.array_equal(o1, o2) and np.array_equal(r1, r2)
+        assert np.array_equal(te1, te2) and np.array_equal(tr1, tr2)
+        _same_batched(i1, i2)
+        ends += int((te1 | tr1).sum())
+    assert ends >= 1
+    assert envs[0]._fast.all() and not envs[1]._fast.any()  # the two paths were the ones compared
+    per_copy_begin = options.get("action_mode") in ("nullspace", "residual") or "reward" in options
+    assert envs[0]._actions.usable.all() != per_copy_begin  # the action mapping batched where it can be

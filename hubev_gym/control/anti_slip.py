@@ -66,7 +66,7 @@ class AntiSlip:
         self.active = np.zeros(4, bool)
         self.prev_slip = np.zeros(4)
         self.correction_nm = np.zeros(4)   # per-wheel ΔT_ASR of Eq. 58 (after the floor)
-        self._first = True
+        self.first = np.ones(1, np.bool_)  # no step since reset (Eq. 58's rate is 0 on the first)
         p = params
         self._gains = (p.slip_target, p.slip_on, p.slip_off, p.kp_nm, p.kd_nms, self.dt)
         z = np.zeros(4)
@@ -88,7 +88,7 @@ class AntiSlip:
         self.active[:] = False
         self.prev_slip[:] = 0.0
         self.correction_nm[:] = 0.0
-        self._first = True
+        self.first[0] = True
 
     @property
     def axle_correction_nm(self) -> np.ndarray:
@@ -100,8 +100,9 @@ class AntiSlip:
         """Corrected commands (4,) [N·m] from the allocation's T_opt (4,) and measured slip (4,)."""
         s = np.ascontiguousarray(slip, dtype=float)
         t = np.ascontiguousarray(torque_opt_nm, dtype=float)
-        out, ok = self._step(t, s, self.active, self.prev_slip, self.correction_nm, self._first, *self._gains)
+        out, ok = self._step(t, s, self.active, self.prev_slip, self.correction_nm, bool(self.first[0]),
+                             *self._gains)
         if not ok:
             raise ValueError(f"anti-slip: non-finite input, slip {s.tolist()}, torque {t.tolist()}")
-        self._first = False
+        self.first[0] = False
         return out

@@ -427,6 +427,35 @@ def _unconstrained_optimum(Ps: np.ndarray, cs: np.ndarray, hl: np.ndarray, hu: n
     return True
 
 
+# the controller's numeric state (YawMomentMPC.state): ΔM_z(k−1), the last increment, failures
+U_MZ, U_INCREMENT, U_FAILURES = range(3)
+APPLIED, HELD_FAILED, HELD_NON_FINITE = range(3)
+
+
+@numba.njit(cache=True)
+def apply_increment(state: np.ndarray, x: np.ndarray, solved: bool, du_max: float, u_max: float,
+                    du_seq: np.ndarray) -> int:
+    """Eq. 34 with the first increment of the scaled solution ``x`` (``du_seq`` = ``x`` Δu_max,
+    the whole sequence), clipped to Eq. 30-31, on ``state`` (``U_*``, in place). Holds ΔM_z(k−1)
+    when the solve failed (``solved`` False: ``HELD_FAILED``) or its increment is not finite
+    (``HELD_NON_FINITE``); ``APPLIED`` otherwise."""
+    u_prev = state[U_MZ]
+    du = x[0] * du_max if solved else math.nan
+    if du - du != 0.0:                            # failed or non-finite: hold Delta M_z
+        state[U_FAILURES] += 1.0
+        state[U_INCREMENT] = 0.0
+        du_seq[:] = 0.0
+        return HELD_NON_FINITE if solved else HELD_FAILED
+    for i in range(x.shape[0]):
+        du_seq[i] = x[i] * du_max
+    # clip: the interior-point iterate may sit ~1e-9 outside an active bound
+    du = min(max(du, -du_max), du_max)
+    u = min(max(u_prev + du, -u_max), u_max)
+    state[U_INCREMENT] = u - u_prev
+    state[U_MZ] = u
+    return APPLIED
+
+
 # ----------------------------------------------------------------------------- controller
 class YawMomentMPC:
     """Incremental MPC for the corrective yaw moment ``Delta M_z`` (Eq. 11-34).
@@ -482,7 +511,11 @@ class YawMomentMPC:
         self._xl = -np.ones(n_c)
         self._xu = np.ones(n_c)
         self._dU = np.zeros(n_c)
+        self.state = np.zeros(3)
+        """ΔM_z(k−1) [N·m], the last increment [N·m], the failure count (``U_*``; read through
+        :attr:`delta_mz_nm`, :attr:`last_increment_nm`, :attr:`n_failures`)."""
         self._x_free = np.zeros(n_c)
+        self._x_solver = np.zeros(n_c)
         self._chol = np.zeros(n_c * n_c)
         # compiled overloads for exactly these (owned) arrays: no per-call type dispatch
         self._build_entry = compiled_entry(_build, 20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, cst, self._ws,
@@ -490,6 +523,8 @@ class YawMomentMPC:
         self._unconstrained_entry = compiled_entry(
             _unconstrained_optimum, self._Ps, self._cs, self._hl, self._hu, True, self._x_free,
             self._chol)
+        self._apply_entry = compiled_entry(apply_increment, np.zeros(3), self._x_free, True, 1.0, 1.0,
+                                           self._dU.copy())
         self._solved = "solved"
         if solver == "piqp":
             self._setup_native()
@@ -551,11 +586,26 @@ class YawMomentMPC:
         if getattr(self, "_native", None) is not None and solved_since:
             self._setup_native()
         u = self.yaw_moment_max_nm
-        self.delta_mz_nm = min(max(float(delta_mz_nm), -u), u)
+        self.state[U_MZ] = min(max(float(delta_mz_nm), -u), u)
         self._dU[:] = 0.0
         self._status = "not solved"
-        self.last_increment_nm = 0.0
-        self.n_failures = 0
+        self.state[U_INCREMENT] = 0.0
+        self.state[U_FAILURES] = 0.0
+
+    @property
+    def delta_mz_nm(self) -> float:
+        """ΔM_z(k−1): the corrective yaw moment in force [N·m]."""
+        return self.state.item(U_MZ)
+
+    @property
+    def last_increment_nm(self) -> float:
+        """Δu of the last sample as applied (after the clips; 0 when it held) [N·m]."""
+        return self.state.item(U_INCREMENT)
+
+    @property
+    def n_failures(self) -> int:
+        """Solves since reset that failed or returned a non-finite increment (ΔM_z held)."""
+        return int(self.state.item(U_FAILURES))
 
     @property
     def last_status(self) -> str:
@@ -598,11 +648,16 @@ class YawMomentMPC:
     def _solve(self, free: bool) -> np.ndarray | None:
         """The scaled QP's solution z = ΔU / Δu_max (``None`` on failure; ``_status`` says why);
         ``free``: the cumulative rows of Eq. 31 cannot bind (box-only QP)."""
+        if self.unconstrained_shortcut and self._unconstrained_entry(
+                self._Ps, self._cs, self._hl, self._hu, not free, self._x_free, self._chol):
+            self._status = "solved (unconstrained)"
+            return self._x_free
+        return self.solve_constrained(free)
+
+    def solve_constrained(self, free: bool) -> np.ndarray | None:
+        """:meth:`_solve` by the solver (no unconstrained shortcut), on the QP the last
+        :func:`_build` left in the workspace: the scaled solution or ``None`` (``_status``)."""
         try:
-            if self.unconstrained_shortcut and self._unconstrained_entry(
-                    self._Ps, self._cs, self._hl, self._hu, not free, self._x_free, self._chol):
-                self._status = "solved (unconstrained)"
-                return self._x_free
             if self.solver == "piqp":
                 if free:
                     self._box_update(self._Ps, self._cs)
@@ -627,25 +682,16 @@ class YawMomentMPC:
             return None
 
     def _apply(self, u_prev: float, x: np.ndarray | None) -> float:
-        """Eq. 34 with the first increment of ``x``, clipped to Eq. 30-31; holds ΔM_z(k−1) when
-        the solve failed or is not finite."""
-        du_max = self.yaw_moment_increment_max_nm
-        du = math.nan if x is None else float(x[0]) * du_max
-        if du - du != 0.0:                            # failed or non-finite: hold Delta M_z
-            if x is not None:
-                self._status = "error: non-finite solution"
-            self.n_failures += 1
-            self.last_increment_nm = 0.0
-            self._dU[:] = 0.0
-            return u_prev
-        np.multiply(x, du_max, out=self._dU)
-        # clip: the interior-point iterate may sit ~1e-9 outside an active bound
-        du = min(max(du, -du_max), du_max)
-        u_max = self.yaw_moment_max_nm
-        u = min(max(u_prev + du, -u_max), u_max)
-        self.last_increment_nm = u - u_prev
-        self.delta_mz_nm = u
-        return u
+        """Eq. 34 with the first increment of ``x`` (:func:`apply_increment`; ``u_prev`` is the
+        state's ΔM_z(k−1)); holds ΔM_z(k−1) when the solve failed or is not finite."""
+        if x is not None and x is not self._x_free:  # a solver's array: into our own (the entry's type)
+            self._x_solver[:] = x
+            x = self._x_solver
+        code = self._apply_entry(self.state, self._x_free if x is None else x, x is not None,
+                                 self.yaw_moment_increment_max_nm, self.yaw_moment_max_nm, self._dU)
+        if code == HELD_NON_FINITE:
+            self._status = "error: non-finite solution"
+        return self.state.item(U_MZ)
 
     # ------------------------------------------------------------------ inspection (tests)
     def discrete_model(self, v_mps: float, delta_rad: float

@@ -73,6 +73,32 @@ def stability_factor(chassis: ChassisParams, c_front_npr: float, c_rear_npr: flo
             / (c_front_npr * c_rear_npr))
 
 
+class ReferenceConstants(NamedTuple):
+    """What the capped reference of Eq. 4-6 reads (SI)."""
+
+    min_speed_mps: float      # every 1/v at max(v, this)
+    stability_factor: float   # K [s²/m²]
+    wheelbase_m: float        # L
+    margin_g_mps2: float      # margin · g of Eq. 6
+
+
+@numba.njit(cache=True)
+def desired_yaw_rate(v_mps: float, delta_rad: float, mu_hat: float, rc: ReferenceConstants) -> float:
+    """γ_d of Eq. 6: min(|γ_d*|, margin μ̂ g / v) sgn(δ_f), γ_d* of Eq. 4, at the guarded speed;
+    inputs finite and μ̂ > 0 (checked by :meth:`ReferenceModel.desired`)."""
+    if delta_rad == 0.0:
+        return 0.0
+    v = v_mps if v_mps > rc.min_speed_mps else rc.min_speed_mps
+    den = 1.0 + rc.stability_factor * v * v
+    gamma_star = abs(v / (den * rc.wheelbase_m) * delta_rad)
+    cap = rc.margin_g_mps2 * abs(mu_hat) / v
+    g = gamma_star if gamma_star < cap else cap
+    return g if delta_rad > 0.0 else -g
+
+
+_desired_yaw_rate = desired_yaw_rate.py_func  # the same code in Python: cheaper than a native call here
+
+
 class ReferenceModel:
     """2-DOF reference model and the capped desired ``(beta_d, gamma_d)`` of Eq. 6.
 
@@ -96,6 +122,8 @@ class ReferenceModel:
         self._k = stability_factor(chassis_params, self._cf, self._cr)
         self._beta_c0 = b / l_                      # beta_d* numerator: b/L - (m a / (L^2 C_r)) v^2
         self._beta_c2 = m * a / (l_**2 * cr)
+        self.constants = ReferenceConstants(self._vmin, self._k, self._l, self._margin_g)
+        """The constants of :func:`desired_yaw_rate` (a batched loop reads them)."""
 
     # ------------------------------------------------------------------ model
     @property
@@ -135,9 +163,4 @@ class ReferenceModel:
         if s - s != 0.0 or not mu_hat > 0.0:     # NaN or inf anywhere (one cheap test), or mu <= 0
             raise ValueError(f"ReferenceModel.desired: non-finite or invalid input v_mps={v_mps!r}, "
                              f"delta_rad={delta_rad!r}, mu_hat={mu_hat!r} (mu_hat must be > 0)")
-        if delta_rad == 0.0:
-            return 0.0, 0.0
-        gamma_star = abs(self.steady_state(v_mps, delta_rad)[1])
-        cap = self.yaw_rate_limit(v_mps, mu_hat)
-        g = gamma_star if gamma_star < cap else cap
-        return 0.0, (g if delta_rad > 0.0 else -g)
+        return 0.0, _desired_yaw_rate(v_mps, delta_rad, mu_hat, self.constants)

@@ -330,6 +330,7 @@ class AxleSplitAction(ActionType):
         return out
 
 
+@numba.njit(cache=True)
 def pattern_index(a0: float) -> int:
     """The pattern (index into :data:`PATTERNS`) that a_0 in [−1, 1] selects."""
     if a0 < -0.6:

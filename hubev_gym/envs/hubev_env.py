@@ -473,7 +473,7 @@ class HubEVEnv(gym.Env):
         """The second half of :meth:`step`, after the plant advanced (:meth:`begin_step`):
         ``(observation, reward, terminated, truncated, info)``."""
         out = self.loop.finish_step(pending.loop, allocation_time_s=pending.allocation_time_s)
-        torque, counterfactual_w, acted = pending.torque, pending.counterfactual_w, pending.safety_acted
+        counterfactual_w = pending.counterfactual_w
         new = out.context
         self._allocation_time_s = 0.0
         loss_w = float(out.loss_power_w.sum())
@@ -487,21 +487,34 @@ class HubEVEnv(gym.Env):
         if terminated:
             reward -= self.reward_fn.w["termination_penalty"]
         costs = self.reward_fn.costs(yaw_err, new.sideslip_rad, slip)
-        info = self._info(new)
-        info.update(action_clipped=pending.clipped, torque_cmd_nm=torque, loss_power_w=loss_w,
-                    reward_terms=terms, cost=sum(costs.values()), costs=costs,
-                    allocation_residual=(out.residual_fx_n, out.residual_mz_nm))
-        if counterfactual_w is not None:
-            info["counterfactual_loss_w"] = counterfactual_w
-        if self._asr is not None:
-            info["safety_layer_acted"] = acted  # it reduced a wheel's torque on this step
-        if isinstance(self.action_type, (NullspaceAction, AxleSplitAction, PatternAction)):
-            info["demand_reachable"] = self.action_type.last_feasible
-        if terminated or truncated:
-            info["episode_metrics"] = self.episode_metrics()
+        info = self.step_info(new, pending, loss_w, terms, sum(costs.values()), costs,
+                              (out.residual_fx_n, out.residual_mz_nm))
         if self.render_mode == "human":
             self.render()
         return self.obs_builder(new), float(reward), terminated, truncated, info
+
+    def step_info(self, ctx: AllocationContext, pending: _PendingEnvStep, loss_w: float,
+                  terms: dict[str, float], cost: float, costs: dict[str, float],
+                  residual: tuple[float, float]) -> dict:
+        """The info of a step that ended in context ``ctx`` (module docstring), the loop's
+        termination reason and, when the episode ended, its metrics included."""
+        info = self._info(ctx)
+        info.update(action_clipped=pending.clipped, torque_cmd_nm=pending.torque, loss_power_w=loss_w,
+                    reward_terms=terms, cost=cost, costs=costs, allocation_residual=residual)
+        if pending.counterfactual_w is not None:
+            info["counterfactual_loss_w"] = pending.counterfactual_w
+        if self._asr is not None:
+            info["safety_layer_acted"] = pending.safety_acted  # it reduced a wheel's torque on this step
+        if self.reports_demand_reachable:
+            info["demand_reachable"] = self.action_type.last_feasible
+        if self.loop.done:
+            info["episode_metrics"] = self.episode_metrics()
+        return info
+
+    @property
+    def reports_demand_reachable(self) -> bool:
+        """The action mode says whether the demand was reachable (``info["demand_reachable"]``)."""
+        return isinstance(self.action_type, (NullspaceAction, AxleSplitAction, PatternAction))
 
     def _info(self, ctx: AllocationContext) -> dict:
         return {"context": ctx, "termination_reason": self.loop.termination_reason}

@@ -47,6 +47,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+import numba
+
 from hubev_gym.params import bounded, build
 
 LOSS_BASELINES = ("none", "even_split")
@@ -95,6 +97,42 @@ class CostBounds(_ByName):
     slip_ratio: float = bounded(ge=1e-4, le=10, default=0.12)
 
 
+TERM_NAMES = ("loss", "yaw_rate", "sideslip", "slip", "residual")
+"""The reward's penalty terms, in order (``info["reward_terms"]``)."""
+COST_NAMES = ("yaw_rate", "sideslip", "slip")
+"""The cost indicators, in order (``info["costs"]``)."""
+
+
+@numba.njit(cache=True)
+def penalty_terms(k: tuple, loss_w: float, yaw_err: float, beta: float, s0: float, s1: float, s2: float,
+                  s3: float, res_fx: float, res_mz: float) -> tuple[float, float, float, float, float]:
+    """The :data:`TERM_NAMES` terms (>= 0, weighted) of one step, ``k`` = :attr:`Reward.constants`,
+    slips ``s0..s3`` of the wheels fl, fr, rl, rr (module docstring)."""
+    k_loss, w_yaw, i_yaw, w_beta, i_beta, w_slip, s_th, i_slip, w_res, i_fx, i_mz, cap = k
+    excess = max(s0 - s_th, 0.0) + max(s1 - s_th, 0.0) + max(s2 - s_th, 0.0) + max(s3 - s_th, 0.0)
+    q_yaw, q_beta = yaw_err * i_yaw, beta * i_beta  # squared by a product: x ** 2 is not x * x in CPython
+    return (k_loss * loss_w,
+            w_yaw * min(q_yaw * q_yaw, cap),
+            w_beta * min(q_beta * q_beta, cap),
+            w_slip * min(excess * i_slip, cap),
+            w_res * min(abs(res_fx) * i_fx + abs(res_mz) * i_mz, cap))
+
+
+@numba.njit(cache=True)
+def cost_indicators(bounds: tuple, yaw_err: float, beta: float, s0: float, s1: float, s2: float,
+                    s3: float) -> tuple[float, float, float]:
+    """The :data:`COST_NAMES` indicators of one step (1.0 where the bound is violated), ``bounds``
+    = (|e_γ| bound [rad/s], |β| bound [rad], κ bound)."""
+    yaw_bound, beta_bound, slip_bound = bounds
+    return (1.0 if abs(yaw_err) > yaw_bound else 0.0,
+            1.0 if abs(beta) > beta_bound else 0.0,
+            1.0 if max(s0, s1, s2, s3) > slip_bound else 0.0)
+
+
+_penalty_terms = penalty_terms.py_func  # the same code in Python, for one env's step
+_cost_indicators = cost_indicators.py_func
+
+
 class Reward:
     """Reward terms and costs of one step; ``reward`` / ``cost`` mappings override some of
     :class:`RewardWeights` / :class:`CostBounds` (validated once: ConfigError naming the field)."""
@@ -107,26 +145,22 @@ class Reward:
         self._k = (w.loss / w.loss_ref_w, w.yaw_rate, 1.0 / w.yaw_rate_ref_radps, w.sideslip,
                    1.0 / w.sideslip_ref_rad, w.slip, w.slip_threshold, 1.0 / w.slip_ref,
                    w.residual, 1.0 / w.residual_fx_ref_n, 1.0 / w.residual_mz_ref_nm, w.term_cap)
+        self._k = tuple(float(v) for v in self._k)
+        self._bounds = tuple(float(v) for v in (self.bounds.yaw_rate_error_radps, self._beta_bound,
+                                                 self.bounds.slip_ratio))
+        self.constants = self._k
+        """The weights and references :func:`penalty_terms` reads (12 floats)."""
+        self.cost_bounds = self._bounds
+        """The bounds :func:`cost_indicators` reads (|e_γ| [rad/s], |β| [rad], κ)."""
 
     def terms(self, loss_w: float, yaw_err: float, beta: float, slip: list[float], res_fx: float,
               res_mz: float) -> dict[str, float]:
-        """Penalty terms (>= 0, weighted) of one step; the reward is ``alive − Σ terms``."""
-        k_loss, w_yaw, i_yaw, w_beta, i_beta, w_slip, s_th, i_slip, w_res, i_fx, i_mz, cap = self._k
-        s0, s1, s2, s3 = slip
-        excess = max(s0 - s_th, 0.0) + max(s1 - s_th, 0.0) + max(s2 - s_th, 0.0) + max(s3 - s_th, 0.0)
-        return {
-            "loss": k_loss * loss_w,
-            "yaw_rate": w_yaw * min((yaw_err * i_yaw) ** 2, cap),
-            "sideslip": w_beta * min((beta * i_beta) ** 2, cap),
-            "slip": w_slip * min(excess * i_slip, cap),
-            "residual": w_res * min(abs(res_fx) * i_fx + abs(res_mz) * i_mz, cap),
-        }
+        """Penalty terms (>= 0, weighted) of one step; the reward is ``alive − Σ terms``
+        (:func:`penalty_terms`)."""
+        return dict(zip(TERM_NAMES, _penalty_terms(self._k, loss_w, yaw_err, beta, *slip, res_fx, res_mz),
+                        strict=True))
 
     def costs(self, yaw_err: float, beta: float, slip: list[float]) -> dict[str, float]:
-        """Cost indicators of one step: 1.0 where the bound is violated, else 0.0."""
-        b = self.bounds
-        return {
-            "yaw_rate": 1.0 if abs(yaw_err) > b.yaw_rate_error_radps else 0.0,
-            "sideslip": 1.0 if abs(beta) > self._beta_bound else 0.0,
-            "slip": 1.0 if max(slip) > b.slip_ratio else 0.0,
-        }
+        """Cost indicators of one step: 1.0 where the bound is violated, else 0.0
+        (:func:`cost_indicators`)."""
+        return dict(zip(COST_NAMES, _cost_indicators(self._bounds, yaw_err, beta, *slip), strict=True))

@@ -43,6 +43,7 @@ is one :class:`~hubev_gym.simulation.AllocationContext` whose fields are batched
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from operator import itemgetter
 from typing import Any
@@ -52,8 +53,12 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from hubev_gym.envs.actions import as_action, clip_actions
-from hubev_gym.envs.hubev_env import HubEVEnv
+from hubev_gym.envs.actions import PATTERNS, as_action, clip_actions
+from hubev_gym.envs.batch_actions import BatchedActions
+from hubev_gym.envs.batch_outputs import EnvOutputs
+from hubev_gym.envs.hubev_env import HubEVEnv, _PendingEnvStep
+from hubev_gym.envs.reward import COST_NAMES, TERM_NAMES
+from hubev_gym.loop_batch import C_DELTA, FAILED_CODES, TRUNCATED_CODES, LoopBatch, batchable
 from hubev_gym.params import ConfigError, short
 from hubev_gym.plant.vehicle import PlantBatch
 from hubev_gym.simulation import AllocationContext
@@ -188,6 +193,82 @@ def batch_infos(infos: Sequence[dict | None], n: int,
     return out
 
 
+class _BatchStep:
+    """The copies ``ks`` a step finished in one batch (:meth:`HubEVVectorEnv._finish_batch`):
+    their infos, per copy (:meth:`infos`, as each single env's :meth:`HubEVEnv.step_info
+    <hubev_gym.envs.hubev_env.HubEVEnv.step_info>` makes them) or, on the usual step where every
+    copy was batched and none ended, batched directly (:meth:`batched_info`: what
+    :func:`batch_infos` makes of the per-copy infos, from the arrays)."""
+
+    def __init__(self, venv: HubEVVectorEnv, ks: np.ndarray, pending: list, blocks: tuple, codes: np.ndarray,
+                 outputs: tuple, clipped: list):
+        self.venv, self.ks, self.pending, self.blocks, self.codes = venv, ks, pending, blocks, codes
+        self.terms, self.costs, self.cost_sum, self.loss_w = outputs
+        self.clipped = clipped
+
+    def infos(self) -> list[dict]:
+        """Each copy's info dict, in ``ks`` order."""
+        venv, out = self.venv, []
+        for k in self.ks.tolist():
+            env = venv.envs[k]
+            p = self.pending[k] if self.pending[k] is not None else venv._pending_of(k, self.clipped[k])
+            out.append(env.step_info(env.loop.context, p, self.loss_w[k].item(),
+                                     dict(zip(TERM_NAMES, self.terms[k].tolist(), strict=True)),
+                                     self.cost_sum[k].item(), dict(zip(COST_NAMES, self.costs[k].tolist(), strict=True)),
+                                     tuple(venv._residual[k].tolist())))
+        return out
+
+    def batched_info(self) -> dict:
+        """The vector info of a step where every copy was batched (``ks`` = all, in order) and
+        none ended: the keys, values, dtypes and masks :func:`batch_infos` gives."""
+        venv, pending = self.venv, self.pending
+        n = venv.num_envs
+        first = venv.envs[0]
+        scalars, rows, b_d, _ = self.blocks
+        sc = scalars.T.copy()
+        wr = rows.transpose(1, 0, 2).copy()
+        context = AllocationContext(*sc, *wr[:10], b_d.copy(), wr[10], wr[11])
+        reasons = np.full(n, None, dtype=object)
+        reasons[:] = [venv.envs[k].loop.termination_reason for k in range(n)]
+        residual = np.full(n, None, dtype=object)
+        for k, r in enumerate(venv._residual.tolist()):
+            residual[k] = tuple(r)
+        values: dict[str, Any] = {
+            "context": context, "termination_reason": reasons,
+            "action_clipped": np.array(self.clipped, np.bool_),
+            "torque_cmd_nm": venv._torque.copy(),
+            "loss_power_w": self.loss_w.copy(),
+            "reward_terms": _float_columns(TERM_NAMES, self.terms, n),
+            "cost": self.cost_sum.copy(),
+            "costs": _float_columns(COST_NAMES, self.costs, n),
+            "allocation_residual": residual}
+        if pending[0] is not None and pending[0].counterfactual_w is not None:
+            values["counterfactual_loss_w"] = np.array([p.counterfactual_w for p in pending], float)
+        if first._asr is not None:
+            values["safety_layer_acted"] = venv._acted.copy()
+        if first.reports_demand_reachable:
+            reach = [env.action_type.last_feasible for env in venv.envs]
+            values["demand_reachable"] = _batch_value(reach, range(n), n)
+        return _with_masks(values, n)
+
+
+def _float_columns(names: Sequence[str], block: np.ndarray, n: int) -> dict:
+    """A sub-info of float keys (``names``, the columns of ``block`` (N, len(names))), as
+    :func:`batch_infos` batches a dict of Python floats."""
+    cols = block.T.copy()
+    return _with_masks(dict(zip(names, cols, strict=True)), n)
+
+
+def _with_masks(values: dict, n: int) -> dict:
+    """``values`` with Gymnasium's ``_key`` mask after each key (every copy has every key)."""
+    mask = np.ones((len(values), n), np.bool_)
+    out: dict[str, Any] = {}
+    for j, (key, v) in enumerate(values.items()):
+        out[key] = v
+        out[f"_{key}"] = mask[j]
+    return out
+
+
 def _autoreset_mode(mode: str | AutoresetMode) -> AutoresetMode:
     """An :class:`AutoresetMode`, its value (``"NextStep"``) or its snake-case name (``"next_step"``)."""
     if isinstance(mode, AutoresetMode):
@@ -211,7 +292,8 @@ class HubEVVectorEnv(VectorEnv):
 
     def __init__(self, num_envs: int = 1, config: dict | None = None, render_mode: str | None = None,
                  max_episode_steps: int | None = None,
-                 autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, **kwargs: Any):
+                 autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, batched_step: bool = True,
+                 **kwargs: Any):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ConfigError(f"HubEVVectorEnv num_envs = {short(num_envs)}: must be an integer >= 1")
         if max_episode_steps is not None and (
@@ -220,6 +302,9 @@ class HubEVVectorEnv(VectorEnv):
             raise ConfigError(f"HubEVVectorEnv max_episode_steps = {short(max_episode_steps)}: must be "
                               "an integer >= 1 or None")
         self.autoreset_mode = _autoreset_mode(autoreset_mode)
+        if not isinstance(batched_step, bool):
+            raise ConfigError(f"HubEVVectorEnv batched_step = {short(batched_step)}: must be True or False")
+        self.batched_step = batched_step
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ConfigError(f"HubEVVectorEnv render_mode = {short(render_mode)}: must be one of "
                               f"{self.metadata['render_modes']}")
@@ -238,24 +323,45 @@ class HubEVVectorEnv(VectorEnv):
         self.observation_names = first.observation_names
         self._n_sub = first.loop.n_sub
         self._plants = PlantBatch(self.num_envs)
+        self._loops = LoopBatch(self.num_envs)
+        self._outputs = EnvOutputs(self.num_envs)
+        self._fast = np.zeros(self.num_envs, np.bool_)  # the copies whose step is batched
+        self._actions = BatchedActions(self.num_envs)
+        self._in_blocks = np.zeros(self.num_envs, np.bool_)  # present context in the last batch's blocks
+        self._blocks: tuple | None = None
         for k in range(self.num_envs):
             self._sync_plant(k)
         self._cmd = np.zeros((self.num_envs, 4))
         self._delta = np.zeros(self.num_envs)
+        self._residual = np.zeros((self.num_envs, 2))
+        self._torque = np.zeros((self.num_envs, 4))
+        self._acted = np.zeros(self.num_envs, np.bool_)
+        self._alloc_s = np.zeros(self.num_envs)
+        self._signal = np.zeros(self.num_envs)
+        self._use_signal = np.array([env.reward_fn.w.loss_baseline != "none" for env in self.envs], np.bool_)
         self._elapsed = np.zeros(self.num_envs, np.int64)
         self._done = np.zeros(self.num_envs, np.bool_)  # episode ended on the last step
         self._reset_once = False
 
     # ----------------------------------------------------------------------------- helpers
     def _sync_plant(self, k: int) -> None:
-        """Put copy ``k``'s present plant (a randomised reset builds a new one) into the batch."""
-        loop = self.envs[k].loop
-        if self._plants.plants[k] is loop.plant:
-            return
-        if loop.n_sub != self._n_sub:  # every copy has the same simulation section
-            raise ConfigError(f"HubEVVectorEnv: copy {k} runs {loop.n_sub} plant sub-steps per control "
-                              f"step, copy 0 {self._n_sub}")
-        self._plants.set(k, loop.plant, loop.plant_mu)
+        """Put copy ``k``'s present plant (a randomised reset builds a new one) into the batch, and
+        its loop and env constants into the batched step (after every reset)."""
+        env = self.envs[k]
+        loop = env.loop
+        if self._plants.plants[k] is not loop.plant:
+            if loop.n_sub != self._n_sub:  # every copy has the same simulation section
+                raise ConfigError(f"HubEVVectorEnv: copy {k} runs {loop.n_sub} plant sub-steps per control "
+                                  f"step, copy 0 {self._n_sub}")
+            self._plants.set(k, loop.plant, loop.plant_mu)
+        self._fast[k] = self.batched_step and batchable(loop) and env.render_mode != "human"
+        self._in_blocks[k] = False  # a reset context is the loop's own
+        if self._fast[k]:
+            self._loops.set(k, loop)
+            self._outputs.set(k, env)
+            self._actions.set(k, env)
+        else:
+            self._actions.usable[k] = False
 
     def _reset_copy(self, k: int, seed: int | None, options: dict | None) -> tuple[np.ndarray, dict]:
         obs, info = self.envs[k].reset(seed=seed, options=options)
@@ -330,36 +436,108 @@ class HubEVVectorEnv(VectorEnv):
         any_reset = bool(resetting.any())
         stepping = np.flatnonzero(active).tolist() if any_reset else range(n)
         pending: list = [None] * n
-        cmd, delta = self._cmd, self._delta
+        cmd, delta, residual, alloc_s = self._cmd, self._delta, self._residual, self._alloc_s
+        signal, torque, acted = self._signal, self._torque, self._acted
+        together = np.flatnonzero(self._actions.usable & self._in_blocks & active)
+        if together.size:  # the copies whose present context is in the last batch's blocks
+            self._begin_batch(together, a)
+            if together.size < n:
+                stepping = np.flatnonzero(active & ~(self._actions.usable & self._in_blocks)).tolist()
+            else:
+                stepping = ()
         for k in stepping:
             p = pending[k] = envs[k].begin_step(a[k], clipped[k])
-            cmd[k] = p.loop.torque_cmd_nm
-            delta[k] = p.loop.delta_rad
+            lp = p.loop
+            cmd[k] = lp.torque_cmd_nm
+            torque[k] = p.torque
+            delta[k] = lp.delta_rad
+            residual[k] = lp.residual_fx_n, lp.residual_mz_nm
+            alloc_s[k] = p.allocation_time_s
+            if p.signal_w is not None:
+                signal[k] = p.signal_w
+            if p.safety_acted is not None:
+                acted[k] = p.safety_acted
         self._plants.step(cmd, delta, active, self._n_sub)
-        # per copy into lists, into arrays once
-        obs_l: list = [None] * n
-        rewards_l, terminated_l, truncated_l = [0.0] * n, [False] * n, [False] * n
+        obs = np.zeros((n, *self.single_observation_space.shape), np.float32)
+        rewards = np.zeros(n)
+        terminated, truncated = np.zeros(n, np.bool_), np.zeros(n, np.bool_)
         infos: list[dict | None] = [None] * n
-        for k in stepping:
-            obs_l[k], rewards_l[k], terminated_l[k], truncated_l[k], infos[k] = envs[k].finish_step(
-                pending[k])
+        fast = np.flatnonzero(self._fast & active)
+        batch = None
+        if fast.size:
+            batch = self._finish_batch(fast, pending, obs, rewards, terminated, truncated, clipped)
+        slow = np.flatnonzero(~self._fast & active).tolist()
+        for k in slow:
+            obs[k], rewards[k], terminated[k], truncated[k], infos[k] = envs[k].finish_step(pending[k])
         if any_reset:
             for k in np.flatnonzero(resetting).tolist():
-                obs_l[k], infos[k] = self._reset_copy(k, None, None)
-        obs = np.stack(obs_l)
-        rewards = np.array(rewards_l)
-        terminated = np.array(terminated_l, np.bool_)
-        truncated = np.array(truncated_l, np.bool_)
+                obs[k], infos[k] = self._reset_copy(k, None, None)
         self._elapsed += active  # a reset copy's count restarts at 0
         if self.max_episode_steps is not None:
             truncated |= active & (self._elapsed >= self.max_episode_steps)  # gym.make's TimeLimit
         self._done = terminated | truncated
+        if batch is not None and (slow or any_reset or self._done.any()):
+            for k, info in zip(fast.tolist(), batch.infos(), strict=True):
+                infos[k] = info  # an irregular step: per-copy infos, batched below
+            batch = None
         if self.autoreset_mode == AutoresetMode.SAME_STEP:
             for k in np.flatnonzero(self._done):
                 final_obs, final_info = obs[k].copy(), infos[k]
                 obs[k], info = self._reset_copy(k, None, None)
                 infos[k] = {**info, "final_obs": final_obs, "final_info": final_info}
+        if batch is not None:  # the usual step: every copy batched, none ended
+            return obs, rewards, terminated, truncated, batch.batched_info()
         return obs, rewards, terminated, truncated, batch_infos(infos, n, [e.loop.context_rows for e in envs])
+
+    def _begin_batch(self, ks: np.ndarray, a: np.ndarray) -> None:
+        """:meth:`HubEVEnv.begin_step <hubev_gym.envs.hubev_env.HubEVEnv.begin_step>` of the
+        copies ``ks`` in one compiled call (:class:`~hubev_gym.envs.batch_actions.BatchedActions`),
+        from the contexts of the last batch; each copy's action type and safety-layer counters
+        are updated as its own step would."""
+        t0 = time.perf_counter()
+        reach, pattern, acted = self._actions.begin(ks, a, self._blocks, self._torque, self._cmd, self._residual)
+        self._delta[ks] = self._blocks[0][ks, C_DELTA]
+        map_s = (time.perf_counter() - t0) / ks.size
+        self._acted[ks] = acted[ks]
+        envs, alloc_s = self.envs, self._alloc_s
+        for k, ok, pat, hit in zip(ks.tolist(), reach[ks].tolist(), pattern[ks].tolist(), acted[ks].tolist(),
+                                   strict=True):
+            env = envs[k]
+            alloc_s[k] = env._allocation_time_s + map_s
+            at = env.action_type
+            if pat >= 0:
+                at.last_pattern = PATTERNS[pat]
+                if pat == 2:
+                    at.all_four.last_feasible = ok
+            at.last_feasible = ok
+            if env._asr is not None:
+                env._safety_steps += 1
+                env._safety_acted += hit
+
+    def _pending_of(self, k: int, clipped: bool) -> _PendingEnvStep:
+        """Copy ``k``'s half step as :meth:`HubEVEnv.begin_step` returns it, from the batch's
+        arrays (for its info on an irregular step)."""
+        acted = bool(self._acted[k]) if self.envs[k]._asr is not None else None
+        return _PendingEnvStep(None, clipped, self._torque[k].copy(), acted, None, None, float(self._alloc_s[k]))
+
+    def _finish_batch(self, ks: np.ndarray, pending: list, obs: np.ndarray, rewards: np.ndarray,
+                      terminated: np.ndarray, truncated: np.ndarray, clipped: list) -> _BatchStep:
+        """:meth:`HubEVEnv.finish_step <hubev_gym.envs.hubev_env.HubEVEnv.finish_step>` of the
+        copies ``ks`` in compiled calls (:class:`~hubev_gym.loop_batch.LoopBatch`,
+        :class:`~hubev_gym.envs.batch_outputs.EnvOutputs`): fills their rows of ``obs``,
+        ``rewards``, ``terminated``, ``truncated``; returns what their infos are made of."""
+        blocks, codes = self._loops.finish(ks, self._cmd, self._residual, self._alloc_s)
+        self._blocks = blocks
+        self._in_blocks[:] = False
+        self._in_blocks[ks] = True
+        terminated[ks] = np.isin(codes[ks], FAILED_CODES)
+        truncated[ks] = np.isin(codes[ks], TRUNCATED_CODES)
+        out = self._outputs.compute(ks, blocks, self._residual, self._signal, self._use_signal, terminated, obs,
+                                    rewards)
+        envs = self.envs
+        for k in ks.tolist():
+            envs[k]._allocation_time_s = 0.0
+        return _BatchStep(self, ks, pending, blocks, codes, out, clipped)
 
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
         """Each copy's method ``name`` called with the arguments (or its attribute), as

@@ -163,6 +163,30 @@ def path_project(samples: np.ndarray, s0: float, ds: float, x: float, y: float,
     return s0 + (j + t) * ds, e, h, i
 
 
+CORRIDOR_NONE, CORRIDOR_GATES, CORRIDOR_EDGES = range(3)
+
+
+@numba.njit(cache=True)
+def corridor_excess(kind: int, gates: np.ndarray, edge_half_width_m: float, body_half_width_m: float,
+                    samples: np.ndarray, s0: float, ds: float, s: float, lateral_error_m: float) -> float:
+    """How far a body of half width ``body_half_width_m`` at station ``s`` and lateral error
+    ``lateral_error_m`` reaches beyond the corridor [m] (:meth:`Path.corridor_excess_m`): ``kind``
+    ``CORRIDOR_GATES``: the cone lines of the gate ``gates`` (rows x_start, x_end, y_right, y_left)
+    the body centre is in (the first such row; 0 between gates); ``CORRIDOR_EDGES``: the lane
+    edges ± ``edge_half_width_m`` along the normal; ``CORRIDOR_NONE``: 0."""
+    if kind == CORRIDOR_EDGES:
+        return max(0.0, abs(lateral_error_m) + body_half_width_m - edge_half_width_m)
+    if kind != CORRIDOR_GATES:
+        return 0.0
+    x, y, h, _ = path_point_at(samples, s0, ds, s)
+    xb = x - lateral_error_m * math.sin(h)
+    yb = y + lateral_error_m * math.cos(h)
+    for g in range(gates.shape[0]):
+        if gates[g, 0] <= xb <= gates[g, 1]:
+            return max(0.0, yb + body_half_width_m - gates[g, 3], gates[g, 2] - (yb - body_half_width_m))
+    return 0.0
+
+
 class Path:
     """A planar reference curve sampled on a uniform station grid.
 
@@ -195,6 +219,8 @@ class Path:
         self._s0 = float(s[0])
         self.corridor: ConeLayout | RoadEdges | None = None
         self.body_half_width_m = 0.0
+        self.corridor_args: tuple = (CORRIDOR_NONE, np.zeros((0, 4)), 0.0)
+        """The corridor as :func:`corridor_excess` reads it: (kind, gate rows, edge half width)."""
 
     def attach_corridor(self, corridor: ConeLayout | RoadEdges | None,
                         body_half_width_m: float = 0.0) -> Path:
@@ -202,6 +228,14 @@ class Path:
         of half width ``body_half_width_m`` against; returns ``self``."""
         self.corridor = corridor
         self.body_half_width_m = float(body_half_width_m)
+        if isinstance(corridor, RoadEdges):
+            self.corridor_args = (CORRIDOR_EDGES, np.zeros((0, 4)), float(corridor.half_width_m))
+        elif corridor is not None:
+            gates = np.array([[g.x_start_m, g.x_end_m, g.y_right_m, g.y_left_m] for g in corridor.gates],
+                             dtype=float).reshape(-1, 4)
+            self.corridor_args = (CORRIDOR_GATES, gates, 0.0)
+        else:
+            self.corridor_args = (CORRIDOR_NONE, np.zeros((0, 4)), 0.0)
         return self
 
     # ------------------------------------------------------------------------------- properties
@@ -229,14 +263,9 @@ class Path:
         """How far the body (centre at station ``s``, lateral error ``lateral_error_m``, half width
         ``body_half_width_m``, default the attached one) reaches beyond the corridor [m]; 0 inside,
         between gates, or without a corridor."""
-        c = self.corridor
-        if c is None:
-            return 0.0
         hw = self.body_half_width_m if body_half_width_m is None else body_half_width_m
-        if isinstance(c, RoadEdges):
-            return c.outside_m(0.0, 0.0, hw, lateral_error_m)
-        x, y, h, _ = self.point_at(s)
-        return c.outside_m(x - lateral_error_m * math.sin(h), y + lateral_error_m * math.cos(h), hw)
+        return corridor_excess(*self.corridor_args, float(hw), self.samples, self._s0, self.ds_m, float(s),
+                               float(lateral_error_m))
 
     def outside_corridor(self, s: float, lateral_error_m: float) -> bool:
         """True when the vehicle body touches a cone line / leaves the lane (see

@@ -19,6 +19,7 @@ import math
 import numba
 import numpy as np
 
+from hubev_gym._numba import compiled_entry
 from hubev_gym.params import RoadParams
 
 _KINDS = {"uniform": 0, "split": 1, "segments": 2}
@@ -70,34 +71,39 @@ class Road:
 
 
 @numba.njit(cache=True)
-def _estimate(mu_true: np.ndarray, scale: float, gain: float, mu_hat: np.ndarray) -> None:
+def estimator_step(mu_true: np.ndarray, scale: float, tau_s: float, dt_s: float, lag: np.ndarray,
+                   mu_hat: np.ndarray) -> None:
+    """One update of μ̂ (:class:`FrictionEstimator`): ``mu_hat`` += gain (scale μ − μ̂) with the
+    first-order lag's exact gain 1 − exp(−dt/τ), or 1 on the first update after a reset (``lag``
+    = [primed, dt the gain was computed for, that gain], updated in place) or for τ = 0."""
+    if lag[0] == 0.0 or tau_s == 0.0:
+        gain = 1.0
+        lag[0] = 1.0
+    else:
+        if dt_s != lag[1]:
+            lag[1] = dt_s
+            lag[2] = 1.0 - math.exp(-dt_s / tau_s)
+        gain = lag[2]
     for i in range(4):
         mu_hat[i] += gain * (scale * mu_true[i] - mu_hat[i])
 
 
 class FrictionEstimator:
     """μ̂ per wheel: scaled true μ through a first-order lag (exact discretisation); the first
-    update after :meth:`reset` starts the lag at its input."""
+    update after :meth:`reset` starts the lag at its input (:func:`estimator_step`)."""
 
     def __init__(self, params: RoadParams):
         self.scale = params.estimate_scale
         self.tau = params.estimate_time_constant_s
         self.mu_hat = np.zeros(4)
-        self._primed = False
-        self._gain_dt = (math.nan, 1.0)
+        self.lag = np.array([0.0, math.nan, 1.0])
+        """[primed, dt of the cached gain, the gain] (:func:`estimator_step`)."""
+        self._step = compiled_entry(estimator_step, np.ones(4), 1.0, 0.0, 0.01, np.zeros(3), np.zeros(4))
 
     def reset(self) -> None:
         self.mu_hat[:] = 0.0
-        self._primed = False
+        self.lag[0] = 0.0
 
     def update(self, mu_true: np.ndarray, dt_s: float) -> np.ndarray:
-        if not self._primed or self.tau == 0.0:
-            gain = 1.0
-            self._primed = True
-        else:
-            dt_cached, gain = self._gain_dt
-            if dt_s != dt_cached:
-                gain = 1.0 - math.exp(-dt_s / self.tau)
-                self._gain_dt = (dt_s, gain)
-        _estimate(mu_true, self.scale, gain, self.mu_hat)
+        self._step(mu_true, self.scale, self.tau, dt_s, self.lag, self.mu_hat)
         return self.mu_hat

@@ -117,8 +117,9 @@ N_SECOND_LAW_PASSES = 8
 
 # motor fault modes (codes of params.FAULT_MODES) and the rows of the plant's fault state
 FAULT_NONE, FAULT_OPEN, FAULT_STUCK, FAULT_DERATED = range(4)
-F_SUBSTEPS, F_HELD_TORQUE, F_HELD_ON = range(3)  # sub-steps since reset; a stuck motor's held state
-N_FAULT_STATE = 3
+# sub-steps since reset; a stuck motor's held state; the clock (Σ n_sub·dt over the calls)
+F_SUBSTEPS, F_HELD_TORQUE, F_HELD_ON, F_TIME = range(4)
+N_FAULT_STATE = 4
 
 
 @numba.njit(cache=True)
@@ -600,6 +601,7 @@ def advance(x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, body: np.ndarr
         fs[F_SUBSTEPS] += 1.0
     for i in range(4):  # what a zero command would cost at the final speed (read once per call)
         wheel[W_IDLE_LOSS, i] = zero_command_loss_w(x[S_OMEGA + i], pc.idle, grid)
+    fs[F_TIME] += n_sub * dt  # the clock, as one sum per call (not sub-step by sub-step)
 
 
 @numba.njit(cache=True)
@@ -611,6 +613,17 @@ def advance_batch(states, energies, wheels, bodies, faults, t_cmd: np.ndarray, d
     and steer ``delta[k]`` [rad] where ``active[k]``. The same kernel as one plant's step, so each
     plant's result is bit for bit that of :meth:`Plant.step_trusted`."""
     for k in range(t_cmd.shape[0]):
+        if active[k]:
+            advance(states[k], energies[k], wheels[k], bodies[k], faults[k], t_cmd[k], delta[k], mus[k],
+                    n_sub, dt[k], pcs[k], tcs[k], grids[k])
+
+
+@numba.njit(cache=True, parallel=True)
+def advance_batch_threaded(states, energies, wheels, bodies, faults, t_cmd: np.ndarray, delta: np.ndarray,
+                           mus, active: np.ndarray, n_sub: int, dt: np.ndarray, pcs, tcs, grids) -> None:
+    """:func:`advance_batch` with the plants shared out over numba's threads (each plant's
+    arithmetic unchanged: the same result bit for bit, in any order)."""
+    for k in numba.prange(t_cmd.shape[0]):
         if active[k]:
             advance(states[k], energies[k], wheels[k], bodies[k], faults[k], t_cmd[k], delta[k], mus[k],
                     n_sub, dt[k], pcs[k], tcs[k], grids[k])
@@ -669,7 +682,6 @@ class Plant:
         self.energy = np.zeros(N_ENERGY)
         self.wheel = np.zeros((N_WHEEL_OUT, 4))
         self.body = np.zeros(4)
-        self.time_s = 0.0
         w, st = self.wheel, self.state
         self.wheels = WheelView(*(_read_only(a) for a in (
             st[S_OMEGA:S_OMEGA + 4], st[S_TORQUE:S_TORQUE + 4], st[S_ON:S_ON + 4], w[W_SLIP],
@@ -703,8 +715,7 @@ class Plant:
         self.energy[:] = 0.0
         self.wheel[:] = 0.0
         self.body[:] = 0.0
-        self.fault_state[:] = 0.0
-        self.time_s = 0.0
+        self.fault_state[:] = 0.0  # the clock with it
         wheel_loads(0.0, 0.0, self.pc, self.wheel[W_FZ])
         pc = self.pc
         omega = s[S_OMEGA:S_OMEGA + 4]
@@ -735,12 +746,12 @@ class Plant:
         float64 (4,) array in (0, 1.5], ``n_sub`` an int ≥ 0. Anything else is undefined."""
         self._advance(self.state, self.energy, self.wheel, self.body, self.fault_state, torque_cmd_nm,
                       delta_rad, mu, n_sub, self.dt, self.pc, self.tc, self._grid)
-        self.advance_clock(n_sub)
 
-    def advance_clock(self, n_sub: int) -> None:
-        """Move :attr:`time_s` on by ``n_sub`` sub-steps (after the kernel ran them; a
-        :class:`PlantBatch` calls it for each plant it advanced)."""
-        self.time_s += n_sub * self.dt
+    @property
+    def time_s(self) -> float:
+        """Time since reset [s]: ``n_sub · dt`` summed over the kernel's calls (its own clock, so a
+        :class:`PlantBatch` moves it too)."""
+        return self.fault_state.item(F_TIME)
 
     # ---- named read-only views
     @property
@@ -799,10 +810,12 @@ class PlantBatch:
     slot's plant is replaced), :meth:`step` advances the active ones. A plant in a batch stays an
     ordinary plant (its views, its own :meth:`Plant.step`)."""
 
-    def __init__(self, n: int):
+    def __init__(self, n: int, threaded: bool = False):
         if not isinstance(n, (int, np.integer)) or n < 1:
             raise ValueError(f"PlantBatch size must be an integer >= 1, got {n!r}")
         self.n = int(n)
+        self.threaded = bool(threaded)
+        """Advance the plants on numba's threads (:func:`advance_batch_threaded`)."""
         self.plants: list[Plant | None] = [None] * self.n
         self.dt = np.zeros(self.n)
         self._lists: tuple | None = None
@@ -829,10 +842,8 @@ class PlantBatch:
             raise RuntimeError("PlantBatch.step: every slot needs a plant (set)")
         st, en, wh, bo, fa, mu, pcs, tcs, grids = self._lists
         if self._entry is None:
-            self._entry = compiled_entry(advance_batch, st, en, wh, bo, fa, torque_cmd_nm, delta_rad, mu,
+            kernel = advance_batch_threaded if self.threaded else advance_batch
+            self._entry = compiled_entry(kernel, st, en, wh, bo, fa, torque_cmd_nm, delta_rad, mu,
                                          np.zeros(self.n, np.bool_), 0, self.dt, pcs, tcs, grids)
         self._entry(st, en, wh, bo, fa, torque_cmd_nm, delta_rad, mu, active, n_sub, self.dt, pcs, tcs,
                     grids)
-        for plant, on in zip(self.plants, active.tolist(), strict=False):
-            if on:
-                plant.advance_clock(n_sub)
