@@ -106,7 +106,7 @@ def upper_layer_batch(ks, cmd, consts, states, bodies, faults, wheels, energies,
         k = ks[j]
         c = consts[k]
         dt = c[K_DT]
-        counts[k][0] += 1
+        counts[k] += 1
         prev = prev_cmds[k]
         for i in range(4):
             prev[i] = cmd[k, i]
@@ -130,7 +130,7 @@ def upper_layer_batch(ks, cmd, consts, states, bodies, faults, wheels, energies,
         mz = 0.0
         if c[K_MPC_ON] == 0.0:
             mpc_code[k] = MPC_NONE
-        elif counts[k][0] % int(c[K_MPC_EVERY]) != 0:
+        elif counts[k] % int(c[K_MPC_EVERY]) != 0:
             mpc_code[k] = MPC_HELD
             mz = mpc_state[k][U_MZ]
         else:
@@ -195,7 +195,7 @@ def outcome_batch(ks, cmd, residual, consts, mpc_code, mpc_state, mpc_x, mpc_du,
         beta = sc[C_BETA]
         metrics_update(accs[k], sc[C_GAMMA] - sc[C_GAMMA_D], beta, step_rows[k][1], lat, outside,
                        residual[k, 0], residual[k, 1], cmd[k], c[K_DT], controller_s[k])
-        steps = counts[k][0]
+        steps = counts[k]
         if abs(beta) > c[K_BETA_MAX] or abs(out[O_HEADING]) > c[K_HEADING_MAX]:
             termination[k] = _SPIN_OUT
         elif abs(lat) > c[K_ROAD_HALF_WIDTH]:
@@ -221,7 +221,7 @@ class LoopBatch:
 
     _LISTS = ("states", "bodies", "faults", "wheels", "energies", "mus", "road_starts", "road_mu_seg",
               "wheel_xs", "wheel_ys", "est_lags", "mu_hats", "samples", "drv_prm", "drv_state", "drv_out",
-              "ref_cst", "counts", "mpc_cst", "mpc_ws", "mpc_state", "mpc_ps", "mpc_cs", "mpc_hl", "mpc_hu",
+              "ref_cst", "mpc_cst", "mpc_ws", "mpc_state", "mpc_ps", "mpc_cs", "mpc_hl", "mpc_hu",
               "mpc_x", "mpc_chol", "mpc_du", "sense_k", "prev_cmds", "loss_starts", "accs", "gates", "mpc_xsol")
 
     def __init__(self, n: int):
@@ -231,6 +231,8 @@ class LoopBatch:
         self.loops: list[ClosedLoop | None] = [None] * self.n
         self.batchable = np.zeros(self.n, np.bool_)
         self.consts = np.zeros((self.n, N_CONSTS))
+        self.steps = np.zeros(self.n, np.int64)
+        """Each loop's step count (the kernels count; the loops get it after each batch)."""
         self._lists: dict[str, numba.typed.List] | None = None
         self._spare_mpc = None  # a stand-in MPC's arrays for the slots of loops without one
 
@@ -260,7 +262,7 @@ class LoopBatch:
             energies=plant.energy, mus=loop.plant_mu, road_starts=road._starts, road_mu_seg=road._mu_seg,
             wheel_xs=loop.wheel_x, wheel_ys=loop.wheel_y, est_lags=loop.estimator.lag,
             mu_hats=loop.estimator.mu_hat, samples=path.samples, drv_prm=drv._prm, drv_state=drv._state,
-            drv_out=drv._out, ref_cst=loop.reference.constants, counts=loop._step_count, mpc_cst=mpc._cst,
+            drv_out=drv._out, ref_cst=loop.reference.constants, mpc_cst=mpc._cst,
             mpc_ws=mpc._ws, mpc_state=mpc.state, mpc_ps=mpc._Ps, mpc_cs=mpc._cs, mpc_hl=mpc._hl,
             mpc_hu=mpc._hu, mpc_x=mpc._x_free, mpc_chol=mpc._chol, mpc_du=mpc._dU,
             sense_k=loop._sense_constants, prev_cmds=loop._prev_cmd, loss_starts=loop._motor_loss_j,
@@ -273,6 +275,7 @@ class LoopBatch:
         self.loops[k] = loop
         self.batchable[k] = batchable(loop)
         items, self.consts[k] = self._items(loop)
+        self.steps[k] = loop.steps
         if self._lists is None:  # typed by the first loop (every loop has the same types)
             self._lists = {name: _typed([items[name]] * self.n) for name in self._LISTS}
         for name in self._LISTS:
@@ -292,8 +295,9 @@ class LoopBatch:
         mpc_code = np.zeros(n, np.int64)
         error = np.zeros(n, np.int64)
         t0 = time.perf_counter()
-        upper_layer_batch(ks, cmd, self.consts, *(L[name] for name in self._LISTS[:31]), scalars, rows, b_d,
-                          step_rows, mpc_code, error)
+        lists = [L[name] for name in self._LISTS[:30]]
+        lists.insert(17, self.steps)
+        upper_layer_batch(ks, cmd, self.consts, *lists, scalars, rows, b_d, step_rows, mpc_code, error)
         upper_s = (time.perf_counter() - t0) / max(len(ks), 1)
         if error.any():
             bad = np.flatnonzero(error).tolist()
@@ -316,7 +320,7 @@ class LoopBatch:
         termination = np.zeros(n, np.int64)
         applied = np.zeros(n, np.int64)
         outcome_batch(ks, cmd, residual, self.consts, mpc_code, L["mpc_state"], x_list, L["mpc_du"], solved,
-                      L["counts"], L["accs"], L["samples"], L["gates"], L["drv_out"], L["faults"],
+                      self.steps, L["accs"], L["samples"], L["gates"], L["drv_out"], L["faults"],
                       controller_s, scalars, step_rows, termination, applied)
         for k in ks[mpc_code[ks] == MPC_DONE].tolist():
             loops[k].mpc._status = "solved (unconstrained)"
@@ -328,9 +332,9 @@ class LoopBatch:
         ended = ks[termination[ks] != _RUNNING].tolist()
         for k in ended:
             loops[k].termination_reason = TERMINATION_CODES[termination[k]]
-        for k in ks.tolist():
+        for k, steps in zip(ks.tolist(), self.steps[ks].tolist(), strict=True):
             loop = loops[k]
-            loop.set_batch_context(scalars, rows, b_d, step_rows, k)
+            loop.set_batch_context(scalars, rows, b_d, step_rows, k, steps)
             for c in loop.criteria:
                 c.update(loop)
         return (scalars, rows, b_d, step_rows), termination

@@ -372,7 +372,6 @@ class ClosedLoop:
         self._hist = np.zeros((self.max_steps + 1, len(HISTORY_COLUMNS))) if record else None
         self._mu = np.zeros(4)
         self._prev_cmd = np.zeros(4)  # these arrays are the loop's for good (a LoopBatch holds them)
-        self._step_count = np.zeros(1, np.int64)
         self._batch_context: tuple | None = None
         alloc = ctl.allocation
         self._sense_constants = SenseConstants(
@@ -417,36 +416,26 @@ class ClosedLoop:
         """The scenario's motor fault is announced in the present context (docs/design.md §14)."""
         return self.plant.substeps >= self._announce_at
 
-    @property
-    def steps(self) -> int:
-        """Control steps since reset."""
-        return int(self._step_count[0])
-
-    @steps.setter
-    def steps(self, value: int) -> None:
-        self._step_count[0] = value
-
-    @property
-    def context(self) -> AllocationContext:
-        """The present :class:`AllocationContext` (the next step's)."""
-        if self._context is None:
-            self._context = context_from_batch(*self._batch_context)
-        return self._context
-
-    @context.setter
-    def context(self, ctx: AllocationContext) -> None:
-        self._context = ctx
+    def __getattr__(self, name: str):
+        # the present context of a loop a batch stepped: built from its blocks when first read
+        src = self.__dict__.get("_batch_context")
+        if name == "context" and src is not None:
+            ctx = self.__dict__["context"] = context_from_batch(*src)
+            return ctx
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     def set_batch_context(self, scalars: np.ndarray, rows: np.ndarray, b_d: np.ndarray,
-                          step_rows: np.ndarray, k: int) -> None:
-        """The present context is row ``k`` of a batch's read-only blocks (a
-        :class:`~hubev_gym.loop_batch.LoopBatch` stepped this loop): :data:`CONTEXT_SCALARS`
-        (N, 12), wheel rows (N, N_CONTEXT_ROWS, 4), B_d (N, 2, 4), the outcome's rows (N, 2, 4);
-        :attr:`context` builds the named tuple when first read."""
-        self._context = None
-        self._batch_context = (scalars, rows, b_d, k)
-        self.context_rows = rows[k]
-        self._step_rows = step_rows[k]
+                          step_rows: np.ndarray, k: int, steps: int) -> None:
+        """A :class:`~hubev_gym.loop_batch.LoopBatch` stepped this loop: its step count is
+        ``steps`` and its present context row ``k`` of the batch's read-only blocks
+        (:data:`CONTEXT_SCALARS` (N, 12), wheel rows (N, N_CONTEXT_ROWS, 4), B_d (N, 2, 4), the
+        outcome's rows (N, 2, 4)); :attr:`context` builds the named tuple when first read."""
+        d = self.__dict__
+        d.pop("context", None)
+        d["_batch_context"] = (scalars, rows, b_d, k)
+        d["steps"] = steps
+        d["context_rows"] = rows[k]
+        d["_step_rows"] = step_rows[k]
 
     @property
     def done(self) -> bool:

@@ -157,10 +157,12 @@ class Reward:
               res_mz: float) -> dict[str, float]:
         """Penalty terms (>= 0, weighted) of one step; the reward is ``alive − Σ terms``
         (:func:`penalty_terms`)."""
-        return dict(zip(TERM_NAMES, _penalty_terms(self._k, loss_w, yaw_err, beta, *slip, res_fx, res_mz),
-                        strict=True))
+        t_loss, t_yaw, t_beta, t_slip, t_res = _penalty_terms(self._k, loss_w, yaw_err, beta, *slip, res_fx,
+                                                              res_mz)
+        return {"loss": t_loss, "yaw_rate": t_yaw, "sideslip": t_beta, "slip": t_slip, "residual": t_res}
 
     def costs(self, yaw_err: float, beta: float, slip: list[float]) -> dict[str, float]:
         """Cost indicators of one step: 1.0 where the bound is violated, else 0.0
         (:func:`cost_indicators`)."""
-        return dict(zip(COST_NAMES, _cost_indicators(self._bounds, yaw_err, beta, *slip), strict=True))
+        c_yaw, c_beta, c_slip = _cost_indicators(self._bounds, yaw_err, beta, *slip)
+        return {"yaw_rate": c_yaw, "sideslip": c_beta, "slip": c_slip}

@@ -46,6 +46,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from hubev_gym._numba import compiled_entry
 from hubev_gym.params import PathParams
 
 _SQRT3 = math.sqrt(3.0)
@@ -221,6 +222,8 @@ class Path:
         self.body_half_width_m = 0.0
         self.corridor_args: tuple = (CORRIDOR_NONE, np.zeros((0, 4)), 0.0)
         """The corridor as :func:`corridor_excess` reads it: (kind, gate rows, edge half width)."""
+        self._corridor_excess = compiled_entry(corridor_excess, *self.corridor_args, 0.0, samples, self._s0,
+                                               self.ds_m, 0.0, 0.0)
 
     def attach_corridor(self, corridor: ConeLayout | RoadEdges | None,
                         body_half_width_m: float = 0.0) -> Path:
@@ -264,8 +267,8 @@ class Path:
         ``body_half_width_m``, default the attached one) reaches beyond the corridor [m]; 0 inside,
         between gates, or without a corridor."""
         hw = self.body_half_width_m if body_half_width_m is None else body_half_width_m
-        return corridor_excess(*self.corridor_args, float(hw), self.samples, self._s0, self.ds_m, float(s),
-                               float(lateral_error_m))
+        return self._corridor_excess(*self.corridor_args, float(hw), self.samples, self._s0, self.ds_m,
+                                     float(s), float(lateral_error_m))
 
     def outside_corridor(self, s: float, lateral_error_m: float) -> bool:
         """True when the vehicle body touches a cone line / leaves the lane (see

@@ -653,9 +653,12 @@ def torque_command(torque_nm) -> np.ndarray:
     cmd = np.array(torque_nm, dtype=float)
     if cmd.shape != (4,):
         raise ValueError(f"torque command must have shape (4,) (fl, fr, rl, rr), got {cmd.shape}")
-    if not _all_finite(cmd):
+    if not _all_finite_entry(cmd):
         raise ValueError(f"torque command must be finite, got {cmd}")
     return cmd
+
+
+_all_finite_entry = compiled_entry(_all_finite, np.zeros(4))  # a fresh (4,) float64 array: this overload
 
 
 class Plant:
