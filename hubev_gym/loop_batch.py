@@ -89,6 +89,81 @@ def batchable(loop: ClosedLoop) -> bool:
 
 
 @numba.njit(cache=True)
+def _upper_layer_one(k, cmd, consts, states, bodies, faults, wheels, energies, mus, road_starts,
+                     road_mu_seg, wheel_xs, wheel_ys, est_lags, mu_hats, samples, drv_prm, drv_state,
+                     drv_out, ref_cst, counts, mpc_cst, mpc_ws, mpc_state, mpc_ps, mpc_cs, mpc_hl,
+                     mpc_hu, mpc_x, mpc_chol, mpc_du, sense_k, prev_cmds, loss_starts,
+                     scalars, rows, b_d, step_rows, mpc_code, error):
+    """:func:`upper_layer_batch` for loop ``k``."""
+    c = consts[k]
+    dt = c[K_DT]
+    counts[k] += 1
+    prev = prev_cmds[k]
+    for i in range(4):
+        prev[i] = cmd[k, i]
+    x = states[k]
+    vx, vy, gamma = x[S_VX], x[S_VY], x[S_R]
+    px, py, psi = x[S_X], x[S_Y], x[S_PSI]
+    beta = math.atan2(vy, max(abs(vx), 1e-3))
+    t = faults[k][F_TIME]
+    _mu_at_wheels(int(c[K_ROAD_KIND]), c[K_MU], c[K_MU_LEFT], c[K_MU_RIGHT], c[K_SPLIT_Y], road_starts[k],
+                  road_mu_seg[k], px, py, psi, wheel_xs[k], wheel_ys[k], mus[k])
+    mu_hat = mu_hats[k]
+    estimator_step(mus[k], c[K_EST_SCALE], c[K_EST_TAU], dt, est_lags[k], mu_hat)
+    delta, fx = driver_step(samples[k], c[K_S0], c[K_DS], drv_prm[k], drv_state[k], drv_out[k], t, px, py,
+                            psi, vx, vy, dt)
+    mu_mean = 0.25 * (mu_hat[0] + mu_hat[1] + mu_hat[2] + mu_hat[3])
+    s = vx + delta + mu_mean
+    if s - s != 0.0 or not mu_mean > 0.0:
+        error[k] = _NOT_FINITE
+        return
+    gamma_d = desired_yaw_rate(vx, delta, mu_mean, ref_cst[k])
+    mz = 0.0
+    if c[K_MPC_ON] == 0.0:
+        mpc_code[k] = MPC_NONE
+    elif counts[k] % int(c[K_MPC_EVERY]) != 0:
+        mpc_code[k] = MPC_HELD
+        mz = mpc_state[k][U_MZ]
+    else:
+        s = beta + gamma + vx + delta + gamma_d
+        if s - s != 0.0:
+            error[k] = _NOT_FINITE
+            return
+        u_prev = mpc_state[k][U_MZ]
+        _build(vx, delta, beta, gamma, u_prev, 0.0, gamma_d, mpc_cst[k], mpc_ws[k], False)
+        free = abs(u_prev) <= c[K_U_FREE]
+        if c[K_SHORTCUT] != 0.0 and _unconstrained_optimum(mpc_ps[k], mpc_cs[k], mpc_hl[k], mpc_hu[k],
+                                                           not free, mpc_x[k], mpc_chol[k]):
+            apply_increment(mpc_state[k], mpc_x[k], True, c[K_DU_MAX], c[K_U_MAX], mpc_du[k])
+            mpc_code[k] = MPC_DONE
+            mz = mpc_state[k][U_MZ]
+        else:
+            mpc_code[k] = MPC_SOLVE_BOX if free else MPC_SOLVE_FULL
+    mode = int(c[K_FAULT_MODE])
+    if faults[k][F_SUBSTEPS] < c[K_ANNOUNCE_AT]:
+        mode = FAULT_NONE
+    w, e = wheels[k], energies[k]
+    _sense(x[S_OMEGA:S_OMEGA + 4], x[S_TORQUE:S_TORQUE + 4], x[S_ON:S_ON + 4], w[W_FZ], w[W_TLIM],
+           w[W_IDLE_LOSS], e[E_LOSS:E_LOSS + 4], e[E_IDLE:E_IDLE + 4], w[W_SLIP], vx, gamma, delta, mu_hat,
+           prev, loss_starts[k], sense_k[k], mode, int(c[K_FAULT_WHEEL]), c[K_DERATE], rows[k], b_d[k],
+           step_rows[k])
+    out = drv_out[k]
+    sc = scalars[k]
+    sc[C_TIME] = t
+    sc[C_FX] = fx
+    sc[C_MZ] = mz
+    sc[C_DELTA] = delta
+    sc[C_VX] = vx
+    sc[C_VY] = vy
+    sc[C_BETA] = beta
+    sc[C_BETA_DOT] = bodies[k][B_BETA_DOT]
+    sc[C_GAMMA] = gamma
+    sc[C_GAMMA_D] = gamma_d
+    sc[C_LAT] = out[O_LATERAL]
+    sc[C_HEADING] = out[O_HEADING]
+
+
+@numba.njit(cache=True)
 def upper_layer_batch(ks, cmd, consts, states, bodies, faults, wheels, energies, mus, road_starts,
                       road_mu_seg, wheel_xs, wheel_ys, est_lags, mu_hats, samples, drv_prm, drv_state,
                       drv_out, ref_cst, counts, mpc_cst, mpc_ws, mpc_state, mpc_ps, mpc_cs, mpc_hl,
@@ -103,73 +178,27 @@ def upper_layer_batch(ks, cmd, consts, states, bodies, faults, wheels, energies,
     where a solve is pending), B_d, the outcome's rows; ``error[k]`` = 1 where the reference or
     the MPC got a non-finite input (the loop's state is then undefined: the caller raises)."""
     for j in range(ks.shape[0]):
-        k = ks[j]
-        c = consts[k]
-        dt = c[K_DT]
-        counts[k] += 1
-        prev = prev_cmds[k]
-        for i in range(4):
-            prev[i] = cmd[k, i]
-        x = states[k]
-        vx, vy, gamma = x[S_VX], x[S_VY], x[S_R]
-        px, py, psi = x[S_X], x[S_Y], x[S_PSI]
-        beta = math.atan2(vy, max(abs(vx), 1e-3))
-        t = faults[k][F_TIME]
-        _mu_at_wheels(int(c[K_ROAD_KIND]), c[K_MU], c[K_MU_LEFT], c[K_MU_RIGHT], c[K_SPLIT_Y], road_starts[k],
-                      road_mu_seg[k], px, py, psi, wheel_xs[k], wheel_ys[k], mus[k])
-        mu_hat = mu_hats[k]
-        estimator_step(mus[k], c[K_EST_SCALE], c[K_EST_TAU], dt, est_lags[k], mu_hat)
-        delta, fx = driver_step(samples[k], c[K_S0], c[K_DS], drv_prm[k], drv_state[k], drv_out[k], t, px, py,
-                                psi, vx, vy, dt)
-        mu_mean = 0.25 * (mu_hat[0] + mu_hat[1] + mu_hat[2] + mu_hat[3])
-        s = vx + delta + mu_mean
-        if s - s != 0.0 or not mu_mean > 0.0:
-            error[k] = _NOT_FINITE
-            continue
-        gamma_d = desired_yaw_rate(vx, delta, mu_mean, ref_cst[k])
-        mz = 0.0
-        if c[K_MPC_ON] == 0.0:
-            mpc_code[k] = MPC_NONE
-        elif counts[k] % int(c[K_MPC_EVERY]) != 0:
-            mpc_code[k] = MPC_HELD
-            mz = mpc_state[k][U_MZ]
-        else:
-            s = beta + gamma + vx + delta + gamma_d
-            if s - s != 0.0:
-                error[k] = _NOT_FINITE
-                continue
-            u_prev = mpc_state[k][U_MZ]
-            _build(vx, delta, beta, gamma, u_prev, 0.0, gamma_d, mpc_cst[k], mpc_ws[k], False)
-            free = abs(u_prev) <= c[K_U_FREE]
-            if c[K_SHORTCUT] != 0.0 and _unconstrained_optimum(mpc_ps[k], mpc_cs[k], mpc_hl[k], mpc_hu[k],
-                                                               not free, mpc_x[k], mpc_chol[k]):
-                apply_increment(mpc_state[k], mpc_x[k], True, c[K_DU_MAX], c[K_U_MAX], mpc_du[k])
-                mpc_code[k] = MPC_DONE
-                mz = mpc_state[k][U_MZ]
-            else:
-                mpc_code[k] = MPC_SOLVE_BOX if free else MPC_SOLVE_FULL
-        mode = int(c[K_FAULT_MODE])
-        if faults[k][F_SUBSTEPS] < c[K_ANNOUNCE_AT]:
-            mode = FAULT_NONE
-        w, e = wheels[k], energies[k]
-        _sense(x[S_OMEGA:S_OMEGA + 4], x[S_TORQUE:S_TORQUE + 4], x[S_ON:S_ON + 4], w[W_FZ], w[W_TLIM],
-               w[W_IDLE_LOSS], e[E_LOSS:E_LOSS + 4], e[E_IDLE:E_IDLE + 4], w[W_SLIP], vx, gamma, delta, mu_hat,
-               prev, loss_starts[k], sense_k[k], mode, int(c[K_FAULT_WHEEL]), c[K_DERATE], rows[k], b_d[k],
-               step_rows[k])
-        out = drv_out[k]
-        sc = scalars[k]
-        sc[C_TIME] = t
-        sc[C_FX] = fx
-        sc[C_MZ] = mz
-        sc[C_DELTA] = delta
-        sc[C_VX] = vx
-        sc[C_VY] = vy
-        sc[C_BETA] = beta
-        sc[C_BETA_DOT] = bodies[k][B_BETA_DOT]
-        sc[C_GAMMA] = gamma
-        sc[C_GAMMA_D] = gamma_d
-        sc[C_LAT] = out[O_LATERAL]
-        sc[C_HEADING] = out[O_HEADING]
+        _upper_layer_one(ks[j], cmd, consts, states, bodies, faults, wheels, energies, mus, road_starts,
+                         road_mu_seg, wheel_xs, wheel_ys, est_lags, mu_hats, samples, drv_prm, drv_state,
+                         drv_out, ref_cst, counts, mpc_cst, mpc_ws, mpc_state, mpc_ps, mpc_cs, mpc_hl, mpc_hu,
+                         mpc_x, mpc_chol, mpc_du, sense_k, prev_cmds, loss_starts, scalars, rows, b_d,
+                         step_rows, mpc_code, error)
+
+
+@numba.njit(cache=True, parallel=True)
+def upper_layer_batch_threaded(ks, cmd, consts, states, bodies, faults, wheels, energies, mus, road_starts,
+                               road_mu_seg, wheel_xs, wheel_ys, est_lags, mu_hats, samples, drv_prm,
+                               drv_state, drv_out, ref_cst, counts, mpc_cst, mpc_ws, mpc_state, mpc_ps, mpc_cs,
+                               mpc_hl, mpc_hu, mpc_x, mpc_chol, mpc_du, sense_k, prev_cmds, loss_starts,
+                               scalars, rows, b_d, step_rows, mpc_code, error):
+    """:func:`upper_layer_batch` with the loops shared out over numba's threads (each loop on its
+    own arrays: the same result bit for bit)."""
+    for j in numba.prange(ks.shape[0]):
+        _upper_layer_one(ks[j], cmd, consts, states, bodies, faults, wheels, energies, mus, road_starts,
+                         road_mu_seg, wheel_xs, wheel_ys, est_lags, mu_hats, samples, drv_prm, drv_state,
+                         drv_out, ref_cst, counts, mpc_cst, mpc_ws, mpc_state, mpc_ps, mpc_cs, mpc_hl, mpc_hu,
+                         mpc_x, mpc_chol, mpc_du, sense_k, prev_cmds, loss_starts, scalars, rows, b_d,
+                         step_rows, mpc_code, error)
 
 
 @numba.njit(cache=True)
@@ -224,10 +253,12 @@ class LoopBatch:
               "ref_cst", "mpc_cst", "mpc_ws", "mpc_state", "mpc_ps", "mpc_cs", "mpc_hl", "mpc_hu",
               "mpc_x", "mpc_chol", "mpc_du", "sense_k", "prev_cmds", "loss_starts", "accs", "gates", "mpc_xsol")
 
-    def __init__(self, n: int):
+    def __init__(self, n: int, threaded: bool = False):
         if not isinstance(n, (int, np.integer)) or n < 1:
             raise ValueError(f"LoopBatch size must be an integer >= 1, got {n!r}")
         self.n = int(n)
+        self.threaded = bool(threaded)
+        """Run the loops' upper layers on numba's threads (:func:`upper_layer_batch_threaded`)."""
         self.loops: list[ClosedLoop | None] = [None] * self.n
         self.batchable = np.zeros(self.n, np.bool_)
         self.consts = np.zeros((self.n, N_CONSTS))
@@ -297,7 +328,8 @@ class LoopBatch:
         t0 = time.perf_counter()
         lists = [L[name] for name in self._LISTS[:30]]
         lists.insert(17, self.steps)
-        upper_layer_batch(ks, cmd, self.consts, *lists, scalars, rows, b_d, step_rows, mpc_code, error)
+        kernel = upper_layer_batch_threaded if self.threaded else upper_layer_batch
+        kernel(ks, cmd, self.consts, *lists, scalars, rows, b_d, step_rows, mpc_code, error)
         upper_s = (time.perf_counter() - t0) / max(len(ks), 1)
         if error.any():
             bad = np.flatnonzero(error).tolist()

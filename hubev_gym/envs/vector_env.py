@@ -293,7 +293,7 @@ class HubEVVectorEnv(VectorEnv):
     def __init__(self, num_envs: int = 1, config: dict | None = None, render_mode: str | None = None,
                  max_episode_steps: int | None = None,
                  autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP, batched_step: bool = True,
-                 **kwargs: Any):
+                 threaded: bool = False, **kwargs: Any):
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ConfigError(f"HubEVVectorEnv num_envs = {short(num_envs)}: must be an integer >= 1")
         if max_episode_steps is not None and (
@@ -305,6 +305,9 @@ class HubEVVectorEnv(VectorEnv):
         if not isinstance(batched_step, bool):
             raise ConfigError(f"HubEVVectorEnv batched_step = {short(batched_step)}: must be True or False")
         self.batched_step = batched_step
+        if not isinstance(threaded, bool):
+            raise ConfigError(f"HubEVVectorEnv threaded = {short(threaded)}: must be True or False")
+        self.threaded = threaded
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ConfigError(f"HubEVVectorEnv render_mode = {short(render_mode)}: must be one of "
                               f"{self.metadata['render_modes']}")
@@ -322,8 +325,8 @@ class HubEVVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_names = first.observation_names
         self._n_sub = first.loop.n_sub
-        self._plants = PlantBatch(self.num_envs)
-        self._loops = LoopBatch(self.num_envs)
+        self._plants = PlantBatch(self.num_envs, threaded=threaded)
+        self._loops = LoopBatch(self.num_envs, threaded=threaded)
         self._outputs = EnvOutputs(self.num_envs)
         self._fast = np.zeros(self.num_envs, np.bool_)  # the copies whose step is batched
         self._actions = BatchedActions(self.num_envs)

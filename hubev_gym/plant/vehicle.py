@@ -623,7 +623,9 @@ def advance_batch_threaded(states, energies, wheels, bodies, faults, t_cmd: np.n
                            mus, active: np.ndarray, n_sub: int, dt: np.ndarray, pcs, tcs, grids) -> None:
     """:func:`advance_batch` with the plants shared out over numba's threads (each plant's
     arithmetic unchanged: the same result bit for bit, in any order)."""
-    for k in numba.prange(t_cmd.shape[0]):
+    index = np.arange(t_cmd.shape[0])  # int64 (prange's own index is unsigned)
+    for j in numba.prange(t_cmd.shape[0]):
+        k = index[j]
         if active[k]:
             advance(states[k], energies[k], wheels[k], bodies[k], faults[k], t_cmd[k], delta[k], mus[k],
                     n_sub, dt[k], pcs[k], tcs[k], grids[k])
