@@ -243,6 +243,7 @@ class ExactLossPolicy(AllocationPolicy):
     """
 
     name = "exact_loss"
+    batched_form = "baselines.batched:BatchedExactLoss"
 
     def __init__(self, setup: Setup, hysteresis_w: float = 100.0, min_dwell_steps: int = 0,
                  anti_slip: bool = True, name: str = "exact_loss"):
@@ -299,11 +300,24 @@ class ExactLossPolicy(AllocationPolicy):
     def allocate(self, ctx: AllocationContext) -> np.ndarray:
         t_max = torque_bounds(ctx.mu_hat, ctx.wheel_load_n, self.radius_m, ctx.torque_limit_nm)
         lo, hi, fixed, n_fixed = announced_bounds(t_max, ctx.torque_min_nm, ctx.torque_max_nm)
-        b_d, fx, mz = ctx.effectiveness, ctx.fx_demand_n, ctx.yaw_moment_demand_nm
+        u, code = self.choose(ctx.effectiveness, ctx.fx_demand_n, ctx.yaw_moment_demand_nm, lo, hi, fixed,
+                              n_fixed, ctx.omega_radps)
+        torque = u
+        if self.asr is not None:
+            torque = self.asr.apply(torque, ctx.slip_ratio)
+        return self.finish(torque, fixed, n_fixed, code)
+
+    # the stages of allocate, shared with the batched form (baselines.batched)
+    def choose(self, b_d: np.ndarray, fx: float, mz: float, lo: np.ndarray, hi: np.ndarray, fixed: np.ndarray,
+               n_fixed: int, omega: np.ndarray) -> tuple[np.ndarray, int]:
+        """(torques (4,) [N·m] before anti-slip, status code): the exact minimum for demand
+        (F_x [N], ΔM_z [N·m]) less the fixed motors' share within ``lo``/``hi`` (4,) of
+        :func:`announced_bounds`, at wheel speeds ``omega`` (4,) [rad/s], the on/off pattern
+        chosen with the hysteresis (its state updated)."""
         if n_fixed:
             fx -= float(b_d[0] @ fixed)
             mz -= float(b_d[1] @ fixed)
-        u, code, _, _ = self._solve(b_d, float(fx), float(mz), lo, hi, ctx.omega_radps)
+        u, code, _, _ = self._solve(b_d, float(fx), float(mz), lo, hi, omega)
         if code != 3:
             best = int(np.argmin(self.best_cost))
             prev = self._pattern
@@ -320,9 +334,11 @@ class ExactLossPolicy(AllocationPolicy):
                 self._dwell = 0
             self._dwell += 1
             u = self.best_u[chosen].copy()
-        torque = u
-        if self.asr is not None:
-            torque = self.asr.apply(torque, ctx.slip_ratio)
+        return u, code
+
+    def finish(self, torque: np.ndarray, fixed: np.ndarray, n_fixed: int, code: int) -> np.ndarray:
+        """The fixed motors' torques put back into ``torque`` (4,) (after anti-slip), the step's
+        :attr:`diagnostics` set; returns the commands (4,) [N·m]."""
         if n_fixed:
             torque = np.where(fixed != 0.0, fixed, torque)
         self.diagnostics = {"qp_status": STATUSES[code], "pattern": self._pattern,

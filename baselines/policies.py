@@ -44,7 +44,13 @@ from typing import Any
 
 import numpy as np
 
-from baselines.allocation_qp import AllocationQP, allocation_inputs, announced_bounds, input_constants
+from baselines.allocation_qp import (
+    AllocationQP,
+    AllocationResult,
+    allocation_inputs,
+    announced_bounds,
+    input_constants,
+)
 from baselines.anti_slip import AntiSlip
 from baselines.phase_plane import kappa_c
 from baselines.uniform import uniform_torques
@@ -116,6 +122,7 @@ class ReferencePolicy(AllocationPolicy):
     """
 
     name = "reference"
+    batched_form = "baselines.batched:BatchedReference"
 
     def __init__(self, setup: Setup, fixed_kappa_c: float | None = None, anti_slip: bool = True,
                  name: str = "reference"):
@@ -143,14 +150,16 @@ class ReferencePolicy(AllocationPolicy):
 
     def kappa_c(self, ctx: AllocationContext) -> float:
         """κ_c of Eq. 54 from the context's phase-plane state (or the fixed value)."""
+        return self.kappa_c_at(ctx.mu_hat, ctx.delta_rad, ctx.sideslip_rad, ctx.sideslip_rate_radps)
+
+    def kappa_c_at(self, mu_hat: np.ndarray, delta_rad: float, beta_rad: float, beta_dot_radps: float) -> float:
+        """κ_c of Eq. 54 at μ̂ (4,), δ_f [rad], β [rad], β̇ [rad/s] (or the fixed value)."""
         if self.fixed_kappa_c is not None:
             return self.fixed_kappa_c
-        mu = ctx.mu_hat
-        mu_mean = 0.25 * float(mu[0] + mu[1] + mu[2] + mu[3])
-        return kappa_c(self.phase_params, mu_mean, ctx.delta_rad, ctx.sideslip_rad, ctx.sideslip_rate_radps)
+        mu_mean = 0.25 * float(mu_hat[0] + mu_hat[1] + mu_hat[2] + mu_hat[3])
+        return kappa_c(self.phase_params, mu_mean, delta_rad, beta_rad, beta_dot_radps)
 
     def allocate(self, ctx: AllocationContext) -> np.ndarray:
-        p = self.alloc_params
         # Eq. 45 bound, Eq. 9 loss coefficients on both sides of zero, Eq. 39 weights
         hi, g_pos, g_neg, h = self._inputs(ctx.mu_hat, ctx.wheel_load_n, ctx.torque_limit_nm, ctx.torque_nm,
                                            ctx.omega_radps, self._constants)
@@ -158,17 +167,31 @@ class ReferencePolicy(AllocationPolicy):
         # leaves the QP (its share of the demand with it) and comes back after anti-slip
         lo, hi, fixed, n_fixed = self._bounds(hi, ctx.torque_min_nm, ctx.torque_max_nm)
         k_c = self.kappa_c(ctx)
-        b_d, fx, mz = ctx.effectiveness, ctx.fx_demand_n, ctx.yaw_moment_demand_nm
-        if n_fixed:
-            fx -= float(b_d[0] @ fixed)
-            mz -= float(b_d[1] @ fixed)
-        res = self.qp.solve(b_d, fx, mz, lo, hi, g_pos, g_neg, h, k_c)
+        res = self.solve_qp(ctx.effectiveness, ctx.fx_demand_n, ctx.yaw_moment_demand_nm, lo, hi, fixed, n_fixed,
+                            g_pos, g_neg, h, k_c)
         torque = res.torque_nm
         if self.asr is not None:
             torque = self.asr.apply(torque, ctx.slip_ratio)
+        return self.finish(torque, fixed, n_fixed, k_c, res)
+
+    # the stages of allocate, shared with the batched form (baselines.batched)
+    def solve_qp(self, b_d: np.ndarray, fx: float, mz: float, lo: np.ndarray, hi: np.ndarray, fixed: np.ndarray,
+                 n_fixed: int, g_pos: np.ndarray, g_neg: np.ndarray, h: np.ndarray,
+                 k_c: float) -> AllocationResult:
+        """The QP for demand (F_x [N], ΔM_z [N·m]) less the fixed motors' share, within the bounds
+        ``lo``/``hi`` (4,) of :func:`announced_bounds` (``fixed`` (4,), ``n_fixed`` from it)."""
+        if n_fixed:
+            fx -= float(b_d[0] @ fixed)
+            mz -= float(b_d[1] @ fixed)
+        return self.qp.solve(b_d, fx, mz, lo, hi, g_pos, g_neg, h, k_c)
+
+    def finish(self, torque: np.ndarray, fixed: np.ndarray, n_fixed: int, k_c: float,
+               res: AllocationResult) -> np.ndarray:
+        """The fixed motors' torques put back into ``torque`` (4,) (after anti-slip), the step's
+        :attr:`diagnostics` set; returns the commands (4,) [N·m]."""
         if n_fixed:
             torque = np.where(fixed != 0.0, fixed, torque)
-        self.diagnostics = {"kappa_c": max(k_c, p.kappa_c_min), "qp_status": res.status,
+        self.diagnostics = {"kappa_c": max(k_c, self.alloc_params.kappa_c_min), "qp_status": res.status,
                             "qp_iterations": res.iterations,
                             "asr_active": None if self.asr is None else self.asr.active.copy()}
         return torque

@@ -11,8 +11,8 @@ from hubev_gym._numba import install_compile_notice as _install_compile_notice
 _install_compile_notice()  # before any kernel compiles: one line on stderr when one does
 
 from hubev_gym.envs import register_envs as _register_envs  # noqa: E402
-from hubev_gym.registry import make_policy, policy_registry, register_policy  # noqa: E402
+from hubev_gym.registry import make_batched_policy, make_policy, policy_registry, register_policy  # noqa: E402
 
 _register_envs()
 
-__all__ = ["make_policy", "policy_registry", "register_policy"]
+__all__ = ["make_batched_policy", "make_policy", "policy_registry", "register_policy"]

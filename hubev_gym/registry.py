@@ -5,6 +5,7 @@
     register_policy("my_split", entry_point="my_pkg.policies:MySplit", kwargs={"rear_share": 0.7})
     policy = make_policy("my_split", env)          # or a Setup, or a ClosedLoop
     policy = make_policy("runs/ppo/model.zip", env)  # a file, through its registered loader
+    batched = make_batched_policy("reference", vec_env)  # N copies, one call per step
 
 An entry point is ``"module:attribute"`` (imported when first made) or a callable; it is called as
 ``entry_point(setup, **kwargs)`` — or ``entry_point(path, setup, **kwargs)`` for a file loader
@@ -33,6 +34,7 @@ import importlib
 import importlib.metadata
 import os
 import re
+import typing
 import warnings
 from collections.abc import Callable, Iterator, Mapping
 from pathlib import Path
@@ -42,7 +44,7 @@ from typing import Any
 import gymnasium as gym
 
 from hubev_gym.params import ConfigError, Setup
-from hubev_gym.policy import is_policy, is_torque_policy
+from hubev_gym.policy import BatchedPolicy, is_policy, is_torque_policy
 from hubev_gym.simulation import ClosedLoop
 
 ENTRY_POINT_GROUP = "hubev_gym.policies"
@@ -62,22 +64,38 @@ class PolicySpec:
 
     def load(self) -> Callable[..., Any]:
         """The entry point's callable (imported on first use)."""
-        if callable(self.entry_point):
-            return self.entry_point
-        module, _, attr = self.entry_point.partition(":")
+        return _load_entry_point(self.entry_point, f"policy {self.name!r}")
+
+    def policy_class(self) -> type | None:
+        """The class the entry point builds, without building one: the entry point itself if it is
+        a class, else its return annotation if that is a class (None when it says nothing)."""
+        factory = self.load()
+        if isinstance(factory, type):
+            return factory
         try:
-            obj: Any = importlib.import_module(module)
-        except ImportError as exc:
-            raise ConfigError(f"policy {self.name!r}: cannot import {module!r} of entry point "
-                              f"{self.entry_point!r} ({exc})") from exc
-        for part in attr.split("."):
-            if not hasattr(obj, part):
-                raise ConfigError(f"policy {self.name!r}: entry point {self.entry_point!r}: "
-                                  f"{module} has no attribute {attr!r}")
-            obj = getattr(obj, part)
-        if not callable(obj):
-            raise ConfigError(f"policy {self.name!r}: entry point {self.entry_point!r} is not callable")
-        return obj
+            ret = typing.get_type_hints(factory).get("return")
+        except Exception:  # noqa: BLE001 - an unresolvable annotation says nothing
+            return None
+        return ret if isinstance(ret, type) else None
+
+
+def _load_entry_point(entry_point: str | Callable[..., Any], who: str) -> Callable[..., Any]:
+    """The callable of ``entry_point`` (``"module:attribute"``, imported, or a callable); ``who``
+    names the owner in the :class:`ConfigError`."""
+    if callable(entry_point):
+        return entry_point
+    module, _, attr = entry_point.partition(":")
+    try:
+        obj: Any = importlib.import_module(module)
+    except ImportError as exc:
+        raise ConfigError(f"{who}: cannot import {module!r} of entry point {entry_point!r} ({exc})") from exc
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise ConfigError(f"{who}: entry point {entry_point!r}: {module} has no attribute {attr!r}")
+        obj = getattr(obj, part)
+    if not callable(obj):
+        raise ConfigError(f"{who}: entry point {entry_point!r} is not callable")
+    return obj
 
 
 class _Registry(Mapping[str, PolicySpec]):
@@ -256,3 +274,72 @@ def make_torque_policy(name: str, env_or_setup: Any, role: str = "policy") -> An
         raise ConfigError(f"{role} {name!r}: needs a torque policy (reset() and allocate(context)), "
                           f"got {type(policy).__name__}")
     return policy
+
+
+def batched_policy_names() -> tuple[str, ...]:
+    """Names of the registered policies whose class has a batched form
+    (:attr:`~hubev_gym.policy.AllocationPolicy.batched_form`), in registration order."""
+    names = []
+    for name in policy_names():
+        try:
+            cls = policy_registry[name].policy_class()
+        except ConfigError:
+            continue
+        if cls is not None and getattr(cls, "batched_form", None):
+            names.append(name)
+    return tuple(names)
+
+
+def _no_batched_form(name: str, why: str) -> ConfigError:
+    supported = batched_policy_names()
+    close = difflib.get_close_matches(name, supported, n=3)
+    hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+    return ConfigError(f"policy {name!r} has no batched form ({why}){hint} (batched forms: "
+                       f"{', '.join(supported) or 'none registered'}; learned policies are not supported: "
+                       "call model.predict on the vector env's batched observations)")
+
+
+def make_batched_policy(name: str, target: Any, n: int | None = None, **kwargs: Any) -> BatchedPolicy:
+    """The batched form of the registered torque policy ``name`` (:class:`~hubev_gym.policy.BatchedPolicy`):
+    N instances built by :func:`make_policy` (``kwargs`` as there), allocated together.
+
+    ``target`` is a :class:`~hubev_gym.envs.vector_env.HubEVVectorEnv` (any wrapper; N is its
+    ``num_envs``, and the policy is attached to it: :meth:`BatchedPolicy.act` gives its actions)
+    or a :class:`~hubev_gym.params.Setup` / single env / closed loop with ``n`` copies.
+    :class:`ConfigError` for an unknown name (close matches, as :func:`make_policy`) or one
+    without a batched form (close matches among those that have one); ``ValueError`` for a bad
+    ``n``.
+    """
+    from hubev_gym.envs.vector_env import HubEVVectorEnv  # the env imports this module
+
+    venv = getattr(target, "unwrapped", target)
+    if isinstance(venv, HubEVVectorEnv):
+        if n is not None and n != venv.num_envs:
+            raise ValueError(f"make_batched_policy: n = {n} for a vector env of num_envs = {venv.num_envs}")
+        n, setup = venv.num_envs, venv.envs[0].setup
+    else:
+        if isinstance(venv, gym.vector.VectorEnv):
+            raise ConfigError(f"make_batched_policy: {type(venv).__name__} has no batched context; use "
+                              "HubEVVectorEnv (gym.make_vec(id, num_envs=N, vectorization_mode="
+                              "'vector_entry_point'))")
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise ValueError(f"make_batched_policy: n = {n!r}: the number of copies, an integer >= 1 "
+                             "(or pass the HubEVVectorEnv itself)")
+        setup = _setup_of(target)
+        venv = None
+    spec = find_spec(name)
+    if spec.file_pattern is not None:
+        raise _no_batched_form(os.fspath(name), f"a model file, loaded by {spec.name!r}")
+    first = make_policy(name, setup, **kwargs)
+    form = getattr(type(first), "batched_form", None)
+    if not form:
+        raise _no_batched_form(name, f"it builds a {type(first).__name__}, which declares none")
+    policies = [first] + [make_policy(name, setup, **kwargs) for _ in range(n - 1)]
+    batched_class = _load_entry_point(form, f"batched form of policy {name!r}")
+    batched = batched_class(policies)
+    if not isinstance(batched, BatchedPolicy):
+        raise ConfigError(f"policy {name!r}: batched form {form!r} built {type(batched).__name__}, not a "
+                          "BatchedPolicy")
+    if venv is not None:
+        batched.attach(venv)
+    return batched

@@ -17,6 +17,7 @@ Per control step, on the measured slip s_i (Eq. 55-56, :attr:`AllocationContext.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numba
 import numpy as np
@@ -53,6 +54,25 @@ def anti_slip_step(torque_opt: np.ndarray, slip: np.ndarray, active: np.ndarray,
         red = front if i < 2 else rear
         out[i] = max(0.0, t - red) if t > 0.0 else t  # Eq. 60 for driving torques
     return out, True
+
+
+@numba.njit(cache=True)
+def anti_slip_rows(torque_opt: np.ndarray, slip: np.ndarray, active: np.ndarray, prev_slip: np.ndarray,
+                   correction: np.ndarray, first: np.ndarray, s_target: float, s_on: float, s_off: float,
+                   kp: float, kd: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`anti_slip_step` on every row of (N, 4) arrays (N vehicles, one call): ``active``,
+    ``prev_slip``, ``correction`` (N, 4) updated in place row by row, ``first`` (N,) bool; returns
+    (commands (N, 4) [N·m], ok (N,) bool — False where a row had a non-finite input and was left
+    unchanged)."""
+    n = torque_opt.shape[0]
+    out = np.empty((n, 4))
+    ok = np.empty(n, np.bool_)
+    for r in range(n):
+        row, good = anti_slip_step(torque_opt[r], slip[r], active[r], prev_slip[r], correction[r], first[r],
+                                   s_target, s_on, s_off, kp, kd, dt)
+        out[r] = row
+        ok[r] = good
+    return out, ok
 
 
 class AntiSlip:
@@ -104,4 +124,51 @@ class AntiSlip:
         if not ok:
             raise ValueError(f"anti-slip: non-finite input, slip {s.tolist()}, torque {t.tolist()}")
         self._first = False
+        return out
+
+
+class AntiSlipRows:
+    """The :class:`AntiSlip` stages of N vehicles stepped in one compiled call (:func:`anti_slip_rows`).
+
+    The stages stay the owners of their state: their ``active``, ``prev_slip`` and
+    ``correction_nm`` become row views of this object's (N, 4) arrays (their present values
+    kept), so a stage's own :meth:`AntiSlip.reset` or :meth:`AntiSlip.apply` and :meth:`apply`
+    here act on the same state. Every stage must have the same gains and control period.
+    """
+
+    def __init__(self, stages: Sequence[AntiSlip]):
+        stages = list(stages)
+        if not stages:
+            raise ValueError("AntiSlipRows: no anti-slip stages")
+        gains = stages[0]._gains
+        for k, stage in enumerate(stages):
+            if stage._gains != gains:
+                raise ValueError(f"AntiSlipRows: stage {k} has gains {stage._gains}, stage 0 {gains}")
+        n = len(stages)
+        self.stages = stages
+        self._gains = gains
+        self.active = np.array([s.active for s in stages], bool).reshape(n, 4)
+        self.prev_slip = np.array([s.prev_slip for s in stages], float).reshape(n, 4)
+        self.correction_nm = np.array([s.correction_nm for s in stages], float).reshape(n, 4)
+        for k, stage in enumerate(stages):
+            stage.active, stage.prev_slip, stage.correction_nm = (
+                self.active[k], self.prev_slip[k], self.correction_nm[k])
+        z = np.zeros((n, 4))
+        self._step = compiled_entry(anti_slip_rows, z, z, np.zeros((n, 4), bool), z.copy(), z.copy(),
+                                    np.ones(n, bool), *gains)
+
+    def apply(self, torque_opt_nm: np.ndarray, slip: np.ndarray) -> np.ndarray:
+        """Corrected commands (N, 4) [N·m]: row k is ``stages[k].apply(torque_opt_nm[k], slip[k])``
+        bit for bit (the same kernel). A non-finite row raises ``ValueError`` naming it (the
+        other rows have been stepped)."""
+        t = np.ascontiguousarray(torque_opt_nm, dtype=float)
+        s = np.ascontiguousarray(slip, dtype=float)
+        first = np.fromiter((stage._first for stage in self.stages), np.bool_, len(self.stages))
+        out, ok = self._step(t, s, self.active, self.prev_slip, self.correction_nm, first, *self._gains)
+        if not ok.all():
+            k = int(np.flatnonzero(~ok)[0])
+            raise ValueError(f"anti-slip: non-finite input in row {k}, slip {s[k].tolist()}, "
+                             f"torque {t[k].tolist()}")
+        for stage in self.stages:
+            stage._first = False
         return out

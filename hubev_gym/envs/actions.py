@@ -194,12 +194,28 @@ def _per_limit(torque_nm: np.ndarray, limit_nm: np.ndarray) -> np.ndarray:
     return out
 
 
+@numba.njit(cache=True)
+def _per_limit_rows(torque_nm: np.ndarray, limit_nm: np.ndarray) -> np.ndarray:
+    """:func:`_per_limit` of every row of (N, 4) arrays, in one call: (N, 4) float32."""
+    out = np.empty(torque_nm.shape, np.float32)
+    for r in range(torque_nm.shape[0]):
+        out[r] = _per_limit(torque_nm[r], limit_nm[r])
+    return out
+
+
 class AbsoluteAction(ActionType):
     def torques(self, action: np.ndarray, ctx: AllocationContext) -> np.ndarray:
         return action * ctx.torque_limit_nm
 
     def action_for(self, torque_nm: np.ndarray, ctx: AllocationContext) -> np.ndarray:
         return _per_limit(np.asarray(torque_nm, float), ctx.torque_limit_nm)
+
+    def action_for_rows(self, torque_nm: np.ndarray, limit_nm: np.ndarray) -> np.ndarray:
+        """:meth:`action_for` of N vehicles in one call: torques (N, 4) [N·m] and each row's
+        ``torque_limit_nm`` (N, 4) (a batched context's) → actions (N, 4) float32, row k bit for bit
+        ``action_for`` of row k."""
+        return _per_limit_rows(np.ascontiguousarray(torque_nm, dtype=float),
+                               np.ascontiguousarray(limit_nm, dtype=float))
 
 
 def uniform_base(ctx: AllocationContext) -> np.ndarray:

@@ -1,0 +1,197 @@
+"""Batched model-based policies (baselines.batched): row k of the batched allocation is, bit for
+bit, the single policy's on copy k's context; the vector env driven by the batched policy runs the
+single envs' episodes driven by the single policies; resets by mask; bad input."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import baselines  # noqa: F401  (registers the policies)
+from hubev_gym.params import ConfigError
+from hubev_gym.registry import batched_policy_names, make_batched_policy, make_policy
+from hubev_gym.simulation import AllocationContext
+
+
+def _vec(env_id: str, n: int, **kwargs):
+    return gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+
+
+def _same_diagnostics(batched: dict, single: dict) -> None:
+    assert batched.keys() == single.keys()
+    for key, v in single.items():
+        assert np.array_equal(batched[key], v) if isinstance(v, np.ndarray) else batched[key] == v, key
+
+
+def _side_by_side(env_id: str, name: str, n: int, steps: int, seed: int = 5) -> int:
+    """Drive ``HubEVVectorEnv`` (n copies, next-step autoreset) with the batched ``name`` and n
+    single envs (``gym.make``, seeds seed + k) each with its own single policy, side by side;
+    assert at every step that copy k's context is the single env's, that the batched torques,
+    actions and diagnostics of row k are the single policy's, and that the transitions match, all
+    bit for bit. Returns the number of episode ends."""
+    venv = _vec(env_id, n)
+    batched = make_batched_policy(name, venv)
+    singles = [gym.make(env_id) for _ in range(n)]
+    pols = [make_policy(name, env) for env in singles]
+    obs, info = venv.reset(seed=seed)
+    batched.reset()
+    infos = []
+    for k, (env, pol) in enumerate(zip(singles, pols, strict=True)):
+        o, i = env.reset(seed=seed + k)
+        pol.reset()
+        assert np.array_equal(obs[k], o)
+        infos.append(i)
+    autoreset = np.zeros(n, bool)
+    ends = 0
+    for _ in range(steps):
+        ctx = info["context"]
+        torques = batched.allocate_batch(ctx)
+        actions = batched.action_for_batch(torques, ctx)
+        assert actions.dtype == np.float32 and actions.shape == (n, 4)
+        single_actions = []
+        for k, pol in enumerate(pols):
+            if autoreset[k]:  # the env ignores this copy's action (it resets); no single counterpart
+                single_actions.append(None)
+                continue
+            c = infos[k]["context"]
+            for field, value in zip(AllocationContext._fields, c, strict=True):
+                assert np.array_equal(getattr(ctx, field)[k], value), field
+            t = pol.allocate(c)
+            assert np.array_equal(torques[k], t), (k, torques[k], t)
+            _same_diagnostics(batched.diagnostics[k], pol.diagnostics)
+            a = pol.action_type.action_for(t, c)
+            assert np.array_equal(actions[k], a)
+            single_actions.append(a)
+        obs, rew, term, trunc, info = venv.step(actions)
+        for k, (env, pol) in enumerate(zip(singles, pols, strict=True)):
+            if autoreset[k]:
+                o, infos[k] = env.reset()
+                pol.reset()
+                r, te, tr = 0.0, False, False
+            else:
+                o, r, te, tr, infos[k] = env.step(single_actions[k])
+            assert np.array_equal(obs[k], o)
+            assert (rew[k], term[k], trunc[k]) == (r, te, tr)
+        batched.reset(mask=autoreset)  # these copies came back reset from this step
+        autoreset = term | trunc
+        ends += int(autoreset.sum())
+    venv.close()
+    return ends
+
+
+@pytest.mark.parametrize("name", ["reference", "stability_only", "exact_loss"])
+def test_batched_policy_runs_the_single_envs_episodes_on_the_paper_scenario(name):
+    # HubEV-DLC-LowMu-v0 runs 1730 steps (the manoeuvre's end): the whole episode, then the
+    # autoreset and the first steps of the next one (the policies reset by mask)
+    ends = _side_by_side("HubEV-DLC-LowMu-v0", name, 4, 1760)
+    assert ends == 4
+
+
+@pytest.mark.parametrize("name", ["reference", "stability_only", "exact_loss"])
+def test_batched_policy_runs_the_single_envs_episodes_on_random_draws(name):
+    # HubEV-Random-v0 draws a scenario per reset: the copies end at different steps (825-1131 for
+    # these seeds), so the autoresets happen while the other copies are mid-episode
+    ends = _side_by_side("HubEV-Random-v0", name, 6, 1300)
+    assert ends >= 6
+
+
+def _stepped(env_id: str, n: int, name: str, steps: int):
+    """A vector env, its batched policy and n independent single policies fed copy k's row of
+    the batched context, ``steps`` steps in."""
+    venv = _vec(env_id, n)
+    batched = make_batched_policy(name, venv)
+    pols = [make_policy(name, venv.unwrapped.envs[0].setup) for _ in range(n)]
+    _, info = venv.reset(seed=1)
+    for _ in range(steps):
+        ctx = info["context"]
+        torques = batched.allocate_batch(ctx)
+        for k, pol in enumerate(pols):
+            assert np.array_equal(torques[k], pol.allocate(_row(ctx, k)))
+        _, _, _, _, info = venv.step(batched.action_for_batch(torques, ctx))
+    return venv, batched, pols, info
+
+
+def _row(ctx: AllocationContext, k: int) -> AllocationContext:
+    """Copy k's context out of a batched one (floats as Python floats, as a single env's)."""
+    return AllocationContext(*(v[k].item() if v.ndim == 1 else v[k] for v in ctx))
+
+
+@pytest.mark.parametrize("name", ["reference", "exact_loss"])
+def test_reset_mask_resets_exactly_those_copies(name):
+    # 300 steps into HubEV-DLC-LowMu-v0 (ASR, solver workspace and pattern state are warm), reset
+    # copies 0 and 2: from then on they allocate as fresh policies, 1 and 3 as continuing ones
+    venv, batched, pols, info = _stepped("HubEV-DLC-LowMu-v0", 4, name, 300)
+    mask = np.array([True, False, True, False])
+    batched.reset(mask=mask)
+    for k in np.flatnonzero(mask):
+        pols[k].reset()
+    fresh = [make_policy(name, venv.unwrapped.envs[0].setup) for _ in range(4)]
+    for _ in range(20):
+        ctx = info["context"]
+        torques = batched.allocate_batch(ctx)
+        for k in range(4):
+            t = pols[k].allocate(_row(ctx, k))
+            assert np.array_equal(torques[k], t)
+            if mask[k]:
+                assert np.array_equal(t, fresh[k].allocate(_row(ctx, k)))
+        _, _, _, _, info = venv.step(batched.action_for_batch(torques, ctx))
+    # the state itself: a reset copy's anti-slip restarts (first step, no flag), the others keep theirs
+    batched.reset(mask=mask)
+    for k, p in enumerate(batched.policies):
+        assert p.asr._first == bool(mask[k])
+    batched.reset()
+    assert all(p.asr._first for p in batched.policies)
+    assert not batched.asr.active.any() and not batched.asr.prev_slip.any()
+
+
+def test_bad_input_is_refused_naming_the_problem():
+    venv = _vec("HubEV-DLC-LowMu-v0", 3)
+    batched = make_batched_policy("reference", venv)
+    _, info = venv.reset(seed=0)
+    ctx = info["context"]
+    other = make_batched_policy("reference", venv.unwrapped.envs[0].setup, n=4)
+    with pytest.raises(ValueError, match=r"field 'time_s': shape \(3,\), 3 rows for 4 copies"):
+        other.allocate_batch(ctx)
+    with pytest.raises(ValueError, match="single env's context"):
+        batched.allocate_batch(venv.unwrapped.envs[0].context)
+    with pytest.raises(ValueError, match=r"field 'effectiveness': shape \(3, 4\), expected \(3, 2, 4\)"):
+        batched.allocate_batch(ctx._replace(effectiveness=ctx.effectiveness[:, 0]))
+    with pytest.raises(ValueError, match="dtype"):
+        batched.allocate_batch(ctx._replace(mu_hat=ctx.mu_hat.astype(object)))
+    with pytest.raises(ValueError, match="expected the AllocationContext"):
+        batched.allocate_batch(info)
+    with pytest.raises(ValueError, match=r"torques of shape \(4, 4\), expected \(3, 4\)"):
+        batched.action_for_batch(np.zeros((4, 4)), ctx)
+    for mask in (np.ones(4, bool), np.ones(3), [True, False, True]):
+        with pytest.raises(ValueError, match=r"mask must be a bool array of shape \(3,\)"):
+            batched.reset(mask=mask)
+    slip = ctx.slip_ratio.copy()
+    slip[2, 1] = np.nan  # a non-finite measurement: anti-slip names the row, never a silent NaN
+    with pytest.raises(ValueError, match="non-finite input in row 2"):
+        batched.allocate_batch(ctx._replace(slip_ratio=slip))
+
+
+def test_make_batched_policy_names_and_targets():
+    names = batched_policy_names()
+    for name in ("reference", "stability_only", "reference_no_asr", "reference_kappa_floor", "exact_loss",
+                 "exact_loss_no_hysteresis"):
+        assert name in names
+    assert "uniform" not in names and "no_control" not in names
+    venv = _vec("HubEV-DLC-LowMu-v0", 2)
+    with pytest.raises(ConfigError, match="did you mean 'reference'"):
+        make_batched_policy("referense", venv)
+    with pytest.raises(ConfigError, match="'uniform' has no batched form.*learned policies are not supported"):
+        make_batched_policy("uniform", venv)
+    with pytest.raises(ConfigError, match="'model.zip' has no batched form .a model file"):
+        make_batched_policy("model.zip", venv)
+    with pytest.raises(ValueError, match="n = 3 for a vector env of num_envs = 2"):
+        make_batched_policy("reference", venv, n=3)
+    with pytest.raises(ValueError, match="n = None"):
+        make_batched_policy("reference", venv.unwrapped.envs[0].setup)
+    with pytest.raises(ConfigError, match="SyncVectorEnv has no batched context"):
+        make_batched_policy("reference", gym.make_vec("HubEV-DLC-LowMu-v0", num_envs=2, vectorization_mode="sync"))
+    residual = _vec("HubEV-DLC-LowMu-v0", 2, action_mode="residual")
+    with pytest.raises(ValueError, match="'absolute' action mode"):
+        make_batched_policy("reference", residual)
+    # kwargs reach every copy, as make_policy's
+    b = make_batched_policy("exact_loss", venv, hysteresis_w=5.0)
+    assert [p.hysteresis_w for p in b.policies] == [5.0, 5.0] and b.policies[0] is not b.policies[1]
