@@ -99,13 +99,15 @@ class BatchedReference(_WithAntiSlip):
             _rows(ctx.omega_radps), _rows(ctx.torque_min_nm), _rows(ctx.torque_max_nm), self._constants)
         b_d, mu_hat = _rows(ctx.effectiveness), _rows(ctx.mu_hat)
         fx, mz = ctx.fx_demand_n.tolist(), ctx.yaw_moment_demand_nm.tolist()
-        delta, beta, beta_dot = ctx.delta_rad.tolist(), ctx.sideslip_rad.tolist(), ctx.sideslip_rate_radps.tolist()
+        delta, beta = ctx.delta_rad.tolist(), ctx.sideslip_rad.tolist()
+        beta_dot = ctx.sideslip_rate_radps.tolist()
         nf = n_fixed.tolist()
         torque = np.empty((self.n, 4))
         steps = []
         for k, p in enumerate(self.policies):
             k_c = p.kappa_c_at(mu_hat[k], delta[k], beta[k], beta_dot[k])
-            res = p.solve_qp(b_d[k], fx[k], mz[k], lo[k], hi[k], fixed[k], nf[k], g_pos[k], g_neg[k], h[k], k_c)
+            res = p.solve_qp(b_d[k], fx[k], mz[k], lo[k], hi[k], fixed[k], nf[k], g_pos[k], g_neg[k], h[k],
+                             k_c)
             torque[k] = res.torque_nm
             steps.append((k_c, res))
         torque = self._anti_slip(torque, ctx)

@@ -27,7 +27,10 @@ Each is a torque policy (:class:`hubev_gym.policy.AllocationPolicy`) built from 
 ``diagnostics`` holds κ_c, the QP status and the anti-slip flags of the last step. Attached to an
 env, ``act(observation, info)`` maps the torques into its action space: exact in ``absolute``
 mode, the nearest representable action in ``residual`` and ``nullspace`` envs (the nullspace
-plane cannot express anti-slip's change of F_x).
+plane cannot express anti-slip's change of F_x). For a
+:class:`~hubev_gym.envs.vector_env.HubEVVectorEnv`, ``make_batched_policy(name, vec_env)`` gives
+the batched form of the reference family and of ``exact_loss`` (:mod:`baselines.batched`): one
+instance per copy, all N allocated in one call per step.
 
 **The allocation before anti-slip.** Every policy with an anti-slip stage (the reference and its
 variants, ``exact_loss``) takes ``anti_slip=False`` (``make_policy(name, env, anti_slip=False)``):
@@ -152,7 +155,8 @@ class ReferencePolicy(AllocationPolicy):
         """κ_c of Eq. 54 from the context's phase-plane state (or the fixed value)."""
         return self.kappa_c_at(ctx.mu_hat, ctx.delta_rad, ctx.sideslip_rad, ctx.sideslip_rate_radps)
 
-    def kappa_c_at(self, mu_hat: np.ndarray, delta_rad: float, beta_rad: float, beta_dot_radps: float) -> float:
+    def kappa_c_at(self, mu_hat: np.ndarray, delta_rad: float, beta_rad: float,
+                   beta_dot_radps: float) -> float:
         """κ_c of Eq. 54 at μ̂ (4,), δ_f [rad], β [rad], β̇ [rad/s] (or the fixed value)."""
         if self.fixed_kappa_c is not None:
             return self.fixed_kappa_c
@@ -167,16 +171,16 @@ class ReferencePolicy(AllocationPolicy):
         # leaves the QP (its share of the demand with it) and comes back after anti-slip
         lo, hi, fixed, n_fixed = self._bounds(hi, ctx.torque_min_nm, ctx.torque_max_nm)
         k_c = self.kappa_c(ctx)
-        res = self.solve_qp(ctx.effectiveness, ctx.fx_demand_n, ctx.yaw_moment_demand_nm, lo, hi, fixed, n_fixed,
-                            g_pos, g_neg, h, k_c)
+        res = self.solve_qp(ctx.effectiveness, ctx.fx_demand_n, ctx.yaw_moment_demand_nm, lo, hi, fixed,
+                            n_fixed, g_pos, g_neg, h, k_c)
         torque = res.torque_nm
         if self.asr is not None:
             torque = self.asr.apply(torque, ctx.slip_ratio)
         return self.finish(torque, fixed, n_fixed, k_c, res)
 
     # the stages of allocate, shared with the batched form (baselines.batched)
-    def solve_qp(self, b_d: np.ndarray, fx: float, mz: float, lo: np.ndarray, hi: np.ndarray, fixed: np.ndarray,
-                 n_fixed: int, g_pos: np.ndarray, g_neg: np.ndarray, h: np.ndarray,
+    def solve_qp(self, b_d: np.ndarray, fx: float, mz: float, lo: np.ndarray, hi: np.ndarray,
+                 fixed: np.ndarray, n_fixed: int, g_pos: np.ndarray, g_neg: np.ndarray, h: np.ndarray,
                  k_c: float) -> AllocationResult:
         """The QP for demand (F_x [N], ΔM_z [N·m]) less the fixed motors' share, within the bounds
         ``lo``/``hi`` (4,) of :func:`announced_bounds` (``fixed`` (4,), ``n_fixed`` from it)."""

@@ -10,7 +10,10 @@ to piqp's own ``update`` + ``solve`` of the same problems. The first episode of 
 is a warm-up (numba cache load). ``--scaling`` prints env steps/s against the number of envs per
 vectorisation instead (:mod:`hubev_gym.bench_scaling`). ``--vector`` prints instead the batched
 env's zero-action steps/s (:class:`~hubev_gym.envs.vector_env.HubEVVectorEnv`) at N = 1, 4, 16,
-64, 256 copies next to the single env's in the same run (:func:`bench_vector_env`).
+64, 256 copies next to the single env's in the same run (:func:`bench_vector_env`);
+``--vector-policy NAME`` the batched env driven by the batched form of a model-based policy
+(e.g. ``reference``) at N = 1, 4, 16, 64 next to the single env driven by the single policy
+(:func:`bench_vector_policy`).
 """
 
 from __future__ import annotations
@@ -170,6 +173,10 @@ def bench_env(env_id: str, episodes: int = 3, policy: str | None = None) -> dict
 
 VECTOR_SIZES = (1, 4, 16, 64, 256)
 """Copy counts of :func:`bench_vector_env` (``hubev-bench --vector``)."""
+VECTOR_POLICY_SIZES = (1, 4, 16, 64)
+"""Copy counts of :func:`bench_vector_policy` (``hubev-bench --vector-policy NAME``)."""
+WARM_UP_CALLS = 50
+"""Untimed steps before each timing of the vector benchmarks (the window starts there)."""
 
 
 def _steps_per_s(step, n_copies: int, vehicle_steps: int) -> float:
@@ -180,6 +187,87 @@ def _steps_per_s(step, n_copies: int, vehicle_steps: int) -> float:
     for _ in range(calls):
         step()
     return calls * n_copies / (time.perf_counter() - t0)
+
+
+class _SingleRun:
+    """``gym.make(env_id)`` stepped by a registered policy's ``act`` (the zero action without one),
+    reset (env and policy) at every episode end."""
+
+    def __init__(self, env_id: str, policy: str | None = None):
+        import gymnasium as gym
+
+        import hubev_gym  # noqa: F401  (registers the ids)
+        from hubev_gym.registry import make_policy
+
+        self.env = gym.make(env_id)
+        self.policy = make_policy(policy, self.env) if policy else None
+        self.zero = np.zeros(self.env.action_space.shape, np.float32)
+        self.reset(0)
+
+    def reset(self, seed: int | None = None) -> None:
+        self.obs, self.info = self.env.reset(seed=seed)
+        if self.policy is not None:
+            self.policy.reset()
+
+    def step(self) -> None:
+        action = self.policy.act(self.obs, self.info) if self.policy is not None else self.zero
+        self.obs, _, term, trunc, self.info = self.env.step(action)
+        if term or trunc:
+            self.reset()
+
+    def rate(self, vehicle_steps: int) -> float:
+        """Steps/s after :data:`WARM_UP_CALLS` untimed steps, from wherever the episode is."""
+        for _ in range(WARM_UP_CALLS):
+            self.step()
+        return _steps_per_s(self.step, 1, vehicle_steps)
+
+    def window_rate(self, n: int, vehicle_steps: int) -> float:
+        """Steps/s over the vector run's window of each of its n copies: reset(seed=k),
+        :data:`WARM_UP_CALLS` untimed steps, then max(20, vehicle_steps // n) timed ones, for
+        k = 0 .. n − 1."""
+        calls, steps, wall = max(20, vehicle_steps // n), 0, 0.0
+        for k in range(n):
+            self.reset(seed=k)
+            for _ in range(WARM_UP_CALLS):
+                self.step()
+            t0 = time.perf_counter()
+            for _ in range(calls):
+                self.step()
+            wall += time.perf_counter() - t0
+            steps += calls
+        self.reset(seed=0)
+        return steps / wall
+
+
+def _vector_rate(env_id: str, n: int, vehicle_steps: int, policy: str | None = None) -> tuple[float, object]:
+    """(vehicle steps/s, the env) of ``HubEVVectorEnv`` with n copies, reset(seed=0), over
+    :data:`WARM_UP_CALLS` untimed calls and then the window of :func:`_steps_per_s`; zero actions,
+    or the batched ``policy`` (:func:`~hubev_gym.registry.make_batched_policy`, the copies that
+    the next-step autoreset restarted reset by mask)."""
+    import gymnasium as gym
+
+    import hubev_gym  # noqa: F401  (registers the ids)
+    from hubev_gym.registry import make_batched_policy
+
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
+    obs, info = venv.reset(seed=0)
+    if policy is None:
+        zero = np.zeros((n, *venv.single_action_space.shape), np.float32)
+
+        def step():
+            venv.step(zero)
+    else:
+        batched = make_batched_policy(policy, venv)
+        batched.reset()
+        state = {"info": info, "autoreset": np.zeros(n, np.bool_)}
+
+        def step():
+            _, _, term, trunc, state["info"] = venv.step(batched.act(None, state["info"]))
+            batched.reset(mask=state["autoreset"])
+            state["autoreset"] = term | trunc
+    for _ in range(WARM_UP_CALLS):
+        step()
+    return _steps_per_s(step, n, vehicle_steps), venv
 
 
 def bench_vector_env(env_id: str = "HubEV-DLC-HighMu-v0", sizes: tuple[int, ...] = VECTOR_SIZES,
@@ -196,50 +284,12 @@ def bench_vector_env(env_id: str = "HubEV-DLC-HighMu-v0", sizes: tuple[int, ...]
     spans whole episodes, so ``single_env_window_steps_per_s_<N>`` times the single env over N's
     window (every copy's seed) and ``speedup_window_<N>`` = vector / that: the like-for-like
     ratio."""
-    import gymnasium as gym
-
-    import hubev_gym  # noqa: F401  (registers the ids)
-
-    single = gym.make(env_id)
-    single.reset(seed=0)
-    zero1 = np.zeros(single.action_space.shape, np.float32)
-
-    def single_step():
-        _, _, term, trunc, _ = single.step(zero1)
-        if term or trunc:
-            single.reset()
-
-    def single_rate() -> float:
-        for _ in range(50):
-            single_step()
-        return _steps_per_s(single_step, 1, vehicle_steps)
-
-    def single_window_rate(n: int) -> float:
-        """The single env over the vector run's window of each copy: reset(seed=k), 50 untimed
-        steps, then the same number of timed steps, for k = 0 .. n − 1."""
-        calls, steps, wall = max(20, vehicle_steps // n), 0, 0.0
-        for k in range(n):
-            single.reset(seed=k)
-            for _ in range(50):
-                single_step()
-            t0 = time.perf_counter()
-            for _ in range(calls):
-                single_step()
-            wall += time.perf_counter() - t0
-            steps += calls
-        single.reset(seed=0)
-        return steps / wall
-
-    before = single_rate()
+    single = _SingleRun(env_id)
+    before = single.rate(vehicle_steps)
     out: dict = {}
     for n in sizes:
-        venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
-        venv.reset(seed=0)
-        zero = np.zeros((n, *zero1.shape), np.float32)
-        for _ in range(50):
-            venv.step(zero)
-        out[f"vector_env_steps_per_s_{n}"] = _steps_per_s(lambda v=venv, z=zero: v.step(z), n, vehicle_steps)
-        out[f"single_env_window_steps_per_s_{n}"] = single_window_rate(n)
+        out[f"vector_env_steps_per_s_{n}"], venv = _vector_rate(env_id, n, vehicle_steps)
+        out[f"single_env_window_steps_per_s_{n}"] = single.window_rate(n, vehicle_steps)
         if n == max(sizes):
             plants = venv.unwrapped._plants
             cmd, delta, active = np.zeros((n, 4)), np.zeros(n), np.ones(n, np.bool_)
@@ -247,11 +297,39 @@ def bench_vector_env(env_id: str = "HubEV-DLC-HighMu-v0", sizes: tuple[int, ...]
             out[f"plant_batch_steps_per_s_{n}"] = _steps_per_s(
                 lambda p=plants, c=cmd, d=delta, a=active, k=sub: p.step(c, d, a, k), n, vehicle_steps)
         venv.close()
-    after = single_rate()
+    after = single.rate(vehicle_steps)
     out["single_env_steps_per_s"] = 0.5 * (before + after)
     out["single_env_drift"] = after / before
     for n in sizes:
         out[f"speedup_{n}"] = out[f"vector_env_steps_per_s_{n}"] / out["single_env_steps_per_s"]
+    for n in sizes:
+        out[f"speedup_window_{n}"] = (out[f"vector_env_steps_per_s_{n}"]
+                                      / out[f"single_env_window_steps_per_s_{n}"])
+    return out
+
+
+def bench_vector_policy(policy: str = "reference", env_id: str = "HubEV-DLC-HighMu-v0",
+                        sizes: tuple[int, ...] = VECTOR_POLICY_SIZES, vehicle_steps: int = 6000,
+                        episodes: int = 3) -> dict:
+    """Vehicle steps per second of :class:`~hubev_gym.envs.vector_env.HubEVVectorEnv` driven by the
+    batched form of ``policy`` (:func:`~hubev_gym.registry.make_batched_policy`: one allocation
+    call per step for all copies, then the ``absolute`` action mapping) at each copy count of
+    ``sizes``, next to the single env through ``gym.make`` driven by the single policy in the
+    same run: over whole episodes (``single_env_episode_steps_per_s``, :func:`bench_env`, after a
+    warm-up episode) and over each N's window (steps 50 .. 50 + max(20, vehicle_steps // N) of
+    every copy's seed, as :func:`bench_vector_env`). ``speedup_<N>`` = vector / whole episodes,
+    ``speedup_window_<N>`` = vector / the same window (the like-for-like ratio)."""
+    from hubev_gym.registry import make_batched_policy
+
+    single = _SingleRun(env_id, policy)
+    make_batched_policy(policy, single.env, n=1)  # a name without a batched form fails before any timing
+    out: dict = {"single_env_episode_steps_per_s": bench_env(env_id, episodes, policy)["steps_per_s"]}
+    for n in sizes:
+        out[f"vector_env_steps_per_s_{n}"], venv = _vector_rate(env_id, n, vehicle_steps, policy)
+        venv.close()
+        out[f"single_env_window_steps_per_s_{n}"] = single.window_rate(n, vehicle_steps)
+    for n in sizes:
+        out[f"speedup_{n}"] = out[f"vector_env_steps_per_s_{n}"] / out["single_env_episode_steps_per_s"]
     for n in sizes:
         out[f"speedup_window_{n}"] = (out[f"vector_env_steps_per_s_{n}"]
                                       / out[f"single_env_window_steps_per_s_{n}"])
@@ -323,6 +401,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--vector", action="store_true",
                     help="only the batched env: HubEVVectorEnv zero-action steps/s at "
                          f"N = {', '.join(map(str, VECTOR_SIZES))} next to the single env's")
+    ap.add_argument("--vector-policy", metavar="NAME", default=None,
+                    help="only the batched env driven by the batched form of policy NAME (e.g. "
+                         f"reference) at N = {', '.join(map(str, VECTOR_POLICY_SIZES))}, next to the "
+                         "single env driven by the single policy")
     args = ap.parse_args(argv)
     if args.scaling:
         check_scaling_arguments(args)
@@ -333,6 +415,13 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     n = 2000 if args.quick else 20000
     results = {}
+    if args.vector_policy:
+        sizes = VECTOR_POLICY_SIZES[:3] if args.quick else VECTOR_POLICY_SIZES
+        results.update(bench_vector_policy(args.vector_policy, sizes=sizes,
+                                           vehicle_steps=1000 if args.quick else 6000,
+                                           episodes=1 if args.quick else 3))
+        _print(results)
+        return 0
     if args.vector:
         sizes = VECTOR_SIZES[:3] if args.quick else VECTOR_SIZES
         results.update(bench_vector_env(sizes=sizes, vehicle_steps=1000 if args.quick else 6000))

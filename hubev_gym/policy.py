@@ -225,7 +225,8 @@ class BatchedPolicy:
         ``act`` for copy k, bit for bit."""
         t = np.asarray(torque_nm)
         if t.shape != (self.n, 4):
-            raise ValueError(f"{self.name} action_for_batch: torques of shape {t.shape}, expected ({self.n}, 4)")
+            raise ValueError(f"{self.name} action_for_batch: torques of shape {t.shape}, "
+                             f"expected ({self.n}, 4)")
         check_batched_context(ctx, self.n)
         return self.action_type.action_for_rows(t, ctx.torque_limit_nm)
 

@@ -22,15 +22,15 @@ def _same_diagnostics(batched: dict, single: dict) -> None:
         assert np.array_equal(batched[key], v) if isinstance(v, np.ndarray) else batched[key] == v, key
 
 
-def _side_by_side(env_id: str, name: str, n: int, steps: int, seed: int = 5) -> int:
+def _side_by_side(env_id: str, name: str, n: int, steps: int, seed: int = 5, **kwargs) -> tuple[int, dict]:
     """Drive ``HubEVVectorEnv`` (n copies, next-step autoreset) with the batched ``name`` and n
     single envs (``gym.make``, seeds seed + k) each with its own single policy, side by side;
     assert at every step that copy k's context is the single env's, that the batched torques,
     actions and diagnostics of row k are the single policy's, and that the transitions match, all
-    bit for bit. Returns the number of episode ends."""
-    venv = _vec(env_id, n)
+    bit for bit. ``kwargs``: env options. Returns (the number of episode ends, the last info)."""
+    venv = _vec(env_id, n, **kwargs)
     batched = make_batched_policy(name, venv)
-    singles = [gym.make(env_id) for _ in range(n)]
+    singles = [gym.make(env_id, **kwargs) for _ in range(n)]
     pols = [make_policy(name, env) for env in singles]
     obs, info = venv.reset(seed=seed)
     batched.reset()
@@ -75,14 +75,14 @@ def _side_by_side(env_id: str, name: str, n: int, steps: int, seed: int = 5) -> 
         autoreset = term | trunc
         ends += int(autoreset.sum())
     venv.close()
-    return ends
+    return ends, info
 
 
 @pytest.mark.parametrize("name", ["reference", "stability_only", "exact_loss"])
 def test_batched_policy_runs_the_single_envs_episodes_on_the_paper_scenario(name):
     # HubEV-DLC-LowMu-v0 runs 1730 steps (the manoeuvre's end): the whole episode, then the
     # autoreset and the first steps of the next one (the policies reset by mask)
-    ends = _side_by_side("HubEV-DLC-LowMu-v0", name, 4, 1760)
+    ends, _ = _side_by_side("HubEV-DLC-LowMu-v0", name, 4, 1760)
     assert ends == 4
 
 
@@ -90,8 +90,19 @@ def test_batched_policy_runs_the_single_envs_episodes_on_the_paper_scenario(name
 def test_batched_policy_runs_the_single_envs_episodes_on_random_draws(name):
     # HubEV-Random-v0 draws a scenario per reset: the copies end at different steps (825-1131 for
     # these seeds), so the autoresets happen while the other copies are mid-episode
-    ends = _side_by_side("HubEV-Random-v0", name, 6, 1300)
+    ends, _ = _side_by_side("HubEV-Random-v0", name, 6, 1300)
     assert ends >= 6
+
+
+@pytest.mark.parametrize("name", ["reference", "exact_loss"])
+def test_a_stuck_motor_is_taken_out_and_put_back_row_by_row(name):
+    # rear-left stuck at 5.0 s in the low-μ ramp (a real drive torque held): from then on its known
+    # torque leaves the QP / pattern search in every row and comes back after anti-slip
+    fault = {"fault": {"mode": "stuck", "time_s": 5.0}}
+    _, info = _side_by_side("HubEV-Fault-LowMu-v0", name, 2, 560, scenario_overrides=fault)
+    ctx = info["context"]
+    assert np.all(ctx.torque_min_nm[:, 2] == ctx.torque_max_nm[:, 2])
+    assert np.all(np.abs(ctx.torque_max_nm[:, 2]) > 50.0)
 
 
 def _stepped(env_id: str, n: int, name: str, steps: int):
@@ -179,7 +190,7 @@ def test_make_batched_policy_names_and_targets():
     venv = _vec("HubEV-DLC-LowMu-v0", 2)
     with pytest.raises(ConfigError, match="did you mean 'reference'"):
         make_batched_policy("referense", venv)
-    with pytest.raises(ConfigError, match="'uniform' has no batched form.*learned policies are not supported"):
+    with pytest.raises(ConfigError, match="'uniform' has no batched form.*learned policies are not"):
         make_batched_policy("uniform", venv)
     with pytest.raises(ConfigError, match="'model.zip' has no batched form .a model file"):
         make_batched_policy("model.zip", venv)
@@ -188,7 +199,8 @@ def test_make_batched_policy_names_and_targets():
     with pytest.raises(ValueError, match="n = None"):
         make_batched_policy("reference", venv.unwrapped.envs[0].setup)
     with pytest.raises(ConfigError, match="SyncVectorEnv has no batched context"):
-        make_batched_policy("reference", gym.make_vec("HubEV-DLC-LowMu-v0", num_envs=2, vectorization_mode="sync"))
+        make_batched_policy("reference", gym.make_vec("HubEV-DLC-LowMu-v0", num_envs=2,
+                                                      vectorization_mode="sync"))
     residual = _vec("HubEV-DLC-LowMu-v0", 2, action_mode="residual")
     with pytest.raises(ValueError, match="'absolute' action mode"):
         make_batched_policy("reference", residual)

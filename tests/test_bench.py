@@ -53,3 +53,17 @@ def test_vector_benchmark_reports_every_size_next_to_the_single_env(capsys):
         assert r[f"speedup_window_{n}"] == (r[f"vector_env_steps_per_s_{n}"]
                                             / r[f"single_env_window_steps_per_s_{n}"])
     assert r["plant_batch_steps_per_s_3"] > 0
+
+
+def test_vector_policy_benchmark_reports_every_size_next_to_the_single_policy(capsys):
+    from hubev_gym.bench import bench_vector_policy
+
+    r = bench_vector_policy("reference", env_id="HubEV-DLC-LowMu-v0", sizes=(1, 3), vehicle_steps=60,
+                            episodes=1)
+    for n in (1, 3):
+        assert r[f"vector_env_steps_per_s_{n}"] > 0 and r[f"single_env_window_steps_per_s_{n}"] > 0
+        assert r[f"speedup_{n}"] == r[f"vector_env_steps_per_s_{n}"] / r["single_env_episode_steps_per_s"]
+        assert r[f"speedup_window_{n}"] == (r[f"vector_env_steps_per_s_{n}"]
+                                            / r[f"single_env_window_steps_per_s_{n}"])
+    assert main(["--vector-policy", "uniform", "--quick"]) != 0  # no batched form: an error, not a figure
+    assert "no batched form" in capsys.readouterr().err
