@@ -7,7 +7,9 @@ hysteresis) and allocates all N from the vector env's batched ``info["context"]`
 * :class:`BatchedReference` — every policy built on :class:`~baselines.policies.ReferencePolicy`
   (``reference``, ``stability_only``, ``reference_no_asr``, ``reference_kappa_floor``);
 * :class:`BatchedExactLoss` — :class:`~baselines.exact_loss.ExactLossPolicy` (``exact_loss``,
-  ``exact_loss_no_hysteresis``).
+  ``exact_loss_no_hysteresis``);
+* ``uniform``, ``mpc_uniform``, ``no_control`` (stateless, a few µs) are
+  :class:`~hubev_gym.policy.RowwisePolicy`: each copy's own ``allocate`` on its row.
 
 What runs over all rows in one compiled call: the QP inputs and the announced bounds
 (:func:`reference_inputs_rows`, :func:`announced_bounds_rows`: the single policy's own kernels

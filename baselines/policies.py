@@ -29,8 +29,8 @@ env, ``act(observation, info)`` maps the torques into its action space: exact in
 mode, the nearest representable action in ``residual`` and ``nullspace`` envs (the nullspace
 plane cannot express anti-slip's change of F_x). For a
 :class:`~hubev_gym.envs.vector_env.HubEVVectorEnv`, ``make_batched_policy(name, vec_env)`` gives
-the batched form of the reference family and of ``exact_loss`` (:mod:`baselines.batched`): one
-instance per copy, all N allocated in one call per step.
+the batched form of each of them (:mod:`baselines.batched`): one instance per copy, all N
+allocated in one call per step.
 
 **The allocation before anti-slip.** Every policy with an anti-slip stage (the reference and its
 variants, ``exact_loss``) takes ``anti_slip=False`` (``make_policy(name, env, anti_slip=False)``):
@@ -80,6 +80,7 @@ class UniformPolicy(AllocationPolicy):
     """
 
     name = "uniform"
+    batched_form = "hubev_gym.policy:RowwisePolicy"
 
     def __init__(self, setup: Setup, require_mpc: bool = False, name: str = "uniform"):
         super().__init__(setup)
@@ -101,6 +102,7 @@ class NoControlPolicy(AllocationPolicy):
     bounds like :class:`UniformPolicy`."""
 
     name = "no_control"
+    batched_form = "hubev_gym.policy:RowwisePolicy"
 
     def allocate(self, ctx: AllocationContext) -> np.ndarray:
         return even_split(ctx.effectiveness, ctx.fx_demand_n, 0.0, ctx.torque_min_nm, ctx.torque_max_nm)

@@ -237,6 +237,26 @@ class BatchedPolicy:
         return self.action_type.action_for_rows(self._allocate(ctx), ctx.torque_limit_nm)
 
 
+def context_rows(ctx: AllocationContext) -> list[AllocationContext]:
+    """The N single-vehicle contexts of a batched one (checked by the caller): floats as Python
+    floats, as a single env's, arrays as row views."""
+    cols = [v.tolist() if v.ndim == 1 else v for v in ctx]
+    return [AllocationContext(*(c[k] for c in cols)) for k in range(len(ctx.time_s))]
+
+
+class RowwisePolicy(BatchedPolicy):
+    """The batched form of a cheap stateless policy (``uniform``, ``no_control``): each copy's own
+    ``allocate`` on its row of the context (:func:`context_rows`), nothing compiled over the rows."""
+
+    policy_class = AllocationPolicy
+
+    def _allocate(self, ctx: AllocationContext) -> np.ndarray:
+        out = np.empty((self.n, 4))
+        for k, (p, row) in enumerate(zip(self.policies, context_rows(ctx), strict=True)):
+            out[k] = p.allocate(row)
+        return out
+
+
 def is_torque_policy(obj: Any) -> bool:
     """``obj`` has callable ``reset`` and ``allocate`` (runs on a bare closed loop)."""
     return callable(getattr(obj, "reset", None)) and callable(getattr(obj, "allocate", None))

@@ -7,8 +7,17 @@ import numpy as np
 import pytest
 
 import baselines  # noqa: F401  (registers the policies)
+from baselines.policies import POLICY_NAMES
+from hubev_gym.envs.actions import uniform_base
 from hubev_gym.params import ConfigError
-from hubev_gym.registry import batched_policy_names, make_batched_policy, make_policy
+from hubev_gym.policy import FunctionPolicy
+from hubev_gym.registry import (
+    batched_policy_names,
+    make_batched_policy,
+    make_policy,
+    policy_registry,
+    register_policy,
+)
 from hubev_gym.simulation import AllocationContext
 
 
@@ -126,6 +135,12 @@ def _row(ctx: AllocationContext, k: int) -> AllocationContext:
     return AllocationContext(*(v[k].item() if v.ndim == 1 else v[k] for v in ctx))
 
 
+@pytest.mark.parametrize("name", ["uniform", "no_control"])
+def test_the_stateless_baselines_run_row_by_row(name):
+    ends, _ = _side_by_side("HubEV-Random-v0", name, 4, 900)
+    assert ends >= 1
+
+
 @pytest.mark.parametrize("name", ["reference", "exact_loss"])
 def test_reset_mask_resets_exactly_those_copies(name):
     # 300 steps into HubEV-DLC-LowMu-v0 (ASR, solver workspace and pattern state are warm), reset
@@ -186,12 +201,17 @@ def test_make_batched_policy_names_and_targets():
     for name in ("reference", "stability_only", "reference_no_asr", "reference_kappa_floor", "exact_loss",
                  "exact_loss_no_hysteresis"):
         assert name in names
-    assert "uniform" not in names and "no_control" not in names
+    assert set(names) == set(POLICY_NAMES)  # every model-based baseline has one
     venv = _vec("HubEV-DLC-LowMu-v0", 2)
     with pytest.raises(ConfigError, match="did you mean 'reference'"):
         make_batched_policy("referense", venv)
-    with pytest.raises(ConfigError, match="'uniform' has no batched form.*learned policies are not"):
-        make_batched_policy("uniform", venv)
+    register_policy("test_function_split", lambda setup: FunctionPolicy(setup, uniform_base), override=True)
+    try:  # a torque policy whose class declares no batched form
+        with pytest.raises(ConfigError, match="'test_function_split' has no batched form .it builds a "
+                                              "FunctionPolicy.*learned policies are not"):
+            make_batched_policy("test_function_split", venv)
+    finally:
+        policy_registry._specs.pop("test_function_split")
     with pytest.raises(ConfigError, match="'model.zip' has no batched form .a model file"):
         make_batched_policy("model.zip", venv)
     with pytest.raises(ValueError, match="n = 3 for a vector env of num_envs = 2"):

@@ -65,5 +65,5 @@ def test_vector_policy_benchmark_reports_every_size_next_to_the_single_policy(ca
         assert r[f"speedup_{n}"] == r[f"vector_env_steps_per_s_{n}"] / r["single_env_episode_steps_per_s"]
         assert r[f"speedup_window_{n}"] == (r[f"vector_env_steps_per_s_{n}"]
                                             / r[f"single_env_window_steps_per_s_{n}"])
-    assert main(["--vector-policy", "uniform", "--quick"]) != 0  # no batched form: an error, not a figure
-    assert "no batched form" in capsys.readouterr().err
+    assert main(["--vector-policy", "referense", "--quick"]) != 0  # an error before any timing
+    assert "did you mean 'reference'" in capsys.readouterr().err
