@@ -67,6 +67,26 @@ def announced_bounds_rows(mu_hat: np.ndarray, wheel_load_n: np.ndarray, radius_m
     return lo, hi, fixed, n_fixed
 
 
+def _same(a, b) -> bool:
+    """Equal constants (numbers, arrays, NamedTuples of them)."""
+    if isinstance(a, tuple):
+        return isinstance(b, tuple) and len(a) == len(b) and all(map(_same, a, b))
+    if isinstance(a, np.ndarray):
+        return isinstance(b, np.ndarray) and np.array_equal(a, b)
+    return a == b
+
+
+def _shared(policies: Sequence[AllocationPolicy], attr: str):
+    """``policies[0].attr``, which every policy must have equal: the row kernels take it once
+    (a randomised copy differs in its mass only, which these policies do not read)."""
+    value = getattr(policies[0], attr)
+    for k, p in enumerate(policies):
+        if not _same(getattr(p, attr), value):
+            raise ValueError(f"batched policy: policy {k}'s {attr} differs from policy 0's (the row kernels "
+                             "share it: build the copies' policies from setups of the same vehicle)")
+    return value
+
+
 def _rows(a: np.ndarray) -> np.ndarray:
     """A context field as the kernels read it: float64, C order (a no-op for a vector env's)."""
     return np.ascontiguousarray(a, dtype=float)
@@ -93,7 +113,7 @@ class BatchedReference(_WithAntiSlip):
 
     def __init__(self, policies: Sequence[ReferencePolicy]):
         super().__init__(policies)
-        self._constants = self.policies[0]._constants
+        self._constants = _shared(self.policies, "_constants")
 
     def _allocate(self, ctx: AllocationContext) -> np.ndarray:
         lo, hi, fixed, g_pos, g_neg, h, n_fixed = reference_inputs_rows(
@@ -126,7 +146,7 @@ class BatchedExactLoss(_WithAntiSlip):
 
     def __init__(self, policies: Sequence[ExactLossPolicy]):
         super().__init__(policies)
-        self._radius_m = self.policies[0].radius_m
+        self._radius_m = _shared(self.policies, "radius_m")
 
     def _allocate(self, ctx: AllocationContext) -> np.ndarray:
         lo, hi, fixed, n_fixed = announced_bounds_rows(

@@ -165,9 +165,6 @@ class BatchedPolicy:
             if not isinstance(p, self.policy_class):
                 raise ValueError(f"{type(self).__name__}: policy {k} is a {type(p).__name__}, expected "
                                  f"{self.policy_class.__name__}")
-            if p.setup is not first.setup and p.setup != first.setup:
-                raise ValueError(f"{type(self).__name__}: policy {k} was built from another setup than "
-                                 "policy 0 (the copies of a vector env share one)")
         self.policies = policies
         self.n = len(policies)
         self.name = first.name

@@ -304,8 +304,10 @@ def make_batched_policy(name: str, target: Any, n: int | None = None, **kwargs: 
     N instances built by :func:`make_policy` (``kwargs`` as there), allocated together.
 
     ``target`` is a :class:`~hubev_gym.envs.vector_env.HubEVVectorEnv` (any wrapper; N is its
-    ``num_envs``, and the policy is attached to it: :meth:`BatchedPolicy.act` gives its actions)
-    or a :class:`~hubev_gym.params.Setup` / single env / closed loop with ``n`` copies.
+    ``num_envs``, copy k's policy is built from copy k's setup, as ``make_policy(name, env)`` for
+    each of ``vec_env.envs``, and the batched policy is attached: :meth:`BatchedPolicy.act`
+    gives its actions) or a :class:`~hubev_gym.params.Setup` / single env / closed loop with
+    ``n`` copies.
     :class:`ConfigError` for an unknown name (close matches, as :func:`make_policy`) or one
     without a batched form (close matches among those that have one); ``ValueError`` for a bad
     ``n``.
@@ -316,7 +318,7 @@ def make_batched_policy(name: str, target: Any, n: int | None = None, **kwargs: 
     if isinstance(venv, HubEVVectorEnv):
         if n is not None and n != venv.num_envs:
             raise ValueError(f"make_batched_policy: n = {n} for a vector env of num_envs = {venv.num_envs}")
-        n, setup = venv.num_envs, venv.envs[0].setup
+        n, setups = venv.num_envs, [env.setup for env in venv.envs]
     else:
         if isinstance(venv, gym.vector.VectorEnv):
             raise ConfigError(f"make_batched_policy: {type(venv).__name__} has no batched context; use "
@@ -325,16 +327,16 @@ def make_batched_policy(name: str, target: Any, n: int | None = None, **kwargs: 
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
             raise ValueError(f"make_batched_policy: n = {n!r}: the number of copies, an integer >= 1 "
                              "(or pass the HubEVVectorEnv itself)")
-        setup = _setup_of(target)
+        setups = [_setup_of(target)] * n
         venv = None
     spec = find_spec(name)
     if spec.file_pattern is not None:
         raise _no_batched_form(os.fspath(name), f"a model file, loaded by {spec.name!r}")
-    first = make_policy(name, setup, **kwargs)
+    first = make_policy(name, setups[0], **kwargs)
     form = getattr(type(first), "batched_form", None)
     if not form:
         raise _no_batched_form(name, f"it builds a {type(first).__name__}, which declares none")
-    policies = [first] + [make_policy(name, setup, **kwargs) for _ in range(n - 1)]
+    policies = [first] + [make_policy(name, setup, **kwargs) for setup in setups[1:]]
     batched_class = _load_entry_point(form, f"batched form of policy {name!r}")
     batched = batched_class(policies)
     if not isinstance(batched, BatchedPolicy):

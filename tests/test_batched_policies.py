@@ -224,6 +224,17 @@ def test_make_batched_policy_names_and_targets():
     residual = _vec("HubEV-DLC-LowMu-v0", 2, action_mode="residual")
     with pytest.raises(ValueError, match="'absolute' action mode"):
         make_batched_policy("reference", residual)
+    # the row kernels share the vehicle's constants: policies of another vehicle are refused
+    from baselines.batched import BatchedReference
+    from hubev_gym.params import load_scenario
+
+    setup = venv.unwrapped.envs[0].setup
+    heavy = load_scenario("dlc_low_mu", vehicle_overrides={"chassis": {"mass_kg": 1900.0}})
+    other = load_scenario("dlc_low_mu", vehicle_overrides={"chassis": {"wheel_radius_m": 0.35}})
+    pair = BatchedReference([make_policy("reference", setup), make_policy("reference", heavy)])
+    assert pair.n == 2  # another mass (what a randomised draw changes): the same constants
+    with pytest.raises(ValueError, match="policy 1's _constants differs"):
+        BatchedReference([make_policy("reference", setup), make_policy("reference", other)])
     # kwargs reach every copy, as make_policy's
     b = make_batched_policy("exact_loss", venv, hysteresis_w=5.0)
     assert [p.hysteresis_w for p in b.policies] == [5.0, 5.0] and b.policies[0] is not b.policies[1]
