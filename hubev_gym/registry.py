@@ -32,6 +32,7 @@ import difflib
 import fnmatch
 import importlib
 import importlib.metadata
+import numbers
 import os
 import re
 import typing
@@ -324,9 +325,10 @@ def make_batched_policy(name: str, target: Any, n: int | None = None, **kwargs: 
             raise ConfigError(f"make_batched_policy: {type(venv).__name__} has no batched context; use "
                               "HubEVVectorEnv (gym.make_vec(id, num_envs=N, vectorization_mode="
                               "'vector_entry_point'))")
-        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        if isinstance(n, bool) or not isinstance(n, numbers.Integral) or n < 1:
             raise ValueError(f"make_batched_policy: n = {n!r}: the number of copies, an integer >= 1 "
                              "(or pass the HubEVVectorEnv itself)")
+        n = int(n)
         setups = [_setup_of(target)] * n
         venv = None
     spec = find_spec(name)
