@@ -163,9 +163,9 @@ def test_reset_mask_resets_exactly_those_copies(name):
     # the state itself: a reset copy's anti-slip restarts (first step, no flag), the others keep theirs
     batched.reset(mask=mask)
     for k, p in enumerate(batched.policies):
-        assert p.asr._first == bool(mask[k])
+        assert bool(p.asr.first[0]) == bool(mask[k])
     batched.reset()
-    assert all(p.asr._first for p in batched.policies)
+    assert all(p.asr.first[0] for p in batched.policies)
     assert not batched.asr.active.any() and not batched.asr.prev_slip.any()
 
 

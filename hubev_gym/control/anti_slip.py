@@ -131,8 +131,8 @@ class AntiSlip:
 class AntiSlipRows:
     """The :class:`AntiSlip` stages of N vehicles stepped in one compiled call (:func:`anti_slip_rows`).
 
-    The stages stay the owners of their state: their ``active``, ``prev_slip`` and
-    ``correction_nm`` become row views of this object's (N, 4) arrays (their present values
+    The stages stay the owners of their state: their ``active``, ``prev_slip``,
+    ``correction_nm`` and ``first`` become row views of this object's (N, 4) arrays (their present values
     kept), so a stage's own :meth:`AntiSlip.reset` or :meth:`AntiSlip.apply` and :meth:`apply`
     here act on the same state. Every stage must have the same gains and control period.
     """
@@ -151,9 +151,10 @@ class AntiSlipRows:
         self.active = np.array([s.active for s in stages], bool).reshape(n, 4)
         self.prev_slip = np.array([s.prev_slip for s in stages], float).reshape(n, 4)
         self.correction_nm = np.array([s.correction_nm for s in stages], float).reshape(n, 4)
+        self.first = np.array([s.first[0] for s in stages], np.bool_)
         for k, stage in enumerate(stages):
-            stage.active, stage.prev_slip, stage.correction_nm = (
-                self.active[k], self.prev_slip[k], self.correction_nm[k])
+            stage.active, stage.prev_slip, stage.correction_nm, stage.first = (
+                self.active[k], self.prev_slip[k], self.correction_nm[k], self.first[k:k + 1])
         z = np.zeros((n, 4))
         self._step = compiled_entry(anti_slip_rows, z, z, np.zeros((n, 4), bool), z.copy(), z.copy(),
                                     np.ones(n, bool), *gains)
@@ -164,12 +165,10 @@ class AntiSlipRows:
         other rows have been stepped)."""
         t = np.ascontiguousarray(torque_opt_nm, dtype=float)
         s = np.ascontiguousarray(slip, dtype=float)
-        first = np.fromiter((stage._first for stage in self.stages), np.bool_, len(self.stages))
-        out, ok = self._step(t, s, self.active, self.prev_slip, self.correction_nm, first, *self._gains)
+        out, ok = self._step(t, s, self.active, self.prev_slip, self.correction_nm, self.first, *self._gains)
         if not ok.all():
             k = int(np.flatnonzero(~ok)[0])
             raise ValueError(f"anti-slip: non-finite input in row {k}, slip {s[k].tolist()}, "
                              f"torque {t[k].tolist()}")
-        for stage in self.stages:
-            stage._first = False
+        self.first[:] = False
         return out
