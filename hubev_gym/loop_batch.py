@@ -28,7 +28,14 @@ from collections.abc import Sequence
 import numba
 import numpy as np
 
-from hubev_gym.control.mpc import HELD_NON_FINITE, U_MZ, _build, _unconstrained_optimum, apply_increment
+from hubev_gym.control.mpc import (
+    HELD_NON_FINITE,
+    U_BATCH_SHORTCUT,
+    U_MZ,
+    _build,
+    _unconstrained_optimum,
+    apply_increment,
+)
 from hubev_gym.control.reference_model import desired_yaw_rate
 from hubev_gym.maneuvers.driver import O_HEADING, O_LATERAL, O_STATION, driver_step
 from hubev_gym.maneuvers.path import corridor_excess
@@ -68,10 +75,10 @@ TERMINATION_CODES = (TerminationReason.RUNNING, TerminationReason.SPIN_OUT, Term
                      TerminationReason.TIME_LIMIT)
 """The termination reasons by the code :func:`outcome_batch` writes."""
 _RUNNING, _SPIN_OUT, _OFF_ROAD, _BOUNDARY, _COMPLETED, _TIME_LIMIT = range(6)
-FAILED_CODES = (_SPIN_OUT, _OFF_ROAD, _BOUNDARY)
-"""Codes of the terminations that are failures (the env's ``terminated``)."""
-TRUNCATED_CODES = (_COMPLETED, _TIME_LIMIT)
-"""Codes of the terminations that end without failing (the env's ``truncated``)."""
+FAILED = np.array([r.failed for r in TERMINATION_CODES])
+"""By termination code: a failure (the env's ``terminated``)."""
+TRUNCATED = np.array([r.truncated for r in TERMINATION_CODES])
+"""By termination code: ended without failing (the env's ``truncated``)."""
 _NOT_FINITE = 1  # upper_layer_batch's error code: the reference or the MPC got a non-finite input
 
 # float columns of LoopBatch.consts
@@ -135,9 +142,11 @@ def _upper_layer_one(k, cmd, consts, states, bodies, faults, wheels, energies, m
         if c[K_SHORTCUT] != 0.0 and _unconstrained_optimum(mpc_ps[k], mpc_cs[k], mpc_hl[k], mpc_hu[k],
                                                            not free, mpc_x[k], mpc_chol[k]):
             apply_increment(mpc_state[k], mpc_x[k], True, c[K_DU_MAX], c[K_U_MAX], mpc_du[k])
+            mpc_state[k][U_BATCH_SHORTCUT] = 1.0  # the MPC's last_status: "solved (unconstrained)"
             mpc_code[k] = MPC_DONE
             mz = mpc_state[k][U_MZ]
         else:
+            mpc_state[k][U_BATCH_SHORTCUT] = 0.0
             mpc_code[k] = MPC_SOLVE_BOX if free else MPC_SOLVE_FULL
     mode = int(c[K_FAULT_MODE])
     if faults[k][F_SUBSTEPS] < c[K_ANNOUNCE_AT]:
@@ -354,8 +363,6 @@ class LoopBatch:
         outcome_batch(ks, cmd, residual, self.consts, mpc_code, L["mpc_state"], x_list, L["mpc_du"], solved,
                       self.steps, L["accs"], L["samples"], L["gates"], L["drv_out"], L["faults"],
                       controller_s, scalars, step_rows, termination, applied)
-        for k in ks[mpc_code[ks] == MPC_DONE].tolist():
-            loops[k].mpc._status = "solved (unconstrained)"
         for k in pending.tolist():  # a solver's non-finite result is an error, as in a single loop
             if solved[k] and applied[k] == HELD_NON_FINITE:
                 loops[k].mpc._status = "error: non-finite solution"

@@ -7,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from hubev_gym.control.mpc import U_BATCH_SHORTCUT
 from hubev_gym.loop_batch import LoopBatch, batchable
 from hubev_gym.params import load_scenario
 from hubev_gym.plant.vehicle import S_VX, PlantBatch
@@ -51,7 +52,9 @@ def _run(scenario: str, n: int = 3, upper_layer: str = "mpc", seed: int = 0) -> 
             assert a.termination_reason == b.termination_reason and a.steps == b.steps
             if a.mpc is not None:
                 assert a.mpc.last_status == b.mpc.last_status
-                assert np.array_equal(a.mpc.state, b.mpc.state) and np.array_equal(a.mpc._dU, b.mpc._dU)
+                numeric = slice(0, U_BATCH_SHORTCUT)  # ΔM_z, increment, failures (the last slot says "batch")
+                assert np.array_equal(a.mpc.state[numeric], b.mpc.state[numeric])
+                assert np.array_equal(a.mpc._dU, b.mpc._dU)
                 statuses[a.mpc.last_status] = statuses.get(a.mpc.last_status, 0) + 1
     for a, b in zip(single, batched, strict=True):
         ma, mb = a.episode_metrics(), b.episode_metrics()

@@ -428,7 +428,8 @@ def _unconstrained_optimum(Ps: np.ndarray, cs: np.ndarray, hl: np.ndarray, hu: n
 
 
 # the controller's numeric state (YawMomentMPC.state): ΔM_z(k−1), the last increment, failures
-U_MZ, U_INCREMENT, U_FAILURES = range(3)
+# and 1.0 while the last sample was solved by the unconstrained shortcut inside a batch
+U_MZ, U_INCREMENT, U_FAILURES, U_BATCH_SHORTCUT = range(4)
 APPLIED, HELD_FAILED, HELD_NON_FINITE = range(3)
 
 
@@ -511,7 +512,7 @@ class YawMomentMPC:
         self._xl = -np.ones(n_c)
         self._xu = np.ones(n_c)
         self._dU = np.zeros(n_c)
-        self.state = np.zeros(3)
+        self.state = np.zeros(4)
         """ΔM_z(k−1) [N·m], the last increment [N·m], the failure count (``U_*``; read through
         :attr:`delta_mz_nm`, :attr:`last_increment_nm`, :attr:`n_failures`)."""
         self._x_free = np.zeros(n_c)
@@ -523,7 +524,7 @@ class YawMomentMPC:
         self._unconstrained_entry = compiled_entry(
             _unconstrained_optimum, self._Ps, self._cs, self._hl, self._hu, True, self._x_free,
             self._chol)
-        self._apply_entry = compiled_entry(apply_increment, np.zeros(3), self._x_free, True, 1.0, 1.0,
+        self._apply_entry = compiled_entry(apply_increment, np.zeros(4), self._x_free, True, 1.0, 1.0,
                                            self._dU.copy())
         self._solved = "solved"
         if solver == "piqp":
@@ -591,6 +592,7 @@ class YawMomentMPC:
         self._status = "not solved"
         self.state[U_INCREMENT] = 0.0
         self.state[U_FAILURES] = 0.0
+        self.state[U_BATCH_SHORTCUT] = 0.0
 
     @property
     def delta_mz_nm(self) -> float:
@@ -612,6 +614,8 @@ class YawMomentMPC:
         """Status of the last solve: ``"solved"``, ``"not solved"`` (after reset) or the
         failure (piqp status name such as ``"PIQP_MAX_ITER_REACHED"``,
         ``"qpsolvers: no solution"``, ``"error: ..."``)."""
+        if self.state[U_BATCH_SHORTCUT] != 0.0:
+            return "solved (unconstrained)"
         s = self._status
         if isinstance(s, str):
             return s
@@ -648,6 +652,7 @@ class YawMomentMPC:
     def _solve(self, free: bool) -> np.ndarray | None:
         """The scaled QP's solution z = ΔU / Δu_max (``None`` on failure; ``_status`` says why);
         ``free``: the cumulative rows of Eq. 31 cannot bind (box-only QP)."""
+        self.state[U_BATCH_SHORTCUT] = 0.0
         if self.unconstrained_shortcut and self._unconstrained_entry(
                 self._Ps, self._cs, self._hl, self._hu, not free, self._x_free, self._chol):
             self._status = "solved (unconstrained)"

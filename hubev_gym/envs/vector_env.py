@@ -58,7 +58,7 @@ from hubev_gym.envs.batch_actions import BatchedActions
 from hubev_gym.envs.batch_outputs import EnvOutputs
 from hubev_gym.envs.hubev_env import HubEVEnv, _PendingEnvStep
 from hubev_gym.envs.reward import COST_NAMES, TERM_NAMES
-from hubev_gym.loop_batch import C_DELTA, FAILED_CODES, TRUNCATED_CODES, LoopBatch, batchable
+from hubev_gym.loop_batch import C_DELTA, FAILED, TRUNCATED, LoopBatch, batchable
 from hubev_gym.params import ConfigError, short
 from hubev_gym.plant.vehicle import PlantBatch
 from hubev_gym.simulation import AllocationContext
@@ -533,8 +533,8 @@ class HubEVVectorEnv(VectorEnv):
         self._blocks = blocks
         self._in_blocks[:] = False
         self._in_blocks[ks] = True
-        terminated[ks] = np.isin(codes[ks], FAILED_CODES)
-        truncated[ks] = np.isin(codes[ks], TRUNCATED_CODES)
+        terminated[ks] = FAILED[codes[ks]]
+        truncated[ks] = TRUNCATED[codes[ks]]
         out = self._outputs.compute(ks, blocks, self._residual, self._signal, self._use_signal, terminated, obs,
                                     rewards)
         envs = self.envs

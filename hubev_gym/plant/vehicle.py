@@ -843,7 +843,7 @@ class PlantBatch:
         """Advance every plant ``k`` with ``active[k]`` by ``n_sub`` sub-steps with commands
         ``torque_cmd_nm[k]`` ((N, 4) float64 C-contiguous, finite) and steer ``delta_rad[k]`` ((N,),
         finite); inputs unchecked, as :meth:`Plant.step_trusted`."""
-        if any(p is None for p in self.plants):
+        if self._entry is None and any(p is None for p in self.plants):
             raise RuntimeError("PlantBatch.step: every slot needs a plant (set)")
         st, en, wh, bo, fa, mu, pcs, tcs, grids = self._lists
         if self._entry is None:
