@@ -31,6 +31,18 @@ def compiled_entry(dispatcher: Any, *example_args: Any) -> Callable[..., Any]:
         return dispatcher
 
 
+def native_entry(dispatcher: Any, *args: Any) -> Callable[..., Any]:
+    """The native entry point of ``dispatcher``'s overload for the types of ``args``, compiled
+    (or loaded from the cache) without calling it: for kernels whose every call has effects.
+    Falls back to the dispatcher itself if this numba version does not expose overloads."""
+    try:
+        types = tuple(dispatcher.typeof_pyval(a) for a in args)
+        dispatcher.compile(types)
+        return dispatcher.overloads[types].entry_point
+    except (AttributeError, KeyError):  # pragma: no cover - depends on numba internals
+        return dispatcher
+
+
 COMPILE_NOTICE_ENV = "HUBEV_COMPILE_NOTICE"
 """Set to ``0`` to silence the one-line compile notice (the test suite does)."""
 

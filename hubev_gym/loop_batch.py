@@ -28,6 +28,7 @@ from collections.abc import Sequence
 import numba
 import numpy as np
 
+from hubev_gym._numba import native_entry
 from hubev_gym.control.mpc import (
     HELD_NON_FINITE,
     U_BATCH_SHORTCUT,
@@ -275,6 +276,7 @@ class LoopBatch:
         """Each loop's step count (the kernels count; the loops get it after each batch)."""
         self._lists: dict[str, numba.typed.List] | None = None
         self._spare_mpc = None  # a stand-in MPC's arrays for the slots of loops without one
+        self._upper = self._outcome = None  # the kernels' native entry points (typed on first use)
 
     def _items(self, loop: ClosedLoop) -> tuple[dict, np.ndarray]:
         plant, road, drv, path = loop.plant, loop.road, loop.driver, loop.path
@@ -337,8 +339,10 @@ class LoopBatch:
         t0 = time.perf_counter()
         lists = [L[name] for name in self._LISTS[:30]]
         lists.insert(17, self.steps)
-        kernel = upper_layer_batch_threaded if self.threaded else upper_layer_batch
-        kernel(ks, cmd, self.consts, *lists, scalars, rows, b_d, step_rows, mpc_code, error)
+        args = (ks, cmd, self.consts, *lists, scalars, rows, b_d, step_rows, mpc_code, error)
+        if self._upper is None:
+            self._upper = native_entry(upper_layer_batch_threaded if self.threaded else upper_layer_batch, *args)
+        self._upper(*args)
         upper_s = (time.perf_counter() - t0) / max(len(ks), 1)
         if error.any():
             bad = np.flatnonzero(error).tolist()
@@ -360,9 +364,12 @@ class LoopBatch:
                 controller_s[k] += time.perf_counter() - t1
         termination = np.zeros(n, np.int64)
         applied = np.zeros(n, np.int64)
-        outcome_batch(ks, cmd, residual, self.consts, mpc_code, L["mpc_state"], x_list, L["mpc_du"], solved,
-                      self.steps, L["accs"], L["samples"], L["gates"], L["drv_out"], L["faults"],
-                      controller_s, scalars, step_rows, termination, applied)
+        args = (ks, cmd, residual, self.consts, mpc_code, L["mpc_state"], x_list, L["mpc_du"], solved, self.steps,
+                L["accs"], L["samples"], L["gates"], L["drv_out"], L["faults"], controller_s, scalars, step_rows,
+                termination, applied)
+        if self._outcome is None:
+            self._outcome = native_entry(outcome_batch, *args)
+        self._outcome(*args)
         for k in pending.tolist():  # a solver's non-finite result is an error, as in a single loop
             if solved[k] and applied[k] == HELD_NON_FINITE:
                 loops[k].mpc._status = "error: non-finite solution"

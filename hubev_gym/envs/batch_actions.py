@@ -15,6 +15,7 @@ import math
 import numba
 import numpy as np
 
+from hubev_gym._numba import native_entry
 from hubev_gym.control.anti_slip import anti_slip_step
 from hubev_gym.envs.actions import (
     AbsoluteAction,
@@ -139,6 +140,7 @@ class BatchedActions:
         self.consts = np.zeros((self.n, N_ACTION_CONSTS))
         self.usable = np.zeros(self.n, np.bool_)
         self._lists: tuple | None = None
+        self._entry = None  # the kernel's native entry point (typed on first use)
 
     def set(self, k: int, env) -> None:
         """Slot ``k`` takes copy ``env``'s action mapping and safety layer (or marks it per copy)."""
@@ -171,8 +173,11 @@ class BatchedActions:
         reachable, pattern = np.ones(n, np.bool_), np.full(n, -1, np.int64)
         acted, error = np.zeros(n, np.bool_), np.zeros(n, np.int64)
         scalars, rows, b_d, _ = blocks
-        begin_batch(ks, actions, self.consts, scalars, rows, b_d, *self._lists, torque, cmd, residual, reachable,
-                    pattern, acted, error)
+        args = (ks, actions, self.consts, scalars, rows, b_d, *self._lists, torque, cmd, residual, reachable,
+                pattern, acted, error)
+        if self._entry is None:
+            self._entry = native_entry(begin_batch, *args)
+        self._entry(*args)
         if error.any():
             bad = np.flatnonzero(error)
             if (error[bad] == 1).any():

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from hubev_gym._numba import native_entry
 from hubev_gym.envs.observations import OBS_CLIP, _fill, _fill_fault
 from hubev_gym.loop_batch import (
     C_BETA,
@@ -80,6 +81,7 @@ class EnvOutputs:
         self.n = int(n)
         self.consts = np.zeros((self.n, 4))
         self._lists: tuple | None = None
+        self._entry = None  # the kernel's native entry point (typed on first use)
 
     def set(self, k: int, env) -> None:
         """Slot ``k`` takes copy ``env``'s present reward, costs and observation builder."""
@@ -101,6 +103,9 @@ class EnvOutputs:
         n = self.n
         terms, costs = np.zeros((n, len(TERM_NAMES))), np.zeros((n, len(COST_NAMES)))
         cost_sum, loss_w = np.zeros(n), np.zeros(n)
-        env_outputs_batch(ks, scalars, rows, step_rows, residual, signal, use_signal, terminated, self.consts,
-                          *self._lists, obs, rewards, terms, costs, cost_sum, loss_w)
+        args = (ks, scalars, rows, step_rows, residual, signal, use_signal, terminated, self.consts, *self._lists,
+                obs, rewards, terms, costs, cost_sum, loss_w)
+        if self._entry is None:
+            self._entry = native_entry(env_outputs_batch, *args)
+        self._entry(*args)
         return terms, costs, cost_sum, loss_w
