@@ -323,7 +323,10 @@ def _same_batched(a, b, where: str = "info") -> None:
     ("HubEV-Random-v0", {"action_mode": "pattern"}),
     ("HubEV-DLC-HighMu-v0", {"safety_layer": "asr", "action_mode": "axle_split"}),
     ("HubEV-DLC-LowMu-v0", {"safety_layer": "asr", "reward": {"loss_baseline": "even_split"}}),
+    ("HubEV-Random-v0", {"action_mode": "pattern", "safety_layer": "asr",
+                         "reward": {"loss": 1.0, "loss_baseline": "even_split"}}),  # ppo_pattern's
     ("HubEV-Fault-LowMu-Delayed-v0", {"action_mode": "nullspace"}),
+    ("HubEV-Fault-HighMu-v0", {"reward": {"loss_baseline": "even_split"}}),  # the even split in fault bounds
 ])
 def test_the_batched_step_is_the_per_copy_step(env_id, options):
     # the compiled batch (LoopBatch + EnvOutputs, infos built from its arrays) against the per-copy
@@ -345,5 +348,5 @@ def test_the_batched_step_is_the_per_copy_step(env_id, options):
         ends += int((te1 | tr1).sum())
     assert ends >= 1
     assert envs[0]._fast.all() and not envs[1]._fast.any()  # the two paths were the ones compared
-    per_copy_begin = options.get("action_mode") in ("nullspace", "residual") or "reward" in options
+    per_copy_begin = options.get("action_mode") in ("nullspace", "residual")
     assert envs[0]._actions.usable.all() != per_copy_begin  # the action mapping batched where it can be

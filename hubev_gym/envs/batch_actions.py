@@ -4,8 +4,9 @@ mapped to torques (``absolute``, ``axle_split``, ``pattern``: the kernels of
 on each copy's own ASR state), the command check and the allocation residual B_d u − v_d, read from
 the context blocks the copies' last batched step left (:class:`~hubev_gym.loop_batch.LoopBatch`).
 The same arithmetic as :meth:`HubEVEnv.begin_step <hubev_gym.envs.hubev_env.HubEVEnv.begin_step>`,
-bit for bit; the other action modes (a stateful ``residual`` base, the ``nullspace`` projection) and
-the counterfactual energy signal stay per copy.
+bit for bit, the counterfactual energy signal included (the even split's loss and the torques'
+loss relative to it); the other action modes (a stateful ``residual`` base, the ``nullspace``
+projection) stay per copy.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 
 from hubev_gym._numba import native_entry
 from hubev_gym.control.anti_slip import anti_slip_step
+from hubev_gym.control.effectiveness import least_norm_torques
 from hubev_gym.envs.actions import (
     AbsoluteAction,
     AxleSplitAction,
@@ -28,21 +30,21 @@ from hubev_gym.envs.actions import (
     project_to_box_plane,
 )
 from hubev_gym.loop_batch import C_DELTA, C_FX, C_MZ
+from hubev_gym.plant.motor import command_loss_sum_w
 from hubev_gym.simulation import allocation_residual
 
 MODE_ABSOLUTE, MODE_AXLE_SPLIT, MODE_PATTERN = range(3)
 _MODES = {AbsoluteAction: MODE_ABSOLUTE, AxleSplitAction: MODE_AXLE_SPLIT, PatternAction: MODE_PATTERN}
 _PAIRS = np.array([[0, 1], [0, 3], [0, 0], [1, 2], [2, 3]], np.int64)  # PATTERN_WHEELS by pattern index
 # float columns of BatchedActions.consts
-A_MODE, A_A_M, A_HALF_TRACK, A_ASR, A_S_TARGET, A_S_ON, A_S_OFF, A_KP, A_KD, A_DT = range(10)
-N_ACTION_CONSTS = 10
+(A_MODE, A_A_M, A_HALF_TRACK, A_ASR, A_S_TARGET, A_S_ON, A_S_OFF, A_KP, A_KD, A_DT, A_COUNTERFACTUAL,
+ A_OFF_THRESHOLD) = range(12)
+N_ACTION_CONSTS = 12
 
 
 def action_mode_code(env) -> int | None:
     """The :func:`begin_batch` code of copy ``env``'s action mode, or None where its first half
-    step stays per copy (``residual``, ``nullspace``, the counterfactual energy signal)."""
-    if env.reward_fn.w.loss_baseline != "none":
-        return None
+    step stays per copy (``residual``, ``nullspace``)."""
     return _MODES.get(type(env.action_type))
 
 
@@ -92,13 +94,15 @@ def _torques(mode: int, action: np.ndarray, b_d: np.ndarray, fx: float, mz: floa
 
 
 @numba.njit(cache=True)
-def begin_batch(ks, actions, consts, scalars, rows, b_d, asr_active, asr_prev, asr_corr, asr_first,
-                torque, cmd, residual, reachable, pattern, acted, error):
+def begin_batch(ks, actions, consts, scalars, rows, b_d, asr_active, asr_prev, asr_corr, asr_first, idles,
+                grids, torque, cmd, residual, reachable, pattern, acted, counterfactual, signal, error):
     """For the copies ``ks``: torques of ``actions`` in the context of row k of the blocks
     (``torque`` (N, 4), what the env's info reports), the safety layer where ``consts`` enables
-    it (``acted[k]``: it reduced a torque), the checked commands ``cmd`` (N, 4) and the residual
-    B_d u − v_d (N, 2). ``error[k]`` = 1: a non-finite command (nothing of that copy moved on;
-    the caller raises); 2: the safety layer got a non-finite input."""
+    it (``acted[k]``: it reduced a torque), the counterfactual energy signal where enabled (the
+    even split's loss ``counterfactual`` [W] and the torques' loss less it, ``signal`` [W]; motor
+    idle models ``idles``, loss maps ``grids``), the checked commands ``cmd`` (N, 4) and the
+    residual B_d u − v_d (N, 2). ``error[k]`` = 1: a non-finite command (nothing of that copy
+    moved on; the caller raises); 2: the safety layer got a non-finite input."""
     for j in range(ks.shape[0]):
         k = ks[j]
         c = consts[k]
@@ -125,6 +129,17 @@ def begin_batch(ks, actions, consts, scalars, rows, b_d, asr_active, asr_prev, a
                 error[k] = 1
         if error[k] != 0:
             continue
+        if c[A_COUNTERFACTUAL] != 0.0:  # reward.py: the loss relative to the even split's
+            v = np.empty(2)
+            v[0], v[1] = fx, mz
+            even = least_norm_torques(bd, v)
+            for i in range(4):  # np.clip to the announced bounds
+                lo, hi = w[10, i], w[11, i]
+                e = even[i] if (even[i] >= lo or even[i] != even[i]) else lo
+                even[i] = e if (e <= hi or e != e) else hi
+            base = command_loss_sum_w(even, w[0], c[A_OFF_THRESHOLD], idles[k], grids[k])
+            counterfactual[k] = base
+            signal[k] = command_loss_sum_w(u, w[0], c[A_OFF_THRESHOLD], idles[k], grids[k]) - base
         for i in range(4):
             torque[k, i] = u[i]
             cmd[k, i] = u[i]
@@ -139,6 +154,10 @@ class BatchedActions:
         self.n = int(n)
         self.consts = np.zeros((self.n, N_ACTION_CONSTS))
         self.usable = np.zeros(self.n, np.bool_)
+        self.counterfactual_w = np.zeros(self.n)
+        """The last begin's even-split loss per copy [W] (where the counterfactual signal is on)."""
+        self.signal_w = np.zeros(self.n)
+        """The last begin's loss of the torques less the even split's [W] (the energy signal)."""
         self._lists: tuple | None = None
         self._entry = None  # the kernel's native entry point (typed on first use)
 
@@ -159,6 +178,10 @@ class BatchedActions:
             items = (asr.active, asr.prev_slip, asr.correction_nm, asr.first)
         else:
             items = (np.zeros(4, np.bool_), np.zeros(4), np.zeros(4), np.ones(1, np.bool_))
+        motor = env._motor_model()
+        c[A_COUNTERFACTUAL] = 1.0 if env.reward_fn.w.loss_baseline == "even_split" else 0.0
+        c[A_OFF_THRESHOLD] = motor.params.off_torque_threshold_nm
+        items = (*items, motor.idle_model, motor.grid)
         if self._lists is None:
             self._lists = tuple(numba.typed.List([v] * self.n) for v in items)
         for lst, v in zip(self._lists, items, strict=True):
@@ -173,8 +196,9 @@ class BatchedActions:
         reachable, pattern = np.ones(n, np.bool_), np.full(n, -1, np.int64)
         acted, error = np.zeros(n, np.bool_), np.zeros(n, np.int64)
         scalars, rows, b_d, _ = blocks
+        counterfactual, signal = self.counterfactual_w, self.signal_w
         args = (ks, actions, self.consts, scalars, rows, b_d, *self._lists, torque, cmd, residual, reachable,
-                pattern, acted, error)
+                pattern, acted, counterfactual, signal, error)
         if self._entry is None:
             self._entry = native_entry(begin_batch, *args)
         self._entry(*args)

@@ -242,8 +242,8 @@ class _BatchStep:
             "cost": self.cost_sum.copy(),
             "costs": _float_columns(COST_NAMES, self.costs, n),
             "allocation_residual": residual}
-        if pending[0] is not None and pending[0].counterfactual_w is not None:
-            values["counterfactual_loss_w"] = np.array([p.counterfactual_w for p in pending], float)
+        if venv._use_signal[0]:
+            values["counterfactual_loss_w"] = venv._counterfactual.copy()
         if first._asr is not None:
             values["safety_layer_acted"] = venv._acted.copy()
         if first.reports_demand_reachable:
@@ -341,6 +341,7 @@ class HubEVVectorEnv(VectorEnv):
         self._acted = np.zeros(self.num_envs, np.bool_)
         self._alloc_s = np.zeros(self.num_envs)
         self._signal = np.zeros(self.num_envs)
+        self._counterfactual = np.zeros(self.num_envs)
         self._use_signal = np.array([env.reward_fn.w.loss_baseline != "none" for env in self.envs], np.bool_)
         self._elapsed = np.zeros(self.num_envs, np.int64)
         self._done = np.zeros(self.num_envs, np.bool_)  # episode ended on the last step
@@ -458,6 +459,7 @@ class HubEVVectorEnv(VectorEnv):
             alloc_s[k] = p.allocation_time_s
             if p.signal_w is not None:
                 signal[k] = p.signal_w
+                self._counterfactual[k] = p.counterfactual_w
             if p.safety_acted is not None:
                 acted[k] = p.safety_acted
         self._plants.step(cmd, delta, active, self._n_sub)
@@ -502,6 +504,8 @@ class HubEVVectorEnv(VectorEnv):
         self._delta[ks] = self._blocks[0][ks, C_DELTA]
         map_s = (time.perf_counter() - t0) / ks.size
         self._acted[ks] = acted[ks]
+        self._signal[ks] = self._actions.signal_w[ks]
+        self._counterfactual[ks] = self._actions.counterfactual_w[ks]
         envs, alloc_s = self.envs, self._alloc_s
         for k, ok, pat, hit in zip(ks.tolist(), reach[ks].tolist(), pattern[ks].tolist(), acted[ks].tolist(),
                                    strict=True):
@@ -521,7 +525,9 @@ class HubEVVectorEnv(VectorEnv):
         """Copy ``k``'s half step as :meth:`HubEVEnv.begin_step` returns it, from the batch's
         arrays (for its info on an irregular step)."""
         acted = bool(self._acted[k]) if self.envs[k]._asr is not None else None
-        return _PendingEnvStep(None, clipped, self._torque[k].copy(), acted, None, None, float(self._alloc_s[k]))
+        cf, signal = ((float(self._counterfactual[k]), float(self._signal[k])) if self._use_signal[k]
+                      else (None, None))
+        return _PendingEnvStep(None, clipped, self._torque[k].copy(), acted, cf, signal, float(self._alloc_s[k]))
 
     def _finish_batch(self, ks: np.ndarray, pending: list, obs: np.ndarray, rewards: np.ndarray,
                       terminated: np.ndarray, truncated: np.ndarray, clipped: list) -> _BatchStep:
