@@ -239,17 +239,25 @@ class _SingleRun:
         return steps / wall
 
 
-def _vector_rate(env_id: str, n: int, vehicle_steps: int, policy: str | None = None) -> tuple[float, object]:
-    """(vehicle steps/s, the env) of ``HubEVVectorEnv`` with n copies, reset(seed=0), over
-    :data:`WARM_UP_CALLS` untimed calls and then the window of :func:`_steps_per_s`; zero actions,
-    or the batched ``policy`` (:func:`~hubev_gym.registry.make_batched_policy`, the copies that
-    the next-step autoreset restarted reset by mask)."""
+VECTOR_VARIANTS = {"": {}, "per_copy_": {"batched_step": False}, "threaded_": {"threaded": True}}
+"""The :class:`~hubev_gym.envs.vector_env.HubEVVectorEnv` options each vector benchmark times, by
+the prefix of its figures: the default (the step in compiled batch calls on one thread), the
+per-copy step (each copy's own ``finish_step``, one plant call), and the batch on numba's threads."""
+
+
+def _vector_rate(env_id: str, n: int, vehicle_steps: int, policy: str | None = None,
+                 **options: bool) -> tuple[float, object]:
+    """(vehicle steps/s, the env) of ``HubEVVectorEnv`` with n copies and ``options``
+    (:data:`VECTOR_VARIANTS`), reset(seed=0), over :data:`WARM_UP_CALLS` untimed calls and then
+    the window of :func:`_steps_per_s`; zero actions, or the batched ``policy``
+    (:func:`~hubev_gym.registry.make_batched_policy`, the copies that the next-step autoreset
+    restarted reset by mask)."""
     import gymnasium as gym
 
     import hubev_gym  # noqa: F401  (registers the ids)
     from hubev_gym.registry import make_batched_policy
 
-    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point")
+    venv = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **options)
     obs, info = venv.reset(seed=0)
     if policy is None:
         zero = np.zeros((n, *venv.single_action_space.shape), np.float32)
@@ -278,7 +286,9 @@ def bench_vector_env(env_id: str = "HubEV-DLC-HighMu-v0", sizes: tuple[int, ...]
     next to the single env through ``gym.make`` in the same run (timed before and after the
     vector runs; its figure is the mean) and to the batched plant alone at the largest size
     (:class:`~hubev_gym.plant.vehicle.PlantBatch`: the ceiling while everything else is per copy).
-    ``speedup_<N>`` = vector / single. Each timing follows a warm-up of 50 calls. A step's cost
+    ``speedup_<N>`` = vector / single, for each of :data:`VECTOR_VARIANTS` (figures
+    ``vector_env_<variant>steps_per_s_<N>``, ``speedup_<variant><N>``). Each timing follows a
+    warm-up of 50 calls. A step's cost
     depends on the episode's phase (the first steps, straight ahead, are cheaper) and each N times
     a different window (steps 50 .. 50 + max(20, vehicle_steps // N)) while the single env's figure
     spans whole episodes, so ``single_env_window_steps_per_s_<N>`` times the single env over N's
@@ -288,6 +298,9 @@ def bench_vector_env(env_id: str = "HubEV-DLC-HighMu-v0", sizes: tuple[int, ...]
     before = single.rate(vehicle_steps)
     out: dict = {}
     for n in sizes:
+        for variant, options in VECTOR_VARIANTS.items():
+            if variant:
+                out[f"vector_env_{variant}steps_per_s_{n}"] = _vector_rate(env_id, n, vehicle_steps, **options)[0]
         out[f"vector_env_steps_per_s_{n}"], venv = _vector_rate(env_id, n, vehicle_steps)
         out[f"single_env_window_steps_per_s_{n}"] = single.window_rate(n, vehicle_steps)
         if n == max(sizes):
@@ -300,11 +313,13 @@ def bench_vector_env(env_id: str = "HubEV-DLC-HighMu-v0", sizes: tuple[int, ...]
     after = single.rate(vehicle_steps)
     out["single_env_steps_per_s"] = 0.5 * (before + after)
     out["single_env_drift"] = after / before
-    for n in sizes:
-        out[f"speedup_{n}"] = out[f"vector_env_steps_per_s_{n}"] / out["single_env_steps_per_s"]
-    for n in sizes:
-        out[f"speedup_window_{n}"] = (out[f"vector_env_steps_per_s_{n}"]
-                                      / out[f"single_env_window_steps_per_s_{n}"])
+    for variant in VECTOR_VARIANTS:
+        for n in sizes:
+            out[f"speedup_{variant}{n}"] = out[f"vector_env_{variant}steps_per_s_{n}"] / out["single_env_steps_per_s"]
+    for variant in VECTOR_VARIANTS:
+        for n in sizes:
+            out[f"speedup_window_{variant}{n}"] = (out[f"vector_env_{variant}steps_per_s_{n}"]
+                                                   / out[f"single_env_window_steps_per_s_{n}"])
     return out
 
 
@@ -318,21 +333,27 @@ def bench_vector_policy(policy: str = "reference", env_id: str = "HubEV-DLC-High
     same run: over whole episodes (``single_env_episode_steps_per_s``, :func:`bench_env`, after a
     warm-up episode) and over each N's window (steps 50 .. 50 + max(20, vehicle_steps // N) of
     every copy's seed, as :func:`bench_vector_env`). ``speedup_<N>`` = vector / whole episodes,
-    ``speedup_window_<N>`` = vector / the same window (the like-for-like ratio)."""
+    ``speedup_window_<N>`` = vector / the same window (the like-for-like ratio), for each of
+    :data:`VECTOR_VARIANTS` (``speedup_<variant><N>``)."""
     from hubev_gym.registry import make_batched_policy
 
     single = _SingleRun(env_id, policy)
     make_batched_policy(policy, single.env, n=1)  # a name without a batched form fails before any timing
     out: dict = {"single_env_episode_steps_per_s": bench_env(env_id, episodes, policy)["steps_per_s"]}
     for n in sizes:
-        out[f"vector_env_steps_per_s_{n}"], venv = _vector_rate(env_id, n, vehicle_steps, policy)
-        venv.close()
+        for variant, options in VECTOR_VARIANTS.items():
+            rate, venv = _vector_rate(env_id, n, vehicle_steps, policy, **options)
+            venv.close()
+            out[f"vector_env_{variant}steps_per_s_{n}"] = rate
         out[f"single_env_window_steps_per_s_{n}"] = single.window_rate(n, vehicle_steps)
-    for n in sizes:
-        out[f"speedup_{n}"] = out[f"vector_env_steps_per_s_{n}"] / out["single_env_episode_steps_per_s"]
-    for n in sizes:
-        out[f"speedup_window_{n}"] = (out[f"vector_env_steps_per_s_{n}"]
-                                      / out[f"single_env_window_steps_per_s_{n}"])
+    for variant in VECTOR_VARIANTS:
+        for n in sizes:
+            out[f"speedup_{variant}{n}"] = (out[f"vector_env_{variant}steps_per_s_{n}"]
+                                            / out["single_env_episode_steps_per_s"])
+    for variant in VECTOR_VARIANTS:
+        for n in sizes:
+            out[f"speedup_window_{variant}{n}"] = (out[f"vector_env_{variant}steps_per_s_{n}"]
+                                                   / out[f"single_env_window_steps_per_s_{n}"])
     return out
 
 

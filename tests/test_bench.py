@@ -44,26 +44,30 @@ def test_scaling_refuses_bad_options(capsys):
 
 
 def test_vector_benchmark_reports_every_size_next_to_the_single_env(capsys):
-    from hubev_gym.bench import bench_vector_env
+    from hubev_gym.bench import VECTOR_VARIANTS, bench_vector_env
 
     r = bench_vector_env(sizes=(1, 3), vehicle_steps=60)
     for n in (1, 3):
-        assert r[f"vector_env_steps_per_s_{n}"] > 0
-        assert r[f"speedup_{n}"] == r[f"vector_env_steps_per_s_{n}"] / r["single_env_steps_per_s"]
-        assert r[f"speedup_window_{n}"] == (r[f"vector_env_steps_per_s_{n}"]
-                                            / r[f"single_env_window_steps_per_s_{n}"])
+        for v in VECTOR_VARIANTS:  # the batched step, the per-copy step, the batch on threads
+            assert r[f"vector_env_{v}steps_per_s_{n}"] > 0
+            assert r[f"speedup_{v}{n}"] == r[f"vector_env_{v}steps_per_s_{n}"] / r["single_env_steps_per_s"]
+            assert r[f"speedup_window_{v}{n}"] == (r[f"vector_env_{v}steps_per_s_{n}"]
+                                                   / r[f"single_env_window_steps_per_s_{n}"])
     assert r["plant_batch_steps_per_s_3"] > 0
 
 
 def test_vector_policy_benchmark_reports_every_size_next_to_the_single_policy(capsys):
-    from hubev_gym.bench import bench_vector_policy
+    from hubev_gym.bench import VECTOR_VARIANTS, bench_vector_policy
 
     r = bench_vector_policy("reference", env_id="HubEV-DLC-LowMu-v0", sizes=(1, 3), vehicle_steps=60,
                             episodes=1)
     for n in (1, 3):
-        assert r[f"vector_env_steps_per_s_{n}"] > 0 and r[f"single_env_window_steps_per_s_{n}"] > 0
-        assert r[f"speedup_{n}"] == r[f"vector_env_steps_per_s_{n}"] / r["single_env_episode_steps_per_s"]
-        assert r[f"speedup_window_{n}"] == (r[f"vector_env_steps_per_s_{n}"]
-                                            / r[f"single_env_window_steps_per_s_{n}"])
+        assert r[f"single_env_window_steps_per_s_{n}"] > 0
+        for v in VECTOR_VARIANTS:
+            assert r[f"vector_env_{v}steps_per_s_{n}"] > 0
+            assert r[f"speedup_{v}{n}"] == (r[f"vector_env_{v}steps_per_s_{n}"]
+                                            / r["single_env_episode_steps_per_s"])
+            assert r[f"speedup_window_{v}{n}"] == (r[f"vector_env_{v}steps_per_s_{n}"]
+                                                   / r[f"single_env_window_steps_per_s_{n}"])
     assert main(["--vector-policy", "referense", "--quick"]) != 0  # an error before any timing
     assert "did you mean 'reference'" in capsys.readouterr().err

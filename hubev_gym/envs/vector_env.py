@@ -62,6 +62,7 @@ from hubev_gym.loop_batch import C_DELTA, FAILED, TRUNCATED, LoopBatch, batchabl
 from hubev_gym.params import ConfigError, short
 from hubev_gym.plant.vehicle import PlantBatch
 from hubev_gym.simulation import AllocationContext
+from hubev_gym.status import TerminationReason
 
 
 def batch_contexts(contexts: Sequence[AllocationContext],
@@ -228,8 +229,7 @@ class _BatchStep:
         sc = scalars.T.copy()
         wr = rows.transpose(1, 0, 2).copy()
         context = AllocationContext(*sc, *wr[:10], b_d.copy(), wr[10], wr[11])
-        reasons = np.full(n, None, dtype=object)
-        reasons[:] = [venv.envs[k].loop.termination_reason for k in range(n)]
+        reasons = np.full(n, TerminationReason.RUNNING, dtype=object)  # none ended
         residual = np.full(n, None, dtype=object)
         for k, r in enumerate(venv._residual.tolist()):
             residual[k] = tuple(r)
