@@ -229,7 +229,8 @@ class _BatchStep:
         sc = scalars.T.copy()
         wr = rows.transpose(1, 0, 2).copy()
         context = AllocationContext(*sc, *wr[:10], b_d.copy(), wr[10], wr[11])
-        reasons = np.full(n, TerminationReason.RUNNING, dtype=object)  # none ended
+        reasons = np.empty(n, dtype=object)
+        reasons[:] = [TerminationReason.RUNNING] * n  # none ended (np.full would store the str)
         residual = np.full(n, None, dtype=object)
         for k, r in enumerate(venv._residual.tolist()):
             residual[k] = tuple(r)
