@@ -359,7 +359,7 @@ class LoopBatch:
                 mpc = loops[k].mpc
                 x = mpc.solve_constrained(bool(mpc_code[k] == MPC_SOLVE_BOX))
                 if x is not None:
-                    x_list[k][:] = x
+                    mpc._x_solver[:] = x  # the array of x_list[k] (no typed-list access from Python)
                     solved[k] = True
                 controller_s[k] += time.perf_counter() - t1
         termination = np.zeros(n, np.int64)
