@@ -294,3 +294,29 @@ def test_training_scaling_adds_dummy_vec_env_and_ppo_rows(monkeypatch, capsys):
     ppo = {line.split()[0]: line.split()[1:] for line in lines[lines.index("") + 2:]}
     assert ppo["dummy"][-1] == "25.0%" and ppo["subproc"][-1] == "-"
     assert ppo["batched"][0] == "8" and ppo["batched"][-1].endswith("%")  # the real batched run
+
+
+@pytest.mark.parametrize("config", ["ppo", "ppo_pattern"])
+def test_training_on_the_batched_env_is_training_on_dummy(tmp_path, config):
+    """The shipped PPO configs train on ``vec_env: batched``: the same run as on ``dummy`` (SB3's
+    DummyVecEnv of single envs), weight for weight (the configs' env options, the reset's speed
+    noise drawn from each copy's generator)."""
+    from stable_baselines3 import PPO
+
+    over = {"n_envs": 3, "n_steps": 64, "batch_size": 64, "n_epochs": 2, "eval_freq": 0, "save_freq": 0,
+            "policy_kwargs": {"net_arch": [16, 16]}}
+    weights = {}
+    for vec in ("dummy", "batched"):
+        out = tmp_path / vec
+        train("ppo", "HubEV-Random-v0", config=f"configs/agents/{config}.yaml", timesteps=384, vec_env=vec,
+              out=out, progress=False, eta=False, overrides={**over, "env_kwargs": {
+                  **_config_env_kwargs(config), "initial_speed_noise_kmh": 2.0}})
+        model = PPO.load(out / "model.zip", device="cpu")
+        weights[vec] = np.concatenate([p.detach().numpy().ravel() for p in model.policy.parameters()])
+    assert np.array_equal(weights["dummy"], weights["batched"])
+
+
+def _config_env_kwargs(config: str) -> dict:
+    from agents.config import load_agent_config
+
+    return dict(load_agent_config(f"configs/agents/{config}.yaml", "ppo", "HubEV-Random-v0")["env_kwargs"])
