@@ -350,3 +350,25 @@ def test_the_batched_step_is_the_per_copy_step(env_id, options):
     assert envs[0]._fast.all() and not envs[1]._fast.any()  # the two paths were the ones compared
     per_copy_begin = options.get("action_mode") in ("nullspace", "residual")
     assert envs[0]._actions.usable.all() != per_copy_begin  # the action mapping batched where it can be
+
+
+def test_threads_give_the_same_steps():
+    # the plants and the upper layers on numba's threads: each copy on its own arrays, in any order
+    envs = [gym.make_vec("HubEV-Random-v0", num_envs=5, vectorization_mode="vector_entry_point", threaded=t,
+                         action_mode="pattern") for t in (True, False)]
+    assert envs[0].unwrapped._plants.threaded and envs[0].unwrapped._loops.threaded
+    outs = [e.reset(seed=4) for e in envs]
+    _same_batched(outs[0][1], outs[1][1])
+    rng = np.random.default_rng(2)
+    for _ in range(300):
+        a = rng.uniform(-1.0, 1.0, (5, 3)).astype(np.float32)
+        (o1, r1, te1, tr1, i1), (o2, r2, te2, tr2, i2) = (e.step(a) for e in envs)
+        assert np.array_equal(o1, o2) and np.array_equal(r1, r2)
+        assert np.array_equal(te1, te2) and np.array_equal(tr1, tr2)
+        _same_batched(i1, i2)
+
+
+@pytest.mark.parametrize("option", ["batched_step", "threaded"])
+def test_step_options_must_be_bools(option):
+    with pytest.raises(ConfigError, match=f"{option} = 'yes': must be True or False"):
+        HubEVVectorEnv(2, **{option: "yes"})

@@ -14,14 +14,22 @@ or directly ``HubEVVectorEnv(num_envs, **env_kwargs)`` with the :meth:`HubEVEnv.
 ## What is batched
 
 Copy i is a :class:`~hubev_gym.envs.hubev_env.HubEVEnv` (its action mapping, safety layer,
-closed loop, observation, reward, costs, metrics): a step runs the single env's own
-:meth:`~hubev_gym.envs.hubev_env.HubEVEnv.begin_step` for every copy, then advances **all the
-plants in one compiled call** (:class:`~hubev_gym.plant.vehicle.PlantBatch`: the plant is most of
-a step's arithmetic), then :meth:`~hubev_gym.envs.hubev_env.HubEVEnv.finish_step` for every copy
-(driver, 2-DOF reference, MPC — its unconstrained shortcut or piqp per vehicle, as the single env —,
-context, observation, reward). The same code as the single env, not a copy of it, so copy i reset
-with seed s runs **bit for bit** the episode of ``gym.make(id).reset(seed=s)`` under the same
-actions (tests/test_vector_env.py checks every action mode and every id).
+closed loop, observation, reward, costs, metrics), and a step runs the single env's own kernels
+for all copies in a few compiled calls: the action mapping, safety layer, energy signal and
+residual (:class:`~hubev_gym.envs.batch_actions.BatchedActions`; ``residual`` and ``nullspace``
+actions, and a copy's first step after a reset, go through the copy's own
+:meth:`~hubev_gym.envs.hubev_env.HubEVEnv.begin_step`), the plants
+(:class:`~hubev_gym.plant.vehicle.PlantBatch`), the road, driver, 2-DOF reference, MPC (its
+unconstrained optimum in the batch; piqp per vehicle where a constraint binds, as the single
+env), sensing, metrics and termination (:class:`~hubev_gym.loop_batch.LoopBatch`), the reward,
+costs and observation (:class:`~hubev_gym.envs.batch_outputs.EnvOutputs`). A copy whose loop
+cannot be batched (a handwheel program, a recorded history, ``render_mode="human"``) steps
+through its own :meth:`~hubev_gym.envs.hubev_env.HubEVEnv.finish_step`. The same code as the
+single env, not a copy of it, so copy i reset with seed s runs **bit for bit** the episode of
+``gym.make(id).reset(seed=s)`` under the same actions (tests/test_vector_env.py checks every
+action mode and every id). ``batched_step=False`` steps every copy through its own halves (the
+plants still in one call); ``threaded=True`` runs the plants and upper layers on numba's threads
+(for a machine with idle cores: busy cores make OpenMP's workers wait on each other).
 
 ## Autoreset, seeding, info
 
@@ -287,7 +295,9 @@ class HubEVVectorEnv(VectorEnv):
     stepped together (module docstring). ``max_episode_steps`` truncates an episode after that
     many steps (``gym.make``'s ``TimeLimit``; the ids' limits equal the scenario's own
     ``time_limit``); ``autoreset_mode`` one of ``next_step`` (default), ``same_step``,
-    ``disabled``. The copies are :attr:`envs`."""
+    ``disabled``; ``batched_step`` (default True) the step in compiled calls over the copies, else
+    each copy's own; ``threaded`` (default False) those calls on numba's threads. The copies are
+    :attr:`envs`."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 100, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
