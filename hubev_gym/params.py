@@ -19,6 +19,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 import difflib
+import functools
 import importlib.resources
 import math
 import os
@@ -750,6 +751,13 @@ def check_value(tp: Any, value: Any, where: str, **meta: Any) -> Any:
     return converted
 
 
+@functools.cache
+def type_hints(cls: type) -> dict[str, Any]:
+    """``typing.get_type_hints(cls)``, resolved once per class (a randomised env rebuilds its setup,
+    dozens of dataclasses, every episode: resolving the string annotations was a third of that)."""
+    return typing.get_type_hints(cls)
+
+
 def build(cls: type, data: dict, where: str = "") -> Any:
     """Build dataclass ``cls`` from mapping ``data``; errors name ``where`` and the dotted field.
 
@@ -761,7 +769,7 @@ def build(cls: type, data: dict, where: str = "") -> Any:
     if not isinstance(data, dict):
         raise ConfigError(f"{where.rstrip(': ') or cls.__name__}: expected a mapping, got "
                           f"{type(data).__name__}")
-    hints = typing.get_type_hints(cls)
+    hints = type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     unknown = [key for key in data if key not in fields]
     if unknown:
@@ -941,7 +949,7 @@ def check_overrides(cls: type, overrides: Any, where: str) -> None:
     Missing keys and checks between fields are left to :func:`build` of the merged mapping."""
     if not isinstance(overrides, dict):
         raise ConfigError(f"{where} = {short(overrides)}: expected a mapping")
-    hints = typing.get_type_hints(cls)
+    hints = type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     for key, value in overrides.items():
         if key not in fields:
