@@ -300,7 +300,8 @@ def bench_vector_env(env_id: str = "HubEV-DLC-HighMu-v0", sizes: tuple[int, ...]
     for n in sizes:
         for variant, options in VECTOR_VARIANTS.items():
             if variant:
-                out[f"vector_env_{variant}steps_per_s_{n}"] = _vector_rate(env_id, n, vehicle_steps, **options)[0]
+                rate = _vector_rate(env_id, n, vehicle_steps, **options)[0]
+                out[f"vector_env_{variant}steps_per_s_{n}"] = rate
         out[f"vector_env_steps_per_s_{n}"], venv = _vector_rate(env_id, n, vehicle_steps)
         out[f"single_env_window_steps_per_s_{n}"] = single.window_rate(n, vehicle_steps)
         if n == max(sizes):
@@ -315,7 +316,8 @@ def bench_vector_env(env_id: str = "HubEV-DLC-HighMu-v0", sizes: tuple[int, ...]
     out["single_env_drift"] = after / before
     for variant in VECTOR_VARIANTS:
         for n in sizes:
-            out[f"speedup_{variant}{n}"] = out[f"vector_env_{variant}steps_per_s_{n}"] / out["single_env_steps_per_s"]
+            out[f"speedup_{variant}{n}"] = (out[f"vector_env_{variant}steps_per_s_{n}"]
+                                            / out["single_env_steps_per_s"])
     for variant in VECTOR_VARIANTS:
         for n in sizes:
             out[f"speedup_window_{variant}{n}"] = (out[f"vector_env_{variant}steps_per_s_{n}"]

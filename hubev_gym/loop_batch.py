@@ -49,8 +49,8 @@ from hubev_gym.plant.vehicle import (
     F_SUBSTEPS,
     F_TIME,
     FAULT_NONE,
-    S_ON,
     S_OMEGA,
+    S_ON,
     S_PSI,
     S_R,
     S_TORQUE,
@@ -198,9 +198,9 @@ def upper_layer_batch(ks, cmd, consts, states, bodies, faults, wheels, energies,
 @numba.njit(cache=True, parallel=True)
 def upper_layer_batch_threaded(ks, cmd, consts, states, bodies, faults, wheels, energies, mus, road_starts,
                                road_mu_seg, wheel_xs, wheel_ys, est_lags, mu_hats, samples, drv_prm,
-                               drv_state, drv_out, ref_cst, counts, mpc_cst, mpc_ws, mpc_state, mpc_ps, mpc_cs,
-                               mpc_hl, mpc_hu, mpc_x, mpc_chol, mpc_du, sense_k, prev_cmds, loss_starts,
-                               scalars, rows, b_d, step_rows, mpc_code, error):
+                               drv_state, drv_out, ref_cst, counts, mpc_cst, mpc_ws, mpc_state, mpc_ps,
+                               mpc_cs, mpc_hl, mpc_hu, mpc_x, mpc_chol, mpc_du, sense_k, prev_cmds,
+                               loss_starts, scalars, rows, b_d, step_rows, mpc_code, error):
     """:func:`upper_layer_batch` with the loops shared out over numba's threads (each loop on its
     own arrays: the same result bit for bit)."""
     for j in numba.prange(ks.shape[0]):
@@ -229,8 +229,8 @@ def outcome_batch(ks, cmd, residual, consts, mpc_code, mpc_state, mpc_x, mpc_du,
             sc[C_MZ] = mpc_state[k][U_MZ]
         out = drv_out[k]
         station, lat = out[O_STATION], out[O_LATERAL]
-        outside = corridor_excess(int(c[K_CORRIDOR_KIND]), gates[k], c[K_EDGE_HALF_WIDTH], c[K_BODY_HALF_WIDTH],
-                                  samples[k], c[K_S0], c[K_DS], station, lat) > 0.0
+        outside = corridor_excess(int(c[K_CORRIDOR_KIND]), gates[k], c[K_EDGE_HALF_WIDTH],
+                                  c[K_BODY_HALF_WIDTH], samples[k], c[K_S0], c[K_DS], station, lat) > 0.0
         beta = sc[C_BETA]
         metrics_update(accs[k], sc[C_GAMMA] - sc[C_GAMMA_D], beta, step_rows[k][1], lat, outside,
                        residual[k, 0], residual[k, 1], cmd[k], c[K_DT], controller_s[k])
@@ -261,7 +261,8 @@ class LoopBatch:
     _LISTS = ("states", "bodies", "faults", "wheels", "energies", "mus", "road_starts", "road_mu_seg",
               "wheel_xs", "wheel_ys", "est_lags", "mu_hats", "samples", "drv_prm", "drv_state", "drv_out",
               "ref_cst", "mpc_cst", "mpc_ws", "mpc_state", "mpc_ps", "mpc_cs", "mpc_hl", "mpc_hu",
-              "mpc_x", "mpc_chol", "mpc_du", "sense_k", "prev_cmds", "loss_starts", "accs", "gates", "mpc_xsol")
+              "mpc_x", "mpc_chol", "mpc_du", "sense_k", "prev_cmds", "loss_starts", "accs", "gates",
+              "mpc_xsol")
 
     def __init__(self, n: int, threaded: bool = False):
         if not isinstance(n, (int, np.integer)) or n < 1:
@@ -341,7 +342,8 @@ class LoopBatch:
         lists.insert(17, self.steps)
         args = (ks, cmd, self.consts, *lists, scalars, rows, b_d, step_rows, mpc_code, error)
         if self._upper is None:
-            self._upper = native_entry(upper_layer_batch_threaded if self.threaded else upper_layer_batch, *args)
+            kernel = upper_layer_batch_threaded if self.threaded else upper_layer_batch
+            self._upper = native_entry(kernel, *args)
         self._upper(*args)
         upper_s = (time.perf_counter() - t0) / max(len(ks), 1)
         if error.any():
@@ -364,9 +366,9 @@ class LoopBatch:
                 controller_s[k] += time.perf_counter() - t1
         termination = np.zeros(n, np.int64)
         applied = np.zeros(n, np.int64)
-        args = (ks, cmd, residual, self.consts, mpc_code, L["mpc_state"], x_list, L["mpc_du"], solved, self.steps,
-                L["accs"], L["samples"], L["gates"], L["drv_out"], L["faults"], controller_s, scalars, step_rows,
-                termination, applied)
+        args = (ks, cmd, residual, self.consts, mpc_code, L["mpc_state"], x_list, L["mpc_du"], solved,
+                self.steps, L["accs"], L["samples"], L["gates"], L["drv_out"], L["faults"], controller_s,
+                scalars, step_rows, termination, applied)
         if self._outcome is None:
             self._outcome = native_entry(outcome_batch, *args)
         self._outcome(*args)

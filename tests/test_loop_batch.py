@@ -58,7 +58,8 @@ def _run(scenario: str, n: int = 3, upper_layer: str = "mpc", seed: int = 0) -> 
                 statuses[a.mpc.last_status] = statuses.get(a.mpc.last_status, 0) + 1
     for a, b in zip(single, batched, strict=True):
         ma, mb = a.episode_metrics(), b.episode_metrics()
-        assert {k: v for k, v in ma.items() if k not in TIMING} == {k: v for k, v in mb.items() if k not in TIMING}
+        same = [k for k in ma if k not in TIMING]
+        assert {k: ma[k] for k in same} == {k: mb[k] for k in same} and ma.keys() == mb.keys()
     return statuses
 
 

@@ -333,8 +333,8 @@ def test_the_batched_step_is_the_per_copy_step(env_id, options):
     # finish_step and batch_infos: observations, rewards, flags and the whole info, step by step,
     # through episode ends (irregular steps) and autoresets
     n = 3
-    envs = [gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", batched_step=b, **options)
-            for b in (True, False)]
+    envs = [gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", batched_step=b,
+                         **options) for b in (True, False)]
     outs = [e.reset(seed=11) for e in envs]
     _same_batched(outs[0][1], outs[1][1])
     rng = np.random.default_rng(5)

@@ -50,6 +50,7 @@ import gymnasium as gym
 import numba
 import numpy as np
 
+from hubev_gym._numba import compiled_entry
 from hubev_gym.control.effectiveness import even_split, least_norm_torques
 from hubev_gym.simulation import AllocationContext
 
@@ -133,6 +134,31 @@ def project_to_box_plane(u0: np.ndarray, n: np.ndarray, z: np.ndarray, lo: np.nd
     return u, feasible
 
 
+@numba.njit(cache=True)
+def _finite(a: np.ndarray) -> bool:
+    """Every element of the float64 array ``a`` (1-D view of the action) is finite."""
+    for v in a:
+        if not math.isfinite(v):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _rows_out_of_range(a: np.ndarray) -> np.ndarray:
+    """Per row of the float64 (N, n) array ``a``: an element beyond [−1, 1] (finite ``a``)."""
+    out = np.zeros(a.shape[0], np.bool_)
+    for r in range(a.shape[0]):
+        for v in a[r]:
+            if v > 1.0 or v < -1.0:
+                out[r] = True
+                break
+    return out
+
+
+_finite_entry = compiled_entry(_finite, np.zeros(1))
+_rows_entry = compiled_entry(_rows_out_of_range, np.zeros((1, 1)))
+
+
 def as_action(action, shape: tuple[int, ...]) -> np.ndarray:
     """``action`` as a float64 array of ``shape``, or a ``ValueError``: only real numbers (integer
     or floating dtypes; complex, string, object and boolean arrays are refused, never cast), all
@@ -146,22 +172,25 @@ def as_action(action, shape: tuple[int, ...]) -> np.ndarray:
                          "(an integer or floating array, e.g. np.float32)")
     if a.shape != shape:
         raise ValueError(f"action shape {a.shape}: expected {shape}")
-    if not np.isfinite(a).all():
-        raise ValueError(f"action contains NaN or inf: {a.tolist()}")
     if a.dtype.itemsize > 8:  # long double: finite beyond float64's range stays finite (and > 1)
+        if not np.isfinite(a).all():
+            raise ValueError(f"action contains NaN or inf: {a.tolist()}")
         big = np.finfo(float).max
-        a = np.clip(a, -big, big)
-    return a.astype(float)
+        return np.clip(a, -big, big).astype(float, order="C")
+    out = a.astype(float, order="C")  # exact up to 8-byte dtypes: finite stays finite
+    if not _finite_entry(out.reshape(-1)):
+        raise ValueError(f"action contains NaN or inf: {a.tolist()}")
+    return out
 
 
 def clip_actions(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Checked actions ``a`` (:func:`as_action`; one action (n,) or a batch (N, n)) clipped to
-    [−1, 1], and whether each was out of range (a bool array of shape ``a.shape[:-1]``): the
+    [−1, 1], and whether each was out of range (a bool, or (N,) bools). One implementation for the
     single env and :class:`~hubev_gym.envs.vector_env.HubEVVectorEnv` (its whole batch at once)."""
-    clipped = np.abs(a).max(axis=-1) > 1.0  # a is finite
+    clipped = _rows_entry(a.reshape(-1, a.shape[-1]))  # a is finite
     if clipped.any():  # finite but out of range, however large (1e308)
         a = np.clip(a, -1.0, 1.0)
-    return a, clipped
+    return a, (clipped if a.ndim > 1 else clipped[0])
 
 
 class ActionType:

@@ -108,7 +108,8 @@ def begin_batch(ks, actions, consts, scalars, rows, b_d, asr_active, asr_prev, a
         c = consts[k]
         sc, w, bd = scalars[k], rows[k], b_d[k]
         fx, mz = sc[C_FX], sc[C_MZ]
-        u, ok, p = _torques(int(c[A_MODE]), actions[k], bd, fx, mz, sc[C_DELTA], w[4], c[A_A_M], c[A_HALF_TRACK])
+        u, ok, p = _torques(int(c[A_MODE]), actions[k], bd, fx, mz, sc[C_DELTA], w[4], c[A_A_M],
+                            c[A_HALF_TRACK])
         reachable[k] = ok
         pattern[k] = p
         if c[A_ASR] != 0.0:

@@ -12,6 +12,7 @@ import numpy as np
 
 from hubev_gym._numba import native_entry
 from hubev_gym.envs.observations import OBS_CLIP, _fill, _fill_fault
+from hubev_gym.envs.reward import COST_NAMES, TERM_NAMES, cost_indicators, penalty_terms
 from hubev_gym.loop_batch import (
     C_BETA,
     C_BETA_DOT,
@@ -24,7 +25,6 @@ from hubev_gym.loop_batch import (
     C_MZ,
     C_VX,
 )
-from hubev_gym.envs.reward import COST_NAMES, TERM_NAMES, cost_indicators, penalty_terms
 
 # columns of EnvOutputs.consts
 E_ALIVE, E_PENALTY, E_RADIUS, E_FAULT_FEATURES = range(4)
@@ -103,8 +103,8 @@ class EnvOutputs:
         n = self.n
         terms, costs = np.zeros((n, len(TERM_NAMES))), np.zeros((n, len(COST_NAMES)))
         cost_sum, loss_w = np.zeros(n), np.zeros(n)
-        args = (ks, scalars, rows, step_rows, residual, signal, use_signal, terminated, self.consts, *self._lists,
-                obs, rewards, terms, costs, cost_sum, loss_w)
+        args = (ks, scalars, rows, step_rows, residual, signal, use_signal, terminated, self.consts,
+                *self._lists, obs, rewards, terms, costs, cost_sum, loss_w)
         if self._entry is None:
             self._entry = native_entry(env_outputs_batch, *args)
         self._entry(*args)

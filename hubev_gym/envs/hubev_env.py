@@ -135,6 +135,7 @@ from hubev_gym.plant.motor import MotorModel, command_loss_sum_w
 from hubev_gym.policy import AllocationPolicy, FunctionPolicy, is_torque_policy
 from hubev_gym.registry import check_registered_name, make_torque_policy
 from hubev_gym.simulation import AllocationContext, ClosedLoop, PendingStep
+from hubev_gym.status import TerminationReason
 
 
 class _PendingEnvStep(NamedTuple):
@@ -193,6 +194,9 @@ class HubEVEnv(gym.Env):
         self.observation_space = gym.spaces.Box(-OBS_CLIP, OBS_CLIP, shape=(self.obs_builder.size,),
                                                 dtype=np.float32)
         self.action_type: ActionType = self._make_action_type(cfg)
+        self.reports_demand_reachable = isinstance(self.action_type, (NullspaceAction, AxleSplitAction,
+                                                                      PatternAction))
+        """The action mode says whether the demand was reachable (``info["demand_reachable"]``)."""
         self.action_space = self.action_type.space
         self._motor: MotorModel | None = None  # the counterfactual energy signal's map, built once
         self._asr = self._make_safety_layer()
@@ -498,23 +502,20 @@ class HubEVEnv(gym.Env):
                   residual: tuple[float, float]) -> dict:
         """The info of a step that ended in context ``ctx`` (module docstring), the loop's
         termination reason and, when the episode ended, its metrics included."""
-        info = self._info(ctx)
-        info.update(action_clipped=pending.clipped, torque_cmd_nm=pending.torque, loss_power_w=loss_w,
-                    reward_terms=terms, cost=cost, costs=costs, allocation_residual=residual)
+        reason = self.loop.termination_reason
+        info = {"context": ctx, "termination_reason": reason, "action_clipped": pending.clipped,
+                "torque_cmd_nm": pending.torque, "loss_power_w": loss_w, "reward_terms": terms, "cost": cost,
+                "costs": costs, "allocation_residual": residual}
         if pending.counterfactual_w is not None:
             info["counterfactual_loss_w"] = pending.counterfactual_w
         if self._asr is not None:
             info["safety_layer_acted"] = pending.safety_acted  # it reduced a wheel's torque on this step
         if self.reports_demand_reachable:
             info["demand_reachable"] = self.action_type.last_feasible
-        if self.loop.done:
+        if reason is not TerminationReason.RUNNING:
             info["episode_metrics"] = self.episode_metrics()
         return info
 
-    @property
-    def reports_demand_reachable(self) -> bool:
-        """The action mode says whether the demand was reachable (``info["demand_reachable"]``)."""
-        return isinstance(self.action_type, (NullspaceAction, AxleSplitAction, PatternAction))
 
     def _info(self, ctx: AllocationContext) -> dict:
         return {"context": ctx, "termination_reason": self.loop.termination_reason}

@@ -221,16 +221,16 @@ class _BatchStep:
         for k in self.ks.tolist():
             env = venv.envs[k]
             p = self.pending[k] if self.pending[k] is not None else venv._pending_of(k, self.clipped[k])
-            out.append(env.step_info(env.loop.context, p, self.loss_w[k].item(),
-                                     dict(zip(TERM_NAMES, self.terms[k].tolist(), strict=True)),
-                                     self.cost_sum[k].item(), dict(zip(COST_NAMES, self.costs[k].tolist(), strict=True)),
-                                     tuple(venv._residual[k].tolist())))
+            terms = dict(zip(TERM_NAMES, self.terms[k].tolist(), strict=True))
+            costs = dict(zip(COST_NAMES, self.costs[k].tolist(), strict=True))
+            out.append(env.step_info(env.loop.context, p, self.loss_w[k].item(), terms,
+                                     self.cost_sum[k].item(), costs, tuple(venv._residual[k].tolist())))
         return out
 
     def batched_info(self) -> dict:
         """The vector info of a step where every copy was batched (``ks`` = all, in order) and
         none ended: the keys, values, dtypes and masks :func:`batch_infos` gives."""
-        venv, pending = self.venv, self.pending
+        venv = self.venv
         n = venv.num_envs
         first = venv.envs[0]
         scalars, rows, b_d, _ = self.blocks
@@ -511,7 +511,8 @@ class HubEVVectorEnv(VectorEnv):
         from the contexts of the last batch; each copy's action type and safety-layer counters
         are updated as its own step would."""
         t0 = time.perf_counter()
-        reach, pattern, acted = self._actions.begin(ks, a, self._blocks, self._torque, self._cmd, self._residual)
+        reach, pattern, acted = self._actions.begin(ks, a, self._blocks, self._torque, self._cmd,
+                                                    self._residual)
         self._delta[ks] = self._blocks[0][ks, C_DELTA]
         map_s = (time.perf_counter() - t0) / ks.size
         self._acted[ks] = acted[ks]
@@ -538,7 +539,8 @@ class HubEVVectorEnv(VectorEnv):
         acted = bool(self._acted[k]) if self.envs[k]._asr is not None else None
         cf, signal = ((float(self._counterfactual[k]), float(self._signal[k])) if self._use_signal[k]
                       else (None, None))
-        return _PendingEnvStep(None, clipped, self._torque[k].copy(), acted, cf, signal, float(self._alloc_s[k]))
+        return _PendingEnvStep(None, clipped, self._torque[k].copy(), acted, cf, signal,
+                               float(self._alloc_s[k]))
 
     def _finish_batch(self, ks: np.ndarray, pending: list, obs: np.ndarray, rewards: np.ndarray,
                       terminated: np.ndarray, truncated: np.ndarray, clipped: list) -> _BatchStep:
@@ -552,8 +554,8 @@ class HubEVVectorEnv(VectorEnv):
         self._in_blocks[ks] = True
         terminated[ks] = FAILED[codes[ks]]
         truncated[ks] = TRUNCATED[codes[ks]]
-        out = self._outputs.compute(ks, blocks, self._residual, self._signal, self._use_signal, terminated, obs,
-                                    rewards)
+        out = self._outputs.compute(ks, blocks, self._residual, self._signal, self._use_signal, terminated,
+                                    obs, rewards)
         envs = self.envs
         for k in ks.tolist():
             envs[k]._allocation_time_s = 0.0
