@@ -278,6 +278,19 @@ def _vector_rate(env_id: str, n: int, vehicle_steps: int, policy: str | None = N
     return _steps_per_s(step, n, vehicle_steps), venv
 
 
+def _add_speedups(out: dict, sizes: tuple[int, ...], single_key: str) -> None:
+    """``speedup_<variant><N>`` = vector / ``out[single_key]`` (the single env over whole
+    episodes) and ``speedup_window_<variant><N>`` = vector / the single env over N's window, for
+    each of :data:`VECTOR_VARIANTS` and ``sizes``."""
+    for variant in VECTOR_VARIANTS:
+        for n in sizes:
+            out[f"speedup_{variant}{n}"] = out[f"vector_env_{variant}steps_per_s_{n}"] / out[single_key]
+    for variant in VECTOR_VARIANTS:
+        for n in sizes:
+            out[f"speedup_window_{variant}{n}"] = (out[f"vector_env_{variant}steps_per_s_{n}"]
+                                                   / out[f"single_env_window_steps_per_s_{n}"])
+
+
 def bench_vector_env(env_id: str = "HubEV-DLC-HighMu-v0", sizes: tuple[int, ...] = VECTOR_SIZES,
                      vehicle_steps: int = 6000) -> dict:
     """Zero-action env steps per second (vehicle steps, autoresets included) of
@@ -314,14 +327,7 @@ def bench_vector_env(env_id: str = "HubEV-DLC-HighMu-v0", sizes: tuple[int, ...]
     after = single.rate(vehicle_steps)
     out["single_env_steps_per_s"] = 0.5 * (before + after)
     out["single_env_drift"] = after / before
-    for variant in VECTOR_VARIANTS:
-        for n in sizes:
-            out[f"speedup_{variant}{n}"] = (out[f"vector_env_{variant}steps_per_s_{n}"]
-                                            / out["single_env_steps_per_s"])
-    for variant in VECTOR_VARIANTS:
-        for n in sizes:
-            out[f"speedup_window_{variant}{n}"] = (out[f"vector_env_{variant}steps_per_s_{n}"]
-                                                   / out[f"single_env_window_steps_per_s_{n}"])
+    _add_speedups(out, sizes, "single_env_steps_per_s")
     return out
 
 
@@ -348,14 +354,7 @@ def bench_vector_policy(policy: str = "reference", env_id: str = "HubEV-DLC-High
             venv.close()
             out[f"vector_env_{variant}steps_per_s_{n}"] = rate
         out[f"single_env_window_steps_per_s_{n}"] = single.window_rate(n, vehicle_steps)
-    for variant in VECTOR_VARIANTS:
-        for n in sizes:
-            out[f"speedup_{variant}{n}"] = (out[f"vector_env_{variant}steps_per_s_{n}"]
-                                            / out["single_env_episode_steps_per_s"])
-    for variant in VECTOR_VARIANTS:
-        for n in sizes:
-            out[f"speedup_window_{variant}{n}"] = (out[f"vector_env_{variant}steps_per_s_{n}"]
-                                                   / out[f"single_env_window_steps_per_s_{n}"])
+    _add_speedups(out, sizes, "single_env_episode_steps_per_s")
     return out
 
 

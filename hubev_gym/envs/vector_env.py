@@ -209,9 +209,9 @@ class _BatchStep:
     copy was batched and none ended, batched directly (:meth:`batched_info`: what
     :func:`batch_infos` makes of the per-copy infos, from the arrays)."""
 
-    def __init__(self, venv: HubEVVectorEnv, ks: np.ndarray, pending: list, blocks: tuple, codes: np.ndarray,
-                 outputs: tuple, clipped: list):
-        self.venv, self.ks, self.pending, self.blocks, self.codes = venv, ks, pending, blocks, codes
+    def __init__(self, venv: HubEVVectorEnv, ks: np.ndarray, pending: list, blocks: tuple, outputs: tuple,
+                 clipped: list):
+        self.venv, self.ks, self.pending, self.blocks = venv, ks, pending, blocks
         self.terms, self.costs, self.cost_sum, self.loss_w = outputs
         self.clipped = clipped
 
@@ -297,7 +297,8 @@ class HubEVVectorEnv(VectorEnv):
     ``time_limit``); ``autoreset_mode`` one of ``next_step`` (default), ``same_step``,
     ``disabled``; ``batched_step`` (default True) the step in compiled calls over the copies, else
     each copy's own; ``threaded`` (default False) those calls on numba's threads. The copies are
-    :attr:`envs`."""
+    :attr:`envs` (stepped by this env only: a batched copy's state lives in the batch between
+    steps)."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 100, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
@@ -559,7 +560,7 @@ class HubEVVectorEnv(VectorEnv):
         envs = self.envs
         for k in ks.tolist():
             envs[k]._allocation_time_s = 0.0
-        return _BatchStep(self, ks, pending, blocks, codes, out, clipped)
+        return _BatchStep(self, ks, pending, blocks, out, clipped)
 
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
         """Each copy's method ``name`` called with the arguments (or its attribute), as
