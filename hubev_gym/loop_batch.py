@@ -271,7 +271,6 @@ class LoopBatch:
         self.threaded = bool(threaded)
         """Run the loops' upper layers on numba's threads (:func:`upper_layer_batch_threaded`)."""
         self.loops: list[ClosedLoop | None] = [None] * self.n
-        self.batchable = np.zeros(self.n, np.bool_)
         self.consts = np.zeros((self.n, N_CONSTS))
         self.steps = np.zeros(self.n, np.int64)
         """Each loop's step count (the kernels count; the loops get it after each batch)."""
@@ -316,7 +315,6 @@ class LoopBatch:
         """Slot ``k`` holds ``loop`` (its arrays from now on: call again after replacing the
         loop, or the driver's path or the loop's plant)."""
         self.loops[k] = loop
-        self.batchable[k] = batchable(loop)
         items, self.consts[k] = self._items(loop)
         self.steps[k] = loop.steps
         if self._lists is None:  # typed by the first loop (every loop has the same types)

@@ -32,9 +32,10 @@ Boundaries (for "hit a cone / left the road" checks in an environment):
 - ``cones: none`` -- :func:`road_edges`: the lane = path offset by ± ``lane_half_width_m`` along
   its normal (``road_half_width_m`` is the wider off-road limit that ends an episode).
 
-Both expose ``outside_m(...)``: how far a vehicle body is beyond the allowed corridor (0 inside).
-:func:`double_lane_change` attaches the corridor to the path, so :meth:`Path.outside_corridor`
-answers from (station, lateral error) with the body half width ``vehicle_width_m / 2``.
+:func:`double_lane_change` attaches the corridor to the path, and :meth:`Path.corridor_excess_m`
+(:func:`corridor_excess`, compiled: the closed loops and their batch call the same kernel) says
+how far a vehicle body at (station, lateral error), half width ``vehicle_width_m / 2``, is beyond
+it (0 inside); :meth:`Path.outside_corridor` whether it is.
 """
 
 from __future__ import annotations
@@ -435,22 +436,6 @@ class ConeLayout:
                 pts.extend((xi, yline) for xi in xs)
         return np.array(pts, dtype=float)
 
-    def gate_at(self, x_m: float) -> Gate | None:
-        for g in self.gates:
-            if g.x_start_m <= x_m <= g.x_end_m:
-                return g
-        return None
-
-    def outside_m(self, x_m: float, y_m: float, half_width_m: float = 0.0,
-                  lateral_error_m: float | None = None) -> float:
-        """How far a body of half width ``half_width_m`` centred at (x, y) reaches beyond the cone
-        lines of the gate it is in [m] (0 inside a gate or between gates). The body is treated as
-        aligned with x (the gates lie on straight sections). ``lateral_error_m`` is ignored (same
-        signature as :meth:`RoadEdges.outside_m`)."""
-        g = self.gate_at(x_m)
-        if g is None:
-            return 0.0
-        return max(0.0, y_m + half_width_m - g.y_left_m, g.y_right_m - (y_m - half_width_m))
 
 
 @dataclass(frozen=True)
@@ -460,14 +445,6 @@ class RoadEdges:
     half_width_m: float
     left_xy: np.ndarray
     right_xy: np.ndarray
-
-    def outside_m(self, x_m: float, y_m: float, half_width_m: float = 0.0,
-                  lateral_error_m: float | None = None) -> float:
-        """How far a body of half width ``half_width_m`` reaches beyond the road edge [m], from the
-        path lateral error (required: :meth:`Path.project` gives it)."""
-        if lateral_error_m is None:
-            raise ValueError("RoadEdges.outside_m needs lateral_error_m (from Path.project)")
-        return max(0.0, abs(lateral_error_m) + half_width_m - self.half_width_m)
 
 
 def road_edges(path: Path, half_width_m: float) -> RoadEdges:
