@@ -6,26 +6,31 @@ bit between CPUs. These functions are ports of FDLIBM (Sun's freely distributabl
 of Java's ``StrictMath``), taken from the FreeBSD msun sources as carried by OpenLibm
 (github.com/JuliaMath/openlibm, ``src/``):
 
-========  =====================================================  ===============
-function  source                                                 max error (*)
-========  =====================================================  ===============
-exp       e_exp.c (FreeBSD 1.14; exp(1) returns the nearest e)   < 1 ulp
-expm1     s_expm1.c                                              < 1 ulp
-log       e_log.c                                                < 1 ulp
-sin, cos  s_sin.c, s_cos.c, k_sin.c, k_cos.c, e_rem_pio2.c       < 1 ulp
-          (FreeBSD 1.22: Cody-Waite with a 3-part pi/2 up to
-          |x| < 2^20*pi/2), k_rem_pio2.c (Payne-Hanek beyond)
-atan      s_atan.c                                               < 1 ulp
-atan2     e_atan2.c                                              < 1 ulp
-tanh      s_tanh.c (via expm1)                                   < 1 ulp
-hypot     e_hypot.c                                              < 1 ulp
-pow       e_pow.c (fdlibm 5.3 shortcuts y = +-1, 2, 0.5 only;    < 1 ulp
-          FreeBSD's y = 3, 4 shortcuts x*x*x, (x*x)^2 are
-          dropped: they can exceed 1 ulp)
-========  =====================================================  ===============
+========  ======================================================  ==========
+function  source                                                  max error
+========  ======================================================  ==========
+exp       e_exp.c (FreeBSD 1.14: exp(1) returns the nearest e)    0.84 ulp
+expm1     s_expm1.c                                               0.75 ulp
+log       e_log.c                                                 0.81 ulp
+sin, cos  s_sin.c, s_cos.c, k_sin.c, k_cos.c; e_rem_pio2.c        0.76 ulp
+          (FreeBSD 1.22: Cody-Waite with a 3-part pi/2 for
+          |x| < 2^20*pi/2), k_rem_pio2.c (Payne-Hanek beyond,
+          so every finite x is reduced exactly)
+atan      s_atan.c                                                0.79 ulp
+atan2     e_atan2.c                                               1.48 ulp
+tanh      s_tanh.c (via expm1)                                    2.14 ulp
+hypot     e_hypot.c                                               0.86 ulp
+pow       e_pow.c, with fdlibm 5.3's shortcuts only (y = +-1,     0.83 ulp
+          y = 2: x*x, y = 0.5: sqrt); FreeBSD's y = 3, 4
+          shortcuts x*x*x, (x*x)^2 are dropped (can exceed 1 ulp)
+========  ======================================================  ==========
 
-(*) measured against mpmath at 60 digits by ``tests/test_detmath.py`` (>= 20,000 random inputs
-per function plus edge grids); the measured maxima are listed in that test's ``ULP_BOUNDS``.
+Max errors measured against mpmath at 60 digits (``tests/test_detmath.py``: >= 20,000 random
+inputs per function over the simulator's ranges plus edge grids; maxima over a further
+200,000-300,000-point sample). FDLIBM's guarantee is < 1 ulp except for atan2 (the rounding of
+y/x passes into atan; Java's StrictMath.atan2, the same code, is specified within 2 ulps) and
+tanh (-t/(t+2) with t = expm1(-2|x|): expm1's error plus two roundings; StrictMath.tanh: within
+2.5 ulps). pow is exact for y = +-1, 2, 0.5 and for integer results that are representable.
 Same coefficients, same range reductions and the same order of operations as the C sources.
 
 Domain: all float64, special values as C99 Annex F (NaN in -> NaN out, signed zeros, overflow to
@@ -974,9 +979,7 @@ def _pow(x, y):
         return 1.0  # x**0 = 1
     if hx == 0x3FF00000 and lx == 0:
         return 1.0  # 1**y = 1, even for NaN y
-    if ix > 0x7FF00000 or (ix == 0x7FF00000 and lx != 0) or iy > 0x7FF00000 or (
-        iy == 0x7FF00000 and ly != 0
-    ):
+    if ix > 0x7FF00000 or (ix == 0x7FF00000 and lx != 0) or iy > 0x7FF00000 or (iy == 0x7FF00000 and ly != 0):
         return (x + 0.0) + (y + 0.0)  # NaN
     # yisint: 0 not an integer, 1 odd, 2 even (only needed for x < 0)
     yisint = 0
@@ -1187,13 +1190,14 @@ def atan(x: float) -> float:
 
 @_JIT
 def atan2(y: float, x: float) -> float:
-    """Angle of (x, y) in [-pi, pi] (FDLIBM e_atan2.c), < 1 ulp; C99 special cases."""
+    """Angle of (x, y) in [-pi, pi] (FDLIBM e_atan2.c), < 1.5 ulp (measured); C99 special cases."""
     return _atan2(y, x)
 
 
 @_JIT
 def tanh(x: float) -> float:
-    """Hyperbolic tangent (FDLIBM s_tanh.c via expm1), < 1 ulp."""
+    """Hyperbolic tangent (FDLIBM s_tanh.c via expm1), 2.14 ulp max (measured, |x| < 0.55; 0.79 ulp for
+    |x| >= 1)."""
     return _tanh(x)
 
 
@@ -1204,7 +1208,7 @@ def hypot(x: float, y: float) -> float:
 
 
 @_JIT
-def pow(x: float, y: float) -> float:  # noqa: A001 - the C name
+def pow(x: float, y: float) -> float:
     """x**y (FDLIBM e_pow.c), < 1 ulp; exact for y = +-1, 2 and 0.5 (sqrt); exact integer results
     when representable; C99 special cases (pow(x, 0) = 1, pow(1, y) = 1, (x < 0)**non-integer = NaN)."""
     return _pow(x, y)
@@ -1214,3 +1218,83 @@ FUNCTIONS_1 = {"exp": exp, "expm1": expm1, "log": log, "sin": sin, "cos": cos, "
 """The one-argument functions by name."""
 FUNCTIONS_2 = {"atan2": atan2, "hypot": hypot, "pow": pow}
 """The two-argument functions by name."""
+
+
+# ---------------------------------------------------------------------------------------------
+# benchmark: python -m hubev_gym.detmath
+
+
+def benchmark(n: int = 1_000_000, repeats: int = 5) -> dict[str, tuple[float, float]]:
+    """ns per call of each function and of its ``math`` counterpart (``x ** y`` for pow) inside an
+    njit loop over ``n`` inputs in the simulator's ranges, best of ``repeats``; printed as a table.
+    Returns {name: (detmath_ns, libm_ns)}."""
+    import time
+
+    @numba.njit
+    def loop1(f, xs):
+        acc = 0.0
+        for i in range(xs.size):
+            acc += f(xs[i])
+        return acc
+
+    @numba.njit
+    def loop2(f, xs, ys):
+        acc = 0.0
+        for i in range(xs.size):
+            acc += f(xs[i], ys[i])
+        return acc
+
+    # the libm counterparts, one njit wrapper each (numba inlines them into the loop)
+    libm = {
+        "exp": numba.njit(lambda x: math.exp(x)),
+        "expm1": numba.njit(lambda x: math.expm1(x)),
+        "log": numba.njit(lambda x: math.log(x)),
+        "sin": numba.njit(lambda x: math.sin(x)),
+        "cos": numba.njit(lambda x: math.cos(x)),
+        "atan": numba.njit(lambda x: math.atan(x)),
+        "tanh": numba.njit(lambda x: math.tanh(x)),
+        "atan2": numba.njit(lambda y, x: math.atan2(y, x)),
+        "hypot": numba.njit(lambda x, y: math.hypot(x, y)),
+        "pow": numba.njit(lambda x, y: x**y),
+    }
+    rng = np.random.default_rng(0)
+    args1 = {
+        "exp": rng.uniform(-20.0, 20.0, n),
+        "expm1": rng.uniform(-2.0, 2.0, n),
+        "log": 10.0 ** rng.uniform(-10.0, 10.0, n),
+        "sin": rng.uniform(-100.0, 100.0, n),
+        "cos": rng.uniform(-100.0, 100.0, n),
+        "atan": rng.uniform(-30.0, 30.0, n),
+        "tanh": rng.uniform(-5.0, 5.0, n),
+    }
+    args2 = {
+        "atan2": (rng.uniform(-1e3, 1e3, n), rng.uniform(-1e3, 1e3, n)),
+        "hypot": (rng.uniform(-1e3, 1e3, n), rng.uniform(-1e3, 1e3, n)),
+        "pow": (rng.uniform(0.0, 1e3, n), rng.uniform(-5.0, 5.0, n)),
+    }
+
+    def best(fn, *a):
+        fn(*a)  # compile
+        t = min(_timed(time.perf_counter, fn, *a) for _ in range(repeats))
+        return 1e9 * t / n
+
+    out: dict[str, tuple[float, float]] = {}
+    print(f"{'function':8s} {'detmath ns':>11s} {'math ns':>9s} {'ratio':>6s}")
+    for name, f in {**FUNCTIONS_1, **FUNCTIONS_2}.items():
+        if name in args1:
+            d, m = best(loop1, f, args1[name]), best(loop1, libm[name], args1[name])
+        else:
+            d, m = best(loop2, f, *args2[name]), best(loop2, libm[name], *args2[name])
+        out[name] = (d, m)
+        print(f"{name:8s} {d:11.1f} {m:9.1f} {d / m:6.2f}")
+    return out
+
+
+def _timed(clock, fn, *args):
+    t0 = clock()
+    fn(*args)
+    return clock() - t0
+
+
+if __name__ == "__main__":
+    benchmark()

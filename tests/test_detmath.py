@@ -21,7 +21,14 @@ from hubev_gym import detmath as dm
 
 mpmath.mp.dps = 60
 
-# measured max error (ulps) over the inputs below; FDLIBM's guarantee is < 1 ulp for all of them
+# Max error (ulps) allowed over the inputs below. FDLIBM guarantees < 1 ulp except for atan2 and
+# tanh. Measured here (test inputs; a wider 200,000-300,000-point sample in brackets): exp 0.81
+# [0.84], expm1 0.75, log 0.74 [0.81], sin 0.74 [0.76], cos 0.75 [0.75], atan 0.79 [0.75],
+# hypot 0.86, pow 0.78 [0.83], atan2 1.42 [1.48], tanh 1.90 [2.14 on (0, 0.55), 1.70 on
+# [0.55, 1), 0.79 on [1, 22)].
+# atan2 computes atan(|y/x|): the rounding of y/x passes into the result (Java's StrictMath.atan2,
+# the same fdlibm code, is specified as within 2 ulps). tanh is -t/(t+2), t = expm1(-2|x|), for
+# |x| < 1: expm1's error plus two roundings (StrictMath.tanh: within 2.5 ulps; glibc lists 2 ulps).
 ULP_BOUNDS = {
     "exp": 1.0,
     "expm1": 1.0,
@@ -29,8 +36,8 @@ ULP_BOUNDS = {
     "sin": 1.0,
     "cos": 1.0,
     "atan": 1.0,
-    "atan2": 1.0,
-    "tanh": 1.0,
+    "atan2": 2.0,
+    "tanh": 2.5,
     "hypot": 1.0,
     "pow": 1.0,
 }
@@ -104,7 +111,9 @@ def inputs_1(name: str, rng: np.random.Generator) -> np.ndarray:
             [
                 _log_uniform(rng, -10, 6, n),
                 rng.uniform(-3.0, 3.0, 4000),  # tyre slips and the reduction intervals
-                _near(np.array([7 / 16, 11 / 16, 19 / 16, 39 / 16, 0.4375, 2.0**66, 2.0**-27]) * [[1], [-1]], 2).ravel(),
+                _near(
+                    np.array([7 / 16, 11 / 16, 19 / 16, 39 / 16, 0.4375, 2.0**66, 2.0**-27]) * [[1], [-1]], 2
+                ).ravel(),
                 _log_uniform(rng, 6, 300, 500),
                 _log_uniform(rng, -300, -10, 500),
                 _SUBNORMALS,
@@ -117,7 +126,12 @@ def inputs_1(name: str, rng: np.random.Generator) -> np.ndarray:
                 rng.uniform(-745.0, 709.0, n),
                 rng.uniform(-2.0, 2.0, 3000),
                 _log_uniform(rng, -20, 0, 1000),
-                _near(np.array([709.78, 7.09782712893383973096e02, -745.13, -7.45133219101941108420e02, -708.4]), 2),
+                _near(
+                    np.array(
+                        [709.78, 7.09782712893383973096e02, -745.13, -7.45133219101941108420e02, -708.4]
+                    ),
+                    2,
+                ),
                 _near(np.array([0.5, 1.5]) * np.log(2) * [[1], [-1]], 2).ravel(),
                 [1.0, -1.0, 5e-324, -5e-324],
             ]
@@ -162,14 +176,20 @@ def inputs_1(name: str, rng: np.random.Generator) -> np.ndarray:
 def inputs_2(name: str, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     n = 20_000
     if name == "atan2":
-        y = np.concatenate([rng.uniform(-1e3, 1e3, n), _log_uniform(rng, -300, 300, 3000), rng.uniform(-1, 1, 2000)])
-        x = np.concatenate([rng.uniform(-1e3, 1e3, n), _log_uniform(rng, -300, 300, 3000), rng.uniform(-1, 1, 2000)])
+        y = np.concatenate(
+            [rng.uniform(-1e3, 1e3, n), _log_uniform(rng, -300, 300, 3000), rng.uniform(-1, 1, 2000)]
+        )
+        x = np.concatenate(
+            [rng.uniform(-1e3, 1e3, n), _log_uniform(rng, -300, 300, 3000), rng.uniform(-1, 1, 2000)]
+        )
         return y, x
     if name == "hypot":
         a = np.concatenate([rng.uniform(-1e3, 1e3, n), _log_uniform(rng, -320, 307, 4000), _SUBNORMALS])
         b = np.concatenate([rng.uniform(-1e3, 1e3, n), _log_uniform(rng, -320, 307, 4000), _SUBNORMALS[::-1]])
         c = rng.uniform(0.5, 2.0, 2000)  # x ~ y: the second branch
-        return np.concatenate([a, c, 1e300 * c]), np.concatenate([b, c * rng.uniform(0.4, 1.0, 2000), 3e299 * c])
+        return np.concatenate([a, c, 1e300 * c]), np.concatenate(
+            [b, c * rng.uniform(0.4, 1.0, 2000), 3e299 * c]
+        )
     if name == "pow":
         base = rng.uniform(0.0, 1e3, n)
         expo = rng.uniform(-5.0, 5.0, n)
@@ -207,7 +227,11 @@ def _max_ulps(name, got, exact_args):
     mp = _MP[name]
     worst, where = 0.0, None
     for g, args in zip(got, exact_args, strict=True):
-        exact = mp(*[mpmath.mpf(float(a)) for a in args])
+        try:
+            exact = mp(*[mpmath.mpf(float(a)) for a in args])
+        except ZeroDivisionError:  # pow(0, y < 0): a pole
+            assert math.isinf(g), (name, args, g)
+            continue
         if abs(exact) > _DBL_MAX:  # overflow: must be inf
             assert math.isinf(g), (name, args, g)
             continue
@@ -255,13 +279,26 @@ def test_pow_exact_cases():
 
 _INF = math.inf
 _NAN = math.nan
-_SPECIAL_1 = [0.0, -0.0, _INF, -_INF, _NAN, 1e308, -1e308, 1.7976931348623157e308, 5e-324, -5e-324, 1e-310, 1.0, -1.0]
+_SPECIAL_1 = [
+    0.0,
+    -0.0,
+    _INF,
+    -_INF,
+    _NAN,
+    1e308,
+    -1e308,
+    1.7976931348623157e308,
+    5e-324,
+    -5e-324,
+    1e-310,
+    1.0,
+    -1.0,
+]
 _SPECIAL_2 = _SPECIAL_1 + [2.0, -2.0, 0.5, -0.5, 3.0, -3.0, 1.5, 1e300, -1e300]
 
 # C99 results where Python's math raises (domain error -> NaN, pole/overflow -> inf)
 _C99_OVERRIDES = {
     ("log", 0.0): -_INF,
-    ("log", -0.0): -_INF,
     ("exp", 1e308): _INF,
     ("exp", 1.7976931348623157e308): _INF,
     ("expm1", 1e308): _INF,
@@ -289,10 +326,15 @@ def _c99(name, args):
         return _INF
 
 
-def _same(a: float, b: float) -> bool:
+def _same(a: float, b: float, args) -> bool:
+    """Exact (sign of zero included, NaN by isnan) where the result is special or an argument is
+    (NaN, inf, 0); otherwise, between two libms, within the accuracy bound."""
     if math.isnan(a) or math.isnan(b):
         return math.isnan(a) and math.isnan(b)
-    return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
+    special = not all(math.isfinite(v) and v != 0.0 for v in (*args, b))
+    if special or not math.isfinite(a):
+        return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
+    return abs(a - b) <= 2 * math.ulp(b)
 
 
 def test_special_values():
@@ -303,7 +345,7 @@ def test_special_values():
             want = _c99(name, (x,)) if want is None else want
             for impl in (f, f.py_func):
                 got = impl(x)
-                if not _same(got, want):
+                if not _same(got, want, (x,)):
                     bad.append((name, x, got, want))
     for name, f in dm.FUNCTIONS_2.items():
         for x in _SPECIAL_2:
@@ -311,7 +353,7 @@ def test_special_values():
                 want = _c99(name, (x, y))
                 for impl in (f, f.py_func):
                     got = impl(x, y)
-                    if not _same(got, want):
+                    if not _same(got, want, (x, y)):
                         bad.append((name, x, y, got, want))
     assert not bad, bad[:20]
 
@@ -365,11 +407,12 @@ def test_no_fma_contraction():
     """numba without fastmath does not fuse a*b + c: with FMA, (1+2^-30)(1-2^-30) - 1 = -2^-60."""
     a, b = 1.0 + 2.0**-30, 1.0 - 2.0**-30
     assert _mul_add(a, b, -1.0) == 0.0
-    for f in list(dm.FUNCTIONS_1.values()) + list(dm.FUNCTIONS_2.values()):
-        f(*(0.5,) * (1 if f in dm.FUNCTIONS_1.values() else 2))
-        for sig in f.signatures:
-            asm = f.inspect_asm(sig).lower()
-            assert "vfmadd" not in asm and "vfmsub" not in asm and "vfnmadd" not in asm, f
+    for name, f in {**dm.FUNCTIONS_1, **dm.FUNCTIONS_2}.items():
+        fresh = numba.njit(f.py_func)  # uncached: numba cannot show cached machine code
+        fresh(*(0.5,) * (1 if name in dm.FUNCTIONS_1 else 2))
+        asm = fresh.inspect_asm(fresh.signatures[0]).lower()
+        assert "mulsd" in asm, name  # the scalar SSE/AVX multiply is there ...
+        assert "vfmadd" not in asm and "vfmsub" not in asm and "vfnmadd" not in asm, name  # ... fused never
 
 
 # ---------------------------------------------------------------------------------------------
@@ -464,9 +507,9 @@ def test_same_bits_across_cpus(tmp_path):
 
     The same script hashes ``math.*`` / ``x ** y`` inside an njit loop, to show the test can fail:
     measured on this machine (Xeon with AVX-512/FMA, glibc 2.36), (c) changes the libm hashes of
-    exp, log, sin, cos, atan, atan2 and pow (not expm1, tanh, hypot, which glibc does not dispatch),
-    while (b) changes none (LLVM's math calls go to the same ifunc-selected glibc routines). On a
-    CPU without FMA, (a) and (c) are the same and that part of the check is skipped.
+    exp, expm1, sin, cos, atan, tanh, atan2 and pow (log and hypot happen to agree on these
+    inputs), while (b) changes none (LLVM's math calls go to the same ifunc-selected glibc
+    routines). On a CPU without FMA, (a) and (c) are the same and that check is skipped.
     """
     repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     base = dict(os.environ, HUBEV_COMPILE_NOTICE="0", PYTHONPATH=repo)
@@ -482,7 +525,10 @@ def test_same_bits_across_cpus(tmp_path):
 
     def start(env):
         return subprocess.Popen(
-            [sys.executable, "-c", _HASH_SCRIPT, repo], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+            [sys.executable, "-c", _HASH_SCRIPT, repo],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
             text=True,
         )
 
@@ -500,10 +546,39 @@ def test_same_bits_across_cpus(tmp_path):
         assert res[key]["detmath"] == res["default"]["detmath"], key
     if _cpu_has_fma():
         changed = [n for n in res["default"]["libm"] if res["nofma"]["libm"][n] != res["default"]["libm"][n]]
-        print("libm functions whose bits change without FMA:", changed)
+        generic = [
+            n for n in res["default"]["libm"] if res["generic"]["libm"][n] != res["default"]["libm"][n]
+        ]
+        print("libm bits changed by (c) glibc without FMA:", changed, "by (b) generic numba:", generic)
         assert changed, "glibc's non-FMA libm gave the same bits: the test could not have failed"
 
 
 def test_hash_is_of_float64_bytes():
     h = hashlib.sha256(np.array([1.0]).tobytes()).hexdigest()
     assert h == hashlib.sha256(struct.pack("<d", 1.0)).hexdigest()
+
+
+def test_constants_match_their_hex_words():
+    """Every coefficient's decimal literal rounds to the bit pattern in its comment (the FDLIBM
+    hex words), and the 2/pi table is 2/pi."""
+    import re
+
+    src = open(dm.__file__).read()
+    pat = re.compile(
+        r"^\s*(?:_\w+ = )?(-?[0-9.]+e[-+]?\d+),?\s+#.*?(?:0x)?([0-9A-Fa-f]{8}),? (?:0x)?([0-9A-Fa-f]{8})"
+    )
+    checked = 0
+    for line in src.splitlines():
+        m = pat.match(line)
+        if m:
+            value, hi, lo = float(m.group(1)), int(m.group(2), 16), int(m.group(3), 16)
+            assert struct.unpack("<Q", struct.pack("<d", abs(value)))[0] == ((hi & 0x7FFFFFFF) << 32) | lo, (
+                line
+            )
+            assert (value < 0) == bool(hi >> 31), line
+            checked += 1
+    assert checked >= 70, checked
+    with mpmath.workdps(600):
+        two_over_pi = mpmath.mpf(2) / mpmath.pi
+        frac = sum(mpmath.mpf(int(c)) * mpmath.mpf(2) ** (-24 * (i + 1)) for i, c in enumerate(dm._IPIO2))
+        assert abs(frac - two_over_pi) < mpmath.mpf(2) ** (-24 * dm._IPIO2.size)
