@@ -582,3 +582,16 @@ def test_constants_match_their_hex_words():
         two_over_pi = mpmath.mpf(2) / mpmath.pi
         frac = sum(mpmath.mpf(int(c)) * mpmath.mpf(2) ** (-24 * (i + 1)) for i, c in enumerate(dm._IPIO2))
         assert abs(frac - two_over_pi) < mpmath.mpf(2) ** (-24 * dm._IPIO2.size)
+
+
+@numba.njit
+def _tyre_like(alpha, kappa):
+    # direct global calls from another kernel, as the plant will make them
+    return dm.sin(1.3 * dm.atan(alpha)) * dm.cos(kappa) + dm.exp(-dm.hypot(alpha, kappa)) + dm.pow(kappa, 1.5)
+
+
+def test_callable_from_other_kernels():
+    for a, k in [(0.1, 0.2), (-0.3, 0.05), (2.0, 0.9)]:
+        want = dm.sin.py_func(1.3 * dm.atan.py_func(a)) * dm.cos.py_func(k)
+        want += dm.exp.py_func(-dm.hypot.py_func(a, k)) + dm.pow.py_func(k, 1.5)
+        assert _tyre_like(a, k) == want
