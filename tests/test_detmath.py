@@ -593,5 +593,6 @@ def _tyre_like(alpha, kappa):
 def test_callable_from_other_kernels():
     for a, k in [(0.1, 0.2), (-0.3, 0.05), (2.0, 0.9)]:
         want = dm.sin.py_func(1.3 * dm.atan.py_func(a)) * dm.cos.py_func(k)
-        want += dm.exp.py_func(-dm.hypot.py_func(a, k)) + dm.pow.py_func(k, 1.5)
+        want = want + dm.exp.py_func(-dm.hypot.py_func(a, k))
+        want = want + dm.pow.py_func(k, 1.5)
         assert _tyre_like(a, k) == want
