@@ -38,12 +38,12 @@ by their magnitudes, so the solver's default tolerances mean the same thing on e
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numba
 import numpy as np
 
+from hubev_gym import detmath
 from hubev_gym._numba import compiled_entry
 from hubev_gym.control.effectiveness import least_norm_torques
 from hubev_gym.params import AllocationParams
@@ -95,7 +95,7 @@ def _zonotope(b_d: np.ndarray, lo: np.ndarray, hi: np.ndarray,
             nx, ny = -gy[k], gx[k]
         else:
             nx, ny = (1.0, 0.0) if k == 4 else (0.0, 1.0)
-        norm = math.hypot(nx, ny)
+        norm = detmath.hypot(nx, ny)
         if norm < 1e-12:
             continue
         nx /= norm
@@ -407,7 +407,9 @@ class AllocationQP:
         self._finish = compiled_entry(_finish, np.zeros(8), 1.0, -v4, v4, b_d)
 
     def _setup_piqp(self) -> None:
-        import piqp
+        from hubev_gym.control.piqp_build import piqp_module
+
+        piqp = piqp_module()
 
         s = piqp.DenseSolver()
         s.settings.verbose = False
@@ -432,6 +434,12 @@ class AllocationQP:
         s.setup(self.P, self.c, self.A, self.b, None, None, None, self.xl, self.xu)
         self._solver = s
         self._solved = piqp.PIQP_SOLVED
+
+    @property
+    def solver_build(self) -> str:
+        """The module of the piqp build that solves (``piqp.piqp_python``,
+        :mod:`hubev_gym.control.piqp_build`); ``""`` for ``solver: daqp``."""
+        return type(self._solver).__module__ if self._solver is not None else ""
 
     def reset(self) -> None:
         """A fresh solver workspace. piqp's result depends, at the 1e-8 level, on the problem the

@@ -57,6 +57,7 @@ from baselines.allocation_qp import (
     torque_bounds,
 )
 from baselines.anti_slip import AntiSlip
+from hubev_gym import detmath
 from hubev_gym.control.effectiveness import least_norm_torques
 from hubev_gym.params import ConfigError, Setup
 from hubev_gym.plant.motor import (
@@ -150,7 +151,7 @@ def exact_patterns(b_d: np.ndarray, fx: float, mz: float, lo: np.ndarray, hi: np
     for j in range(4):
         for k in range(j + 1, 4):
             det = b_d[0, j] * b_d[1, k] - b_d[0, k] * b_d[1, j]
-            norm = math.hypot(b_d[0, j], b_d[1, j]) * math.hypot(b_d[0, k], b_d[1, k])
+            norm = detmath.hypot(b_d[0, j], b_d[1, j]) * detmath.hypot(b_d[0, k], b_d[1, k])
             if abs(det) <= 1e-9 * norm:
                 continue
             # the other two wheels
@@ -315,8 +316,8 @@ class ExactLossPolicy(AllocationPolicy):
         :func:`announced_bounds`, at wheel speeds ``omega`` (4,) [rad/s], the on/off pattern
         chosen with the hysteresis (its state updated)."""
         if n_fixed:
-            fx -= float(b_d[0] @ fixed)
-            mz -= float(b_d[1] @ fixed)
+            fx -= detmath.dot(b_d[0], fixed)   # in index order, not BLAS's
+            mz -= detmath.dot(b_d[1], fixed)
         u, code, _, _ = self._solve(b_d, float(fx), float(mz), lo, hi, omega)
         if code != 3:
             best = int(np.argmin(self.best_cost))

@@ -57,6 +57,7 @@ from baselines.allocation_qp import (
 from baselines.anti_slip import AntiSlip
 from baselines.phase_plane import kappa_c
 from baselines.uniform import uniform_torques
+from hubev_gym import detmath
 from hubev_gym._numba import compiled_entry
 from hubev_gym.control.effectiveness import even_split
 from hubev_gym.params import ConfigError, Setup
@@ -187,8 +188,8 @@ class ReferencePolicy(AllocationPolicy):
         """The QP for demand (F_x [N], ΔM_z [N·m]) less the fixed motors' share, within the bounds
         ``lo``/``hi`` (4,) of :func:`announced_bounds` (``fixed`` (4,), ``n_fixed`` from it)."""
         if n_fixed:
-            fx -= float(b_d[0] @ fixed)
-            mz -= float(b_d[1] @ fixed)
+            fx -= detmath.dot(b_d[0], fixed)   # in index order, not BLAS's
+            mz -= detmath.dot(b_d[1], fixed)
         return self.qp.solve(b_d, fx, mz, lo, hi, g_pos, g_neg, h, k_c)
 
     def finish(self, torque: np.ndarray, fixed: np.ndarray, n_fixed: int, k_c: float,

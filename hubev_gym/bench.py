@@ -364,9 +364,9 @@ def bench_allocation_qp(env_id: str = "HubEV-DLC-LowMu-v0", max_problems: int = 
     piqp's own ``update`` + ``solve`` of exactly the same data on a separate workspace with the
     same settings; ``overhead_ratio`` = ours / piqp's."""
     import gymnasium as gym
-    import piqp
 
     import hubev_gym  # noqa: F401
+    from hubev_gym.control.piqp_build import piqp_module
     from hubev_gym.registry import make_policy
     from hubev_gym.status import AllocationStatus
 
@@ -388,7 +388,7 @@ def bench_allocation_qp(env_id: str = "HubEV-DLC-LowMu-v0", max_problems: int = 
         if term or trunc:
             break
     qp.solve = solve
-    native = piqp.DenseSolver()
+    native = piqp_module().DenseSolver()
     for name in ("verbose", "compute_timings", "max_iter", "check_duality_gap", "preconditioner_iter"):
         setattr(native.settings, name, getattr(qp._solver.settings, name))
     native.setup(qp.P, qp.c, qp.A, qp.b, None, None, None, qp.xl, qp.xu)

@@ -72,7 +72,7 @@ from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic, overload, register_jitable
 
-__all__ = ["atan", "atan2", "cos", "exp", "expm1", "hypot", "log", "pow", "sin", "tanh"]
+__all__ = ["atan", "atan2", "cos", "dot", "exp", "expm1", "hypot", "log", "pow", "sin", "tanh"]
 
 _D = struct.Struct("<d")
 _Q = struct.Struct("<Q")
@@ -1212,6 +1212,16 @@ def pow(x: float, y: float) -> float:
     """x**y (FDLIBM e_pow.c), < 1 ulp; exact for y = +-1, 2 and 0.5 (sqrt); exact integer results
     when representable; C99 special cases (pow(x, 0) = 1, pow(1, y) = 1, (x < 0)**non-integer = NaN)."""
     return _pow(x, y)
+
+
+@_JIT
+def dot(a: np.ndarray, b: np.ndarray) -> float:
+    """sum_i a_i b_i over 1-D arrays of one length, in index order from 0.0 (``a @ b`` calls BLAS,
+    whose summation order depends on the CPU's kernel)."""
+    s = 0.0
+    for i in range(a.size):
+        s = s + a[i] * b[i]
+    return s
 
 
 FUNCTIONS_1 = {"exp": exp, "expm1": expm1, "log": log, "sin": sin, "cos": cos, "atan": atan, "tanh": tanh}

@@ -21,13 +21,13 @@ A family's criteria (:mod:`hubev_gym.criteria`) are updated after the batch, per
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Sequence
 
 import numba
 import numpy as np
 
+from hubev_gym import detmath
 from hubev_gym._numba import native_entry
 from hubev_gym.control.mpc import (
     HELD_NON_FINITE,
@@ -112,7 +112,7 @@ def _upper_layer_one(k, cmd, consts, states, bodies, faults, wheels, energies, m
     x = states[k]
     vx, vy, gamma = x[S_VX], x[S_VY], x[S_R]
     px, py, psi = x[S_X], x[S_Y], x[S_PSI]
-    beta = math.atan2(vy, max(abs(vx), 1e-3))
+    beta = detmath.atan2(vy, max(abs(vx), 1e-3))
     t = faults[k][F_TIME]
     _mu_at_wheels(int(c[K_ROAD_KIND]), c[K_MU], c[K_MU_LEFT], c[K_MU_RIGHT], c[K_SPLIT_Y], road_starts[k],
                   road_mu_seg[k], px, py, psi, wheel_xs[k], wheel_ys[k], mus[k])

@@ -1,7 +1,8 @@
-"""The NumPy inference path (agents/fast_mlp.py) acts as SB3's ``predict(deterministic=True)``.
+"""The compiled inference path (agents/fast_mlp.py) acts as SB3's ``predict(deterministic=True)``.
 
-Tolerance. Both paths compute the same float32 network, but sum the products of each layer in
-different orders (NumPy's BLAS, torch's kernels), so they differ by round-off, bit-identical
+Tolerance. The kernel sums each layer in float64 in a fixed order and rounds the output to
+float32 once; torch computes the same network in float32 with its own summation order. They
+differ by torch's round-off (the kernel's float64 error is ~2^29 times smaller), bit-identical
 only by chance. Round-off in a sum scales with the magnitude of the terms summed, not with the
 result (cancellation), so the tolerance per action component is ``64 u M`` (:func:`tolerance`),
 ``u = 2**-24``, with ``M`` the magnitude of the output layer's terms ``|W|·|h| + |b|`` carried
@@ -50,7 +51,7 @@ def tolerance(policy: SB3Policy, x: np.ndarray) -> np.ndarray:
         for act in acts:
             h = act(h)
     if actor.squash:  # h = tanh(y), action = low + (h + 1) (high - low) / 2
-        assert actor.layers[-1][2][-1].__name__ == "_tanh"
+        assert actor.layers[-1][2][-1].name == "tanh"
         r = (actor.high - actor.low).astype(np.float64)
         a = actor.low + 0.5 * (h + 1.0) * r
         m = m * (1.0 - h**2) * 0.5 * r
@@ -182,7 +183,7 @@ def test_shipped_models_act_as_sb3_predict(model):
     obs, x, _ = assert_numpy_matches_torch(model, "HubEV-Random-v0", kwargs)
     policy = SB3Policy(model)
     acts = policy._actor.layers[0][2]
-    if acts and acts[0].__name__ == "_tanh":
+    if acts and acts[0].name == "tanh":
         assert (np.abs(first_layer_tanh(policy, x)) > 1.0 - 1e-6).any()  # saturated hidden units
 
 

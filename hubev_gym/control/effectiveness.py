@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import math
-
 import numba
 import numpy as np
+
+from hubev_gym import detmath
 
 
 @numba.njit(cache=True)
@@ -14,7 +14,7 @@ def effectiveness_matrix(delta_rad: float, a_m: float, track_m: float, radius_m:
     """B_d of Eq. 37 into ``out`` (2, 4), wheel order fl, fr, rl, rr: v_d = B_d u_d [N, N·m] for
     u_d [N·m]."""
     b = out
-    c, s = math.cos(delta_rad), math.sin(delta_rad)
+    c, s = detmath.cos(delta_rad), detmath.sin(delta_rad)
     h = 0.5 * track_m
     inv_r = 1.0 / radius_m
     b[0, 0] = b[0, 1] = c * inv_r

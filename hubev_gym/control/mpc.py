@@ -173,11 +173,23 @@ def _expm_taylor(M: np.ndarray) -> np.ndarray:
     term = np.eye(n)
     acc = np.eye(n)
     for k in range(1, 13):
-        term = (term @ X) / k
+        term = _matmul(term, X) / k
         acc += term
     for _ in range(s):
-        acc = acc @ acc
+        acc = _matmul(acc, acc)
     return acc
+
+
+@numba.njit(cache=True)
+def _matmul(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``A @ B`` summed in index order (numba's ``@`` calls BLAS, whose order depends on the CPU)."""
+    out = np.zeros((A.shape[0], B.shape[1]))
+    for i in range(A.shape[0]):
+        for k in range(A.shape[1]):
+            a = A[i, k]
+            for j in range(B.shape[1]):
+                out[i, j] = out[i, j] + a * B[k, j]
+    return out
 
 
 @numba.njit(cache=True)
@@ -555,7 +567,9 @@ class YawMomentMPC:
         self._hl, self._hu = view("hl"), view("hu")
 
     def _setup_native(self) -> None:
-        import piqp
+        from hubev_gym.control.piqp_build import piqp_module
+
+        piqp = piqp_module()
 
         def new():
             s = piqp.DenseSolver()
@@ -593,6 +607,13 @@ class YawMomentMPC:
         self.state[U_INCREMENT] = 0.0
         self.state[U_FAILURES] = 0.0
         self.state[U_BATCH_SHORTCUT] = 0.0
+
+    @property
+    def solver_build(self) -> str:
+        """The module of the piqp build that solves (``piqp.piqp_python``,
+        :mod:`hubev_gym.control.piqp_build`); ``""`` for ``solver: qpsolvers``."""
+        native = getattr(self, "_native", None)
+        return type(native[0]).__module__ if native else ""
 
     @property
     def delta_mz_nm(self) -> float:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from hubev_gym import detmath
 from hubev_gym.params import PhasePlaneParams
 
 
@@ -30,7 +31,7 @@ def phase_region(p: PhasePlaneParams, mu_hat: float, delta_rad: float = 0.0) -> 
     if not math.isfinite(mu_hat):
         raise ValueError(f"phase_region: non-finite mu_hat {mu_hat}")
     mu = max(float(mu_hat), p.min_mu)
-    k1 = mu**p.k1_exponent
-    k2 = mu**p.k2_exponent
+    k1 = detmath.pow(mu, p.k1_exponent)   # not libm's pow: the same bits on every CPU
+    k2 = detmath.pow(mu, p.k2_exponent)
     return PhaseRegion(k1 * p.slope_per_s, k2 * p.half_width_radps, p.coordination_ratio,
                        p.steer_shift * float(delta_rad))

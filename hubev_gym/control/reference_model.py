@@ -24,12 +24,12 @@ direction, which is the sensible choice and what this implementation does.
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numba
 import numpy as np
 
+from hubev_gym import detmath
 from hubev_gym.params import GRAVITY_MPS2, ChassisParams, ReferenceModelParams
 
 
@@ -58,7 +58,7 @@ def single_track_coefficients(v: float, delta: float, st: SingleTrackConstants
     (ã11, ã12, ã21, ã22, e1, e2) with Ã = [[ã11, ã12], [ã21, ã22]] and E_c = [e1, e2] (= B of
     Eq. 3 at δ_f = 0). ``v`` must already be guarded (> 0)."""
     m, iz, a, b, cf, cr = st
-    cfc = cf * math.cos(delta)
+    cfc = cf * detmath.cos(delta)
     return (-(cfc + cr) / (m * v), -(a * cfc - b * cr) / (m * v * v) - 1.0,
             -(a * cfc - b * cr) / iz, -(a * a * cfc + b * b * cr) / (iz * v),
             cfc / (m * v), a * cfc / iz)

@@ -50,6 +50,7 @@ import gymnasium as gym
 import numba
 import numpy as np
 
+from hubev_gym import detmath
 from hubev_gym._numba import compiled_entry
 from hubev_gym.control.effectiveness import even_split, least_norm_torques
 from hubev_gym.simulation import AllocationContext
@@ -66,7 +67,7 @@ PATTERN_WHEELS = {"front": (0, 1), "diagonal_fl_rr": (0, 3), "all": (0, 1, 2, 3)
 @numba.njit(cache=True)
 def nullspace_basis(delta_rad: float, a_m: float, half_track_m: float) -> np.ndarray:
     """(4, 2) unit null-space directions [n_axle, n_diag] of B_d at δ_f (see module docstring)."""
-    c, s = math.cos(delta_rad), math.sin(delta_rad)
+    c, s = detmath.cos(delta_rad), detmath.sin(delta_rad)
     k = a_m * s / half_track_m
     n = np.empty((4, 2))
     n[0, 0], n[1, 0], n[2, 0], n[3, 0] = 1.0, 1.0, -c + k, -c - k
@@ -76,6 +77,26 @@ def nullspace_basis(delta_rad: float, a_m: float, half_track_m: float) -> np.nda
         for i in range(4):
             n[i, j] /= norm
     return n
+
+
+@numba.njit(cache=True)
+def least_squares_2(n: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """argmin_z |n z − d| for n (4, 2) of full rank: the normal equations nᵀn z = nᵀd by Cramer's
+    rule, summed in index order (LAPACK's ``lstsq`` sums in a CPU-dependent order). The columns of
+    :func:`nullspace_basis` are unit vectors at an angle near 90° (cos = −2kc/|n_a||n_d|), so the
+    2 × 2 system is well conditioned."""
+    g00 = g01 = g11 = r0 = r1 = 0.0
+    for i in range(4):
+        g00 += n[i, 0] * n[i, 0]
+        g01 += n[i, 0] * n[i, 1]
+        g11 += n[i, 1] * n[i, 1]
+        r0 += n[i, 0] * d[i]
+        r1 += n[i, 1] * d[i]
+    det = g00 * g11 - g01 * g01
+    z = np.empty(2)
+    z[0] = (g11 * r0 - g01 * r1) / det
+    z[1] = (g00 * r1 - g01 * r0) / det
+    return z
 
 
 @numba.njit(cache=True)
@@ -307,7 +328,7 @@ class NullspaceAction(ActionType):
 
     def action_for(self, torque_nm: np.ndarray, ctx: AllocationContext) -> np.ndarray:
         u0, n = self._frame(ctx)
-        z, *_ = np.linalg.lstsq(n, np.asarray(torque_nm, float) - u0, rcond=None)
+        z = least_squares_2(n, np.asarray(torque_nm, float) - u0)
         return np.clip(z / self.z_scale, -1.0, 1.0).astype(np.float32)
 
 
@@ -369,7 +390,7 @@ class AxleSplitAction(ActionType):
         out = np.zeros(2, np.float32)
         for k, total in enumerate((ctx.fx_demand_n, ctx.yaw_moment_demand_nm)):
             rear = b[k, 2] * t[2] + b[k, 3] * t[3]
-            scale = max(abs(total), abs(b[k] @ t))
+            scale = max(abs(total), abs(detmath.dot(b[k], t)))
             rho = rear / total if scale > 1e-9 and abs(total) > 1e-6 * scale else 0.5
             out[k] = 2.0 * min(max(rho, 0.0), 1.0) - 1.0
         return out

@@ -50,6 +50,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from hubev_gym import detmath
 from hubev_gym._numba import compiled_entry
 from hubev_gym.control.reference_model import stability_factor
 from hubev_gym.maneuvers.path import SAMPLES_TYPE, Path, path_point_at, path_project
@@ -108,21 +109,21 @@ def _steer(samples: np.ndarray, s0: float, ds: float, prm: DriverConstants, stat
     """Steps 2-5 of the steering law at station ``s``: preview point, pure pursuit along the
     course, understeer-compensated steer (Eq. 4), rate and angle limits. Returns δ [rad]."""
     # (the C library's hypot: can differ from CPython's math.hypot in the last bit, rarely)
-    v = math.hypot(vx_mps, vy_mps)
+    v = detmath.hypot(vx_mps, vy_mps)
     lp = prm.preview_time_s * v
     if lp < prm.min_preview_m:
         lp = prm.min_preview_m
     out[O_PREVIEW] = lp
     px, py, _, _ = path_point_at(samples, s0, ds, s + lp)
-    chi = psi_rad + math.atan2(vy_mps, vx_mps if vx_mps > 1.0 else 1.0)
+    chi = psi_rad + detmath.atan2(vy_mps, vx_mps if vx_mps > 1.0 else 1.0)
     dx = px - x_m
     dy = py - y_m
     l2 = dx * dx + dy * dy
-    y_loc = -math.sin(chi) * dx + math.cos(chi) * dy
+    y_loc = -detmath.sin(chi) * dx + detmath.cos(chi) * dy
     curvature = 2.0 * y_loc / l2 if l2 > 1e-6 else 0.0
     out[O_CURVATURE] = curvature
     vx = vx_mps if vx_mps > 0.0 else 0.0
-    d_cmd = math.atan(prm.wheelbase_m * curvature * (1.0 + prm.stability_factor * vx * vx))
+    d_cmd = detmath.atan(prm.wheelbase_m * curvature * (1.0 + prm.stability_factor * vx * vx))
     out[O_DELTA_UNLIMITED] = d_cmd
     step = prm.steering_rate_max_radps * dt_s
     d_prev = state[S_DELTA]

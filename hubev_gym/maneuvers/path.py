@@ -47,6 +47,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from hubev_gym import detmath
 from hubev_gym._numba import compiled_entry
 from hubev_gym.params import PathParams
 
@@ -76,7 +77,7 @@ def path_point_at(samples: np.ndarray, s0: float, ds: float, s: float
         i = 0 if u <= 0.0 else last
         h = hs[i]
         d = (u - i) * ds
-        return (xs[i] + d * math.cos(h), ys[i] + d * math.sin(h), h,
+        return (xs[i] + d * detmath.cos(h), ys[i] + d * detmath.sin(h), h,
                 ks[i] if d == 0.0 else 0.0)
     i = int(u)
     t = u - i
@@ -181,8 +182,8 @@ def corridor_excess(kind: int, gates: np.ndarray, edge_half_width_m: float, body
     if kind != CORRIDOR_GATES:
         return 0.0
     x, y, h, _ = path_point_at(samples, s0, ds, s)
-    xb = x - lateral_error_m * math.sin(h)
-    yb = y + lateral_error_m * math.cos(h)
+    xb = x - lateral_error_m * detmath.sin(h)
+    yb = y + lateral_error_m * detmath.cos(h)
     for g in range(gates.shape[0]):
         if gates[g, 0] <= xb <= gates[g, 1]:
             return max(0.0, yb + body_half_width_m - gates[g, 3], gates[g, 2] - (yb - body_half_width_m))
@@ -300,8 +301,9 @@ class Path:
 def _smoothstep5(u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Quintic min-jerk smoothstep S(u) = 10u³ − 15u⁴ + 6u⁵ on [0, 1] and its derivatives in u."""
     u = np.clip(u, 0.0, 1.0)
-    s = u ** 3 * (10.0 + u * (-15.0 + 6.0 * u))
-    ds = 30.0 * u ** 2 * (1.0 - u) ** 2
+    u2, w = u * u, 1.0 - u   # products, not ndarray ** (numpy's SIMD pow differs per CPU)
+    s = u2 * u * (10.0 + u * (-15.0 + 6.0 * u))
+    ds = 30.0 * u2 * (w * w)
     d2s = 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u)
     return s, ds, d2s
 
@@ -368,10 +370,30 @@ def double_lane_change(p: PathParams, ds_m: float = 0.1) -> Path:
     s = np.linspace(0.0, sf[-1], n)
     x = np.interp(s, sf, xf)
     y, dy, d2y = dlc_lateral(p, x)
-    heading = np.arctan(dy)
-    curvature = d2y / (1.0 + dy * dy) ** 1.5
+    heading, curvature = _heading_curvature(dy, d2y)
     path = Path(s, x, y, heading, curvature)
     return path.attach_corridor(boundaries(p, path), 0.5 * p.vehicle_width_m)
+
+
+@numba.njit(cache=True)
+def _heading_curvature(dy: np.ndarray, d2y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """heading = atan(y') [rad] and κ = y''/(1 + y'²)^1.5 [1/m] per sample, in CPU-independent
+    arithmetic (:mod:`hubev_gym.detmath`; q^1.5 as q·√q)."""
+    heading, curvature = np.empty(dy.size), np.empty(dy.size)
+    for i in range(dy.size):
+        q = 1.0 + dy[i] * dy[i]
+        heading[i] = detmath.atan(dy[i])
+        curvature[i] = d2y[i] / (q * math.sqrt(q))
+    return heading, curvature
+
+
+@numba.njit(cache=True)
+def _normal(heading: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The left unit normal (−sin ψ, cos ψ) per heading ψ [rad], CPU-independent (detmath)."""
+    nx, ny = np.empty(heading.size), np.empty(heading.size)
+    for i in range(heading.size):
+        nx[i], ny[i] = -detmath.sin(heading[i]), detmath.cos(heading[i])
+    return nx, ny
 
 
 def quintic_peak_curvature(lateral_offset_m: float, change_length_m: float) -> float:
@@ -449,7 +471,7 @@ class RoadEdges:
 
 def road_edges(path: Path, half_width_m: float) -> RoadEdges:
     """Left/right edge polylines (n, 2) of the corridor path ± ``half_width_m`` (normal offset)."""
-    nx, ny = -np.sin(path.heading), np.cos(path.heading)
+    nx, ny = _normal(path.heading)
     left = np.column_stack((path.x + half_width_m * nx, path.y + half_width_m * ny))
     right = np.column_stack((path.x - half_width_m * nx, path.y - half_width_m * ny))
     return RoadEdges(float(half_width_m), left, right)

@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from hubev_gym import detmath
 from hubev_gym.params import ConfigError, SteeringParams
 
 FINAL_AMPLITUDE_MIN_DEG = 270.0
@@ -106,11 +107,11 @@ class SteeringProgram:
         w = 2.0 * math.pi * p.frequency_hz
         peak2 = 0.75 / p.frequency_hz
         if tau < peak2:
-            return self.sign * self.amplitude_rad * math.sin(w * tau)
+            return self.sign * self.amplitude_rad * detmath.sin(w * tau)
         if tau < peak2 + p.dwell_s:
             return -self.sign * self.amplitude_rad
         if tau < 1.0 / p.frequency_hz + p.dwell_s:
-            return self.sign * self.amplitude_rad * math.sin(w * (tau - p.dwell_s))
+            return self.sign * self.amplitude_rad * detmath.sin(w * (tau - p.dwell_s))
         return 0.0
 
     def road_wheel_rad(self, t_s: float) -> float:

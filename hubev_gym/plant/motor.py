@@ -32,7 +32,6 @@ pay it back), never as battery-side bookkeeping: the off motor's shaft torque is
 from __future__ import annotations
 
 import importlib.resources
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, NamedTuple
@@ -40,6 +39,7 @@ from typing import TYPE_CHECKING, NamedTuple
 import numba
 import numpy as np
 
+from hubev_gym import detmath
 from hubev_gym.params import IDLE_LOSS_MODELS, MotorParams
 
 if TYPE_CHECKING:
@@ -131,10 +131,25 @@ def physical_loss_w(torque_nm: np.ndarray, omega_radps: np.ndarray, p: MotorPara
     w_n, w_max = p.rated_speed_radps, p.max_speed_radps
     fw = np.where(w > w_n, 1.0 - w_n / np.maximum(w, 1e-9), 0.0)
     return (p.copper_loss_w_per_nm2 * t**2
-            + p.iron_loss_w_at_max_speed * (w / w_max) ** p.iron_loss_speed_exponent
-            + p.friction_loss_w_per_radps * w + p.windage_loss_w_per_radps3 * w**3
+            + p.iron_loss_w_at_max_speed * power(w / w_max, p.iron_loss_speed_exponent)
+            + p.friction_loss_w_per_radps * w + p.windage_loss_w_per_radps3 * (w * w * w)
             + p.field_weakening_loss_w * fw**2
             + p.inverter_idle_loss_w + p.inverter_loss_w_per_nm * t)
+
+
+def power(x: np.ndarray, exponent: float) -> np.ndarray:
+    """``x ** exponent`` element-wise by :func:`hubev_gym.detmath.pow` (numpy's SIMD ``power``
+    rounds differently per CPU)."""
+    x = np.asarray(x, dtype=float)
+    return _power(np.ascontiguousarray(x).reshape(-1), float(exponent)).reshape(x.shape)
+
+
+@numba.njit(cache=True)
+def _power(x: np.ndarray, exponent: float) -> np.ndarray:
+    out = np.empty(x.size)
+    for i in range(x.size):
+        out[i] = detmath.pow(x[i], exponent)
+    return out
 
 
 def idle_code(p: MotorParams) -> int:
@@ -161,8 +176,8 @@ def off_drag_torque_nm(omega: float, idle: IdleModel) -> float:
     w = abs(omega)
     t = idle.friction_w_per_radps + idle.windage_w_per_radps3 * w * w
     if code == IDLE_PM and w > 0.0:
-        t += idle.iron_loss_max_w * (w / idle.max_speed_radps) ** idle.iron_loss_exponent / w
-    return t * math.tanh(omega / DRAG_SMOOTHING_RADPS)
+        t += idle.iron_loss_max_w * detmath.pow(w / idle.max_speed_radps, idle.iron_loss_exponent) / w
+    return t * detmath.tanh(omega / DRAG_SMOOTHING_RADPS)
 
 
 @numba.njit(cache=True)

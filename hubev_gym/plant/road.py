@@ -19,6 +19,7 @@ import math
 import numba
 import numpy as np
 
+from hubev_gym import detmath
 from hubev_gym._numba import compiled_entry
 from hubev_gym.params import RoadParams
 
@@ -29,7 +30,7 @@ _KINDS = {"uniform": 0, "split": 1, "segments": 2}
 def _mu_at_wheels(kind: int, mu: float, mu_left: float, mu_right: float, split_y: float,
                   starts: np.ndarray, mu_seg: np.ndarray, x: float, y: float, psi: float,
                   wx: np.ndarray, wy: np.ndarray, out: np.ndarray) -> None:
-    c, s = math.cos(psi), math.sin(psi)
+    c, s = detmath.cos(psi), detmath.sin(psi)
     for i in range(4):
         gx = x + c * wx[i] - s * wy[i]
         gy = y + s * wx[i] + c * wy[i]
@@ -82,7 +83,7 @@ def estimator_step(mu_true: np.ndarray, scale: float, tau_s: float, dt_s: float,
     else:
         if dt_s != lag[1]:
             lag[1] = dt_s
-            lag[2] = 1.0 - math.exp(-dt_s / tau_s)
+            lag[2] = 1.0 - detmath.exp(-dt_s / tau_s)
         gain = lag[2]
     for i in range(4):
         mu_hat[i] += gain * (scale * mu_true[i] - mu_hat[i])

@@ -20,11 +20,11 @@ force opposes it (the paper's ``F_y = -C α``).
 
 from __future__ import annotations
 
-import math
 from typing import NamedTuple
 
 import numba
 
+from hubev_gym import detmath
 from hubev_gym.params import TireParams
 
 
@@ -60,16 +60,16 @@ def tire_constants(p: TireParams) -> TireConstants:
 @numba.njit(cache=True, inline="always")
 def _mf(b: float, c: float, d: float, e: float, x: float) -> float:
     bx = b * x
-    return d * math.sin(c * math.atan(bx - e * (bx - math.atan(bx))))
+    return d * detmath.sin(c * detmath.atan(bx - e * (bx - detmath.atan(bx))))
 
 
 @numba.njit(cache=True, inline="always")
 def _mf_slope(b: float, c: float, d: float, e: float, x: float) -> float:
     """dF/dx of :func:`_mf`."""
     bx = b * x
-    phi = bx - e * (bx - math.atan(bx))
+    phi = bx - e * (bx - detmath.atan(bx))
     dphi = b * (1.0 - e + e / (1.0 + bx * bx))
-    return d * math.cos(c * math.atan(phi)) * c * dphi / (1.0 + phi * phi)
+    return d * detmath.cos(c * detmath.atan(phi)) * c * dphi / (1.0 + phi * phi)
 
 
 @numba.njit(cache=True)
@@ -77,7 +77,7 @@ def cornering_stiffness(fz: float, tc: TireConstants) -> float:
     """Lateral slip stiffness K_yα(F_z) = p_Ky1 F_z0 sin(2 atan(F_z / (p_Ky2 F_z0))) [N/rad]."""
     if fz <= 0.0:
         return 0.0
-    return tc.pky1 * tc.fz0 * math.sin(2.0 * math.atan(fz / (tc.pky2 * tc.fz0)))
+    return tc.pky1 * tc.fz0 * detmath.sin(2.0 * detmath.atan(fz / (tc.pky2 * tc.fz0)))
 
 
 @numba.njit(cache=True)
@@ -99,7 +99,7 @@ def slip_ratio(omega_r: float, vxw: float, eps_v: float) -> float:
 @numba.njit(cache=True)
 def slip_angle(vxw: float, vyw: float, eps_v: float) -> float:
     """α = atan(v_y,w / max(|v_x,w|, ε_v)) [rad]."""
-    return math.atan(vyw / max(abs(vxw), eps_v))
+    return detmath.atan(vyw / max(abs(vxw), eps_v))
 
 
 @numba.njit(cache=True)
@@ -124,24 +124,24 @@ def tire_forces(slip: float, alpha: float, fz: float, mu: float,
     kn = slip / mu
     an = alpha / mu
     u = tc.rbx2 * kn
-    bxa = tc.rbx1 * math.cos(math.atan(u))
-    dbxa = -tc.rbx1 * math.sin(math.atan(u)) * (tc.rbx2 / mu) / (1.0 + u * u)
-    psi = tc.rcx1 * math.atan(bxa * an)
-    gxa = math.cos(psi)
-    dgxa = -math.sin(psi) * tc.rcx1 * an * dbxa / (1.0 + (bxa * an) ** 2)
+    bxa = tc.rbx1 * detmath.cos(detmath.atan(u))
+    dbxa = -tc.rbx1 * detmath.sin(detmath.atan(u)) * (tc.rbx2 / mu) / (1.0 + u * u)
+    psi = tc.rcx1 * detmath.atan(bxa * an)
+    gxa = detmath.cos(psi)
+    dgxa = -detmath.sin(psi) * tc.rcx1 * an * dbxa / (1.0 + (bxa * an) ** 2)
     if gxa < 0.0:
         gxa, dgxa = 0.0, 0.0
-    byk = tc.rby1 * math.cos(math.atan(tc.rby2 * an))
-    chi = tc.rcy1 * math.atan(byk * kn)
-    gyk = math.cos(chi)
-    dgyk = -math.sin(chi) * tc.rcy1 * (byk / mu) / (1.0 + (byk * kn) ** 2)
+    byk = tc.rby1 * detmath.cos(detmath.atan(tc.rby2 * an))
+    chi = tc.rcy1 * detmath.atan(byk * kn)
+    gyk = detmath.cos(chi)
+    dgyk = -detmath.sin(chi) * tc.rcy1 * (byk / mu) / (1.0 + (byk * kn) ** 2)
     if gyk < 0.0:
         gyk, dgyk = 0.0, 0.0
     fx = fx0 * gxa
     fy = fy0 * gyk
     dfx = dfx0 * gxa + fx0 * dgxa
     # the example tyre's weighting overshoots the friction circle by up to 6.3 %: cap at D
-    f = math.hypot(fx, fy)
+    f = detmath.hypot(fx, fy)
     if f > d:
         dfy = fy0 * dgyk
         dfx = d * fy * (fy * dfx - fx * dfy) / (f * f * f)

@@ -59,6 +59,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from hubev_gym import detmath
 from hubev_gym._numba import compiled_entry
 from hubev_gym.params import FAULT_MODES, GRAVITY_MPS2, MU_MAX, MotorFaultParams, VehicleParams
 from hubev_gym.params import WHEELS as WHEELS  # wheel order fl, fr, rl, rr (re-exported)
@@ -291,8 +292,8 @@ def wheel_loads(ax: float, ay: float, pc: PlantConstants, out: np.ndarray) -> No
 def _contacts(delta: float, pc: PlantConstants) -> np.ndarray:
     """Wheel contacts (rows ``_XS``, ``_YS``, ``_CS``, ``_SN``), the front wheels steered by the
     road-wheel angle ``delta`` [rad]."""
-    cd = math.cos(delta)
-    sd = math.sin(delta)
+    cd = detmath.cos(delta)
+    sd = detmath.sin(delta)
     ht = pc.half_track
     ct = np.empty((4, 4))
     for i in range(4):
@@ -400,7 +401,7 @@ def _start_wheel(i: int, x: np.ndarray, wheel: np.ndarray, cmd: float, mu: float
     tlim = torque_limit_nm(w0, pc.envelope)
     torque, on = _motor(i, cmd, x[S_TORQUE + i], x[S_ON + i], w0, tlim, alpha_lag, fs, pc)
     tyre = _tyre(w0, vxw, vyw, fz, mu, R, tc)
-    m_roll = pc.f_roll * fz * R * math.tanh(w0 / DRAG_SMOOTHING_RADPS)
+    m_roll = pc.f_roll * fz * R * detmath.tanh(w0 / DRAG_SMOOTHING_RADPS)
     sub[_FXW, i] = _linearised_wheel_force(w0, vxw, torque, m_roll, tyre, dt, pc, tc.eps_v)
     sub[_FYW, i] = tyre.fy_n
     sub[_W_START, i] = w0
@@ -509,8 +510,8 @@ def _body_velocity(vx: float, vy: float, r: float, ax: float, ay: float, rdot: f
     velocity by −r dt (the frame rotates; the rotation does no work, so ΔKE = dt (v + dt a/2)·F)."""
     ux = vx + dt * ax
     uy = vy + dt * ay
-    cr = math.cos(r * dt)
-    sr = math.sin(r * dt)
+    cr = detmath.cos(r * dt)
+    sr = detmath.sin(r * dt)
     return cr * ux + sr * uy, -sr * ux + cr * uy, r + dt * rdot
 
 
@@ -561,8 +562,8 @@ def _finish_body(x: np.ndarray, body: np.ndarray, velocity: tuple[float, float, 
     ax, ay, rdot = accel
     x[S_VX], x[S_VY], x[S_R] = vx1, vy1, r1
     psi = x[S_PSI]
-    x[S_X] += dt * (vx1 * math.cos(psi) - vy1 * math.sin(psi))
-    x[S_Y] += dt * (vx1 * math.sin(psi) + vy1 * math.cos(psi))
+    x[S_X] += dt * (vx1 * detmath.cos(psi) - vy1 * detmath.sin(psi))
+    x[S_Y] += dt * (vx1 * detmath.sin(psi) + vy1 * detmath.cos(psi))
     x[S_PSI] = psi + dt * r1
     x[S_AX] += alpha_load * (ax - x[S_AX])
     x[S_AY] += alpha_load * (ay - x[S_AY])
@@ -583,8 +584,8 @@ def advance(x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, body: np.ndarr
     counter and a stuck motor's held torque)."""
     ct = _contacts(delta, pc)
     sub = np.empty((_N_SCRATCH, 4))
-    alpha_lag = 1.0 - math.exp(-dt / pc.tau_motor)
-    alpha_load = 1.0 - math.exp(-dt / pc.tau_load)
+    alpha_lag = 1.0 - detmath.exp(-dt / pc.tau_motor)
+    alpha_load = 1.0 - detmath.exp(-dt / pc.tau_load)
     for _ in range(n_sub):
         vx, vy, r = x[S_VX], x[S_VY], x[S_R]
         wheel_loads(x[S_AX], x[S_AY], pc, sub[_FZ])                         # step 1
@@ -777,7 +778,7 @@ class Plant:
     @property
     def sideslip_rad(self) -> float:
         """β = atan2(v_y, max(|v_x|, 1 mm/s)) [rad]."""
-        return math.atan2(self.state[S_VY], max(abs(self.state[S_VX]), 1e-3))
+        return detmath.atan2(self.state[S_VY], max(abs(self.state[S_VX]), 1e-3))
 
     @property
     def omega(self) -> np.ndarray:
@@ -791,7 +792,7 @@ class Plant:
         """The body's state after the last sub-step (:class:`BodyState`)."""
         s = self.state[S_VX:S_PSI + 1].tolist()  # v_x, v_y, r, X, Y, ψ (indices 0 .. 5)
         s += self.body[B_AX:B_BETA_DOT + 1].tolist()  # a_x, a_y, β̇ (indices 0 .. 2)
-        s.append(math.atan2(s[1], max(abs(s[0]), 1e-3)))
+        s.append(detmath.atan2(s[1], max(abs(s[0]), 1e-3)))
         return BodyState._make(s)
 
 
