@@ -1,9 +1,43 @@
 """The leaderboard's statistics: intervals, the ranking rule, energy against the oracle, and the
 pooling of a configuration's training seeds (:mod:`hubev_gym.leaderboard` prints them).
 
-- Rates (completion, within bounds): share of episodes with the Wilson 95 % score interval
-  (:func:`wilson_interval`), which stays in [0, 1] and is finite at 0/n and n/n.
-- Continuous metrics: the mean and the half-width of its 95 % Student-t interval (:func:`mean_ci95`).
+Every metric declares its **support** (:data:`SUPPORTS`), and its 95 % interval follows from it:
+
+- ``binary`` (completion, within bounds; 0/1 per episode): the share of episodes with the Wilson
+  95 % score interval (:func:`wilson_interval`), inside [0, 1] and finite at 0/n and n/n, with
+  close to nominal coverage down to a few episodes (Brown, Cai & DasGupta 2001); at any n.
+- ``nonnegative`` (losses, idle drag, slip work, |β|, |γ − γ_d|, slip, deviations, counts, ms per
+  step): the **expanded percentile bootstrap** interval of the mean (:func:`bootstrap_ci95`;
+  Hesterberg 2015, The American Statistician 69(4); ``CI.percentile(expand = TRUE)`` of his R
+  package ``resample``). Its endpoints are quantiles of the means of resamples of the data, so
+  they lie in [min x, max x]: never below 0 for non-negative data, and asymmetric where the data
+  are skewed (a long right tail gives a long upper arm), as the mean of a skewed non-negative
+  quantity is. Clipping a symmetric interval at 0 is not sound: the symmetric shape is what is
+  wrong (for right-skewed data its upper arm is too short, where most of its misses fall), the
+  clip leaves that as it is, and its lower end 0 is where the formula crossed 0, not a value
+  the data support (a true mean of 0 needs every episode at 0). The plain percentile interval is
+  too narrow at small n (the plug-in variance lacks the n/(n − 1) factor, and it uses normal
+  rather than t quantiles); the expansion takes the percentile interval at the level whose
+  normal quantile is √(n/(n − 1)) t_{n−1} (:func:`expanded_level`), which corrects both and
+  keeps the range property. Coverage of the mean of Exp(1) at n = 20: 0.928 (Student t 0.921,
+  plain percentile 0.907, BCa 0.917; 20 000 simulated samples); of a normal mean, 95 %.
+  Deterministic: the resamples come from :data:`BOOTSTRAP_SEED` (scipy.stats.bootstrap), the
+  same for every call, so a board is bit-reproducible with the same numpy and scipy.
+- ``real`` (signed: return; net battery energy and Wh/km, which regeneration can make negative):
+  the mean ± the half-width of its 95 % Student-t interval (:func:`mean_ci95`).
+- **Minimum n** (:data:`MIN_N` = 6) for the intervals of the continuous metrics; with fewer
+  samples none is computed and the table shows the mean with ``(n=3)``. Any interval that stays
+  inside the sample's range, as one that respects the support must, misses the mean (= median)
+  of a continuous symmetric distribution with probability 2·2⁻ⁿ (every sample on one side):
+  25 % at n = 3, 6.25 % at n = 5, 3.1 % at n = 6; so 95 % is unreachable below 6. There the
+  Student-t interval rests only on a normality that 5 samples cannot check, and its t quantile
+  (4.30 at n = 3) makes it mostly width: e.g. 1.99 ± 8.58 kJ of idle drag over 3 episodes.
+- **Deterministic scenario** (:attr:`hubev_gym.envs.HubEVEnv.deterministic`: every seed the same
+  episode): one policy's repeated episode is one observation, so its row shows no interval
+  (``deterministic`` in the entry; the numbers stay in the JSON). A configuration's training seeds
+  are real samples: its intervals there are over the per-seed values, n = the seeds
+  (:func:`combine_seeds`). Wall time (``ctrl ms/step``) is no part of the episode: it keeps its
+  interval over the episodes.
 - Ranking (:func:`rank`): policies that complete every episode first, by within-bounds share
   (higher), then battery energy (lower); then the others by completion rate, then within-bounds
   share, never by energy; ties share a rank and are listed by name.
@@ -14,23 +48,37 @@ pooling of a configuration's training seeds (:mod:`hubev_gym.leaderboard` prints
 
 from __future__ import annotations
 
+import inspect
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Collection, Sequence
 from fractions import Fraction
 
 import numpy as np
 from scipy import stats
 
 Z95 = float(stats.norm.ppf(0.975))
+CONFIDENCE = 0.95
+BINARY, NONNEGATIVE, REAL = "binary", "nonnegative", "real"
+SUPPORTS = (BINARY, NONNEGATIVE, REAL)
+"""A metric's support: 0/1 per episode, [0, ∞), or the real line (module docstring)."""
+MIN_N = 6
+"""Fewest samples for the interval of a continuous metric (module docstring)."""
+BOOTSTRAP_RESAMPLES = 9999
+BOOTSTRAP_SEED = 0
+BOOTSTRAP_BATCH = 1000
+"""Resamples drawn per batch: bounds the memory (batch × n) and fixes the random stream."""
+INTERVAL_SUFFIXES = ("_lo", "_hi", "_ci95", "_n", "_count")
+"""The keys of a metric's interval (and its sample count) in an entry."""
 ORACLE = "exact_loss"
 """The registered name of the motor-loss oracle (baselines/exact_loss.py) the board compares to."""
 VS_ORACLE = "motor_loss_vs_oracle_pct"
 SPREAD = ("completed", "within_bounds", "battery_energy_kj", "motor_loss_kj", VS_ORACLE)
 """Keys whose spread over training seeds (min and max of the per-seed values) a configuration
 reports as ``<key>_seed_min`` / ``<key>_seed_max``."""
+_RNG_KEYWORD = "rng" if "rng" in inspect.signature(stats.bootstrap).parameters else "random_state"
 
 
-def mean_ci95(values: list[float]) -> tuple[float, float]:
+def mean_ci95(values: Sequence[float]) -> tuple[float, float]:
     """Mean and the half-width of its 95 % Student-t confidence interval (NaN for one value)."""
     x = np.asarray(values, dtype=float)
     mean = float(np.mean(x))
@@ -38,6 +86,54 @@ def mean_ci95(values: list[float]) -> tuple[float, float]:
         return mean, math.nan
     half = float(stats.t.ppf(0.975, len(x) - 1) * np.std(x, ddof=1) / math.sqrt(len(x)))
     return mean, half
+
+
+def expanded_level(n: int, confidence: float = CONFIDENCE) -> float:
+    """The confidence level at which the percentile bootstrap of a mean of ``n`` samples is taken
+    to give a ``confidence`` interval (Hesterberg 2015): 1 − 2 Φ(√(n/(n − 1)) t_{n−1}((1 − c)/2));
+    0.968 at n = 20, 0.995 at n = 6, → ``confidence`` as n grows."""
+    if n < 2:
+        raise ValueError(f"expanded_level: need n >= 2, got {n}")
+    t = stats.t.ppf((1.0 - confidence) / 2.0, n - 1)
+    return float(1.0 - 2.0 * stats.norm.cdf(math.sqrt(n / (n - 1)) * t))
+
+
+def bootstrap_ci95(values: Sequence[float]) -> tuple[float, float]:
+    """The 95 % expanded percentile bootstrap interval (lo, hi) of the mean of ``values``
+    (module docstring): scipy.stats.bootstrap, percentile method at :func:`expanded_level`,
+    :data:`BOOTSTRAP_RESAMPLES` resamples from :data:`BOOTSTRAP_SEED`. Inside [min, max] of the
+    values (up to round-off), so inside any interval that holds them all ([0, ∞) for
+    non-negative data: exactly, a mean of non-negative numbers is one); (mean, mean) for constant
+    values; NaN for fewer than two."""
+    x = np.asarray(values, dtype=float)
+    if len(x) < 2:
+        return math.nan, math.nan
+    if np.all(x == x[0]):  # the mean itself, as computed (np.mean of [0.8] * 6 is 0.7999...)
+        return float(np.mean(x)), float(np.mean(x))
+    res = stats.bootstrap((x,), np.mean, n_resamples=BOOTSTRAP_RESAMPLES, batch=BOOTSTRAP_BATCH,
+                          vectorized=True, method="percentile", confidence_level=expanded_level(len(x)),
+                          **{_RNG_KEYWORD: np.random.default_rng(BOOTSTRAP_SEED)})
+    return float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def metric_stats(values: Sequence[float], key: str, support: str) -> dict:
+    """A metric's statistics over samples ``values`` by its support (module docstring): ``binary``
+    as :func:`rate_stats`; otherwise ``<key>_mean``, ``<key>_n`` and the 95 % interval
+    ``<key>_lo``/``<key>_hi`` (bootstrap for ``nonnegative``; Student t for ``real``, with its
+    half-width ``<key>_ci95``), NaN below :data:`MIN_N` samples."""
+    if support == BINARY:
+        return rate_stats([{key: v} for v in values], key)
+    if support not in SUPPORTS:
+        raise ValueError(f"metric {key!r}: support {support!r} is not one of {SUPPORTS}")
+    x = np.asarray(values, dtype=float)
+    mean, n = float(np.mean(x)), len(x)
+    out: dict = {f"{key}_mean": mean, f"{key}_n": n}
+    if support == NONNEGATIVE:
+        out[f"{key}_lo"], out[f"{key}_hi"] = bootstrap_ci95(x) if n >= MIN_N else (math.nan, math.nan)
+    else:
+        half = mean_ci95(x)[1] if n >= MIN_N else math.nan
+        out[f"{key}_lo"], out[f"{key}_hi"], out[f"{key}_ci95"] = mean - half, mean + half, half
+    return out
 
 
 def wilson_interval(successes: int, trials: int, z: float = Z95) -> tuple[float, float]:
@@ -135,23 +231,26 @@ def add_vs_oracle(entries: list[dict]) -> bool:
     return True
 
 
-def combine_seeds(seed_entries: list[tuple[int, dict]], stats_of: Callable[[list[dict]], dict]) -> dict:
+def combine_seeds(seed_entries: list[tuple[int, dict]], stats_of: Callable[[list[dict]], dict],
+                  pooled: Collection[str] = ()) -> dict:
     """One entry for a configuration from its training seeds' scored entries
     [(training seed, entry)], evaluated on the same env seeds. ``stats_of(rows)`` gives an
     entry's statistics from episode rows (:func:`hubev_gym.leaderboard.episode_stats`).
 
     Each metric's ``_mean`` is the mean over training seeds of each seed's per-episode mean;
-    intervals (Wilson for the rates, Student t otherwise) are over the pooled episodes, except
-    where every seed's episodes are one repeated episode (a deterministic scenario): there the
-    Student-t intervals are over the per-seed means (n = the number of seeds); the
-    :data:`SPREAD` keys also get ``_seed_min``/``_seed_max`` over the seeds. The pooled
-    ``episode_rows`` carry their ``training_seed``; ``per_seed`` keeps each seed's means."""
+    intervals (:data:`INTERVAL_SUFFIXES`, by each metric's support) are over the pooled episodes,
+    except where every seed's episodes are one repeated episode (each seed ``deterministic``):
+    there the episodes are copies and the seeds the only samples, so the intervals are over one
+    episode per seed (n = the number of seeds; a rate is the share of seeds), except for the
+    metrics in ``pooled`` (wall time), which stay over the pooled episodes. The :data:`SPREAD`
+    keys also get ``_seed_min``/``_seed_max`` over the seeds. The pooled ``episode_rows`` carry
+    their ``training_seed``; ``per_seed`` keeps each seed's means."""
     seeds = [e["seeds"] for _, e in seed_entries]
     if any(s != seeds[0] for s in seeds):
         raise ValueError(f"training seeds evaluated on different env seeds: {seeds}")
     rows = [{**r, "training_seed": s} for s, e in seed_entries for r in e["episode_rows"]]
     first = seed_entries[0][1]
-    statistics = ("_mean", "_ci95", "_lo", "_hi", "_count", "_n")
+    statistics = ("_mean", *INTERVAL_SUFFIXES)
     out = {**{k: v for k, v in first.items() if not k.endswith(statistics)}, **stats_of(rows)}
     means = [k for k in first if k.endswith("_mean")]
     for key in means:
@@ -165,10 +264,11 @@ def combine_seeds(seed_entries: list[tuple[int, dict]], stats_of: Callable[[list
     out["failures"] = sorted({f for _, e in seed_entries for f in e["failures"]})
     out["deterministic"] = all(e["deterministic"] for _, e in seed_entries)
     if out["deterministic"]:  # each seed repeats one episode: the seeds are the only samples
-        for key in means:
-            ci = f"{key[:-len('_mean')]}_ci95"
-            if ci in out:
-                out[ci] = mean_ci95([e[key] for _, e in seed_entries])[1]
+        over_seeds = stats_of([e["episode_rows"][0] for _, e in seed_entries])
+        for key, value in over_seeds.items():
+            metric, _, suffix = key.rpartition("_")
+            if f"_{suffix}" in INTERVAL_SUFFIXES and metric not in pooled and f"{metric}_mean" in out:
+                out[key] = value
     out["training_seeds"] = [s for s, _ in seed_entries]
     out["per_seed"] = [{"training_seed": s, "policy_spec": e["policy_spec"], "wall_time_s": e["wall_time_s"],
                         **{k: e[k] for k in means}} for s, e in seed_entries]

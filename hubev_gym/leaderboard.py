@@ -7,12 +7,17 @@
 Each (env, policy) pair is run by :func:`hubev_gym.evaluation.evaluate`, the code path of
 ``hubev-eval``, for ``--episodes`` seeds from ``--seed`` (default 0; on ``HubEV-Random-v0`` the
 held-out test seeds :data:`hubev_gym.envs.HELD_OUT_SEEDS`, which training never uses).
-Statistics (:mod:`hubev_gym.board_stats`): the completion and within-bounds rates are shares of
-episodes with their **Wilson 95 % interval** (``90 [70, 97]``: binomial, inside [0, 100], finite
-at 0 and all episodes); every other metric is the mean ± the half-width of the 95 % Student-t
-interval of the mean (n − 1 degrees of freedom). On the deterministic paper scenarios every seed
-gives the same episode: the table says so and shows no interval (a repeated episode is one
-observation).
+Statistics (:mod:`hubev_gym.board_stats`; each metric's support is in :data:`METRICS`): the
+completion and within-bounds rates are shares of episodes with their **Wilson 95 % interval**
+(``90 [70, 97]``: binomial, inside [0, 100], finite at 0 and all episodes); a non-negative metric
+(losses, |β|, |γ − γ_d|, slip, deviations, ms/step) is the mean and its 95 % **expanded percentile
+bootstrap** interval (``1.25 [0.62, 2.11]``: inside the data's range, so never below 0, and
+asymmetric where the data are skewed); a signed one (net battery energy and Wh/km, return) the
+mean ± the half-width of the 95 % Student-t interval (``940 ± 148``). Below 6 samples a
+continuous metric shows no interval but its n, ``1.99 (n=3)``. On a deterministic scenario
+(every paper scenario: every seed gives the same episode) a policy's repeated episode is one
+observation: the table says so and its row shows no interval (``100``; wall time aside); a
+configuration's intervals there are over its training seeds.
 
 **Ranking rule** (per env id): policies that complete every episode rank above any policy that
 fails one. Among those that complete all: the share of episodes within the stability bounds —
@@ -32,19 +37,22 @@ loss covers a shorter run). Without the oracle the column is absent.
 **Training-seed configurations.** A policy argument naming a directory that holds
 ``seed<S>/model.zip`` (e.g. ``agents/pretrained/<config>/seed0``, ``seed1000``, ``seed2000``) is
 one configuration, shown as ``<config> (3 seeds)``: every seed's model runs on the same env seeds;
-each metric is the mean over training seeds of each seed's per-episode mean; the rates' Wilson
-interval and the others' Student-t interval are over the pooled episodes (env-seed noise); the
-spread over training seeds, ``(seeds min to max)`` of the per-seed values, is shown for
-completion, within bounds, battery energy, motor loss and the oracle comparison.
+each metric is the mean over training seeds of each seed's per-episode mean; the intervals are
+over the pooled episodes (env-seed noise; on a deterministic scenario over the seeds, n = their
+number, a rate the share of seeds); the spread over training seeds, ``(seeds min to max)`` of
+the per-seed values, is shown for completion, within bounds, battery energy, motor loss and the
+oracle comparison.
 ``leaderboard.json`` keeps every episode with its ``training_seed`` and each seed's means
 (``per_seed``). This works with ``--jobs`` and with ``--suite`` (the suite summary pools the
 episodes).
 
 Outputs: ``leaderboard.md`` (one table per env), ``leaderboard.csv`` (one row per env × policy:
-``<rate>_mean``, ``<rate>_lo``, ``<rate>_hi`` (Wilson, %) for the two rates, ``<metric>_mean`` and
-``<metric>_ci95`` for the others, ``motor_loss_vs_oracle_pct``, and for configurations the
-training seeds and ``<key>_seed_min``/``_seed_max``) and ``leaderboard.json`` (the same plus
-every episode, the seeds, the command and the package versions). The terminal gets the same
+``<metric>_mean``, ``<metric>_lo``, ``<metric>_hi`` (the 95 % interval: Wilson in % for the rates,
+bootstrap or Student t for the others; empty below 6 samples) and ``<metric>_n`` (its samples)
+for every metric, ``<metric>_ci95`` (Student-t half-width) for the signed ones, ``deterministic``,
+``motor_loss_vs_oracle_pct``, and for configurations the training seeds and
+``<key>_seed_min``/``_seed_max``) and ``leaderboard.json`` (the same plus every episode, the
+seeds, the command, the statistics' settings and the package versions). The terminal gets the same
 tables as plain text (:func:`plain_text`: aligned columns, no Markdown escapes).
 
 Policies are shown by :func:`display_names`: a baseline's name, a model file's ``<dir>/<stem>``
@@ -76,19 +84,25 @@ from collections import Counter
 from collections.abc import Callable
 from fractions import Fraction
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
 from hubev_gym.backends import BACKENDS, check_backend, run_tasks
 from hubev_gym.board_stats import (
+    BINARY,
+    BOOTSTRAP_RESAMPLES,
+    BOOTSTRAP_SEED,
+    MIN_N,
+    NONNEGATIVE,
+    REAL,
     SPREAD,
     VS_ORACLE,
     add_vs_oracle,
     combine_seeds,
-    mean_ci95,
+    metric_stats,
     rank,
     ranking_key,
-    rate_stats,
     wilson_interval,
 )
 from hubev_gym.cli import CliParser, add_overwrite, cli
@@ -108,27 +122,43 @@ from hubev_gym.registry import make_policy, policy_names
 from hubev_gym.suites import SuiteEntryParams, load_suite, suite_names
 from hubev_gym.text_tables import plain_text
 
-# key, Markdown header, format, 1 = higher is better / -1 = lower / 0 = neither
-METRICS: tuple[tuple[str, str, str, int], ...] = (
-    ("completed", "completed %", "{:.0f}", 1),
-    ("within_bounds", "within bounds %", "{:.0f}", 1),
-    ("battery_energy_kj", "battery kJ", "{:.1f}", -1),
-    ("battery_wh_per_km", "battery Wh/km", "{:.1f}", -1),
-    ("motor_loss_kj", "motor loss kJ", "{:.2f}", -1),
-    ("idle_drag_kj", "of it idle drag kJ", "{:.2f}", -1),
-    ("tyre_slip_work_kj", "tyre slip kJ", "{:.2f}", -1),
-    ("max_abs_yaw_rate_error", "max \\|γ−γd\\| rad/s", "{:.4f}", -1),
-    ("rms_yaw_rate_error", "RMS γ−γd rad/s", "{:.4f}", -1),
-    ("max_abs_sideslip_deg", "max \\|β\\| °", "{:.2f}", -1),
-    ("max_slip_ratio", "max slip", "{:.3f}", -1),
-    ("max_lateral_deviation_m", "max lat. dev. m", "{:.2f}", -1),
-    ("boundary_violations", "boundary viol.", "{:.1f}", -1),
-    ("max_allocation_residual", "max \\|B u − v\\| N", "{:.0f}", -1),
-    ("torque_smoothness_nm_per_s", "torque rate N·m/s", "{:.0f}", -1),
-    ("controller_ms_per_step", "ctrl ms/step", "{:.3f}", -1),
-    ("return", "return", "{:.0f}", 1),
+
+class Metric(NamedTuple):
+    """A board column: its key, Markdown header, number format, 1 = higher is better / −1 =
+    lower / 0 = neither, and its support (:data:`hubev_gym.board_stats.SUPPORTS`), which sets
+    its interval."""
+
+    key: str
+    header: str
+    fmt: str
+    better: int
+    support: str
+
+
+METRICS: tuple[Metric, ...] = (
+    Metric("completed", "completed %", "{:.0f}", 1, BINARY),
+    Metric("within_bounds", "within bounds %", "{:.0f}", 1, BINARY),
+    Metric("battery_energy_kj", "battery kJ", "{:.1f}", -1, REAL),   # net: regeneration counts negative
+    Metric("battery_wh_per_km", "battery Wh/km", "{:.1f}", -1, REAL),
+    Metric("motor_loss_kj", "motor loss kJ", "{:.2f}", -1, NONNEGATIVE),
+    Metric("idle_drag_kj", "of it idle drag kJ", "{:.2f}", -1, NONNEGATIVE),
+    Metric("tyre_slip_work_kj", "tyre slip kJ", "{:.2f}", -1, NONNEGATIVE),
+    Metric("max_abs_yaw_rate_error", "max \\|γ−γd\\| rad/s", "{:.4f}", -1, NONNEGATIVE),
+    Metric("rms_yaw_rate_error", "RMS γ−γd rad/s", "{:.4f}", -1, NONNEGATIVE),
+    Metric("max_abs_sideslip_deg", "max \\|β\\| °", "{:.2f}", -1, NONNEGATIVE),
+    Metric("max_slip_ratio", "max slip", "{:.3f}", -1, NONNEGATIVE),   # driving slip, floored at 0
+    Metric("max_lateral_deviation_m", "max lat. dev. m", "{:.2f}", -1, NONNEGATIVE),
+    Metric("boundary_violations", "boundary viol.", "{:.1f}", -1, NONNEGATIVE),
+    Metric("max_allocation_residual", "max \\|B u − v\\| N", "{:.0f}", -1, NONNEGATIVE),
+    Metric("torque_smoothness_nm_per_s", "torque rate N·m/s", "{:.0f}", -1, NONNEGATIVE),
+    Metric("controller_ms_per_step", "ctrl ms/step", "{:.3f}", -1, NONNEGATIVE),
+    Metric("return", "return", "{:.0f}", 1, REAL),
 )
-PERCENT = ("completed", "within_bounds")
+SUPPORT = {m.key: m.support for m in METRICS}
+PERCENT = tuple(m.key for m in METRICS if m.support == BINARY)
+WALL_CLOCK = ("controller_ms_per_step",)
+"""Metrics that measure the machine, not the episode: never part of "the same episode"; they
+keep their interval over the episodes on a deterministic scenario."""
 CRITERIA_PREFIXES = ("near_limit_", "esc_", "split_mu_", "fault_")
 """Name prefixes of the scenario families' criteria (:mod:`hubev_gym.criteria`): their per-entry
 means go into the board and the entry's table."""
@@ -140,6 +170,10 @@ RANKING_RULE = ("rank: policies that complete every episode first, by share of e
                 "stability bounds (max |γ−γd| ≤ {yaw} rad/s and max |β| ≤ {beta}°, higher first), then "
                 "mean battery energy (lower first); then the others by completion rate, then "
                 "within-bounds share, never by energy (equal ones share a rank, 5=, listed by name)")
+STATISTICS = ("Completed and within bounds: % of episodes [Wilson 95 % interval]; non-negative metrics: "
+              "mean [95 % expanded percentile bootstrap interval of the mean, never below 0]; battery "
+              "(net) and return: mean ± half-width of the 95 % Student-t interval; (n=3): fewer than "
+              f"{MIN_N} samples, no interval.")
 VS_ORACLE_HEADER = "motor loss vs oracle %"
 SEED_DIR = re.compile(r"seed(\d+)")
 
@@ -196,15 +230,17 @@ def display_names(policies: list[str]) -> dict[str, str]:
             return {p: f"{n} ({len(seeds[p])} seeds)" if seeds[p] else n for p, n in names.items()}
 
 
-def _env_facts(env_id: str, env_kwargs: dict) -> tuple[float, float, str, tuple]:
-    """(yaw-rate bound, sideslip bound, scenario family, observation shape) of an env; builds it
+def _env_facts(env_id: str, env_kwargs: dict) -> tuple[float, float, str, tuple, bool]:
+    """(yaw-rate bound, sideslip bound, scenario family, observation shape, deterministic: every
+    seed the same episode, :attr:`~hubev_gym.envs.HubEVEnv.deterministic`) of an env; builds it
     once, so a bad env option fails here, before any episode runs."""
     env = make_env(env_id, **env_kwargs)
     b = env.unwrapped.reward_fn.bounds
     family = env.unwrapped.setup.scenario.family
     shape = env.observation_space.shape
+    deterministic = env.unwrapped.deterministic
     env.close()
-    return b["yaw_rate_error_radps"], b["sideslip_deg"], family, shape
+    return b["yaw_rate_error_radps"], b["sideslip_deg"], family, shape, deterministic
 
 
 def _unfit(policies: list[str], entry: SuiteEntryParams, trust_pickle: bool = False) -> dict[str, str]:
@@ -227,28 +263,29 @@ def _run(env_id: str, policy: str, episodes: int, seed: int, env_kwargs: dict,
     return summary
 
 
-def episode_stats(rows: list[dict]) -> dict:
-    """Statistics of episode rows (module docstring): the rates' share and Wilson interval (%,
-    :func:`~hubev_gym.board_stats.rate_stats`), the other metrics' mean and Student-t
-    half-width, the family criteria's means, and whether every episode was the same."""
+def episode_stats(rows: list[dict], deterministic_scenario: bool = False) -> dict:
+    """Statistics of episode rows (:mod:`hubev_gym.board_stats`): each metric's mean, sample
+    count and 95 % interval by its support (:func:`~hubev_gym.board_stats.metric_stats`: the
+    rates' share and Wilson interval in %), the family criteria's means, and ``deterministic``:
+    the scenario gives every seed the same episode and these rows are that one episode
+    (wall time aside; a policy that varies on its own is not deterministic)."""
     out: dict = {}
-    for key, *_ in METRICS:
-        if key in PERCENT:
-            out.update(rate_stats(rows, key))
-        else:
-            out[f"{key}_mean"], out[f"{key}_ci95"] = mean_ci95([r[key] for r in rows])
-    known = {k for k, *_ in METRICS} | {"seed", "return", "cost"}
+    for m in METRICS:
+        out.update(metric_stats([r[m.key] for r in rows], m.key, m.support))
+    known = {m.key for m in METRICS} | {"seed", "return", "cost"}
     for key, value in rows[0].items():  # a family's criteria (hubev_gym.criteria): means only
         if key not in known and key.startswith(CRITERIA_PREFIXES) and isinstance(value, (bool, int, float)):
             out[f"{key}_mean"] = float(np.mean([float(r[key]) for r in rows]))
-    out["deterministic"] = len(rows) > 1 and all(len({round(float(r[k]), 9) for r in rows}) == 1
-                                                 for k, *_ in METRICS if k != "controller_ms_per_step")
+    out["deterministic"] = deterministic_scenario and all(
+        len({round(float(r[m.key]), 9) for r in rows}) == 1 for m in METRICS if m.key not in WALL_CLOCK)
     return out
 
 
-def score(summary: dict, yaw_bound: float, beta_bound_deg: float) -> dict:
+def score(summary: dict, yaw_bound: float, beta_bound_deg: float,
+          deterministic_scenario: bool = False) -> dict:
     """Statistics (:func:`episode_stats`) of one (env, policy) evaluation and its episode rows,
-    each with its ``within_bounds`` (0/1)."""
+    each with its ``within_bounds`` (0/1); ``deterministic_scenario``: the env gives every seed
+    the same episode."""
     rows = summary["episodes"]
     for r in rows:
         r["within_bounds"] = float(r["max_abs_yaw_rate_error"] <= yaw_bound
@@ -259,7 +296,7 @@ def score(summary: dict, yaw_bound: float, beta_bound_deg: float) -> dict:
            "episodes": len(rows), "seeds": [r["seed"] for r in rows], "wall_time_s": summary["wall_time_s"],
            "env_kwargs": summary["env_kwargs"],
            "failures": sorted({r["termination_reason"] for r in rows if not r["completed"]}),
-           **episode_stats(rows)}
+           **episode_stats(rows, deterministic_scenario)}
     out["episode_rows"] = rows
     return out
 
@@ -334,16 +371,17 @@ def run_entries(policies: list[str], entries: list[SuiteEntryParams], jobs: int 
     summaries = run_tasks(_run, tasks, jobs, backend, address, shown)
     board: dict[str, list[dict]] = {}
     for entry in entries:
-        yaw, beta, family, _ = facts[entry.title]
+        yaw, beta, family, _, deterministic = facts[entry.title]
         scored: dict[str, list[tuple[int | None, dict]]] = {}
         for (e, p, s, _), summary in zip(runs, summaries, strict=True):
             if e.title == entry.title:
-                scored.setdefault(p, []).append((s, score(summary, yaw, beta)))
+                scored.setdefault(p, []).append((s, score(summary, yaw, beta, deterministic)))
         rows = []
         for p, seeds in scored.items():
-            row = seeds[0][1] if seeds[0][0] is None else combine_seeds(seeds, episode_stats)
+            row = (seeds[0][1] if seeds[0][0] is None
+                   else combine_seeds(seeds, episode_stats, pooled=WALL_CLOCK))
             row.update(policy_spec=p, policy=names[p], label=entry.title, family=family,
-                       group=entry.group or family,
+                       group=entry.group or family, deterministic_scenario=deterministic,
                        bounds={"yaw_rate_error_radps": yaw, "sideslip_deg": beta})
             rows.append(row)
         add_vs_oracle(rows)
@@ -353,10 +391,19 @@ def run_entries(policies: list[str], entries: list[SuiteEntryParams], jobs: int 
     return board
 
 
-def _rate(rows: list[dict], key: str) -> str:
+def _rate(rows: list[dict], key: str, interval: bool = True) -> str:
+    """``k/n (lo–hi %)`` with the Wilson 95 % interval, or ``k/n`` without one."""
     k, n = sum(bool(r[key]) for r in rows), len(rows)
+    if not interval:
+        return f"{k}/{n}"
     lo, hi = wilson_interval(k, n)
     return f"{k}/{n} ({100 * lo:.0f}–{100 * hi:.0f} %)"
+
+
+def no_interval(e: dict) -> bool:
+    """A single policy on a deterministic scenario (every seed its one episode): one observation,
+    no interval (a configuration's training seeds are samples)."""
+    return bool(e["deterministic"]) and "training_seeds" not in e
 
 
 def _largest_passed(entries: list[tuple[dict, list[dict]]], key: str, fmt: str) -> str:
@@ -398,7 +445,9 @@ FAMILY_SUMMARY: dict[str, tuple[str, Callable]] = {
 
 def suite_summary(board: dict[str, list[dict]]) -> list[dict]:
     """One row per (group, policy) of a suite's board: episodes, completion and the family's own
-    pass rate with Wilson 95 % intervals, mean battery energy and motor loss per episode, and the
+    pass rate with Wilson 95 % intervals (none where every entry of the group is a deterministic
+    scenario and the policy is not a configuration, :func:`no_interval`: a fixed set of
+    episodes, not a sample), mean battery energy and motor loss per episode, and the
     family's summary (:data:`FAMILY_SUMMARY`: e.g. the largest near-limit demand passed). Policies
     within a group are ordered by the leaderboard's ranking rule, with the family's pass rate for
     within bounds (:func:`~hubev_gym.board_stats.ranking_key`: energy only among policies that
@@ -414,9 +463,10 @@ def suite_summary(board: dict[str, list[dict]]) -> list[dict]:
             rows = [r for _, rs in ent for r in rs]
             family = ent[0][0]["family"]
             pkey = _pass_key(rows[0])
+            sampled = not all(no_interval(e) for e, _ in ent)
             row = {"group": group, "family": family, "policy": policy, "entries": len(ent),
-                   "episodes": len(rows), "completed": _rate(rows, "completed"),
-                   "passed": _rate(rows, pkey) if pkey else "—",
+                   "episodes": len(rows), "completed": _rate(rows, "completed", sampled),
+                   "passed": _rate(rows, pkey, sampled) if pkey else "—",
                    "battery_energy_kj": float(np.mean([r["battery_energy_kj"] for r in rows])),
                    "motor_loss_kj": float(np.mean([r["motor_loss_kj"] for r in rows])),
                    "_key": ranking_key(Fraction(sum(bool(r["completed"]) for r in rows), len(rows)),
@@ -436,9 +486,10 @@ def suite_summary(board: dict[str, list[dict]]) -> list[dict]:
 def suite_markdown(summary: list[dict], suite: str) -> str:
     """The suite summary as a Markdown table."""
     lines = [f"## Suite `{suite}`: summary per group", "",
-             "Completed and passed: episodes (Wilson 95 % interval); passed is the family's own "
-             "criterion (near-limit: completed inside the lane; ESC: the standard's yaw-rate and "
-             "displacement limits; ...). Energy: mean per episode.", "",
+             "Completed and passed: episodes (Wilson 95 % interval; none for a group of "
+             "deterministic scenarios, whose episodes are a fixed set, not a sample); passed is the "
+             "family's own criterion (near-limit: completed inside the lane; ESC: the standard's "
+             "yaw-rate and displacement limits; ...). Energy: mean per episode.", "",
              "| group | policy | episodes | completed | passed | battery kJ | motor loss kJ | family |",
              "|---|---|---|---|---|---|---|---|"]
     for r in summary:
@@ -454,17 +505,26 @@ def _spread(e: dict, key: str, fmt: str) -> str:
 
 
 def _cell(e: dict, key: str, fmt: str) -> str:
-    """A metric's cell: a rate with its Wilson interval ``90 [70, 97]``, another metric as mean ±
-    Student-t half-width (not shown where it rounds to 0); no interval on a deterministic entry's
-    rates; a configuration's training-seed spread after it."""
+    """A metric's cell, by its support (:data:`SUPPORT`): a rate with its Wilson interval
+    ``90 [70, 97]``; a non-negative metric with its bootstrap interval ``1.25 [0.62, 2.11]``; a
+    signed one as mean ± Student-t half-width ``940 ± 148``; an interval that rounds to the mean
+    is not shown; a continuous metric over fewer than :data:`~hubev_gym.board_stats.MIN_N`
+    samples shows ``1.99 (n=3)``; a single policy on a deterministic scenario shows the mean
+    only (:func:`no_interval`; wall time keeps its interval); a configuration's training-seed
+    spread comes last."""
     text = fmt.format(e[f"{key}_mean"])
-    if key in PERCENT:
-        if not e["deterministic"]:
-            text += f" [{fmt.format(e[f'{key}_lo'])}, {fmt.format(e[f'{key}_hi'])}]"
-    else:
+    if no_interval(e) and key not in WALL_CLOCK:
+        return text + _spread(e, key, fmt)
+    if SUPPORT[key] != BINARY and e[f"{key}_n"] < MIN_N:
+        text += f" (n={e[f'{key}_n']})"
+    elif SUPPORT[key] == REAL:
         ci = e[f"{key}_ci95"]
         if math.isfinite(ci) and float(fmt.format(ci)) != 0.0:
             text += " ± " + fmt.format(ci)
+    else:
+        lo, hi = fmt.format(e[f"{key}_lo"]), fmt.format(e[f"{key}_hi"])
+        if not lo == hi == text:
+            text += f" [{lo}, {hi}]"
     return text + _spread(e, key, fmt)
 
 
@@ -478,18 +538,30 @@ def rank_text(e: dict) -> str:
     return f"{e['rank']}=" if e.get("rank_shared") else str(e["rank"])
 
 
+def _deterministic_note(entries: list[dict]) -> str:
+    """What a table of a deterministic scenario says about its intervals; nothing otherwise."""
+    if not entries[0].get("deterministic_scenario"):
+        return ""
+    varying = [e["policy"] for e in entries if not e["deterministic"]]
+    rule = ("a policy's row has no interval (ctrl ms/step aside), a configuration's intervals are over "
+            "its training seeds")
+    if not varying:
+        return f" Deterministic scenario and policies: every seed gives the same episode; {rule}."
+    return (f" Deterministic scenario: every seed gives the same episode of a deterministic policy; {rule}; "
+            f"{', '.join(varying)}: episodes differ, intervals over them.")
+
+
 def markdown(board: dict[str, list[dict]], command: str | None = None) -> str:
-    headers = {k: h for k, h, _, _ in METRICS}
-    fmts = {k: f for k, _, f, _ in METRICS}
+    headers = {m.key: m.header for m in METRICS}
+    fmts = {m.key: m.fmt for m in METRICS}
     lines = ["# HubEV-Gym leaderboard", ""]
     if command:
         lines += [f"Reproduce: `{command}`", ""]
     first = next(iter(board.values()))[0]
     every = [e for entries in board.values() for e in entries]
-    lines += ["Completed and within bounds: % of episodes [Wilson 95 % interval]; other metrics: mean ± "
-              "half-width of the 95 % Student-t interval of the mean over the seeds. "
-              + RANKING_RULE.format(yaw=first["bounds"]["yaw_rate_error_radps"],
-                                    beta=first["bounds"]["sideslip_deg"]) + "."]
+    bounds = first["bounds"]
+    rule = RANKING_RULE.format(yaw=bounds["yaw_rate_error_radps"], beta=bounds["sideslip_deg"])
+    lines += [f"{STATISTICS} {rule}."]
     if any(VS_ORACLE in e for e in every):
         lines += ["", f"{VS_ORACLE_HEADER}: 100 (L − L_oracle)/L_oracle, L the mean motor loss over the "
                   "seeds both this policy and the exact_loss oracle completed; — for a policy that "
@@ -497,12 +569,12 @@ def markdown(board: dict[str, list[dict]], command: str | None = None) -> str:
     if any("training_seeds" in e for e in every):
         lines += ["", "(N seeds): a configuration's training seeds, each evaluated on the same env seeds; "
                   "values are means over training seeds of each seed's mean, intervals over the pooled "
-                  "episodes, (seeds a to b) the smallest and largest per-seed value."]
+                  "episodes (on a deterministic scenario over the seeds), (seeds a to b) the smallest and "
+                  "largest per-seed value."]
     lines.append("")
     for env_id, entries in board.items():
         seeds = entries[0]["seeds"]
-        note = (" Deterministic scenario and policies: every seed gives the same episode."
-                if all(e["deterministic"] for e in entries) else "")
+        note = _deterministic_note(entries)
         lines += [f"## {env_id}", "", f"{len(seeds)} episodes, seeds {seeds[0]}..{seeds[-1]}.{note}", ""]
         extra = [k[:-5] for k in entries[0] if k.endswith("_mean") and k.startswith(CRITERIA_PREFIXES)]
         oracle = VS_ORACLE in entries[0]
@@ -551,19 +623,24 @@ def _write_board_files(board: dict[str, list[dict]], out: Path, command: str | N
         paths.append(sp)
     rows = [{**e, "training_seeds": " ".join(map(str, e.get("training_seeds", [])))}
             for entries in board.values() for e in entries]
-    head = ["label", "env_id", "group", "rank", "policy", "policy_spec", "episodes", "wall_time_s"]
-    for key, *_ in METRICS:
-        head += [f"{key}_mean"] + ([f"{key}_lo", f"{key}_hi"] if key in PERCENT else [f"{key}_ci95"])
+    head = ["label", "env_id", "group", "rank", "policy", "policy_spec", "episodes", "deterministic",
+            "wall_time_s"]
+    for m in METRICS:
+        head += [f"{m.key}_{s}" for s in ("mean", "lo", "hi", "n")] + [f"{m.key}_ci95"] * (m.support == REAL)
     head += [VS_ORACLE, "training_seeds"] + [f"{k}_seed_{m}" for k in SPREAD for m in ("min", "max")]
     csv_path = out / "leaderboard.csv"
     with csv_path.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=head, extrasaction="ignore")
         writer.writeheader()
         writer.writerows(rows)
+    import scipy
+
     import hubev_gym
 
-    meta = {"command": command, "ranking_rule": RANKING_RULE, "python": platform.python_version(),
-            "hubev_gym": hubev_gym.__version__}
+    meta = {"command": command, "ranking_rule": RANKING_RULE, "statistics": STATISTICS,
+            "support": SUPPORT, "min_n": MIN_N, "bootstrap_resamples": BOOTSTRAP_RESAMPLES,
+            "bootstrap_seed": BOOTSTRAP_SEED, "python": platform.python_version(),
+            "hubev_gym": hubev_gym.__version__, "numpy": np.__version__, "scipy": scipy.__version__}
     js = out / "leaderboard.json"
     doc = {"meta": meta, "board": board} if summary is None else {
         "meta": {**meta, "suite": suite}, "suite": summary, "board": board}
@@ -594,10 +671,11 @@ def main(argv: list[str] | None = None) -> int:
     ap = CliParser(
         prog="hubev-leaderboard",
         description="Rank allocation policies (baseline names and saved SB3 models) on HubEV environments: "
-                    "completion and within-bounds rates with Wilson 95 % intervals, other metrics "
-                    "mean ± 95 % Student-t CI over seeds, Markdown + CSV + JSON. Model files are "
-                    "loaded without unpickling anything (one that needs unpickling is refused unless "
-                    "--trust-pickle). No file is loaded unless you list its path.")
+                    "completion and within-bounds rates with Wilson 95 % intervals, non-negative metrics "
+                    "with 95 % bootstrap intervals, signed ones mean ± 95 % Student-t CI over seeds (none "
+                    "below 6 seeds, nor for a policy on a deterministic scenario), Markdown + CSV + JSON. "
+                    "Model files are loaded without unpickling anything (one that needs unpickling is "
+                    "refused unless --trust-pickle). No file is loaded unless you list its path.")
     ap.add_argument("--policies", nargs="+", default=["reference", "stability_only", "uniform", "no_control"],
                     help=f"baseline names ({', '.join(policy_names())}), SB3 model paths "
                          "(.zip; they need the rl extra) and/or training-seed directories (holding "

@@ -1,6 +1,8 @@
-"""hubev-leaderboard: outputs, statistics (Wilson rates, Student-t means), ranking rule, energy
-against the oracle, training-seed configurations, agreement with hubev-eval, display names,
-terminal tables, the timing warm-up."""
+"""hubev-leaderboard: outputs, statistics (Wilson rates, bootstrap intervals of non-negative
+metrics, Student-t of signed ones, the minimum n, no interval for a policy on a deterministic
+scenario), ranking rule, energy against the oracle, training-seed configurations, agreement with
+hubev-eval, display names, terminal tables, the timing warm-up. The intervals themselves:
+tests/test_board_stats.py."""
 
 from __future__ import annotations
 
@@ -16,11 +18,21 @@ import pytest
 from scipy import stats
 
 from hubev_gym import leaderboard as lb
-from hubev_gym.board_stats import add_vs_oracle, rate_stats, vs_oracle_pct, wilson_interval
+from hubev_gym.board_stats import (
+    MIN_N,
+    NONNEGATIVE,
+    REAL,
+    add_vs_oracle,
+    bootstrap_ci95,
+    mean_ci95,
+    rate_stats,
+    vs_oracle_pct,
+    wilson_interval,
+)
 from hubev_gym.envs import HELD_OUT_SEEDS
 from hubev_gym.evaluation import evaluate, make_policy, run_episode
 from hubev_gym.evaluation import main as eval_main
-from hubev_gym.leaderboard import METRICS, PERCENT, display_names, main, mean_ci95, plain_text, rank
+from hubev_gym.leaderboard import METRICS, PERCENT, SUPPORT, display_names, main, plain_text, rank
 
 ENV = "HubEV-Random-v0"   # seeds give different scenarios, so the intervals are not degenerate
 
@@ -44,15 +56,18 @@ def test_tiny_board_writes_all_three_outputs(tiny_board):
     with (tiny_board / "leaderboard.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     assert {r["policy"] for r in rows} == {"reference", "uniform", "exact_loss"}
-    expected = {"env_id", "rank", "policy", "episodes", "motor_loss_vs_oracle_pct"}
-    expected |= {f"{k}_{s}" for k, *_ in METRICS
-                 for s in (("mean", "lo", "hi") if k in PERCENT else ("mean", "ci95"))}
+    expected = {"env_id", "rank", "policy", "episodes", "deterministic", "motor_loss_vs_oracle_pct"}
+    expected |= {f"{m.key}_{s}" for m in METRICS for s in ("mean", "lo", "hi", "n")}
+    expected |= {f"{m.key}_ci95" for m in METRICS if m.support == REAL}
     assert expected <= set(rows[0])
-    assert not {f"{k}_ci95" for k in PERCENT} & set(rows[0])   # rates have no Student-t interval
+    assert not {f"{m.key}_ci95" for m in METRICS if m.support != REAL} & set(rows[0])   # t: signed only
+    assert rows[0]["deterministic"] == "False" and rows[0]["motor_loss_kj_n"] == "2"
     data = json.loads((tiny_board / "leaderboard.json").read_text())
     entry = data["board"][ENV][0]
     assert len(entry["episode_rows"]) == 2 and entry["seeds"] == list(HELD_OUT_SEEDS[:2])
     assert "hubev-leaderboard" in data["meta"]["command"]
+    assert data["meta"]["min_n"] == MIN_N and data["meta"]["support"]["idle_drag_kj"] == NONNEGATIVE
+    assert {"numpy", "scipy"} <= set(data["meta"])
 
 
 @pytest.mark.parametrize("policy", ["reference", "uniform"])
@@ -80,15 +95,16 @@ def test_equally_safe_policies_rank_by_battery_energy(tiny_board):
 
 
 def test_rates_print_wilson_intervals_not_student_t(tiny_board):
-    """Completion and within-bounds cells are ``share [lo, hi]`` (Wilson, inside 0..100), the
-    continuous metrics keep mean ± half-width; 1 of 2 episodes is ``50 [9, 91]``, never
-    ``50 ± 635``."""
+    """Completion and within-bounds cells are ``share [lo, hi]`` (Wilson, inside 0..100) at any n,
+    the continuous metrics over 2 episodes (< MIN_N) the mean and ``(n=2)``; 1 of 2 episodes is
+    ``50 [9, 91]``, never ``50 ± 635``."""
     md = (tiny_board / "leaderboard.md").read_text()
     header = next(ln for ln in md.splitlines() if ln.startswith("| rank"))
     row = next(ln for ln in md.splitlines() if ln.startswith("| 1 "))
     cells = dict(zip(header.split(" | "), row.split(" | "), strict=True))
     assert cells["completed %"] == cells["within bounds %"] == "100 [34, 100]"   # 2/2
-    assert " ± " in cells["battery kJ"]
+    assert cells["battery kJ"].endswith(" (n=2)") and cells["of it idle drag kJ"].endswith(" (n=2)")
+    assert "±" not in row and f"fewer than {MIN_N} samples" in md.split("| rank")[0]   # stated above
     rows = json.loads((tiny_board / "leaderboard.json").read_text())["board"][ENV][0]["episode_rows"]
     half = [{**rows[0], "completed": 1.0}, {**rows[1], "completed": 0.0}]
     entry = {**lb.episode_stats(half), "rank": 1}
@@ -352,25 +368,165 @@ def test_a_seed_directory_is_one_configuration(seed_config, tmp_path):
     assert [(r["policy"], r["episodes"]) for r in suite] == [("ppo_twins (2 seeds)", 2)]
 
 
+def _seed_entry(value: float, episodes: int = 5, spread: float = 0.0, completed: bool = True,
+                deterministic_scenario: bool = True) -> dict:
+    """A scored entry of ``episodes`` rows, every metric ``value`` (+ ``spread`` × seed), wall
+    time varying per episode."""
+    from hubev_gym.leaderboard import episode_stats
+
+    rows = [{**{m.key: (float(completed) if m.key in PERCENT else value + spread * s) for m in METRICS},
+             "controller_ms_per_step": 0.05 + 0.01 * s, "seed": s} for s in range(episodes)]
+    return {"seeds": list(range(episodes)), "episode_rows": rows, "wall_time_s": 1.0, "failures": [],
+            "policy_spec": "x", **episode_stats(rows, deterministic_scenario)}
+
+
 def test_a_deterministic_configuration_takes_its_intervals_from_the_training_seeds():
     """Each seed repeating one episode (a paper scenario): the pooled episodes are copies, so a
-    configuration's Student-t interval is over its seeds' values (n = 3), not over 15 episodes."""
+    configuration's intervals are over its seeds' values (n = the seeds), its rates the share of
+    seeds with their Wilson interval; wall time stays over the pooled episodes. With 3 seeds
+    (< MIN_N) no continuous interval, ``(n=3)``; with 6 the bootstrap / Student t over the 6."""
     from hubev_gym.board_stats import combine_seeds
-    from hubev_gym.leaderboard import METRICS, PERCENT, episode_stats
+    from hubev_gym.leaderboard import WALL_CLOCK, _cell, episode_stats
 
-    def entry(value: float, episodes: int = 5, spread: float = 0.0) -> dict:
-        rows = [{**{k: (True if k in PERCENT else value + spread * s) for k, *_ in METRICS}, "seed": s}
-                for s in range(episodes)]
-        return {"seeds": list(range(episodes)), "episode_rows": rows, "wall_time_s": 1.0, "failures": [],
-                "policy_spec": "x", **episode_stats(rows)}
+    three = combine_seeds([(0, _seed_entry(1.0)), (1000, _seed_entry(2.0)), (2000, _seed_entry(4.0))],
+                          episode_stats, pooled=WALL_CLOCK)
+    assert three["deterministic"] and three["episodes"] == 15
+    assert three["motor_loss_kj_mean"] == pytest.approx(7.0 / 3.0)
+    assert three["motor_loss_kj_n"] == 3 and math.isnan(three["motor_loss_kj_lo"])
+    assert _cell(three, "motor_loss_kj", "{:.2f}") == "2.33 (n=3) (seeds 1.00 to 4.00)"
+    assert (three["completed_count"], three["completed_n"]) == (3, 3)
+    assert (three["completed_lo"], three["completed_hi"]) == pytest.approx(
+        tuple(100 * v for v in wilson_interval(3, 3)))
+    assert three["controller_ms_per_step_n"] == 15   # wall time: pooled
 
-    seeds = [(0, entry(1.0)), (1000, entry(2.0)), (2000, entry(4.0))]
-    out = combine_seeds(seeds, episode_stats)
-    assert out["deterministic"] and out["episodes"] == 15
-    mean, half = mean_ci95([1.0, 2.0, 4.0])
-    assert out["motor_loss_kj_mean"] == pytest.approx(mean)
-    assert out["motor_loss_kj_ci95"] == pytest.approx(half)   # 3.8, not the pooled 0.9
-    pooled = combine_seeds([(0, entry(1.0, spread=0.1)), (1000, entry(2.0, spread=0.1))], episode_stats)
-    assert not pooled["deterministic"]
+    values = [1.0, 2.0, 4.0, 1.5, 3.0, 2.5]
+    seeds = [(1000 * i, _seed_entry(v, completed=i != 2)) for i, v in enumerate(values)]
+    six = combine_seeds(seeds, episode_stats, pooled=WALL_CLOCK)
+    assert six["motor_loss_kj_n"] == 6
+    assert (six["motor_loss_kj_lo"], six["motor_loss_kj_hi"]) == bootstrap_ci95(values)
+    assert six["return_ci95"] == pytest.approx(mean_ci95(values)[1])   # 1.2, not the pooled 0.4
+    assert (six["completed_count"], six["completed_n"]) == (5, 6)   # a share of seeds
+    assert _cell(six, "completed", "{:.0f}").startswith("83 [44, 97]")
+    assert _cell(six, "motor_loss_kj", "{:.2f}").startswith("2.33 [")
+    pooled = combine_seeds([(0, _seed_entry(1.0, spread=0.1)), (1000, _seed_entry(2.0, spread=0.1))],
+                           episode_stats, pooled=WALL_CLOCK)
+    assert not pooled["deterministic"]   # a deterministic scenario, but the episodes differ
     rows = [r["motor_loss_kj"] for r in pooled["episode_rows"]]
-    assert pooled["motor_loss_kj_ci95"] == pytest.approx(mean_ci95(rows)[1])
+    assert (pooled["motor_loss_kj_lo"], pooled["motor_loss_kj_hi"]) == bootstrap_ci95(rows)
+    assert pooled["return_ci95"] == pytest.approx(mean_ci95([r["return"] for r in pooled["episode_rows"]])[1])
+
+
+def test_the_issue_three_episodes_print_no_interval_below_zero():
+    """The issue: 3 episodes printed ``of it idle drag kJ 1.99 ± 8.58`` and ``max |β| ° 0.68 ±
+    1.35`` (Student t, below 0 for non-negative quantities). Now: the mean and ``(n=3)``; from
+    MIN_N episodes on an interval in [0, ∞) written ``[lo, hi]``, and no non-negative cell
+    prints a number below 0."""
+    from hubev_gym.leaderboard import _cell, episode_stats
+
+    idle, beta = [0.0, 0.0, 5.98], [0.37, 0.37, 1.31]
+    for x, printed in ((idle, "1.99 ± 8.58"), (beta, "0.68 ± 1.35")):   # what the board printed
+        mean, half = mean_ci95(x)
+        assert f"{mean:.2f} ± {half:.2f}" == printed and mean - half < 0
+    fmts = {m.key: m.fmt for m in METRICS}
+
+    def board_row(idle_kj, beta_deg):
+        rows = [{**{m.key: 1.0 for m in METRICS}, "idle_drag_kj": i, "max_abs_sideslip_deg": b, "seed": s}
+                for s, (i, b) in enumerate(zip(idle_kj, beta_deg, strict=True))]
+        return {**episode_stats(rows), "rank": 1}
+
+    e = board_row(idle, beta)
+    assert _cell(e, "idle_drag_kj", "{:.2f}") == "1.99 (n=3)"
+    assert _cell(e, "max_abs_sideslip_deg", "{:.2f}") == "0.68 (n=3)"
+    more = board_row(idle * 2, beta * 2)   # 6 episodes, as skewed
+    cell = _cell(more, "idle_drag_kj", "{:.2f}")
+    assert cell.startswith("1.99 [0.00, ") and "±" not in cell
+    for m in METRICS:
+        if m.support == NONNEGATIVE:
+            text = _cell(more, m.key, fmts[m.key])
+            assert "-" not in text and "−" not in text and "±" not in text, (m.key, text)
+            assert more[f"{m.key}_lo"] >= 0.0
+
+
+def test_cell_formats():
+    """Each support's cell: rate ``share [lo, hi]``, non-negative ``mean [lo, hi]`` (not shown where
+    it rounds to the mean), signed ``mean ± h``, ``mean (n=k)`` below MIN_N; a policy on a
+    deterministic scenario: the mean only, wall time aside."""
+    from hubev_gym.leaderboard import _cell
+
+    def stats(key, mean, lo, hi):
+        return {f"{key}_mean": mean, f"{key}_lo": lo, f"{key}_hi": hi, f"{key}_n": 20}
+
+    e = {"deterministic": False, **stats("completed", 90.0, 69.9, 97.2),
+         **stats("motor_loss_kj", 1.25, 0.621, 2.11),
+         **stats("max_lateral_deviation_m", 0.14, 0.1401, 0.1403),
+         **stats("return", 940.2, 791.9, 1088.5), "return_ci95": 148.3,
+         **stats("controller_ms_per_step", 0.0861, 0.0801, 0.0952)}
+    assert _cell(e, "completed", "{:.0f}") == "90 [70, 97]"
+    assert _cell(e, "motor_loss_kj", "{:.2f}") == "1.25 [0.62, 2.11]"
+    assert _cell(e, "max_lateral_deviation_m", "{:.2f}") == "0.14"
+    assert _cell(e, "return", "{:.0f}") == "940 ± 148"
+    assert _cell({**e, "return_n": 5}, "return", "{:.0f}") == "940 (n=5)"
+    assert _cell({**e, "completed_n": 5}, "completed", "{:.0f}") == "90 [70, 97]"   # Wilson at any n
+    det = {**e, "deterministic": True}
+    assert [_cell(det, m.key, m.fmt) for m in METRICS if m.key in ("completed", "motor_loss_kj", "return")] \
+        == ["90", "1.25", "940"]
+    assert _cell(det, "controller_ms_per_step", "{:.3f}") == "0.086 [0.080, 0.095]"
+    assert SUPPORT["return"] == SUPPORT["battery_energy_kj"] == REAL   # net battery: regeneration
+
+
+def test_envs_know_whether_they_are_deterministic():
+    """An env is deterministic when its reset draws nothing from the seed: no randomisation and no
+    initial-speed noise (HubEVEnv.deterministic)."""
+    for env_id, kwargs, expected in (("HubEV-DLC-HighMu-v0", {}, True), ("HubEV-DLC-LowMu-v0", {}, True),
+                                     ("HubEV-Fault-LowMu-Delayed-v0", {}, True), (ENV, {}, False),
+                                     (ENV, {"randomize": False}, True),
+                                     ("HubEV-DLC-HighMu-v0", {"initial_speed_noise_kmh": 2.0}, False)):
+        env = gym.make(env_id, **kwargs)
+        assert env.unwrapped.deterministic is expected, (env_id, kwargs)
+        env.close()
+
+
+def test_one_episode_on_a_deterministic_scenario_has_no_interval(tmp_path):
+    """The issue's ``100 [21, 100]`` (Wilson of 1/1) on a paper scenario: one policy's repeated
+    episode is one observation, so no interval anywhere it is printed (terminal, Markdown); the
+    JSON keeps the numbers and says ``deterministic``. The same episode on the random scenario is
+    a sample of one: there the Wilson interval stays."""
+    out = tmp_path / "board"
+    terminal = io.StringIO()
+    with contextlib.redirect_stdout(terminal):
+        assert main(["--policies", "uniform", "--envs", "HubEV-DLC-HighMu-v0", "--episodes", "1",
+                     "--out", str(out)]) == 0
+    md = (out / "leaderboard.md").read_text()
+    header = next(ln for ln in md.splitlines() if ln.startswith("| rank"))
+    row = next(ln for ln in md.splitlines() if ln.startswith("| 1 "))
+    cells = dict(zip(header.split(" | "), row.split(" | "), strict=True))
+    assert cells["completed %"] == cells["within bounds %"] == "100"
+    assert cells.pop("ctrl ms/step").endswith(" (n=1)")   # wall time: a measurement per episode
+    assert not [c for c in cells.values() if "[" in c or "(n=" in c or "±" in c], cells
+    assert "Deterministic scenario and policies" in md
+    text = terminal.getvalue()
+    line = next(ln for ln in text.splitlines() if ln.split()[:2] == ["1", "uniform"])
+    assert line.split()[2:4] == ["100", "100"] and "[" not in line and line.count("(n=") == 1
+    entry = json.loads((out / "leaderboard.json").read_text())["board"]["HubEV-DLC-HighMu-v0"][0]
+    assert entry["deterministic"] is True and entry["deterministic_scenario"] is True
+    assert entry["completed_lo"] == pytest.approx(100 * wilson_interval(1, 1)[0])   # kept, not printed
+    rows = entry["episode_rows"]
+    sampled = {**lb.episode_stats(rows, deterministic_scenario=False), "rank": 1}
+    assert lb._cell(sampled, "completed", "{:.0f}") == "100 [21, 100]"
+
+
+def test_suite_summary_has_no_interval_for_a_group_of_deterministic_scenarios():
+    """A group of deterministic entries (the near-limit sweep, the paper pair) is a fixed set of
+    episodes: ``5/6``; a group with a randomised env keeps ``18/20 (70–97 %)``."""
+    def entry(group, deterministic, completed):
+        rows = [{"completed": c, "battery_energy_kj": 1.0, "motor_loss_kj": 1.0} for c in completed]
+        return {"group": group, "family": "dlc", "policy": "p", "deterministic": deterministic,
+                "episode_rows": rows}
+
+    board = {"a": [entry("paper", True, [1.0])], "b": [entry("paper", True, [0.0])],
+             "c": [entry("random", False, [1.0] * 18 + [0.0] * 2)]}
+    rows = {r["group"]: r for r in lb.suite_summary(board)}
+    assert rows["paper"]["completed"] == "1/2"
+    assert rows["random"]["completed"] == "18/20 (70–97 %)"
+    board["a"][0]["training_seeds"] = [0, 1000]   # a configuration: its seeds are samples
+    assert lb.suite_summary(board)[0]["completed"] == "1/2 (9–91 %)"

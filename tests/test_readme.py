@@ -230,37 +230,52 @@ def board():
     return out
 
 
-@pytest.mark.parametrize("env_id", BOARD_ENVS)
 def board_values(e: dict, key: str, cell: str) -> list[float]:
-    """The numbers a board cell prints, in order: the mean (the oracle comparison's value), the
-    Wilson bounds ``[lo, hi]`` of a rate or the Student-t half-width ``± h`` of another metric,
-    and a configuration's training-seed spread ``(seeds min to max)``."""
-    from hubev_gym.board_stats import VS_ORACLE
-    from hubev_gym.leaderboard import PERCENT
+    """The numbers a board cell prints, in order: the mean (the oracle comparison's value); its
+    95 % interval where printed, ``[lo, hi]`` for a rate (Wilson) or a non-negative metric
+    (bootstrap) and ``± h`` for a signed one (Student t); ``(n=k)``, the samples, where they
+    were too few for an interval; and a configuration's training-seed spread
+    ``(seeds min to max)``."""
+    from hubev_gym.board_stats import REAL, VS_ORACLE
+    from hubev_gym.leaderboard import SUPPORT
 
-    values = [e[VS_ORACLE] if key == VS_ORACLE else e[f"{key}_mean"]]
-    if key in PERCENT:
-        assert "±" not in cell, cell   # rates: Wilson, never a Student-t interval
-        values += [e[f"{key}_lo"], e[f"{key}_hi"]] if "[" in cell else []
-    elif "±" in cell:
-        values.append(e[f"{key}_ci95"])
+    if key == VS_ORACLE:
+        values = [e[VS_ORACLE]]
+    else:
+        values = [e[f"{key}_mean"]]
+        if SUPPORT[key] == REAL:
+            assert "[" not in cell, cell   # signed: Student t
+            values += [e[f"{key}_ci95"]] if "±" in cell else []
+        else:
+            assert "±" not in cell, cell   # rates, non-negative metrics: never a symmetric interval
+            values += [e[f"{key}_lo"], e[f"{key}_hi"]] if "[" in cell else []
+        values += [e[f"{key}_n"]] if "(n=" in cell else []
     if "(seeds" in cell:
         values += [e[f"{key}_seed_min"], e[f"{key}_seed_max"]]
     return values
 
 
+def cell_parts(cell: str) -> tuple[bool, ...]:
+    """Which parts a board cell prints: an interval ``[lo, hi]`` or ``± h``, ``(n=k)``, the
+    training-seed spread."""
+    return ("[" in cell, "±" in cell, "(n=" in cell, "(seeds" in cell)
+
+
 @pytest.mark.parametrize("env_id", BOARD_ENVS)
 def test_leaderboard_tables(board, env_id):
-    """Rank order and shared ranks, completion and within-bounds (share and, where printed, the
-    Wilson interval), energy, motor loss against the oracle (``—`` for a policy that failed an
-    episode), stability and return columns (mean and, where printed, the 95 % half-width) of each
-    README board; ``ctrl ms/step`` is wall time and not pinned."""
+    """Rank order and shared ranks, completion and within-bounds, energy, motor loss against the
+    oracle (``—`` for a policy that failed an episode), stability and return columns of each
+    README board: every number a cell prints (:func:`board_values`), and the parts it prints
+    (an interval, ``(n=k)``, the seed spread) are those the code prints, so no interval where the
+    board has none (a policy on a deterministic scenario; too few samples); ``ctrl ms/step`` is
+    wall time and not pinned."""
     from hubev_gym.board_stats import VS_ORACLE
-    from hubev_gym.leaderboard import METRICS, VS_ORACLE_HEADER, rank_text
+    from hubev_gym.leaderboard import METRICS, VS_ORACLE_HEADER, _cell, _vs_oracle_cell, rank_text
 
     table = pinned_table(f"board-{env_id}")
     header, rows = table[0], table[1:]
-    key_of = {h.replace("\\|", "|"): k for k, h, _, _ in METRICS} | {VS_ORACLE_HEADER: VS_ORACLE}
+    key_of = {m.header.replace("\\|", "|"): m.key for m in METRICS} | {VS_ORACLE_HEADER: VS_ORACLE}
+    fmts = {m.key: m.fmt for m in METRICS}
     assert VS_ORACLE_HEADER in header   # the oracle is on the board
     entries = {e["policy"]: e for e in board[env_id]}
     assert [r[1] for r in rows] == [e["policy"] for e in board[env_id]]  # the ranking
@@ -275,6 +290,8 @@ def test_leaderboard_tables(board, env_id):
                 assert cell == "—", (row[1], cell)
                 continue
             check(cell, *board_values(e, key, cell))
+            code = _vs_oracle_cell(e) if key == VS_ORACLE else _cell(e, key, fmts[key])
+            assert cell_parts(cell) == cell_parts(code), (row[1], col, cell, code)
         assert row[-1] == (", ".join(e["failures"]) or "—")
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 
 import gymnasium as gym
 import numpy as np
@@ -191,9 +192,10 @@ def test_suite_leaderboard_summarises_per_group_with_the_largest_demand_passed(t
     near = rows["near_limit", "mpc_uniform"]
     # 1.0 mu g passes and 1.4 fails for the MPC with the even split (test above: 1.0 passes)
     assert near["family_summary"].endswith("1.00 (first failure: 1.40)")
-    assert near["passed"].startswith("1/2 ")
-    assert rows["near_limit", "no_control"]["passed"].startswith("0/2 ")
+    assert near["passed"] == "1/2"   # deterministic entries: a fixed set of episodes, no interval
+    assert rows["near_limit", "no_control"]["passed"] == "0/2"
     assert rows["held-out random", "mpc_uniform"]["episodes"] == 2
+    assert re.fullmatch(r"\d/2 \(\d+–\d+ %\)", rows["held-out random", "mpc_uniform"]["completed"])  # sampled
     text = (tmp_path / "leaderboard.md").read_text()
     assert text.index("## Suite `smoke`") < text.index("## HubEV-DLC-HighMu-v0")
     assert (tmp_path / "suite_summary.csv").read_text().startswith("group,family,policy")

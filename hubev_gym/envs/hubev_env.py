@@ -58,7 +58,10 @@ Free rolling on the path start at the scenario's initial speed (plus ``initial_s
 reset. With ``randomize`` (``True`` or a mapping of ranges; on by default in ``HubEV-Random-v0``)
 every reset first draws a new scenario — μ, μ̂ error, lane-change offset and side, speeds, mass —
 from :mod:`hubev_gym.envs.randomization` (the draw is ``info["scenario_draw"]``; the drawn values
-replace ``mu``, ``mu_hat_scale``, ``speed_kmh``, ``target_speed_kmh`` and ``mass_kg``).
+replace ``mu``, ``mu_hat_scale``, ``speed_kmh``, ``target_speed_kmh`` and ``mass_kg``). With
+neither, the seed changes nothing: every reset gives the same episode (:attr:`HubEVEnv.deterministic`,
+true for every registered id but ``HubEV-Random-v0``; a policy's leaderboard row has no interval
+there).
 
 ## Motor idle-loss model
 
@@ -387,6 +390,13 @@ class HubEVEnv(gym.Env):
         if self._asr is not None:
             out["safety_layer_active_fraction"] = self._safety_acted / max(self._safety_steps, 1)
         return out
+
+    @property
+    def deterministic(self) -> bool:
+        """Whether every reset gives the same episode whatever the seed (for a deterministic
+        policy): the reset draws nothing from ``np_random`` (no ``randomize``, no
+        ``initial_speed_noise_kmh``), which is where the seed enters an episode."""
+        return self.randomization is None and self.config["initial_speed_noise_kmh"] == 0
 
     @property
     def path(self) -> Any:
