@@ -2,7 +2,7 @@
 (per-step compute of a saved policy).
 
     hubev-bench-train --algos sac ppo --timesteps 10000
-    hubev-bench-policy                      # every shipped model: torch predict vs the NumPy path
+    hubev-bench-policy                      # every shipped model: torch predict vs the compiled path
 
 Trains each algorithm with its shipped hyper-parameters (``configs/agents/<algo>.yaml``) on
 ``HubEV-Random-v0`` for ``--timesteps`` env steps, without validation or periodic checkpoints, and
@@ -18,8 +18,8 @@ PPO's training throughput and env share of wall time at the shipped config with 
 
 ``hubev-bench-policy`` times one ``act(obs)`` of a saved model (:class:`agents.sb3_policy.SB3Policy`,
 normaliser included) on the observations of one env run, through SB3's ``predict`` on one torch
-thread and through the NumPy path (:mod:`agents.fast_mlp`; its matrices are below OpenBLAS's
-threading threshold: one thread too), interleaved call by call so machine load hits both alike.
+thread and through the compiled path (:mod:`agents.fast_mlp`, one thread, no BLAS), interleaved
+call by call so machine load hits both alike.
 """
 
 from __future__ import annotations
@@ -108,7 +108,7 @@ def format_ppo(results: dict[str, dict | str]) -> str:
 def bench_policy(model: str | Path, steps: int = 2000, env_id: str = "HubEV-Random-v0",
                  seed: int = 0) -> dict:
     """Wall time of one ``act(obs)`` of the saved ``model`` through SB3's torch ``predict``
-    (``inference="torch"``) and through the NumPy path, on the ``steps`` observations of a run of
+    (``inference="torch"``) and through the compiled path, on the ``steps`` observations of a run of
     ``env_id`` (the NumPy policy acting, reset at each episode end) after 50 untimed calls each.
 
     Returns ``{"model", "algorithm", "layers"`` (widths, input first), ``"inference"`` (the path
@@ -166,7 +166,7 @@ def policy_main(argv: list[str] | None = None) -> int:
     ap = CliParser(
         prog="hubev-bench-policy",
         description="Per-step compute of saved SB3 policies: microseconds per act(obs) (normaliser "
-                    "included) through SB3's predict on one torch thread and through the NumPy path "
+                    "included) through SB3's predict on one torch thread and through the compiled path "
                     "(agents/fast_mlp.py), interleaved call by call on the observations of one env run; "
                     "and the largest action difference between the two.")
     ap.add_argument("--models", nargs="+", metavar="ZIP",

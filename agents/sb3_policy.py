@@ -16,9 +16,10 @@ stderr. Loading needs the ``rl`` extra (:func:`agents.extras.require_rl`: withou
 naming the extra).
 
 Deterministic actions of the plain MLP policies (PPO, A2C, SAC, TD3, DDPG; ReLU, Tanh, ELU or
-LeakyReLU) are computed in NumPy (:mod:`agents.fast_mlp`: the weights copied out once, the
-observation normaliser in the same call), equal to SB3's ``predict(deterministic=True)`` to
-float32 round-off and 7-10x faster for one observation (``hubev-bench-policy``: SB3's per-call
+LeakyReLU) are computed by one fixed-order compiled kernel (:mod:`agents.fast_mlp`: the weights
+copied out once, the observation normaliser in the same call, the same bits on every x86-64 CPU),
+equal to SB3's ``predict(deterministic=True)`` to float32 round-off and 4-7x faster for one
+observation (``hubev-bench-policy``: SB3's per-call
 overhead, not the network, costs ~0.15-0.4 ms); ``inference="torch"`` keeps SB3's ``predict``,
 which any other network (gSDE, a custom activation or extractor, a CNN) and stochastic actions
 always use. The attribute
@@ -26,8 +27,7 @@ always use. The attribute
 not NumPy. For SB3's ``predict`` torch is set to one thread (``torch_threads``): for one
 observation through a small MLP that is the fastest on a loaded CPU (0.4 ms per step here against
 2.7 ms with two threads while other processes train), and it keeps the leaderboard's compute-time
-column comparable; the NumPy path runs on one thread as well (the shipped sizes, up to 256 x 256,
-stay below OpenBLAS's threading threshold).
+column comparable; the compiled kernel runs on one thread and calls no BLAS.
 """
 
 from __future__ import annotations
@@ -229,7 +229,7 @@ class SB3Policy:
     def predict(self, observation: np.ndarray, state: Any = None, episode_start: Any = None,
                 deterministic: bool | None = None) -> tuple[np.ndarray, Any]:
         det = self.deterministic if deterministic is None else deterministic
-        if det and self._actor is not None:  # normaliser + network in NumPy
+        if det and self._actor is not None:  # normaliser + network, the compiled kernel
             return self._actor(observation), state
         obs = observation
         if self.normalizer is not None:

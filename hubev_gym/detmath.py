@@ -199,6 +199,19 @@ _TWO1023 = 8.98846567431158e307  # 2^1023
 
 
 @register_jitable
+def _reduce_ln2(x, hx, xsb):
+    """FDLIBM's argument reduction of exp and expm1 for |x| > 0.5 ln2 (high word ``hx`` of |x|,
+    sign ``xsb``): (hi, lo, k) with x = k ln2 + (hi - lo), hi exact."""
+    if hx < 0x3FF0A2B2:  # and |x| < 1.5 ln2
+        if xsb == 0:
+            return x - _LN2_HI, _LN2_LO, 1
+        return x + _LN2_HI, -_LN2_LO, -1
+    k = int(_INVLN2 * x + (0.5 if xsb == 0 else -0.5))
+    t = float(k)
+    return x - t * _LN2_HI, t * _LN2_LO, k  # hi exact
+
+
+@register_jitable
 def _exp(x):
     hx = _hi(x)
     xsb = (hx >> 31) & 1
@@ -218,20 +231,7 @@ def _exp(x):
     if x == 1.0:
         return 2.718281828459045235360  # FreeBSD: the nearest double to e
     if hx > 0x3FD62E42:  # |x| > 0.5 ln2
-        if hx < 0x3FF0A2B2:  # and |x| < 1.5 ln2
-            if xsb == 0:
-                hi = x - _LN2_HI
-                lo = _LN2_LO
-                k = 1
-            else:
-                hi = x + _LN2_HI
-                lo = -_LN2_LO
-                k = -1
-        else:
-            k = int(_INVLN2 * x + (0.5 if xsb == 0 else -0.5))
-            t = float(k)
-            hi = x - t * _LN2_HI  # exact
-            lo = t * _LN2_LO
+        hi, lo, k = _reduce_ln2(x, hx, xsb)
         x = hi - lo
     elif hx < 0x3E300000:  # |x| < 2^-28
         return 1.0 + x
@@ -275,20 +275,7 @@ def _expm1(x):
             return _TINY - 1.0
     c = 0.0
     if hx > 0x3FD62E42:  # |x| > 0.5 ln2
-        if hx < 0x3FF0A2B2:  # and |x| < 1.5 ln2
-            if xsb == 0:
-                hi = x - _LN2_HI
-                lo = _LN2_LO
-                k = 1
-            else:
-                hi = x + _LN2_HI
-                lo = -_LN2_LO
-                k = -1
-        else:
-            k = int(_INVLN2 * x + (0.5 if xsb == 0 else -0.5))
-            t = float(k)
-            hi = x - t * _LN2_HI  # exact
-            lo = t * _LN2_LO
+        hi, lo, k = _reduce_ln2(x, hx, xsb)
         x = hi - lo
         c = (hi - x) - lo
     elif hx < 0x3C900000:  # |x| < 2^-54
