@@ -1,5 +1,6 @@
 """Call a compiled kernel without numba's per-call type dispatch (hot paths only); the cold-start
-notice (:class:`CompileNotice`) and where the compiled kernels are cached (:func:`kernel_cache_dir`).
+notice (:class:`CompileNotice`), where the compiled kernels are cached (:func:`kernel_cache_dir`)
+and what invalidates them (:func:`install_source_stamp`).
 
 A numba dispatcher resolves the types of every argument on every call; for the plant kernel,
 whose constants travel as NamedTuples, that costs ~6 µs of a ~25 µs control step. After one
@@ -10,9 +11,11 @@ layout, Python floats and ints); the plant normalises its inputs before every ca
 
 from __future__ import annotations
 
+import hashlib
 import os
 import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numba
@@ -93,3 +96,76 @@ def install_compile_notice() -> CompileNotice:
         _NOTICE = CompileNotice()
         numba.core.event.register("numba:compile", _NOTICE)
     return _NOTICE
+
+
+# ------------------------------------------------------------------ cache keyed on the sources
+PROJECT_PACKAGES = ("hubev_gym", "baselines", "agents")
+"""The packages whose kernels call one another's (numba inlines them into the caller's code)."""
+
+
+def project_roots() -> list[Path]:
+    """The folders of :data:`PROJECT_PACKAGES` (those importable side by side with this one)."""
+    here = Path(__file__).resolve().parent
+    return [p for p in (here.parent / name for name in PROJECT_PACKAGES) if p.is_dir()]
+
+
+def source_digest(roots: list[Path] | None = None) -> bytes:
+    """sha256 over every ``.py`` file below ``roots`` (default :func:`project_roots`): relative
+    path and bytes, in sorted order; computed once per process for the default roots."""
+    if roots is None:
+        global _DIGEST
+        if _DIGEST is None:
+            _DIGEST = source_digest(project_roots())
+        return _DIGEST
+    h = hashlib.sha256()
+    for root in roots:
+        for path in sorted(root.rglob("*.py")):
+            h.update(str(path.relative_to(root.parent)).encode())
+            h.update(b"\0")
+            h.update(path.read_bytes())
+    return h.digest()
+
+
+_DIGEST: bytes | None = None
+
+
+def _in_project(py_file: str) -> bool:
+    path = Path(py_file).resolve()
+    return any(path.is_relative_to(root) for root in project_roots())
+
+
+def _project_locator(base: type) -> type:
+    class ProjectLocator(base):
+        def get_source_stamp(self):
+            return source_digest()
+
+        @classmethod
+        def from_function(cls, py_func, py_file):
+            return super().from_function(py_func, py_file) if _in_project(py_file) else None
+
+    ProjectLocator.__name__ = ProjectLocator.__qualname__ = f"Project{base.__name__}"
+    return ProjectLocator
+
+
+def install_source_stamp() -> bool:
+    """Key every cached kernel of this project on all of the project's sources.
+
+    numba checks a cached kernel against its own file's stamp only; a kernel that inlines a
+    function of another module (the batch kernels inline the motor model, everything inlines
+    :mod:`hubev_gym.detmath`) keeps the machine code of the old callee when only the callee's file
+    changes, and silently computes other numbers than the source says (seen: the batched step and
+    the per-copy step disagreeing in the last bit after ``motor.py`` changed). Here the stamp is
+    :func:`source_digest`: any change to a ``.py`` file of :data:`PROJECT_PACKAGES` recompiles
+    every kernel (10-30 s once), an unchanged install loads them all. Call before any kernel is
+    defined (``import hubev_gym`` does); returns False where this numba has no such hook."""
+    try:
+        from numba.core import caching
+
+        classes = caching.CacheImpl._locator_classes
+        bases = (caching.UserProvidedCacheLocator, caching.InTreeCacheLocator,
+                 caching.UserWideCacheLocator)
+    except AttributeError:  # pragma: no cover - depends on numba internals
+        return False
+    if not any(getattr(c, "__name__", "").startswith("Project") for c in classes):
+        classes[:0] = [_project_locator(b) for b in bases]
+    return True

@@ -92,3 +92,34 @@ def test_kernel_cache_dir_of_a_shipped_kernel():
 
     where = kernel_cache_dir(advance)
     assert where is not None and Path(where).is_dir()
+
+
+def test_a_cached_kernel_is_keyed_on_every_project_source(tmp_path, monkeypatch):
+    """numba keys a cache on the kernel's own file; ours on all of the project's sources, so a
+    kernel that inlined a changed callee from another module is recompiled, not reused stale."""
+    import importlib
+
+    from hubev_gym import detmath
+    from hubev_gym._numba import project_roots, source_digest
+    from hubev_gym.plant import motor
+
+    for kernel in (detmath.exp, motor.map_loss_w):
+        locator = kernel._cache._impl.locator
+        assert type(locator).__name__.startswith("Project")
+        assert locator.get_source_stamp() == source_digest()
+    assert {p.name for p in project_roots()} == {"hubev_gym", "baselines", "agents"}
+    # another package's kernels keep numba's own locator
+    source = "import numba\n\n@numba.njit(cache=True)\ndef f(x):\n    return x\n"
+    (tmp_path / "elsewhere_mod.py").write_text(source)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    other = importlib.import_module("elsewhere_mod")
+    assert not type(other.f._cache._impl.locator).__name__.startswith("Project")
+    # the digest moves with any source of the tree, not only the kernel's file
+    tree = tmp_path / "tree"
+    (tree / "pkg" / "sub").mkdir(parents=True)
+    (tree / "pkg" / "a.py").write_text("x = 1\n")
+    (tree / "pkg" / "sub" / "b.py").write_text("y = 2\n")
+    first = source_digest([tree / "pkg"])
+    assert source_digest([tree / "pkg"]) == first
+    (tree / "pkg" / "sub" / "b.py").write_text("y = 3\n")
+    assert source_digest([tree / "pkg"]) != first
