@@ -1,7 +1,8 @@
 """Numbers that reproduce on any x86-64 machine (docs/design.md, "Numbers that reproduce").
 
-The episode metrics of every shipped agent and of the model-based policies, on both paper
-scenarios and two held-out draws, are computed in subprocesses (``tests/episode_digest.py``)
+The episode metrics of every shipped agent and of the model-based policies on both paper
+scenarios, and of the reference and one agent on two held-out draws and every other registered
+id, are computed in subprocesses (``tests/episode_digest.py``)
 under BLAS kernels and thread counts the machine would not pick by itself, with numpy's SIMD
 loops switched off, with glibc's libm on its non-FMA code paths, and with numba compiling for a
 generic x86-64; every float must be identical to the last bit (``repr``), which is stricter than
