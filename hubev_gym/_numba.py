@@ -11,6 +11,7 @@ layout, Python floats and ints); the plant normalises its inputs before every ca
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import sys
@@ -103,20 +104,23 @@ PROJECT_PACKAGES = ("hubev_gym", "baselines", "agents")
 """The packages whose kernels call one another's (numba inlines them into the caller's code)."""
 
 
-def project_roots() -> list[Path]:
+@functools.cache
+def project_roots() -> tuple[Path, ...]:
     """The folders of :data:`PROJECT_PACKAGES` (those importable side by side with this one)."""
     here = Path(__file__).resolve().parent
-    return [p for p in (here.parent / name for name in PROJECT_PACKAGES) if p.is_dir()]
+    return tuple(p for p in (here.parent / name for name in PROJECT_PACKAGES) if p.is_dir())
 
 
-def source_digest(roots: list[Path] | None = None) -> bytes:
+@functools.cache
+def _project_digest() -> bytes:
+    return source_digest(project_roots())
+
+
+def source_digest(roots: tuple[Path, ...] | list[Path] | None = None) -> bytes:
     """sha256 over every ``.py`` file below ``roots`` (default :func:`project_roots`): relative
     path and bytes, in sorted order; computed once per process for the default roots."""
     if roots is None:
-        global _DIGEST
-        if _DIGEST is None:
-            _DIGEST = source_digest(project_roots())
-        return _DIGEST
+        return _project_digest()
     h = hashlib.sha256()
     for root in roots:
         for path in sorted(root.rglob("*.py")):
@@ -124,9 +128,6 @@ def source_digest(roots: list[Path] | None = None) -> bytes:
             h.update(b"\0")
             h.update(path.read_bytes())
     return h.digest()
-
-
-_DIGEST: bytes | None = None
 
 
 def _in_project(py_file: str) -> bool:

@@ -108,7 +108,6 @@ def _steer(samples: np.ndarray, s0: float, ds: float, prm: DriverConstants, stat
            vy_mps: float, dt_s: float) -> float:
     """Steps 2-5 of the steering law at station ``s``: preview point, pure pursuit along the
     course, understeer-compensated steer (Eq. 4), rate and angle limits. Returns δ [rad]."""
-    # (the C library's hypot: can differ from CPython's math.hypot in the last bit, rarely)
     v = detmath.hypot(vx_mps, vy_mps)
     lp = prm.preview_time_s * v
     if lp < prm.min_preview_m:
