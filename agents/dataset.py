@@ -48,7 +48,7 @@ metrics ``completed``, ``motor_loss_kj``, ``termination_reason``. The dataset me
 :data:`METADATA_KEY` entry holds what a replay needs (:data:`DATASET_FORMAT`): ``env_id``,
 ``env_kwargs``, ``policy``, ``policy_kwargs``, ``seeds``, the hubev-gym version.
 
-Seeds are training seeds: a range reaching :data:`agents.train.VALIDATION_SEEDS` or
+Seeds are training seeds: a range reaching :data:`agents.seeds.VALIDATION_SEEDS` or
 :data:`hubev_gym.envs.HELD_OUT_SEEDS` is refused (an expert's episodes on them would leak the
 evaluation sets into a warm start).
 """
@@ -65,6 +65,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from agents.seeds import check_training_seeds
 from hubev_gym.cli import CliParser, add_overwrite, cli, command_line
 from hubev_gym.envs.actions import ACTION_MODES
 from hubev_gym.evaluation import (
@@ -113,13 +114,6 @@ class Dataset:
     @property
     def action_mode(self) -> str:
         return str(self.meta["env_kwargs"].get("action_mode", "absolute"))
-
-
-def _check_seeds(seed: int, episodes: int) -> None:
-    """``--seed``..``--seed + episodes - 1`` must be training seeds (:func:`agents.train._check_seed`)."""
-    from agents.train import _check_seed
-
-    _check_seed(seed, episodes)
 
 
 def expert_policy(policy: str, env: gym.Env, policy_kwargs: dict | None = None,
@@ -226,7 +220,7 @@ def write_dataset(out: str | Path, policy: str, env_id: str = "HubEV-Random-v0",
 
     if episodes < 1:
         raise ConfigError(f"--episodes {episodes}: must be >= 1")
-    _check_seeds(seed, episodes)
+    check_training_seeds(seed, episodes)
     env_kwargs = {**policy_env_kwargs(policy), **(env_kwargs or {})}
     dataset_id = dataset_id or default_dataset_id(policy, env_kwargs)
     try:

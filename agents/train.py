@@ -42,8 +42,9 @@ allocator, saved as any run's ``model.zip`` (its VecNormalize statistics exactly
 
 Seeds: training env ``i`` is first reset with ``seed + i`` (later resets continue its generator,
 also across ``--resume``: the checkpoint holds it);
-validation uses :data:`VALIDATION_SEEDS`, the leaderboard's test set
-:data:`hubev_gym.envs.HELD_OUT_SEEDS`; a training seed range that reaches either is refused.
+validation uses :data:`~agents.seeds.VALIDATION_SEEDS`, the leaderboard's test set
+:data:`hubev_gym.envs.HELD_OUT_SEEDS`; a training seed range that reaches either is refused
+(:func:`agents.seeds.check_training_seeds`).
 """
 
 from __future__ import annotations
@@ -64,8 +65,8 @@ import yaml
 
 from agents.config import ALGOS, VEC_ENVS, algo_class, algo_kwargs, default_config_path, load_agent_config
 from agents.extras import TRAINING_MODULES, require_rl
+from agents.seeds import VALIDATION_SEEDS, check_training_seeds
 from hubev_gym.cli import CliParser, cli
-from hubev_gym.envs import HELD_OUT_SEEDS
 from hubev_gym.envs.actions import ACTION_MODES
 from hubev_gym.evaluation import make_env, parse_env_kwargs, require_hubev_env
 from hubev_gym.outputs import (
@@ -79,7 +80,6 @@ from hubev_gym.outputs import (
 )
 from hubev_gym.params import ConfigError, config_dir
 
-VALIDATION_SEEDS = tuple(range(50_000, 50_100))
 RUN_FILES = ("model.zip", "model_vecnormalize.pkl", "model_env.json", "best", "checkpoints",
              "evaluations.csv", "tb", "config.yaml", "training.json", MANIFEST)
 """What a run writes into ``--out`` (module docstring); ``--overwrite`` removes these, nothing else."""
@@ -142,16 +142,6 @@ def _versions() -> dict[str, str]:
     return {"python": platform.python_version(), "hubev_gym": hubev_gym.__version__,
             "stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__,
             "gymnasium": gym.__version__, "numpy": numpy.__version__}
-
-
-def _check_seed(seed: int, n_envs: int) -> None:
-    lo, hi = seed, seed + n_envs - 1
-    for name, seeds in (("validation", VALIDATION_SEEDS), ("held-out test", HELD_OUT_SEEDS)):
-        if lo <= max(seeds) and hi >= min(seeds):
-            raise ConfigError(f"--seed {seed}: training seeds {lo}..{hi} overlap the {name} seeds "
-                              f"{min(seeds)}..{max(seeds)}")
-    if seed < 0:
-        raise ConfigError(f"--seed {seed}: must be >= 0")
 
 
 def make_training_env(env_id: str, env_kwargs: dict, n_envs: int, seed: int, vec_env: str,
@@ -371,7 +361,7 @@ def _plan(algo: str, env_id: str, config: str | Path | None, timesteps: int | No
                           "supervised allocator)")
     if init_from is not None and "learning_starts" in block:
         block["learning_starts"] = 0  # the replay buffer starts with the dataset's transitions
-    _check_seed(seed, block["n_envs"])
+    check_training_seeds(seed, block["n_envs"])
     return _Plan(algo, env_id, config, block, env_kwargs, total, seed, Path(out),
                  None if init_from is None else Path(init_from))
 
