@@ -1,20 +1,29 @@
 """HubEV-Gym: torque-allocation benchmark for four-wheel hub-motor electric vehicles.
 
-``import hubev_gym`` registers the Gymnasium environments (:mod:`hubev_gym.envs`); policies are
-made through the policy registry (:mod:`hubev_gym.registry`).
+``import hubev_gym`` registers the Gymnasium environments (:mod:`hubev_gym.envs`, by entry-point
+strings: nothing else is imported and no config file is read until an id is made); policies are
+made through the policy registry (:mod:`hubev_gym.registry`). The public names below and every
+submodule are imported at their first use.
 """
 
 __version__ = "0.1.0"
 
-from hubev_gym._numba import install_compile_notice as _install_compile_notice
-from hubev_gym._numba import install_source_stamp as _install_source_stamp
+from hubev_gym._lazy import lazy_getattr, when_imported
+from hubev_gym.envs.specs import register_envs as _register_envs
 
-_install_compile_notice()  # before any kernel compiles: one line on stderr when one does
-_install_source_stamp()    # before any kernel is defined: its cache keyed on all project sources
 
-from hubev_gym.envs import register_envs as _register_envs  # noqa: E402
-from hubev_gym.registry import make_batched_policy, make_policy, policy_registry, register_policy  # noqa: E402
+def _numba_hooks() -> None:
+    """Once numba is imported, before any kernel of this project is defined: one line on stderr
+    when a kernel compiles, and every cached kernel keyed on all project sources
+    (:mod:`hubev_gym._numba`)."""
+    from hubev_gym._numba import install_compile_notice, install_source_stamp
 
+    install_compile_notice()
+    install_source_stamp()
+
+
+when_imported("numba", _numba_hooks)
 _register_envs()
 
 __all__ = ["make_batched_policy", "make_policy", "policy_registry", "register_policy"]
+__getattr__ = lazy_getattr(__name__, dict.fromkeys(__all__, "hubev_gym.registry"))

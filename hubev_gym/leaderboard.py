@@ -81,7 +81,6 @@ import shlex
 import sys
 import time
 from collections import Counter
-from collections.abc import Callable
 from fractions import Fraction
 from pathlib import Path
 from typing import NamedTuple
@@ -106,6 +105,7 @@ from hubev_gym.board_stats import (
     wilson_interval,
 )
 from hubev_gym.cli import CliParser, add_overwrite, cli
+from hubev_gym.criteria import criteria_prefixes, family
 from hubev_gym.evaluation import (
     add_trust_pickle_argument,
     evaluate,
@@ -159,9 +159,6 @@ PERCENT = tuple(m.key for m in METRICS if m.support == BINARY)
 WALL_CLOCK = ("controller_ms_per_step",)
 """Metrics that measure the machine, not the episode: never part of "the same episode"; they
 keep their interval over the episodes on a deterministic scenario."""
-CRITERIA_PREFIXES = ("near_limit_", "esc_", "split_mu_", "fault_")
-"""Name prefixes of the scenario families' criteria (:mod:`hubev_gym.criteria`): their per-entry
-means go into the board and the entry's table."""
 MD_COLUMNS = ("completed", "within_bounds", "battery_energy_kj", "battery_wh_per_km", "motor_loss_kj",
               "idle_drag_kj", "max_abs_yaw_rate_error",
               "max_abs_sideslip_deg", "max_slip_ratio", "max_lateral_deviation_m", "max_allocation_residual",
@@ -273,8 +270,9 @@ def episode_stats(rows: list[dict], deterministic_scenario: bool = False) -> dic
     for m in METRICS:
         out.update(metric_stats([r[m.key] for r in rows], m.key, m.support))
     known = {m.key for m in METRICS} | {"seed", "return", "cost"}
+    prefixes = criteria_prefixes()
     for key, value in rows[0].items():  # a family's criteria (hubev_gym.criteria): means only
-        if key not in known and key.startswith(CRITERIA_PREFIXES) and isinstance(value, (bool, int, float)):
+        if key not in known and key.startswith(prefixes) and isinstance(value, (bool, int, float)):
             out[f"{key}_mean"] = float(np.mean([float(r[key]) for r in rows]))
     out["deterministic"] = deterministic_scenario and all(
         len({round(float(r[m.key]), 9) for r in rows}) == 1 for m in METRICS if m.key not in WALL_CLOCK)
@@ -425,22 +423,14 @@ def _mean(entries: list[tuple[dict, list[dict]]], key: str, fmt: str) -> str:
     return fmt.format(float(np.mean([r[key] for _, rows in entries for r in rows])))
 
 
-FAMILY_SUMMARY: dict[str, tuple[str, Callable]] = {
-    "near_limit": ("largest demand passed (μ g)",
-                   lambda ent: _largest_passed(ent, "near_limit_demand_mu_g", "{:.2f}")),
-    "motor_fault": ("mean after-fault max \\|e\\|, max \\|γ−γd\\|",
-                    lambda ent: ", ".join((_mean(ent, "fault_max_abs_lateral_error_m", "{:.2f} m"),
-                                           _mean(ent, "fault_max_abs_yaw_rate_error_radps",
-                                                 "{:.3f} rad/s")))),
-    "sine_with_dwell": ("largest amplitude passed (× A)",
-                        lambda ent: _largest_passed(ent, "esc_amplitude_factor", "{:.1f}")),
-    "split_mu_launch": ("mean time to target, peak \\|γ\\|, max \\|e\\|",
-                        lambda ent: ", ".join((_mean(ent, "split_mu_time_to_target_s", "{:.2f} s"),
-                                               _mean(ent, "split_mu_peak_abs_yaw_rate_radps", "{:.3f} rad/s"),
-                                               _mean(ent, "split_mu_max_abs_lateral_deviation_m",
-                                                     "{:.2f} m")))),
-}
-"""family → (header, summary of its [(board entry, episode rows)]) for the suite table."""
+def family_summary(name: str, entries: list[tuple[dict, list[dict]]]) -> str:
+    """The suite table's cell of family ``name`` over its [(board entry, episode rows)] (the
+    family's :class:`~hubev_gym.criteria.FamilySummary`; "—" for a family without one)."""
+    summary = family(name).summary
+    if summary is None:
+        return "—"
+    stat = {"mean": _mean, "largest_passed": _largest_passed}
+    return f"{summary.header}: " + ", ".join(stat[p.statistic](entries, p.key, p.fmt) for p in summary.parts)
 
 
 def suite_summary(board: dict[str, list[dict]]) -> list[dict]:
@@ -448,7 +438,7 @@ def suite_summary(board: dict[str, list[dict]]) -> list[dict]:
     pass rate with Wilson 95 % intervals (none where every entry of the group is a deterministic
     scenario and the policy is not a configuration, :func:`no_interval`: a fixed set of
     episodes, not a sample), mean battery energy and motor loss per episode, and the
-    family's summary (:data:`FAMILY_SUMMARY`: e.g. the largest near-limit demand passed). Policies
+    family's summary (:func:`family_summary`: e.g. the largest near-limit demand passed). Policies
     within a group are ordered by the leaderboard's ranking rule, with the family's pass rate for
     within bounds (:func:`~hubev_gym.board_stats.ranking_key`: energy only among policies that
     complete every episode); a configuration's episodes are pooled over its training seeds."""
@@ -461,10 +451,10 @@ def suite_summary(board: dict[str, list[dict]]) -> list[dict]:
         rows_out = []
         for policy, ent in by_policy.items():
             rows = [r for _, rs in ent for r in rs]
-            family = ent[0][0]["family"]
+            family_name = ent[0][0]["family"]
             pkey = _pass_key(rows[0])
             sampled = not all(no_interval(e) for e, _ in ent)
-            row = {"group": group, "family": family, "policy": policy, "entries": len(ent),
+            row = {"group": group, "family": family_name, "policy": policy, "entries": len(ent),
                    "episodes": len(rows), "completed": _rate(rows, "completed", sampled),
                    "passed": _rate(rows, pkey, sampled) if pkey else "—",
                    "battery_energy_kj": float(np.mean([r["battery_energy_kj"] for r in rows])),
@@ -473,8 +463,7 @@ def suite_summary(board: dict[str, list[dict]]) -> list[dict]:
                                        Fraction(sum(bool(r[pkey]) for r in rows), len(rows)) if pkey
                                        else Fraction(0),
                                        float(np.mean([r["battery_energy_kj"] for r in rows])))}
-            extra = FAMILY_SUMMARY.get(family)
-            row["family_summary"] = f"{extra[0]}: {extra[1](ent)}" if extra else "—"
+            row["family_summary"] = family_summary(family_name, ent)
             rows_out.append(row)
         rows_out.sort(key=lambda r: (r["_key"], r["policy"]))  # ties: by name, as on the board
         for r in rows_out:
@@ -576,7 +565,7 @@ def markdown(board: dict[str, list[dict]], command: str | None = None) -> str:
         seeds = entries[0]["seeds"]
         note = _deterministic_note(entries)
         lines += [f"## {env_id}", "", f"{len(seeds)} episodes, seeds {seeds[0]}..{seeds[-1]}.{note}", ""]
-        extra = [k[:-5] for k in entries[0] if k.endswith("_mean") and k.startswith(CRITERIA_PREFIXES)]
+        extra = [k[:-5] for k in entries[0] if k.endswith("_mean") and k.startswith(criteria_prefixes())]
         oracle = VS_ORACLE in entries[0]
         cut = MD_COLUMNS.index("motor_loss_kj") + 1
         cols = (["rank", "policy"] + [headers[k] for k in MD_COLUMNS[:cut]] + [VS_ORACLE_HEADER] * oracle

@@ -529,6 +529,10 @@ class SimulationParams:
 
 
 SCENARIO_FAMILIES = ("path_following", "near_limit", "sine_with_dwell", "split_mu_launch", "motor_fault")
+"""The names of the registered scenario families (:func:`hubev_gym.criteria.families`, one module
+each in :mod:`hubev_gym.families`): the ``family`` field's choices, checked when a file is read.
+A plain list, so that the config layer imports no family module; tests/test_scenario_families.py
+holds it equal to the registry's names."""
 
 STEERING_KINDS = ("sine_with_dwell", "ramp")
 """``SteeringParams.kind``: the FMVSS No. 126 S7.9 sine with dwell, or a handwheel ramp (the

@@ -300,6 +300,18 @@ def _no_batched_form(name: str, why: str) -> ConfigError:
                        "call model.predict on the vector env's batched observations)")
 
 
+def copy_setups(venv: Any) -> list[Setup] | None:
+    """The setups of a batched vector env's copies (:class:`~hubev_gym.envs.vector_env.HubEVVectorEnv`:
+    a ``VectorEnv`` whose :attr:`envs` are the HubEV envs it steps itself, each with its
+    :class:`~hubev_gym.params.Setup`), or None for any other object (a ``SyncVectorEnv``'s copies
+    are wrapped by ``gym.make`` and hand out no setup)."""
+    envs = getattr(venv, "envs", None)
+    if not isinstance(venv, gym.vector.VectorEnv) or not isinstance(envs, list) or len(envs) != venv.num_envs:
+        return None
+    setups = [getattr(env, "setup", None) for env in envs]
+    return setups if setups and all(isinstance(s, Setup) for s in setups) else None
+
+
 def make_batched_policy(name: str, target: Any, n: int | None = None, **kwargs: Any) -> BatchedPolicy:
     """The batched form of the registered torque policy ``name`` (:class:`~hubev_gym.policy.BatchedPolicy`):
     N instances built by :func:`make_policy` (``kwargs`` as there), allocated together.
@@ -313,13 +325,12 @@ def make_batched_policy(name: str, target: Any, n: int | None = None, **kwargs: 
     without a batched form (close matches among those that have one); ``ValueError`` for a bad
     ``n``.
     """
-    from hubev_gym.envs.vector_env import HubEVVectorEnv  # the env imports this module
-
     venv = getattr(target, "unwrapped", target)
-    if isinstance(venv, HubEVVectorEnv):
+    setups = copy_setups(venv)
+    if setups is not None:
         if n is not None and n != venv.num_envs:
             raise ValueError(f"make_batched_policy: n = {n} for a vector env of num_envs = {venv.num_envs}")
-        n, setups = venv.num_envs, [env.setup for env in venv.envs]
+        n = venv.num_envs
     else:
         if isinstance(venv, gym.vector.VectorEnv):
             raise ConfigError(f"make_batched_policy: {type(venv).__name__} has no batched context; use "

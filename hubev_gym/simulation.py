@@ -28,7 +28,7 @@ from hubev_gym._numba import compiled_entry
 from hubev_gym.control.effectiveness import effectiveness_matrix
 from hubev_gym.control.mpc import YawMomentMPC
 from hubev_gym.control.reference_model import ReferenceModel
-from hubev_gym.criteria import criteria_for
+from hubev_gym.criteria import criteria_for, steering_calibration
 from hubev_gym.maneuvers.driver import Driver
 from hubev_gym.maneuvers.path import double_lane_change
 from hubev_gym.maneuvers.speed import SpeedProfile
@@ -54,19 +54,17 @@ UPPER_LAYERS = ("mpc", "none")
 
 
 def steering_program(setup: Setup) -> SteeringProgram | None:
-    """The scenario's open-loop handwheel program (``None``: the driver steers). A sine with dwell
-    without ``reference_angle_deg`` gets A from the slowly increasing steer on this setup's
-    vehicle (:func:`hubev_gym.families.esc.sis.reference_angle_deg`, cached per vehicle setup)."""
+    """The scenario's open-loop handwheel program (``None``: the driver steers). A program whose
+    kind needs the reference angle A (the sine with dwell) and whose file gives none gets it from
+    the family that registered that kind's calibration (:func:`hubev_gym.criteria.steering_calibration`;
+    the sine with dwell's: the slowly increasing steer on this setup's vehicle, cached per vehicle setup)."""
     st = setup.scenario.steering
     if st is None:
         return None
-    if st.kind != "sine_with_dwell":
+    calibrate = steering_calibration(st.kind)
+    if calibrate is None:
         return SteeringProgram(st)
-    a_deg = st.reference_angle_deg
-    if a_deg is None:
-        from hubev_gym.families.esc.sis import reference_angle_deg  # runs closed loops of its own
-
-        a_deg = reference_angle_deg(setup)
+    a_deg = st.reference_angle_deg if st.reference_angle_deg is not None else calibrate(setup)
     return SteeringProgram(st, math.radians(a_deg))
 
 

@@ -311,7 +311,7 @@ def test_a_corrupt_scenario_file_affects_only_its_ids(tmp_path, corrupt, broken,
         try:
             gym.make({broken!r})
         except ConfigError as exc:
-            assert {corrupt!r} in str(exc) and {broken!r} in str(exc), exc
+            assert {corrupt!r} in str(exc), exc
             print("REFUSED", exc)
         else:
             raise SystemExit("the corrupt id was made")

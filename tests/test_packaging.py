@@ -142,16 +142,16 @@ def test_an_override_without_the_layout_is_a_clear_error(tmp_path, monkeypatch, 
 
 def test_import_with_a_bad_override_names_the_variable(tmp_path):
     """The reported failure mode: ``import hubev_gym`` (it registers the envs) with a config folder
-    that has no scenarios gave ``unknown scenario 'dlc_high_mu' (known: )``. The import works (a
-    config error affects only the ids that read the files, docs/design.md §12 isolation); making
-    an id names the variable."""
+    that has no scenarios gave ``unknown scenario 'dlc_high_mu' (known: )``. The import works (it
+    reads no config file; a config error affects only the ids that read the files, docs/design.md
+    §12 isolation); making an id names the variable."""
     env = {"HUBEV_CONFIG_DIR": str(tmp_path), "PATH": "", "PYTHONPATH": str(ROOT)}
     run = subprocess.run([sys.executable, "-c", "import gymnasium, hubev_gym; "
                           "gymnasium.make('HubEV-DLC-HighMu-v0')"], env=env, cwd=tmp_path,
                          capture_output=True, text=True, timeout=120)
     assert run.returncode != 0
     last = run.stderr.strip().splitlines()[-1]
-    assert last.startswith(f"hubev_gym.params.ConfigError: HubEV-DLC-HighMu-v0: $HUBEV_CONFIG_DIR = "
+    assert last.startswith(f"hubev_gym.params.ConfigError: $HUBEV_CONFIG_DIR = "
                            f"'{tmp_path}': no folder {tmp_path / 'scenarios'}"), run.stderr
 
 

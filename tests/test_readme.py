@@ -439,28 +439,23 @@ def test_standard_suite_summary():
 
 
 def test_env_id_table():
-    """The README's id table lists every registered id (a row may name a family of ids: `A`, `-B`
-    or `A` … `-B`), with its idle-loss model and episode step limit."""
+    """The README's id table is the env-spec table's (:func:`hubev_gym.envs.specs.markdown_table`)
+    and every row holds for the made env: its idle-loss model and episode step limit."""
     import gymnasium as gym
 
     from hubev_gym.envs import ENV_SCENARIOS
+    from hubev_gym.envs.specs import markdown_table
 
-    listed = set()
-    for row in pinned_table("env-ids")[1:]:
-        names = re.findall(r"HubEV-[\w-]+-v0|-[\w-]+-v0", row[0])
-        first = names[0]
-        ids = [first] + [first[:-len("-v0")] + n for n in names[1:]]  # `A-v0`, `-B-v0`: A-B-v0
-        if "…" in row[0]:  # a numbered range `A-085-v0` … `-140-v0`: every registered id of A
-            stem = first.rsplit("-", 2)[0]
-            ids = [e for e in ENV_SCENARIOS if e.startswith(stem + "-")]
-        for env_id in ids:
-            assert env_id in ENV_SCENARIOS, env_id
-            env = gym.make(env_id)
-            assert env.unwrapped.setup.vehicle.motor.idle_loss == numbers_free(row[2]), env_id
-            assert gym.spec(env_id).max_episode_steps == int(row[3]), env_id
-            env.close()
-            listed.add(env_id)
-    assert listed == set(ENV_SCENARIOS)
+    text = README.read_text().split("<!-- pinned: env-ids -->\n", 1)[1]
+    assert text.startswith(markdown_table() + "\n\n")
+    rows = pinned_table("env-ids")[1:]
+    assert [r[0] for r in rows] == list(ENV_SCENARIOS)
+    for env_id, _, family, idle, steps in rows:
+        env = gym.make(env_id)
+        assert env.unwrapped.setup.scenario.family == family, env_id
+        assert env.unwrapped.setup.vehicle.motor.idle_loss == numbers_free(idle), env_id
+        assert gym.spec(env_id).max_episode_steps == int(steps), env_id
+        env.close()
 
 
 def numbers_free(cell: str) -> str:

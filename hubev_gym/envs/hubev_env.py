@@ -279,13 +279,16 @@ class HubEVEnv(gym.Env):
                                      "scenario_overrides, vehicle_overrides)")
 
     def _can_fault(self) -> bool:
-        """Whether a motor of this env can fail: the scenario family is ``motor_fault`` or the
-        randomisation draws faults. Only then does the observation carry the announced torque
-        bounds (docs/design.md §14), so every other id keeps its 43 entries (the option
+        """Whether a motor of this env can fail: the scenario family's record says so
+        (:attr:`hubev_gym.criteria.Family.motor_faults`: ``motor_fault``) or the randomisation
+        draws faults. Only then does the observation carry the announced torque bounds
+        (docs/design.md §14), so every other id keeps its 43 entries (the option
         ``fault_features`` overrides: ``False`` runs a 43-entry agent on a fault id, blind to the
         announcement)."""
+        from hubev_gym.criteria import family
+
         r = self.randomization
-        return self.setup.scenario.family == "motor_fault" or (r is not None and r.fault.probability > 0)
+        return family(self.setup.scenario.family).motor_faults or (r is not None and r.fault.probability > 0)
 
     def _first_loop(self, cfg: dict) -> ClosedLoop:
         """The closed loop of a new env; a ConfigError raised while it is built (e.g. the sine

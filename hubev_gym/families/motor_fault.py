@@ -30,13 +30,10 @@ name                               meaning
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
+from hubev_gym.criteria import Family, FamilySummary, LoopView, SummaryPart, register_family
 from hubev_gym.params import Setup
 from hubev_gym.status import TerminationReason
-
-if TYPE_CHECKING:
-    from hubev_gym.simulation import ClosedLoop
 
 
 class FaultCriteria:
@@ -52,22 +49,22 @@ class FaultCriteria:
         self.onset_substep = math.ceil(sc.fault.time_s / sc.simulation.plant_dt_s - 1e-9)
         self.lane_margin_m = sc.path.lane_half_width_m - 0.5 * sc.path.vehicle_width_m
 
-    def reset(self, loop: ClosedLoop) -> None:
+    def reset(self, loop: LoopView) -> None:
         self._start: tuple[float, float] | None = None
         self._lat = self._yaw = 0.0
         self._battery_kj = self._loss_kj = 0.0
         self._completed = False
         self._begin_if_due(loop)
 
-    def _energy(self, loop: ClosedLoop) -> tuple[float, float]:
+    def _energy(self, loop: LoopView) -> tuple[float, float]:
         e = loop.plant.energy_totals()
         return float(e.battery_j.sum()), float(e.motor_loss_j.sum())
 
-    def _begin_if_due(self, loop: ClosedLoop) -> None:
+    def _begin_if_due(self, loop: LoopView) -> None:
         if self._start is None and loop.plant.substeps >= self.onset_substep:
             self._start = self._energy(loop)
 
-    def update(self, loop: ClosedLoop) -> None:
+    def update(self, loop: LoopView) -> None:
         if self._start is not None:
             ctx = loop.context
             self._lat = max(self._lat, abs(ctx.lateral_error_m))
@@ -91,3 +88,11 @@ class FaultCriteria:
             "fault_battery_energy_kj": self._battery_kj, "fault_motor_loss_kj": self._loss_kj,
             "fault_pass": bool(self._completed and self._start is not None and lat <= self.lane_margin_m),
         }
+
+
+MOTOR_FAULT = register_family(Family(
+    name="motor_fault", module=__name__, doc="one motor fails during the manoeuvre (docs/design.md §14)",
+    criteria=FaultCriteria, prefix="fault_", motor_faults=True,
+    summary=FamilySummary("mean after-fault max \\|e\\|, max \\|γ−γd\\|", (
+        SummaryPart("mean", "fault_max_abs_lateral_error_m", "{:.2f} m"),
+        SummaryPart("mean", "fault_max_abs_yaw_rate_error_radps", "{:.3f} rad/s")))))

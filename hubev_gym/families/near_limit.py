@@ -15,14 +15,10 @@ largest demand each policy completes.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
+from hubev_gym.criteria import Family, FamilySummary, LoopView, SummaryPart, register_family
 from hubev_gym.maneuvers.path import double_lane_change, peak_lateral_accel_mps2
 from hubev_gym.params import GRAVITY_MPS2, Setup, load_scenario
 from hubev_gym.status import TerminationReason
-
-if TYPE_CHECKING:
-    from hubev_gym.simulation import ClosedLoop
 
 NEAR_LIMIT_SCENARIO = "dlc_near_limit"
 NEAR_LIMIT_DEMANDS = (0.85, 1.00, 1.10, 1.20, 1.30, 1.40)
@@ -61,14 +57,14 @@ class NearLimitCriteria:
     def __init__(self, setup: Setup):
         self._mu_g = setup.scenario.road.mu * GRAVITY_MPS2
         self._demand = float("nan")
-        self._loop: ClosedLoop | None = None
+        self._loop: LoopView | None = None
 
-    def reset(self, loop: ClosedLoop) -> None:
+    def reset(self, loop: LoopView) -> None:
         speed = loop.speed_profile.v_ref(0.0)  # the family holds a constant speed
         self._demand = peak_lateral_accel_mps2(loop.path, speed) / self._mu_g
         self._loop = loop
 
-    def update(self, loop: ClosedLoop) -> None:
+    def update(self, loop: LoopView) -> None:
         """Nothing per step: the loop's own metrics hold what the criteria need."""
 
     def result(self) -> dict:
@@ -76,3 +72,10 @@ class NearLimitCriteria:
         done = loop.termination_reason == TerminationReason.COMPLETED
         return {"near_limit_demand_mu_g": float(self._demand),
                 "near_limit_pass": bool(done and loop.metrics.acc[0]["violations"] == 0.0)}
+
+
+NEAR_LIMIT = register_family(Family(
+    name="near_limit", module=__name__, doc="paper scenario 1's lane change with μ swept past the limit",
+    criteria=NearLimitCriteria, prefix="near_limit_",
+    summary=FamilySummary("largest demand passed (μ g)",
+                          (SummaryPart("largest_passed", "near_limit_demand_mu_g", "{:.2f}"),))))

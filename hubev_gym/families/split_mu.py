@@ -34,12 +34,9 @@ using the high side is still a pass: it is slow, which ``time_to_target_s`` show
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
+from hubev_gym.criteria import Family, FamilySummary, LoopView, SummaryPart, register_family
 from hubev_gym.params import Setup
-
-if TYPE_CHECKING:
-    from hubev_gym.simulation import ClosedLoop
 
 PREFIX = "split_mu_"
 
@@ -81,10 +78,10 @@ class SplitMuLaunchCriteria:
         self.failed = self.failed or bool(failed)
 
     # ------------------------------------------------------------- EpisodeCriteria protocol
-    def reset(self, loop: ClosedLoop) -> None:
+    def reset(self, loop: LoopView) -> None:
         self.reset_state()
 
-    def update(self, loop: ClosedLoop) -> None:
+    def update(self, loop: LoopView) -> None:
         ctx = loop.context
         self.observe(loop.plant.time_s, ctx.speed_mps, ctx.lateral_error_m, ctx.yaw_rate_radps,
                      ctx.heading_error_rad, loop.termination_reason.failed)
@@ -96,3 +93,12 @@ class SplitMuLaunchCriteria:
                   self.time_to_target_s if reached else self.time_s, reached, self.lane_limit_m,
                   reached and within and not self.failed)
         return dict(zip(self.names, values, strict=True))
+
+
+SPLIT_MU_LAUNCH = register_family(Family(
+    name="split_mu_launch", module=__name__, doc="a full-pedal launch with the sides on different μ",
+    criteria=SplitMuLaunchCriteria, prefix=PREFIX,
+    summary=FamilySummary("mean time to target, peak \\|γ\\|, max \\|e\\|", (
+        SummaryPart("mean", "split_mu_time_to_target_s", "{:.2f} s"),
+        SummaryPart("mean", "split_mu_peak_abs_yaw_rate_radps", "{:.3f} rad/s"),
+        SummaryPart("mean", "split_mu_max_abs_lateral_deviation_m", "{:.2f} m")))))

@@ -8,3 +8,15 @@
 - :mod:`hubev_gym.families.esc.series`: a policy over the whole amplitude series (``python -m
   hubev_gym.families.esc.series``).
 """
+
+from hubev_gym.criteria import Family, FamilySummary, SummaryPart, register_family
+from hubev_gym.families.esc.criteria import SineWithDwellCriteria
+from hubev_gym.families.esc.sis import reference_angle_deg
+
+SINE_WITH_DWELL = register_family(Family(
+    name="sine_with_dwell", module=__name__,
+    doc="the ESC sine with dwell (FMVSS No. 126 / UN R140): open-loop steering, yaw-rate ratios",
+    criteria=SineWithDwellCriteria, prefix="esc_",
+    summary=FamilySummary("largest amplitude passed (× A)",
+                          (SummaryPart("largest_passed", "esc_amplitude_factor", "{:.1f}"),)),
+    calibrations={"sine_with_dwell": reference_angle_deg}))

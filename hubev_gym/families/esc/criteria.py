@@ -32,15 +32,12 @@ never peaks in the second steer's direction gets ratio 1.0. All metrics stay fin
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
 
 import numpy as np
 
+from hubev_gym.criteria import LoopView
 from hubev_gym.maneuvers.steering import SteeringProgram
 from hubev_gym.params import Setup
-
-if TYPE_CHECKING:
-    from hubev_gym.simulation import ClosedLoop
 
 YAW_RATIO_LIMIT_1S = 0.35       # S5.2.1
 YAW_RATIO_LIMIT_1_75S = 0.20    # S5.2.2
@@ -129,12 +126,12 @@ class SineWithDwellCriteria:
         self.program = program
         self._rows: list[tuple[float, float, float]] = []
 
-    def reset(self, loop: ClosedLoop) -> None:
+    def reset(self, loop: LoopView) -> None:
         self.program = loop.steering
         self._rows = []
         self.update(loop)
 
-    def update(self, loop: ClosedLoop) -> None:
+    def update(self, loop: LoopView) -> None:
         body = loop.plant.body_state()
         self.record(loop.plant.time_s, body.yaw_rate_radps, body.ay_mps2)
 
