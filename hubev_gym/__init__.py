@@ -13,13 +13,10 @@ from hubev_gym.envs.specs import register_envs as _register_envs
 
 
 def _numba_hooks() -> None:
-    """Once numba is imported, before any kernel of this project is defined: one line on stderr
-    when a kernel compiles, and every cached kernel keyed on all project sources
-    (:mod:`hubev_gym._numba`)."""
-    from hubev_gym._numba import install_compile_notice, install_source_stamp
-
-    install_compile_notice()
-    install_source_stamp()
+    """Once numba is imported, before any kernel of this project is defined: :mod:`hubev_gym._numba`,
+    whose import installs the compile notice (one line on stderr when a kernel compiles) and keys
+    every cached kernel on all project sources."""
+    import hubev_gym._numba  # noqa: F401
 
 
 when_imported("numba", _numba_hooks)

@@ -158,7 +158,8 @@ def install_source_stamp() -> bool:
     the per-copy step disagreeing in the last bit after ``motor.py`` changed). Here the stamp is
     :func:`source_digest`: any change to a ``.py`` file of :data:`PROJECT_PACKAGES` recompiles
     every kernel (10-30 s once), an unchanged install loads them all. Call before any kernel is
-    defined (``import hubev_gym`` does); returns False where this numba has no such hook."""
+    defined (this module's import does, and ``import hubev_gym`` imports it as soon as numba is
+    imported); returns False where this numba has no such hook."""
     try:
         from numba.core import caching
 
@@ -170,3 +171,10 @@ def install_source_stamp() -> bool:
     if not any(getattr(c, "__name__", "").startswith("Project") for c in classes):
         classes[:0] = [_project_locator(b) for b in bases]
     return True
+
+
+# On import (``import hubev_gym`` imports this module as soon as numba is imported, before any
+# kernel of the project is defined): the notice before any kernel compiles, the stamp before any
+# kernel's cache is set up.
+install_compile_notice()
+install_source_stamp()

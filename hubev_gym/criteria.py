@@ -45,6 +45,7 @@ class LoopView(Protocol):
 
     context: Any
     plant: Any
+    driver: Any
     path: Any
     speed_profile: Any
     steering: Any

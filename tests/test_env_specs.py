@@ -116,6 +116,15 @@ def test_kernels_defined_after_the_import_are_keyed_on_the_project():
     assert run.stderr.count("compiling kernels, first run only") == 1, run.stderr
 
 
+def test_the_numba_helpers_import_first():
+    """numba's first import from inside :mod:`hubev_gym._numba` (the hook then finds that module
+    half-imported) still installs both hooks."""
+    run = _fresh("import hubev_gym._numba as n\nfrom numba.core import caching\n"
+                 "print(n.install_source_stamp(), caching.CacheImpl._locator_classes[0].__name__)")
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.split() == ["True", "ProjectUserProvidedCacheLocator"]
+
+
 def test_public_names_load_on_first_use():
     assert hubev_gym.make_policy.__module__ == "hubev_gym.registry"
     assert hubev_gym.envs.HubEVEnv.__module__ == "hubev_gym.envs.hubev_env"
