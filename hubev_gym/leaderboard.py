@@ -105,7 +105,7 @@ from hubev_gym.board_stats import (
     wilson_interval,
 )
 from hubev_gym.cli import CliParser, add_overwrite, cli
-from hubev_gym.criteria import criteria_prefixes, family
+from hubev_gym.criteria import criteria_prefixes, families
 from hubev_gym.evaluation import (
     add_trust_pickle_argument,
     evaluate,
@@ -425,8 +425,10 @@ def _mean(entries: list[tuple[dict, list[dict]]], key: str, fmt: str) -> str:
 
 def family_summary(name: str, entries: list[tuple[dict, list[dict]]]) -> str:
     """The suite table's cell of family ``name`` over its [(board entry, episode rows)] (the
-    family's :class:`~hubev_gym.criteria.FamilySummary`; "—" for a family without one)."""
-    summary = family(name).summary
+    family's :class:`~hubev_gym.criteria.FamilySummary`; "—" for a family without one, or one not
+    registered here, e.g. of a board written elsewhere)."""
+    record = next((f for f in families() if f.name == name), None)
+    summary = None if record is None else record.summary
     if summary is None:
         return "—"
     stat = {"mean": _mean, "largest_passed": _largest_passed}
