@@ -52,9 +52,13 @@ ACCUMULATOR = np.dtype([
 
 
 @numba.njit(cache=True)
-def _update(accumulator: np.ndarray, yaw_err: float, beta: float, slip: np.ndarray, lat_err: float,
-            violation: bool, res_fx: float, res_mz: float, cmd: np.ndarray, dt: float,
-            controller_s: float) -> None:
+def update_accumulator(accumulator: np.ndarray, yaw_err: float, beta: float, slip: np.ndarray,
+                       lat_err: float, violation: bool, res_fx: float, res_mz: float, cmd: np.ndarray,
+                       dt: float, controller_s: float) -> None:
+    """Add one control step to ``accumulator`` (an :data:`ACCUMULATOR` record array of shape (1,)):
+    yaw-rate error [rad/s], β [rad], true slip (4,), lateral error [m], a corridor violation, the
+    allocation residual [N, N·m], the commands (4,) [N·m], the control step [s] and the controller
+    time [s] of the step."""
     acc = accumulator[0]
     acc["steps"] += 1.0
     acc["sum_sq_yaw_err"] += yaw_err * yaw_err
@@ -84,7 +88,7 @@ class EpisodeMetrics:
     def __init__(self) -> None:
         self.acc = np.zeros(1, ACCUMULATOR)
         z = np.zeros(4)
-        self._update = compiled_entry(_update, np.zeros(1, ACCUMULATOR), 0.0, 0.0, z, 0.0, False, 0.0,
+        self._update = compiled_entry(update_accumulator, np.zeros(1, ACCUMULATOR), 0.0, 0.0, z, 0.0, False, 0.0,
                                       0.0, z, 0.01, 0.0)
 
     def __getstate__(self) -> dict:
@@ -93,6 +97,10 @@ class EpisodeMetrics:
     def __setstate__(self, state: dict) -> None:
         self.__init__()
         self.acc[:] = state["acc"]
+
+    def kernel_state(self) -> np.ndarray:
+        """The accumulator record (:data:`ACCUMULATOR`, shape (1,); the loop's kernels add to it)."""
+        return self.acc
 
     def reset(self) -> None:
         self.acc[:] = 0.0

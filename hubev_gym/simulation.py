@@ -20,35 +20,37 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import NamedTuple
 
-import numba
 import numpy as np
 from tqdm import tqdm
 
 from hubev_gym._numba import compiled_entry
-from hubev_gym.control.effectiveness import effectiveness_matrix
-from hubev_gym.control.mpc import YawMomentMPC
+from hubev_gym.control.mpc import YawMomentMPC, idle_mpc_records
 from hubev_gym.control.reference_model import ReferenceModel
 from hubev_gym.criteria import criteria_for
+from hubev_gym.loop_stages import (
+    N_CONTEXT_ROWS,
+    STEPS,
+    TERMINATION,
+    ContextBlocks,
+    LoopConstants,
+    LoopRecord,
+    LoopStages,
+    LoopState,
+    SenseConstants,
+    allocation_residual,
+    measured_slip_ratio,
+)
 from hubev_gym.maneuvers.driver import Driver
 from hubev_gym.maneuvers.path import double_lane_change
 from hubev_gym.maneuvers.speed import SpeedProfile
 from hubev_gym.maneuvers.steering import SteeringProgram
 from hubev_gym.metrics import EpisodeMetrics
 from hubev_gym.params import ConfigError, Setup, whole_multiple
-from hubev_gym.plant.motor import MotorGrid, loss_coefficient_w_per_nm
 from hubev_gym.plant.road import FrictionEstimator, Road
-from hubev_gym.plant.tire import slip_ratio
-from hubev_gym.plant.vehicle import (
-    FAULT_NONE,
-    FAULT_OPEN,
-    FAULT_STUCK,
-    WHEEL_SIDE,
-    WHEELS,
-    Plant,
-    motor_loss_j,
-    torque_command,
-)
-from hubev_gym.status import TerminationReason
+from hubev_gym.plant.vehicle import FAULT_NONE, WHEEL_SIDE, WHEELS, Plant, torque_command
+from hubev_gym.status import TERMINATION_CODES, TerminationReason
+
+__all__ = ["N_CONTEXT_ROWS", "SenseConstants", "allocation_residual", "measured_slip_ratio"]  # re-exported
 
 UPPER_LAYERS = ("mpc", "none")
 
@@ -124,32 +126,15 @@ class AllocationContext(NamedTuple):
     torque_max_nm: np.ndarray
 
 
-N_CONTEXT_ROWS = 12  # omega, slip, load, mu_hat, torque limit, torque, previous command, g, idle, on,
-#                      announced torque min, max
-
-
 CONTEXT_SCALARS = AllocationContext._fields[:12]
 """The context's float fields, in order (a batch keeps them as the columns of one (N, 12) block)."""
 
 
-def context_from_batch(scalars: np.ndarray, rows: np.ndarray, b_d: np.ndarray, k: int) -> AllocationContext:
-    """Row ``k`` of a batch's context blocks (:meth:`ClosedLoop.set_batch_context`) as one
-    :class:`AllocationContext`: Python floats and read-only views of the blocks."""
-    w = rows[k]
-    return AllocationContext(*scalars[k].tolist(), *w[:10], b_d[k], w[10], w[11])
-
-
-class SenseConstants(NamedTuple):
-    """What the sensing kernel reads besides the plant's views (SI)."""
-
-    a_m: float                  # CG to front axle
-    track_m: float
-    radius_m: float
-    eps_v_mps: float            # slip's low-speed regularisation (tyre.low_speed_eps_mps)
-    g_min_torque_nm: float      # g_i of Eq. 9 evaluated at |T| >= this
-    g_max_w_per_nm: float       # |g_i| clamp
-    control_dt_s: float
-    grid: MotorGrid             # the motor's loss map
+def context_from_blocks(blocks: ContextBlocks, k: int) -> AllocationContext:
+    """Row ``k`` of a batch's context blocks as one :class:`AllocationContext`: Python floats and
+    read-only views of the blocks."""
+    w = blocks.rows[k]
+    return AllocationContext(*blocks.scalars[k].tolist(), *w[:10], blocks.b_d[k], w[10], w[11])
 
 
 class PendingStep(NamedTuple):
@@ -190,73 +175,6 @@ class StepOutcome(NamedTuple):
     def truncated(self) -> bool:
         """The episode ended without failing (manoeuvre completed or time limit)."""
         return self.termination.truncated
-
-
-@numba.njit(cache=True)
-def _sense(omega: np.ndarray, shaft_torque: np.ndarray, motor_on: np.ndarray, fz: np.ndarray,
-           torque_limit: np.ndarray, idle_loss: np.ndarray, energised_loss_j: np.ndarray,
-           idle_drag_j: np.ndarray, true_slip: np.ndarray, vx: float, yaw_rate: float, delta: float,
-           mu_hat: np.ndarray, prev_cmd: np.ndarray, loss_start_j: np.ndarray, k: SenseConstants,
-           fault_mode: int, fault_wheel: int, derate: float,
-           out: np.ndarray, b_d: np.ndarray, step_out: np.ndarray) -> None:
-    """From the plant's views, after a step: the per-wheel context rows ``out`` (see
-    :class:`AllocationContext`), B_d (Eq. 37), and ``step_out`` = [mean motor loss power over the
-    step (W), true slip] per wheel (:class:`StepOutcome`); ``loss_start_j`` (energised loss + idle
-    drag at the step's start) moves on to the step's end. ``fault_mode`` is the announced fault's
-    code (``FAULT_*`` of :mod:`hubev_gym.plant.vehicle`; ``FAULT_NONE`` until it is announced) at
-    wheel ``fault_wheel``: it sets the rows of the announced torque bounds."""
-    slip = measured_slip_ratio(omega, vx, yaw_rate, k.radius_m, 0.5 * k.track_m, k.eps_v_mps)
-    for i in range(4):
-        out[0, i] = omega[i]
-        out[1, i] = slip[i]
-        out[2, i] = fz[i]
-        out[3, i] = mu_hat[i]
-        out[4, i] = torque_limit[i]
-        out[5, i] = shaft_torque[i]
-        out[6, i] = prev_cmd[i]
-        out[7, i] = loss_coefficient_w_per_nm(shaft_torque[i], omega[i], k.g_min_torque_nm, k.g_max_w_per_nm,
-                                              k.grid)
-        out[8, i] = idle_loss[i]
-        out[9, i] = motor_on[i]
-        lo, hi = -torque_limit[i], torque_limit[i]
-        if fault_mode != FAULT_NONE and i == fault_wheel:
-            if fault_mode == FAULT_OPEN:
-                lo = hi = 0.0
-            elif fault_mode == FAULT_STUCK:
-                lo = hi = shaft_torque[i]
-            else:
-                lo, hi = derate * lo, derate * hi
-        out[10, i] = lo
-        out[11, i] = hi
-        now = motor_loss_j(energised_loss_j[i], idle_drag_j[i])
-        step_out[0, i] = (now - loss_start_j[i]) / k.control_dt_s
-        loss_start_j[i] = now
-        step_out[1, i] = true_slip[i]
-    effectiveness_matrix(delta, k.a_m, k.track_m, k.radius_m, b_d)
-
-
-@numba.njit(cache=True)
-def allocation_residual(b_d: np.ndarray, torque: np.ndarray, fx_n: float,
-                        mz_nm: float) -> tuple[float, float]:
-    """B_d u − v_d: (F_x residual [N], ΔM_z residual [N·m])."""
-    r0 = -fx_n
-    r1 = -mz_nm
-    for j in range(4):
-        r0 += b_d[0, j] * torque[j]
-        r1 += b_d[1, j] * torque[j]
-    return r0, r1
-
-
-@numba.njit(cache=True)
-def measured_slip_ratio(omega: np.ndarray, vx: float, yaw_rate: float, radius: float,
-                        half_track: float, eps_v: float) -> np.ndarray:
-    """Slip from wheel speeds and the Eq. 56 wheel-centre speeds v_w = v ∓ (c/2) γ (sideslip
-    neglected), through the plant's slip definition: Eq. 55 when driving, SAE form when braking."""
-    out = np.empty(4)
-    for i in range(4):
-        v_w = vx - WHEEL_SIDE[i] * yaw_rate * half_track
-        out[i] = slip_ratio(radius * omega[i], v_w, eps_v)
-    return out
 
 
 def write_columns_csv(columns: dict[str, np.ndarray], path: str | Path) -> Path:
@@ -365,27 +283,51 @@ class ClosedLoop:
         self._residual = compiled_entry(allocation_residual, b_ro, np.zeros(4), 0.0, 0.0)
         self.record = record
         self.end_on_boundary = bool(end_on_boundary)
-        self._limits = (math.radians(self.sim.sideslip_limit_deg),
-                        math.radians(self.sim.heading_error_limit_deg), sc.path.road_half_width_m,
-                        self.path.length_m - 0.5,
-                        math.inf if self.steering is None else self.steering.end_time_s - 1e-9)
         self._hist = np.zeros((self.max_steps + 1, len(HISTORY_COLUMNS))) if record else None
-        self._mu = np.zeros(4)
-        self._prev_cmd = np.zeros(4)  # these arrays are the loop's for good (a LoopBatch holds them)
-        self._batch_context: tuple | None = None
-        alloc = ctl.allocation
-        self._sense_constants = SenseConstants(
-            ch.cg_to_front_axle_m, ch.track_width_m, ch.wheel_radius_m, veh.tire.low_speed_eps_mps,
-            alloc.loss_eval_min_torque_nm, alloc.loss_coefficient_max_w_per_nm, self.dt,
-            self.plant.motor.grid)
-        w, e = self.plant.wheels, self.plant.wheel_energy
-        self._sense_views = (w.omega_radps, w.shaft_torque_nm, w.motor_on, w.fz_n, w.torque_limit_nm,
-                             w.idle_loss_w, e.energised_loss_j, e.idle_drag_j, w.slip_ratio)
-        self._motor_loss_j = np.zeros(4)
-        self._sense = compiled_entry(_sense, *self._sense_views, 0.0, 0.0, 0.0, self.estimator.mu_hat,
-                                     self._prev_cmd, self._motor_loss_j, self._sense_constants, 0, 0, 1.0,
-                                     np.empty((N_CONTEXT_ROWS, 4)), np.empty((2, 4)), np.empty((2, 4)))
+        self._state = LoopState(np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(2, np.int64))
+        self._constants = self._loop_constants()
+        self._stages = LoopStages(1)  # the loop's own stages: a batch of one over its record
+        self._one = np.zeros(1, np.int64)
+        self._cmd = np.zeros((1, 4))
+        self._delta_in = np.full(1, math.nan)
+        self._blocks: ContextBlocks | None = None  # the present context: row _row of these blocks
+        self._row = 0
+        self._context: AllocationContext | None = None
         self.reset()
+
+    def _loop_constants(self) -> LoopConstants:
+        sim, sc, veh, ctl = self.sim, self.setup.scenario, self.setup.vehicle, self.setup.controller
+        ch, alloc, fc = veh.chassis, ctl.allocation, self.plant.pc.fault
+        sense = SenseConstants(ch.cg_to_front_axle_m, ch.track_width_m, ch.wheel_radius_m,
+                               veh.tire.low_speed_eps_mps, alloc.loss_eval_min_torque_nm,
+                               alloc.loss_coefficient_max_w_per_nm, self.dt, self.plant.motor.grid)
+        end_time = math.inf if self.steering is None else self.steering.end_time_s - 1e-9
+        return LoopConstants(
+            float(self.dt), self.mpc is not None, int(self._mpc_every), float(self._announce_at), int(fc.mode),
+            int(fc.wheel), float(fc.derate), math.radians(sim.sideslip_limit_deg),
+            math.radians(sim.heading_error_limit_deg), float(sc.path.road_half_width_m),
+            float(self.path.length_m - 0.5), float(end_time), self.end_on_boundary, int(self.max_steps),
+            self.wheel_x, self.wheel_y, sense)
+
+    # ------------------------------------------------------------------------ kernel records
+    def kernel_state(self) -> LoopState:
+        """The loop's own state arrays (:class:`~hubev_gym.loop_stages.LoopState`)."""
+        return self._state
+
+    def kernel_constants(self) -> LoopConstants:
+        """The loop's constants (:class:`~hubev_gym.loop_stages.LoopConstants`)."""
+        return self._constants
+
+    def kernel_record(self) -> LoopRecord:
+        """The loop and its components as the stages read them (their own arrays, by reference):
+        a :class:`~hubev_gym.loop_stages.LoopRecord`, built anew after a component changed (reset)."""
+        drv, est = self.driver, self.estimator
+        mpc_state, mpc_constants = (idle_mpc_records() if self.mpc is None
+                                    else (self.mpc.kernel_state(), self.mpc.kernel_constants()))
+        return LoopRecord(self._state, self._constants, self.plant.kernel_state(), self.road.kernel_constants(),
+                          est.kernel_state(), est.kernel_constants(), drv.kernel_state(), drv.kernel_constants(),
+                          self.path.kernel_constants(), self.reference.kernel_constants(), mpc_state,
+                          mpc_constants, self.metrics.kernel_state())
 
     # ------------------------------------------------------------------------------ episode
     def reset(self) -> AllocationContext:
@@ -397,12 +339,13 @@ class ClosedLoop:
         if self.mpc is not None:
             self.mpc.reset()
         self.metrics.reset()
-        self.steps = 0
-        self.termination_reason = TerminationReason.RUNNING
-        self._prev_cmd[:] = 0.0
-        self._motor_loss_j[:] = 0.0
-        self._upper_s = 0.0
-        self._update_upper_layer()
+        st = self._state
+        st.counters[:] = 0
+        st.prev_cmd[:] = 0.0
+        st.loss_start_j[:] = 0.0
+        self._stages.set(0, self.kernel_record(), self.mpc)
+        self._cmd[:] = 0.0
+        self._run_stages(self._cmd, np.zeros((1, 2)), 0.0, stepped=False)
         for c in self.criteria:
             c.reset(self)
         return self.context
@@ -416,35 +359,44 @@ class ClosedLoop:
         """The scenario's motor fault is announced in the present context (docs/design.md §14)."""
         return self.plant.substeps >= self._announce_at
 
-    def __getattr__(self, name: str):
-        # the present context of a loop a batch stepped: built from its blocks when first read
-        src = self.__dict__.get("_batch_context")
-        if name == "context" and src is not None:
-            ctx = self.__dict__["context"] = context_from_batch(*src)
-            return ctx
-        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+    @property
+    def steps(self) -> int:
+        """Control steps since reset."""
+        return self._state.counters.item(STEPS)
 
-    def set_batch_context(self, scalars: np.ndarray, rows: np.ndarray, b_d: np.ndarray,
-                          step_rows: np.ndarray, k: int, steps: int) -> None:
-        """A :class:`~hubev_gym.loop_batch.LoopBatch` stepped this loop: its step count is
-        ``steps`` and its present context row ``k`` of the batch's read-only blocks
-        (:data:`CONTEXT_SCALARS` (N, 12), wheel rows (N, N_CONTEXT_ROWS, 4), B_d (N, 2, 4), the
-        outcome's rows (N, 2, 4)); :attr:`context` builds the named tuple when first read."""
-        d = self.__dict__
-        d.pop("context", None)
-        d["_batch_context"] = (scalars, rows, b_d, k)
-        d["steps"] = steps
-        d["context_rows"] = rows[k]
-        d["_step_rows"] = step_rows[k]
+    @property
+    def termination_reason(self) -> TerminationReason:
+        """Why the episode ended (``RUNNING`` while it goes on)."""
+        return TERMINATION_CODES[self._state.counters.item(TERMINATION)]
 
     @property
     def done(self) -> bool:
-        return self.termination_reason != TerminationReason.RUNNING
+        return self._state.counters.item(TERMINATION) != 0
+
+    @property
+    def context(self) -> AllocationContext:
+        """The present :class:`AllocationContext` (built from the present blocks when first read)."""
+        ctx = self._context
+        if ctx is None:
+            ctx = self._context = context_from_blocks(self._blocks, self._row)
+        return ctx
+
+    @property
+    def context_rows(self) -> np.ndarray:
+        """The present context's wheel arrays as the rows of one read-only (N_CONTEXT_ROWS, 4) array."""
+        return self._blocks.rows[self._row]
+
+    def show_context(self, blocks: ContextBlocks, k: int) -> None:
+        """The present context is row ``k`` of ``blocks`` (read-only; a batch that stepped this
+        loop hands over the blocks it wrote)."""
+        self._blocks = blocks
+        self._row = k
+        self._context = None
 
     @property
     def road_mu(self) -> np.ndarray:
         """The road's true μ under each wheel at the present position (read-only copy)."""
-        mu = self._mu.copy()
+        mu = self._state.mu.copy()
         mu.flags.writeable = False
         return mu
 
@@ -457,7 +409,7 @@ class ClosedLoop:
     def advance_plant(self, pending: PendingStep) -> None:
         """The plant's part of a step begun by :meth:`begin_step` (``n_sub`` sub-steps)."""
         # cmd checked by begin_step; δ from the driver is finite; μ comes from the validated road
-        self.plant.step_trusted(pending.torque_cmd_nm, pending.delta_rad, self._mu, self.n_sub)
+        self.plant.step_trusted(pending.torque_cmd_nm, pending.delta_rad, self._state.mu, self.n_sub)
 
     def begin_step(self, torque_cmd_nm: np.ndarray) -> PendingStep:
         """The first half of :meth:`step`, before the plant: the commands checked and their
@@ -476,28 +428,28 @@ class ClosedLoop:
     def plant_mu(self) -> np.ndarray:
         """The road μ per wheel the plant reads during the coming step (the loop's own array,
         float64 (4,), updated in place every step: a batched plant keeps a reference to it)."""
-        return self._mu
+        return self._state.mu
 
     def finish_step(self, pending: PendingStep, allocation_time_s: float = 0.0) -> StepOutcome:
-        """The second half of :meth:`step`, after the plant advanced (:meth:`begin_step`)."""
+        """The second half of :meth:`step`, after the plant advanced (:meth:`begin_step`): the
+        stages of :mod:`hubev_gym.loop_stages` for this loop alone, the history and the criteria."""
         cmd, _, ctx, res_fx, res_mz = pending
-        self.steps += 1
-        self._prev_cmd[:] = cmd
-        self._update_upper_layer()
-        new = self.context
-        lat = new.lateral_error_m
-        outside = self._outside_corridor()
-        loss_w, slip = self._step_rows
-        self.metrics.update(
-            yaw_err=new.yaw_rate_radps - new.yaw_rate_ref_radps, beta=new.sideslip_rad,
-            slip=slip, lat_err=lat, violation=outside,
-            res_fx=res_fx, res_mz=res_mz, torque_cmd=cmd, dt=self.dt,
-            controller_s=self._upper_s + allocation_time_s)
+        self._cmd[0] = cmd
+        blocks = self._run_stages(self._cmd, np.array([[res_fx, res_mz]]), allocation_time_s, stepped=True)
         self._record(cmd, ctx)
-        self._check_termination(new.sideslip_rad, lat, outside)
         for c in self.criteria:
             c.update(self)
-        return StepOutcome(new, cmd, loss_w, slip, res_fx, res_mz, self.termination_reason)
+        loss_w, slip = blocks.step_rows[0]
+        return StepOutcome(self.context, cmd, loss_w, slip, res_fx, res_mz, self.termination_reason)
+
+    def _run_stages(self, cmd: np.ndarray, residual: np.ndarray, allocation_time_s: float,
+                    stepped: bool) -> ContextBlocks:
+        if self.steering is not None:  # the program steers; the driver measured and set the pedal
+            self._delta_in[0] = self.steering.road_wheel_rad(self.plant.time_s)
+        blocks = self._stages.run(self._one, cmd, residual, np.full(1, allocation_time_s), self._delta_in,
+                                  stepped, "ClosedLoop")
+        self.show_context(blocks, 0)
+        return blocks
 
     def run(self, policy: Callable[[AllocationContext], np.ndarray], progress: bool = False) -> dict:
         """One episode from :meth:`reset` to its end with a torque policy (``allocate(context)``,
@@ -515,65 +467,6 @@ class ClosedLoop:
         bar.close()
         return self.episode_metrics()
 
-    def _outside_corridor(self) -> bool:
-        return bool(self.path.outside_corridor(self.driver.station_m, self.driver.lateral_error_m))
-
-    def _check_termination(self, beta: float, lat: float, outside: bool) -> None:
-        beta_max, heading_max, road_half_width, end_station, end_time = self._limits
-        if abs(beta) > beta_max or abs(self.driver.heading_error_rad) > heading_max:
-            self.termination_reason = TerminationReason.SPIN_OUT
-        elif abs(lat) > road_half_width:
-            self.termination_reason = TerminationReason.OFF_ROAD
-        elif outside and self.end_on_boundary:
-            self.termination_reason = TerminationReason.BOUNDARY
-        elif self.driver.station_m >= end_station or self.plant.time_s >= end_time:
-            self.termination_reason = TerminationReason.COMPLETED
-        elif self.steps >= self.max_steps:
-            self.termination_reason = TerminationReason.TIME_LIMIT
-
-    # ----------------------------------------------------------------------- upper layer
-    def _update_upper_layer(self) -> None:
-        t0 = time.perf_counter()
-        plant = self.plant
-        body = plant.body_state()
-        vx, gamma = body.vx_mps, body.yaw_rate_radps
-        t = plant.time_s
-        self.road.mu_at_wheels(body.x_m, body.y_m, body.psi_rad, self.wheel_x, self.wheel_y, out=self._mu)
-        mu_hat = self.estimator.update(self._mu, self.dt)
-        t1 = time.perf_counter()
-        delta, fx = self.driver.act(t, body.x_m, body.y_m, body.psi_rad, vx, body.vy_mps, self.dt)
-        if self.steering is not None:  # the program steers; the driver measured and set the pedal
-            delta = self.steering.road_wheel_rad(t)
-        t2 = time.perf_counter()
-        beta = body.sideslip_rad
-        mu_mean = 0.25 * (mu_hat[0] + mu_hat[1] + mu_hat[2] + mu_hat[3])
-        beta_d, gamma_d = self.reference.desired(vx, delta, mu_mean)
-        if self.mpc is None:
-            mz = 0.0
-        elif self.steps % self._mpc_every == 0:
-            mz = self.mpc.step(beta, gamma, vx, delta, beta_d, gamma_d)
-        else:
-            mz = self.mpc.delta_mz_nm
-        wheel = np.empty((N_CONTEXT_ROWS, 4))
-        b_d = np.empty((2, 4))
-        rows = np.empty((2, 4))
-        mode, wheel_i, derate = self._fault_kernel_args
-        if plant.substeps < self._announce_at:
-            mode = FAULT_NONE
-        self._sense(*self._sense_views, vx, gamma, float(delta), mu_hat, self._prev_cmd, self._motor_loss_j,
-                    self._sense_constants, mode, wheel_i, derate, wheel, b_d, rows)
-        wheel.setflags(write=False)  # the context's arrays are views of these two
-        b_d.setflags(write=False)
-        rows.setflags(write=False)
-        self._step_rows = rows  # the outcome's loss power and slip (read-only views of a fresh array)
-        self.context_rows = wheel  # the context's wheel arrays are its rows (a batch stacks them)
-        self.context = AllocationContext(
-            t, float(fx), float(mz), float(delta), vx, body.vy_mps, beta, body.sideslip_rate_radps, gamma,
-            float(gamma_d), self.driver.lateral_error_m, self.driver.heading_error_rad,
-            *wheel[:10], b_d, wheel[10], wheel[11])
-        # driver time is the environment's, not the controller's
-        self._upper_s = (time.perf_counter() - t0) - (t2 - t1)
-
     # --------------------------------------------------------------------------- history
     def _record(self, cmd: np.ndarray, applied: AllocationContext) -> None:
         """One row for the step just taken: the state and its reference at the end of the step,
@@ -588,7 +481,7 @@ class ClosedLoop:
              applied.fx_demand_n, applied.yaw_moment_demand_nm, now.lateral_error_m,
              now.heading_error_rad, self.driver.station_m, self.driver.v_ref_mps, b.ax_mps2, b.ay_mps2],
             w.slip_ratio, w.slip_angle_rad, cmd, w.shaft_torque_nm, w.torque_limit_nm, w.fz_n,
-            w.omega_radps, self._mu, now.mu_hat, w.loss_power_w + w.idle_drag_power_w, w.motor_on,
+            w.omega_radps, self._state.mu, now.mu_hat, w.loss_power_w + w.idle_drag_power_w, w.motor_on,
             [w.loss_power_w.sum() + w.idle_drag_power_w.sum(), energy.motor_loss_j.sum(),
              energy.idle_drag_j.sum(), energy.battery_j.sum(), energy.slip_work_j]))
         self._hist[self.steps] = row

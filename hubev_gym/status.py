@@ -40,6 +40,11 @@ class TerminationReason(_Words):
 
 _FAILURES = frozenset((TerminationReason.SPIN_OUT, TerminationReason.OFF_ROAD, TerminationReason.BOUNDARY))
 
+TERMINATION_CODES = (TerminationReason.RUNNING, TerminationReason.SPIN_OUT, TerminationReason.OFF_ROAD,
+                     TerminationReason.BOUNDARY, TerminationReason.COMPLETED, TerminationReason.TIME_LIMIT)
+"""The termination reasons by the integer code the compiled stages write (``T_*``)."""
+T_RUNNING, T_SPIN_OUT, T_OFF_ROAD, T_BOUNDARY, T_COMPLETED, T_TIME_LIMIT = range(6)
+
 
 class AllocationStatus(_Words):
     """Outcome of one allocation solve (Eq. 35-48 with the prioritised fallback)."""

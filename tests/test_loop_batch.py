@@ -54,7 +54,7 @@ def _run(scenario: str, n: int = 3, upper_layer: str = "mpc", seed: int = 0) -> 
                 assert a.mpc.last_status == b.mpc.last_status
                 numeric = slice(0, U_BATCH_SHORTCUT)  # ΔM_z, increment, failures (the last slot says "batch")
                 assert np.array_equal(a.mpc.state[numeric], b.mpc.state[numeric])
-                assert np.array_equal(a.mpc._dU, b.mpc._dU)
+                assert np.array_equal(a.mpc.last_solution_nm, b.mpc.last_solution_nm)
                 statuses[a.mpc.last_status] = statuses.get(a.mpc.last_status, 0) + 1
     for a, b in zip(single, batched, strict=True):
         ma, mb = a.episode_metrics(), b.episode_metrics()

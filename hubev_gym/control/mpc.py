@@ -68,6 +68,7 @@ high -> 2-11 % steady yaw-rate error) an offset remains.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
@@ -143,7 +144,7 @@ def workspace_layout(n_p: int, n_c: int) -> WorkspaceLayout:
 
 def _mpc_constants(cp: ControllerParams, ch: ChassisParams, ts: float, exact: bool) -> MPCConstants:
     mp = cp.mpc
-    return MPCConstants(single_track_constants(ch, cp.reference_model), ts, float(mp.weight_sideslip),
+    return MPCConstants(single_track_constants(ch, cp.reference_model), float(ts), float(mp.weight_sideslip),
                         float(mp.weight_yaw_rate), float(mp.weight_increment),
                         float(mp.yaw_moment_increment_max_nm), float(mp.yaw_moment_max_nm),
                         float(mp.min_speed_mps), int(mp.prediction_horizon), int(mp.control_horizon),
@@ -439,6 +440,40 @@ def _unconstrained_optimum(Ps: np.ndarray, cs: np.ndarray, hl: np.ndarray, hu: n
     return True
 
 
+class MPCState(NamedTuple):
+    """The controller's arrays as the closed loop's kernels read and write them
+    (:meth:`YawMomentMPC.kernel_state`: its own arrays, updated in place)."""
+
+    state: np.ndarray       # (4,) ΔM_z(k−1), last increment, failures, shortcut flag (``U_*``)
+    workspace: np.ndarray   # the flat workspace (:func:`workspace_layout`)
+    ps: np.ndarray          # (N_c, N_c) F-order view: the scaled Hessian
+    cs: np.ndarray          # (N_c,) views: scaled gradient, Eq. 31 bounds
+    hl: np.ndarray
+    hu: np.ndarray
+    x_free: np.ndarray      # (N_c,) the unconstrained optimum
+    chol: np.ndarray        # (N_c²,) its Cholesky factor
+    x_solver: np.ndarray    # (N_c,) the solver's solution (:meth:`YawMomentMPC.take_solution`)
+    du_seq: np.ndarray      # (N_c,) ΔU* [N·m] of the last sample
+
+
+class MPCStageConstants(NamedTuple):
+    """What the closed loop's MPC stage reads (:meth:`YawMomentMPC.kernel_constants`, SI)."""
+
+    model: MPCConstants
+    u_free_nm: float        # below this |ΔM_z(k−1)| Eq. 31 is implied by Eq. 30 (box-only QP)
+    shortcut: bool          # try the unconstrained optimum first
+
+
+@functools.cache
+def idle_mpc_records() -> tuple[MPCState, MPCStageConstants]:
+    """Records of the types :meth:`YawMomentMPC.kernel_state` / :meth:`~YawMomentMPC.kernel_constants`
+    return, for a loop without an MPC (its stage never reads them)."""
+    z = np.zeros(1)
+    state = MPCState(np.zeros(4), z, np.zeros((2, 2), order="F"), z, z, z, z, z, z, z)
+    model = MPCConstants(SingleTrackConstants(*([1.0] * 6)), 1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1, 1, False)
+    return state, MPCStageConstants(model, 0.0, False)
+
+
 # the controller's numeric state (YawMomentMPC.state): ΔM_z(k−1), the last increment, failures
 # and 1.0 while the last sample was solved by the unconstrained shortcut inside a batch
 U_MZ, U_INCREMENT, U_FAILURES, U_BATCH_SHORTCUT = range(4)
@@ -548,6 +583,30 @@ class YawMomentMPC:
             self._qp_h = np.zeros(2 * n_c)
         self.reset()
 
+    # ------------------------------------------------------------------ kernel records
+    def kernel_state(self) -> MPCState:
+        """The controller's own arrays (:class:`MPCState`; the loop's kernels update them in place)."""
+        return MPCState(self.state, self._ws, self._Ps, self._cs, self._hl, self._hu, self._x_free,
+                        self._chol, self._x_solver, self._dU)
+
+    def kernel_constants(self) -> MPCStageConstants:
+        """The constants of the closed loop's MPC stage."""
+        return MPCStageConstants(self._cst, self._u_free, bool(self.unconstrained_shortcut))
+
+    def take_solution(self, x: np.ndarray | None) -> bool:
+        """Keep a solver's solution ``x`` (:meth:`solve_constrained`) in :attr:`MPCState.x_solver`
+        for a kernel to apply; False when the solve failed (``None``)."""
+        if x is None:
+            return False
+        self._x_solver[:] = x
+        return True
+
+    def note_applied(self, code: int) -> None:
+        """A kernel applied the kept solution with :func:`apply_increment`'s ``code``: a non-finite
+        solution is a failure of its own (:attr:`last_status`)."""
+        if code == HELD_NON_FINITE:
+            self._status = "error: non-finite solution"
+
     # ------------------------------------------------------------------ setup
     def _workspace_views(self, n_p: int, n_c: int) -> None:
         """The flat workspace and the named views on it (layout: :func:`workspace_layout`)."""
@@ -560,8 +619,7 @@ class YawMomentMPC:
             block = ws[off:ends[name]]
             return block if columns is None else block.reshape((-1, columns), order=order)
 
-        self._Aa, self._Ba, self._Ea = view("Aa", 3), view("Ba"), view("Ea")
-        self._Sxi, self._Su, self._Sw, self._e0 = view("Sxi", 3), view("Su", n_c), view("Sw"), view("e0")
+        self._Sxi, self._Su, self._Sw = view("Sxi", 3), view("Su", n_c), view("Sw")
         self._P, self._c = view("P", n_c, "F"), view("c")
         self._Ps, self._cs = view("Ps", n_c, "F"), view("cs")    # piqp wants f-contiguous matrices
         self._hl, self._hu = view("hl"), view("hu")

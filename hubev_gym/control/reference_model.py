@@ -109,7 +109,6 @@ class ReferenceModel:
         self.params = ref_params
         self.chassis = chassis_params
         self._m = float(chassis_params.mass_kg)
-        self._iz = float(chassis_params.yaw_inertia_kgm2)
         self._a = float(chassis_params.cg_to_front_axle_m)
         self._b = float(chassis_params.cg_to_rear_axle_m)
         self._l = float(chassis_params.wheelbase_m)
@@ -123,7 +122,11 @@ class ReferenceModel:
         self._beta_c0 = b / l_                      # beta_d* numerator: b/L - (m a / (L^2 C_r)) v^2
         self._beta_c2 = m * a / (l_**2 * cr)
         self.constants = ReferenceConstants(self._vmin, self._k, self._l, self._margin_g)
-        """The constants of :func:`desired_yaw_rate` (a batched loop reads them)."""
+        """The constants of :func:`desired_yaw_rate` (:meth:`kernel_constants`)."""
+
+    def kernel_constants(self) -> ReferenceConstants:
+        """The constants :func:`desired_yaw_rate` reads."""
+        return self.constants
 
     # ------------------------------------------------------------------ model
     @property
@@ -147,10 +150,6 @@ class ReferenceModel:
         den = 1.0 + self._k * v * v
         return ((self._beta_c0 - self._beta_c2 * v * v) / den * delta_rad,
                 v / (den * self._l) * delta_rad)
-
-    def yaw_rate_limit(self, v_mps: float, mu_hat: float) -> float:
-        """Friction cap ``margin mu g / v`` [rad/s] of Eq. 6 (guarded speed)."""
-        return self._margin_g * abs(mu_hat) / self.guarded_speed(v_mps)
 
     # -------------------------------------------------------------- reference
     def desired(self, v_mps: float, delta_rad: float, mu_hat: float) -> tuple[float, float]:

@@ -92,6 +92,28 @@ N_STATE = 4
 N_OUT = 12
 
 
+class DriverState(NamedTuple):
+    """The driver's memory and its last step's outputs (:meth:`Driver.kernel_state`, in place)."""
+
+    state: np.ndarray  # (N_STATE,) δ, ∫e_v dt, path hint, hand-over (``S_*``)
+    out: np.ndarray    # (N_OUT,) every intermediate of the last step (``O_*``)
+
+
+class DriverOutputs(NamedTuple):
+    """What a loop reads of the driver's last step (:func:`driver_outputs`)."""
+
+    station_m: float
+    lateral_error_m: float
+    heading_error_rad: float
+
+
+@numba.njit(cache=True, inline="always")
+def driver_outputs(ds: DriverState) -> DriverOutputs:
+    """Station, lateral and heading error of the driver's last step."""
+    out = ds.out
+    return DriverOutputs(out[O_STATION], out[O_LATERAL], out[O_HEADING])
+
+
 _F8 = numba.float64
 _F8_ARRAY = numba.float64[::1]
 LONGITUDINAL_MODES = ("speed_control", "coast", "full_demand")
@@ -248,6 +270,15 @@ class Driver:
         self._speed_profile = speed_profile
         self.path = path
         self.reset()
+
+    # ------------------------------------------------------------------------- kernel records
+    def kernel_state(self) -> DriverState:
+        """The driver's own state and output arrays (:func:`driver_step` updates them in place)."""
+        return DriverState(self._state, self._out)
+
+    def kernel_constants(self) -> DriverConstants:
+        """The constants :func:`driver_step` reads (replaced when a constant or the profile changes)."""
+        return self._prm
 
     # ------------------------------------------------------- path, speed profile and constants
     @property

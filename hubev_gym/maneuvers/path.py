@@ -43,6 +43,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -190,6 +191,25 @@ def corridor_excess(kind: int, gates: np.ndarray, edge_half_width_m: float, body
     return 0.0
 
 
+class PathConstants(NamedTuple):
+    """A path and its corridor as the compiled queries read them (:meth:`Path.kernel_constants`)."""
+
+    samples: np.ndarray        # (4, n) rows x, y, ψ_p, κ on the grid s0 + i·ds
+    s0_m: float
+    ds_m: float
+    corridor_kind: int         # CORRIDOR_*
+    gates: np.ndarray          # (g, 4) rows x_start, x_end, y_right, y_left (CORRIDOR_GATES)
+    edge_half_width_m: float   # CORRIDOR_EDGES
+    body_half_width_m: float
+
+
+@numba.njit(cache=True, inline="always")
+def path_corridor_excess(pc: PathConstants, s: float, lateral_error_m: float) -> float:
+    """:func:`corridor_excess` of the path ``pc`` for its body half width."""
+    return corridor_excess(pc.corridor_kind, pc.gates, pc.edge_half_width_m, pc.body_half_width_m,
+                           pc.samples, pc.s0_m, pc.ds_m, s, lateral_error_m)
+
+
 class Path:
     """A planar reference curve sampled on a uniform station grid.
 
@@ -243,6 +263,12 @@ class Path:
             self.corridor_args = (CORRIDOR_NONE, np.zeros((0, 4)), 0.0)
         return self
 
+    def kernel_constants(self) -> PathConstants:
+        """The path and its corridor as the compiled queries read them."""
+        kind, gates, edge_half_width = self.corridor_args
+        return PathConstants(self.samples, self._s0, self.ds_m, int(kind), gates, float(edge_half_width),
+                             self.body_half_width_m)
+
     # ------------------------------------------------------------------------------- properties
     @property
     def length_m(self) -> float:
@@ -276,10 +302,6 @@ class Path:
         """True when the vehicle body touches a cone line / leaves the lane (see
         :meth:`corridor_excess_m`)."""
         return self.corridor_excess_m(s, lateral_error_m) > 0.0
-
-    def nearest_index(self, x: float, y: float) -> int:
-        """Global nearest sample (O(n) compiled scan, first on ties): the start of a hinted search."""
-        return path_nearest_index(self.samples, x, y)
 
     def project(self, x: float, y: float,
                 hint_index: int | None = None) -> tuple[float, float, float, int]:

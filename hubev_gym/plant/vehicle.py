@@ -60,7 +60,7 @@ import numba
 import numpy as np
 
 from hubev_gym import detmath
-from hubev_gym._numba import compiled_entry
+from hubev_gym._numba import compiled_entry, native_entry
 from hubev_gym.params import FAULT_MODES, GRAVITY_MPS2, MU_MAX, MotorFaultParams, VehicleParams
 from hubev_gym.params import WHEELS as WHEELS  # wheel order fl, fr, rl, rr (re-exported)
 from hubev_gym.plant.motor import (
@@ -85,6 +85,7 @@ from hubev_gym.plant.tire import (
     tire_constants,
     tire_forces,
 )
+from hubev_gym.slots import new_slots, set_slot
 
 WHEEL_SIDE = (1.0, -1.0, 1.0, -1.0)  # +1 left (y > 0), −1 right, wheel order fl, fr, rl, rr
 
@@ -246,6 +247,69 @@ def plant_constants(v: VehicleParams, fault: MotorFaultParams | None = None,
         r.drag_factor_kgpm, r.rolling_resistance_coeff, GRAVITY_MPS2,
         mo.torque_time_constant_s, mo.off_torque_threshold_nm, motor_envelope(mo), idle_model(mo),
         c.static_wheel_loads_n[0], c.static_wheel_loads_n[2], fault_constants(fault, dt))
+
+
+class PlantState(NamedTuple):
+    """The plant's state as its kernels read and write it (:meth:`Plant.kernel_state`: the plant's
+    own arrays, updated in place; indices ``S_*``, ``E_*``, ``W_*``, ``B_*``, ``F_*`` of this module
+    for the plant's own kernels and tests; other modules read :func:`readout`)."""
+
+    state: np.ndarray   # (N_STATE,) v_x, v_y, r, X, Y, ψ, ω (4), shaft torque (4), a_x, a_y, on (4)
+    energy: np.ndarray  # (N_ENERGY,) accumulators [J]
+    wheel: np.ndarray   # (N_WHEEL_OUT, 4) per-wheel outputs of the last sub-step
+    body: np.ndarray    # (4,) a_x, a_y, β̇, ṙ of the last sub-step
+    fault: np.ndarray   # (N_FAULT_STATE,) sub-steps, a stuck motor's held torque and state, clock
+
+
+class PlantModel(NamedTuple):
+    """What the plant's kernel reads besides its state (:meth:`Plant.kernel_constants`, SI)."""
+
+    dt: float                  # sub-step [s]
+    constants: PlantConstants
+    tire: TireConstants
+    grid: MotorGrid            # the motor's loss map
+
+
+class PlantReadout(NamedTuple):
+    """The plant's state as a controller's kernels read it (:func:`readout`; SI, body frame;
+    arrays (4,) are read-only-by-convention views in wheel order fl, fr, rl, rr)."""
+
+    vx_mps: float
+    vy_mps: float
+    yaw_rate_radps: float
+    x_m: float
+    y_m: float
+    psi_rad: float
+    sideslip_rate_radps: float
+    time_s: float
+    substeps: float
+    omega_radps: np.ndarray
+    shaft_torque_nm: np.ndarray
+    motor_on: np.ndarray
+    fz_n: np.ndarray
+    torque_limit_nm: np.ndarray
+    idle_loss_w: np.ndarray
+    energised_loss_j: np.ndarray
+    idle_drag_j: np.ndarray
+    slip_ratio: np.ndarray
+
+
+@numba.njit(cache=True, inline="always")
+def readout(ps: PlantState) -> PlantReadout:
+    """The named quantities of ``ps`` a controller reads (views, no copy)."""
+    x, e, w = ps.state, ps.energy, ps.wheel
+    return PlantReadout(x[S_VX], x[S_VY], x[S_R], x[S_X], x[S_Y], x[S_PSI], ps.body[B_BETA_DOT],
+                        ps.fault[F_TIME], ps.fault[F_SUBSTEPS], x[S_OMEGA:S_OMEGA + 4],
+                        x[S_TORQUE:S_TORQUE + 4], x[S_ON:S_ON + 4], w[W_FZ], w[W_TLIM], w[W_IDLE_LOSS],
+                        e[E_LOSS:E_LOSS + 4], e[E_IDLE:E_IDLE + 4], w[W_SLIP])
+
+
+class PlantSlot(NamedTuple):
+    """One plant of a :class:`PlantBatch`: its state, the road-μ array it reads, its model."""
+
+    plant: PlantState
+    mu: np.ndarray
+    model: PlantModel
 
 
 # Rows of the kernel's private work arrays, (rows, 4) per wheel: one 2-D array each rather than a
@@ -575,13 +639,13 @@ def _finish_body(x: np.ndarray, body: np.ndarray, velocity: tuple[float, float, 
 
 
 @numba.njit(cache=True)
-def advance(x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, body: np.ndarray, fs: np.ndarray,
-            t_cmd: np.ndarray, delta: float, mu: np.ndarray, n_sub: int, dt: float,
-            pc: PlantConstants, tc: TireConstants, grid: MotorGrid) -> None:
-    """Advance the plant ``n_sub`` sub-steps of ``dt`` with wheel torque commands ``t_cmd`` [N·m],
-    road-wheel steer angle ``delta`` [rad] (front wheels) and road friction ``mu`` per wheel
-    (steps 1-6 of the module docstring); ``fs`` is the fault state (``F_*``: the sub-step
-    counter and a stuck motor's held torque)."""
+def advance(ps: PlantState, t_cmd: np.ndarray, delta: float, mu: np.ndarray, n_sub: int,
+            model: PlantModel) -> None:
+    """Advance the plant ``ps`` ``n_sub`` sub-steps of ``model.dt`` with wheel torque commands
+    ``t_cmd`` [N·m] (4,), road-wheel steer angle ``delta`` [rad] (front wheels) and road friction
+    ``mu`` per wheel (4,) (steps 1-6 of the module docstring)."""
+    x, energy, wheel, body, fs = ps
+    dt, pc, tc, grid = model
     ct = _contacts(delta, pc)
     sub = np.empty((_N_SCRATCH, 4))
     alpha_lag = 1.0 - detmath.exp(-dt / pc.tau_motor)
@@ -606,30 +670,28 @@ def advance(x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, body: np.ndarr
 
 
 @numba.njit(cache=True)
-def advance_batch(states, energies, wheels, bodies, faults, t_cmd: np.ndarray, delta: np.ndarray, mus,
-                  active: np.ndarray, n_sub: int, dt: np.ndarray, pcs, tcs, grids) -> None:
-    """:func:`advance` for N plants in one call: plant ``k`` (its arrays ``states[k]``, ...,
-    ``faults[k]``, road μ ``mus[k]`` and constants ``pcs[k]``, ``tcs[k]``, ``grids[k]``; typed
-    lists of length N) runs ``n_sub`` sub-steps of ``dt[k]`` with commands ``t_cmd[k]`` (N, 4) [N·m]
-    and steer ``delta[k]`` [rad] where ``active[k]``. The same kernel as one plant's step, so each
-    plant's result is bit for bit that of :meth:`Plant.step_trusted`."""
+def advance_batch(slots, t_cmd: np.ndarray, delta: np.ndarray, active: np.ndarray, n_sub: int) -> None:
+    """:func:`advance` for N plants in one call: plant ``k`` (``slots[k]``, a :class:`PlantSlot`;
+    a typed list of N) runs ``n_sub`` sub-steps with commands ``t_cmd[k]`` (N, 4) [N·m] and steer
+    ``delta[k]`` [rad] where ``active[k]``. The same kernel as one plant's step, so each plant's
+    result is bit for bit that of :meth:`Plant.step_trusted`."""
     for k in range(t_cmd.shape[0]):
         if active[k]:
-            advance(states[k], energies[k], wheels[k], bodies[k], faults[k], t_cmd[k], delta[k], mus[k],
-                    n_sub, dt[k], pcs[k], tcs[k], grids[k])
+            slot = slots[k]
+            advance(slot.plant, t_cmd[k], delta[k], slot.mu, n_sub, slot.model)
 
 
 @numba.njit(cache=True, parallel=True)
-def advance_batch_threaded(states, energies, wheels, bodies, faults, t_cmd: np.ndarray, delta: np.ndarray,
-                           mus, active: np.ndarray, n_sub: int, dt: np.ndarray, pcs, tcs, grids) -> None:
+def advance_batch_threaded(slots, t_cmd: np.ndarray, delta: np.ndarray, active: np.ndarray,
+                           n_sub: int) -> None:
     """:func:`advance_batch` with the plants shared out over numba's threads (each plant's
     arithmetic unchanged: the same result bit for bit, in any order)."""
     index = np.arange(t_cmd.shape[0])  # int64 (prange's own index is unsigned)
     for j in numba.prange(t_cmd.shape[0]):
         k = index[j]
         if active[k]:
-            advance(states[k], energies[k], wheels[k], bodies[k], faults[k], t_cmd[k], delta[k], mus[k],
-                    n_sub, dt[k], pcs[k], tcs[k], grids[k])
+            slot = slots[k]
+            advance(slot.plant, t_cmd[k], delta[k], slot.mu, n_sub, slot.model)
 
 
 @numba.njit(cache=True)
@@ -683,11 +745,12 @@ class Plant:
         self.fault_state = np.zeros(N_FAULT_STATE)
         self.tc = tire_constants(vehicle.tire)
         self.motor = motor if motor is not None else MotorModel(vehicle.motor)
-        self._grid: MotorGrid = self.motor.grid
         self.state = np.zeros(N_STATE)
         self.energy = np.zeros(N_ENERGY)
         self.wheel = np.zeros((N_WHEEL_OUT, 4))
         self.body = np.zeros(4)
+        self._kernel_state = PlantState(self.state, self.energy, self.wheel, self.body, self.fault_state)
+        self._model = PlantModel(self.dt, self.pc, self.tc, self.motor.grid)
         w, st = self.wheel, self.state
         self.wheels = WheelView(*(_read_only(a) for a in (
             st[S_OMEGA:S_OMEGA + 4], st[S_TORQUE:S_TORQUE + 4], st[S_ON:S_ON + 4], w[W_SLIP],
@@ -698,10 +761,16 @@ class Plant:
         self.wheel_energy = EnergyView(*(_read_only(e[k:k + 4]) for k in (E_MECH, E_LOSS, E_IDLE, E_BATT)))
         """Named read-only views of the per-wheel energy accumulators (:class:`EnergyView`)."""
         # one type-checked call (n_sub = 0 changes nothing), then the compiled overload directly
-        self._advance = compiled_entry(
-            advance, self.state, self.energy, self.wheel, self.body, self.fault_state, np.zeros(4), 0.0,
-            np.ones(4), 0,
-            self.dt, self.pc, self.tc, self._grid)
+        self._advance = compiled_entry(advance, self._kernel_state, np.zeros(4), 0.0, np.ones(4), 0,
+                                       self._model)
+
+    def kernel_state(self) -> PlantState:
+        """The plant's own state arrays (:class:`PlantState`; a kernel that writes them moves the plant)."""
+        return self._kernel_state
+
+    def kernel_constants(self) -> PlantModel:
+        """What the plant's kernel reads besides its state (:class:`PlantModel`)."""
+        return self._model
 
     def reset(self, speed_mps: float, x_m: float = 0.0, y_m: float = 0.0, heading_rad: float = 0.0,
               yaw_rate_radps: float = 0.0, lateral_speed_mps: float = 0.0) -> None:
@@ -750,8 +819,7 @@ class Plant:
         """:meth:`step` without input checks, for callers that validated already: torques a
         float64 (4,) finite array (:func:`torque_command`), ``delta_rad`` a finite float, ``mu`` a
         float64 (4,) array in (0, 1.5], ``n_sub`` an int ≥ 0. Anything else is undefined."""
-        self._advance(self.state, self.energy, self.wheel, self.body, self.fault_state, torque_cmd_nm,
-                      delta_rad, mu, n_sub, self.dt, self.pc, self.tc, self._grid)
+        self._advance(self._kernel_state, torque_cmd_nm, delta_rad, mu, n_sub, self._model)
 
     @property
     def time_s(self) -> float:
@@ -814,7 +882,9 @@ class PlantBatch:
     """N plants advanced by one compiled call (:func:`advance_batch`), each on its own arrays: slot
     ``k`` holds a :class:`Plant` and the road-μ array it reads (:meth:`set`, again whenever the
     slot's plant is replaced), :meth:`step` advances the active ones. A plant in a batch stays an
-    ordinary plant (its views, its own :meth:`Plant.step`)."""
+    ordinary plant (its views, its own :meth:`Plant.step`). The slots are a typed list of
+    :class:`PlantSlot` built and written by cached kernels (:mod:`hubev_gym.slots`): nothing is
+    compiled when a batch is made."""
 
     def __init__(self, n: int, threaded: bool = False):
         if not isinstance(n, (int, np.integer)) or n < 1:
@@ -823,33 +893,26 @@ class PlantBatch:
         self.threaded = bool(threaded)
         """Advance the plants on numba's threads (:func:`advance_batch_threaded`)."""
         self.plants: list[Plant | None] = [None] * self.n
-        self.dt = np.zeros(self.n)
-        self._lists: tuple | None = None
+        self._slots = None
         self._entry = None
 
     def set(self, k: int, plant: Plant, mu: np.ndarray) -> None:
         """Slot ``k`` runs ``plant`` on road μ ``mu`` (float64 (4,), read at every step: the
         caller updates it in place)."""
-        items = (plant.state, plant.energy, plant.wheel, plant.body, plant.fault_state, mu, plant.pc,
-                 plant.tc, plant._grid)
-        if self._lists is None:  # typed lists, typed by the first plant (all plants share the types)
-            self._lists = tuple(numba.typed.List([v] * self.n) for v in items)
-        for lst, v in zip(self._lists, items, strict=False):
-            lst[k] = v
+        slot = PlantSlot(plant.kernel_state(), mu, plant.kernel_constants())
+        if self._slots is None:  # typed by the first plant (all plants share the types)
+            self._slots = new_slots(slot, self.n)
+        set_slot(self._slots, k, slot)
         self.plants[k] = plant
-        self.dt[k] = plant.dt
 
     def step(self, torque_cmd_nm: np.ndarray, delta_rad: np.ndarray, active: np.ndarray,
              n_sub: int) -> None:
         """Advance every plant ``k`` with ``active[k]`` by ``n_sub`` sub-steps with commands
         ``torque_cmd_nm[k]`` ((N, 4) float64 C-contiguous, finite) and steer ``delta_rad[k]`` ((N,),
         finite); inputs unchecked, as :meth:`Plant.step_trusted`."""
-        if self._entry is None and any(p is None for p in self.plants):
-            raise RuntimeError("PlantBatch.step: every slot needs a plant (set)")
-        st, en, wh, bo, fa, mu, pcs, tcs, grids = self._lists
         if self._entry is None:
+            if any(p is None for p in self.plants):
+                raise RuntimeError("PlantBatch.step: every slot needs a plant (set)")
             kernel = advance_batch_threaded if self.threaded else advance_batch
-            self._entry = compiled_entry(kernel, st, en, wh, bo, fa, torque_cmd_nm, delta_rad, mu,
-                                         np.zeros(self.n, np.bool_), 0, self.dt, pcs, tcs, grids)
-        self._entry(st, en, wh, bo, fa, torque_cmd_nm, delta_rad, mu, active, n_sub, self.dt, pcs, tcs,
-                    grids)
+            self._entry = native_entry(kernel, self._slots, torque_cmd_nm, delta_rad, active, n_sub)
+        self._entry(self._slots, torque_cmd_nm, delta_rad, active, n_sub)
