@@ -9,8 +9,9 @@ reads as if it had stepped alone, bit for bit (tests/test_loop_batch.py). The ne
 rows of the batch's blocks (:meth:`ClosedLoop.show_context
 <hubev_gym.simulation.ClosedLoop.show_context>`).
 
-A loop is *batchable* (:func:`batchable`) without an open-loop handwheel program or a recorded
-history (Python at every step); the caller steps the others with :meth:`ClosedLoop.finish_step`.
+A loop is *batchable* (:func:`batchable`) unless it records a history (Python at every step);
+the caller steps the others with :meth:`ClosedLoop.finish_step`. A handwheel program's δ is
+evaluated per loop in Python and handed to the stages (the driver still runs).
 A family's criteria (:mod:`hubev_gym.criteria`) are updated after the batch, per loop, in Python.
 """
 
@@ -47,9 +48,8 @@ TRUNCATED = np.array([r.truncated for r in TERMINATION_CODES])
 
 
 def batchable(loop: ClosedLoop) -> bool:
-    """Whether :class:`LoopBatch` can step ``loop``: no handwheel program, no recorded history
-    (each of those is Python at every step)."""
-    return loop.steering is None and not loop.record
+    """Whether :class:`LoopBatch` can step ``loop``: it records no history (Python at every step)."""
+    return not loop.record
 
 
 class LoopBatch:
@@ -72,6 +72,7 @@ class LoopBatch:
         after replacing it)."""
         self.loops[k] = loop
         self._stages.set(k, loop.kernel_record(), loop.mpc)
+        self._delta_in[k] = np.nan
 
     @property
     def steps(self) -> np.ndarray:
@@ -86,10 +87,14 @@ class LoopBatch:
         wheel rows (N, N_CONTEXT_ROWS, 4), B_d (N, 2, 4), outcome rows (N, 2, 4) (loss power [W],
         true slip), read-only, rows outside ``ks`` undefined — and the termination codes (N,)
         (:data:`TERMINATION_CODES`; each loop's :attr:`ClosedLoop.termination_reason` follows)."""
+        loops = self.loops
+        for k in ks.tolist():
+            program = loops[k].steering
+            if program is not None:  # the program steers; the driver measures and sets the pedal
+                self._delta_in[k] = program.road_wheel_rad(loops[k].plant.time_s)
         blocks = self._stages.run(ks, cmd, residual, allocation_time_s, self._delta_in, True, "LoopBatch")
         codes = np.zeros(self.n, np.int64)
         codes[ks] = self._stages.termination[ks]
-        loops = self.loops
         for k in ks.tolist():
             loop = loops[k]
             loop.show_context(blocks, k)

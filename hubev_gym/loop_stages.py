@@ -32,16 +32,22 @@ from hubev_gym.control.mpc import (
     U_MZ,
     MPCStageConstants,
     MPCState,
-    _build,
-    _unconstrained_optimum,
     apply_increment,
+    build_qp,
+    unconstrained_optimum,
 )
 from hubev_gym.control.reference_model import ReferenceConstants, desired_yaw_rate
 from hubev_gym.maneuvers.driver import DriverConstants, DriverState, driver_outputs, driver_step
 from hubev_gym.maneuvers.path import PathConstants, path_corridor_excess
 from hubev_gym.metrics import update_accumulator
 from hubev_gym.plant.motor import MotorGrid, loss_coefficient_w_per_nm
-from hubev_gym.plant.road import EstimatorConstants, EstimatorState, RoadConstants, estimator_step, mu_at_wheels
+from hubev_gym.plant.road import (
+    EstimatorConstants,
+    EstimatorState,
+    RoadConstants,
+    estimator_step,
+    mu_at_wheels,
+)
 from hubev_gym.plant.tire import slip_ratio
 from hubev_gym.plant.vehicle import (
     FAULT_NONE,
@@ -237,9 +243,9 @@ def _mpc_sample(rec: LoopRecord, vx: float, delta: float, beta: float, gamma: fl
     must solve the box-only / full QP left in the workspace."""
     ms, mc = rec.mpc, rec.mpc_constants
     u_prev = ms.state[U_MZ]
-    _build(vx, delta, beta, gamma, u_prev, 0.0, gamma_d, mc.model, ms.workspace, False)
+    build_qp(vx, delta, beta, gamma, u_prev, 0.0, gamma_d, mc.model, ms.workspace, False)
     free = abs(u_prev) <= mc.u_free_nm
-    if mc.shortcut and _unconstrained_optimum(ms.ps, ms.cs, ms.hl, ms.hu, not free, ms.x_free, ms.chol):
+    if mc.shortcut and unconstrained_optimum(ms.ps, ms.cs, ms.hl, ms.hu, not free, ms.x_free, ms.chol):
         apply_increment(ms.state, ms.x_free, True, mc.model.increment_max_nm, mc.model.moment_max_nm,
                         ms.du_seq)
         ms.state[U_BATCH_SHORTCUT] = 1.0  # the MPC's last_status: "solved (unconstrained)"
@@ -333,8 +339,9 @@ def upper_layer_batch(slots, ks: np.ndarray, cmd: np.ndarray, delta_in: np.ndarr
 
 
 @numba.njit(cache=True, parallel=True)
-def upper_layer_batch_threaded(slots, ks: np.ndarray, cmd: np.ndarray, delta_in: np.ndarray, stepped: bool,
-                               out: ContextBlocks, mpc_code: np.ndarray, error: np.ndarray) -> tuple[int, int]:
+def upper_layer_batch_threaded(slots, ks: np.ndarray, cmd: np.ndarray, delta_in: np.ndarray,
+                               stepped: bool, out: ContextBlocks, mpc_code: np.ndarray,
+                               error: np.ndarray) -> tuple[int, int]:
     """:func:`upper_layer_batch` with the loops shared out over numba's threads (each loop on its
     own arrays: the same result bit for bit)."""
     n_err = 0
@@ -461,8 +468,8 @@ class LoopStages:
             mpc = self.mpcs[k]
             self.solved[k] = mpc.take_solution(mpc.solve_constrained(bool(self.mpc_code[k] == MPC_SOLVE_BOX)))
             self.solve_s[k] = time.perf_counter() - t1
-        args = (self.slots, ks, cmd, residual, self.mpc_code, self.solved, upper_s, self.solve_s, allocation_s,
-                stepped, out, self.applied, self.termination)
+        args = (self.slots, ks, cmd, residual, self.mpc_code, self.solved, upper_s, self.solve_s,
+                allocation_s, stepped, out, self.applied, self.termination)
         if self._outcome is None:
             self._outcome = native_entry(outcome_batch, *args)
         self._outcome(*args)

@@ -88,8 +88,8 @@ class EpisodeMetrics:
     def __init__(self) -> None:
         self.acc = np.zeros(1, ACCUMULATOR)
         z = np.zeros(4)
-        self._update = compiled_entry(update_accumulator, np.zeros(1, ACCUMULATOR), 0.0, 0.0, z, 0.0, False, 0.0,
-                                      0.0, z, 0.01, 0.0)
+        self._update = compiled_entry(update_accumulator, np.zeros(1, ACCUMULATOR), 0.0, 0.0, z, 0.0, False,
+                                      0.0, 0.0, z, 0.01, 0.0)
 
     def __getstate__(self) -> dict:
         return {"acc": self.acc.copy()}

@@ -257,7 +257,6 @@ class ClosedLoop:
         # announced from the first context at or after time_s + detection_delay_s (sub-step clock)
         self._announce_at = (math.ceil((sc.fault.time_s + sc.fault.detection_delay_s) / self.sim.plant_dt_s
                                        - 1e-9) if fc.mode != FAULT_NONE else math.inf)
-        self._fault_kernel_args = (fc.mode, fc.wheel, fc.derate)
         self.road = Road(sc.road)
         self.estimator = FrictionEstimator(sc.road)
         self.path = double_lane_change(sc.path)
@@ -303,8 +302,8 @@ class ClosedLoop:
                                alloc.loss_coefficient_max_w_per_nm, self.dt, self.plant.motor.grid)
         end_time = math.inf if self.steering is None else self.steering.end_time_s - 1e-9
         return LoopConstants(
-            float(self.dt), self.mpc is not None, int(self._mpc_every), float(self._announce_at), int(fc.mode),
-            int(fc.wheel), float(fc.derate), math.radians(sim.sideslip_limit_deg),
+            float(self.dt), self.mpc is not None, int(self._mpc_every), float(self._announce_at),
+            int(fc.mode), int(fc.wheel), float(fc.derate), math.radians(sim.sideslip_limit_deg),
             math.radians(sim.heading_error_limit_deg), float(sc.path.road_half_width_m),
             float(self.path.length_m - 0.5), float(end_time), self.end_on_boundary, int(self.max_steps),
             self.wheel_x, self.wheel_y, sense)
@@ -324,10 +323,11 @@ class ClosedLoop:
         drv, est = self.driver, self.estimator
         mpc_state, mpc_constants = (idle_mpc_records() if self.mpc is None
                                     else (self.mpc.kernel_state(), self.mpc.kernel_constants()))
-        return LoopRecord(self._state, self._constants, self.plant.kernel_state(), self.road.kernel_constants(),
-                          est.kernel_state(), est.kernel_constants(), drv.kernel_state(), drv.kernel_constants(),
-                          self.path.kernel_constants(), self.reference.kernel_constants(), mpc_state,
-                          mpc_constants, self.metrics.kernel_state())
+        return LoopRecord(self._state, self._constants, self.plant.kernel_state(),
+                          self.road.kernel_constants(), est.kernel_state(), est.kernel_constants(),
+                          drv.kernel_state(), drv.kernel_constants(), self.path.kernel_constants(),
+                          self.reference.kernel_constants(), mpc_state, mpc_constants,
+                          self.metrics.kernel_state())
 
     # ------------------------------------------------------------------------------ episode
     def reset(self) -> AllocationContext:

@@ -1,6 +1,7 @@
 """LoopBatch: the second half of N closed-loop steps in compiled calls is, loop by loop and bit
 for bit, :meth:`ClosedLoop.finish_step` (contexts, MPC state and status, metrics, termination,
-criteria), through the MPC's constrained solves, and refuses a non-finite state."""
+criteria), through the MPC's constrained solves and handwheel programs, and refuses a non-finite
+state."""
 
 import math
 
@@ -69,9 +70,11 @@ def test_batch_matches_single_loops_through_constrained_mpc_solves():
     assert statuses.get("solved (unconstrained)", 0) > 0  # ... and the batch the others
 
 
-@pytest.mark.parametrize("scenario", ["dlc_low_mu", "fault_dlc_low_mu", "split_mu_launch", "random_dlc"])
+@pytest.mark.parametrize("scenario", ["dlc_low_mu", "fault_dlc_low_mu", "split_mu_launch", "random_dlc",
+                                      "esc_sine_with_dwell"])
 def test_batch_matches_single_loops(scenario):
-    # faults (announced bounds), criteria (updated per loop after the batch), split μ, the corridor
+    # faults (announced bounds), criteria (updated per loop after the batch), split μ, the corridor,
+    # a handwheel program (its δ handed to the stages)
     _run(scenario, n=2, seed=1)
 
 
@@ -79,10 +82,10 @@ def test_batch_without_an_mpc():
     assert _run("dlc_low_mu", n=2, upper_layer="none") == {}
 
 
-def test_handwheel_programs_and_histories_are_not_batchable():
+def test_histories_are_not_batchable():
     assert batchable(ClosedLoop(load_scenario("dlc_low_mu"), record=False))
     assert not batchable(ClosedLoop(load_scenario("dlc_low_mu"), record=True))
-    assert not batchable(ClosedLoop(load_scenario("esc_sine_with_dwell"), record=False))
+    assert batchable(ClosedLoop(load_scenario("esc_sine_with_dwell"), record=False))
 
 
 def test_a_non_finite_state_is_refused_by_name():

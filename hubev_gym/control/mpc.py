@@ -362,7 +362,7 @@ def _scaled_qp(u_prev: float, cost_scale: float, cst: MPCConstants, ws: np.ndarr
 
 
 @numba.njit(cache=True)
-def _build(v: float, delta: float, beta: float, gamma: float, u_prev: float, beta_d: float,
+def build_qp(v: float, delta: float, beta: float, gamma: float, u_prev: float, beta_d: float,
            gamma_d: float, cst: MPCConstants, ws: np.ndarray, with_prediction: bool) -> float:
     """Fill the flat workspace ``ws`` (layout: :func:`workspace_layout`) and return the cost scale
     (the solver's cost is the physical one divided by it).
@@ -397,7 +397,7 @@ def _build(v: float, delta: float, beta: float, gamma: float, u_prev: float, bet
 
 
 @numba.njit(cache=True)
-def _unconstrained_optimum(Ps: np.ndarray, cs: np.ndarray, hl: np.ndarray, hu: np.ndarray,
+def unconstrained_optimum(Ps: np.ndarray, cs: np.ndarray, hl: np.ndarray, hu: np.ndarray,
                            check_cumulative: bool, x: np.ndarray, work: np.ndarray) -> bool:
     """Solve ``Ps x = -cs`` (Cholesky, Ps is positive definite) into ``x`` and return whether ``x``
     satisfies the scaled Eq. 30 box (|x| <= 1) and, if asked, the Eq. 31 rows ``hl <= L x <= hu``.
@@ -566,10 +566,10 @@ class YawMomentMPC:
         self._x_solver = np.zeros(n_c)
         self._chol = np.zeros(n_c * n_c)
         # compiled overloads for exactly these (owned) arrays: no per-call type dispatch
-        self._build_entry = compiled_entry(_build, 20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, cst, self._ws,
+        self._build_entry = compiled_entry(build_qp, 20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, cst, self._ws,
                                            False)
         self._unconstrained_entry = compiled_entry(
-            _unconstrained_optimum, self._Ps, self._cs, self._hl, self._hu, True, self._x_free,
+            unconstrained_optimum, self._Ps, self._cs, self._hl, self._hu, True, self._x_free,
             self._chol)
         self._apply_entry = compiled_entry(apply_increment, np.zeros(4), self._x_free, True, 1.0, 1.0,
                                            self._dU.copy())
@@ -646,7 +646,7 @@ class YawMomentMPC:
         self._native = (full, box)
 
     def _build(self, v, delta, beta, gamma, u_prev, beta_d, gamma_d) -> float:
-        return _build(v, delta, beta, gamma, u_prev, beta_d, gamma_d, self._cst, self._ws, True)
+        return build_qp(v, delta, beta, gamma, u_prev, beta_d, gamma_d, self._cst, self._ws, True)
 
     # ------------------------------------------------------------------ state
     def reset(self, delta_mz_nm: float = 0.0) -> None:
@@ -740,7 +740,7 @@ class YawMomentMPC:
 
     def solve_constrained(self, free: bool) -> np.ndarray | None:
         """:meth:`_solve` by the solver (no unconstrained shortcut), on the QP the last
-        :func:`_build` left in the workspace: the scaled solution or ``None`` (``_status``)."""
+        :func:`build_qp` left in the workspace: the scaled solution or ``None`` (``_status``)."""
         try:
             if self.solver == "piqp":
                 if free:
