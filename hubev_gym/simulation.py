@@ -28,7 +28,6 @@ from hubev_gym.control.mpc import YawMomentMPC, idle_mpc_records
 from hubev_gym.control.reference_model import ReferenceModel
 from hubev_gym.criteria import criteria_for
 from hubev_gym.loop_stages import (
-    N_CONTEXT_ROWS,
     STEPS,
     TERMINATION,
     ContextBlocks,
@@ -38,7 +37,6 @@ from hubev_gym.loop_stages import (
     LoopState,
     SenseConstants,
     allocation_residual,
-    measured_slip_ratio,
 )
 from hubev_gym.maneuvers.driver import Driver
 from hubev_gym.maneuvers.path import double_lane_change
@@ -49,8 +47,6 @@ from hubev_gym.params import ConfigError, Setup, whole_multiple
 from hubev_gym.plant.road import FrictionEstimator, Road
 from hubev_gym.plant.vehicle import FAULT_NONE, WHEEL_SIDE, WHEELS, Plant, torque_command
 from hubev_gym.status import TERMINATION_CODES, TerminationReason
-
-__all__ = ["N_CONTEXT_ROWS", "SenseConstants", "allocation_residual", "measured_slip_ratio"]  # re-exported
 
 UPPER_LAYERS = ("mpc", "none")
 
@@ -288,6 +284,8 @@ class ClosedLoop:
         self._stages = LoopStages(1)  # the loop's own stages: a batch of one over its record
         self._one = np.zeros(1, np.int64)
         self._cmd = np.zeros((1, 4))
+        self._residual_in = np.zeros((1, 2))
+        self._allocation_s = np.zeros(1)
         self._delta_in = np.full(1, math.nan)
         self._blocks: ContextBlocks | None = None  # the present context: row _row of these blocks
         self._row = 0
@@ -345,7 +343,8 @@ class ClosedLoop:
         st.loss_start_j[:] = 0.0
         self._stages.set(0, self.kernel_record(), self.mpc)
         self._cmd[:] = 0.0
-        self._run_stages(self._cmd, np.zeros((1, 2)), 0.0, stepped=False)
+        self._residual_in[:] = 0.0
+        self._run_stages(0.0, stepped=False)
         for c in self.criteria:
             c.reset(self)
         return self.context
@@ -435,18 +434,22 @@ class ClosedLoop:
         stages of :mod:`hubev_gym.loop_stages` for this loop alone, the history and the criteria."""
         cmd, _, ctx, res_fx, res_mz = pending
         self._cmd[0] = cmd
-        blocks = self._run_stages(self._cmd, np.array([[res_fx, res_mz]]), allocation_time_s, stepped=True)
+        r = self._residual_in[0]
+        r[0] = res_fx
+        r[1] = res_mz
+        blocks = self._run_stages(allocation_time_s, stepped=True)
         self._record(cmd, ctx)
         for c in self.criteria:
             c.update(self)
         loss_w, slip = blocks.step_rows[0]
         return StepOutcome(self.context, cmd, loss_w, slip, res_fx, res_mz, self.termination_reason)
 
-    def _run_stages(self, cmd: np.ndarray, residual: np.ndarray, allocation_time_s: float,
-                    stepped: bool) -> ContextBlocks:
+    def _run_stages(self, allocation_time_s: float, stepped: bool) -> ContextBlocks:
+        """The stages for this loop with the commands and residual in ``_cmd``, ``_residual_in``."""
         if self.steering is not None:  # the program steers; the driver measured and set the pedal
             self._delta_in[0] = self.steering.road_wheel_rad(self.plant.time_s)
-        blocks = self._stages.run(self._one, cmd, residual, np.full(1, allocation_time_s), self._delta_in,
+        self._allocation_s[0] = allocation_time_s
+        blocks = self._stages.run(self._one, self._cmd, self._residual_in, self._allocation_s, self._delta_in,
                                   stepped, "ClosedLoop")
         self.show_context(blocks, 0)
         return blocks
