@@ -1,6 +1,7 @@
 """LoopBatch: the second half of N closed-loop steps in compiled calls is, loop by loop and bit
 for bit, :meth:`ClosedLoop.finish_step` (contexts, MPC state and status, metrics, termination,
-criteria), through the MPC's constrained solves, and refuses a non-finite state."""
+criteria), through the MPC's constrained solves and handwheel programs, and refuses a non-finite
+state."""
 
 import math
 
@@ -54,7 +55,7 @@ def _run(scenario: str, n: int = 3, upper_layer: str = "mpc", seed: int = 0) -> 
                 assert a.mpc.last_status == b.mpc.last_status
                 numeric = slice(0, U_BATCH_SHORTCUT)  # ΔM_z, increment, failures (the last slot says "batch")
                 assert np.array_equal(a.mpc.state[numeric], b.mpc.state[numeric])
-                assert np.array_equal(a.mpc._dU, b.mpc._dU)
+                assert np.array_equal(a.mpc.last_solution_nm, b.mpc.last_solution_nm)
                 statuses[a.mpc.last_status] = statuses.get(a.mpc.last_status, 0) + 1
     for a, b in zip(single, batched, strict=True):
         ma, mb = a.episode_metrics(), b.episode_metrics()
@@ -69,9 +70,11 @@ def test_batch_matches_single_loops_through_constrained_mpc_solves():
     assert statuses.get("solved (unconstrained)", 0) > 0  # ... and the batch the others
 
 
-@pytest.mark.parametrize("scenario", ["dlc_low_mu", "fault_dlc_low_mu", "split_mu_launch", "random_dlc"])
+@pytest.mark.parametrize("scenario", ["dlc_low_mu", "fault_dlc_low_mu", "split_mu_launch", "random_dlc",
+                                      "esc_sine_with_dwell"])
 def test_batch_matches_single_loops(scenario):
-    # faults (announced bounds), criteria (updated per loop after the batch), split μ, the corridor
+    # faults (announced bounds), criteria (updated per loop after the batch), split μ, the corridor,
+    # a handwheel program (its δ handed to the stages)
     _run(scenario, n=2, seed=1)
 
 
@@ -79,10 +82,10 @@ def test_batch_without_an_mpc():
     assert _run("dlc_low_mu", n=2, upper_layer="none") == {}
 
 
-def test_handwheel_programs_and_histories_are_not_batchable():
+def test_histories_are_not_batchable():
     assert batchable(ClosedLoop(load_scenario("dlc_low_mu"), record=False))
     assert not batchable(ClosedLoop(load_scenario("dlc_low_mu"), record=True))
-    assert not batchable(ClosedLoop(load_scenario("esc_sine_with_dwell"), record=False))
+    assert batchable(ClosedLoop(load_scenario("esc_sine_with_dwell"), record=False))
 
 
 def test_a_non_finite_state_is_refused_by_name():
