@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -75,8 +76,41 @@ def anti_slip_rows(torque_opt: np.ndarray, slip: np.ndarray, active: np.ndarray,
     return out, ok
 
 
+class AntiSlipConstants(NamedTuple):
+    """What :func:`anti_slip_step` reads besides the state (Eq. 57-58)."""
+
+    slip_target: float     # s_opt of Eq. 58
+    slip_on: float         # s_on of Eq. 57
+    slip_off: float        # s_off of Eq. 57
+    kp_nm: float           # K_p [N·m]
+    kd_nms: float          # K_d [N·m·s]
+    dt_s: float            # T_s, the control period [s]
+
+
+class AntiSlipState(NamedTuple):
+    """The state :func:`anti_slip_step` updates in place (one stage: (4,) arrays and ``first``
+    (1,); N stages stacked: (N, 4) and (N,))."""
+
+    active: np.ndarray          # φ_i of Eq. 57, bool
+    prev_slip: np.ndarray       # s_i(k − 1)
+    correction_nm: np.ndarray   # ΔT_ASR,i of Eq. 58 after the floor [N·m]
+    first: np.ndarray           # no step since reset (Eq. 58's rate is 0 on the first), bool
+
+
+def stacked_state(n: int) -> AntiSlipState:
+    """A reset state of ``n`` stages, stacked ((N, 4) arrays, ``first`` (N,))."""
+    return AntiSlipState(np.zeros((n, 4), bool), np.zeros((n, 4)), np.zeros((n, 4)), np.ones(n, np.bool_))
+
+
+def _step_entry(gains: AntiSlipConstants):
+    z = np.zeros(4)
+    return compiled_entry(anti_slip_step, z, z, np.zeros(4, bool), z.copy(), z.copy(), True, *gains)
+
+
 class AntiSlip:
-    """Stateful ASR for four wheels (fl, fr, rl, rr); :meth:`reset` at the start of an episode."""
+    """Stateful ASR for four wheels (fl, fr, rl, rr); :meth:`reset` at the start of an episode.
+    Its state is :meth:`kernel_state` (a batch may hand it rows of stacked arrays to continue on,
+    :meth:`share_state`), its gains :meth:`kernel_constants`."""
 
     def __init__(self, params: AntiSlipParams, sample_time_s: float):
         if not sample_time_s > 0:
@@ -88,10 +122,8 @@ class AntiSlip:
         self.correction_nm = np.zeros(4)   # per-wheel ΔT_ASR of Eq. 58 (after the floor)
         self.first = np.ones(1, np.bool_)  # no step since reset (Eq. 58's rate is 0 on the first)
         p = params
-        self._gains = (p.slip_target, p.slip_on, p.slip_off, p.kp_nm, p.kd_nms, self.dt)
-        z = np.zeros(4)
-        self._step = compiled_entry(anti_slip_step, z, z, np.zeros(4, bool), z.copy(), z.copy(), True,
-                                    *self._gains)
+        self._gains = AntiSlipConstants(p.slip_target, p.slip_on, p.slip_off, p.kp_nm, p.kd_nms, self.dt)
+        self._step = _step_entry(self._gains)
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
@@ -100,21 +132,32 @@ class AntiSlip:
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
-        z = np.zeros(4)
-        self._step = compiled_entry(anti_slip_step, z, z, np.zeros(4, bool), z.copy(), z.copy(), True,
-                                    *self._gains)
+        self._gains = AntiSlipConstants(*self._gains)
+        self._step = _step_entry(self._gains)
+
+    def kernel_constants(self) -> AntiSlipConstants:
+        """The gains and control period :func:`anti_slip_step` reads."""
+        return self._gains
+
+    def kernel_state(self) -> AntiSlipState:
+        """The stage's own state arrays (views: a kernel that updates them steps this stage)."""
+        return AntiSlipState(self.active, self.prev_slip, self.correction_nm, self.first)
+
+    def share_state(self, rows: AntiSlipState, k: int) -> None:
+        """Continue on row ``k`` of the stacked state ``rows`` (:func:`stacked_state`; the present
+        values copied in): this stage's :meth:`apply` and :meth:`reset` and a kernel stepping
+        that row act on the same state."""
+        views = AntiSlipState(rows.active[k], rows.prev_slip[k], rows.correction_nm[k], rows.first[k:k + 1])
+        for own, view in zip(self.kernel_state(), views, strict=True):
+            if own is not view and not np.shares_memory(own, view):
+                view[...] = own
+        self.active, self.prev_slip, self.correction_nm, self.first = views
 
     def reset(self) -> None:
         self.active[:] = False
         self.prev_slip[:] = 0.0
         self.correction_nm[:] = 0.0
         self.first[0] = True
-
-    @property
-    def axle_correction_nm(self) -> np.ndarray:
-        """ΔT_f,co, ΔT_r,co of Eq. 59 [N·m] of the last step."""
-        c = self.correction_nm
-        return np.array([max(c[0], c[1]), max(c[2], c[3])])
 
     def apply(self, torque_opt_nm: np.ndarray, slip: np.ndarray) -> np.ndarray:
         """Corrected commands (4,) [N·m] from the allocation's T_opt (4,) and measured slip (4,)."""
@@ -141,20 +184,19 @@ class AntiSlipRows:
         stages = list(stages)
         if not stages:
             raise ValueError("AntiSlipRows: no anti-slip stages")
-        gains = stages[0]._gains
+        gains = stages[0].kernel_constants()
         for k, stage in enumerate(stages):
-            if stage._gains != gains:
-                raise ValueError(f"AntiSlipRows: stage {k} has gains {stage._gains}, stage 0 {gains}")
+            if stage.kernel_constants() != gains:
+                raise ValueError(f"AntiSlipRows: stage {k} has gains {tuple(stage.kernel_constants())}, "
+                                 f"stage 0 {tuple(gains)}")
         n = len(stages)
         self.stages = stages
         self._gains = gains
-        self.active = np.array([s.active for s in stages], bool).reshape(n, 4)
-        self.prev_slip = np.array([s.prev_slip for s in stages], float).reshape(n, 4)
-        self.correction_nm = np.array([s.correction_nm for s in stages], float).reshape(n, 4)
-        self.first = np.array([s.first[0] for s in stages], np.bool_)
+        self.state = stacked_state(n)
+        """The stages' state, stacked (each stage continues on its row)."""
         for k, stage in enumerate(stages):
-            stage.active, stage.prev_slip, stage.correction_nm, stage.first = (
-                self.active[k], self.prev_slip[k], self.correction_nm[k], self.first[k:k + 1])
+            stage.share_state(self.state, k)
+        self.active, self.prev_slip, self.correction_nm, self.first = self.state
         z = np.zeros((n, 4))
         self._step = compiled_entry(anti_slip_rows, z, z, np.zeros((n, 4), bool), z.copy(), z.copy(),
                                     np.ones(n, bool), *gains)

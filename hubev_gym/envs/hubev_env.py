@@ -104,23 +104,17 @@ from typing import Any, NamedTuple
 import gymnasium as gym
 import numpy as np
 
-from hubev_gym.control.anti_slip import AntiSlip
+from hubev_gym.control.anti_slip import AntiSlipConstants, AntiSlipState
 from hubev_gym.control.phase_region import phase_region
-from hubev_gym.envs.actions import (
-    AbsoluteAction,
-    ActionType,
-    AxleSplitAction,
-    NullspaceAction,
-    PatternAction,
-    ResidualAction,
-    as_action,
-    clip_actions,
-    uniform_base,
-)
+from hubev_gym.envs.actions import ActionMode, ActionType, ModeInputs, action_mode, as_action, clip_actions
+from hubev_gym.envs.batch_actions import SAFETY_FAULT, stage_entry
+from hubev_gym.envs.batch_outputs import OutputStage
 from hubev_gym.envs.observations import OBS_CLIP, ObservationBuilder
 from hubev_gym.envs.options import EnvOptions
 from hubev_gym.envs.randomization import Randomization
 from hubev_gym.envs.reward import Reward
+from hubev_gym.envs.safety import SafetyLayer
+from hubev_gym.envs.step_info import F_CLIPPED, F_REACHABLE, F_SAFETY_ACTED, StepArrays, StepInfo, step_arrays
 from hubev_gym.maneuvers.speed import SpeedProfile
 from hubev_gym.params import (
     MAX_SPEED_KMH,
@@ -134,7 +128,7 @@ from hubev_gym.params import (
     merge,
     short,
 )
-from hubev_gym.plant.motor import MotorModel, command_loss_sum_w
+from hubev_gym.plant.motor import MotorModel
 from hubev_gym.policy import AllocationPolicy, FunctionPolicy, is_torque_policy
 from hubev_gym.registry import check_registered_name, make_torque_policy
 from hubev_gym.simulation import AllocationContext, ClosedLoop, PendingStep
@@ -151,6 +145,10 @@ class _PendingEnvStep(NamedTuple):
     counterfactual_w: float | None   # P_loss(T_even) of the even-split energy signal [W]
     signal_w: float | None           # P_loss(T) − P_loss(T_even) [W]
     allocation_time_s: float         # the caller's policy time + the action mapping's
+
+
+_NO_ASR_STATE = AntiSlipState(np.zeros(4, np.bool_), np.zeros(4), np.zeros(4), np.ones(1, np.bool_))
+_NO_ASR_GAINS = AntiSlipConstants(0.0, 0.0, 0.0, 0.0, 0.0, 1.0)  # the safety layer off: never read
 
 
 def _changed(value: Any, default: Any) -> bool:
@@ -196,15 +194,23 @@ class HubEVEnv(gym.Env):
         self.observation_scales = self.obs_builder.scales
         self.observation_space = gym.spaces.Box(-OBS_CLIP, OBS_CLIP, shape=(self.obs_builder.size,),
                                                 dtype=np.float32)
+        self.action_mode: ActionMode = action_mode(cfg["action_mode"])
+        """The action mode's record (:mod:`hubev_gym.envs.actions.registry`)."""
         self.action_type: ActionType = self._make_action_type(cfg)
-        self.reports_demand_reachable = isinstance(self.action_type, (NullspaceAction, AxleSplitAction,
-                                                                      PatternAction))
+        self.reports_demand_reachable = self.action_mode.reports_demand_reachable
         """The action mode says whether the demand was reachable (``info["demand_reachable"]``)."""
         self.action_space = self.action_type.space
         self._motor: MotorModel | None = None  # the counterfactual energy signal's map, built once
-        self._asr = self._make_safety_layer()
-        self._safety_steps = 0
-        self._safety_acted = 0
+        self.safety: SafetyLayer | None = self._make_safety_layer()
+        """The ``safety_layer`` stage and its counts, or None."""
+        self.output_stage = OutputStage(self.reward_fn.kernel_constants(), self.reward_fn.cost_constants(),
+                                        self.obs_builder.kernel_constants())
+        """The step's reward, costs and observation (:mod:`hubev_gym.envs.batch_outputs`)."""
+        self.info_spec = StepInfo(self.reward_fn.counterfactual, self.safety is not None,
+                                  self.reports_demand_reachable)
+        """The keys of a step's info (:mod:`hubev_gym.envs.step_info`)."""
+        self._arrays = step_arrays(1)  # this env's step, a batch of one
+        self._stage = None  # the native entry of the safety layer and energy signal (built on first use)
         self.max_episode_steps = self.loop.max_steps
         self._base_speed = self.setup.scenario.speed
         self._allocation_time_s = 0.0
@@ -318,35 +324,24 @@ class HubEVEnv(gym.Env):
             self._renderer.close()
             self._renderer = None
 
-    def _make_safety_layer(self) -> AntiSlip | None:
+    def _make_safety_layer(self) -> SafetyLayer | None:
         """The ``safety_layer`` stage: the reference's anti-slip (Eq. 55-60, the scenario's
         ``controller.anti_slip`` gains) after the action's torques, or None."""
         if self.config["safety_layer"] == "none":
             return None
-        return AntiSlip(self.setup.controller.anti_slip, self.setup.scenario.simulation.control_dt_s)
+        return SafetyLayer(self.setup.controller.anti_slip, self.setup.scenario.simulation.control_dt_s)
 
-    def _motor_model(self) -> MotorModel:
+    def motor_model(self) -> MotorModel:
+        """The motor's loss map and idle model (:class:`~hubev_gym.plant.motor.MotorModel`, built
+        once), as the counterfactual energy signal reads them."""
         motor = self.setup.vehicle.motor
         if self._motor is None or self._motor.params != motor:
             self._motor = MotorModel(motor)
         return self._motor
 
     def _make_action_type(self, cfg: dict) -> ActionType:
-        mode = cfg["action_mode"]
-        if mode != "residual":  # checked in every mode: an unused option is no excuse for nonsense
-            self._check_base(cfg["residual_base"])
-        if mode == "absolute":
-            return AbsoluteAction()
-        if mode == "residual":
-            return ResidualAction(self._resolve_base(cfg["residual_base"]), cfg["residual_range"],
-                                  cfg["residual_deadband"])
-        ch = self.setup.vehicle.chassis
-        if mode == "axle_split":
-            return AxleSplitAction(ch.cg_to_front_axle_m, 0.5 * ch.track_width_m)
-        if mode == "pattern":
-            return PatternAction(ch.cg_to_front_axle_m, 0.5 * ch.track_width_m)
-        return NullspaceAction(ch.cg_to_front_axle_m, 0.5 * ch.track_width_m,
-                               self.setup.vehicle.motor.peak_torque_nm, cfg["nullspace_range"])
+        self._check_base(cfg["residual_base"])  # in every mode: an unused option is no excuse for nonsense
+        return self.action_mode.make(ModeInputs(self.setup, cfg, self._resolve_base))
 
     @staticmethod
     def _check_base(base: Any) -> None:
@@ -387,8 +382,8 @@ class HubEVEnv(gym.Env):
         ``safety_layer_active_fraction``: control steps on which it reduced any wheel's torque,
         over the steps taken."""
         out = self.loop.episode_metrics()
-        if self._asr is not None:
-            out["safety_layer_active_fraction"] = self._safety_acted / max(self._safety_steps, 1)
+        if self.safety is not None:
+            out["safety_layer_active_fraction"] = self.safety.active_fraction
         return out
 
     @property
@@ -428,9 +423,8 @@ class HubEVEnv(gym.Env):
             self.loop.set_speed_profile(profile)
         ctx = self.loop.reset()
         self.action_type.reset()
-        if self._asr is not None:
-            self._asr.reset()
-        self._safety_steps = self._safety_acted = 0
+        if self.safety is not None:
+            self.safety.reset()
         self._allocation_time_s = 0.0
         if self._renderer is not None:
             self._renderer.reset()
@@ -443,6 +437,12 @@ class HubEVEnv(gym.Env):
         """Wall time the caller's policy took for the coming step (counted in the
         ``controller_ms_per_step`` metric with the upper layer's)."""
         self._allocation_time_s = float(seconds)
+
+    @property
+    def allocation_time_s(self) -> float:
+        """The caller's policy time for the coming step [s] (:meth:`set_allocation_time`; 0 after
+        a step)."""
+        return self._allocation_time_s
 
     def step(self, action):
         pending = self.begin_step(action)
@@ -465,67 +465,80 @@ class HubEVEnv(gym.Env):
         ctx = self.loop.context
         t0 = time.perf_counter()
         torque = self.action_type.torques(a, ctx)
-        acted = None
-        if self._asr is not None:  # the safety layer after the agent's torques, as the paper layers it
-            allocated = torque
-            torque = self._asr.apply(allocated, ctx.slip_ratio)
-            self._safety_steps += 1
-            acted = bool((torque < allocated).any())
-            self._safety_acted += acted
+        acted = counterfactual_w = signal_w = None
+        if self.safety is not None or self.reward_fn.counterfactual:
+            torque, acted, counterfactual_w, signal_w = self._safety_and_signal(torque, ctx)
         map_s = time.perf_counter() - t0
-        counterfactual_w = signal_w = None
-        if self.reward_fn.w.loss_baseline == "even_split":  # reward.py: the counterfactual signal
-            m = self._motor_model()
-            thr, omega = m.params.off_torque_threshold_nm, ctx.omega_radps
-            counterfactual_w = command_loss_sum_w(uniform_base(ctx), omega, thr, m.idle_model, m.grid)
-            signal_w = command_loss_sum_w(np.asarray(torque, float), omega, thr, m.idle_model,
-                                          m.grid) - counterfactual_w
         return _PendingEnvStep(self.loop.begin_step(torque), clipped, torque, acted, counterfactual_w,
                                signal_w, self._allocation_time_s + map_s)
+
+    def _safety_and_signal(self, torque: np.ndarray, ctx: AllocationContext
+                           ) -> tuple[np.ndarray, bool | None, float | None, float | None]:
+        """:func:`~hubev_gym.envs.batch_actions.safety_and_signal` of this env's step: (torques,
+        the layer acted or None, P_loss(T_even) or None, the energy signal or None)."""
+        m = self.motor_model()
+        if self._stage is None:
+            self._stage = stage_entry(m)
+        safety = self.safety
+        if safety is not None:
+            state, gains = safety.asr.kernel_state(), safety.asr.kernel_constants()
+        else:
+            state, gains = _NO_ASR_STATE, _NO_ASR_GAINS
+        t = np.ascontiguousarray(torque, dtype=float)
+        counterfactual = self.reward_fn.counterfactual
+        u, acted, base, signal, error = self._stage(
+            t, self.loop.context_rows, ctx.effectiveness, ctx.fx_demand_n, ctx.yaw_moment_demand_nm,
+            safety is not None, *state, *gains, counterfactual, m.params.off_torque_threshold_nm,
+            m.idle_model, m.grid)
+        if error == SAFETY_FAULT:
+            raise ValueError(f"anti-slip: non-finite input, slip {ctx.slip_ratio.tolist()}, "
+                             f"torque {t.tolist()}")
+        if safety is not None:
+            safety.count(acted)
+        return (u, acted if safety is not None else None, base if counterfactual else None,
+                signal if counterfactual else None)
+
+    def record_step(self, arrays: StepArrays, k: int, pending: _PendingEnvStep) -> None:
+        """Row ``k`` of ``arrays`` takes what :meth:`begin_step` decided (``pending``): the clip
+        flag, torques, residual, the counterfactual loss, the safety layer's flag and whether the
+        demand was reachable (a flag the options do not report keeps its row's value)."""
+        arrays.torque_nm[k] = pending.torque
+        lp = pending.loop
+        arrays.residual[k] = lp.residual_fx_n, lp.residual_mz_nm
+        if pending.counterfactual_w is not None:
+            arrays.counterfactual_w[k] = pending.counterfactual_w
+        flags = arrays.flags[k]
+        flags[F_CLIPPED] = pending.clipped
+        if pending.safety_acted is not None:
+            flags[F_SAFETY_ACTED] = pending.safety_acted
+        if self.reports_demand_reachable:
+            flags[F_REACHABLE] = self.action_type.last_feasible
 
     def finish_step(self, pending: _PendingEnvStep):
         """The second half of :meth:`step`, after the plant advanced (:meth:`begin_step`):
         ``(observation, reward, terminated, truncated, info)``."""
         out = self.loop.finish_step(pending.loop, allocation_time_s=pending.allocation_time_s)
-        counterfactual_w = pending.counterfactual_w
-        new = out.context
         self._allocation_time_s = 0.0
-        loss_w = float(out.loss_power_w.sum())
-        slip = out.slip_ratio.tolist()
-        yaw_err = new.yaw_rate_radps - new.yaw_rate_ref_radps
-        loss_signal_w = loss_w if counterfactual_w is None else pending.signal_w
-        terms = self.reward_fn.terms(loss_signal_w, yaw_err, new.sideslip_rad, slip, out.residual_fx_n,
-                                     out.residual_mz_nm)
-        terminated, truncated = out.terminated, out.truncated
-        reward = self.reward_fn.w["alive"] - sum(terms.values())
-        if terminated:
-            reward -= self.reward_fn.w["termination_penalty"]
-        costs = self.reward_fn.costs(yaw_err, new.sideslip_rad, slip)
-        info = self.step_info(new, pending, loss_w, terms, sum(costs.values()), costs,
-                              (out.residual_fx_n, out.residual_mz_nm))
+        arrays = self._arrays
+        self.record_step(arrays, 0, pending)
+        signal = pending.signal_w
+        obs, reward = self.output_stage(arrays, 0, out.context, self.loop.context_rows, out.loss_power_w,
+                                        out.slip_ratio, 0.0 if signal is None else signal, signal is not None,
+                                        out.terminated)
+        info = self.step_info(arrays, 0)
         if self.render_mode == "human":
             self.render()
-        return self.obs_builder(new), float(reward), terminated, truncated, info
+        return obs, reward, out.terminated, out.truncated, info
 
-    def step_info(self, ctx: AllocationContext, pending: _PendingEnvStep, loss_w: float,
-                  terms: dict[str, float], cost: float, costs: dict[str, float],
-                  residual: tuple[float, float]) -> dict:
-        """The info of a step that ended in context ``ctx`` (module docstring), the loop's
-        termination reason and, when the episode ended, its metrics included."""
+    def step_info(self, arrays: StepArrays, k: int = 0) -> dict:
+        """The info of a step that ended in the loop's present context (module docstring), read
+        from row ``k`` of the step's ``arrays`` (:class:`~hubev_gym.envs.step_info.StepInfo`),
+        the loop's termination reason and, when the episode ended, its metrics included."""
         reason = self.loop.termination_reason
-        info = {"context": ctx, "termination_reason": reason, "action_clipped": pending.clipped,
-                "torque_cmd_nm": pending.torque, "loss_power_w": loss_w, "reward_terms": terms, "cost": cost,
-                "costs": costs, "allocation_residual": residual}
-        if pending.counterfactual_w is not None:
-            info["counterfactual_loss_w"] = pending.counterfactual_w
-        if self._asr is not None:
-            info["safety_layer_acted"] = pending.safety_acted  # it reduced a wheel's torque on this step
-        if self.reports_demand_reachable:
-            info["demand_reachable"] = self.action_type.last_feasible
+        info = self.info_spec.copy(arrays, k, self.loop.context, reason)
         if reason is not TerminationReason.RUNNING:
             info["episode_metrics"] = self.episode_metrics()
         return info
-
 
     def _info(self, ctx: AllocationContext) -> dict:
         return {"context": ctx, "termination_reason": self.loop.termination_reason}

@@ -53,6 +53,8 @@ active.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
 
@@ -143,6 +145,14 @@ def _fill_fault(out: np.ndarray, inv: np.ndarray, clip: float, t_min: np.ndarray
             out[k] = min(max(v * inv[k], -clip), clip)
 
 
+class ObservationConstants(NamedTuple):
+    """What the compiled observation (:func:`_fill`, :func:`_fill_fault`) reads of one env."""
+
+    inv_scales: np.ndarray   # 1 / :func:`observation_scales` (n_obs,)
+    radius_m: float          # wheel radius R (μ̂ R F_z)
+    fault_features: bool     # entries 43-50 (the announced torque bounds) present
+
+
 class ObservationBuilder:
     """Context → normalised float32 observation; one per environment. ``fault_features`` adds
     the announced torque bounds (entries 43-50; the env sets it where a motor can fail)."""
@@ -163,6 +173,10 @@ class ObservationBuilder:
     @property
     def size(self) -> int:
         return len(self.names)
+
+    def kernel_constants(self) -> ObservationConstants:
+        """The scales (inverted), wheel radius and layout the compiled observation reads."""
+        return ObservationConstants(self._inv, self._radius, self.fault_features)
 
     def __call__(self, ctx: AllocationContext) -> np.ndarray:
         out = np.empty(len(self.names), np.float32)

@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numba
 
@@ -103,34 +103,60 @@ COST_NAMES = ("yaw_rate", "sideslip", "slip")
 """The cost indicators, in order (``info["costs"]``)."""
 
 
+class RewardConstants(NamedTuple):
+    """What :func:`penalty_terms` and the step's reward read (one env's :class:`RewardWeights`,
+    references inverted once)."""
+
+    loss_per_w: float            # w_loss / P_ref [1/W]
+    yaw_rate: float              # w_yaw
+    inv_yaw_rate_ref: float      # 1 / e_ref [s/rad]
+    sideslip: float              # w_beta
+    inv_sideslip_ref: float      # 1 / β_ref [1/rad]
+    slip: float                  # w_slip
+    slip_threshold: float        # κ_th
+    inv_slip_ref: float          # 1 / κ_ref
+    residual: float              # w_res
+    inv_residual_fx_ref: float   # 1 / F_ref [1/N]
+    inv_residual_mz_ref: float   # 1 / M_ref [1/(N·m)]
+    term_cap: float              # c
+    alive: float                 # bonus per step
+    termination_penalty: float   # once, on failure
+
+
+class CostConstants(NamedTuple):
+    """What :func:`cost_indicators` reads (one env's :class:`CostBounds`, β in radians)."""
+
+    yaw_rate_error_radps: float
+    sideslip_rad: float
+    slip_ratio: float
+
+
 @numba.njit(cache=True)
-def penalty_terms(k: tuple, loss_w: float, yaw_err: float, beta: float, s0: float, s1: float, s2: float,
-                  s3: float, res_fx: float, res_mz: float) -> tuple[float, float, float, float, float]:
-    """The :data:`TERM_NAMES` terms (>= 0, weighted) of one step, ``k`` = :attr:`Reward.constants`,
-    slips ``s0..s3`` of the wheels fl, fr, rl, rr (module docstring)."""
-    k_loss, w_yaw, i_yaw, w_beta, i_beta, w_slip, s_th, i_slip, w_res, i_fx, i_mz, cap = k
+def penalty_terms(k: RewardConstants, loss_w: float, yaw_err: float, beta: float, s0: float, s1: float,
+                  s2: float, s3: float, res_fx: float,
+                  res_mz: float) -> tuple[float, float, float, float, float]:
+    """The :data:`TERM_NAMES` terms (>= 0, weighted) of one step, ``k`` the env's
+    :class:`RewardConstants` (or a record of its fields), slips ``s0..s3`` of the wheels fl, fr,
+    rl, rr (module docstring)."""
+    s_th = k.slip_threshold
     excess = max(s0 - s_th, 0.0) + max(s1 - s_th, 0.0) + max(s2 - s_th, 0.0) + max(s3 - s_th, 0.0)
-    q_yaw, q_beta = yaw_err * i_yaw, beta * i_beta  # squared by a product: x ** 2 is not x * x in CPython
-    return (k_loss * loss_w,
-            w_yaw * min(q_yaw * q_yaw, cap),
-            w_beta * min(q_beta * q_beta, cap),
-            w_slip * min(excess * i_slip, cap),
-            w_res * min(abs(res_fx) * i_fx + abs(res_mz) * i_mz, cap))
+    q_yaw, q_beta = yaw_err * k.inv_yaw_rate_ref, beta * k.inv_sideslip_ref  # x * x: CPython's x ** 2 differs
+    cap = k.term_cap
+    return (k.loss_per_w * loss_w,
+            k.yaw_rate * min(q_yaw * q_yaw, cap),
+            k.sideslip * min(q_beta * q_beta, cap),
+            k.slip * min(excess * k.inv_slip_ref, cap),
+            k.residual * min(abs(res_fx) * k.inv_residual_fx_ref + abs(res_mz) * k.inv_residual_mz_ref, cap))
 
 
 @numba.njit(cache=True)
-def cost_indicators(bounds: tuple, yaw_err: float, beta: float, s0: float, s1: float, s2: float,
+def cost_indicators(bounds: CostConstants, yaw_err: float, beta: float, s0: float, s1: float, s2: float,
                     s3: float) -> tuple[float, float, float]:
     """The :data:`COST_NAMES` indicators of one step (1.0 where the bound is violated), ``bounds``
-    = (|e_γ| bound [rad/s], |β| bound [rad], κ bound)."""
-    yaw_bound, beta_bound, slip_bound = bounds
-    return (1.0 if abs(yaw_err) > yaw_bound else 0.0,
-            1.0 if abs(beta) > beta_bound else 0.0,
-            1.0 if max(s0, s1, s2, s3) > slip_bound else 0.0)
-
-
-_penalty_terms = penalty_terms.py_func  # the same code in Python, for one env's step
-_cost_indicators = cost_indicators.py_func
+    the env's :class:`CostConstants` (or a record of its fields)."""
+    return (1.0 if abs(yaw_err) > bounds.yaw_rate_error_radps else 0.0,
+            1.0 if abs(beta) > bounds.sideslip_rad else 0.0,
+            1.0 if max(s0, s1, s2, s3) > bounds.slip_ratio else 0.0)
 
 
 class Reward:
@@ -140,29 +166,38 @@ class Reward:
     def __init__(self, reward: dict | None = None, cost: dict | None = None):
         self.w: RewardWeights = build(RewardWeights, {} if reward is None else reward, where="reward")
         self.bounds: CostBounds = build(CostBounds, {} if cost is None else cost, where="cost")
-        self._beta_bound = math.radians(self.bounds.sideslip_deg)
-        w = self.w  # per-step constants, looked up once
-        self._k = (w.loss / w.loss_ref_w, w.yaw_rate, 1.0 / w.yaw_rate_ref_radps, w.sideslip,
-                   1.0 / w.sideslip_ref_rad, w.slip, w.slip_threshold, 1.0 / w.slip_ref,
-                   w.residual, 1.0 / w.residual_fx_ref_n, 1.0 / w.residual_mz_ref_nm, w.term_cap)
-        self._k = tuple(float(v) for v in self._k)
-        self._bounds = tuple(float(v) for v in (self.bounds.yaw_rate_error_radps, self._beta_bound,
-                                                 self.bounds.slip_ratio))
-        self.constants = self._k
-        """The weights and references :func:`penalty_terms` reads (12 floats)."""
-        self.cost_bounds = self._bounds
-        """The bounds :func:`cost_indicators` reads (|e_γ| [rad/s], |β| [rad], κ)."""
+        w = self.w
+        self._k = RewardConstants(*(float(v) for v in (
+            w.loss / w.loss_ref_w, w.yaw_rate, 1.0 / w.yaw_rate_ref_radps, w.sideslip,
+            1.0 / w.sideslip_ref_rad, w.slip, w.slip_threshold, 1.0 / w.slip_ref, w.residual,
+            1.0 / w.residual_fx_ref_n, 1.0 / w.residual_mz_ref_nm, w.term_cap, w.alive,
+            w.termination_penalty)))
+        b = self.bounds
+        self._bounds = CostConstants(float(b.yaw_rate_error_radps), float(math.radians(b.sideslip_deg)),
+                                     float(b.slip_ratio))
+
+    @property
+    def counterfactual(self) -> bool:
+        """The loss term charges the loss relative to the even split's (``loss_baseline``
+        ``"even_split"``, module docstring) instead of the loss itself."""
+        return self.w.loss_baseline == "even_split"
+
+    def kernel_constants(self) -> RewardConstants:
+        """The weights and references the compiled step reads."""
+        return self._k
+
+    def cost_constants(self) -> CostConstants:
+        """The bounds :func:`cost_indicators` reads."""
+        return self._bounds
 
     def terms(self, loss_w: float, yaw_err: float, beta: float, slip: list[float], res_fx: float,
               res_mz: float) -> dict[str, float]:
         """Penalty terms (>= 0, weighted) of one step; the reward is ``alive − Σ terms``
         (:func:`penalty_terms`)."""
-        t_loss, t_yaw, t_beta, t_slip, t_res = _penalty_terms(self._k, loss_w, yaw_err, beta, *slip, res_fx,
-                                                              res_mz)
-        return {"loss": t_loss, "yaw_rate": t_yaw, "sideslip": t_beta, "slip": t_slip, "residual": t_res}
+        values = penalty_terms.py_func(self._k, loss_w, yaw_err, beta, *slip, res_fx, res_mz)
+        return dict(zip(TERM_NAMES, values, strict=True))
 
     def costs(self, yaw_err: float, beta: float, slip: list[float]) -> dict[str, float]:
         """Cost indicators of one step: 1.0 where the bound is violated, else 0.0
         (:func:`cost_indicators`)."""
-        c_yaw, c_beta, c_slip = _cost_indicators(self._bounds, yaw_err, beta, *slip)
-        return {"yaw_rate": c_yaw, "sideslip": c_beta, "slip": c_slip}
+        return dict(zip(COST_NAMES, cost_indicators.py_func(self._bounds, yaw_err, beta, *slip), strict=True))

@@ -61,16 +61,16 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from hubev_gym.envs.actions import PATTERNS, as_action, clip_actions
+from hubev_gym.envs.actions import as_action, clip_actions
 from hubev_gym.envs.batch_actions import BatchedActions
 from hubev_gym.envs.batch_outputs import EnvOutputs
-from hubev_gym.envs.hubev_env import HubEVEnv, _PendingEnvStep
-from hubev_gym.envs.reward import COST_NAMES, TERM_NAMES
-from hubev_gym.loop_batch import C_DELTA, FAILED, TRUNCATED, LoopBatch, batchable
+from hubev_gym.envs.blocks import C_DELTA, R_TORQUE_MAX, R_TORQUE_MIN, WHEEL_FIELDS
+from hubev_gym.envs.hubev_env import HubEVEnv
+from hubev_gym.envs.step_info import StepArrays, step_arrays
+from hubev_gym.loop_batch import FAILED, TRUNCATED, LoopBatch, batchable
 from hubev_gym.params import ConfigError, short
 from hubev_gym.plant.vehicle import PlantBatch
 from hubev_gym.simulation import AllocationContext
-from hubev_gym.status import TerminationReason
 
 
 def batch_contexts(contexts: Sequence[AllocationContext],
@@ -203,79 +203,28 @@ def batch_infos(infos: Sequence[dict | None], n: int,
 
 
 class _BatchStep:
-    """The copies ``ks`` a step finished in one batch (:meth:`HubEVVectorEnv._finish_batch`):
-    their infos, per copy (:meth:`infos`, as each single env's :meth:`HubEVEnv.step_info
-    <hubev_gym.envs.hubev_env.HubEVEnv.step_info>` makes them) or, on the usual step where every
-    copy was batched and none ended, batched directly (:meth:`batched_info`: what
-    :func:`batch_infos` makes of the per-copy infos, from the arrays)."""
+    """The copies ``ks`` a step finished in one batch (:meth:`HubEVVectorEnv._finish_batch`) and
+    the blocks of their next contexts: their infos, per copy (:meth:`infos`) or, on the usual step
+    where every copy was batched and none ended, batched directly (:meth:`batched_info`), both
+    from the step's arrays by the copies' :class:`~hubev_gym.envs.step_info.StepInfo`."""
 
-    def __init__(self, venv: HubEVVectorEnv, ks: np.ndarray, pending: list, blocks: tuple, outputs: tuple,
-                 clipped: list):
-        self.venv, self.ks, self.pending, self.blocks = venv, ks, pending, blocks
-        self.terms, self.costs, self.cost_sum, self.loss_w = outputs
-        self.clipped = clipped
+    def __init__(self, venv: HubEVVectorEnv, ks: np.ndarray, blocks: tuple, arrays: StepArrays):
+        self.venv, self.ks, self.blocks, self.arrays = venv, ks, blocks, arrays
 
     def infos(self) -> list[dict]:
         """Each copy's info dict, in ``ks`` order."""
-        venv, out = self.venv, []
-        for k in self.ks.tolist():
-            env = venv.envs[k]
-            p = self.pending[k] if self.pending[k] is not None else venv._pending_of(k, self.clipped[k])
-            terms = dict(zip(TERM_NAMES, self.terms[k].tolist(), strict=True))
-            costs = dict(zip(COST_NAMES, self.costs[k].tolist(), strict=True))
-            out.append(env.step_info(env.loop.context, p, self.loss_w[k].item(), terms,
-                                     self.cost_sum[k].item(), costs, tuple(venv._residual[k].tolist())))
-        return out
+        envs = self.venv.envs
+        return [envs[k].step_info(self.arrays, k) for k in self.ks.tolist()]
 
     def batched_info(self) -> dict:
         """The vector info of a step where every copy was batched (``ks`` = all, in order) and
         none ended: the keys, values, dtypes and masks :func:`batch_infos` gives."""
-        venv = self.venv
-        n = venv.num_envs
-        first = venv.envs[0]
         scalars, rows, b_d, _ = self.blocks
-        sc = scalars.T.copy()
         wr = rows.transpose(1, 0, 2).copy()
-        context = AllocationContext(*sc, *wr[:10], b_d.copy(), wr[10], wr[11])
-        reasons = np.empty(n, dtype=object)
-        reasons[:] = [TerminationReason.RUNNING] * n  # none ended (np.full would store the str)
-        residual = np.full(n, None, dtype=object)
-        for k, r in enumerate(venv._residual.tolist()):
-            residual[k] = tuple(r)
-        values: dict[str, Any] = {
-            "context": context, "termination_reason": reasons,
-            "action_clipped": np.array(self.clipped, np.bool_),
-            "torque_cmd_nm": venv._torque.copy(),
-            "loss_power_w": self.loss_w.copy(),
-            "reward_terms": _float_columns(TERM_NAMES, self.terms, n),
-            "cost": self.cost_sum.copy(),
-            "costs": _float_columns(COST_NAMES, self.costs, n),
-            "allocation_residual": residual}
-        if venv._use_signal[0]:
-            values["counterfactual_loss_w"] = venv._counterfactual.copy()
-        if first._asr is not None:
-            values["safety_layer_acted"] = venv._acted.copy()
-        if first.reports_demand_reachable:
-            reach = [env.action_type.last_feasible for env in venv.envs]
-            values["demand_reachable"] = _batch_value(reach, range(n), n)
-        return _with_masks(values, n)
-
-
-def _float_columns(names: Sequence[str], block: np.ndarray, n: int) -> dict:
-    """A sub-info of float keys (``names``, the columns of ``block`` (N, len(names))), as
-    :func:`batch_infos` batches a dict of Python floats."""
-    cols = block.T.copy()
-    return _with_masks(dict(zip(names, cols, strict=True)), n)
-
-
-def _with_masks(values: dict, n: int) -> dict:
-    """``values`` with Gymnasium's ``_key`` mask after each key (every copy has every key)."""
-    mask = np.ones((len(values), n), np.bool_)
-    out: dict[str, Any] = {}
-    for j, (key, v) in enumerate(values.items()):
-        out[key] = v
-        out[f"_{key}"] = mask[j]
-    return out
+        n_wheel = WHEEL_FIELDS.index("motor_on") + 1  # the wheel fields before B_d
+        context = AllocationContext(*scalars.T.copy(), *wr[:n_wheel], b_d.copy(), wr[R_TORQUE_MIN],
+                                    wr[R_TORQUE_MAX])
+        return self.venv.envs[0].info_spec.batched(self.arrays, context)
 
 
 def _autoreset_mode(mode: str | AutoresetMode) -> AutoresetMode:
@@ -348,13 +297,10 @@ class HubEVVectorEnv(VectorEnv):
             self._sync_plant(k)
         self._cmd = np.zeros((self.num_envs, 4))
         self._delta = np.zeros(self.num_envs)
-        self._residual = np.zeros((self.num_envs, 2))
-        self._torque = np.zeros((self.num_envs, 4))
-        self._acted = np.zeros(self.num_envs, np.bool_)
+        self._arrays = step_arrays(self.num_envs)  # the step's torques, residuals, outputs, flags
         self._alloc_s = np.zeros(self.num_envs)
         self._signal = np.zeros(self.num_envs)
-        self._counterfactual = np.zeros(self.num_envs)
-        self._use_signal = np.array([env.reward_fn.w.loss_baseline != "none" for env in self.envs], np.bool_)
+        self._use_signal = np.array([env.reward_fn.counterfactual for env in self.envs], np.bool_)
         self._elapsed = np.zeros(self.num_envs, np.int64)
         self._done = np.zeros(self.num_envs, np.bool_)  # episode ended on the last step
         self._reset_once = False
@@ -451,9 +397,7 @@ class HubEVVectorEnv(VectorEnv):
         active = ~resetting
         any_reset = bool(resetting.any())
         stepping = np.flatnonzero(active).tolist() if any_reset else range(n)
-        pending: list = [None] * n
-        cmd, delta, residual, alloc_s = self._cmd, self._delta, self._residual, self._alloc_s
-        signal, torque, acted = self._signal, self._torque, self._acted
+        self._arrays.clipped[:] = clipped
         together = np.flatnonzero(self._actions.usable & self._in_blocks & active)
         if together.size:  # the copies whose present context is in the last batch's blocks
             self._begin_batch(together, a)
@@ -461,20 +405,10 @@ class HubEVVectorEnv(VectorEnv):
                 stepping = np.flatnonzero(active & ~(self._actions.usable & self._in_blocks)).tolist()
             else:
                 stepping = ()
+        pending: list = [None] * n
         for k in stepping:
-            p = pending[k] = envs[k].begin_step(a[k], clipped[k])
-            lp = p.loop
-            cmd[k] = lp.torque_cmd_nm
-            torque[k] = p.torque
-            delta[k] = lp.delta_rad
-            residual[k] = lp.residual_fx_n, lp.residual_mz_nm
-            alloc_s[k] = p.allocation_time_s
-            if p.signal_w is not None:
-                signal[k] = p.signal_w
-                self._counterfactual[k] = p.counterfactual_w
-            if p.safety_acted is not None:
-                acted[k] = p.safety_acted
-        self._plants.step(cmd, delta, active, self._n_sub)
+            pending[k] = self._begin_copy(k, a[k], clipped[k])
+        self._plants.step(self._cmd, self._delta, active, self._n_sub)
         obs = np.zeros((n, *self.single_observation_space.shape), np.float32)
         rewards = np.zeros(n)
         terminated, truncated = np.zeros(n, np.bool_), np.zeros(n, np.bool_)
@@ -482,7 +416,7 @@ class HubEVVectorEnv(VectorEnv):
         fast = np.flatnonzero(self._fast & active)
         batch = None
         if fast.size:
-            batch = self._finish_batch(fast, pending, obs, rewards, terminated, truncated, clipped)
+            batch = self._finish_batch(fast, obs, rewards, terminated, truncated)
         slow = np.flatnonzero(~self._fast & active).tolist()
         for k in slow:
             obs[k], rewards[k], terminated[k], truncated[k], infos[k] = envs[k].finish_step(pending[k])
@@ -506,61 +440,62 @@ class HubEVVectorEnv(VectorEnv):
             return obs, rewards, terminated, truncated, batch.batched_info()
         return obs, rewards, terminated, truncated, batch_infos(infos, n, [e.loop.context_rows for e in envs])
 
+    def _begin_copy(self, k: int, action: np.ndarray, clipped: bool):
+        """Copy ``k``'s first half step through its own :meth:`HubEVEnv.begin_step
+        <hubev_gym.envs.hubev_env.HubEVEnv.begin_step>`, recorded in the batch's arrays."""
+        env = self.envs[k]
+        p = env.begin_step(action, clipped)
+        env.record_step(self._arrays, k, p)
+        lp = p.loop
+        self._cmd[k] = lp.torque_cmd_nm
+        self._delta[k] = lp.delta_rad
+        self._alloc_s[k] = p.allocation_time_s
+        if p.signal_w is not None:
+            self._signal[k] = p.signal_w
+        return p
+
     def _begin_batch(self, ks: np.ndarray, a: np.ndarray) -> None:
         """:meth:`HubEVEnv.begin_step <hubev_gym.envs.hubev_env.HubEVEnv.begin_step>` of the
-        copies ``ks`` in one compiled call (:class:`~hubev_gym.envs.batch_actions.BatchedActions`),
-        from the contexts of the last batch; each copy's action type and safety-layer counters
-        are updated as its own step would."""
+        copies ``ks`` in compiled calls (:class:`~hubev_gym.envs.batch_actions.BatchedActions`),
+        from the contexts of the last batch; each copy's action type and safety-layer counts are
+        updated as its own step would."""
         t0 = time.perf_counter()
-        reach, pattern, acted = self._actions.begin(ks, a, self._blocks, self._torque, self._cmd,
-                                                    self._residual)
+        arrays, acts = self._arrays, self._actions
+        reach, aux, acted = acts.begin(ks, a, self._blocks, arrays.torque_nm, self._cmd, arrays.residual)
         self._delta[ks] = self._blocks[0][ks, C_DELTA]
         map_s = (time.perf_counter() - t0) / ks.size
-        self._acted[ks] = acted[ks]
-        self._signal[ks] = self._actions.signal_w[ks]
-        self._counterfactual[ks] = self._actions.counterfactual_w[ks]
+        arrays.safety_acted[ks] = acted[ks]
+        arrays.reachable[ks] = reach[ks]
+        arrays.counterfactual_w[ks] = acts.counterfactual_w[ks]
+        self._signal[ks] = acts.signal_w[ks]
         envs, alloc_s = self.envs, self._alloc_s
-        for k, ok, pat, hit in zip(ks.tolist(), reach[ks].tolist(), pattern[ks].tolist(), acted[ks].tolist(),
-                                   strict=True):
+        for k, ok, code, hit in zip(ks.tolist(), reach[ks].tolist(), aux[ks].tolist(), acted[ks].tolist(),
+                                    strict=True):
             env = envs[k]
-            alloc_s[k] = env._allocation_time_s + map_s
-            at = env.action_type
-            if pat >= 0:
-                at.last_pattern = PATTERNS[pat]
-                if pat == 2:
-                    at.all_four.last_feasible = ok
-            at.last_feasible = ok
-            if env._asr is not None:
-                env._safety_steps += 1
-                env._safety_acted += hit
+            alloc_s[k] = env.allocation_time_s + map_s
+            env.action_type.record_outcome(ok, code)
+            if env.safety is not None:
+                env.safety.count(hit)
 
-    def _pending_of(self, k: int, clipped: bool) -> _PendingEnvStep:
-        """Copy ``k``'s half step as :meth:`HubEVEnv.begin_step` returns it, from the batch's
-        arrays (for its info on an irregular step)."""
-        acted = bool(self._acted[k]) if self.envs[k]._asr is not None else None
-        cf, signal = ((float(self._counterfactual[k]), float(self._signal[k])) if self._use_signal[k]
-                      else (None, None))
-        return _PendingEnvStep(None, clipped, self._torque[k].copy(), acted, cf, signal,
-                               float(self._alloc_s[k]))
-
-    def _finish_batch(self, ks: np.ndarray, pending: list, obs: np.ndarray, rewards: np.ndarray,
-                      terminated: np.ndarray, truncated: np.ndarray, clipped: list) -> _BatchStep:
+    def _finish_batch(self, ks: np.ndarray, obs: np.ndarray, rewards: np.ndarray, terminated: np.ndarray,
+                      truncated: np.ndarray) -> _BatchStep:
         """:meth:`HubEVEnv.finish_step <hubev_gym.envs.hubev_env.HubEVEnv.finish_step>` of the
         copies ``ks`` in compiled calls (:class:`~hubev_gym.loop_batch.LoopBatch`,
         :class:`~hubev_gym.envs.batch_outputs.EnvOutputs`): fills their rows of ``obs``,
         ``rewards``, ``terminated``, ``truncated``; returns what their infos are made of."""
-        blocks, codes = self._loops.finish(ks, self._cmd, self._residual, self._alloc_s)
+        arrays = self._arrays
+        blocks, codes = self._loops.finish(ks, self._cmd, arrays.residual, self._alloc_s)
         self._blocks = blocks
         self._in_blocks[:] = False
         self._in_blocks[ks] = True
         terminated[ks] = FAILED[codes[ks]]
         truncated[ks] = TRUNCATED[codes[ks]]
-        out = self._outputs.compute(ks, blocks, self._residual, self._signal, self._use_signal, terminated,
-                                    obs, rewards)
+        self._outputs.compute(ks, blocks, arrays.residual, self._signal, self._use_signal, terminated, obs,
+                              rewards, arrays)
         envs = self.envs
         for k in ks.tolist():
-            envs[k]._allocation_time_s = 0.0
-        return _BatchStep(self, ks, pending, blocks, out, clipped)
+            envs[k].set_allocation_time(0.0)
+        return _BatchStep(self, ks, blocks, arrays)
 
     def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
         """Each copy's method ``name`` called with the arguments (or its attribute), as

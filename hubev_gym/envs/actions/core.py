@@ -1,0 +1,164 @@
+"""What every action mode shares: the :class:`ActionType` interface, the checks of a raw action
+(:func:`as_action`, :func:`clip_actions`) and the even split (:func:`uniform_base`)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import gymnasium as gym
+import numba
+import numpy as np
+
+from hubev_gym._numba import compiled_entry
+from hubev_gym.control.effectiveness import even_split
+from hubev_gym.simulation import AllocationContext
+
+
+@numba.njit(cache=True)
+def _finite(a: np.ndarray) -> bool:
+    """Every element of the float64 array ``a`` (1-D view of the action) is finite."""
+    for v in a:
+        if not math.isfinite(v):
+            return False
+    return True
+
+
+@numba.njit(cache=True)
+def _rows_out_of_range(a: np.ndarray) -> np.ndarray:
+    """Per row of the float64 (N, n) array ``a``: an element beyond [−1, 1] (finite ``a``)."""
+    out = np.zeros(a.shape[0], np.bool_)
+    for r in range(a.shape[0]):
+        for v in a[r]:
+            if v > 1.0 or v < -1.0:
+                out[r] = True
+                break
+    return out
+
+
+_finite_entry = compiled_entry(_finite, np.zeros(1))
+_rows_entry = compiled_entry(_rows_out_of_range, np.zeros((1, 1)))
+
+
+def as_action(action, shape: tuple[int, ...]) -> np.ndarray:
+    """``action`` as a float64 array of ``shape``, or a ``ValueError``: only real numbers (integer
+    or floating dtypes; complex, string, object and boolean arrays are refused, never cast), all
+    finite (checked element by element: a sum of huge finite values would overflow)."""
+    try:
+        a = np.asarray(action)
+    except (TypeError, ValueError) as exc:  # ragged nesting and the like
+        raise ValueError(f"action {type(action).__name__}: not an array of numbers ({exc})") from None
+    if a.dtype.kind not in "iuf":
+        raise ValueError(f"action of dtype {a.dtype} ({type(action).__name__}): expected real numbers "
+                         "(an integer or floating array, e.g. np.float32)")
+    if a.shape != shape:
+        raise ValueError(f"action shape {a.shape}: expected {shape}")
+    if a.dtype.itemsize > 8:  # long double: finite beyond float64's range stays finite (and > 1)
+        if not np.isfinite(a).all():
+            raise ValueError(f"action contains NaN or inf: {a.tolist()}")
+        big = np.finfo(float).max
+        return np.clip(a, -big, big).astype(float, order="C")
+    out = a.astype(float, order="C")  # exact up to 8-byte dtypes: finite stays finite
+    if not _finite_entry(out.reshape(-1)):
+        raise ValueError(f"action contains NaN or inf: {a.tolist()}")
+    return out
+
+
+def clip_actions(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Checked actions ``a`` (:func:`as_action`; one action (n,) or a batch (N, n)) clipped to
+    [−1, 1], and whether each was out of range (a bool, or (N,) bools). One implementation for the
+    single env and :class:`~hubev_gym.envs.vector_env.HubEVVectorEnv` (its whole batch at once)."""
+    clipped = _rows_entry(a.reshape(-1, a.shape[-1]))  # a is finite
+    if clipped.any():  # finite but out of range, however large (1e308)
+        a = np.clip(a, -1.0, 1.0)
+    return a, (clipped if a.ndim > 1 else clipped[0])
+
+
+class ActionType:
+    """Maps an action in :attr:`space` to four wheel torques, and back (for model-based policies).
+
+    A mode with a compiled row kernel (:class:`~hubev_gym.envs.actions.registry.ActionMode`
+    ``rows``) maps through it in :meth:`torques` too, so one vehicle and a batch run the same
+    code; :meth:`record_outcome` takes what the kernel reported (a batch calls it per copy)."""
+
+    shape: tuple[int, ...] = (4,)
+
+    @property
+    def space(self) -> gym.spaces.Box:
+        return gym.spaces.Box(-1.0, 1.0, shape=self.shape, dtype=np.float32)
+
+    def reset(self) -> None:
+        """Start of an episode (stateful bases)."""
+
+    def torques(self, action: np.ndarray, ctx: AllocationContext) -> np.ndarray:
+        raise NotImplementedError
+
+    def action_for(self, torque_nm: np.ndarray, ctx: AllocationContext) -> np.ndarray:
+        """The action (in [−1, 1]) whose torques are closest to ``torque_nm`` in this context."""
+        raise NotImplementedError
+
+    def record_outcome(self, reachable: bool, aux: int) -> None:
+        """What the row kernel reported for the last action: the demand was ``reachable``, and
+        the mode's own ``aux`` code (−1: none)."""
+
+
+@numba.njit(cache=True)
+def per_limit(torque_nm: np.ndarray, limit_nm: np.ndarray) -> np.ndarray:
+    """T / T_lim as float32, 0 where the limit is 0 (motor at top speed), clipped to [−1, 1]."""
+    out = np.zeros(torque_nm.shape[0], np.float32)
+    for i in range(torque_nm.shape[0]):
+        if limit_nm[i] > 0.0:
+            out[i] = min(max(torque_nm[i] / limit_nm[i], -1.0), 1.0)
+    return out
+
+
+@numba.njit(cache=True)
+def per_limit_rows(torque_nm: np.ndarray, limit_nm: np.ndarray) -> np.ndarray:
+    """:func:`per_limit` of every row of (N, 4) arrays, in one call: (N, 4) float32."""
+    out = np.empty(torque_nm.shape, np.float32)
+    for r in range(torque_nm.shape[0]):
+        out[r] = per_limit(torque_nm[r], limit_nm[r])
+    return out
+
+
+@numba.njit(cache=True)
+def clip_to(u: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+    """``u`` clipped to [lo, hi] in place, as ``np.clip`` (maximum, then minimum; NaN kept)."""
+    for i in range(u.shape[0]):
+        v = u[i] if (u[i] >= lo[i] or u[i] != u[i]) else lo[i]
+        u[i] = v if (v <= hi[i] or v != v) else hi[i]
+
+
+def uniform_base(ctx: AllocationContext) -> np.ndarray:
+    """The least-norm (even) split of [F_x, ΔM_z] within the motors' announced bounds
+    (``torque_min_nm``, ``torque_max_nm``: ∓Eq. 10 when healthy), the default base."""
+    return even_split(ctx.effectiveness, ctx.fx_demand_n, ctx.yaw_moment_demand_nm, ctx.torque_min_nm,
+                      ctx.torque_max_nm)
+
+
+class RowKernelAction(ActionType):
+    """An action type that maps through its mode's compiled row kernel :attr:`row_kernel`
+    ``(action, fx, mz, delta, b_d, lim, a_m, half_track) -> (torques (4,), reachable, aux)``, the
+    kernel a batch runs over its copies (:class:`~hubev_gym.envs.actions.registry.ActionMode`)."""
+
+    row_kernel: Any = None
+    a_m: float = 0.0            # CG to front axle [m] (the kernel's geometry)
+    half_track_m: float = 0.0   # c / 2 [m]
+    _entry: Any = None
+
+    def torques(self, action: np.ndarray, ctx: AllocationContext) -> np.ndarray:
+        if self._entry is None:  # compiled for read-only context arrays (a writable one passes too)
+            b_d, lim = np.zeros((2, 4)), np.zeros(4)
+            b_d.flags.writeable = lim.flags.writeable = False
+            self._entry = compiled_entry(self.row_kernel, np.zeros(self.shape), 0.0, 0.0, 0.0, b_d, lim,
+                                         1.0, 1.0)
+        u, reachable, aux = self._entry(np.ascontiguousarray(action, dtype=float), ctx.fx_demand_n,
+                                        ctx.yaw_moment_demand_nm, ctx.delta_rad, ctx.effectiveness,
+                                        ctx.torque_limit_nm, self.a_m, self.half_track_m)
+        self.record_outcome(reachable, aux)
+        return u
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state.pop("_entry", None)  # a native entry point: rebuilt on first use
+        return state

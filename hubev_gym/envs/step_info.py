@@ -1,0 +1,150 @@
+"""The info of an env step, built once for one vehicle and for N: the keys an env reports
+(:class:`StepInfo`), read from the step's arrays (:class:`StepArrays`, leading axis N; the single
+env's N is 1) either as one copy's dict of Python values (:meth:`StepInfo.copy`) or as the vector
+env's batched dict (:meth:`StepInfo.batched`: what Gymnasium's vector convention makes of the
+copies' dicts, keys, values, dtypes and ``_key`` masks alike).
+
+=========================  ================================  =====================================
+key                        per copy                          batched (N copies)
+=========================  ================================  =====================================
+``context``                :class:`AllocationContext`        one context of arrays (N, ...)
+``termination_reason``     :class:`TerminationReason`        object (N,)
+``action_clipped``         bool                              bool (N,)
+``torque_cmd_nm``          float64 (4,) [N·m]                float64 (N, 4)
+``loss_power_w``           float [W]                         float64 (N,)
+``reward_terms``           {term: float}                     {term: float64 (N,)}
+``cost``, ``costs``        float, {constraint: float}        float64 (N,), {constraint: (N,)}
+``allocation_residual``    (float [N], float [N·m])          object (N,) of tuples
+``counterfactual_loss_w``  float [W] (the energy signal on)  float64 (N,)
+``safety_layer_acted``     bool (a safety layer)             bool (N,)
+``demand_reachable``       bool (the mode reports it)        bool (N,)
+=========================  ================================  =====================================
+
+A step that ends an episode adds ``episode_metrics`` (the env's, per copy).
+"""
+
+from __future__ import annotations
+
+from operator import itemgetter
+from typing import Any
+
+import numpy as np
+
+from hubev_gym.envs.reward import COST_NAMES, TERM_NAMES
+from hubev_gym.simulation import AllocationContext
+from hubev_gym.status import TerminationReason
+
+# columns of StepArrays.values and StepArrays.flags
+V_LOSS = 0
+V_TERMS = slice(1, 1 + len(TERM_NAMES))
+V_COST = V_TERMS.stop
+V_COSTS = slice(V_COST + 1, V_COST + 1 + len(COST_NAMES))
+V_RESIDUAL = slice(V_COSTS.stop, V_COSTS.stop + 2)
+V_COUNTERFACTUAL = V_RESIDUAL.stop
+N_VALUES = V_COUNTERFACTUAL + 1
+F_CLIPPED, F_SAFETY_ACTED, F_REACHABLE = range(3)
+
+
+class StepArrays:
+    """What a step's infos are read from, row k for copy k: the float ``values`` (N, N_VALUES) and
+    bool ``flags`` (N, 3) blocks (one row is one conversion to Python values) and the torques; the
+    other attributes are views of the blocks' columns."""
+
+    def __init__(self, n: int):
+        self.values = np.zeros((n, N_VALUES))
+        self.flags = np.zeros((n, 3), np.bool_)
+        self.flags[:, F_REACHABLE] = True
+        self.torque_nm = np.zeros((n, 4))
+        """The torques sent to the plant [N·m] (N, 4)."""
+        v, f = self.values, self.flags
+        self.loss_w = v[:, V_LOSS]                  # the motors' loss power over the step [W]
+        self.terms = v[:, V_TERMS]                  # the reward's penalty terms (TERM_NAMES)
+        self.cost = v[:, V_COST]                    # the cost indicators' sum
+        self.costs = v[:, V_COSTS]                  # the cost indicators (COST_NAMES)
+        self.residual = v[:, V_RESIDUAL]            # B_d u − v_d [N, N·m]
+        self.counterfactual_w = v[:, V_COUNTERFACTUAL]  # P_loss(T_even) of the energy signal [W]
+        self.clipped = f[:, F_CLIPPED]              # the action was out of range and clipped
+        self.safety_acted = f[:, F_SAFETY_ACTED]    # the safety layer reduced a torque
+        self.reachable = f[:, F_REACHABLE]          # the action mode met the demand
+
+    @property
+    def n(self) -> int:
+        return self.values.shape[0]
+
+
+def step_arrays(n: int) -> StepArrays:
+    """Zeroed :class:`StepArrays` of ``n`` copies."""
+    return StepArrays(n)
+
+
+def _columns(names: tuple[str, ...], block: np.ndarray) -> dict:
+    """A sub-info of float keys ``names`` (the columns of ``block`` (N, len(names))), batched."""
+    return with_masks(dict(zip(names, block.T.copy(), strict=True)), block.shape[0])
+
+
+def _residuals(a: StepArrays) -> np.ndarray:
+    out = np.full(a.n, None, dtype=object)
+    for k, r in enumerate(a.residual.tolist()):
+        out[k] = tuple(r)
+    return out
+
+
+_KEYS = ("action_clipped", "torque_cmd_nm", "loss_power_w", "reward_terms", "cost", "costs",
+         "allocation_residual", "counterfactual_loss_w", "safety_layer_acted", "demand_reachable")
+"""The info keys read from a step's arrays, in order (the module table)."""
+
+
+def _copy_values(v: list, f: list, t: np.ndarray) -> tuple:
+    """Every :data:`_KEYS` value of one copy, from its row's Python values ``v``, flags ``f`` and
+    torques ``t``."""
+    return (f[F_CLIPPED], t, v[V_LOSS], dict(zip(TERM_NAMES, v[V_TERMS], strict=True)), v[V_COST],
+            dict(zip(COST_NAMES, v[V_COSTS], strict=True)), tuple(v[V_RESIDUAL]), v[V_COUNTERFACTUAL],
+            f[F_SAFETY_ACTED], f[F_REACHABLE])
+
+
+def _batched_values(a: StepArrays) -> tuple:
+    """Every :data:`_KEYS` value of N copies, batched."""
+    return (a.clipped.copy(), a.torque_nm.copy(), a.loss_w.copy(), _columns(TERM_NAMES, a.terms),
+            a.cost.copy(), _columns(COST_NAMES, a.costs), _residuals(a), a.counterfactual_w.copy(),
+            a.safety_acted.copy(), a.reachable.copy())
+
+
+def with_masks(values: dict, n: int) -> dict:
+    """``values`` with Gymnasium's ``_key`` mask after each key (every copy has every key)."""
+    mask = np.ones((len(values), n), np.bool_)
+    out: dict[str, Any] = {}
+    for j, (key, v) in enumerate(values.items()):
+        out[key] = v
+        out[f"_{key}"] = mask[j]
+    return out
+
+
+class StepInfo:
+    """The step info of one env's options: which keys it reports (:attr:`keys`, module table)
+    and how they are read from a step's :class:`StepArrays`."""
+
+    def __init__(self, counterfactual: bool, safety_layer: bool, demand_reachable: bool):
+        optional = {"counterfactual_loss_w": counterfactual, "safety_layer_acted": safety_layer,
+                    "demand_reachable": demand_reachable}
+        self.array_keys = tuple(k for k in _KEYS if optional.get(k, True))
+        """The keys read from the arrays, in order."""
+        self.keys = ("context", "termination_reason", *self.array_keys)
+        """Every key of a step's info (``episode_metrics`` added when the episode ended)."""
+        self._pick = itemgetter(*(_KEYS.index(k) for k in self.array_keys))
+
+    def copy(self, arrays: StepArrays, k: int, context: AllocationContext, reason: TerminationReason) -> dict:
+        """Copy ``k``'s info: Python values (fresh arrays) of row ``k``."""
+        values = _copy_values(arrays.values[k].tolist(), arrays.flags[k].tolist(), arrays.torque_nm[k].copy())
+        info: dict[str, Any] = {"context": context, "termination_reason": reason}
+        info.update(zip(self.array_keys, self._pick(values), strict=True))
+        return info
+
+    def batched(self, arrays: StepArrays, context: AllocationContext) -> dict:
+        """The vector info of a step where every copy stepped and none ended: ``context`` the
+        copies' contexts as one of arrays (N, ...), every reason ``RUNNING``."""
+        n = arrays.n
+        reasons = np.empty(n, dtype=object)
+        reasons[:] = [TerminationReason.RUNNING] * n  # np.full would store the str
+        values: dict[str, Any] = {"context": context, "termination_reason": reasons}
+        values.update(zip(self.array_keys, self._pick(_batched_values(arrays)), strict=True))
+        return with_masks(values, n)
