@@ -13,7 +13,7 @@ from gymnasium.utils.env_checker import check_env
 import hubev_gym  # noqa: F401  (registers the ids)
 from hubev_gym import make_policy
 from hubev_gym.envs import ENV_SCENARIOS
-from hubev_gym.envs.actions import nullspace_basis
+from hubev_gym.envs.actions import ACTION_MODES, action_mode, nullspace_basis
 from hubev_gym.params import ConfigError
 
 MODES = ("absolute", "residual", "nullspace", "axle_split", "pattern")
@@ -163,6 +163,23 @@ def assert_demand_met(info: dict, ctx) -> None:
     fx_res, mz_res = info["allocation_residual"]
     assert abs(fx_res) <= 1e-6 * max(abs(ctx.fx_demand_n), 1.0) + 1e-6
     assert abs(mz_res) <= 1e-6 * max(abs(ctx.yaw_moment_demand_nm), 1.0) + 1e-6
+
+
+def test_action_modes_come_from_the_registry():
+    # one record per mode: the option's choices, the env's action type and space, whether the info
+    # reports demand_reachable, and which modes the vector env maps in its batch
+    assert ACTION_MODES == MODES
+    for name in ACTION_MODES:
+        mode = action_mode(name)
+        u = gym.make("HubEV-DLC-HighMu-v0", action_mode=name).unwrapped
+        assert u.action_mode is mode and u.action_space.shape == mode.shape and mode.doc
+        assert u.reports_demand_reachable == mode.reports_demand_reachable
+        _, info = u.reset(seed=0)
+        info = u.step(np.zeros(mode.shape, np.float32))[4]
+        assert ("demand_reachable" in info) == mode.reports_demand_reachable
+        assert (mode.rows is None) == (name in ("residual", "nullspace"))  # these map per copy
+    with pytest.raises(KeyError, match="action mode 'bogus'"):
+        action_mode("bogus")
 
 
 def test_nullspace_actions_always_meet_the_demand():

@@ -347,16 +347,16 @@ def test_the_batched_step_is_the_per_copy_step(env_id, options):
         _same_batched(i1, i2)
         ends += int((te1 | tr1).sum())
     assert ends >= 1
-    assert envs[0]._fast.all() and not envs[1]._fast.any()  # the two paths were the ones compared
+    assert envs[0].batched_copies.all() and not envs[1].batched_copies.any()  # the two paths were the ones compared
     per_copy_begin = options.get("action_mode") in ("nullspace", "residual")
-    assert envs[0]._actions.usable.all() != per_copy_begin  # the action mapping batched where it can be
+    assert envs[0].batched_mapping.all() != per_copy_begin  # the action mapping batched where it can be
 
 
 def test_threads_give_the_same_steps():
     # the plants and the upper layers on numba's threads: each copy on its own arrays, in any order
     envs = [gym.make_vec("HubEV-Random-v0", num_envs=5, vectorization_mode="vector_entry_point", threaded=t,
                          action_mode="pattern") for t in (True, False)]
-    assert envs[0].unwrapped._plants.threaded and envs[0].unwrapped._loops.threaded
+    assert envs[0].unwrapped.plant_batch.threaded and envs[0].unwrapped.loop_batch.threaded
     outs = [e.reset(seed=4) for e in envs]
     _same_batched(outs[0][1], outs[1][1])
     rng = np.random.default_rng(2)

@@ -1,8 +1,9 @@
 """The env's second half step after the closed loop, written once for one vehicle and for N: the
 loss power over the step, the reward terms, the reward, the cost indicators and the observation of
 the next context (:func:`outputs_row`: :func:`~hubev_gym.envs.reward.penalty_terms`,
-:func:`~hubev_gym.envs.reward.cost_indicators`, the observation's ``_fill``). The single env runs
-it on its own context; :func:`env_outputs_batch` runs it over the copies a
+:func:`~hubev_gym.envs.reward.cost_indicators`,
+:func:`~hubev_gym.envs.observations.fill_observation`). The single env runs it on its own
+context (:class:`OutputStage`); :func:`env_outputs_batch` runs it over the copies a
 :class:`~hubev_gym.loop_batch.LoopBatch` stepped, reading the context blocks
 (:mod:`hubev_gym.envs.blocks`); :class:`EnvOutputs` keeps each copy's constants, stacked.
 """
@@ -37,7 +38,7 @@ from hubev_gym.envs.blocks import (
     R_TORQUE_MAX,
     R_TORQUE_MIN,
 )
-from hubev_gym.envs.observations import OBS_CLIP, ObservationConstants, _fill, _fill_fault
+from hubev_gym.envs.observations import OBS_CLIP, ObservationConstants, fill_fault_bounds, fill_observation
 from hubev_gym.envs.reward import CostConstants, RewardConstants, cost_indicators, penalty_terms
 from hubev_gym.envs.step_info import StepArrays
 from hubev_gym.simulation import N_CONTEXT_ROWS, AllocationContext
@@ -76,11 +77,11 @@ def outputs_row(obs, terms, costs, rk, ck, inv, radius, fault_features, vx, beta
     for i in range(3):
         costs[i] = ci[i]
         c += ci[i]
-    _fill(obs, inv, OBS_CLIP, vx, beta, gamma, beta_dot, gamma_d, lat, heading, delta, fx, mz, w[R_OMEGA],
-          w[R_SLIP], w[R_LOAD], w[R_MU_HAT], w[R_LIMIT], w[R_LOSS_COEFFICIENT], w[R_PREV_CMD], w[R_IDLE_LOSS],
-          radius)
+    fill_observation(obs, inv, OBS_CLIP, vx, beta, gamma, beta_dot, gamma_d, lat, heading, delta, fx, mz,
+          w[R_OMEGA], w[R_SLIP], w[R_LOAD], w[R_MU_HAT], w[R_LIMIT], w[R_LOSS_COEFFICIENT], w[R_PREV_CMD],
+          w[R_IDLE_LOSS], radius)
     if fault_features:
-        _fill_fault(obs, inv, OBS_CLIP, w[R_TORQUE_MIN], w[R_TORQUE_MAX])
+        fill_fault_bounds(obs, inv, OBS_CLIP, w[R_TORQUE_MIN], w[R_TORQUE_MAX])
     return reward, c, total
 
 

@@ -106,7 +106,7 @@ import numpy as np
 
 from hubev_gym.control.anti_slip import AntiSlipConstants, AntiSlipState
 from hubev_gym.control.phase_region import phase_region
-from hubev_gym.envs.actions import ActionMode, ActionType, ModeInputs, action_mode, as_action, clip_actions
+from hubev_gym.envs.actions import ActionMode, ActionType, ModeInputs, action_mode, checked_actions
 from hubev_gym.envs.batch_actions import SAFETY_FAULT, stage_entry
 from hubev_gym.envs.batch_outputs import OutputStage
 from hubev_gym.envs.observations import OBS_CLIP, ObservationBuilder
@@ -211,6 +211,7 @@ class HubEVEnv(gym.Env):
         """The keys of a step's info (:mod:`hubev_gym.envs.step_info`)."""
         self._arrays = step_arrays(1)  # this env's step, a batch of one
         self._stage = None  # the native entry of the safety layer and energy signal (built on first use)
+        self._stage_on = self.safety is not None or self.reward_fn.counterfactual
         self.max_episode_steps = self.loop.max_steps
         self._base_speed = self.setup.scenario.speed
         self._allocation_time_s = 0.0
@@ -455,18 +456,17 @@ class HubEVEnv(gym.Env):
         (:meth:`~hubev_gym.simulation.ClosedLoop.advance_plant` of ``pending.loop``) and calls
         :meth:`finish_step` (:class:`~hubev_gym.envs.vector_env.HubEVVectorEnv` advances the
         plants of all its copies in one call). With ``clipped`` given, ``action`` is already
-        checked and clipped (:func:`~hubev_gym.envs.actions.clip_actions` of :func:`as_action`,
-        as the vector env does for its whole batch) and ``clipped`` says whether it was."""
+        checked and clipped (:func:`~hubev_gym.envs.actions.checked_actions`, as the vector env
+        does for its whole batch) and ``clipped`` says whether it was."""
         if clipped is None:
-            a, flag = clip_actions(as_action(action, self.action_space.shape))
-            clipped = bool(flag)
+            a, clipped = checked_actions(action, self.action_space.shape)
         else:
             a = action
         ctx = self.loop.context
         t0 = time.perf_counter()
         torque = self.action_type.torques(a, ctx)
         acted = counterfactual_w = signal_w = None
-        if self.safety is not None or self.reward_fn.counterfactual:
+        if self._stage_on:
             torque, acted, counterfactual_w, signal_w = self._safety_and_signal(torque, ctx)
         map_s = time.perf_counter() - t0
         return _PendingEnvStep(self.loop.begin_step(torque), clipped, torque, acted, counterfactual_w,

@@ -120,7 +120,7 @@ def observation_scales(setup: Setup, fault_features: bool = False) -> np.ndarray
 
 
 @numba.njit(cache=True)
-def _fill(out: np.ndarray, inv: np.ndarray, clip: float, speed: float, beta: float, gamma: float,
+def fill_observation(out: np.ndarray, inv: np.ndarray, clip: float, speed: float, beta: float, gamma: float,
           beta_dot: float, gamma_ref: float, lat: float, heading: float, delta: float, fx: float,
           mz: float, omega: np.ndarray, slip: np.ndarray, load: np.ndarray, mu_hat: np.ndarray,
           t_lim: np.ndarray, g: np.ndarray, prev: np.ndarray, idle: np.ndarray, radius: float) -> None:
@@ -137,7 +137,8 @@ def _fill(out: np.ndarray, inv: np.ndarray, clip: float, speed: float, beta: flo
 
 
 @numba.njit(cache=True)
-def _fill_fault(out: np.ndarray, inv: np.ndarray, clip: float, t_min: np.ndarray, t_max: np.ndarray) -> None:
+def fill_fault_bounds(out: np.ndarray, inv: np.ndarray, clip: float, t_min: np.ndarray,
+                      t_max: np.ndarray) -> None:
     """The announced torque bounds into entries 43-50 of ``out``."""
     for i in range(4):
         for r, v in ((0, t_min[i]), (1, t_max[i])):
@@ -146,7 +147,8 @@ def _fill_fault(out: np.ndarray, inv: np.ndarray, clip: float, t_min: np.ndarray
 
 
 class ObservationConstants(NamedTuple):
-    """What the compiled observation (:func:`_fill`, :func:`_fill_fault`) reads of one env."""
+    """What the compiled observation (:func:`fill_observation`, :func:`fill_fault_bounds`) reads of
+    one env."""
 
     inv_scales: np.ndarray   # 1 / :func:`observation_scales` (n_obs,)
     radius_m: float          # wheel radius R (μ̂ R F_z)
@@ -164,11 +166,11 @@ class ObservationBuilder:
         self.scales = observation_scales(setup, self.fault_features)
         self._inv = 1.0 / self.scales
         self._radius = setup.vehicle.chassis.wheel_radius_m
-        z = np.zeros(4)
-        self._fill = compiled_entry(_fill, np.zeros(len(self.names), np.float32), self._inv, OBS_CLIP,
-                                    *([0.0] * 10), z, z, z, z, z, z, z, z, 1.0)
-        self._fill_fault = (compiled_entry(_fill_fault, np.zeros(len(self.names), np.float32), self._inv,
-                                           OBS_CLIP, z, z) if self.fault_features else None)
+        z, out = np.zeros(4), np.zeros(len(self.names), np.float32)
+        self._fill = compiled_entry(fill_observation, out, self._inv, OBS_CLIP, *([0.0] * 10), *([z] * 8),
+                                    1.0)
+        self._fill_fault = (compiled_entry(fill_fault_bounds, out, self._inv, OBS_CLIP, z, z)
+                            if self.fault_features else None)
 
     @property
     def size(self) -> int:

@@ -61,7 +61,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from hubev_gym.envs.actions import as_action, clip_actions
+from hubev_gym.envs.actions import checked_actions
 from hubev_gym.envs.batch_actions import BatchedActions
 from hubev_gym.envs.batch_outputs import EnvOutputs
 from hubev_gym.envs.blocks import C_DELTA, R_TORQUE_MAX, R_TORQUE_MIN, WHEEL_FIELDS
@@ -357,6 +357,33 @@ class HubEVVectorEnv(VectorEnv):
 
     # --------------------------------------------------------------------------------- API
     @property
+    def batched_copies(self) -> np.ndarray:
+        """Which copies step in the compiled batch (bool (N,), a copy; the others step through
+        their own halves, module docstring)."""
+        return self._fast.copy()
+
+    @property
+    def batched_mapping(self) -> np.ndarray:
+        """Which copies' action mapping runs in the batch (bool (N,), a copy;
+        :class:`~hubev_gym.envs.batch_actions.BatchedActions`)."""
+        return self._actions.usable.copy()
+
+    @property
+    def plant_batch(self) -> PlantBatch:
+        """The copies' plants, stepped in one call."""
+        return self._plants
+
+    @property
+    def loop_batch(self) -> LoopBatch:
+        """The copies' closed loops, finished in one batch."""
+        return self._loops
+
+    @property
+    def plant_substeps(self) -> int:
+        """Plant sub-steps per control step (the same for every copy)."""
+        return self._n_sub
+
+    @property
     def np_random_seed(self) -> tuple[int | None, ...]:
         """The copies' seeds (``np_random_seed`` of each)."""
         return tuple(env.np_random_seed for env in self.envs)
@@ -386,7 +413,7 @@ class HubEVVectorEnv(VectorEnv):
         a bad batch raises ``ValueError`` before any copy moves)."""
         if not self._reset_once:
             raise RuntimeError("HubEVVectorEnv.step before reset(): call reset() first")
-        a, clipped = clip_actions(as_action(actions, (self.num_envs, *self.single_action_space.shape)))
+        a, clipped = checked_actions(actions, (self.num_envs, *self.single_action_space.shape))
         clipped = clipped.tolist()  # Python bools, as the single env's info
         n, envs = self.num_envs, self.envs
         resetting = self._done.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)

@@ -46,6 +46,7 @@ from hubev_gym.envs.actions.core import (
     ActionType,
     RowKernelAction,
     as_action,
+    checked_actions,
     clip_actions,
     clip_to,
     per_limit,
@@ -78,7 +79,7 @@ ACTION_MODES = action_mode_names()
 __all__ = [
     "ACTION_MODES", "PATTERNS", "PATTERN_CENTRES", "PATTERN_WHEELS", "AbsoluteAction", "ActionMode",
     "ActionType", "AxleSplitAction", "ModeInputs", "NullspaceAction", "PatternAction", "ResidualAction",
-    "RowKernelAction", "action_mode", "action_mode_names", "as_action", "axle_split_torques", "clip_actions",
-    "clip_to", "least_squares_2", "nullspace_basis", "pair_torques", "pattern_index", "per_limit",
-    "per_limit_rows", "project_to_box_plane", "uniform_base",
+    "RowKernelAction", "action_mode", "action_mode_names", "as_action", "axle_split_torques",
+    "checked_actions", "clip_actions", "clip_to", "least_squares_2", "nullspace_basis", "pair_torques",
+    "pattern_index", "per_limit", "per_limit_rows", "project_to_box_plane", "uniform_base",
 ]

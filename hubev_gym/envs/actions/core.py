@@ -16,34 +16,26 @@ from hubev_gym.simulation import AllocationContext
 
 
 @numba.njit(cache=True)
-def _finite(a: np.ndarray) -> bool:
-    """Every element of the float64 array ``a`` (1-D view of the action) is finite."""
-    for v in a:
-        if not math.isfinite(v):
-            return False
+def _scan_rows(a: np.ndarray, out_of_range: np.ndarray) -> bool:
+    """Whether every element of the float64 (N, n) array ``a`` is finite (checked element by
+    element: a sum of huge finite values would overflow); ``out_of_range[r]``: row r has an
+    element beyond [−1, 1] (set where ``a`` is finite)."""
+    for r in range(a.shape[0]):
+        out_of_range[r] = False
+        for v in a[r]:
+            if not math.isfinite(v):
+                return False
+            if v > 1.0 or v < -1.0:
+                out_of_range[r] = True
     return True
 
 
-@numba.njit(cache=True)
-def _rows_out_of_range(a: np.ndarray) -> np.ndarray:
-    """Per row of the float64 (N, n) array ``a``: an element beyond [−1, 1] (finite ``a``)."""
-    out = np.zeros(a.shape[0], np.bool_)
-    for r in range(a.shape[0]):
-        for v in a[r]:
-            if v > 1.0 or v < -1.0:
-                out[r] = True
-                break
-    return out
+_scan_entry = compiled_entry(_scan_rows, np.zeros((1, 1)), np.zeros(1, np.bool_))
 
 
-_finite_entry = compiled_entry(_finite, np.zeros(1))
-_rows_entry = compiled_entry(_rows_out_of_range, np.zeros((1, 1)))
-
-
-def as_action(action, shape: tuple[int, ...]) -> np.ndarray:
-    """``action`` as a float64 array of ``shape``, or a ``ValueError``: only real numbers (integer
-    or floating dtypes; complex, string, object and boolean arrays are refused, never cast), all
-    finite (checked element by element: a sum of huge finite values would overflow)."""
+def _as_float(action, shape: tuple[int, ...]) -> np.ndarray:
+    """``action`` as a float64 C array of ``shape`` (real numbers only, long double bounded to
+    float64's range), or a ``ValueError``; finiteness unchecked."""
     try:
         a = np.asarray(action)
     except (TypeError, ValueError) as exc:  # ragged nesting and the like
@@ -58,18 +50,42 @@ def as_action(action, shape: tuple[int, ...]) -> np.ndarray:
             raise ValueError(f"action contains NaN or inf: {a.tolist()}")
         big = np.finfo(float).max
         return np.clip(a, -big, big).astype(float, order="C")
-    out = a.astype(float, order="C")  # exact up to 8-byte dtypes: finite stays finite
-    if not _finite_entry(out.reshape(-1)):
-        raise ValueError(f"action contains NaN or inf: {a.tolist()}")
-    return out
+    return a.astype(float, order="C")  # exact up to 8-byte dtypes: finite stays finite
+
+
+def checked_actions(action, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray | bool]:
+    """``action`` (one action of ``shape`` (n,), or a batch (N, n)) as a float64 array clipped to
+    [−1, 1], and whether each was out of range (a bool, or (N,) bools); a ``ValueError`` for
+    anything but real, finite numbers of that shape (:func:`as_action`). One implementation for
+    the single env and :class:`~hubev_gym.envs.vector_env.HubEVVectorEnv` (its whole batch at once)."""
+    a = _as_float(action, shape)
+    rows = a.reshape(-1, a.shape[-1]) if a.ndim else a.reshape(1, 1)
+    clipped = np.empty(rows.shape[0], np.bool_)
+    if not _scan_entry(rows, clipped):
+        raise ValueError(f"action contains NaN or inf: {np.asarray(action).tolist()}")
+    if clipped.any():  # finite but out of range, however large (1e308)
+        a = np.clip(a, -1.0, 1.0)
+    return a, (clipped if a.ndim > 1 else bool(clipped[0]))
+
+
+def as_action(action, shape: tuple[int, ...]) -> np.ndarray:
+    """``action`` as a float64 array of ``shape``, or a ``ValueError``: only real numbers (integer
+    or floating dtypes; complex, string, object and boolean arrays are refused, never cast), all
+    finite (checked element by element: a sum of huge finite values would overflow)."""
+    a = _as_float(action, shape)
+    rows = a.reshape(-1, a.shape[-1]) if a.ndim else a.reshape(1, 1)
+    if not _scan_entry(rows, np.empty(rows.shape[0], np.bool_)):
+        raise ValueError(f"action contains NaN or inf: {np.asarray(action).tolist()}")
+    return a
 
 
 def clip_actions(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Checked actions ``a`` (:func:`as_action`; one action (n,) or a batch (N, n)) clipped to
-    [−1, 1], and whether each was out of range (a bool, or (N,) bools). One implementation for the
-    single env and :class:`~hubev_gym.envs.vector_env.HubEVVectorEnv` (its whole batch at once)."""
-    clipped = _rows_entry(a.reshape(-1, a.shape[-1]))  # a is finite
-    if clipped.any():  # finite but out of range, however large (1e308)
+    [−1, 1], and whether each was out of range (a bool, or (N,) bools)."""
+    rows = a.reshape(-1, a.shape[-1])
+    clipped = np.empty(rows.shape[0], np.bool_)
+    _scan_entry(rows, clipped)
+    if clipped.any():
         a = np.clip(a, -1.0, 1.0)
     return a, (clipped if a.ndim > 1 else clipped[0])
 
