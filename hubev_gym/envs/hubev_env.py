@@ -147,8 +147,9 @@ class _PendingEnvStep(NamedTuple):
     allocation_time_s: float         # the caller's policy time + the action mapping's
 
 
-_NO_ASR_STATE = AntiSlipState(np.zeros(4, np.bool_), np.zeros(4), np.zeros(4), np.ones(1, np.bool_))
-_NO_ASR_GAINS = AntiSlipConstants(0.0, 0.0, 0.0, 0.0, 0.0, 1.0)  # the safety layer off: never read
+# the safety layer's arguments when it is off (never read)
+_NO_ASR = (False, *AntiSlipState(np.zeros(4, np.bool_), np.zeros(4), np.zeros(4), np.ones(1, np.bool_)),
+           *AntiSlipConstants(0.0, 0.0, 0.0, 0.0, 0.0, 1.0))
 
 
 def _changed(value: Any, default: Any) -> bool:
@@ -211,6 +212,7 @@ class HubEVEnv(gym.Env):
         """The keys of a step's info (:mod:`hubev_gym.envs.step_info`)."""
         self._arrays = step_arrays(1)  # this env's step, a batch of one
         self._stage = None  # the native entry of the safety layer and energy signal (built on first use)
+        self._stage_motor: tuple = ()  # its motor arguments
         self._stage_on = self.safety is not None or self.reward_fn.counterfactual
         self.max_episode_steps = self.loop.max_steps
         self._base_speed = self.setup.scenario.speed
@@ -321,6 +323,7 @@ class HubEVEnv(gym.Env):
         self.loop = self._make_loop()
         self._base_speed = self.setup.scenario.speed
         self.scenario_draw = draw
+        self._stage = None  # the energy signal reads the present setup's motor
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
@@ -476,27 +479,27 @@ class HubEVEnv(gym.Env):
                            ) -> tuple[np.ndarray, bool | None, float | None, float | None]:
         """:func:`~hubev_gym.envs.batch_actions.safety_and_signal` of this env's step: (torques,
         the layer acted or None, P_loss(T_even) or None, the energy signal or None)."""
-        m = self.motor_model()
-        if self._stage is None:
+        if self._stage is None:  # the present setup's motor map
+            m = self.motor_model()
             self._stage = stage_entry(m)
+            self._stage_motor = (self.reward_fn.counterfactual, m.params.off_torque_threshold_nm,
+                                 m.idle_model, m.grid)
         safety = self.safety
-        if safety is not None:
-            state, gains = safety.asr.kernel_state(), safety.asr.kernel_constants()
-        else:
-            state, gains = _NO_ASR_STATE, _NO_ASR_GAINS
+        asr = _NO_ASR if safety is None else safety.kernel_args()
         t = np.ascontiguousarray(torque, dtype=float)
-        counterfactual = self.reward_fn.counterfactual
-        u, acted, base, signal, error = self._stage(
-            t, self.loop.context_rows, ctx.effectiveness, ctx.fx_demand_n, ctx.yaw_moment_demand_nm,
-            safety is not None, *state, *gains, counterfactual, m.params.off_torque_threshold_nm,
-            m.idle_model, m.grid)
+        u, acted, base, signal, error = self._stage(t, self.loop.context_rows, ctx.effectiveness,
+                                                    ctx.fx_demand_n, ctx.yaw_moment_demand_nm, *asr,
+                                                    *self._stage_motor)
         if error == SAFETY_FAULT:
             raise ValueError(f"anti-slip: non-finite input, slip {ctx.slip_ratio.tolist()}, "
                              f"torque {t.tolist()}")
-        if safety is not None:
+        if safety is None:
+            acted = None
+        else:
             safety.count(acted)
-        return (u, acted if safety is not None else None, base if counterfactual else None,
-                signal if counterfactual else None)
+        if not self._stage_motor[0]:
+            base = signal = None
+        return u, acted, base, signal
 
     def record_step(self, arrays: StepArrays, k: int, pending: _PendingEnvStep) -> None:
         """Row ``k`` of ``arrays`` takes what :meth:`begin_step` decided (``pending``): the clip

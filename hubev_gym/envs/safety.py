@@ -17,6 +17,15 @@ class SafetyLayer:
         """Control steps the layer ran this episode."""
         self.acted_steps = 0
         """Of those, the steps on which it reduced a wheel's torque."""
+        self._args: tuple = ()
+
+    def kernel_args(self) -> tuple:
+        """The stage's arguments of :func:`~hubev_gym.envs.batch_actions.safety_and_signal`: on,
+        the ASR state arrays (:meth:`AntiSlip.kernel_state
+        <hubev_gym.control.anti_slip.AntiSlip.kernel_state>`) and gains."""
+        if not self._args or self._args[1] is not self.asr.active:  # the state moved (a batch's rows)
+            self._args = (True, *self.asr.kernel_state(), *self.asr.kernel_constants())
+        return self._args
 
     def reset(self) -> None:
         """Start of an episode: the stage's state and the counts."""

@@ -135,9 +135,7 @@ class StepInfo:
     def copy(self, arrays: StepArrays, k: int, context: AllocationContext, reason: TerminationReason) -> dict:
         """Copy ``k``'s info: Python values (fresh arrays) of row ``k``."""
         values = _copy_values(arrays.values[k].tolist(), arrays.flags[k].tolist(), arrays.torque_nm[k].copy())
-        info: dict[str, Any] = {"context": context, "termination_reason": reason}
-        info.update(zip(self.array_keys, self._pick(values), strict=True))
-        return info
+        return dict(zip(self.keys, (context, reason, *self._pick(values)), strict=True))
 
     def batched(self, arrays: StepArrays, context: AllocationContext) -> dict:
         """The vector info of a step where every copy stepped and none ended: ``context`` the

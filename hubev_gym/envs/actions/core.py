@@ -16,18 +16,20 @@ from hubev_gym.simulation import AllocationContext
 
 
 @numba.njit(cache=True)
-def _scan_rows(a: np.ndarray, out_of_range: np.ndarray) -> bool:
-    """Whether every element of the float64 (N, n) array ``a`` is finite (checked element by
-    element: a sum of huge finite values would overflow); ``out_of_range[r]``: row r has an
-    element beyond [−1, 1] (set where ``a`` is finite)."""
+def _scan_rows(a: np.ndarray, out_of_range: np.ndarray) -> int:
+    """Over the float64 (N, n) array ``a``: 2 if an element is not finite (checked element by
+    element: a sum of huge finite values would overflow), else 1 if an element is beyond [−1, 1],
+    else 0; ``out_of_range[r]``: row r has an element beyond [−1, 1] (set where ``a`` is finite)."""
+    code = 0
     for r in range(a.shape[0]):
         out_of_range[r] = False
         for v in a[r]:
             if not math.isfinite(v):
-                return False
+                return 2
             if v > 1.0 or v < -1.0:
                 out_of_range[r] = True
-    return True
+                code = 1
+    return code
 
 
 _scan_entry = compiled_entry(_scan_rows, np.zeros((1, 1)), np.zeros(1, np.bool_))
@@ -61,11 +63,12 @@ def checked_actions(action, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndar
     a = _as_float(action, shape)
     rows = a.reshape(-1, a.shape[-1]) if a.ndim else a.reshape(1, 1)
     clipped = np.empty(rows.shape[0], np.bool_)
-    if not _scan_entry(rows, clipped):
+    code = _scan_entry(rows, clipped)
+    if code == 2:
         raise ValueError(f"action contains NaN or inf: {np.asarray(action).tolist()}")
-    if clipped.any():  # finite but out of range, however large (1e308)
+    if code == 1:  # finite but out of range, however large (1e308)
         a = np.clip(a, -1.0, 1.0)
-    return a, (clipped if a.ndim > 1 else bool(clipped[0]))
+    return a, (clipped if a.ndim > 1 else code == 1)
 
 
 def as_action(action, shape: tuple[int, ...]) -> np.ndarray:
@@ -74,7 +77,7 @@ def as_action(action, shape: tuple[int, ...]) -> np.ndarray:
     finite (checked element by element: a sum of huge finite values would overflow)."""
     a = _as_float(action, shape)
     rows = a.reshape(-1, a.shape[-1]) if a.ndim else a.reshape(1, 1)
-    if not _scan_entry(rows, np.empty(rows.shape[0], np.bool_)):
+    if _scan_entry(rows, np.empty(rows.shape[0], np.bool_)) == 2:
         raise ValueError(f"action contains NaN or inf: {np.asarray(action).tolist()}")
     return a
 
@@ -84,8 +87,7 @@ def clip_actions(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     [−1, 1], and whether each was out of range (a bool, or (N,) bools)."""
     rows = a.reshape(-1, a.shape[-1])
     clipped = np.empty(rows.shape[0], np.bool_)
-    _scan_entry(rows, clipped)
-    if clipped.any():
+    if _scan_entry(rows, clipped) == 1:
         a = np.clip(a, -1.0, 1.0)
     return a, (clipped if a.ndim > 1 else clipped[0])
 
