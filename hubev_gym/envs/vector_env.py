@@ -14,22 +14,26 @@ or directly ``HubEVVectorEnv(num_envs, **env_kwargs)`` with the :meth:`HubEVEnv.
 ## What is batched
 
 Copy i is a :class:`~hubev_gym.envs.hubev_env.HubEVEnv` (its action mapping, safety layer,
-closed loop, observation, reward, costs, metrics), and a step runs the single env's own kernels
-for all copies in a few compiled calls: the action mapping, safety layer, energy signal and
-residual (:class:`~hubev_gym.envs.batch_actions.BatchedActions`; ``residual`` and ``nullspace``
-actions, and a copy's first step after a reset, go through the copy's own
+closed loop, observation, reward, costs, metrics), and a step runs the single env's own stages
+for all copies in a few compiled calls, each stage one kernel per vehicle that the single env
+calls for itself and a batch loops over its copies: the action mapping (each mode's row kernel,
+:class:`~hubev_gym.envs.actions.registry.ActionMode`), the safety layer, energy signal and
+residual (:class:`~hubev_gym.envs.batch_actions.BatchedActions`; the modes without a row kernel,
+``residual`` and ``nullspace``, and a copy's first step after a reset, go through the copy's own
 :meth:`~hubev_gym.envs.hubev_env.HubEVEnv.begin_step`), the plants
 (:class:`~hubev_gym.plant.vehicle.PlantBatch`), the road, driver, 2-DOF reference, MPC (its
 unconstrained optimum in the batch; piqp per vehicle where a constraint binds, as the single
 env), sensing, metrics and termination (:class:`~hubev_gym.loop_batch.LoopBatch`), the reward,
-costs and observation (:class:`~hubev_gym.envs.batch_outputs.EnvOutputs`). A copy whose loop
-cannot be batched (a handwheel program, a recorded history, ``render_mode="human"``) steps
-through its own :meth:`~hubev_gym.envs.hubev_env.HubEVEnv.finish_step`. The same code as the
-single env, not a copy of it, so copy i reset with seed s runs **bit for bit** the episode of
-``gym.make(id).reset(seed=s)`` under the same actions (tests/test_vector_env.py checks every
-action mode and every id). ``batched_step=False`` steps every copy through its own halves (the
-plants still in one call); ``threaded=True`` runs the plants and upper layers on numba's threads
-(for a machine with idle cores: busy cores make OpenMP's workers wait on each other).
+costs and observation (:class:`~hubev_gym.envs.batch_outputs.EnvOutputs`), and the infos, from
+the step's arrays by the copies' one key spec (:class:`~hubev_gym.envs.step_info.StepInfo`). A
+copy whose loop cannot be batched (a handwheel program, a recorded history,
+``render_mode="human"``) steps through its own :meth:`~hubev_gym.envs.hubev_env.HubEVEnv.finish_step`.
+The same code as the single env, not a copy of it, so copy i reset with seed s runs **bit for
+bit** the episode of ``gym.make(id).reset(seed=s)`` under the same actions
+(tests/test_vector_env.py checks every action mode and every id). ``batched_step=False`` steps
+every copy through its own halves (the plants still in one call); ``threaded=True`` runs the
+plants and upper layers on numba's threads (for a machine with idle cores: busy cores make
+OpenMP's workers wait on each other).
 
 ## Autoreset, seeding, info
 
