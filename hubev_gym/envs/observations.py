@@ -53,6 +53,8 @@ active.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba
 import numpy as np
 
@@ -118,7 +120,7 @@ def observation_scales(setup: Setup, fault_features: bool = False) -> np.ndarray
 
 
 @numba.njit(cache=True)
-def _fill(out: np.ndarray, inv: np.ndarray, clip: float, speed: float, beta: float, gamma: float,
+def fill_observation(out: np.ndarray, inv: np.ndarray, clip: float, speed: float, beta: float, gamma: float,
           beta_dot: float, gamma_ref: float, lat: float, heading: float, delta: float, fx: float,
           mz: float, omega: np.ndarray, slip: np.ndarray, load: np.ndarray, mu_hat: np.ndarray,
           t_lim: np.ndarray, g: np.ndarray, prev: np.ndarray, idle: np.ndarray, radius: float) -> None:
@@ -135,12 +137,22 @@ def _fill(out: np.ndarray, inv: np.ndarray, clip: float, speed: float, beta: flo
 
 
 @numba.njit(cache=True)
-def _fill_fault(out: np.ndarray, inv: np.ndarray, clip: float, t_min: np.ndarray, t_max: np.ndarray) -> None:
+def fill_fault_bounds(out: np.ndarray, inv: np.ndarray, clip: float, t_min: np.ndarray,
+                      t_max: np.ndarray) -> None:
     """The announced torque bounds into entries 43-50 of ``out``."""
     for i in range(4):
         for r, v in ((0, t_min[i]), (1, t_max[i])):
             k = 43 + 4 * r + i
             out[k] = min(max(v * inv[k], -clip), clip)
+
+
+class ObservationConstants(NamedTuple):
+    """What the compiled observation (:func:`fill_observation`, :func:`fill_fault_bounds`) reads of
+    one env."""
+
+    inv_scales: np.ndarray   # 1 / :func:`observation_scales` (n_obs,)
+    radius_m: float          # wheel radius R (μ̂ R F_z)
+    fault_features: bool     # entries 43-50 (the announced torque bounds) present
 
 
 class ObservationBuilder:
@@ -154,15 +166,19 @@ class ObservationBuilder:
         self.scales = observation_scales(setup, self.fault_features)
         self._inv = 1.0 / self.scales
         self._radius = setup.vehicle.chassis.wheel_radius_m
-        z = np.zeros(4)
-        self._fill = compiled_entry(_fill, np.zeros(len(self.names), np.float32), self._inv, OBS_CLIP,
-                                    *([0.0] * 10), z, z, z, z, z, z, z, z, 1.0)
-        self._fill_fault = (compiled_entry(_fill_fault, np.zeros(len(self.names), np.float32), self._inv,
-                                           OBS_CLIP, z, z) if self.fault_features else None)
+        z, out = np.zeros(4), np.zeros(len(self.names), np.float32)
+        self._fill = compiled_entry(fill_observation, out, self._inv, OBS_CLIP, *([0.0] * 10), *([z] * 8),
+                                    1.0)
+        self._fill_fault = (compiled_entry(fill_fault_bounds, out, self._inv, OBS_CLIP, z, z)
+                            if self.fault_features else None)
 
     @property
     def size(self) -> int:
         return len(self.names)
+
+    def kernel_constants(self) -> ObservationConstants:
+        """The scales (inverted), wheel radius and layout the compiled observation reads."""
+        return ObservationConstants(self._inv, self._radius, self.fault_features)
 
     def __call__(self, ctx: AllocationContext) -> np.ndarray:
         out = np.empty(len(self.names), np.float32)
