@@ -41,7 +41,8 @@ from hubev_gym.envs.blocks import (
 from hubev_gym.envs.observations import OBS_CLIP, ObservationConstants, fill_fault_bounds, fill_observation
 from hubev_gym.envs.reward import CostConstants, RewardConstants, cost_indicators, penalty_terms
 from hubev_gym.envs.step_info import StepArrays
-from hubev_gym.simulation import N_CONTEXT_ROWS, AllocationContext
+from hubev_gym.loop_stages import N_CONTEXT_ROWS
+from hubev_gym.simulation import AllocationContext
 
 REWARD_RECORD = np.dtype([(f, float) for f in RewardConstants._fields])
 """One copy's :class:`RewardConstants` as a record (a batch stacks them)."""

@@ -11,7 +11,8 @@ vehicle's context is one row of each (:attr:`ClosedLoop.context_rows
 
 from __future__ import annotations
 
-from hubev_gym.simulation import CONTEXT_SCALARS, N_CONTEXT_ROWS, AllocationContext
+from hubev_gym.loop_stages import N_CONTEXT_ROWS
+from hubev_gym.simulation import CONTEXT_SCALARS, AllocationContext
 
 WHEEL_FIELDS = tuple(f for f in AllocationContext._fields[len(CONTEXT_SCALARS):] if f != "effectiveness")
 """The wheel block's rows, in order (the context's (4,) fields)."""
