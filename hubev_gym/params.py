@@ -53,10 +53,10 @@ idealisation); ``induction`` friction + windage as a drag torque on the wheel; `
 loss + friction + windage as a drag torque, and no switch-off above the back-EMF limit speed;
 ``spinning`` never off (full no-load loss)."""
 MU_MAX = 1.5
+"""Largest road friction coefficient accepted anywhere (racing slicks on dry asphalt reach ~1.5)."""
 MU_MIN = 0.05
 """The lowest road friction accepted (polished wet ice is ~0.05; below it the car cannot be steered
 and the 2-DOF reference's μ g underflows to nothing)."""
-"""Largest road friction coefficient accepted anywhere (racing slicks on dry asphalt reach ~1.5)."""
 WHEELS = ("fl", "fr", "rl", "rr")
 """Wheel order everywhere (index 0..3; docs/design.md §3)."""
 MIN_PLANT_DT_S = 1e-4
