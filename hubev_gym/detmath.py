@@ -455,17 +455,9 @@ _TWON24 = 5.96046447753906250000e-08
 
 
 @register_jitable
-def _kernel_rem_pio2(x, e0, nx):
-    """Payne-Hanek: (n mod 8, y0, y1) with x*2^e0 - n*pi/2 = y0 + y1 (k_rem_pio2.c, prec = 1)."""
-    jk = 4
-    jp = jk
-    jx = nx - 1
-    jv = (e0 - 3) // 24 if e0 >= 3 else 0
-    q0 = e0 - 24 * (jv + 1)
-    f = np.zeros(20)
-    q = np.zeros(20)
-    fq = np.zeros(20)
-    iq = np.zeros(20, dtype=np.int64)
+def _rem_pio2_products(x, jx, jk, jv, f, q):
+    """f[0..jx+jk]: the 24-bit chunks of 2/pi from chunk jv - jx on; q[0..jk]: the products
+    q[i] = sum_j x[j] f[jx+i-j] (k_rem_pio2.c, before 'recompute')."""
     j = jv - jx
     m = jx + jk
     for i in range(m + 1):
@@ -476,72 +468,87 @@ def _kernel_rem_pio2(x, e0, nx):
         for j in range(jx + 1):
             fw += x[j] * f[jx + i - j]
         q[i] = fw
-    jz = jk
-    z = 0.0
-    n = 0
+
+
+@register_jitable
+def _rem_pio2_distill(q, iq, jz, q0):
+    """q[0..jz] distilled into the 24-bit chunks iq[] (reversed); (z, n, ih): the fraction, the
+    integer part mod 8 and the half indicator of k_rem_pio2.c."""
+    i = 0
+    j = jz
+    z = q[jz]
+    while j > 0:
+        fw = float(int(_TWON24 * z))
+        iq[i] = int(z - _TWO24 * fw)
+        z = q[j - 1] + fw
+        i += 1
+        j -= 1
+    z = _scalbn(z, q0)
+    z -= 8.0 * math.floor(z * 0.125)  # trim off integer >= 8
+    n = int(z)
+    z -= float(n)
     ih = 0
-    while True:  # 'recompute' in the C source
-        # distill q[] into iq[] reversingly
-        i = 0
-        j = jz
-        z = q[jz]
-        while j > 0:
-            fw = float(int(_TWON24 * z))
-            iq[i] = int(z - _TWO24 * fw)
-            z = q[j - 1] + fw
-            i += 1
-            j -= 1
-        z = _scalbn(z, q0)
-        z -= 8.0 * math.floor(z * 0.125)  # trim off integer >= 8
-        n = int(z)
-        z -= float(n)
-        ih = 0
-        if q0 > 0:  # need iq[jz-1] to determine n
-            i = iq[jz - 1] >> (24 - q0)
-            n += i
-            iq[jz - 1] -= i << (24 - q0)
-            ih = iq[jz - 1] >> (23 - q0)
-        elif q0 == 0:
-            ih = iq[jz - 1] >> 23
-        elif z >= 0.5:
-            ih = 2
-        if ih > 0:  # q > 0.5
-            n += 1
-            carry = 0
-            for i in range(jz):  # 1 - q
-                j = iq[i]
-                if carry == 0:
-                    if j != 0:
-                        carry = 1
-                        iq[i] = 0x1000000 - j
-                else:
-                    iq[i] = 0xFFFFFF - j
-            if q0 == 1:
-                iq[jz - 1] &= 0x7FFFFF
-            elif q0 == 2:
-                iq[jz - 1] &= 0x3FFFFF
-            if ih == 2:
-                z = 1.0 - z
-                if carry != 0:
-                    z -= _scalbn(1.0, q0)
-        if z == 0.0:  # recomputation needed?
-            j = 0
-            for i in range(jz - 1, jk - 1, -1):
-                j |= iq[i]
-            if j == 0:
-                k = 1
-                while iq[jk - k] == 0:
-                    k += 1
-                for i in range(jz + 1, jz + k + 1):
-                    f[jx + i] = float(_IPIO2[jv + i])
-                    fw = 0.0
-                    for j in range(jx + 1):
-                        fw += x[j] * f[jx + i - j]
-                    q[i] = fw
-                jz += k
-                continue
-        break
-    # chop off zero terms
+    if q0 > 0:  # need iq[jz-1] to determine n
+        i = iq[jz - 1] >> (24 - q0)
+        n += i
+        iq[jz - 1] -= i << (24 - q0)
+        ih = iq[jz - 1] >> (23 - q0)
+    elif q0 == 0:
+        ih = iq[jz - 1] >> 23
+    elif z >= 0.5:
+        ih = 2
+    return z, n, ih
+
+
+@register_jitable
+def _rem_pio2_complement(iq, jz, q0, z, ih):
+    """1 - q for a fraction q > 0.5 (ih > 0): the chunks iq[0..jz-1] in place, and the returned
+    fraction z when ih == 2 (k_rem_pio2.c)."""
+    carry = 0
+    for i in range(jz):  # 1 - q
+        j = iq[i]
+        if carry == 0:
+            if j != 0:
+                carry = 1
+                iq[i] = 0x1000000 - j
+        else:
+            iq[i] = 0xFFFFFF - j
+    if q0 == 1:
+        iq[jz - 1] &= 0x7FFFFF
+    elif q0 == 2:
+        iq[jz - 1] &= 0x3FFFFF
+    if ih == 2:
+        z = 1.0 - z
+        if carry != 0:
+            z -= _scalbn(1.0, q0)
+    return z
+
+
+@register_jitable
+def _rem_pio2_more_terms(x, f, q, iq, jx, jk, jv, jz):
+    """For a zero fraction: the number k of terms to add when iq[jk..jz-1] are all zero (the C
+    source's 'recompute'), with f and q extended by them; 0 when the result is exact as is."""
+    j = 0
+    for i in range(jz - 1, jk - 1, -1):
+        j |= iq[i]
+    if j != 0:
+        return 0
+    k = 1
+    while iq[jk - k] == 0:
+        k += 1
+    for i in range(jz + 1, jz + k + 1):
+        f[jx + i] = float(_IPIO2[jv + i])
+        fw = 0.0
+        for j in range(jx + 1):
+            fw += x[j] * f[jx + i - j]
+        q[i] = fw
+    return k
+
+
+@register_jitable
+def _rem_pio2_chop(z, iq, jz, q0):
+    """(jz, q0) after chopping off the zero chunks (z == 0) or breaking z into 24-bit chunks
+    iq[jz], iq[jz + 1] (k_rem_pio2.c)."""
     if z == 0.0:
         jz -= 1
         q0 -= 24
@@ -558,6 +565,13 @@ def _kernel_rem_pio2(x, e0, nx):
             iq[jz] = int(fw)
         else:
             iq[jz] = int(z)
+    return jz, q0
+
+
+@register_jitable
+def _rem_pio2_sum(q, fq, iq, jz, q0, jp, ih):
+    """(y0, y1): the chunks iq[0..jz] (scaled by 2^q0) times pi/2, summed in two pieces
+    (prec = 1 of k_rem_pio2.c), negated when ih > 0."""
     fw = _scalbn(1.0, q0)
     for i in range(jz, -1, -1):
         q[i] = fw * float(iq[i])
@@ -577,6 +591,39 @@ def _kernel_rem_pio2(x, e0, nx):
     for i in range(1, jz + 1):
         fw += fq[i]
     y1 = fw if ih == 0 else -fw
+    return y0, y1
+
+
+@register_jitable
+def _kernel_rem_pio2(x, e0, nx):
+    """Payne-Hanek: (n mod 8, y0, y1) with x*2^e0 - n*pi/2 = y0 + y1 (k_rem_pio2.c, prec = 1)."""
+    jk = 4
+    jp = jk
+    jx = nx - 1
+    jv = (e0 - 3) // 24 if e0 >= 3 else 0
+    q0 = e0 - 24 * (jv + 1)
+    f = np.zeros(20)
+    q = np.zeros(20)
+    fq = np.zeros(20)
+    iq = np.zeros(20, dtype=np.int64)
+    _rem_pio2_products(x, jx, jk, jv, f, q)
+    jz = jk
+    z = 0.0
+    n = 0
+    ih = 0
+    while True:  # 'recompute' in the C source
+        z, n, ih = _rem_pio2_distill(q, iq, jz, q0)
+        if ih > 0:  # q > 0.5
+            n += 1
+            z = _rem_pio2_complement(iq, jz, q0, z, ih)
+        if z == 0.0:  # recomputation needed?
+            k = _rem_pio2_more_terms(x, f, q, iq, jx, jk, jv, jz)
+            if k > 0:
+                jz += k
+                continue
+        break
+    jz, q0 = _rem_pio2_chop(z, iq, jz, q0)
+    y0, y1 = _rem_pio2_sum(q, fq, iq, jz, q0, jp, ih)
     return n & 7, y0, y1
 
 
@@ -863,6 +910,23 @@ def _tanh(x):
 
 
 @register_jitable
+def _hypot_medium(a, b, ha, hb):
+    """sqrt(a*a + b*b) for a >= b of medium size with high words ha, hb (e_hypot.c, the exact
+    products of the split a = t1 + t2)."""
+    w = a - b
+    if w > b:
+        t1 = _words(ha, 0)
+        t2 = a - t1
+        return math.sqrt(t1 * t1 - (b * (-b) - t2 * (a + t1)))
+    a = a + a
+    y1 = _words(hb, 0)
+    y2 = b - y1
+    t1 = _words(ha + 0x00100000, 0)
+    t2 = a - t1
+    return math.sqrt(t1 * y1 - (w * (-w) - (t1 * y2 + t2 * b)))
+
+
+@register_jitable
 def _hypot(x, y):
     ha = _hi(x) & 0x7FFFFFFF
     hb = _hi(y) & 0x7FFFFFFF
@@ -909,19 +973,7 @@ def _hypot(x, y):
             k -= 600
             a = _set_hi(a, ha)
             b = _set_hi(b, hb)
-    # medium size a and b
-    w = a - b
-    if w > b:
-        t1 = _words(ha, 0)
-        t2 = a - t1
-        w = math.sqrt(t1 * t1 - (b * (-b) - t2 * (a + t1)))
-    else:
-        a = a + a
-        y1 = _words(hb, 0)
-        y2 = b - y1
-        t1 = _words(ha + 0x00100000, 0)
-        t2 = a - t1
-        w = math.sqrt(t1 * y1 - (w * (-w) - (t1 * y2 + t2 * b)))
+    w = _hypot_medium(a, b, ha, hb)  # medium size a and b
     if k != 0:
         return _words(0x3FF00000 + (k << 20), 0) * w
     return w
@@ -953,22 +1005,8 @@ _IVLN2_L = 1.92596299112661746887e-08  # 0x3E54AE0B F85DDF44
 
 
 @register_jitable
-def _pow(x, y):
-    bx = _bits(x)
-    hx = bx >> 32
-    lx = bx & 0xFFFFFFFF
-    by = _bits(y)
-    hy = by >> 32
-    ly = by & 0xFFFFFFFF
-    ix = hx & 0x7FFFFFFF
-    iy = hy & 0x7FFFFFFF
-    if (iy | ly) == 0:
-        return 1.0  # x**0 = 1
-    if hx == 0x3FF00000 and lx == 0:
-        return 1.0  # 1**y = 1, even for NaN y
-    if ix > 0x7FF00000 or (ix == 0x7FF00000 and lx != 0) or iy > 0x7FF00000 or (iy == 0x7FF00000 and ly != 0):
-        return (x + 0.0) + (y + 0.0)  # NaN
-    # yisint: 0 not an integer, 1 odd, 2 even (only needed for x < 0)
+def _pow_yisint(hx, iy, ly):
+    """For x < 0 (hx < 0): 0 if y is not an integer, 1 if odd, 2 if even; 0 for x >= 0."""
     yisint = 0
     if hx < 0:
         if iy >= 0x43400000:
@@ -983,127 +1021,113 @@ def _pow(x, y):
                 j = iy >> (20 - k)
                 if (j << (20 - k)) == iy:
                     yisint = 2 - (j & 1)
-    # special y
-    if ly == 0:
-        if iy == 0x7FF00000:  # y = +-inf
-            if ((ix - 0x3FF00000) | lx) == 0:
-                return 1.0  # (-1)**+-inf = 1 (C99)
-            if ix >= 0x3FF00000:  # (|x| > 1)**+-inf = inf, 0
-                return y if hy >= 0 else 0.0
-            return -y if hy < 0 else 0.0  # (|x| < 1)**-,+inf = inf, 0
-        if iy == 0x3FF00000:  # y = +-1
-            if hy < 0:
-                if x == 0.0:
-                    return math.copysign(_INF, x)
-                return 1.0 / x
-            return x
-        if hy == 0x40000000:
-            return x * x  # y = 2
-        if hy == 0x3FE00000 and hx >= 0:
-            return math.sqrt(x)  # y = 0.5, x >= +0
-    ax = abs(x)
-    # special x: +-0, +-inf, +-1
-    if lx == 0 and (ix == 0x7FF00000 or ix == 0 or ix == 0x3FF00000):
-        z = ax
+    return yisint
+
+
+@register_jitable
+def _pow_special_y(x, y, hx, hy, ix, lx, iy):
+    """(True, x**y) for y = +-inf, +-1, 2 and 0.5 (x >= +0), else (False, 0.0); y's low word is 0."""
+    if iy == 0x7FF00000:  # y = +-inf
+        if ((ix - 0x3FF00000) | lx) == 0:
+            return True, 1.0  # (-1)**+-inf = 1 (C99)
+        if ix >= 0x3FF00000:  # (|x| > 1)**+-inf = inf, 0
+            return True, y if hy >= 0 else 0.0
+        return True, -y if hy < 0 else 0.0  # (|x| < 1)**-,+inf = inf, 0
+    if iy == 0x3FF00000:  # y = +-1
         if hy < 0:
-            z = _INF if z == 0.0 else 1.0 / z
-        if hx < 0:
-            if ((ix - 0x3FF00000) | yisint) == 0:
-                z = _NAN  # (-1)**non-int
-            elif yisint == 1:
-                z = -z  # (x < 0)**odd = -(|x|**odd)
-        return z
-    n = 0 if hx < 0 else -1
-    if (n | yisint) == 0:
-        return _NAN  # (x < 0)**(non-int)
-    s = 1.0  # sign of the result
-    if (n | (yisint - 1)) == 0:
-        s = -1.0  # (-ve)**(odd int)
-    if iy > 0x41E00000:  # |y| > 2^31
-        if iy > 0x43F00000:  # |y| > 2^64: must over/underflow
-            if ix <= 0x3FEFFFFF:
-                return _HUGE * _HUGE if hy < 0 else _TINY * _TINY
-            if ix >= 0x3FF00000:
-                return _HUGE * _HUGE if hy > 0 else _TINY * _TINY
-        # over/underflow if x is not close to one
-        if ix < 0x3FEFFFFF:
-            return s * _HUGE * _HUGE if hy < 0 else s * _TINY * _TINY
-        if ix > 0x3FF00000:
-            return s * _HUGE * _HUGE if hy > 0 else s * _TINY * _TINY
-        # |1 - x| <= 2^-20: log(x) by x - x^2/2 + x^3/3 - x^4/4
-        t = ax - 1.0  # 20 trailing zeros
-        w = (t * t) * (0.5 - t * (0.3333333333333333333333 - t * 0.25))
-        u = _IVLN2_H * t  # ivln2_h has 21 significant bits
-        v = t * _IVLN2_L - w * _IVLN2
-        t1 = _clear_lo(u + v)
-        t2 = v - (t1 - u)
+            if x == 0.0:
+                return True, math.copysign(_INF, x)
+            return True, 1.0 / x
+        return True, x
+    if hy == 0x40000000:
+        return True, x * x  # y = 2
+    if hy == 0x3FE00000 and hx >= 0:
+        return True, math.sqrt(x)  # y = 0.5, x >= +0
+    return False, 0.0
+
+
+@register_jitable
+def _pow_special_x(ax, hx, hy, ix, yisint):
+    """x**y for x = +-0, +-inf, +-1 (ax = |x|)."""
+    z = ax
+    if hy < 0:
+        z = _INF if z == 0.0 else 1.0 / z
+    if hx < 0:
+        if ((ix - 0x3FF00000) | yisint) == 0:
+            z = _NAN  # (-1)**non-int
+        elif yisint == 1:
+            z = -z  # (x < 0)**odd = -(|x|**odd)
+    return z
+
+
+@register_jitable
+def _pow_log2_near_one(ax):
+    """log2(ax) = t1 + t2 for |1 - ax| <= 2^-20, by x - x^2/2 + x^3/3 - x^4/4."""
+    t = ax - 1.0  # 20 trailing zeros
+    w = (t * t) * (0.5 - t * (0.3333333333333333333333 - t * 0.25))
+    u = _IVLN2_H * t  # ivln2_h has 21 significant bits
+    v = t * _IVLN2_L - w * _IVLN2
+    t1 = _clear_lo(u + v)
+    t2 = v - (t1 - u)
+    return t1, t2
+
+
+@register_jitable
+def _pow_log2(ax, ix):
+    """log2(ax) = t1 + t2 in extra precision (e_pow.c), ix the high word of ax."""
+    n = 0
+    if ix < 0x00100000:  # subnormal x
+        ax *= _TWO53
+        n -= 53
+        ix = _hi(ax)
+    n += (ix >> 20) - 0x3FF
+    j = ix & 0x000FFFFF
+    ix = j | 0x3FF00000  # normalise ix
+    if j <= 0x3988E:  # |x| < sqrt(3/2)
+        k = 0
+    elif j < 0xBB67A:  # |x| < sqrt(3)
+        k = 1
     else:
-        n = 0
-        if ix < 0x00100000:  # subnormal x
-            ax *= _TWO53
-            n -= 53
-            ix = _hi(ax)
-        n += (ix >> 20) - 0x3FF
-        j = ix & 0x000FFFFF
-        ix = j | 0x3FF00000  # normalise ix
-        if j <= 0x3988E:  # |x| < sqrt(3/2)
-            k = 0
-        elif j < 0xBB67A:  # |x| < sqrt(3)
-            k = 1
-        else:
-            k = 0
-            n += 1
-            ix -= 0x00100000
-        ax = _set_hi(ax, ix)
-        bp = _BP1 if k == 1 else 1.0
-        dp_h = _DP_H1 if k == 1 else 0.0
-        dp_l = _DP_L1 if k == 1 else 0.0
-        # ss = s_h + s_l = (x - 1)/(x + 1) or (x - 1.5)/(x + 1.5)
-        u = ax - bp
-        v = 1.0 / (ax + bp)
-        ss = u * v
-        s_h = _clear_lo(ss)
-        t_h = _words(((ix >> 1) | 0x20000000) + 0x00080000 + (k << 18), 0)  # ax + bp, high part
-        t_l = ax - (t_h - bp)
-        s_l = v * ((u - s_h * t_h) - s_h * t_l)
-        # log(ax)
-        s2 = ss * ss
-        r = s2 * s2 * (_L1 + s2 * (_L2 + s2 * (_L3 + s2 * (_L4 + s2 * (_L5 + s2 * _L6)))))
-        r += s_l * (s_h + ss)
-        s2 = s_h * s_h
-        t_h = _clear_lo(3.0 + s2 + r)
-        t_l = r - ((t_h - 3.0) - s2)
-        # u + v = ss*(1 + ...)
-        u = s_h * t_h
-        v = s_l * t_h + t_l * ss
-        # 2/(3 log2)*(ss + ...)
-        p_h = _clear_lo(u + v)
-        p_l = v - (p_h - u)
-        z_h = _CP_H * p_h  # cp_h + cp_l = 2/(3 log2)
-        z_l = _CP_L * p_h + p_l * _CP + dp_l
-        # log2(ax) = (ss + ...)*2/(3 log2) = n + dp_h + z_h + z_l
-        t = float(n)
-        t1 = _clear_lo(((z_h + z_l) + dp_h) + t)
-        t2 = z_l - (((t1 - t) - dp_h) - z_h)
-    # (y1 + y2)*(t1 + t2), y split
-    y1 = _clear_lo(y)
-    p_l = (y - y1) * t1 + y * t2
-    p_h = y1 * t1
-    z = p_l + p_h
-    bz = _bits(z)
-    j = bz >> 32
-    i = bz & 0xFFFFFFFF
-    if j >= 0x40900000:  # z >= 1024
-        if ((j - 0x40900000) | i) != 0:
-            return s * _HUGE * _HUGE  # overflow
-        if p_l + _OVT > z - p_h:
-            return s * _HUGE * _HUGE
-    elif (j & 0x7FFFFFFF) >= 0x4090CC00:  # z <= -1075
-        if (j & 0xFFFFFFFF) != 0xC090CC00 or i != 0:  # z < -1075
-            return s * _TINY * _TINY  # underflow
-        if p_l <= z - p_h:
-            return s * _TINY * _TINY
-    # 2**(p_h + p_l)
+        k = 0
+        n += 1
+        ix -= 0x00100000
+    ax = _set_hi(ax, ix)
+    bp = _BP1 if k == 1 else 1.0
+    dp_h = _DP_H1 if k == 1 else 0.0
+    dp_l = _DP_L1 if k == 1 else 0.0
+    # ss = s_h + s_l = (x - 1)/(x + 1) or (x - 1.5)/(x + 1.5)
+    u = ax - bp
+    v = 1.0 / (ax + bp)
+    ss = u * v
+    s_h = _clear_lo(ss)
+    t_h = _words(((ix >> 1) | 0x20000000) + 0x00080000 + (k << 18), 0)  # ax + bp, high part
+    t_l = ax - (t_h - bp)
+    s_l = v * ((u - s_h * t_h) - s_h * t_l)
+    # log(ax)
+    s2 = ss * ss
+    r = s2 * s2 * (_L1 + s2 * (_L2 + s2 * (_L3 + s2 * (_L4 + s2 * (_L5 + s2 * _L6)))))
+    r += s_l * (s_h + ss)
+    s2 = s_h * s_h
+    t_h = _clear_lo(3.0 + s2 + r)
+    t_l = r - ((t_h - 3.0) - s2)
+    # u + v = ss*(1 + ...)
+    u = s_h * t_h
+    v = s_l * t_h + t_l * ss
+    # 2/(3 log2)*(ss + ...)
+    p_h = _clear_lo(u + v)
+    p_l = v - (p_h - u)
+    z_h = _CP_H * p_h  # cp_h + cp_l = 2/(3 log2)
+    z_l = _CP_L * p_h + p_l * _CP + dp_l
+    # log2(ax) = (ss + ...)*2/(3 log2) = n + dp_h + z_h + z_l
+    t = float(n)
+    t1 = _clear_lo(((z_h + z_l) + dp_h) + t)
+    t2 = z_l - (((t1 - t) - dp_h) - z_h)
+    return t1, t2
+
+
+@register_jitable
+def _pow_exp2(p_h, p_l, j):
+    """2**(p_h + p_l), j the high word of p_h + p_l (neither overflows nor underflows here)."""
     i = j & 0x7FFFFFFF
     k = (i >> 20) - 0x3FF
     n = 0
@@ -1126,10 +1150,79 @@ def _pow(x, y):
     z = 1.0 - (r - z)
     j = _hi(z) + (n << 20)
     if (j >> 20) <= 0:
-        z = _scalbn(z, n)  # subnormal output
+        return _scalbn(z, n)  # subnormal output
+    return _set_hi(z, j)
+
+
+@register_jitable
+def _pow(x, y):
+    bx = _bits(x)
+    hx = bx >> 32
+    lx = bx & 0xFFFFFFFF
+    by = _bits(y)
+    hy = by >> 32
+    ly = by & 0xFFFFFFFF
+    ix = hx & 0x7FFFFFFF
+    iy = hy & 0x7FFFFFFF
+    if (iy | ly) == 0:
+        return 1.0  # x**0 = 1
+    if hx == 0x3FF00000 and lx == 0:
+        return 1.0  # 1**y = 1, even for NaN y
+    if ix > 0x7FF00000 or (ix == 0x7FF00000 and lx != 0) or iy > 0x7FF00000 or (iy == 0x7FF00000 and ly != 0):
+        return (x + 0.0) + (y + 0.0)  # NaN
+    yisint = _pow_yisint(hx, iy, ly)  # 0 not an integer, 1 odd, 2 even (only needed for x < 0)
+    if ly == 0:  # special y
+        done, z = _pow_special_y(x, y, hx, hy, ix, lx, iy)
+        if done:
+            return z
+    ax = abs(x)
+    if lx == 0 and (ix == 0x7FF00000 or ix == 0 or ix == 0x3FF00000):  # special x: +-0, +-inf, +-1
+        return _pow_special_x(ax, hx, hy, ix, yisint)
+    n = 0 if hx < 0 else -1
+    if (n | yisint) == 0:
+        return _NAN  # (x < 0)**(non-int)
+    s = 1.0  # sign of the result
+    if (n | (yisint - 1)) == 0:
+        s = -1.0  # (-ve)**(odd int)
+    if iy > 0x41E00000:  # |y| > 2^31
+        if iy > 0x43F00000:  # |y| > 2^64: must over/underflow
+            if ix <= 0x3FEFFFFF:
+                return _HUGE * _HUGE if hy < 0 else _TINY * _TINY
+            if ix >= 0x3FF00000:
+                return _HUGE * _HUGE if hy > 0 else _TINY * _TINY
+        # over/underflow if x is not close to one
+        if ix < 0x3FEFFFFF:
+            return s * _HUGE * _HUGE if hy < 0 else s * _TINY * _TINY
+        if ix > 0x3FF00000:
+            return s * _HUGE * _HUGE if hy > 0 else s * _TINY * _TINY
+        t1, t2 = _pow_log2_near_one(ax)
     else:
-        z = _set_hi(z, j)
-    return s * z
+        t1, t2 = _pow_log2(ax, ix)
+    return _pow_from_log2(y, t1, t2, s)
+
+
+@register_jitable
+def _pow_from_log2(y, t1, t2, s):
+    """s * 2**(y (t1 + t2)), log2(x) = t1 + t2: the product with y split in two pieces, then
+    overflow, underflow or :func:`_pow_exp2` (e_pow.c)."""
+    y1 = _clear_lo(y)
+    p_l = (y - y1) * t1 + y * t2
+    p_h = y1 * t1
+    z = p_l + p_h
+    bz = _bits(z)
+    j = bz >> 32
+    i = bz & 0xFFFFFFFF
+    if j >= 0x40900000:  # z >= 1024
+        if ((j - 0x40900000) | i) != 0:
+            return s * _HUGE * _HUGE  # overflow
+        if p_l + _OVT > z - p_h:
+            return s * _HUGE * _HUGE
+    elif (j & 0x7FFFFFFF) >= 0x4090CC00:  # z <= -1075
+        if (j & 0xFFFFFFFF) != 0xC090CC00 or i != 0:  # z < -1075
+            return s * _TINY * _TINY  # underflow
+        if p_l <= z - p_h:
+            return s * _TINY * _TINY
+    return s * _pow_exp2(p_h, p_l, j)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1221,6 +1314,44 @@ FUNCTIONS_2 = {"atan2": atan2, "hypot": hypot, "pow": pow}
 # benchmark: python -m hubev_gym.detmath
 
 
+def _libm_counterparts() -> dict:
+    """The ``math`` counterpart of each function (``x ** y`` for pow), one njit wrapper each (numba
+    inlines them into the timing loop)."""
+    return {
+        "exp": numba.njit(lambda x: math.exp(x)),
+        "expm1": numba.njit(lambda x: math.expm1(x)),
+        "log": numba.njit(lambda x: math.log(x)),
+        "sin": numba.njit(lambda x: math.sin(x)),
+        "cos": numba.njit(lambda x: math.cos(x)),
+        "atan": numba.njit(lambda x: math.atan(x)),
+        "tanh": numba.njit(lambda x: math.tanh(x)),
+        "atan2": numba.njit(lambda y, x: math.atan2(y, x)),
+        "hypot": numba.njit(lambda x, y: math.hypot(x, y)),
+        "pow": numba.njit(lambda x, y: x**y),
+    }
+
+
+def _bench_inputs(n: int) -> tuple[dict, dict]:
+    """``n`` inputs per function in the simulator's ranges: {name: xs} of the one-argument
+    functions and {name: (xs, ys)} of the two-argument ones (seed 0)."""
+    rng = np.random.default_rng(0)
+    args1 = {
+        "exp": rng.uniform(-20.0, 20.0, n),
+        "expm1": rng.uniform(-2.0, 2.0, n),
+        "log": 10.0 ** rng.uniform(-10.0, 10.0, n),
+        "sin": rng.uniform(-100.0, 100.0, n),
+        "cos": rng.uniform(-100.0, 100.0, n),
+        "atan": rng.uniform(-30.0, 30.0, n),
+        "tanh": rng.uniform(-5.0, 5.0, n),
+    }
+    args2 = {
+        "atan2": (rng.uniform(-1e3, 1e3, n), rng.uniform(-1e3, 1e3, n)),
+        "hypot": (rng.uniform(-1e3, 1e3, n), rng.uniform(-1e3, 1e3, n)),
+        "pow": (rng.uniform(0.0, 1e3, n), rng.uniform(-5.0, 5.0, n)),
+    }
+    return args1, args2
+
+
 def benchmark(n: int = 1_000_000, repeats: int = 5) -> dict[str, tuple[float, float]]:
     """ns per call of each function and of its ``math`` counterpart (``x ** y`` for pow) inside an
     njit loop over ``n`` inputs in the simulator's ranges, best of ``repeats``; printed as a table.
@@ -1241,34 +1372,8 @@ def benchmark(n: int = 1_000_000, repeats: int = 5) -> dict[str, tuple[float, fl
             acc += f(xs[i], ys[i])
         return acc
 
-    # the libm counterparts, one njit wrapper each (numba inlines them into the loop)
-    libm = {
-        "exp": numba.njit(lambda x: math.exp(x)),
-        "expm1": numba.njit(lambda x: math.expm1(x)),
-        "log": numba.njit(lambda x: math.log(x)),
-        "sin": numba.njit(lambda x: math.sin(x)),
-        "cos": numba.njit(lambda x: math.cos(x)),
-        "atan": numba.njit(lambda x: math.atan(x)),
-        "tanh": numba.njit(lambda x: math.tanh(x)),
-        "atan2": numba.njit(lambda y, x: math.atan2(y, x)),
-        "hypot": numba.njit(lambda x, y: math.hypot(x, y)),
-        "pow": numba.njit(lambda x, y: x**y),
-    }
-    rng = np.random.default_rng(0)
-    args1 = {
-        "exp": rng.uniform(-20.0, 20.0, n),
-        "expm1": rng.uniform(-2.0, 2.0, n),
-        "log": 10.0 ** rng.uniform(-10.0, 10.0, n),
-        "sin": rng.uniform(-100.0, 100.0, n),
-        "cos": rng.uniform(-100.0, 100.0, n),
-        "atan": rng.uniform(-30.0, 30.0, n),
-        "tanh": rng.uniform(-5.0, 5.0, n),
-    }
-    args2 = {
-        "atan2": (rng.uniform(-1e3, 1e3, n), rng.uniform(-1e3, 1e3, n)),
-        "hypot": (rng.uniform(-1e3, 1e3, n), rng.uniform(-1e3, 1e3, n)),
-        "pow": (rng.uniform(0.0, 1e3, n), rng.uniform(-5.0, 5.0, n)),
-    }
+    libm = _libm_counterparts()
+    args1, args2 = _bench_inputs(n)
 
     def best(fn, *a):
         fn(*a)  # compile
