@@ -108,45 +108,18 @@ def exact_patterns(b_d: np.ndarray, fx: float, mz: float, lo: np.ndarray, hi: np
     on/off pattern (bit i = u_i ≠ 0; inf where the pattern has no feasible point) for demand
     (fx, mz) within [lo, hi]; returns the number of candidates examined (module docstring)."""
     nt = grid.loss_w.shape[0]
-    t0, dt = grid.torque0_nm, grid.torque_step_nm
-    cap = nt + 6
-    cand = np.empty((4, cap))
-    cost = np.empty((4, cap))
+    cand = np.empty((4, nt + 6))
+    cost = np.empty((4, nt + 6))
     ncand = np.zeros(4, np.int64)
     cols = np.empty((4, nt))
     sgns = np.empty(4)
     may_off = np.empty(4, np.bool_)
     tol = np.empty(4)
     for i in range(4):
-        col, s = _column(omega[i], grid)
-        cols[i] = col
-        sgns[i] = s
-        may_off[i] = can_switch_off(omega[i], idle)
-        tol[i] = 1e-9 * (1.0 + max(abs(lo[i]), abs(hi[i])))
-        n = 0
-        if may_off[i]:
-            cand[i, n] = 0.0
-            cost[i, n] = zero_command_loss_w(omega[i], idle, grid)
-            n += 1
-        # breakpoints of the on-domain: lo, hi, ±t_off, the grid torques (in u: ±grid, symmetric)
-        extra = np.array([lo[i], hi[i], -t_off, t_off])
-        for e in range(4):
-            t = extra[e]
-            if lo[i] <= t <= hi[i] and (not may_off[i] or abs(t) >= t_off):
-                cand[i, n] = t
-                n += 1
-        for k in range(nt):
-            t = sgns[i] * (t0 + k * dt)
-            if lo[i] < t < hi[i] and (not may_off[i] or abs(t) > t_off):
-                cand[i, n] = t
-                n += 1
-        for k in range(1 if may_off[i] else 0, n):
-            cost[i, k] = _loss_1d(cand[i, k], cols[i], sgns[i], t0, dt)
-        ncand[i] = n
+        ncand[i] = _wheel_candidates(i, lo, hi, omega, t_off, idle, grid, cand, cost, cols, sgns,
+                                     may_off, tol)
     best_cost[:] = np.inf
     best_u[:, :] = 0.0
-    scale0 = 1e-7 * (1.0 + abs(fx))
-    scale1 = 1e-7 * (1.0 + abs(mz))
     n_seen = 0
     for j in range(4):
         for k in range(j + 1, 4):
@@ -154,63 +127,128 @@ def exact_patterns(b_d: np.ndarray, fx: float, mz: float, lo: np.ndarray, hi: np
             norm = detmath.hypot(b_d[0, j], b_d[1, j]) * detmath.hypot(b_d[0, k], b_d[1, k])
             if abs(det) <= 1e-9 * norm:
                 continue
-            # the other two wheels
-            l = -1
-            m = -1
-            for q in range(4):
-                if q != j and q != k:
-                    if l < 0:
-                        l = q
-                    else:
-                        m = q
-            for a in range(ncand[l]):
-                ua = cand[l, a]
-                r0a = fx - b_d[0, l] * ua
-                r1a = mz - b_d[1, l] * ua
-                ca = cost[l, a]
-                for b in range(ncand[m]):
-                    ub = cand[m, b]
-                    r0 = r0a - b_d[0, m] * ub
-                    r1 = r1a - b_d[1, m] * ub
-                    uj = (r0 * b_d[1, k] - b_d[0, k] * r1) / det
-                    uk = (b_d[0, j] * r1 - b_d[1, j] * r0) / det
-                    n_seen += 1
-                    if uj < lo[j] - tol[j] or uj > hi[j] + tol[j]:
-                        continue
-                    if uk < lo[k] - tol[k] or uk > hi[k] + tol[k]:
-                        continue
-                    if may_off[j] and abs(uj) < t_off - tol[j]:
-                        continue
-                    if may_off[k] and abs(uk) < t_off - tol[k]:
-                        continue
-                    uj = min(max(uj, lo[j]), hi[j])
-                    uk = min(max(uk, lo[k]), hi[k])
-                    if may_off[j] and abs(uj) < t_off:
-                        uj = math.copysign(t_off, uj)
-                    if may_off[k] and abs(uk) < t_off:
-                        uk = math.copysign(t_off, uk)
-                    c = ca + cost[m, b] + _loss_1d(uj, cols[j], sgns[j], t0, dt) \
-                        + _loss_1d(uk, cols[k], sgns[k], t0, dt)
-                    pat = 0
-                    if ua != 0.0:
-                        pat |= 1 << l
-                    if ub != 0.0:
-                        pat |= 1 << m
-                    if uj != 0.0:
-                        pat |= 1 << j
-                    if uk != 0.0:
-                        pat |= 1 << k
-                    if c < best_cost[pat]:
-                        # the clip and the snap to ±t_off moved the point by round-off only: check
-                        e0 = fx - (b_d[0, j] * uj + b_d[0, k] * uk + b_d[0, l] * ua + b_d[0, m] * ub)
-                        e1 = mz - (b_d[1, j] * uj + b_d[1, k] * uk + b_d[1, l] * ua + b_d[1, m] * ub)
-                        if abs(e0) > scale0 or abs(e1) > scale1:
-                            continue
-                        best_cost[pat] = c
-                        best_u[pat, j] = uj
-                        best_u[pat, k] = uk
-                        best_u[pat, l] = ua
-                        best_u[pat, m] = ub
+            n_seen += _solve_pair(j, k, det, b_d, fx, mz, lo, hi, t_off, grid, cand, cost, ncand,
+                                  cols, sgns, may_off, tol, best_cost, best_u)
+    return n_seen
+
+
+@numba.njit(cache=True)
+def _wheel_candidates(i: int, lo: np.ndarray, hi: np.ndarray, omega: np.ndarray, t_off: float,
+                      idle: IdleModel, grid: MotorGrid, cand: np.ndarray, cost: np.ndarray,
+                      cols: np.ndarray, sgns: np.ndarray, may_off: np.ndarray, tol: np.ndarray) -> int:
+    """Wheel ``i``'s candidate torques into ``cand[i]`` and their true loss [W] into ``cost[i]``: off
+    (where the motor may switch off), the breakpoints lo, hi, ±t_off and the grid torques inside
+    [lo, hi]; its map column, sign, may-switch-off flag and tolerance into ``cols``, ``sgns``,
+    ``may_off``, ``tol``. Returns the number of candidates."""
+    nt = grid.loss_w.shape[0]
+    t0, dt = grid.torque0_nm, grid.torque_step_nm
+    col, s = _column(omega[i], grid)
+    cols[i] = col
+    sgns[i] = s
+    may_off[i] = can_switch_off(omega[i], idle)
+    tol[i] = 1e-9 * (1.0 + max(abs(lo[i]), abs(hi[i])))
+    n = 0
+    if may_off[i]:
+        cand[i, n] = 0.0
+        cost[i, n] = zero_command_loss_w(omega[i], idle, grid)
+        n += 1
+    # breakpoints of the on-domain: lo, hi, ±t_off, the grid torques (in u: ±grid, symmetric)
+    extra = np.array([lo[i], hi[i], -t_off, t_off])
+    for e in range(4):
+        t = extra[e]
+        if lo[i] <= t <= hi[i] and (not may_off[i] or abs(t) >= t_off):
+            cand[i, n] = t
+            n += 1
+    for k in range(nt):
+        t = sgns[i] * (t0 + k * dt)
+        if lo[i] < t < hi[i] and (not may_off[i] or abs(t) > t_off):
+            cand[i, n] = t
+            n += 1
+    for k in range(1 if may_off[i] else 0, n):
+        cost[i, k] = _loss_1d(cand[i, k], cols[i], sgns[i], t0, dt)
+    return n
+
+
+@numba.njit(cache=True, inline="always")
+def _admitted(u: float, lo: float, hi: float, tol: float, may_off: bool, t_off: float) -> tuple[bool, float]:
+    """(False, u) if ``u`` lies outside [lo, hi], or inside the off band (|u| < t_off) of a motor
+    that may switch off, by more than ``tol``; else (True, u clipped to [lo, hi] and snapped out to
+    ±t_off)."""
+    if u < lo - tol or u > hi + tol:
+        return False, u
+    if may_off and abs(u) < t_off - tol:
+        return False, u
+    u = min(max(u, lo), hi)
+    if may_off and abs(u) < t_off:
+        u = math.copysign(t_off, u)
+    return True, u
+
+
+@numba.njit(cache=True, inline="always")
+def _other_two(j: int, k: int) -> tuple[int, int]:
+    """The two wheels other than ``j`` and ``k``, in index order."""
+    l = -1
+    m = -1
+    for q in range(4):
+        if q != j and q != k:
+            if l < 0:
+                l = q
+            else:
+                m = q
+    return l, m
+
+
+@numba.njit(cache=True, inline="always")
+def _pattern(u: float, i: int) -> int:
+    """Bit ``i`` of the on/off pattern: set if wheel ``i``'s torque ``u`` is not zero."""
+    return 1 << i if u != 0.0 else 0
+
+
+@numba.njit(cache=True)
+def _solve_pair(j: int, k: int, det: float, b_d: np.ndarray, fx: float, mz: float, lo: np.ndarray,
+                hi: np.ndarray, t_off: float, grid: MotorGrid, cand: np.ndarray, cost: np.ndarray,
+                ncand: np.ndarray, cols: np.ndarray, sgns: np.ndarray, may_off: np.ndarray,
+                tol: np.ndarray, best_cost: np.ndarray, best_u: np.ndarray) -> int:
+    """Every candidate pair of the other two wheels l, m with wheels j, k solved from the demand
+    (det: their 2x2 determinant); a feasible point that lowers its pattern's best cost replaces
+    it. Returns the number of points examined."""
+    t0, dt = grid.torque0_nm, grid.torque_step_nm
+    scale0 = 1e-7 * (1.0 + abs(fx))
+    scale1 = 1e-7 * (1.0 + abs(mz))
+    l, m = _other_two(j, k)
+    n_seen = 0
+    for a in range(ncand[l]):
+        ua = cand[l, a]
+        r0a = fx - b_d[0, l] * ua
+        r1a = mz - b_d[1, l] * ua
+        ca = cost[l, a]
+        for b in range(ncand[m]):
+            ub = cand[m, b]
+            r0 = r0a - b_d[0, m] * ub
+            r1 = r1a - b_d[1, m] * ub
+            n_seen += 1
+            ok, uj = _admitted((r0 * b_d[1, k] - b_d[0, k] * r1) / det, lo[j], hi[j], tol[j], may_off[j],
+                               t_off)
+            if not ok:
+                continue
+            ok, uk = _admitted((b_d[0, j] * r1 - b_d[1, j] * r0) / det, lo[k], hi[k], tol[k], may_off[k],
+                               t_off)
+            if not ok:
+                continue
+            c = ca + cost[m, b] + _loss_1d(uj, cols[j], sgns[j], t0, dt) \
+                + _loss_1d(uk, cols[k], sgns[k], t0, dt)
+            pat = _pattern(ua, l) | _pattern(ub, m) | _pattern(uj, j) | _pattern(uk, k)
+            if c < best_cost[pat]:
+                # the clip and the snap to ±t_off moved the point by round-off only: check
+                e0 = fx - (b_d[0, j] * uj + b_d[0, k] * uk + b_d[0, l] * ua + b_d[0, m] * ub)
+                e1 = mz - (b_d[1, j] * uj + b_d[1, k] * uk + b_d[1, l] * ua + b_d[1, m] * ub)
+                if abs(e0) > scale0 or abs(e1) > scale1:
+                    continue
+                best_cost[pat] = c
+                best_u[pat, j] = uj
+                best_u[pat, k] = uk
+                best_u[pat, l] = ua
+                best_u[pat, m] = ub
     return n_seen
 
 

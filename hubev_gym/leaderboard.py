@@ -350,15 +350,7 @@ def run_entries(policies: list[str], entries: list[SuiteEntryParams], jobs: int 
         require_hubev_env(e.env)
     facts = {e.title: _env_facts(e.env, e.env_kwargs) for e in entries}
     check_policies(models, entries[0].env, entries[0].env_kwargs, trust_pickle)  # a typo: now, not later
-    # policies that cannot act on some entries (observation shape): those pairs are not run
-    by_shape: dict[tuple, dict[str, str]] = {facts[entries[0].title][3]: {}}
-    for e in entries:
-        shape = facts[e.title][3]
-        if shape not in by_shape:
-            unfit = _unfit(models, e, trust_pickle)
-            by_shape[shape] = {p: next(unfit[m] for _, m in members[p] if m in unfit) for p in policies
-                               if any(m in unfit for _, m in members[p])}
-    not_run = {e.title: by_shape[facts[e.title][3]] for e in entries}
+    not_run = _not_run(policies, members, entries, facts, trust_pickle)
     for e in entries:
         if len(not_run[e.title]) == len(policies):
             raise ValueError(f"{e.title}: no policy can act on it ({'; '.join(not_run[e.title].values())})")
@@ -371,24 +363,48 @@ def run_entries(policies: list[str], entries: list[SuiteEntryParams], jobs: int 
     summaries = run_tasks(_run, tasks, jobs, backend, address, shown)
     board: dict[str, list[dict]] = {}
     for entry in entries:
-        yaw, beta, family, _, deterministic = facts[entry.title]
-        scored: dict[str, list[tuple[int | None, dict]]] = {}
-        for (e, p, s, _), summary in zip(runs, summaries, strict=True):
-            if e.title == entry.title:
-                scored.setdefault(p, []).append((s, score(summary, yaw, beta, deterministic)))
-        rows = []
-        for p, seeds in scored.items():
-            row = (seeds[0][1] if seeds[0][0] is None
-                   else combine_seeds(seeds, episode_stats, pooled=WALL_CLOCK))
-            row.update(policy_spec=p, policy=names[p], label=entry.title, family=family,
-                       group=entry.group or family, deterministic_scenario=deterministic,
-                       bounds={"yaw_rate_error_radps": yaw, "sideslip_deg": beta})
-            rows.append(row)
-        add_vs_oracle(rows)
-        board[entry.title] = rank(rows)
+        ours = [(run[1], run[2], summary) for run, summary in zip(runs, summaries, strict=True)
+                if run[0].title == entry.title]
+        board[entry.title] = _entry_board(entry, ours, facts[entry.title], names)
         if not_run[entry.title]:
             board[entry.title][0]["not_run"] = {names[p]: why for p, why in not_run[entry.title].items()}
     return board
+
+
+def _not_run(policies: list[str], members: dict[str, list[tuple[int | None, str]]],
+             entries: list[SuiteEntryParams], facts: dict[str, tuple],
+             trust_pickle: bool) -> dict[str, dict[str, str]]:
+    """{entry title: {policy: why}} of the policies that cannot act on an entry (its observation
+    shape): those pairs are not run. Each shape is checked once."""
+    models = [m for p in policies for _, m in members[p]]
+    by_shape: dict[tuple, dict[str, str]] = {facts[entries[0].title][3]: {}}
+    for e in entries:
+        shape = facts[e.title][3]
+        if shape not in by_shape:
+            unfit = _unfit(models, e, trust_pickle)
+            by_shape[shape] = {p: next(unfit[m] for _, m in members[p] if m in unfit) for p in policies
+                               if any(m in unfit for _, m in members[p])}
+    return {e.title: by_shape[facts[e.title][3]] for e in entries}
+
+
+def _entry_board(entry: SuiteEntryParams, runs: list[tuple[str, int | None, dict]], facts: tuple,
+                 names: dict[str, str]) -> list[dict]:
+    """The ranked rows of one entry from its runs (policy spec, training seed or None, summary);
+    a policy's training seeds pooled into one row (:func:`~hubev_gym.board_stats.combine_seeds`)."""
+    yaw, beta, family, _, deterministic = facts
+    scored: dict[str, list[tuple[int | None, dict]]] = {}
+    for p, s, summary in runs:
+        scored.setdefault(p, []).append((s, score(summary, yaw, beta, deterministic)))
+    rows = []
+    for p, seeds in scored.items():
+        row = (seeds[0][1] if seeds[0][0] is None
+               else combine_seeds(seeds, episode_stats, pooled=WALL_CLOCK))
+        row.update(policy_spec=p, policy=names[p], label=entry.title, family=family,
+                   group=entry.group or family, deterministic_scenario=deterministic,
+                   bounds={"yaw_rate_error_radps": yaw, "sideslip_deg": beta})
+        rows.append(row)
+    add_vs_oracle(rows)
+    return rank(rows)
 
 
 def _rate(rows: list[dict], key: str, interval: bool = True) -> str:
