@@ -178,31 +178,57 @@ def run_campaign(steps: int = 2000, configs: int = 60, seed: int = 0, ids: list[
     warm = gym.make(ids[0])
     warm.reset(seed=0)
     warm.step(warm.action_space.sample())
-    tally = Tally()
-    tasks: list[tuple[str, dict, float]] = []
-    labels: list[dict] = []
-
-    combos = [(i, m) for i in ids for m in modes]
-    if steps > 0:
-        per = [steps // len(combos) + (1 if k < steps % len(combos) else 0) for k in range(len(combos))]
-        n_programs = max(len(combos), steps // 60)
-        programs = _draw(_action_strategy(), n_programs, seed)  # plus one sweep_program per pair
-        for k, ((env_id, mode), budget) in enumerate(zip(combos, per, strict=True)):
-            if budget <= 0:
-                continue
-            mine = [sweep_program(k, seed)] + programs[k::len(combos)]
-            tasks.append(("actions", {"id": env_id, "mode": mode, "budget": budget, "programs": mine},
-                          timeout + 0.02 * budget))
-            labels.append({"category": "actions.valid",
-                           "repro": f"gym.make({env_id!r}, action_mode={mode!r})"})
-
+    tasks, labels = _action_tasks(ids, modes, steps, seed, timeout)
     cases = draw_config_cases(ids, configs, seed + 1)
     for j, case in enumerate(cases):
         tasks.append(("config", {"case": case, "steps": config_steps, "seed": seed + j}, timeout))
         labels.append({"category": case["category"], "repro": config_repro(case)})
+    trace_pairs = _determinism_tasks(ids, modes, determinism, seed, timeout, tasks, labels)
+    tally = Tally()
+    traces = _run_tasks(tasks, labels, workers, tally, progress, t_start)
+    for i, (j,) in trace_pairs.items():
+        if i in traces and j in traces:
+            if traces[i] == traces[j]:
+                tally.ok("determinism")
+            else:
+                tally.fail("determinism", "differs_other_process", "the same seeded episode differs in "
+                           "another process", labels[i]["repro"])
+    report = tally.as_dict()
+    report["seconds"] = round(time.perf_counter() - t_start, 1)
+    report["settings"] = {"steps": steps, "configs": configs, "seed": seed, "ids": ids, "modes": modes,
+                          "determinism": determinism, "config_steps": config_steps, "timeout": timeout,
+                          "workers": workers, "configs_drawn": len(cases)}
+    return report
 
+
+def _action_tasks(ids: list[str], modes: list[str], steps: int, seed: int,
+                  timeout: float) -> tuple[list[tuple[str, dict, float]], list[dict]]:
+    """The action-program tasks (kind, payload, timeout [s]) and their labels: ``steps`` spread
+    over every (id, mode) pair, each pair a sweep program plus its share of drawn programs."""
+    tasks: list[tuple[str, dict, float]] = []
+    labels: list[dict] = []
+    combos = [(i, m) for i in ids for m in modes]
+    if steps <= 0:
+        return tasks, labels
+    per = [steps // len(combos) + (1 if k < steps % len(combos) else 0) for k in range(len(combos))]
+    n_programs = max(len(combos), steps // 60)
+    programs = _draw(_action_strategy(), n_programs, seed)  # plus one sweep_program per pair
+    for k, ((env_id, mode), budget) in enumerate(zip(combos, per, strict=True)):
+        if budget <= 0:
+            continue
+        mine = [sweep_program(k, seed)] + programs[k::len(combos)]
+        tasks.append(("actions", {"id": env_id, "mode": mode, "budget": budget, "programs": mine},
+                      timeout + 0.02 * budget))
+        labels.append({"category": "actions.valid", "repro": f"gym.make({env_id!r}, action_mode={mode!r})"})
+    return tasks, labels
+
+
+def _determinism_tasks(ids: list[str], modes: list[str], determinism: int, seed: int, timeout: float,
+                       tasks: list[tuple[str, dict, float]], labels: list[dict]) -> dict[int, list[int]]:
+    """Append ``determinism`` comparison tasks (and their labels); returns {task index: [index of
+    its trace in another process]} for the ``other_process`` ones."""
     hows = ("same_env", "after_other_seeds", "pickled", "other_process")
-    trace_pairs: dict[int, list] = {}
+    trace_pairs: dict[int, list[int]] = {}
     for j in range(determinism):
         env_id = ids[j % len(ids)]
         payload = {"id": env_id, "mode": modes[j % len(modes)], "seed": seed + 1000 + j, "steps": 150,
@@ -213,6 +239,13 @@ def run_campaign(steps: int = 2000, configs: int = 60, seed: int = 0, ids: list[
             trace_pairs[len(tasks) - 1] = [len(tasks)]
             tasks.append(("trace", payload, timeout + 60))
             labels.append({"category": "determinism", "repro": f"{payload}"})
+    return trace_pairs
+
+
+def _run_tasks(tasks: list[tuple[str, dict, float]], labels: list[dict], workers: int, tally: Tally,
+               progress: bool, t_start: float) -> dict[int, str]:
+    """Run the tasks in ``workers`` killable processes, tallying each result (a hang, a dead
+    worker, a campaign error, or the task's own tally); returns the traces by task index."""
     traces: dict[int, str] = {}
     done = [0]
 
@@ -237,19 +270,7 @@ def run_campaign(steps: int = 2000, configs: int = 60, seed: int = 0, ids: list[
                 tally.merge(result)
 
     Pool(workers).run(tasks, on_result)
-    for i, (j,) in trace_pairs.items():
-        if i in traces and j in traces:
-            if traces[i] == traces[j]:
-                tally.ok("determinism")
-            else:
-                tally.fail("determinism", "differs_other_process", "the same seeded episode differs in "
-                           "another process", labels[i]["repro"])
-    report = tally.as_dict()
-    report["seconds"] = round(time.perf_counter() - t_start, 1)
-    report["settings"] = {"steps": steps, "configs": configs, "seed": seed, "ids": ids, "modes": modes,
-                          "determinism": determinism, "config_steps": config_steps, "timeout": timeout,
-                          "workers": workers, "configs_drawn": len(cases)}
-    return report
+    return traces
 
 
 def format_report(report: dict, show: int = 12) -> str:

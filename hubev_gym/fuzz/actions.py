@@ -162,90 +162,107 @@ def run_action_program(env_id: str, mode: str, program: dict, budget: int, tally
 
     env = env if env is not None else gym.make(env_id, action_mode=mode)
     d = env.action_space.shape[0]
-    seed = program["seed"]
-    env.reset(seed=seed)
-    episode, step_in_episode, used = 0, 0, 0
-    spec = json.dumps({"id": env_id, "mode": mode, "program": program})
-    repro = f"python -m hubev_gym.fuzz --replay '{spec}'"
-
-    def where(action: Any) -> str:
-        return (f"gym.make({env_id!r}, action_mode={mode!r}); reset(seed={seed + episode}) "
-                f"(episode {episode} of the program); step {step_in_episode}: action {_short(action)}")
-
+    run = _Program(env, env_id, mode, program, tally)
+    env.reset(seed=run.seed)
+    used = 0
     for seg in program["segments"]:
         rs = np.random.default_rng(seg.get("rng", 0))
         kind = seg["kind"]
-        calls = seg.get("n", 1)
-        for _ in range(calls):
+        for _ in range(seg.get("n", 1)):
             if used >= budget:
                 return used
             used += 1
             if kind in ("nonfinite", "shape", "dtype"):
-                if kind == "nonfinite":
-                    action = np.array(seg["values"][:d])
-                    if np.all(np.isfinite(action)):  # the bad entry fell beyond d
-                        action[0] = math.nan
-                    category, want = "actions.nonfinite", (ValueError,)
-                else:
-                    action = _bad_action(kind, seg["variant"], d, rs)
-                    category = "actions.wrong_shape" if kind == "shape" else "actions.wrong_dtype"
-                    want = (ValueError, TypeError)
-                before = state_fingerprint(env)
-                try:
-                    with warnings.catch_warnings():
-                        warnings.simplefilter("ignore")
-                        out = env.step(action)
-                except want as exc:
-                    msg = str(exc)
-                    if state_fingerprint(env) != before:
-                        tally.fail(category, "state_changed_by_refused_action", f"{where(action)}: "
-                                   f"{type(exc).__name__}({msg[:200]}) but the env state changed", repro)
-                    elif kind != "nonfinite" and "action" not in msg.lower():
-                        tally.fail(category, "unclear_error", f"{where(action)}: {type(exc).__name__}: "
-                                   f"{msg[:300]} (does not say it is the action)", repro)
-                    else:
-                        tally.ok(category)
-                    continue
-                except Exception as exc:  # noqa: BLE001 - the campaign counts it
-                    tally.fail(category, f"raised_{type(exc).__name__}", f"{where(action)}: {exc!r}"[:1000],
-                               repro)
-                    continue
-                label = seg.get("variant", kind)
-                tally.fail(category, f"accepted_{label}", f"{where(action)}: accepted (expected "
-                           f"{' or '.join(w.__name__ for w in want)})", repro)
-                step_in_episode += 1
-                if isinstance(out, tuple) and len(out) == 5 and (out[2] or out[3]):
-                    episode += 1
-                    step_in_episode = 0
-                    env.reset(seed=seed + episode)
+                run.bad_step(seg, kind, d, rs)
             else:
-                action = _valid_action(seg, d, rs)
-                arr = np.asarray(action, dtype=float)
-                outside = bool(np.any(np.abs(arr) > 1.0))
-                category = {"huge": "actions.huge_finite", "outside": "actions.clipped"}.get(
-                    kind, "actions.clipped" if outside else "actions.valid")
-                try:
-                    with warnings.catch_warnings():
-                        warnings.simplefilter("ignore")
-                        out = env.step(action)
-                except Exception as exc:  # noqa: BLE001
-                    kind_ = "huge_finite_rejected" if kind == "huge" else f"raised_{type(exc).__name__}"
-                    tally.fail(category, kind_, f"{where(action)}: {type(exc).__name__}: {str(exc)[:300]}",
-                               repro)
-                    continue
-                problem = _step_checks(env, out)
-                if problem is None and outside and not out[4].get("action_clipped", False):
-                    problem = "an entry outside [-1, 1] but info['action_clipped'] is not True"
-                if problem is not None:
-                    tally.fail(category, "invariant", f"{where(action)}: {problem}", repro)
-                else:
-                    tally.ok(category)
-                step_in_episode += 1
-                if out[2] or out[3]:
-                    episode += 1
-                    step_in_episode = 0
-                    env.reset(seed=seed + episode)
+                run.valid_step(seg, kind, d, rs)
     return used
+
+
+class _Program:
+    """One action program on one env: the episode and step it is at (for the messages), the
+    tally, and the command that replays it."""
+
+    def __init__(self, env: Any, env_id: str, mode: str, program: dict, tally: Tally):
+        self.env, self.env_id, self.mode, self.tally = env, env_id, mode, tally
+        self.seed = program["seed"]
+        self.episode = self.step = 0
+        spec = json.dumps({"id": env_id, "mode": mode, "program": program})
+        self.repro = f"python -m hubev_gym.fuzz --replay '{spec}'"
+
+    def where(self, action: Any) -> str:
+        seed = self.seed + self.episode
+        return (f"gym.make({self.env_id!r}, action_mode={self.mode!r}); reset(seed={seed}) "
+                f"(episode {self.episode} of the program); step {self.step}: action {_short(action)}")
+
+    def advance(self, done: bool) -> None:
+        self.step += 1
+        if done:
+            self.episode += 1
+            self.step = 0
+            self.env.reset(seed=self.seed + self.episode)
+
+    def bad_step(self, seg: dict, kind: str, d: int, rs: np.random.Generator) -> None:
+        """A non-finite, wrong-shape or wrong-dtype action: it must be refused, leaving the state."""
+        env, tally, repro = self.env, self.tally, self.repro
+        if kind == "nonfinite":
+            action = np.array(seg["values"][:d])
+            if np.all(np.isfinite(action)):  # the bad entry fell beyond d
+                action[0] = math.nan
+            category, want = "actions.nonfinite", (ValueError,)
+        else:
+            action = _bad_action(kind, seg["variant"], d, rs)
+            category = "actions.wrong_shape" if kind == "shape" else "actions.wrong_dtype"
+            want = (ValueError, TypeError)
+        before = state_fingerprint(env)
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                out = env.step(action)
+        except want as exc:
+            msg = str(exc)
+            if state_fingerprint(env) != before:
+                tally.fail(category, "state_changed_by_refused_action", f"{self.where(action)}: "
+                           f"{type(exc).__name__}({msg[:200]}) but the env state changed", repro)
+            elif kind != "nonfinite" and "action" not in msg.lower():
+                tally.fail(category, "unclear_error", f"{self.where(action)}: {type(exc).__name__}: "
+                           f"{msg[:300]} (does not say it is the action)", repro)
+            else:
+                tally.ok(category)
+            return
+        except Exception as exc:  # noqa: BLE001 - the campaign counts it
+            tally.fail(category, f"raised_{type(exc).__name__}", f"{self.where(action)}: {exc!r}"[:1000],
+                       repro)
+            return
+        label = seg.get("variant", kind)
+        tally.fail(category, f"accepted_{label}", f"{self.where(action)}: accepted (expected "
+                   f"{' or '.join(w.__name__ for w in want)})", repro)
+        self.advance(isinstance(out, tuple) and len(out) == 5 and bool(out[2] or out[3]))
+
+    def valid_step(self, seg: dict, kind: str, d: int, rs: np.random.Generator) -> None:
+        """A finite action of the right shape (maybe outside [-1, 1]): the step's invariants."""
+        action = _valid_action(seg, d, rs)
+        arr = np.asarray(action, dtype=float)
+        outside = bool(np.any(np.abs(arr) > 1.0))
+        category = {"huge": "actions.huge_finite", "outside": "actions.clipped"}.get(
+            kind, "actions.clipped" if outside else "actions.valid")
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                out = self.env.step(action)
+        except Exception as exc:  # noqa: BLE001
+            kind_ = "huge_finite_rejected" if kind == "huge" else f"raised_{type(exc).__name__}"
+            self.tally.fail(category, kind_, f"{self.where(action)}: {type(exc).__name__}: "
+                            f"{str(exc)[:300]}", self.repro)
+            return
+        problem = _step_checks(self.env, out)
+        if problem is None and outside and not out[4].get("action_clipped", False):
+            problem = "an entry outside [-1, 1] but info['action_clipped'] is not True"
+        if problem is not None:
+            self.tally.fail(category, "invariant", f"{self.where(action)}: {problem}", self.repro)
+        else:
+            self.tally.ok(category)
+        self.advance(bool(out[2] or out[3]))
 
 
 def _task_actions(payload: dict) -> dict:

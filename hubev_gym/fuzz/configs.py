@@ -203,18 +203,40 @@ def value_for(env_id: str, leaf: Leaf, cls: str, u: float, k: int) -> tuple[Any,
     if (inner in (bool, str) or isinstance(tp, str)) and cls in ("nonfinite", "huge", "tiny"):
         return (math.nan if cls == "nonfinite" else 1e300), True
     if cls == "wrong_type":
-        options = ["1.0", [1.0], {"x": 1.0}, b"1", 1j] + ([True] if inner is not bool else ["yes", 1]) + (
-            [2.5] if inner is int else [])
-        if inner is not str:
-            options.append(None if typing.get_origin(tp) is None and tp in (float, int, bool) else "text")
-        v = options[k % len(options)]
-        if inner is str and isinstance(v, str):
-            v = 3.0
-        return v, True
+        return _wrong_type(tp, inner, k), True
     if cls == "long":
         if inner is str and not k % 2:  # a long string: declared-valid only for free text
             return "x" * LONG, bool(meta.get("choices")) or leaf.path[-1] not in ("name", "description")
         return (["x"] * LONG if inner is str else [0.5] * LONG), True
+    named = _named_value(tp, cls, k)
+    if named is not None:
+        return named
+    if inner is bool:
+        return bool(k % 2), False
+    if inner is str:
+        return _string_value(leaf, cls, k, ref)
+    if typing.get_origin(inner) is tuple:
+        return _tuple_value(leaf, inner, cls, u, k, ref)
+    if inner in (float, int):
+        return _number(cls, ref if isinstance(ref, (int, float)) else None, meta, u, k, inner is int)
+    return ref, False  # Any / dict: the shipped value
+
+
+def _wrong_type(tp: Any, inner: Any, k: int) -> Any:
+    """The ``k``-th value of a type the field ``tp`` (``inner`` without ``| None``) does not take."""
+    options = ["1.0", [1.0], {"x": 1.0}, b"1", 1j] + ([True] if inner is not bool else ["yes", 1]) + (
+        [2.5] if inner is int else [])
+    if inner is not str:
+        options.append(None if typing.get_origin(tp) is None and tp in (float, int, bool) else "text")
+    v = options[k % len(options)]
+    if inner is str and isinstance(v, str):
+        v = 3.0
+    return v
+
+
+def _named_value(tp: Any, cls: str, k: int) -> tuple[Any, bool] | None:
+    """(value, must be refused) of a leaf whose type is a name (``scenario``, ``residual_base``,
+    ``randomize``, ``unknown``); None for any other leaf."""
     if tp == "scenario":
         return ({"in_range": "dlc_high_mu", "out_of_range": "no_such_scenario",
                  "at_bound": "/nonexistent/x.yaml"}.get(cls, "../../etc/passwd"), cls != "in_range")
@@ -225,48 +247,53 @@ def value_for(env_id: str, leaf: Leaf, cls: str, u: float, k: int) -> tuple[Any,
         return (True, False) if cls == "in_range" else ("yes", True)
     if tp == "unknown":
         return 1.0, True
-    if inner is bool:
-        return bool(k % 2), False
-    if inner is str:
-        choices = meta.get("choices")
+    return None
+
+
+def _string_value(leaf: Leaf, cls: str, k: int, ref: Any) -> tuple[Any, bool]:
+    """(value, must be refused) of a string leaf: one of its choices in range, else a renamed,
+    bogus or empty name."""
+    meta = leaf.meta
+    choices = meta.get("choices")
+    if cls == "in_range":
+        if choices:
+            return choices[k % len(choices)], False
+        return ref if isinstance(ref, str) else "x", False
+    renamed = list(meta.get("renamed", {}))
+    bad = (renamed + ["bogus", "", "PM"])[k % (len(renamed) + 3)]
+    return bad, bool(choices) or leaf.path[-1] in ("vehicle", "controller", "map_file")
+
+
+def _tuple_value(leaf: Leaf, inner: Any, cls: str, u: float, k: int, ref: Any) -> tuple[Any, bool]:
+    """(value, must be refused) of a tuple leaf: the shipped list with one item of class ``cls``
+    (a randomisation range at its bounds; a list of choices)."""
+    meta = leaf.meta
+    args = typing.get_args(inner)
+    item_tp = args[0]
+    fixed = not (len(args) == 2 and args[1] is Ellipsis)
+    base = list(ref) if isinstance(ref, (tuple, list)) and ref else (
+        [1.0] * (len(args) if fixed else 4))
+    if item_tp is str:
+        choices = meta.get("choices") or ("x",)
         if cls == "in_range":
-            if choices:
-                return choices[k % len(choices)], False
-            return ref if isinstance(ref, str) else "x", False
-        renamed = list(meta.get("renamed", {}))
-        bad = (renamed + ["bogus", "", "PM"])[k % (len(renamed) + 3)]
-        return bad, bool(choices) or leaf.path[-1] in ("vehicle", "controller", "map_file")
-    origin = typing.get_origin(inner)
-    if origin is tuple:
-        args = typing.get_args(inner)
-        item_tp = args[0]
-        fixed = not (len(args) == 2 and args[1] is Ellipsis)
-        base = list(ref) if isinstance(ref, (tuple, list)) and ref else (
-            [1.0] * (len(args) if fixed else 4))
-        if item_tp is str:
-            choices = meta.get("choices") or ("x",)
-            if cls == "in_range":
-                return list(choices[: 1 + k % len(choices)]), False
-            return ["bogus"], True
-        if cls == "in_range":
-            return base, False
-        if fixed and leaf.target == "randomize" and cls == "at_bound":
-            lo = _first(meta, "ge", "gt")
-            hi = _first(meta, "le", "lt")
-            v = [lo if lo is not None else base[0], hi if hi is not None else base[1]]
-            return v, not all(_satisfies(x, meta) for x in v)
-        i = k % len(base)
-        item, bad = _number(cls, float(base[i]), meta, u, k // len(base), False)
-        v = list(base)
-        v[i] = item
-        if leaf.path[-1] == "wheel_weights" and not (item > 0):  # its check needs > 0
-            bad = True
-        if fixed and leaf.target == "randomize" and v[0] > v[1]:
-            bad = True
-        return v, bad
-    if inner in (float, int):
-        return _number(cls, ref if isinstance(ref, (int, float)) else None, meta, u, k, inner is int)
-    return ref, False  # Any / dict: the shipped value
+            return list(choices[: 1 + k % len(choices)]), False
+        return ["bogus"], True
+    if cls == "in_range":
+        return base, False
+    if fixed and leaf.target == "randomize" and cls == "at_bound":
+        lo = _first(meta, "ge", "gt")
+        hi = _first(meta, "le", "lt")
+        v = [lo if lo is not None else base[0], hi if hi is not None else base[1]]
+        return v, not all(_satisfies(x, meta) for x in v)
+    i = k % len(base)
+    item, bad = _number(cls, float(base[i]), meta, u, k // len(base), False)
+    v = list(base)
+    v[i] = item
+    if leaf.path[-1] == "wheel_weights" and not (item > 0):  # its check needs > 0
+        bad = True
+    if fixed and leaf.target == "randomize" and v[0] > v[1]:
+        bad = True
+    return v, bad
 
 
 def _nest(path: tuple[str, ...], value: Any) -> dict:
@@ -386,20 +413,36 @@ def config_repro(case: dict) -> str:
 
 
 def _task_config(payload: dict) -> dict:
-    import gymnasium as gym
-
-    from hubev_gym.params import ConfigError
-
     case = payload["case"]
-    steps = payload["steps"]
     tally = Tally()
     cat = case["category"]
     repro = config_repro(case)
     t0 = time.perf_counter()
+    env = _made(case, tally, repro)
+    if env is None or not _ran(env, payload, tally, repro):
+        return tally.as_dict()
+    if case["invalid"]:
+        tally.fail(cat, "invalid_value_accepted", "accepted at make (and ran) though a value breaks its "
+                   "field's declared bounds or type", repro)
+        return tally.as_dict()
+    tally.ok(cat)
+    if cat in ("configs.huge", "configs.tiny", "configs.combined"):
+        tally.notes.append({"accepted_and_ran": repro, "seconds": round(time.perf_counter() - t0, 3)})
+    return tally.as_dict()
+
+
+def _made(case: dict, tally: Tally, repro: str) -> Any:
+    """The env of ``case``, or None when ``gym.make`` refused it; a refusal is tallied (it must be a
+    short error that names the user's argument)."""
+    import gymnasium as gym
+
+    from hubev_gym.params import ConfigError
+
+    cat = case["category"]
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            env = gym.make(case["id"], **case["kwargs"])
+            return gym.make(case["id"], **case["kwargs"])
     except (ConfigError, ValueError) as exc:
         msg = str(exc)
         if len(msg) > MAX_MESSAGE_CHARS:
@@ -411,10 +454,16 @@ def _task_config(payload: dict) -> dict:
                        f"(the user passed {want})", repro)
         else:
             tally.ok(cat)
-        return tally.as_dict()
     except Exception as exc:  # noqa: BLE001
         tally.fail(cat, f"make_raised_{type(exc).__name__}", f"{exc!r}"[:800], repro)
-        return tally.as_dict()
+    return None
+
+
+def _ran(env: Any, payload: dict, tally: Tally, repro: str) -> bool:
+    """Whether an accepted env resets and runs ``payload["steps"]`` random steps with finite,
+    in-space outputs; a failure is tallied."""
+    case, steps = payload["case"], payload["steps"]
+    cat = case["category"]
     rs = np.random.default_rng(payload["seed"])
     phase = "reset"
     note = " (and a value breaks its field's declared bounds or type)" if case["invalid"] else ""
@@ -436,18 +485,11 @@ def _task_config(payload: dict) -> dict:
     except AssertionError as exc:
         tally.fail(cat, "nonfinite_or_out_of_space", f"accepted at make, then {phase}: {exc}{note}"[:800],
                    repro)
-        return tally.as_dict()
+        return False
     except Exception as exc:  # noqa: BLE001
         tally.fail(cat, f"{'reset' if phase == 'reset' else 'step'}_raised_{type(exc).__name__}",
                    f"accepted at make, then {phase}: {exc!r}{note}"[:800], repro)
-        return tally.as_dict()
-    if case["invalid"]:
-        tally.fail(cat, "invalid_value_accepted", "accepted at make (and ran) though a value breaks its "
-                   "field's declared bounds or type", repro)
-        return tally.as_dict()
-    tally.ok(cat)
-    if cat in ("configs.huge", "configs.tiny", "configs.combined"):
-        tally.notes.append({"accepted_and_ran": repro, "seconds": round(time.perf_counter() - t0, 3)})
-    return tally.as_dict()
+        return False
+    return True
 
 
