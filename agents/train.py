@@ -51,7 +51,6 @@ from __future__ import annotations
 import json
 import math
 import platform
-import shlex
 import sys
 import time
 from collections.abc import Callable
@@ -62,12 +61,11 @@ from typing import Any, NamedTuple
 import gymnasium as gym
 import yaml
 
-from agents.config import ALGOS, VEC_ENVS, algo_class, algo_kwargs, default_config_path, load_agent_config
+from agents.config import algo_class, algo_kwargs, default_config_path, load_agent_config
 from agents.extras import TRAINING_MODULES, require_rl
-from hubev_gym.cli import CliParser, cli
 from hubev_gym.envs import HELD_OUT_SEEDS
 from hubev_gym.envs.actions import ACTION_MODES
-from hubev_gym.evaluation import make_env, parse_env_kwargs, require_hubev_env
+from hubev_gym.evaluation import make_env, require_hubev_env
 from hubev_gym.outputs import (
     MANIFEST,
     OutputDirError,
@@ -77,7 +75,7 @@ from hubev_gym.outputs import (
     remove_manifest,
     write_manifest,
 )
-from hubev_gym.params import ConfigError, config_dir
+from hubev_gym.params import ConfigError
 
 VALIDATION_SEEDS = tuple(range(50_000, 50_100))
 RUN_FILES = ("model.zip", "model_vecnormalize.pkl", "model_env.json", "best", "checkpoints",
@@ -710,7 +708,7 @@ def train(algo: str, env_id: str, config: str | Path | None = None, timesteps: i
     return TrainingRun(summary, model)
 
 
-def _done_line(summary: dict, out: Path) -> str:
+def done_line(summary: dict, out: Path) -> str:
     """What ``hubev-train`` prints at the end: steps, wall time (s), throughput, model path."""
     share, resumed = summary["env_share_of_wall_time"], summary.get("resumed_at_timesteps")
     steps = f"{summary['timesteps']} steps"
@@ -725,65 +723,3 @@ def _done_line(summary: dict, out: Path) -> str:
         cloned = f"; cloned on {summary['init_from']['dataset_id']} in {bc['wall_time_s']:.0f} s, {mse}"
     return (f"trained {summary['algo']} on {summary['env_id']}: {steps} in {summary['wall_time_s']:.0f} s "
             f"({rate}){cloned}; model {out / 'model.zip'}")
-
-
-@cli("hubev-train")
-def main(argv: list[str] | None = None) -> int:
-    ap = CliParser(
-        prog="hubev-train",
-        description="Train a Stable-Baselines3 allocator on a HubEV environment. Hyper-parameters come from "
-                    f"an rl-zoo3-style YAML file ({config_dir() / 'agents'}/<algo>.yaml). Every run ends "
-                    "with a checkpoint in DIR/checkpoints; --resume continues from the newest one, which "
-                    "unpickles it: resume only directories you trust.")
-    ap.add_argument("--algo", required=True, choices=ALGOS, help="SB3 algorithm")
-    ap.add_argument("--env", default="HubEV-Random-v0",
-                    help="env id (default: HubEV-Random-v0, the training distribution)")
-    ap.add_argument("--config", type=Path, default=None, metavar="YAML",
-                    help=f"hyper-parameter file (default: {config_dir() / 'agents'}/<algo>.yaml)")
-    ap.add_argument("--timesteps", type=int, default=None, metavar="N",
-                    help="env steps in all, counting those of a resumed run (default: the file's "
-                         "n_timesteps)")
-    ap.add_argument("--seed", type=int, default=0,
-                    help="training env i is first reset with SEED + i (default 0)")
-    ap.add_argument("--out", type=Path, required=True, metavar="DIR",
-                    help="output directory; must be empty for a new run (see --resume, --overwrite)")
-    ap.add_argument("--action-mode", choices=ACTION_MODES, default=None,
-                    help="override env_kwargs.action_mode (residual uses the reference policy as base)")
-    ap.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE",
-                    help="override env_kwargs.KEY, repeatable (e.g. safety_layer=asr)")
-    ap.add_argument("--n-envs", type=int, default=None, metavar="N", help="override n_envs")
-    ap.add_argument("--vec-env", choices=VEC_ENVS, default=None,
-                    help="override vec_env: dummy (in-process), subproc (a process per env), batched "
-                         "(the id's batched vector env, gym.make_vec vector_entry_point)")
-    ap.add_argument("--threads", type=int, default=1, metavar="N", help="torch threads (default 1)")
-    ap.add_argument("--resume", action="store_true",
-                    help="continue the run in DIR from its newest checkpoint, up to --timesteps (a run "
-                         "already at --timesteps: says so, exit 2)")
-    ap.add_argument("--overwrite", action="store_true",
-                    help="start a new run in DIR, removing the run there first (its model, best/, "
-                         "checkpoints/, tb/, logs)")
-    ap.add_argument("--init-from", type=Path, default=None, metavar="DATASET",
-                    help="a hubev-dataset directory: behaviour-clone the actor on it first (TD3/SAC: and "
-                         "pre-fill the replay buffer, warm up the critic); --timesteps 0 = the "
-                         "supervised allocator only")
-    ap.add_argument("--no-progress", action="store_true",
-                    help="no progress bar (it shows the steps done, the rate and the time left)")
-    ap.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2),
-                    help="0: quiet (default); 1: SB3's training tables and a line per validation; "
-                         "2: SB3 debug")
-    args = ap.parse_args(argv)
-    command = "hubev-train " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
-    overrides = {"env_kwargs": parse_env_kwargs(args.env_kwarg)} if args.env_kwarg else None
-    try:
-        summary = train(args.algo, args.env, args.config, args.timesteps, args.seed, args.out,
-                        args.action_mode, args.resume, args.n_envs, args.vec_env, not args.no_progress,
-                        args.threads, args.verbose, command=command, overwrite=args.overwrite,
-                        init_from=args.init_from, overrides=overrides).summary
-    except TrainingInterrupted:  # the checkpoint is written and named on stderr, in one line
-        return 130
-    print(_done_line(summary, args.out))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

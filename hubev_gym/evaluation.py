@@ -27,7 +27,6 @@ import argparse
 import difflib
 import json
 import math
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -36,14 +35,12 @@ import gymnasium as gym
 import numpy as np
 from tqdm import tqdm
 
-from hubev_gym.cli import CliParser, add_overwrite, cli, command_line
-from hubev_gym.outputs import OutputSet, check_output_dir
+from hubev_gym.outputs import OutputSet
 from hubev_gym.params import ConfigError
 from hubev_gym.plant.vehicle import WHEELS
 from hubev_gym.registry import check_registered_name, make_policy, policy_names
 from hubev_gym.simulation import write_columns_csv
 from hubev_gym.status import AllocationStatus
-from hubev_gym.text_tables import plain_text
 
 
 def _is_named(policy: str) -> bool:
@@ -333,52 +330,3 @@ def write_eval_outputs(summary: dict, episodes: list[Episode], out: Path,
             if ep.history is not None:
                 write_columns_csv(ep.history, staged.dir / f"history_seed{ep.seed}.csv")
         return staged.commit()
-
-
-@cli("hubev-eval")
-def main(argv: list[str] | None = None) -> int:
-    import hubev_gym  # noqa: F401  (registers the envs)
-    from hubev_gym.envs import ENV_SCENARIOS
-
-    ap = CliParser(
-        prog="hubev-eval",
-        description="Evaluate an allocation policy on a HubEV environment: per-episode metrics table, "
-                    "summary.json and time-history CSVs. A model file is loaded without unpickling "
-                    "anything; one that needs unpickling is refused unless --trust-pickle.")
-    ap.add_argument("--env", default="HubEV-DLC-LowMu-v0",
-                    help=f"env id ({', '.join(ENV_SCENARIOS)}; default HubEV-DLC-LowMu-v0)")
-    ap.add_argument("--policy", default="reference",
-                    help=f"baseline name ({', '.join(policy_names())}; default reference) or path of a "
-                         "saved SB3 model (.zip; needs the rl extra)")
-    ap.add_argument("--episodes", type=int, default=1, metavar="N",
-                    help="number of episodes, seeds SEED .. SEED+N-1 (default 1)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
-    ap.add_argument("--out", type=Path, default=None, metavar="DIR",
-                    help="directory for summary.json, the history CSVs and manifest.json (default: none "
-                         "written); checked before the first episode, refused if not empty")
-    add_overwrite(ap, "the files of the run there")
-    ap.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE",
-                    help="env option, repeatable (e.g. mu=0.3, upper_layer=none)")
-    ap.add_argument("--policy-kwarg", action="append", default=[], metavar="KEY=VALUE",
-                    help="policy constructor option, repeatable (e.g. anti_slip=false: the reference's or "
-                         "exact_loss's allocation before its anti-slip stage)")
-    ap.add_argument("--no-progress", action="store_true", help="no progress bar")
-    add_trust_pickle_argument(ap)
-    args = ap.parse_args(argv)
-    kwargs = parse_env_kwargs(args.env_kwarg)
-    if args.out is not None:
-        check_output_dir(args.out, overwrite=args.overwrite)
-    summary, episodes = evaluate(args.env, args.policy, args.episodes, args.seed, kwargs,
-                                 progress=not args.no_progress, record=args.out is not None,
-                                 trust_pickle=args.trust_pickle,
-                                 policy_kwargs=parse_env_kwargs(args.policy_kwarg, "--policy-kwarg"))
-    print(f"{args.env}, policy {args.policy}, {args.episodes} episode(s) from seed {args.seed}")
-    print(plain_text(format_table(summary)))
-    if args.out is not None:
-        paths = write_eval_outputs(summary, episodes, args.out, command_line("hubev-eval", argv))
-        print(f"wrote {args.out / 'summary.json'} and {len(paths) - 1} history CSV(s)")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

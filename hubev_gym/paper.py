@@ -22,18 +22,15 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 from pathlib import Path
 from typing import Any
 
 from tqdm import tqdm
 
-from hubev_gym.cli import CliParser, add_overwrite, cli, command_line
 from hubev_gym.evaluation import evaluate
-from hubev_gym.outputs import OutputSet, check_output_dir
+from hubev_gym.outputs import OutputSet
 from hubev_gym.params import IDLE_LOSS_MODELS
 from hubev_gym.simulation import write_columns_csv
-from hubev_gym.text_tables import plain_text
 
 SCENARIOS = {
     "scenario1": ("HubEV-DLC-HighMu-v0", ("uniform", "stability_only", "reference")),
@@ -267,33 +264,3 @@ def _figures(scenario: str, runs: dict, out: Path) -> list[Path]:
     return scenario_figures(env_id, {label[p]: h for p, (_, h) in runs.items()}, out,
                             title=f"{scenario} ({name})",
                             outcomes={label[p]: m["termination_reason"] for p, (m, _) in runs.items()})
-
-
-@cli("hubev-paper")
-def main(argv: list[str] | None = None) -> int:
-    ap = CliParser(prog="hubev-paper",
-                   description="Run the paper's two experiments and write a table next to "
-                               "the paper's numbers, the claim check and the figures.")
-    ap.add_argument("--out", type=Path, default=Path("runs/paper"),
-                    help="output directory (default runs/paper); checked before the first run, refused "
-                         "if not empty")
-    add_overwrite(ap, "the outputs there")
-    ap.add_argument("--no-figures", action="store_true", help="tables only")
-    ap.add_argument("--no-sweep", action="store_true",
-                    help="skip the acceleration sweep, the ablation and the idle-loss-model table")
-    args = ap.parse_args(argv)
-    check_output_dir(args.out, overwrite=args.overwrite)
-    results = run_scenarios(progress=True)
-    sweep = [] if args.no_sweep else accel_sweep(progress=True)
-    rows = [] if args.no_sweep else ablation(progress=True)
-    idle_rows = [] if args.no_sweep else idle_model_table(progress=True)
-    claims = check_claims(results)
-    write_outputs(results, claims, sweep, args.out, figures=not args.no_figures, ablation_rows=rows,
-                  idle_rows=idle_rows, command=command_line("hubev-paper", argv))
-    print(plain_text(markdown(results, claims, sweep, rows, idle_rows)))
-    print(f"wrote {args.out / 'paper.md'}, {args.out / 'paper.json'} and the figures under {args.out}")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

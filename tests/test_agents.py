@@ -18,11 +18,11 @@ from agents.callbacks import EtaCallback, ValidationCallback, format_duration  #
 from agents.config import ALGOS, algo_kwargs, default_config_path, linear_schedule, load_agent_config  # noqa: E402
 from agents.sb3_policy import SB3Policy  # noqa: E402
 from agents.train import VALIDATION_SEEDS, EnvTimer, train  # noqa: E402
-from agents.train import main as train_main
+from hubev_gym.cli.evaluate import main as eval_main
+from hubev_gym.cli.train import main as train_main
 from hubev_gym.envs import HELD_OUT_SEEDS  # noqa: E402
 from hubev_gym.envs.actions import ACTION_MODES  # noqa: E402
 from hubev_gym.evaluation import evaluate  # noqa: E402
-from hubev_gym.evaluation import main as eval_main
 from hubev_gym.leaderboard import leaderboard  # noqa: E402
 from hubev_gym.params import ConfigError  # noqa: E402
 
@@ -239,7 +239,7 @@ def test_residual_mode_trains_on_the_reference(tmp_path):
 
 
 def test_training_benchmark_prints_its_figures(capsys):
-    from agents.bench import main as bench_main
+    from hubev_gym.cli.bench_train import main as bench_main
 
     assert bench_main(["--algos", "sac", "--timesteps", "600", "--learning-starts", "400"]) == 0
     out = capsys.readouterr().out

@@ -13,8 +13,9 @@ import sys
 import pytest
 
 from hubev_gym.backends import check_backend, run_tasks
+from hubev_gym.cli.leaderboard import main
 from hubev_gym.extras import MissingExtraError
-from hubev_gym.leaderboard import _run, main, wilson_interval
+from hubev_gym.leaderboard import _run, wilson_interval
 from hubev_gym.params import ConfigError
 
 ENV = "HubEV-DLC-HighMu-v0"   # the shortest paper episode

@@ -1,7 +1,8 @@
 """hubev-bench runs and reports its figures (a smoke test: no timing is asserted here)."""
 
-from hubev_gym.bench import benchmark_mpc, main
+from hubev_gym.bench import benchmark_mpc
 from hubev_gym.bench_scaling import ACTIONS, bench_scaling, format_scaling, gym_vectorisations
+from hubev_gym.cli.bench import main
 from hubev_gym.control.mpc import SOLVERS
 
 

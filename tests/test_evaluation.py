@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from hubev_gym.evaluation import main as eval_main
-from hubev_gym.paper import main as paper_main
+from hubev_gym.cli.evaluate import main as eval_main
+from hubev_gym.cli.paper import main as paper_main
 
 
 def test_hubev_eval_writes_summary_and_history(tmp_path, capsys):

@@ -34,9 +34,9 @@ def test_require_rl_names_the_extra_and_the_missing_module(monkeypatch):
 
 
 def test_model_commands_without_the_extra(tmp_path, monkeypatch, capsys):
-    from hubev_gym.evaluation import main as eval_main
-    from hubev_gym.leaderboard import main as board_main
-    from hubev_gym.report import main as report_main
+    from hubev_gym.cli.evaluate import main as eval_main
+    from hubev_gym.cli.leaderboard import main as board_main
+    from hubev_gym.cli.report import main as report_main
 
     model = tmp_path / "model.zip"
     model.write_bytes(b"")  # never opened: the check comes first
@@ -53,11 +53,11 @@ def test_model_commands_without_the_extra(tmp_path, monkeypatch, capsys):
 
 
 @pytest.mark.parametrize("command, call", [
-    pytest.param("hubev-train", "from agents.train import main; sys.exit(main(['--algo=sac', '--out', OUT]))",
-                 id="train"),
-    pytest.param("hubev-bench-train", "from agents.bench import main; sys.exit(main(['--algos', 'sac']))",
-                 id="bench-train"),
-    pytest.param("hubev-tune", "from agents.tune import main; "
+    pytest.param("hubev-train", "from hubev_gym.cli.train import main; "
+                 "sys.exit(main(['--algo=sac', '--out', OUT]))", id="train"),
+    pytest.param("hubev-bench-train", "from hubev_gym.cli.bench_train import main; "
+                 "sys.exit(main(['--algos', 'sac']))", id="bench-train"),
+    pytest.param("hubev-tune", "from hubev_gym.cli.tune import main; "
                  "sys.exit(main(['--algo=ppo', '--timesteps=100', '--out', OUT]))", id="tune"),
 ])
 def test_training_commands_without_the_extra(tmp_path, command, call):

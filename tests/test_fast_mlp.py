@@ -231,7 +231,8 @@ def test_bad_arguments_are_named(tmp_path):
 # ----------------------------------------------------------------- hubev-bench-policy
 def test_hubev_bench_policy_reports_both_paths(tmp_path, capsys):
     """The benchmark runs and reports (a smoke test: no timing is asserted)."""
-    from agents.bench import bench_policy, policy_main
+    from agents.bench import bench_policy
+    from hubev_gym.cli.bench_policy import main as policy_main
 
     path = _save_tiny(tmp_path, "SAC", torch.nn.ReLU)
     r = bench_policy(path, steps=30, env_id=ENV)

@@ -24,6 +24,7 @@ import numpy as np
 import pytest
 
 from hubev_gym import fuzz
+from hubev_gym.cli import fuzz as fuzz_cli
 
 KNOWN: dict[tuple[str, str], str] = {}
 """(category, failure kind) → the work that removes it: kinds the small run finds and that are
@@ -112,12 +113,12 @@ def test_config_values_follow_the_metadata():
 
 
 def test_cli_prints_the_table_and_replays(capsys):
-    code = fuzz.main(["--steps", "80", "--configs", "3", "--determinism", "1", "--ids",
+    code = fuzz_cli.main(["--steps", "80", "--configs", "3", "--determinism", "1", "--ids",
                       "HubEV-DLC-LowMu-v0", "--workers", "1"])
     out = capsys.readouterr().out
     assert code in (0, 1) and "category" in out and "actions.valid" in out and "total" in out
     program = {"seed": 5, "segments": [{"kind": "uniform", "n": 3, "rng": 1, "dtype": "float32"},
                                        {"kind": "nonfinite", "values": [float("nan"), 0.0, 0.0, 0.0]}]}
     spec = json.dumps({"id": "HubEV-DLC-LowMu-v0", "mode": "absolute", "program": program})
-    assert fuzz.main(["--replay", spec]) == 0
+    assert fuzz_cli.main(["--replay", spec]) == 0
     assert "4 calls; failures: 0" in capsys.readouterr().out

@@ -29,10 +29,12 @@ from hubev_gym.board_stats import (
     vs_oracle_pct,
     wilson_interval,
 )
+from hubev_gym.cli.evaluate import main as eval_main
+from hubev_gym.cli.leaderboard import main
 from hubev_gym.envs import HELD_OUT_SEEDS
 from hubev_gym.evaluation import evaluate, make_policy, run_episode
-from hubev_gym.evaluation import main as eval_main
-from hubev_gym.leaderboard import METRICS, PERCENT, SUPPORT, display_names, main, plain_text, rank
+from hubev_gym.leaderboard import METRICS, PERCENT, SUPPORT, display_names, rank
+from hubev_gym.text_tables import plain_text
 
 ENV = "HubEV-Random-v0"   # seeds give different scenarios, so the intervals are not degenerate
 

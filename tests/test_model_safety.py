@@ -26,11 +26,11 @@ from agents.model_files import (  # noqa: E402
     read_description,
 )
 from agents.sb3_policy import SB3Policy  # noqa: E402
+from hubev_gym.cli.evaluate import main as eval_main  # noqa: E402
+from hubev_gym.cli.leaderboard import main as leaderboard_main  # noqa: E402
+from hubev_gym.cli.report import main as report_main  # noqa: E402
 from hubev_gym.evaluation import evaluate, policy_env_kwargs  # noqa: E402
-from hubev_gym.evaluation import main as eval_main  # noqa: E402
-from hubev_gym.leaderboard import main as leaderboard_main  # noqa: E402
 from hubev_gym.params import ConfigError  # noqa: E402
-from hubev_gym.report import main as report_main  # noqa: E402
 
 ENV = "HubEV-DLC-HighMu-v0"
 AGENT = "ppo_axle_split/seed0"

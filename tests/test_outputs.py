@@ -1,5 +1,5 @@
 """Outputs that survive interruption (hubev_gym/outputs.py) and the commands' one-line errors
-(hubev_gym/cli.py): sets committed whole or not at all, --out checked before any episode, foreign
+(hubev_gym/cli/): sets committed whole or not at all, --out checked before any episode, foreign
 --out refused without --overwrite, exit codes, --debug, training's Ctrl-C."""
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from test_cli_help import console_scripts
 
 from hubev_gym import evaluation
 from hubev_gym import outputs as outputs_mod
+from hubev_gym.cli import evaluate as eval_cli
 from hubev_gym.outputs import (
     MANIFEST,
     STAGING_PREFIX,
@@ -163,10 +164,10 @@ def fake_evaluate(*args, **kwargs):
 
 
 def test_hubev_eval_interrupted_while_writing_keeps_the_previous_run(tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(evaluation, "evaluate", fake_evaluate)
+    monkeypatch.setattr(eval_cli, "evaluate", fake_evaluate)
     out = tmp_path / "eval"
     args = ["--env", ENV, "--out", str(out), "--no-progress"]
-    assert evaluation.main(args) == 0
+    assert eval_cli.main(args) == 0
     before = contents(out)
     assert set(before) == {"summary.json", "history_seed0.csv", "history_seed1.csv"}
     real = evaluation.write_columns_csv
@@ -181,7 +182,7 @@ def test_hubev_eval_interrupted_while_writing_keeps_the_previous_run(tmp_path, m
 
     monkeypatch.setattr(evaluation, "write_columns_csv", killed_in_the_second_csv)
     capsys.readouterr()
-    assert evaluation.main([*args, "--overwrite"]) == 130
+    assert eval_cli.main([*args, "--overwrite"]) == 130
     assert capsys.readouterr().err == "hubev-eval: interrupted\n"
     assert contents(out) == before and no_staging_left(out)
 
@@ -270,13 +271,13 @@ def test_a_non_empty_out_is_refused_without_overwrite(command, tmp_path, no_epis
 
 
 def test_overwrite_replaces_the_run_and_leaves_other_files(tmp_path, monkeypatch):
-    monkeypatch.setattr(evaluation, "evaluate", fake_evaluate)
+    monkeypatch.setattr(eval_cli, "evaluate", fake_evaluate)
     (tmp_path / "notes.txt").write_text("mine")
     args = ["--env", ENV, "--out", str(tmp_path), "--no-progress", "--overwrite"]
-    assert evaluation.main(args) == 0
+    assert eval_cli.main(args) == 0
     assert set(contents(tmp_path)) == {"summary.json", "history_seed0.csv", "history_seed1.csv"}
     assert (tmp_path / "notes.txt").read_text() == "mine"
-    assert evaluation.main(args[:-1]) == 2   # a second run without --overwrite
+    assert eval_cli.main(args[:-1]) == 2   # a second run without --overwrite
 
 
 def test_check_output_dir_creates_and_probes(tmp_path):
@@ -339,7 +340,7 @@ def test_a_non_hubev_env_is_named_as_such(command, tmp_path, capsys):
 
 
 def test_a_kwarg_of_the_wrong_type_is_named(capsys):
-    assert evaluation.main(["--env", ENV, "--env-kwarg", "max_episode_steps=abc", "--no-progress"]) == 2
+    assert eval_cli.main(["--env", ENV, "--env-kwarg", "max_episode_steps=abc", "--no-progress"]) == 2
     err = one_line_error(capsys.readouterr().err, "hubev-eval")
     assert "env option max_episode_steps" in err
 
@@ -362,6 +363,7 @@ def test_training_leaves_a_checkpoint_and_training_json_on_every_ctrl_c(tmp_path
     from test_agents import InterruptAt, tiny_config
 
     import agents.train as tr
+    import hubev_gym.cli.train as train_cli
 
     cfg = tiny_config(tmp_path, "sac", save_freq=10_000, eval_freq=10_000)
     out = tmp_path / "run"
@@ -381,7 +383,7 @@ def test_training_leaves_a_checkpoint_and_training_json_on_every_ctrl_c(tmp_path
 
     monkeypatch.setattr(tr, "write_manifest", interrupted)
     capsys.readouterr()
-    assert tr.main([*args, "--timesteps", "120", "--resume"]) == 130
+    assert train_cli.main([*args, "--timesteps", "120", "--resume"]) == 130
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "interrupted after training" in err
     summary = json.loads((out / "training.json").read_text())
@@ -389,19 +391,19 @@ def test_training_leaves_a_checkpoint_and_training_json_on_every_ctrl_c(tmp_path
     assert json.loads((out / "checkpoints" / "latest.json").read_text())["timesteps"] == 120
     monkeypatch.undo()
 
-    assert tr.main([*args, "--timesteps", "120", "--resume"]) == 0   # finishes it
+    assert train_cli.main([*args, "--timesteps", "120", "--resume"]) == 0   # finishes it
     files = contents(out)
     assert json.loads(files["training.json"])["finished"] is True and "model.zip" in files
     capsys.readouterr()
-    assert tr.main([*args, "--timesteps", "120", "--resume"]) == 2   # finished: says so, exit 2
+    assert train_cli.main([*args, "--timesteps", "120", "--resume"]) == 2   # finished: says so, exit 2
     assert "is finished" in one_line_error(capsys.readouterr().err, "hubev-train")
 
     # a new run into it: refused, unless --overwrite, which replaces the run and keeps other files
     (out / "notes.txt").write_text("mine")
-    assert tr.main([*args, "--timesteps", "64"]) == 2
+    assert train_cli.main([*args, "--timesteps", "64"]) == 2
     assert "--overwrite" in capsys.readouterr().err
-    assert tr.main([*args, "--timesteps", "64", "--overwrite"]) == 0
+    assert train_cli.main([*args, "--timesteps", "64", "--overwrite"]) == 0
     assert json.loads(contents(out)["training.json"])["timesteps"] == 64
     assert (out / "notes.txt").read_text() == "mine"
-    assert tr.main([*args, "--timesteps", "64", "--overwrite", "--resume"]) == 2
+    assert train_cli.main([*args, "--timesteps", "64", "--overwrite", "--resume"]) == 2
     assert "choose one" in capsys.readouterr().err

@@ -227,7 +227,8 @@ def test_run_episode_signals_each_episode_start(setup):
 
 
 def test_hubev_sim_runs_any_registered_torque_policy(capsys):
-    from hubev_gym.sim import allocation_names, main
+    from hubev_gym.cli.sim import main
+    from hubev_gym.sim import allocation_names
 
     register_policy("test_rear_only", RearOnly, {"share": 0.5}, override=True)
     assert "test_rear_only" in allocation_names() and "sb3" not in allocation_names()

@@ -184,7 +184,7 @@ def test_suite_rejects_duplicate_labels_and_bad_fields(tmp_path):
 def test_suite_leaderboard_summarises_per_group_with_the_largest_demand_passed(tmp_path):
     import json
 
-    from hubev_gym.leaderboard import main
+    from hubev_gym.cli.leaderboard import main
 
     assert main(["--suite", "smoke", "--policies", "mpc_uniform", "no_control", "--out", str(tmp_path)]) == 0
     doc = json.loads((tmp_path / "leaderboard.json").read_text())

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from baselines.uniform import uniform_torques
+from hubev_gym.cli.sim import main as sim_main
 from hubev_gym.params import load_scenario
 from hubev_gym.plant.vehicle import E_BATT, E_DRAG, E_IDLE, E_LOSS, E_ROLL, E_SLIP
-from hubev_gym.sim import main as sim_main
 from hubev_gym.simulation import HISTORY_COLUMNS, ClosedLoop
 
 

@@ -16,8 +16,9 @@ pytest.importorskip("stable_baselines3")
 optuna = pytest.importorskip("optuna", reason="hubev-tune needs the scale extra (pip install -e '.[scale]')")
 
 from agents.config import ALGOS, default_config_path, load_agent_config  # noqa: E402
-from agents.train import main as train_main  # noqa: E402
-from agents.tune import default_space_path, load_search_space, main, objective_value, sample, tune  # noqa: E402
+from agents.tune import default_space_path, load_search_space, objective_value, sample, tune  # noqa: E402
+from hubev_gym.cli.train import main as train_main  # noqa: E402
+from hubev_gym.cli.tune import main  # noqa: E402
 from hubev_gym.params import ConfigError  # noqa: E402
 
 ENV = "HubEV-DLC-HighMu-v0"   # the shortest paper episode: one validation episode is ~1 s

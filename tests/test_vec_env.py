@@ -273,6 +273,7 @@ def test_training_scaling_adds_dummy_vec_env_and_ppo_rows(monkeypatch, capsys):
     """hubev-bench-train --scaling: hubev-bench's table with SB3's DummyVecEnv, then PPO per
     vec_env (the runs stubbed here, except batched: a real PPO run on HubEVVectorEnv)."""
     import agents.bench as bench
+    import hubev_gym.cli.bench_train as bench_train_cli
 
     real = bench.bench_training
     calls = []
@@ -285,8 +286,9 @@ def test_training_scaling_adds_dummy_vec_env_and_ppo_rows(monkeypatch, capsys):
                 "env_share_of_wall_time": 0.25 if vec_env == "dummy" else None}
 
     monkeypatch.setattr(bench, "bench_training", fake)
-    assert bench.main(["--scaling", "--ns", "1", "2", "--env-steps", "10", "--async-max", "1",
-                       "--scaling-env", "HubEV-DLC-HighMu-v0", "--ppo-timesteps", "64"]) == 0
+    monkeypatch.setattr(bench_train_cli, "bench_training", fake)
+    assert bench_train_cli.main(["--scaling", "--ns", "1", "2", "--env-steps", "10", "--async-max", "1",
+                                 "--scaling-env", "HubEV-DLC-HighMu-v0", "--ppo-timesteps", "64"]) == 0
     lines = capsys.readouterr().out.splitlines()
     dummy = next(line for line in lines if line.startswith("SB3 DummyVecEnv, random action"))
     assert all(float(v.replace(",", "")) > 0 for v in dummy.split()[-2:])

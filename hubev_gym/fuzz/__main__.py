@@ -2,6 +2,6 @@
 
 import sys
 
-from hubev_gym.fuzz import main
+from hubev_gym.cli.fuzz import main
 
 sys.exit(main())

@@ -1,5 +1,7 @@
-"""What every console command shares: the argument parser (``--debug``, one-line usage errors),
-the ``--overwrite`` flag, and :func:`cli`, which turns an error into one line and exit code 2.
+"""The console commands, one thin module each (``hubev_gym.cli.<command>``: an argparse ``main``
+calling library functions), and what they share: the argument parser (``--debug``, one-line
+usage errors), the ``--overwrite`` flag, and :func:`cli`, which turns an error into one line and
+exit code 2.
 
     @cli("hubev-eval")
     def main(argv: list[str] | None = None) -> int:
