@@ -77,8 +77,6 @@ import json
 import math
 import platform
 import re
-import shlex
-import sys
 import time
 from collections import Counter
 from fractions import Fraction
@@ -87,7 +85,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from hubev_gym.backends import BACKENDS, check_backend, run_tasks
+from hubev_gym.backends import check_backend, run_tasks
 from hubev_gym.board_stats import (
     BINARY,
     BOOTSTRAP_RESAMPLES,
@@ -104,23 +102,19 @@ from hubev_gym.board_stats import (
     ranking_key,
     wilson_interval,
 )
-from hubev_gym.cli import CliParser, add_overwrite, cli
 from hubev_gym.criteria import criteria_prefixes, families
 from hubev_gym.evaluation import (
-    add_trust_pickle_argument,
     evaluate,
     loader_kwargs,
     make_env,
-    parse_env_kwargs,
     policy_env_kwargs,
     policy_label,
     require_hubev_env,
 )
-from hubev_gym.outputs import OutputSet, check_output_dir
-from hubev_gym.params import ConfigError, as_dict
+from hubev_gym.outputs import OutputSet
+from hubev_gym.params import ConfigError
 from hubev_gym.registry import make_policy, policy_names
-from hubev_gym.suites import SuiteEntryParams, load_suite, suite_names
-from hubev_gym.text_tables import plain_text
+from hubev_gym.suites import SuiteEntryParams
 
 
 class Metric(NamedTuple):
@@ -348,15 +342,7 @@ def run_entries(policies: list[str], entries: list[SuiteEntryParams], jobs: int 
         require_hubev_env(e.env)
     facts = {e.title: _env_facts(e.env, e.env_kwargs) for e in entries}
     check_policies(models, entries[0].env, entries[0].env_kwargs, trust_pickle)  # a typo: now, not later
-    # policies that cannot act on some entries (observation shape): those pairs are not run
-    by_shape: dict[tuple, dict[str, str]] = {facts[entries[0].title][3]: {}}
-    for e in entries:
-        shape = facts[e.title][3]
-        if shape not in by_shape:
-            unfit = _unfit(models, e, trust_pickle)
-            by_shape[shape] = {p: next(unfit[m] for _, m in members[p] if m in unfit) for p in policies
-                               if any(m in unfit for _, m in members[p])}
-    not_run = {e.title: by_shape[facts[e.title][3]] for e in entries}
+    not_run = _not_run(policies, members, entries, facts, trust_pickle)
     for e in entries:
         if len(not_run[e.title]) == len(policies):
             raise ValueError(f"{e.title}: no policy can act on it ({'; '.join(not_run[e.title].values())})")
@@ -369,24 +355,48 @@ def run_entries(policies: list[str], entries: list[SuiteEntryParams], jobs: int 
     summaries = run_tasks(_run, tasks, jobs, backend, address, shown)
     board: dict[str, list[dict]] = {}
     for entry in entries:
-        yaw, beta, family, _, deterministic = facts[entry.title]
-        scored: dict[str, list[tuple[int | None, dict]]] = {}
-        for (e, p, s, _), summary in zip(runs, summaries, strict=True):
-            if e.title == entry.title:
-                scored.setdefault(p, []).append((s, score(summary, yaw, beta, deterministic)))
-        rows = []
-        for p, seeds in scored.items():
-            row = (seeds[0][1] if seeds[0][0] is None
-                   else combine_seeds(seeds, episode_stats, pooled=WALL_CLOCK))
-            row.update(policy_spec=p, policy=names[p], label=entry.title, family=family,
-                       group=entry.group or family, deterministic_scenario=deterministic,
-                       bounds={"yaw_rate_error_radps": yaw, "sideslip_deg": beta})
-            rows.append(row)
-        add_vs_oracle(rows)
-        board[entry.title] = rank(rows)
+        ours = [(run[1], run[2], summary) for run, summary in zip(runs, summaries, strict=True)
+                if run[0].title == entry.title]
+        board[entry.title] = _entry_board(entry, ours, facts[entry.title], names)
         if not_run[entry.title]:
             board[entry.title][0]["not_run"] = {names[p]: why for p, why in not_run[entry.title].items()}
     return board
+
+
+def _not_run(policies: list[str], members: dict[str, list[tuple[int | None, str]]],
+             entries: list[SuiteEntryParams], facts: dict[str, tuple],
+             trust_pickle: bool) -> dict[str, dict[str, str]]:
+    """{entry title: {policy: why}} of the policies that cannot act on an entry (its observation
+    shape): those pairs are not run. Each shape is checked once."""
+    models = [m for p in policies for _, m in members[p]]
+    by_shape: dict[tuple, dict[str, str]] = {facts[entries[0].title][3]: {}}
+    for e in entries:
+        shape = facts[e.title][3]
+        if shape not in by_shape:
+            unfit = _unfit(models, e, trust_pickle)
+            by_shape[shape] = {p: next(unfit[m] for _, m in members[p] if m in unfit) for p in policies
+                               if any(m in unfit for _, m in members[p])}
+    return {e.title: by_shape[facts[e.title][3]] for e in entries}
+
+
+def _entry_board(entry: SuiteEntryParams, runs: list[tuple[str, int | None, dict]], facts: tuple,
+                 names: dict[str, str]) -> list[dict]:
+    """The ranked rows of one entry from its runs (policy spec, training seed or None, summary);
+    a policy's training seeds pooled into one row (:func:`~hubev_gym.board_stats.combine_seeds`)."""
+    yaw, beta, family, _, deterministic = facts
+    scored: dict[str, list[tuple[int | None, dict]]] = {}
+    for p, s, summary in runs:
+        scored.setdefault(p, []).append((s, score(summary, yaw, beta, deterministic)))
+    rows = []
+    for p, seeds in scored.items():
+        row = (seeds[0][1] if seeds[0][0] is None
+               else combine_seeds(seeds, episode_stats, pooled=WALL_CLOCK))
+        row.update(policy_spec=p, policy=names[p], label=entry.title, family=family,
+                   group=entry.group or family, deterministic_scenario=deterministic,
+                   bounds={"yaw_rate_error_radps": yaw, "sideslip_deg": beta})
+        rows.append(row)
+    add_vs_oracle(rows)
+    return rank(rows)
 
 
 def _rate(rows: list[dict], key: str, interval: bool = True) -> str:
@@ -652,75 +662,3 @@ def _finite(obj):
     if isinstance(obj, np.bool_):
         return bool(obj)
     return obj
-
-
-@cli("hubev-leaderboard")
-def main(argv: list[str] | None = None) -> int:
-    import hubev_gym  # noqa: F401  (registers the envs)
-    from hubev_gym.envs import ENV_SCENARIOS
-
-    ap = CliParser(
-        prog="hubev-leaderboard",
-        description="Rank allocation policies (baseline names and saved SB3 models) on HubEV environments: "
-                    "completion and within-bounds rates with Wilson 95 % intervals, non-negative metrics "
-                    "with 95 % bootstrap intervals, signed ones mean ± 95 % Student-t CI over seeds (none "
-                    "below 6 seeds, nor for a policy on a deterministic scenario), Markdown + CSV + JSON. "
-                    "Model files are loaded without unpickling anything (one that needs unpickling is "
-                    "refused unless --trust-pickle). No file is loaded unless you list its path.")
-    ap.add_argument("--policies", nargs="+", default=["reference", "stability_only", "uniform", "no_control"],
-                    help=f"baseline names ({', '.join(policy_names())}), SB3 model paths "
-                         "(.zip; they need the rl extra) and/or training-seed directories (holding "
-                         "seed<S>/model.zip: one row over the seeds); add exact_loss for the "
-                         "'motor loss vs oracle %%' column")
-    ap.add_argument("--envs", nargs="+",
-                    default=["HubEV-DLC-HighMu-v0", "HubEV-DLC-LowMu-v0", "HubEV-Random-v0"],
-                    help=f"env ids ({', '.join(ENV_SCENARIOS)})")
-    ap.add_argument("--suite", default=None, metavar="NAME",
-                    help=f"run a named evaluation suite instead of --envs/--episodes/--seed "
-                         f"({', '.join(suite_names())}; configs/suites/NAME.yaml, or a path): its "
-                         "entries' tables plus a summary per family")
-    ap.add_argument("--episodes", type=int, default=10, help="seeds per env and policy (default 10)")
-    ap.add_argument("--seed", type=int, default=None,
-                    help="first seed (default 0; HubEV-Random-v0: the held-out test seeds from 100000)")
-    ap.add_argument("--env-kwarg", action="append", default=[], metavar="KEY=VALUE",
-                    help="env option for every run, repeatable")
-    ap.add_argument("--jobs", type=int, default=1,
-                    help="worker processes (default 1); with --backend ray and no --address, the CPUs "
-                         "of the local Ray instance")
-    ap.add_argument("--backend", choices=BACKENDS, default="local",
-                    help="where the runs go: local (this process, or --jobs worker processes; "
-                         "default) or ray (Ray tasks; needs the scale extra); the tables are the same")
-    ap.add_argument("--address", default=None, metavar="ADDR",
-                    help="with --backend ray: the cluster to join (auto: the one running on this "
-                         "machine; ray://HOST:10001: Ray Client); default: start a local instance")
-    ap.add_argument("--out", type=Path, default=Path("runs/leaderboard"), metavar="DIR",
-                    help="output directory (default runs/leaderboard); checked before the first episode, "
-                         "refused if not empty")
-    add_overwrite(ap, "the board there")
-    add_trust_pickle_argument(ap)
-    args = ap.parse_args(argv)
-    given = sys.argv[1:] if argv is None else argv
-    command = "hubev-leaderboard " + " ".join(shlex.quote(a) for a in given)
-    kwargs = parse_env_kwargs(args.env_kwarg)
-    suite = load_suite(args.suite) if args.suite is not None else None
-    check_output_dir(args.out, overwrite=args.overwrite)
-    where = {"backend": args.backend, "address": args.address}
-    if suite is not None:
-        entries = [SuiteEntryParams(**{**as_dict(e), "env_kwargs": {**e.env_kwargs, **kwargs}})
-                   for e in suite.entries]
-        board = run_entries(args.policies, entries, jobs=args.jobs, progress=True,
-                            trust_pickle=args.trust_pickle, **where)
-    else:
-        board = leaderboard(args.policies, args.envs, args.episodes, args.seed, kwargs, jobs=args.jobs,
-                            progress=True, trust_pickle=args.trust_pickle, **where)
-    suite_name = None if args.suite is None else suite.name
-    paths = write_outputs(board, args.out, command, suite=suite_name)
-    if suite_name is not None:
-        print(plain_text(suite_markdown(suite_summary(board), suite_name)))
-    print(plain_text(markdown(board, command)))
-    print("wrote " + ", ".join(str(p) for p in paths))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -347,7 +347,8 @@ def test_the_batched_step_is_the_per_copy_step(env_id, options):
         _same_batched(i1, i2)
         ends += int((te1 | tr1).sum())
     assert ends >= 1
-    assert envs[0].batched_copies.all() and not envs[1].batched_copies.any()  # the two paths were the ones compared
+    # the two paths were the ones compared
+    assert envs[0].batched_copies.all() and not envs[1].batched_copies.any()
     per_copy_begin = options.get("action_mode") in ("nullspace", "residual")
     assert envs[0].batched_mapping.all() != per_copy_begin  # the action mapping batched where it can be
 

@@ -71,7 +71,6 @@ from typing import Any
 
 import numpy as np
 
-from hubev_gym.cli import CliParser, cli
 from hubev_gym.fuzz.actions import _action_strategy, run_action_program, state_fingerprint
 from hubev_gym.fuzz.common import (
     ACTION_CATEGORIES,
@@ -87,7 +86,6 @@ from hubev_gym.fuzz.common import (
 )
 from hubev_gym.fuzz.configs import config_leaves, config_repro, draw_config_cases, value_for
 from hubev_gym.fuzz.workers import Pool
-from hubev_gym.outputs import atomic_write_json
 
 
 # ----------------------------------------------------------------------------------- campaign
@@ -178,31 +176,57 @@ def run_campaign(steps: int = 2000, configs: int = 60, seed: int = 0, ids: list[
     warm = gym.make(ids[0])
     warm.reset(seed=0)
     warm.step(warm.action_space.sample())
-    tally = Tally()
-    tasks: list[tuple[str, dict, float]] = []
-    labels: list[dict] = []
-
-    combos = [(i, m) for i in ids for m in modes]
-    if steps > 0:
-        per = [steps // len(combos) + (1 if k < steps % len(combos) else 0) for k in range(len(combos))]
-        n_programs = max(len(combos), steps // 60)
-        programs = _draw(_action_strategy(), n_programs, seed)  # plus one sweep_program per pair
-        for k, ((env_id, mode), budget) in enumerate(zip(combos, per, strict=True)):
-            if budget <= 0:
-                continue
-            mine = [sweep_program(k, seed)] + programs[k::len(combos)]
-            tasks.append(("actions", {"id": env_id, "mode": mode, "budget": budget, "programs": mine},
-                          timeout + 0.02 * budget))
-            labels.append({"category": "actions.valid",
-                           "repro": f"gym.make({env_id!r}, action_mode={mode!r})"})
-
+    tasks, labels = _action_tasks(ids, modes, steps, seed, timeout)
     cases = draw_config_cases(ids, configs, seed + 1)
     for j, case in enumerate(cases):
         tasks.append(("config", {"case": case, "steps": config_steps, "seed": seed + j}, timeout))
         labels.append({"category": case["category"], "repro": config_repro(case)})
+    trace_pairs = _determinism_tasks(ids, modes, determinism, seed, timeout, tasks, labels)
+    tally = Tally()
+    traces = _run_tasks(tasks, labels, workers, tally, progress, t_start)
+    for i, (j,) in trace_pairs.items():
+        if i in traces and j in traces:
+            if traces[i] == traces[j]:
+                tally.ok("determinism")
+            else:
+                tally.fail("determinism", "differs_other_process", "the same seeded episode differs in "
+                           "another process", labels[i]["repro"])
+    report = tally.as_dict()
+    report["seconds"] = round(time.perf_counter() - t_start, 1)
+    report["settings"] = {"steps": steps, "configs": configs, "seed": seed, "ids": ids, "modes": modes,
+                          "determinism": determinism, "config_steps": config_steps, "timeout": timeout,
+                          "workers": workers, "configs_drawn": len(cases)}
+    return report
 
+
+def _action_tasks(ids: list[str], modes: list[str], steps: int, seed: int,
+                  timeout: float) -> tuple[list[tuple[str, dict, float]], list[dict]]:
+    """The action-program tasks (kind, payload, timeout [s]) and their labels: ``steps`` spread
+    over every (id, mode) pair, each pair a sweep program plus its share of drawn programs."""
+    tasks: list[tuple[str, dict, float]] = []
+    labels: list[dict] = []
+    combos = [(i, m) for i in ids for m in modes]
+    if steps <= 0:
+        return tasks, labels
+    per = [steps // len(combos) + (1 if k < steps % len(combos) else 0) for k in range(len(combos))]
+    n_programs = max(len(combos), steps // 60)
+    programs = _draw(_action_strategy(), n_programs, seed)  # plus one sweep_program per pair
+    for k, ((env_id, mode), budget) in enumerate(zip(combos, per, strict=True)):
+        if budget <= 0:
+            continue
+        mine = [sweep_program(k, seed)] + programs[k::len(combos)]
+        tasks.append(("actions", {"id": env_id, "mode": mode, "budget": budget, "programs": mine},
+                      timeout + 0.02 * budget))
+        labels.append({"category": "actions.valid", "repro": f"gym.make({env_id!r}, action_mode={mode!r})"})
+    return tasks, labels
+
+
+def _determinism_tasks(ids: list[str], modes: list[str], determinism: int, seed: int, timeout: float,
+                       tasks: list[tuple[str, dict, float]], labels: list[dict]) -> dict[int, list[int]]:
+    """Append ``determinism`` comparison tasks (and their labels); returns {task index: [index of
+    its trace in another process]} for the ``other_process`` ones."""
     hows = ("same_env", "after_other_seeds", "pickled", "other_process")
-    trace_pairs: dict[int, list] = {}
+    trace_pairs: dict[int, list[int]] = {}
     for j in range(determinism):
         env_id = ids[j % len(ids)]
         payload = {"id": env_id, "mode": modes[j % len(modes)], "seed": seed + 1000 + j, "steps": 150,
@@ -213,6 +237,13 @@ def run_campaign(steps: int = 2000, configs: int = 60, seed: int = 0, ids: list[
             trace_pairs[len(tasks) - 1] = [len(tasks)]
             tasks.append(("trace", payload, timeout + 60))
             labels.append({"category": "determinism", "repro": f"{payload}"})
+    return trace_pairs
+
+
+def _run_tasks(tasks: list[tuple[str, dict, float]], labels: list[dict], workers: int, tally: Tally,
+               progress: bool, t_start: float) -> dict[int, str]:
+    """Run the tasks in ``workers`` killable processes, tallying each result (a hang, a dead
+    worker, a campaign error, or the task's own tally); returns the traces by task index."""
     traces: dict[int, str] = {}
     done = [0]
 
@@ -237,19 +268,7 @@ def run_campaign(steps: int = 2000, configs: int = 60, seed: int = 0, ids: list[
                 tally.merge(result)
 
     Pool(workers).run(tasks, on_result)
-    for i, (j,) in trace_pairs.items():
-        if i in traces and j in traces:
-            if traces[i] == traces[j]:
-                tally.ok("determinism")
-            else:
-                tally.fail("determinism", "differs_other_process", "the same seeded episode differs in "
-                           "another process", labels[i]["repro"])
-    report = tally.as_dict()
-    report["seconds"] = round(time.perf_counter() - t_start, 1)
-    report["settings"] = {"steps": steps, "configs": configs, "seed": seed, "ids": ids, "modes": modes,
-                          "determinism": determinism, "config_steps": config_steps, "timeout": timeout,
-                          "workers": workers, "configs_drawn": len(cases)}
-    return report
+    return traces
 
 
 def format_report(report: dict, show: int = 12) -> str:
@@ -337,57 +356,7 @@ def soak(steps: int, seed: int = 0, env_id: str = "HubEV-Random-v0") -> dict:
             "growth_mb": end - start, "passed": end - start <= SOAK_GROWTH_LIMIT_MB}
 
 
-@cli("hubev-fuzz")
-def main(argv: list[str] | None = None) -> int:
-    ap = CliParser(
-        prog="hubev-fuzz",
-        description="The permanent fault campaign: fuzzed actions on every env id x action mode "
-        "(random, bang-bang, edge, huge, NaN/inf, wrong shapes and dtypes), fuzzed gym.make "
-        "configurations (each in a worker killed at --timeout) and determinism comparisons. "
-        "Prints the counts tried, passed and failed per category and the first failures with a "
-        "reproducer; exit status 1 if any case failed. The invariants are listed in the module "
-        "docstring of hubev_gym/fuzz/.")
-    ap.add_argument("--steps", type=int, default=2000, help="action steps, over every id x action mode")
-    ap.add_argument("--configs", type=int, default=60, help="generated gym.make configurations")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the draws (same seed -> same cases)")
-    ap.add_argument("--ids", nargs="+", default=None, help="env ids (default: every HubEV id)")
-    ap.add_argument("--modes", nargs="+", default=None, help="action modes (default: all)")
-    ap.add_argument("--determinism", type=int, default=12, help="determinism comparisons")
-    ap.add_argument("--config-steps", type=int, default=20, help="steps per accepted config")
-    ap.add_argument("--timeout", type=float, default=30.0, help="wall time per config [s] (a hang)")
-    ap.add_argument("--workers", type=int, default=None, help="worker processes (default: CPUs, <= 4)")
-    ap.add_argument("--soak", type=int, default=0, metavar="STEPS",
-                    help=f"also a memory soak of STEPS random steps on HubEV-Random-v0 (fails above "
-                         f"{SOAK_GROWTH_LIMIT_MB:g} MB of growth after the first 10 %%)")
-    ap.add_argument("--show", type=int, default=12, help="failures printed (one per kind)")
-    ap.add_argument("--json", default=None, help="write the whole report to this JSON file")
-    ap.add_argument("--replay", default=None, help="rerun one action program (JSON, as printed)")
-    args = ap.parse_args(argv)
-    if args.replay:
-        return replay(args.replay)
-    for name in ("steps", "configs", "determinism", "config_steps", "soak"):
-        if getattr(args, name) < 0:
-            ap.error(f"--{name.replace('_', '-')} must be >= 0")
-    if args.timeout <= 0:
-        ap.error("--timeout must be > 0")
-    report = run_campaign(args.steps, args.configs, args.seed, args.ids, args.modes, args.determinism,
-                          args.config_steps, args.timeout, args.workers, progress=True)
-    print(format_report(report, args.show))
-    failed = sum(report["failed"].values()) > 0
-    if args.soak:
-        report["soak"] = soak(args.soak, args.seed)
-        r = report["soak"]
-        print(f"soak: {r['steps']} steps, {r['episodes']} episodes on HubEV-Random-v0, resident memory "
-              f"{r['rss_mb_at_10pct']:.1f} MB after 10 % -> {r['rss_mb_end']:.1f} MB at the end "
-              f"({r['growth_mb']:+.1f} MB): {'passed' if r['passed'] else 'FAILED'}")
-        failed = failed or not r["passed"]
-    if args.json:
-        atomic_write_json(args.json, report, default=repr)
-    return 1 if failed else 0
-
-
 __all__ = ["ACTION_CATEGORIES", "BAD_DTYPES", "BAD_SHAPES", "CATEGORIES", "CONFIG_CATEGORIES", "EDGE_VALUES",
            "SOAK_GROWTH_LIMIT_MB", "VALID_DTYPES", "VALUE_CLASSES", "Pool", "Tally", "config_leaves",
            "config_repro", "draw_config_cases", "format_report", "main", "replay", "run_action_program",
            "run_campaign", "soak", "state_fingerprint", "sweep_program", "value_for"]
-
