@@ -59,7 +59,7 @@ def generator_from_state(state: dict) -> np.random.Generator:
 def split_infos(infos: dict, n: int) -> list[dict[str, Any]]:
     """Gymnasium's batched infos (``key`` → values over the envs, ``_key`` → which envs have it;
     dicts nested) as one dict per env, like ``DictInfoToList``; a NamedTuple of batched arrays (the
-    HubEV vector env's ``info["context"]``, an :class:`~hubev_gym.simulation.AllocationContext`
+    HubEV vector env's ``info["context"]``, an :class:`~hubev_gym.context.AllocationContext`
     with a leading axis N) becomes each env's own NamedTuple."""
     out: list[dict[str, Any]] = [{} for _ in range(n)]
     for key, value in infos.items():

@@ -312,7 +312,7 @@ def torque_bounds(mu_hat: np.ndarray, wheel_load_n: np.ndarray, radius_m: float,
 def announced_bounds(t_max: np.ndarray, torque_min_nm: np.ndarray,
                      torque_max_nm: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """The Eq. 45 bounds ∓``t_max`` intersected with the context's announced motor bounds
-    (:class:`~hubev_gym.simulation.AllocationContext` ``torque_min_nm`` / ``torque_max_nm``,
+    (:class:`~hubev_gym.context.AllocationContext` ``torque_min_nm`` / ``torque_max_nm``,
     docs/design.md §14): (lo, hi, fixed, n_fixed). A motor announced with lo = hi ≠ 0 (``stuck``)
     is *fixed*: its torque is known, so its bounds become 0 and ``fixed`` holds the torque, whose
     share of the demand the caller subtracts before the QP and adds back after it (the QP keeps

@@ -31,9 +31,9 @@ import numpy as np
 from baselines.allocation_qp import InputConstants, allocation_inputs, announced_bounds, torque_bounds
 from baselines.exact_loss import ExactLossPolicy
 from baselines.policies import ReferencePolicy
+from hubev_gym.context import AllocationContext
 from hubev_gym.control.anti_slip import AntiSlipRows
 from hubev_gym.policy import AllocationPolicy, BatchedPolicy
-from hubev_gym.simulation import AllocationContext
 
 
 @numba.njit(cache=True)

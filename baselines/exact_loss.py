@@ -58,6 +58,7 @@ from baselines.allocation_qp import (
 )
 from baselines.anti_slip import AntiSlip
 from hubev_gym import detmath
+from hubev_gym.context import AllocationContext
 from hubev_gym.control.effectiveness import least_norm_torques
 from hubev_gym.params import ConfigError, Setup
 from hubev_gym.plant.motor import (
@@ -69,7 +70,6 @@ from hubev_gym.plant.motor import (
     zero_command_loss_w,
 )
 from hubev_gym.policy import AllocationPolicy
-from hubev_gym.simulation import AllocationContext
 
 N_PATTERNS = 16
 

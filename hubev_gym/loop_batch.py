@@ -19,27 +19,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from hubev_gym.loop_stages import (
-    C_BETA,
-    C_BETA_DOT,
-    C_DELTA,
-    C_FX,
-    C_GAMMA,
-    C_GAMMA_D,
-    C_HEADING,
-    C_LAT,
-    C_MZ,
-    C_TIME,
-    C_VX,
-    C_VY,
-    ContextBlocks,
-    LoopStages,
-)
+from hubev_gym.context import ContextBlocks
+from hubev_gym.loop_stages import LoopStages
 from hubev_gym.simulation import ClosedLoop
 from hubev_gym.status import TERMINATION_CODES
 
-__all__ = ["C_BETA", "C_BETA_DOT", "C_DELTA", "C_FX", "C_GAMMA", "C_GAMMA_D", "C_HEADING", "C_LAT", "C_MZ",
-           "C_TIME", "C_VX", "C_VY", "FAILED", "TERMINATION_CODES", "TRUNCATED", "LoopBatch", "batchable"]
+__all__ = ["FAILED", "TERMINATION_CODES", "TRUNCATED", "LoopBatch", "batchable"]
 
 FAILED = np.array([r.failed for r in TERMINATION_CODES])
 """By termination code: a failure (the env's ``terminated``)."""

@@ -26,6 +26,36 @@ import numpy as np
 
 from hubev_gym import detmath
 from hubev_gym._numba import native_entry
+from hubev_gym.context import (
+    C_BETA,
+    C_BETA_DOT,
+    C_DELTA,
+    C_FX,
+    C_GAMMA,
+    C_GAMMA_D,
+    C_HEADING,
+    C_LAT,
+    C_MZ,
+    C_TIME,
+    C_VX,
+    C_VY,
+    O_LOSS_POWER,
+    O_TRUE_SLIP,
+    R_IDLE_LOSS,
+    R_LIMIT,
+    R_LOAD,
+    R_LOSS_COEFFICIENT,
+    R_MOTOR_ON,
+    R_MU_HAT,
+    R_OMEGA,
+    R_PREV_CMD,
+    R_SLIP,
+    R_TORQUE,
+    R_TORQUE_MAX,
+    R_TORQUE_MIN,
+    ContextBlocks,
+    new_blocks,
+)
 from hubev_gym.control.effectiveness import effectiveness_matrix
 from hubev_gym.control.mpc import (
     U_BATCH_SHORTCUT,
@@ -69,12 +99,6 @@ from hubev_gym.status import (
     T_TIME_LIMIT,
 )
 
-N_CONTEXT_ROWS = 12  # omega, slip, load, mu_hat, torque limit, torque, previous command, g, idle, on,
-#                      announced torque min, max
-# columns of the context's scalar block (AllocationContext's first 12 fields, in order)
-(C_TIME, C_FX, C_MZ, C_DELTA, C_VX, C_VY, C_BETA, C_BETA_DOT, C_GAMMA, C_GAMMA_D, C_LAT,
- C_HEADING) = range(12)
-N_SCALARS = 12
 # MPC sample outcome of upper_layer_batch
 MPC_NONE, MPC_HELD, MPC_DONE, MPC_SOLVE_BOX, MPC_SOLVE_FULL = range(5)
 # LoopState.counters
@@ -145,23 +169,6 @@ class LoopRecord(NamedTuple):
     metrics: np.ndarray       # the episode's accumulator (metrics.ACCUMULATOR, shape (1,))
 
 
-class ContextBlocks(NamedTuple):
-    """The next contexts of N loops (row k: loop k): the context's float fields (N, 12) (columns
-    ``C_*``), its wheel rows (N, N_CONTEXT_ROWS, 4), B_d (N, 2, 4) and the step's outcome rows
-    (N, 2, 4): mean motor loss power [W], true slip."""
-
-    scalars: np.ndarray
-    rows: np.ndarray
-    b_d: np.ndarray
-    step_rows: np.ndarray
-
-
-def new_blocks(n: int) -> ContextBlocks:
-    """Fresh (uninitialised) blocks for ``n`` loops."""
-    return ContextBlocks(np.empty((n, N_SCALARS)), np.empty((n, N_CONTEXT_ROWS, 4)), np.empty((n, 2, 4)),
-                         np.empty((n, 2, 4)))
-
-
 # ------------------------------------------------------------------------------------ sensing
 @numba.njit(cache=True)
 def measured_slip_ratio(omega: np.ndarray, vx: float, yaw_rate: float, radius: float,
@@ -193,7 +200,7 @@ def sense(p: PlantReadout, delta: float, mu_hat: np.ndarray, lp: LoopState, k: S
           fault_mode: int, fault_wheel: int, derate: float, out: np.ndarray, b_d: np.ndarray,
           step_out: np.ndarray) -> None:
     """From the plant after a step: the per-wheel context rows ``out`` (N_CONTEXT_ROWS, 4) (see
-    :class:`~hubev_gym.simulation.AllocationContext`), B_d (Eq. 37) and ``step_out`` = [mean motor
+    :class:`~hubev_gym.context.AllocationContext`), B_d (Eq. 37) and ``step_out`` = [mean motor
     loss power over the step (W), true slip] per wheel; the loop's ``loss_start_j`` moves on to the
     step's end. ``fault_mode`` (``FAULT_*``; ``FAULT_NONE`` until announced) at wheel
     ``fault_wheel`` sets the rows of the announced torque bounds."""
@@ -201,24 +208,24 @@ def sense(p: PlantReadout, delta: float, mu_hat: np.ndarray, lp: LoopState, k: S
                                k.eps_v_mps)
     for i in range(4):
         torque, limit = p.shaft_torque_nm[i], p.torque_limit_nm[i]
-        out[0, i] = p.omega_radps[i]
-        out[1, i] = slip[i]
-        out[2, i] = p.fz_n[i]
-        out[3, i] = mu_hat[i]
-        out[4, i] = limit
-        out[5, i] = torque
-        out[6, i] = lp.prev_cmd[i]
-        out[7, i] = loss_coefficient_w_per_nm(torque, p.omega_radps[i], k.g_min_torque_nm, k.g_max_w_per_nm,
-                                              k.grid)
-        out[8, i] = p.idle_loss_w[i]
-        out[9, i] = p.motor_on[i]
+        out[R_OMEGA, i] = p.omega_radps[i]
+        out[R_SLIP, i] = slip[i]
+        out[R_LOAD, i] = p.fz_n[i]
+        out[R_MU_HAT, i] = mu_hat[i]
+        out[R_LIMIT, i] = limit
+        out[R_TORQUE, i] = torque
+        out[R_PREV_CMD, i] = lp.prev_cmd[i]
+        out[R_LOSS_COEFFICIENT, i] = loss_coefficient_w_per_nm(torque, p.omega_radps[i], k.g_min_torque_nm,
+                                                               k.g_max_w_per_nm, k.grid)
+        out[R_IDLE_LOSS, i] = p.idle_loss_w[i]
+        out[R_MOTOR_ON, i] = p.motor_on[i]
         lo, hi = _announced_bounds(limit, torque, fault_mode if i == fault_wheel else FAULT_NONE, derate)
-        out[10, i] = lo
-        out[11, i] = hi
+        out[R_TORQUE_MIN, i] = lo
+        out[R_TORQUE_MAX, i] = hi
         now = motor_loss_j(p.energised_loss_j[i], p.idle_drag_j[i])
-        step_out[0, i] = (now - lp.loss_start_j[i]) / k.control_dt_s
+        step_out[O_LOSS_POWER, i] = (now - lp.loss_start_j[i]) / k.control_dt_s
         lp.loss_start_j[i] = now
-        step_out[1, i] = p.slip_ratio[i]
+        step_out[O_TRUE_SLIP, i] = p.slip_ratio[i]
     effectiveness_matrix(delta, k.a_m, k.track_m, k.radius_m, b_d)
 
 
@@ -391,8 +398,8 @@ def _outcome_one(rec: LoopRecord, k: int, cmd: np.ndarray, residual: np.ndarray,
     lat = d.lateral_error_m
     outside = path_corridor_excess(rec.path, d.station_m, lat) > 0.0
     beta = sc[C_BETA]
-    update_accumulator(rec.metrics, sc[C_GAMMA] - sc[C_GAMMA_D], beta, out.step_rows[k][1], lat, outside,
-                       residual[k, 0], residual[k, 1], cmd[k], rec.constants.dt, controller_s)
+    update_accumulator(rec.metrics, sc[C_GAMMA] - sc[C_GAMMA_D], beta, out.step_rows[k][O_TRUE_SLIP], lat,
+                       outside, residual[k, 0], residual[k, 1], cmd[k], rec.constants.dt, controller_s)
     rec.loop.counters[TERMINATION] = _termination(rec, beta, d.station_m, lat, d.heading_error_rad, outside,
                                                   sc[C_TIME])
     return applied

@@ -582,7 +582,7 @@ class MotorFaultParams:
     """One motor fails (scenario section ``fault``; docs/design.md §14): from ``time_s`` on, the
     motor of ``wheel`` behaves as ``mode`` says (the plant, :func:`hubev_gym.plant.vehicle._motor`);
     the allocation context announces it ``detection_delay_s`` later
-    (:class:`hubev_gym.simulation.AllocationContext` ``torque_min_nm`` / ``torque_max_nm``).
+    (:class:`hubev_gym.context.AllocationContext` ``torque_min_nm`` / ``torque_max_nm``).
     ``mode: none`` (the default) is a healthy car."""
 
     mode: str = bounded(choices=FAULT_MODES, default="none")

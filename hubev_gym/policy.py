@@ -3,7 +3,7 @@
 Two kinds, told apart by what they read:
 
 * a **torque policy** (:class:`AllocationPolicy`): ``allocate(context) -> torques`` [N·m] (4,),
-  fl, fr, rl, rr, from the :class:`~hubev_gym.simulation.AllocationContext` alone. It is built
+  fl, fr, rl, rr, from the :class:`~hubev_gym.context.AllocationContext` alone. It is built
   from a :class:`~hubev_gym.params.Setup` (vehicle, motor map, controller config), so the same
   policy class runs on a bare :class:`~hubev_gym.simulation.ClosedLoop`, on a single env and on
   every sub-env of a vector env; on an env, :meth:`AllocationPolicy.act` maps its torques into
@@ -31,9 +31,9 @@ from typing import Any
 
 import numpy as np
 
+from hubev_gym.context import AllocationContext
 from hubev_gym.envs.actions import AbsoluteAction, ActionType
 from hubev_gym.params import Setup
-from hubev_gym.simulation import AllocationContext
 
 
 class AllocationPolicy:

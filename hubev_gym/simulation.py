@@ -24,13 +24,13 @@ import numpy as np
 from tqdm import tqdm
 
 from hubev_gym._numba import compiled_entry
+from hubev_gym.context import AllocationContext, ContextBlocks, context_from_blocks
 from hubev_gym.control.mpc import YawMomentMPC, idle_mpc_records
 from hubev_gym.control.reference_model import ReferenceModel
 from hubev_gym.criteria import criteria_for, steering_calibration
 from hubev_gym.loop_stages import (
     STEPS,
     TERMINATION,
-    ContextBlocks,
     LoopConstants,
     LoopRecord,
     LoopStages,
@@ -64,71 +64,6 @@ def steering_program(setup: Setup) -> SteeringProgram | None:
         return SteeringProgram(st)
     a_deg = st.reference_angle_deg if st.reference_angle_deg is not None else calibrate(setup)
     return SteeringProgram(st, math.radians(a_deg))
-
-
-class AllocationContext(NamedTuple):
-    """What an allocation policy may use at one control step (SI, unnormalised; immutable).
-
-    Arrays have shape (4,) in wheel order fl, fr, rl, rr, except ``effectiveness`` (2, 4) = B_d of
-    Eq. 37 at the current δ_f. ``loss_coefficient`` is g_i of Eq. 9 at the motor's present torque
-    and speed [W/(N·m)] (:func:`~hubev_gym.plant.motor.loss_coefficient_w_per_nm`, floor torque
-    and clamp from ``controller.allocation``). ``idle_loss_w`` is what a zero command would cost
-    each motor at its present speed under the vehicle's idle-loss model [W] (0 for ``ideal-off``;
-    an off motor's drag power where it may switch off; the energised no-load loss where it may not,
-    :meth:`~hubev_gym.plant.motor.MotorModel.idle_loss_w`); ``torque_nm`` is the shaft torque (an
-    off motor's drag, negative) and ``motor_on`` 1.0 where the motor is energised. ``slip_ratio``
-    is the measured slip of Eq. 55-56 (what an anti-slip controller sees), not the plant's true
-    κ. The arrays are fresh per step and
-    read-only: keeping a context does not alias later states, and a policy cannot change what the
-    loop reads back.
-
-    ``torque_min_nm`` / ``torque_max_nm`` are the *announced* bounds of each motor's shaft torque
-    [N·m] (docs/design.md §14): ∓``torque_limit_nm`` (Eq. 10) for a healthy motor, and once a motor
-    fault is announced (the scenario's ``fault``, ``detection_delay_s`` after it struck) for the
-    failed motor: ``open`` 0 and 0 (a command does nothing), ``derated`` ∓ ``derate_factor`` ×
-    Eq. 10, ``stuck`` both equal to the torque it holds (its present shaft torque). A policy
-    that keeps its commands within them commands what the motors can do (the reference QP
-    intersects them with the Eq. 45 adhesion bound). ``torque_limit_nm`` stays the Eq. 10 rating
-    at the wheel's speed, faulted or not: before the announcement nothing in the context betrays
-    a fault except its effects.
-    """
-
-    time_s: float
-    fx_demand_n: float
-    yaw_moment_demand_nm: float
-    delta_rad: float
-    speed_mps: float
-    lateral_speed_mps: float
-    sideslip_rad: float
-    sideslip_rate_radps: float
-    yaw_rate_radps: float
-    yaw_rate_ref_radps: float
-    lateral_error_m: float
-    heading_error_rad: float
-    omega_radps: np.ndarray
-    slip_ratio: np.ndarray
-    wheel_load_n: np.ndarray
-    mu_hat: np.ndarray
-    torque_limit_nm: np.ndarray
-    torque_nm: np.ndarray
-    prev_torque_cmd_nm: np.ndarray
-    loss_coefficient: np.ndarray
-    idle_loss_w: np.ndarray
-    motor_on: np.ndarray
-    effectiveness: np.ndarray
-    torque_min_nm: np.ndarray
-    torque_max_nm: np.ndarray
-
-
-CONTEXT_SCALARS = AllocationContext._fields[:12]
-"""The context's float fields, in order (a batch keeps them as the columns of one (N, 12) block)."""
-
-
-def context_from_blocks(blocks: ContextBlocks, k: int) -> AllocationContext:
-    """Row ``k`` of a batch's context blocks as one :class:`AllocationContext`: Python floats and
-    read-only views of the blocks."""
-    w = blocks.rows[k]
-    return AllocationContext(*blocks.scalars[k].tolist(), *w[:10], blocks.b_d[k], w[10], w[11])
 
 
 class PendingStep(NamedTuple):

@@ -8,6 +8,7 @@ import pytest
 
 import baselines  # noqa: F401  (registers the policies)
 from baselines.policies import POLICY_NAMES
+from hubev_gym.context import AllocationContext
 from hubev_gym.envs.actions import uniform_base
 from hubev_gym.params import ConfigError
 from hubev_gym.policy import FunctionPolicy
@@ -18,7 +19,6 @@ from hubev_gym.registry import (
     policy_registry,
     register_policy,
 )
-from hubev_gym.simulation import AllocationContext
 
 
 def _vec(env_id: str, n: int, **kwargs):

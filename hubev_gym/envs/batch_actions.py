@@ -20,11 +20,11 @@ import numba
 import numpy as np
 
 from hubev_gym._numba import compiled_entry, native_entry
+from hubev_gym.context import C_FX, C_MZ, N_CONTEXT_ROWS, R_OMEGA, R_SLIP, R_TORQUE_MAX, R_TORQUE_MIN
 from hubev_gym.control.anti_slip import AntiSlipConstants, anti_slip_step, stacked_state
 from hubev_gym.control.effectiveness import least_norm_torques
 from hubev_gym.envs.actions import ActionMode, clip_to
-from hubev_gym.envs.blocks import C_FX, C_MZ, R_OMEGA, R_SLIP, R_TORQUE_MAX, R_TORQUE_MIN
-from hubev_gym.loop_stages import N_CONTEXT_ROWS, allocation_residual
+from hubev_gym.loop_stages import allocation_residual
 from hubev_gym.plant.motor import IdleModel, MotorGrid, MotorModel, command_loss_sum_w
 
 SAFETY_FAULT, COMMAND_FAULT = 2, 1  # error codes: the safety layer / the command got a non-finite input

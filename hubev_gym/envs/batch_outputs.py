@@ -5,7 +5,7 @@ the next context (:func:`outputs_row`: :func:`~hubev_gym.envs.reward.penalty_ter
 :func:`~hubev_gym.envs.observations.fill_observation`). The single env runs it on its own
 context (:class:`OutputStage`); :func:`env_outputs_batch` runs it over the copies a
 :class:`~hubev_gym.loop_batch.LoopBatch` stepped, reading the context blocks
-(:mod:`hubev_gym.envs.blocks`); :class:`EnvOutputs` keeps each copy's constants, stacked.
+(:mod:`hubev_gym.context`); :class:`EnvOutputs` keeps each copy's constants, stacked.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ import numba
 import numpy as np
 
 from hubev_gym._numba import compiled_entry, native_entry
-from hubev_gym.envs.blocks import (
+from hubev_gym.context import (
     C_BETA,
     C_BETA_DOT,
     C_DELTA,
@@ -25,6 +25,7 @@ from hubev_gym.envs.blocks import (
     C_LAT,
     C_MZ,
     C_VX,
+    N_CONTEXT_ROWS,
     O_LOSS_POWER,
     O_TRUE_SLIP,
     R_IDLE_LOSS,
@@ -37,12 +38,11 @@ from hubev_gym.envs.blocks import (
     R_SLIP,
     R_TORQUE_MAX,
     R_TORQUE_MIN,
+    AllocationContext,
 )
 from hubev_gym.envs.observations import OBS_CLIP, ObservationConstants, fill_fault_bounds, fill_observation
 from hubev_gym.envs.reward import CostConstants, RewardConstants, cost_indicators, penalty_terms
 from hubev_gym.envs.step_info import StepArrays
-from hubev_gym.loop_stages import N_CONTEXT_ROWS
-from hubev_gym.simulation import AllocationContext
 
 REWARD_RECORD = np.dtype([(f, float) for f in RewardConstants._fields])
 """One copy's :class:`RewardConstants` as a record (a batch stacks them)."""

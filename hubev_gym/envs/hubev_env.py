@@ -38,7 +38,7 @@ quantities and 8 per wheel, each divided by a fixed scale
 ΔM_z; per wheel ω, measured slip (Eq. 55-56), F_z, μ̂ R F_z, torque limit, g_i (Eq. 9), previous
 torque command, idle loss (what a zero command costs at the wheel's speed under the idle-loss
 model). The same quantities unnormalised, named and typed are ``info["context"]``
-(:class:`~hubev_gym.simulation.AllocationContext`), for model-based policies.
+(:class:`~hubev_gym.context.AllocationContext`), for model-based policies.
 
 ## Reward
 
@@ -104,6 +104,7 @@ from typing import Any, NamedTuple
 import gymnasium as gym
 import numpy as np
 
+from hubev_gym.context import AllocationContext
 from hubev_gym.control.anti_slip import AntiSlipConstants, AntiSlipState
 from hubev_gym.control.phase_region import phase_region
 from hubev_gym.envs.actions import ActionMode, ActionType, ModeInputs, action_mode, checked_actions
@@ -131,7 +132,7 @@ from hubev_gym.params import (
 from hubev_gym.plant.motor import MotorModel
 from hubev_gym.policy import AllocationPolicy, FunctionPolicy, is_torque_policy
 from hubev_gym.registry import check_registered_name, make_torque_policy
-from hubev_gym.simulation import AllocationContext, ClosedLoop, PendingStep
+from hubev_gym.simulation import ClosedLoop, PendingStep
 from hubev_gym.status import TerminationReason
 
 

@@ -30,8 +30,8 @@ from typing import Any
 
 import numpy as np
 
+from hubev_gym.context import AllocationContext
 from hubev_gym.envs.reward import COST_NAMES, TERM_NAMES
-from hubev_gym.simulation import AllocationContext
 from hubev_gym.status import TerminationReason
 
 # columns of StepArrays.values and StepArrays.flags

@@ -49,7 +49,7 @@ an autoreset continues each copy's own generator, as the single env's ``reset()`
 
 ``info`` follows Gymnasium's vector convention: every key of the copies' infos holds an array
 over the copies with a boolean mask ``info["_key"]`` (nested dicts recurse). ``info["context"]``
-is one :class:`~hubev_gym.simulation.AllocationContext` whose fields are batched arrays: floats
+is one :class:`~hubev_gym.context.AllocationContext` whose fields are batched arrays: floats
 (N,), wheel arrays (N, 4), ``effectiveness`` (N, 2, 4), for model-based policies.
 """
 
@@ -65,16 +65,15 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from hubev_gym.context import C_DELTA, R_TORQUE_MAX, R_TORQUE_MIN, WHEEL_FIELDS, AllocationContext
 from hubev_gym.envs.actions import checked_actions
 from hubev_gym.envs.batch_actions import BatchedActions
 from hubev_gym.envs.batch_outputs import EnvOutputs
-from hubev_gym.envs.blocks import C_DELTA, R_TORQUE_MAX, R_TORQUE_MIN, WHEEL_FIELDS
 from hubev_gym.envs.hubev_env import HubEVEnv
 from hubev_gym.envs.step_info import StepArrays, step_arrays
 from hubev_gym.loop_batch import FAILED, TRUNCATED, LoopBatch, batchable
 from hubev_gym.params import ConfigError, short
 from hubev_gym.plant.vehicle import PlantBatch
-from hubev_gym.simulation import AllocationContext
 
 
 def batch_contexts(contexts: Sequence[AllocationContext],

@@ -11,8 +11,8 @@ import numba
 import numpy as np
 
 from hubev_gym._numba import compiled_entry
+from hubev_gym.context import AllocationContext
 from hubev_gym.control.effectiveness import even_split
-from hubev_gym.simulation import AllocationContext
 
 
 @numba.njit(cache=True)

@@ -34,7 +34,7 @@ class ActionMode(NamedTuple):
     ``rows`` is the mode's batched row kernel or None: a compiled
     ``rows(ks, actions, scalars, wheel_rows, b_d, a_m, half_track, torque, reachable, aux)`` that
     maps the float64 actions (N, *shape) of the copies ``ks`` in the contexts of the blocks
-    (:mod:`hubev_gym.envs.blocks`) with each copy's CG-to-front-axle distance ``a_m`` (N,) and
+    (:mod:`hubev_gym.context`) with each copy's CG-to-front-axle distance ``a_m`` (N,) and
     half track ``half_track`` (N,) [m], writing ``torque`` (N, 4) [N·m], ``reachable`` (N,) and
     the mode's ``aux`` code (N,) (:meth:`ActionType.record_outcome`), row k bit for bit what
     ``make(...).torques`` gives copy k."""

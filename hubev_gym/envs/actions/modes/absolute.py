@@ -5,10 +5,9 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from hubev_gym.context import C_DELTA, C_FX, C_MZ, R_LIMIT, AllocationContext
 from hubev_gym.envs.actions.core import RowKernelAction, per_limit, per_limit_rows
 from hubev_gym.envs.actions.registry import ActionMode, ModeInputs
-from hubev_gym.envs.blocks import C_DELTA, C_FX, C_MZ, R_LIMIT
-from hubev_gym.simulation import AllocationContext
 
 
 @numba.njit(cache=True)

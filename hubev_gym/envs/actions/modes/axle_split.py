@@ -12,11 +12,10 @@ import numba
 import numpy as np
 
 from hubev_gym import detmath
+from hubev_gym.context import C_DELTA, C_FX, C_MZ, R_LIMIT, AllocationContext
 from hubev_gym.envs.actions.core import RowKernelAction
 from hubev_gym.envs.actions.geometry import axle_split_torques, nullspace_basis, project_to_box_plane
 from hubev_gym.envs.actions.registry import ActionMode, ModeInputs
-from hubev_gym.envs.blocks import C_DELTA, C_FX, C_MZ, R_LIMIT
-from hubev_gym.simulation import AllocationContext
 
 
 @numba.njit(cache=True)

@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from hubev_gym.context import AllocationContext
 from hubev_gym.control.effectiveness import least_norm_torques
 from hubev_gym.envs.actions.core import ActionType
 from hubev_gym.envs.actions.geometry import least_squares_2, nullspace_basis, project_to_box_plane
 from hubev_gym.envs.actions.registry import ActionMode, ModeInputs
-from hubev_gym.simulation import AllocationContext
 
 
 class NullspaceAction(ActionType):

@@ -12,12 +12,11 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from hubev_gym.context import C_DELTA, C_FX, C_MZ, R_LIMIT, AllocationContext
 from hubev_gym.envs.actions.core import RowKernelAction, clip_to
 from hubev_gym.envs.actions.geometry import pair_torques
 from hubev_gym.envs.actions.modes.axle_split import AxleSplitAction, axle_split_map
 from hubev_gym.envs.actions.registry import ActionMode, ModeInputs
-from hubev_gym.envs.blocks import C_DELTA, C_FX, C_MZ, R_LIMIT
-from hubev_gym.simulation import AllocationContext
 
 PATTERNS = ("front", "diagonal_fl_rr", "all", "diagonal_fr_rl", "rear")
 """On/off patterns of the ``pattern`` mode, in the order of a_0's intervals (a_0 = 0: all four)."""
