@@ -14,7 +14,8 @@ package needs of it:
 - whether a motor of its scenarios can fail (``motor_faults``: the observation then carries the
   announced torque bounds, :class:`~hubev_gym.envs.hubev_env.HubEVEnv`);
 - the steering programs whose reference angle it finds on the plant (``calibrations``, used by
-  :func:`~hubev_gym.simulation.steering_program`).
+  :func:`~hubev_gym.simulation.steering_program`);
+- its own figure in a report, if it has one (``figure``, an entry-point string).
 
 The records are found, not listed: the first lookup imports every module of the package
 :mod:`hubev_gym.families` (each calls :func:`register_family` at its import), so a new family is
@@ -108,6 +109,10 @@ class Family:
     calibrations: Mapping[str, Callable[[Setup], float]] = field(default_factory=dict)
     """Steering kind → the function that finds its reference handwheel angle A [deg] on the
     setup's vehicle, when the scenario file gives none."""
+    figure: str = ""
+    """``"module:function"``: the family's own figure, which ``hubev-report`` adds to the paper's
+    (:func:`hubev_gym.report.scenario_figures`), called as ``function(runs, out_dir, loop, *,
+    title, outcomes)`` with the episode's closed loop; imported only when a report is drawn."""
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "calibrations", MappingProxyType(dict(self.calibrations)))
@@ -167,6 +172,15 @@ def steering_calibration(kind: str) -> Callable[[Setup], float] | None:
     [deg] (None: programs of that kind need none)."""
     found = [f.calibrations[kind] for f in families() if kind in f.calibrations]
     return found[0] if found else None
+
+
+def family_figure(name: str) -> Callable[..., Any] | None:
+    """The function of family ``name``'s own figure (:attr:`Family.figure`; None: it has none)."""
+    path = family(name).figure
+    if not path:
+        return None
+    module, _, function = path.partition(":")
+    return getattr(importlib.import_module(module), function)
 
 
 def family_table() -> str:

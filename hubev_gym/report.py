@@ -10,7 +10,8 @@ the lane edges or cones and the lateral deviation, yaw rate against the desired 
 γ − γ_d, sideslip, β–β̇ phase plane with the Eq. 49-54 region and κ_c, wheel torques, slip ratios
 (anti-slip activity shaded) and motor loss power with cumulative energy and energy per distance;
 runs that stopped early are marked with their stop time and termination reason; on a
-``sine_with_dwell`` env also ``esc_sine_with_dwell.png`` (:mod:`hubev_gym.families.esc.figure`). Also writes
+``sine_with_dwell`` env also ``esc_sine_with_dwell.png`` (a family's own figure,
+:attr:`hubev_gym.criteria.Family.figure`). Also writes
 ``metrics.json`` and one history CSV per policy. On ``HubEV-Random-v0`` the seed picks the drawn
 scenario (the same for every policy).
 
@@ -27,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from hubev_gym.control.phase_region import phase_region
+from hubev_gym.criteria import family_figure
 from hubev_gym.evaluation import (
     evaluate,
     make_env,
@@ -58,10 +60,9 @@ def scenario_figures(env_id: str, runs: Mapping[str, Mapping[str, np.ndarray]], 
         fault = (f.time_s, f"{f.wheel.upper()} {f.mode} at {f.time_s:g} s{late}")
     paths = paper_figures(runs, out, path=base.path, corridor=base.path.corridor,
                           phase_region=region, title=title, outcomes=outcomes, fault=fault)
-    if base.setup.scenario.family == "sine_with_dwell":  # the test's own figure
-        from hubev_gym.families.esc.figure import esc_figure
-
-        paths.append(esc_figure(runs, out, base.loop.steering, title=title, outcomes=outcomes))
+    own_figure = family_figure(base.setup.scenario.family)
+    if own_figure is not None:
+        paths.append(own_figure(runs, out, base.loop, title=title, outcomes=outcomes))
     env.close()
     return paths
 

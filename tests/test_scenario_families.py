@@ -226,3 +226,13 @@ def test_hubev_eval_table_shows_the_family_pass_column():
     head, rule, row, mean = format_table(summary).splitlines()
     assert "near_limit pass" in head
     assert row.split("|")[3].strip() == "False" and mean.split("|")[3].strip() == "0%"
+
+
+def test_a_family_brings_its_own_report_figure():
+    """``hubev-report`` finds a family's figure through its record, not through a branch on its name."""
+    from hubev_gym.criteria import families, family_figure
+    from hubev_gym.families.esc.figure import esc_figure
+
+    assert family_figure("sine_with_dwell") is esc_figure
+    assert {f.name for f in families() if f.figure} == {"sine_with_dwell"}
+    assert family_figure("near_limit") is None

@@ -19,4 +19,5 @@ SINE_WITH_DWELL = register_family(Family(
     criteria=SineWithDwellCriteria, prefix="esc_",
     summary=FamilySummary("largest amplitude passed (× A)",
                           (SummaryPart("largest_passed", "esc_amplitude_factor", "{:.1f}"),)),
-    calibrations={"sine_with_dwell": reference_angle_deg}))
+    calibrations={"sine_with_dwell": reference_angle_deg},
+    figure="hubev_gym.families.esc.figure:esc_figure"))

@@ -15,17 +15,19 @@ from collections.abc import Mapping
 
 import numpy as np
 
+from hubev_gym.criteria import LoopView
 from hubev_gym.families.esc.criteria import YAW_RATIO_LIMIT_1_75S, YAW_RATIO_LIMIT_1S, evaluate_trace
 from hubev_gym.figures import DEG, DPI, _legend, _panels, _tagged, _time_axis, _validated_runs, _zero_line
-from hubev_gym.maneuvers.steering import SteeringProgram
 
 FILE = "esc_sine_with_dwell.png"
 
 
 def esc_figure(runs: Mapping[str, Mapping[str, np.ndarray]], out_dir: str | pathlib.Path,
-               program: SteeringProgram, *, title: str = "",
+               loop: LoopView, *, title: str = "",
                outcomes: Mapping[str, str] | None = None) -> pathlib.Path:
-    """Write :data:`FILE` for ``runs`` (label → history with ``delta_rad`` and ``ay_mps2``)."""
+    """Write :data:`FILE` for ``runs`` (label → history with ``delta_rad`` and ``ay_mps2``) of an
+    episode of ``loop``, whose handwheel program (``loop.steering``) the figure draws."""
+    program = loop.steering
     checked = _validated_runs(runs, None, outcomes or {})
     fig, (ax_sw, ax_r, ax_k) = _panels(3, 1, size=(9.0, 2.6), sharex=True)
     _tagged([ax_sw, ax_r, ax_k])
