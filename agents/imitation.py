@@ -14,9 +14,9 @@ supervised allocator (``--timesteps 0``) and for BC followed by RL fine-tuning.
   is the stored action, scaled to [-1, 1] (``policy.scale_action``, the identity on the envs'
   [-1, 1] Boxes). Loss: mean squared error, Adam, minibatches, a split by episode (whole episodes
   in the validation set, so near-duplicate neighbouring steps do not leak into it).
-* **The pattern mode** (:class:`hubev_gym.envs.actions.PatternAction`): a_0 is a choice among
+* **The pattern mode** (:class:`hubev_gym.actions.PatternAction`): a_0 is a choice among
   five on/off patterns by interval, and the dataset's a_0 is already the centre of the chosen
-  interval (``action_for`` gives :data:`~hubev_gym.envs.actions.PATTERN_CENTRES`), so the
+  interval (``action_for`` gives :data:`~hubev_gym.actions.PATTERN_CENTRES`), so the
   regression targets sit 0.2 from either boundary: a prediction within 0.2 of its target selects
   the expert's pattern. a_1, a_2 are unused by a pair pattern (``action_for`` stores 0 there):
   their error is masked out on those steps (:func:`loss_weights`) instead of pulling the actor
@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from agents.dataset import Dataset
-from hubev_gym.envs.actions import pattern_index
+from hubev_gym.actions import pattern_index
 
 STATS_EPSILON = 1e-8
 """VecNormalize's default epsilon (added to the variance)."""

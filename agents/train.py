@@ -65,7 +65,7 @@ import yaml
 from agents.config import algo_class, algo_kwargs, default_config_path, load_agent_config
 from agents.extras import TRAINING_MODULES, require_rl
 from agents.seeds import VALIDATION_SEEDS, check_training_seeds
-from hubev_gym.envs.actions import ACTION_MODES
+from hubev_gym.actions import ACTION_MODES
 from hubev_gym.evaluation import make_env, require_hubev_env
 from hubev_gym.outputs import (
     MANIFEST,

@@ -14,7 +14,7 @@ hysteresis) and allocates all N from the vector env's batched ``info["context"]`
 What runs over all rows in one compiled call: the QP inputs and the announced bounds
 (:func:`reference_inputs_rows`, :func:`announced_bounds_rows`: the single policy's own kernels
 looped over the rows), anti-slip (:class:`~hubev_gym.control.anti_slip.AntiSlipRows`) and the
-``absolute`` action mapping (:meth:`~hubev_gym.envs.actions.AbsoluteAction.action_for_rows`).
+``absolute`` action mapping (:meth:`~hubev_gym.actions.AbsoluteAction.action_for_rows`).
 What stays per vehicle, through the single policy's own stages (``solve_qp`` / ``choose``,
 ``finish``): κ_c (plain Python, a few floats), the piqp solve (the same solver, settings and
 workspace) or the exact pattern search with its hysteresis, the diagnostics. Row k is therefore

@@ -7,6 +7,6 @@ No optimisation, no friction bound, no anti-slip; only the motors' Eq. 10 envelo
 
 from __future__ import annotations
 
-from hubev_gym.envs.actions import uniform_base as uniform_torques
+from hubev_gym.actions import uniform_base as uniform_torques
 
 __all__ = ["uniform_torques"]

@@ -31,8 +31,8 @@ from typing import Any
 
 import numpy as np
 
+from hubev_gym.actions import AbsoluteAction, ActionType
 from hubev_gym.context import AllocationContext
-from hubev_gym.envs.actions import AbsoluteAction, ActionType
 from hubev_gym.params import Setup
 
 

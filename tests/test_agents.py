@@ -18,10 +18,10 @@ from agents.callbacks import EtaCallback, ValidationCallback, format_duration  #
 from agents.config import ALGOS, algo_kwargs, default_config_path, linear_schedule, load_agent_config  # noqa: E402
 from agents.sb3_policy import SB3Policy  # noqa: E402
 from agents.train import VALIDATION_SEEDS, EnvTimer, train  # noqa: E402
+from hubev_gym.actions import ACTION_MODES  # noqa: E402
 from hubev_gym.cli.evaluate import main as eval_main
 from hubev_gym.cli.train import main as train_main
 from hubev_gym.envs import HELD_OUT_SEEDS  # noqa: E402
-from hubev_gym.envs.actions import ACTION_MODES  # noqa: E402
 from hubev_gym.evaluation import evaluate  # noqa: E402
 from hubev_gym.leaderboard import leaderboard  # noqa: E402
 from hubev_gym.params import ConfigError  # noqa: E402

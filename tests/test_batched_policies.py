@@ -8,8 +8,8 @@ import pytest
 
 import baselines  # noqa: F401  (registers the policies)
 from baselines.policies import POLICY_NAMES
+from hubev_gym.actions import uniform_base
 from hubev_gym.context import AllocationContext
-from hubev_gym.envs.actions import uniform_base
 from hubev_gym.params import ConfigError
 from hubev_gym.policy import FunctionPolicy
 from hubev_gym.registry import (

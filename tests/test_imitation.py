@@ -16,9 +16,9 @@ from agents.imitation import loss_weights, split_episodes  # noqa: E402
 from agents.model_files import read_stats  # noqa: E402
 from agents.sb3_policy import SB3Policy  # noqa: E402
 from agents.train import VALIDATION_SEEDS, train  # noqa: E402
+from hubev_gym.actions import pattern_index  # noqa: E402
 from hubev_gym.cli.dataset import main as dataset_main  # noqa: E402
 from hubev_gym.cli.train import main as train_main  # noqa: E402
-from hubev_gym.envs.actions import pattern_index  # noqa: E402
 from hubev_gym.evaluation import evaluate, make_env  # noqa: E402
 from hubev_gym.params import ConfigError  # noqa: E402
 

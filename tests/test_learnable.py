@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import hubev_gym  # noqa: F401  (registers the ids)
+from hubev_gym.actions import PATTERN_WHEELS, PATTERNS, pattern_index
 from hubev_gym.control.effectiveness import even_split
-from hubev_gym.envs.actions import PATTERN_WHEELS, PATTERNS, pattern_index
 from hubev_gym.params import ConfigError
 from hubev_gym.plant.motor import MotorModel, map_loss_w
 

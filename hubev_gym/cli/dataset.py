@@ -6,8 +6,8 @@ import sys
 from pathlib import Path
 
 from agents.dataset import write_dataset
+from hubev_gym.actions import ACTION_MODES
 from hubev_gym.cli import CliParser, add_overwrite, cli, command_line
-from hubev_gym.envs.actions import ACTION_MODES
 from hubev_gym.evaluation import add_trust_pickle_argument, parse_env_kwargs
 
 

@@ -8,8 +8,8 @@ from pathlib import Path
 
 from agents.config import ALGOS, VEC_ENVS
 from agents.train import TrainingInterrupted, done_line, train
+from hubev_gym.actions import ACTION_MODES
 from hubev_gym.cli import CliParser, cli
-from hubev_gym.envs.actions import ACTION_MODES
 from hubev_gym.evaluation import parse_env_kwargs
 from hubev_gym.params import config_dir
 

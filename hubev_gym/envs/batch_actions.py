@@ -3,7 +3,7 @@ the safety layer (:func:`~hubev_gym.control.anti_slip.anti_slip_step`) and the c
 energy signal (the even split's loss and the torques' loss relative to it, :mod:`~hubev_gym.envs.reward`),
 :func:`safety_and_signal` per vehicle; :func:`begin_batch` runs it over N copies with the command
 check and the allocation residual B_d u − v_d, and :class:`BatchedActions` maps the actions of a
-batch first (each mode's batched row kernel, :class:`~hubev_gym.envs.actions.registry.ActionMode`),
+batch first (each mode's batched row kernel, :class:`~hubev_gym.actions.registry.ActionMode`),
 reading the context blocks the copies' last batched step left (:class:`~hubev_gym.loop_batch.LoopBatch`).
 
 A copy is mapped per copy, through its own :meth:`HubEVEnv.begin_step
@@ -20,10 +20,10 @@ import numba
 import numpy as np
 
 from hubev_gym._numba import compiled_entry, native_entry
+from hubev_gym.actions import ActionMode, clip_to
 from hubev_gym.context import C_FX, C_MZ, N_CONTEXT_ROWS, R_OMEGA, R_SLIP, R_TORQUE_MAX, R_TORQUE_MIN
 from hubev_gym.control.anti_slip import AntiSlipConstants, anti_slip_step, stacked_state
 from hubev_gym.control.effectiveness import least_norm_torques
-from hubev_gym.envs.actions import ActionMode, clip_to
 from hubev_gym.loop_stages import allocation_residual
 from hubev_gym.plant.motor import IdleModel, MotorGrid, MotorModel, command_loss_sum_w
 

@@ -5,7 +5,7 @@ reference and the incremental yaw-moment MPC); the **action is the allocation st
 torques for the driver's F_x and the MPC's ΔM_z. One step is one control period (10 ms, ten 1 ms
 plant sub-steps).
 
-## Action space (``action_mode``, :mod:`hubev_gym.envs.actions`)
+## Action space (``action_mode``, :mod:`hubev_gym.actions`)
 
 | mode | space | meaning |
 |------|-------|---------|
@@ -104,10 +104,10 @@ from typing import Any, NamedTuple
 import gymnasium as gym
 import numpy as np
 
+from hubev_gym.actions import ActionMode, ActionType, ModeInputs, action_mode, checked_actions
 from hubev_gym.context import AllocationContext
 from hubev_gym.control.anti_slip import AntiSlipConstants, AntiSlipState
 from hubev_gym.control.phase_region import phase_region
-from hubev_gym.envs.actions import ActionMode, ActionType, ModeInputs, action_mode, checked_actions
 from hubev_gym.envs.batch_actions import SAFETY_FAULT, stage_entry
 from hubev_gym.envs.batch_outputs import OutputStage
 from hubev_gym.envs.observations import OBS_CLIP, ObservationBuilder
@@ -197,7 +197,7 @@ class HubEVEnv(gym.Env):
         self.observation_space = gym.spaces.Box(-OBS_CLIP, OBS_CLIP, shape=(self.obs_builder.size,),
                                                 dtype=np.float32)
         self.action_mode: ActionMode = action_mode(cfg["action_mode"])
-        """The action mode's record (:mod:`hubev_gym.envs.actions.registry`)."""
+        """The action mode's record (:mod:`hubev_gym.actions.registry`)."""
         self.action_type: ActionType = self._make_action_type(cfg)
         self.reports_demand_reachable = self.action_mode.reports_demand_reachable
         """The action mode says whether the demand was reachable (``info["demand_reachable"]``)."""
@@ -463,7 +463,7 @@ class HubEVEnv(gym.Env):
         (:meth:`~hubev_gym.simulation.ClosedLoop.advance_plant` of ``pending.loop``) and calls
         :meth:`finish_step` (:class:`~hubev_gym.envs.vector_env.HubEVVectorEnv` advances the
         plants of all its copies in one call). With ``clipped`` given, ``action`` is already
-        checked and clipped (:func:`~hubev_gym.envs.actions.checked_actions`, as the vector env
+        checked and clipped (:func:`~hubev_gym.actions.checked_actions`, as the vector env
         does for its whole batch) and ``clipped`` says whether it was."""
         if clipped is None:
             a, clipped = checked_actions(action, self.action_space.shape)

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from hubev_gym.envs.actions import ACTION_MODES
+from hubev_gym.actions import ACTION_MODES
 from hubev_gym.params import (
     IDLE_LOSS_MODELS,
     ChassisParams,

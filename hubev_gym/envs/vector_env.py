@@ -17,7 +17,7 @@ Copy i is a :class:`~hubev_gym.envs.hubev_env.HubEVEnv` (its action mapping, saf
 closed loop, observation, reward, costs, metrics), and a step runs the single env's own stages
 for all copies in a few compiled calls, each stage one kernel per vehicle that the single env
 calls for itself and a batch loops over its copies: the action mapping (each mode's row kernel,
-:class:`~hubev_gym.envs.actions.registry.ActionMode`), the safety layer, energy signal and
+:class:`~hubev_gym.actions.registry.ActionMode`), the safety layer, energy signal and
 residual (:class:`~hubev_gym.envs.batch_actions.BatchedActions`; the modes without a row kernel,
 ``residual`` and ``nullspace``, and a copy's first step after a reset, go through the copy's own
 :meth:`~hubev_gym.envs.hubev_env.HubEVEnv.begin_step`), the plants
@@ -65,8 +65,8 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from hubev_gym.actions import checked_actions
 from hubev_gym.context import C_DELTA, R_TORQUE_MAX, R_TORQUE_MIN, WHEEL_FIELDS, AllocationContext
-from hubev_gym.envs.actions import checked_actions
 from hubev_gym.envs.batch_actions import BatchedActions
 from hubev_gym.envs.batch_outputs import EnvOutputs
 from hubev_gym.envs.hubev_env import HubEVEnv

@@ -3,7 +3,7 @@
 Three categories, each with its invariants:
 
 **actions** (``--steps N`` env steps, spread evenly over every registered id × every action mode
-of :data:`~hubev_gym.envs.actions.ACTION_MODES`). Each (id, mode) runs *programs*: a reset seed and
+of :data:`~hubev_gym.actions.ACTION_MODES`). Each (id, mode) runs *programs*: a reset seed and
 a list of segments drawn by hypothesis — ``uniform`` (in [−1, 1], as float32/float64/float16/int
 arrays, lists and tuples), ``bang`` (±1), ``bounds`` (edge values: ±1, ±0, the next float past ±1,
 subnormals, float32 max), ``outside`` (|a| up to 10³), ``huge`` (finite, at least one |a_i| ≥
@@ -162,7 +162,7 @@ def run_campaign(steps: int = 2000, configs: int = 60, seed: int = 0, ids: list[
     "settings"}`` (``tried``/``failed`` per category of :data:`CATEGORIES`)."""
     import gymnasium as gym
 
-    from hubev_gym.envs.actions import ACTION_MODES
+    from hubev_gym.actions import ACTION_MODES
 
     t_start = time.perf_counter()
     all_ids = _env_ids()

@@ -9,9 +9,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from hubev_gym.actions.core import ActionType, per_limit
+from hubev_gym.actions.registry import ActionMode, ModeInputs
 from hubev_gym.context import AllocationContext
-from hubev_gym.envs.actions.core import ActionType, per_limit
-from hubev_gym.envs.actions.registry import ActionMode, ModeInputs
 
 
 class ResidualAction(ActionType):

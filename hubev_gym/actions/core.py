@@ -95,7 +95,7 @@ def clip_actions(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 class ActionType:
     """Maps an action in :attr:`space` to four wheel torques, and back (for model-based policies).
 
-    A mode with a compiled row kernel (:class:`~hubev_gym.envs.actions.registry.ActionMode`
+    A mode with a compiled row kernel (:class:`~hubev_gym.actions.registry.ActionMode`
     ``rows``) maps through it in :meth:`torques` too, so one vehicle and a batch run the same
     code; :meth:`record_outcome` takes what the kernel reported (a batch calls it per copy)."""
 
@@ -157,7 +157,7 @@ def uniform_base(ctx: AllocationContext) -> np.ndarray:
 class RowKernelAction(ActionType):
     """An action type that maps through its mode's compiled row kernel :attr:`row_kernel`
     ``(action, fx, mz, delta, b_d, lim, a_m, half_track) -> (torques (4,), reachable, aux)``, the
-    kernel a batch runs over its copies (:class:`~hubev_gym.envs.actions.registry.ActionMode`)."""
+    kernel a batch runs over its copies (:class:`~hubev_gym.actions.registry.ActionMode`)."""
 
     row_kernel: Any = None
     a_m: float = 0.0            # CG to front axle [m] (the kernel's geometry)

@@ -1,8 +1,8 @@
 """The action modes (option ``action_mode``), one record each.
 
-A mode is **one module** in :mod:`hubev_gym.envs.actions.modes`: its :class:`ActionType`, and an
+A mode is **one module** in :mod:`hubev_gym.actions.modes`: its :class:`ActionType`, and an
 :class:`ActionMode` record named ``MODE`` that this registry finds there (the package's modules
-are imported in name order; ``rank`` orders :data:`ACTION_MODES <hubev_gym.envs.actions.ACTION_MODES>`,
+are imported in name order; ``rank`` orders :data:`ACTION_MODES <hubev_gym.actions.ACTION_MODES>`,
 the option's choices, the docs). The env builds the mode's action type from ``make`` and the
 vector env maps a batch through ``rows`` where the mode has one; a mode without (``rows=None``)
 maps per copy, through its own :meth:`ActionType.torques`.
@@ -16,7 +16,7 @@ import pkgutil
 from collections.abc import Callable, Mapping
 from typing import Any, NamedTuple
 
-from hubev_gym.envs.actions.core import ActionType
+from hubev_gym.actions.core import ActionType
 from hubev_gym.params import Setup
 
 
@@ -50,7 +50,7 @@ class ActionMode(NamedTuple):
 
 @functools.cache
 def _registry() -> dict[str, ActionMode]:
-    from hubev_gym.envs.actions import modes
+    from hubev_gym.actions import modes
 
     found = []
     for info in sorted(pkgutil.iter_modules(modes.__path__), key=lambda m: m.name):

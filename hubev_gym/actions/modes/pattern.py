@@ -12,11 +12,11 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from hubev_gym.actions.core import RowKernelAction, clip_to
+from hubev_gym.actions.geometry import pair_torques
+from hubev_gym.actions.modes.axle_split import AxleSplitAction, axle_split_map
+from hubev_gym.actions.registry import ActionMode, ModeInputs
 from hubev_gym.context import C_DELTA, C_FX, C_MZ, R_LIMIT, AllocationContext
-from hubev_gym.envs.actions.core import RowKernelAction, clip_to
-from hubev_gym.envs.actions.geometry import pair_torques
-from hubev_gym.envs.actions.modes.axle_split import AxleSplitAction, axle_split_map
-from hubev_gym.envs.actions.registry import ActionMode, ModeInputs
 
 PATTERNS = ("front", "diagonal_fl_rr", "all", "diagonal_fr_rl", "rear")
 """On/off patterns of the ``pattern`` mode, in the order of a_0's intervals (a_0 = 0: all four)."""
@@ -60,7 +60,7 @@ def pattern_row(action: np.ndarray, fx: float, mz: float, delta: float, b_d: np.
 
 @numba.njit(cache=True)
 def pattern_rows(ks, actions, scalars, rows, b_d, a_m, half_track, torque, reachable, aux):
-    """:func:`pattern_row` of the copies ``ks`` (:class:`~hubev_gym.envs.actions.registry.ActionMode`)."""
+    """:func:`pattern_row` of the copies ``ks`` (:class:`~hubev_gym.actions.registry.ActionMode`)."""
     for j in range(ks.shape[0]):
         k = ks[j]
         sc = scalars[k]

@@ -1,6 +1,6 @@
 """``nullspace``: T = P(u_ln + N(δ_f) z), z = a · ``nullspace_range`` · T_peak: u_ln the least-norm
 torques meeting F_x and ΔM_z exactly (Eq. 36-37), N = [n_axle, n_diag] two null-space directions
-of B_d (:mod:`~hubev_gym.envs.actions.geometry`), P the exact projection onto the motors' box
+of B_d (:mod:`~hubev_gym.actions.geometry`), P the exact projection onto the motors' box
 within that plane. Every action meets the demand exactly whenever the demand is reachable within
 the motors' limits. Maps per copy."""
 
@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
+from hubev_gym.actions.core import ActionType
+from hubev_gym.actions.geometry import least_squares_2, nullspace_basis, project_to_box_plane
+from hubev_gym.actions.registry import ActionMode, ModeInputs
 from hubev_gym.context import AllocationContext
 from hubev_gym.control.effectiveness import least_norm_torques
-from hubev_gym.envs.actions.core import ActionType
-from hubev_gym.envs.actions.geometry import least_squares_2, nullspace_basis, project_to_box_plane
-from hubev_gym.envs.actions.registry import ActionMode, ModeInputs
 
 
 class NullspaceAction(ActionType):

@@ -35,14 +35,14 @@ mode           shape  wheel torques [N·m]
                       or a diagonal off exactly.
 =============  =====  ==========================================================================
 
-Each mode is one module of :mod:`hubev_gym.envs.actions.modes` with its record in the registry
-(:mod:`hubev_gym.envs.actions.registry`: name, action type, shape, batched row kernel, docs line);
-the null-space geometry they share is :mod:`hubev_gym.envs.actions.geometry`.
+Each mode is one module of :mod:`hubev_gym.actions.modes` with its record in the registry
+(:mod:`hubev_gym.actions.registry`: name, action type, shape, batched row kernel, docs line);
+the null-space geometry they share is :mod:`hubev_gym.actions.geometry`.
 """
 
 from __future__ import annotations
 
-from hubev_gym.envs.actions.core import (
+from hubev_gym.actions.core import (
     ActionType,
     RowKernelAction,
     as_action,
@@ -53,25 +53,25 @@ from hubev_gym.envs.actions.core import (
     per_limit_rows,
     uniform_base,
 )
-from hubev_gym.envs.actions.geometry import (
+from hubev_gym.actions.geometry import (
     axle_split_torques,
     least_squares_2,
     nullspace_basis,
     pair_torques,
     project_to_box_plane,
 )
-from hubev_gym.envs.actions.modes.absolute import AbsoluteAction
-from hubev_gym.envs.actions.modes.axle_split import AxleSplitAction
-from hubev_gym.envs.actions.modes.nullspace import NullspaceAction
-from hubev_gym.envs.actions.modes.pattern import (
+from hubev_gym.actions.modes.absolute import AbsoluteAction
+from hubev_gym.actions.modes.axle_split import AxleSplitAction
+from hubev_gym.actions.modes.nullspace import NullspaceAction
+from hubev_gym.actions.modes.pattern import (
     PATTERN_CENTRES,
     PATTERN_WHEELS,
     PATTERNS,
     PatternAction,
     pattern_index,
 )
-from hubev_gym.envs.actions.modes.residual import ResidualAction
-from hubev_gym.envs.actions.registry import ActionMode, ModeInputs, action_mode, action_mode_names
+from hubev_gym.actions.modes.residual import ResidualAction
+from hubev_gym.actions.registry import ActionMode, ModeInputs, action_mode, action_mode_names
 
 ACTION_MODES = action_mode_names()
 """The modes' names (the ``action_mode`` option's choices), in the registry's order."""

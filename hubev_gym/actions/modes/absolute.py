@@ -5,9 +5,9 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from hubev_gym.actions.core import RowKernelAction, per_limit, per_limit_rows
+from hubev_gym.actions.registry import ActionMode, ModeInputs
 from hubev_gym.context import C_DELTA, C_FX, C_MZ, R_LIMIT, AllocationContext
-from hubev_gym.envs.actions.core import RowKernelAction, per_limit, per_limit_rows
-from hubev_gym.envs.actions.registry import ActionMode, ModeInputs
 
 
 @numba.njit(cache=True)
@@ -22,7 +22,7 @@ def absolute_row(action: np.ndarray, fx: float, mz: float, delta: float, b_d: np
 
 @numba.njit(cache=True)
 def absolute_rows(ks, actions, scalars, rows, b_d, a_m, half_track, torque, reachable, aux):
-    """:func:`absolute_row` of the copies ``ks`` (:class:`~hubev_gym.envs.actions.registry.ActionMode`)."""
+    """:func:`absolute_row` of the copies ``ks`` (:class:`~hubev_gym.actions.registry.ActionMode`)."""
     for j in range(ks.shape[0]):
         k = ks[j]
         sc = scalars[k]

@@ -1,7 +1,7 @@
 """``axle_split``: the rear axle's shares ρ_x = (a_0 + 1)/2 of F_x and ρ_z = (a_1 + 1)/2 of ΔM_z;
 each axle's two torques solve its own 2×2 block of B_d for its share, so B_d T = [F_x, ΔM_z]
 exactly, then the exact projection onto the motors' box within the null space of B_d if a motor
-limit binds (:mod:`~hubev_gym.envs.actions.geometry`). a = 0 is the even axle split;
+limit binds (:mod:`~hubev_gym.actions.geometry`). a = 0 is the even axle split;
 a_0 = a_1 = +1 puts everything on the rear motors with the front ones at exactly 0 N·m (switched
 off where the idle model allows it, docs/design.md §5) — a vertex a clipped or squashed policy
 reaches, unlike a null-space point (docs/design.md §10)."""
@@ -12,10 +12,10 @@ import numba
 import numpy as np
 
 from hubev_gym import detmath
+from hubev_gym.actions.core import RowKernelAction
+from hubev_gym.actions.geometry import axle_split_torques, nullspace_basis, project_to_box_plane
+from hubev_gym.actions.registry import ActionMode, ModeInputs
 from hubev_gym.context import C_DELTA, C_FX, C_MZ, R_LIMIT, AllocationContext
-from hubev_gym.envs.actions.core import RowKernelAction
-from hubev_gym.envs.actions.geometry import axle_split_torques, nullspace_basis, project_to_box_plane
-from hubev_gym.envs.actions.registry import ActionMode, ModeInputs
 
 
 @numba.njit(cache=True)
@@ -45,7 +45,7 @@ def axle_split_row(action: np.ndarray, fx: float, mz: float, delta: float, b_d: 
 
 @numba.njit(cache=True)
 def axle_split_rows(ks, actions, scalars, rows, b_d, a_m, half_track, torque, reachable, aux):
-    """:func:`axle_split_row` of the copies ``ks`` (:class:`~hubev_gym.envs.actions.registry.ActionMode`)."""
+    """:func:`axle_split_row` of the copies ``ks`` (:class:`~hubev_gym.actions.registry.ActionMode`)."""
     for j in range(ks.shape[0]):
         k = ks[j]
         sc = scalars[k]

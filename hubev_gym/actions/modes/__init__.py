@@ -1,0 +1,1 @@
+"""The action modes, one module each (:mod:`hubev_gym.actions.registry`)."""

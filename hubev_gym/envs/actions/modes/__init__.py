@@ -1,1 +1,0 @@
-"""The action modes, one module each (:mod:`hubev_gym.envs.actions.registry`)."""
