@@ -80,10 +80,12 @@ def test_reward_and_cost(reward, cost, texts):
     _raises(lambda: Reward(reward, cost), *texts)
 
 
-def test_reward_weights_by_name_and_attribute():
+def test_reward_weights_and_cost_bounds_are_fields():
     fn = Reward({"loss": 1}, {"sideslip_deg": 5})
-    assert fn.w["loss"] == fn.w.loss == 1.0 and isinstance(fn.w.loss, float)
-    assert fn.bounds["sideslip_deg"] == fn.bounds.sideslip_deg == 5.0
+    assert fn.w.loss == 1.0 and isinstance(fn.w.loss, float)
+    assert fn.bounds.sideslip_deg == 5.0
+    with pytest.raises(TypeError):
+        fn.w["loss"]  # a record, not a mapping
 
 
 # ---------------------------------------------------------------------------- randomisation

@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import NamedTuple
 
 import numba
 
@@ -55,15 +55,8 @@ LOSS_BASELINES = ("none", "even_split")
 """Choices of ``reward.loss_baseline`` (the counterfactual of the energy signal)."""
 
 
-class _ByName:
-    """``obj["name"]`` reads field ``name`` (the mapping-style access of earlier versions)."""
-
-    def __getitem__(self, name: str) -> Any:
-        return getattr(self, name)
-
-
 @dataclass(frozen=True)
-class RewardWeights(_ByName):
+class RewardWeights:
     """Weights (>= 0) and references (> 0) of the reward; the ``reward`` option overrides some.
     Bounds keep every term and the step reward finite: weights <= 1e6 times terms capped at
     ``term_cap``; references in physical ranges (at most 10 rad/s, 2 rad, slip 10; at least
@@ -89,7 +82,7 @@ class RewardWeights(_ByName):
 
 
 @dataclass(frozen=True)
-class CostBounds(_ByName):
+class CostBounds:
     """Bounds (> 0) of the Safety-Gymnasium cost indicators; the ``cost`` option overrides some."""
 
     yaw_rate_error_radps: float = bounded(ge=1e-4, le=10, default=0.05)
