@@ -136,8 +136,7 @@ def bench_policy(model: str | Path, steps: int = 2000, env_id: str = "HubEV-Rand
         t2 = perf()
         t_torch[i], t_numpy[i] = t1 - t0, t2 - t1
         diff = max(diff, float(np.max(np.abs(a_numpy - a_torch))))
-    layers = [] if fast.inference != "numpy" else \
-        [fast._actor.layers[0][0].shape[0], *(w.shape[1] for w, _, _ in fast._actor.layers)]
+    layers = fast.numpy_actor.layer_widths if fast.inference == "numpy" else []
     nan = float("nan")
     out = {"model": str(model), "algorithm": fast.algorithm, "layers": layers, "inference": fast.inference,
            "torch_median_us": float(np.median(t_torch)) * 1e-3,

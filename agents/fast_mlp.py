@@ -256,6 +256,11 @@ class NumpyActor:
         self.normalizer = normalizer
         self.program = _program(layers)
 
+    @property
+    def layer_widths(self) -> list[int]:
+        """The network's widths, input first: ``[n_in, n_out of layer 1, ..., n_out of the last]``."""
+        return [int(self.layers[0][0].shape[0]), *(int(w.shape[1]) for w, _, _ in self.layers)]
+
     def network(self, x: np.ndarray) -> np.ndarray:
         """The network's float64 output (n, n_out) for inputs ``x`` (n, n_in), before rounding."""
         x = np.ascontiguousarray(x, np.float64)

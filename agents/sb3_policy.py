@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import pickle
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -50,6 +50,9 @@ from agents.model_files import (
     stats_path,
     warn_unpickling,
 )
+
+if TYPE_CHECKING:
+    from agents.fast_mlp import NumpyActor
 
 __all__ = ["ALGORITHMS", "INFERENCE", "SB3Policy", "algorithm_of", "register", "stats_path"]
 
@@ -162,6 +165,12 @@ class SB3Policy:
             if inference == "numpy":
                 raise ValueError(f"{self.path}: no NumPy inference for this network: {exc}") from exc
             return None, str(exc)
+
+    @property
+    def numpy_actor(self) -> NumpyActor | None:
+        """The compiled NumPy actor (:class:`agents.fast_mlp.NumpyActor`) that :meth:`act` uses for
+        deterministic actions; None when the network runs on torch only."""
+        return self._actor
 
     @property
     def inference(self) -> str:

@@ -41,7 +41,7 @@ SHIPPED = sorted(pretrained_dir().glob("**/model.zip"))
 def tolerance(policy: SB3Policy, x: np.ndarray) -> np.ndarray:
     """``64 u M`` (module docstring) per action component, for normalised float32 inputs ``x``
     (n, obs_dim); shape (n, action_dim)."""
-    actor = policy._actor
+    actor = policy.numpy_actor
     h = x.astype(np.float64)
     for w, b, acts in actor.layers:
         w64 = w.astype(np.float64)
@@ -105,7 +105,7 @@ def assert_numpy_matches_torch(path, env_id: str = ENV, env_kwargs: dict | None 
 
 
 def first_layer_tanh(policy: SB3Policy, x: np.ndarray) -> np.ndarray:
-    w, b, _ = policy._actor.layers[0]
+    w, b, _ = policy.numpy_actor.layers[0]
     return np.tanh(x @ w + b)
 
 
@@ -182,7 +182,7 @@ def test_shipped_models_act_as_sb3_predict(model):
     kwargs = policy_env_kwargs(str(model))
     obs, x, _ = assert_numpy_matches_torch(model, "HubEV-Random-v0", kwargs)
     policy = SB3Policy(model)
-    acts = policy._actor.layers[0][2]
+    acts = policy.numpy_actor.layers[0][2]
     if acts and acts[0].name == "tanh":
         assert (np.abs(first_layer_tanh(policy, x)) > 1.0 - 1e-6).any()  # saturated hidden units
 
