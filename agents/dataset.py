@@ -143,11 +143,11 @@ def _reset_info_row() -> dict:
 def rollout(env: gym.Env, policy: Any, seed: int) -> tuple[dict, dict]:
     """One episode of ``policy`` from ``env.reset(seed=seed)`` (the policy reset with it): the
     episode's arrays (module docstring) and its metadata."""
-    from hubev_gym.evaluation import _action, _start
+    from hubev_gym.evaluation import policy_action, start_episode
 
     base = env.unwrapped
     space = env.action_space
-    obs, info = _start(env, policy, seed)
+    obs, info = start_episode(env, policy, seed)
     torque_policy = is_torque_policy(policy)
     observations, actions, rewards, terms, truncs = [obs], [], [], [], []
     rows = [_reset_info_row()]
@@ -160,7 +160,7 @@ def rollout(env: gym.Env, policy: Any, seed: int) -> tuple[dict, dict]:
             residual = ctx.effectiveness @ torque - np.array([ctx.fx_demand_n, ctx.yaw_moment_demand_nm])
         else:
             torque, residual = np.full(4, np.nan), np.full(2, np.nan)
-            action = _action(policy, obs, info)
+            action = policy_action(policy, obs, info)
         action = np.clip(np.asarray(action, np.float32), space.low, space.high).astype(np.float32)
         obs, reward, terminated, truncated, info = env.step(action)
         observations.append(obs)

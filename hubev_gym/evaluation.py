@@ -162,13 +162,17 @@ class Episode:
                 "steps": self.steps, **self.metrics}
 
 
-def _action(policy: Any, obs: np.ndarray, info: dict) -> np.ndarray:
+def policy_action(policy: Any, obs: np.ndarray, info: dict) -> np.ndarray:
+    """The action of ``policy`` for observation ``obs`` (the env's observation shape) and the
+    step's ``info``: ``policy.act(obs, info)``, or SB3's ``predict(obs, deterministic=True)[0]``
+    for an object without ``act``; an array of the env's action shape."""
     act = getattr(policy, "act", None)
     return act(obs, info) if act is not None else policy.predict(obs, deterministic=True)[0]
 
 
-def _start(env: gym.Env, policy: Any, seed: int) -> tuple[np.ndarray, dict]:
-    """Reset the env with ``seed`` and signal the policy a new episode."""
+def start_episode(env: gym.Env, policy: Any, seed: int) -> tuple[np.ndarray, dict]:
+    """Reset the env with ``seed`` and signal the policy a new episode (``policy.reset()``);
+    returns the reset's ``(observation, info)``."""
     obs, info = env.reset(seed=seed)
     policy.reset()
     return obs, info
@@ -178,8 +182,8 @@ def warm_up(env: gym.Env, policy: Any, seed: int) -> None:
     """One untimed step of ``policy`` on ``env`` from ``reset(seed)``: whatever is compiled, loaded
     or set up on first use happens here, not in the first timed step of an episode. Every episode
     resets the policy, so the episodes are the same with or without it."""
-    obs, info = _start(env, policy, seed)
-    env.step(_action(policy, obs, info))
+    obs, info = start_episode(env, policy, seed)
+    env.step(policy_action(policy, obs, info))
 
 
 def run_episode(env: gym.Env, policy: Any, seed: int, record: bool = True) -> Episode:
@@ -190,13 +194,13 @@ def run_episode(env: gym.Env, policy: Any, seed: int, record: bool = True) -> Ep
     ``controller_ms_per_step`` metric is upper layer + allocation.
     """
     base = env.unwrapped
-    obs, info = _start(env, policy, seed)
+    obs, info = start_episode(env, policy, seed)
     diag: dict[str, list] = {"kappa_c": [], "qp_status": [], "asr": []}
     total_r = total_c = 0.0
     steps = 0
     while True:
         t0 = time.perf_counter()
-        action = _action(policy, obs, info)
+        action = policy_action(policy, obs, info)
         base.set_allocation_time(time.perf_counter() - t0)
         d = getattr(policy, "diagnostics", None) or {}
         diag["kappa_c"].append(d.get("kappa_c", np.nan))
