@@ -38,7 +38,7 @@ by their magnitudes, so the solver's default tolerances mean the same thing on e
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -440,6 +440,13 @@ class AllocationQP:
         """The module of the piqp build that solves (``piqp.piqp_python``,
         :mod:`hubev_gym.control.piqp_build`); ``""`` for ``solver: daqp``."""
         return type(self._solver).__module__ if self._solver is not None else ""
+
+    @property
+    def solver_settings(self) -> Any:
+        """The settings of the piqp workspace that solves (piqp's ``settings`` object: ``verbose``,
+        ``max_iter``, ``check_duality_gap``, ...; the live object, not a copy); None for
+        ``solver: daqp``."""
+        return self._solver.settings if self._solver is not None else None
 
     def reset(self) -> None:
         """A fresh solver workspace. piqp's result depends, at the 1e-8 level, on the problem the

@@ -23,8 +23,9 @@ import time
 
 import numpy as np
 
+from hubev_gym._numba import compiled_entry
 from hubev_gym.control.effectiveness import even_split
-from hubev_gym.control.mpc import SOLVERS, YawMomentMPC
+from hubev_gym.control.mpc import SOLVERS, YawMomentMPC, build_qp
 from hubev_gym.params import load_controller, load_scenario, load_vehicle
 from hubev_gym.plant.vehicle import Plant
 from hubev_gym.simulation import ClosedLoop
@@ -67,10 +68,12 @@ def benchmark_mpc(n: int = 2000, controller: str = "default", vehicle: str = "de
                  "control_horizon": cp.mpc.control_horizon}
     times = np.empty(len(inputs))
     mpc = YawMomentMPC(cp, ch, solver=SOLVERS[0])
+    cst, ws = mpc.kernel_constants().model, mpc.kernel_state().workspace
+    build = compiled_entry(build_qp, 20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, cst, ws, False)  # as in step()
     perf = time.perf_counter_ns
     for i, (b, g, v, d, bd, gd) in enumerate(inputs):
         t0 = perf()
-        mpc._build_entry(v, d, b, g, 0.0, bd, gd, mpc._cst, mpc._ws, False)  # as in step()
+        build(v, d, b, g, 0.0, bd, gd, cst, ws, False)
         times[i] = perf() - t0
     out["build_median_us"] = float(np.median(times) * 1e-3)
     variants = [(name, name, False) for name in SOLVERS] + [("piqp_shortcut", "piqp", True)]
@@ -80,9 +83,10 @@ def benchmark_mpc(n: int = 2000, controller: str = "default", vehicle: str = "de
         for row in inputs[:50]:                      # warm-up (lazy imports, caches)
             mpc.step(*row)
         mpc.reset()
+        u_free = mpc.kernel_constants().u_free_nm
         full = np.zeros(len(inputs), dtype=bool)
         for i, (b, g, v, d, bd, gd) in enumerate(inputs):
-            full[i] = abs(mpc.delta_mz_nm) > mpc._u_free
+            full[i] = abs(mpc.delta_mz_nm) > u_free
             t0 = perf()
             mpc.step(b, g, v, d, bd, gd)
             times[i] = perf() - t0
@@ -310,9 +314,9 @@ def bench_vector_env(env_id: str = "HubEV-DLC-HighMu-v0", sizes: tuple[int, ...]
         out[f"vector_env_steps_per_s_{n}"], venv = _vector_rate(env_id, n, vehicle_steps)
         out[f"single_env_window_steps_per_s_{n}"] = single.window_rate(n, vehicle_steps)
         if n == max(sizes):
-            plants = venv.unwrapped._plants
+            plants = venv.unwrapped.plant_batch
             cmd, delta, active = np.zeros((n, 4)), np.zeros(n), np.ones(n, np.bool_)
-            sub = venv.unwrapped._n_sub
+            sub = venv.unwrapped.plant_substeps
             out[f"plant_batch_steps_per_s_{n}"] = _steps_per_s(
                 lambda p=plants, c=cmd, d=delta, a=active, k=sub: p.step(c, d, a, k), n, vehicle_steps)
         venv.close()
@@ -382,7 +386,7 @@ def bench_allocation_qp(env_id: str = "HubEV-DLC-LowMu-v0", max_problems: int = 
     qp.solve = solve
     native = piqp_module().DenseSolver()
     for name in ("verbose", "compute_timings", "max_iter", "check_duality_gap", "preconditioner_iter"):
-        setattr(native.settings, name, getattr(qp._solver.settings, name))
+        setattr(native.settings, name, getattr(qp.solver_settings, name))
     native.setup(qp.P, qp.c, qp.A, qp.b, None, None, None, qp.xl, qp.xu)
     ours, theirs = np.empty(len(calls)), np.empty(len(calls))
     n_scaled = 0
