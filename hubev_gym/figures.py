@@ -38,6 +38,11 @@ coefficient, plotted in the phase-plane figure), ``asr_active_<wheel>`` (shaded 
 panels), ``lateral_error_m`` (the lateral-deviation panel) and ``station_m`` (the distance along
 the path: the energy per distance, and whether a run reached the end of ``path``). Matplotlib's
 object API with the Agg canvas is used throughout: no pyplot, no global state, no display needed.
+
+The figures of the scenario families (e.g. :mod:`hubev_gym.families.esc.figure`) are drawn with
+the same pieces: :func:`validated_runs` (the checked runs, :class:`PlottedRun`) and the layout
+helpers :func:`panels`, :func:`tag_panels`, :func:`time_axis`, :func:`zero_line`,
+:func:`figure_legend`.
 """
 
 from __future__ import annotations
@@ -95,11 +100,13 @@ ZOOM_SHARE = 0.1  # runs within this share of the largest |β|, |β̇| get a zoo
 REGION_VIEW_SHARE = 0.2  # the phase plane shows the whole Eq. 49 region once the data reach this share
 
 
-class _Run(NamedTuple):
+class PlottedRun(NamedTuple):
+    """One run as the figures draw it (:func:`validated_runs`): its checked history and its style."""
+
     label: str
     index: int  # position in ``runs``: picks colour, line style, marker and marker offset
     count: int  # number of runs (staggers the markers)
-    h: dict[str, np.ndarray]
+    h: dict[str, np.ndarray]  # column → 1-D float array, all of one length (SI units, as the history)
     stopped: str | None = None  # "stopped at 7.8 s (spin-out)" for a run that ended early
 
     @property
@@ -154,7 +161,7 @@ def paper_figures(runs: Mapping[str, Mapping[str, np.ndarray]], out_dir: str | o
     (:data:`REQUIRED_COLUMNS`) or with columns of unequal length, or an invalid ``phase_region``,
     before anything is written.
     """
-    checked = _validated_runs(runs, path, outcomes or {})
+    checked = validated_runs(runs, path, outcomes or {})
     if phase_region is not None:
         _check_region(phase_region)
     out = pathlib.Path(out_dir)
@@ -180,8 +187,16 @@ def paper_figures(runs: Mapping[str, Mapping[str, np.ndarray]], out_dir: str | o
 
 
 # -------------------------------------------------------------------------------- validation
-def _validated_runs(runs: Mapping[str, Mapping[str, np.ndarray]], path: Path | None = None,
-                    outcomes: Mapping[str, str] | None = None) -> list[_Run]:
+def validated_runs(runs: Mapping[str, Mapping[str, np.ndarray]], path: Path | None = None,
+                   outcomes: Mapping[str, str] | None = None) -> list[PlottedRun]:
+    """``runs`` (label → history) checked and in drawing order: one :class:`PlottedRun` per run
+    with the :data:`REQUIRED_COLUMNS` and whichever :data:`OPTIONAL_COLUMNS` it has, as 1-D float
+    arrays of one length. ``outcomes`` (label → termination reason) and ``path`` (its end against
+    a run's last ``station_m``) say which runs stopped early (:attr:`PlottedRun.stopped`).
+
+    Raises ``ValueError`` for an empty ``runs``, a history that is not a mapping, a missing
+    required column, a column that is not 1-D or of another length than ``t_s``, or no samples.
+    """
     if not runs:
         raise ValueError("runs is empty: give at least one label → history")
     checked = []
@@ -205,7 +220,7 @@ def _validated_runs(runs: Mapping[str, Mapping[str, np.ndarray]], path: Path | N
         if h["t_s"].size == 0:
             raise ValueError(f"run {label!r}: no samples (column 't_s' is empty)")
         stopped = _stopped(h, (outcomes or {}).get(label), path)
-        checked.append(_Run(str(label), k, len(runs), h, stopped))
+        checked.append(PlottedRun(str(label), k, len(runs), h, stopped))
     return checked
 
 
@@ -232,9 +247,9 @@ def _check_region(r: PhaseRegion) -> None:
 
 
 # ------------------------------------------------------------------------------ layout helpers
-def _panels(nrows: int = 1, ncols: int = 1, *, size: tuple[float, float] = (7.0, 3.2),
-            sharex: bool = False, sharey: bool = False, height_ratios: list[float] | None = None,
-            ) -> tuple[Figure, list[Axes]]:
+def panels(nrows: int = 1, ncols: int = 1, *, size: tuple[float, float] = (7.0, 3.2),
+           sharex: bool = False, sharey: bool = False, height_ratios: list[float] | None = None,
+           ) -> tuple[Figure, list[Axes]]:
     """A constrained-layout figure of nrows × ncols panels of about ``size`` inches each (Agg
     canvas); the axes in row-major order."""
     rows = nrows if height_ratios is None else sum(height_ratios) / max(height_ratios)
@@ -248,12 +263,13 @@ def _panels(nrows: int = 1, ncols: int = 1, *, size: tuple[float, float] = (7.0,
     return fig, list(axes.flat)
 
 
-def _time_axis(ax: Axes, ylabel: str) -> None:
+def time_axis(ax: Axes, ylabel: str) -> None:
+    """Label ``ax``'s x axis as time t [s] and its y axis ``ylabel``."""
     ax.set_xlabel("Time $t$ [s]")
     ax.set_ylabel(ylabel)
 
 
-def _legend(fig: Figure, axes: list[Axes], *, extra: list[tuple[Any, str]] = ()) -> None:
+def figure_legend(fig: Figure, axes: list[Axes], *, extra: list[tuple[Any, str]] = ()) -> None:
     """One legend for the whole figure, under every axes (constrained layout makes room; above or
     beside them it can collide with the title): the labelled artists of ``axes`` (each label once;
     the runs first, then the rest in drawing order), then ``extra`` (handle, label) pairs, in as
@@ -279,25 +295,27 @@ def _legend(fig: Figure, axes: list[Axes], *, extra: list[tuple[Any, str]] = ())
     fig.legend(handles, labels, loc="outside lower center", ncols=ncols, fontsize="small")
 
 
-def _tagged(axes: list[Axes]) -> None:
+def tag_panels(axes: list[Axes]) -> None:
     """Panel letters (a), (b), ... as in the paper's captions."""
     for k, ax in enumerate(axes):
         ax.set_title(f"({chr(ord('a') + k)})", loc="left", fontsize="medium")
 
 
-def _zero_line(ax: Axes, label: str | None = None) -> None:
+def zero_line(ax: Axes, label: str | None = None) -> None:
+    """A horizontal line at y = 0 under the data: thin grey, or the dashed desired-value line
+    (:data:`DESIRED_COLOR`) with a legend entry ``label`` when one is given."""
     ax.axhline(0.0, color=DESIRED_COLOR if label else "0.5", lw=0.9 if label else 0.6,
                ls="--" if label else "-", label=label, zorder=1.5)
 
 
 # ----------------------------------------------------------------------------------- figures
-def _trajectory(runs: list[_Run], path: Path | None, corridor) -> tuple[Figure, str]:
+def _trajectory(runs: list[PlottedRun], path: Path | None, corridor) -> tuple[Figure, str]:
     with_dev = [r for r in runs if "lateral_error_m" in r.h]
     if with_dev:
-        fig, (ax, axd) = _panels(2, 1, size=(10.0, 3.8), sharex=True, height_ratios=[1.6, 1.0])
-        _tagged([ax, axd])
+        fig, (ax, axd) = panels(2, 1, size=(10.0, 3.8), sharex=True, height_ratios=[1.6, 1.0])
+        tag_panels([ax, axd])
     else:
-        fig, (ax,) = _panels(size=(10.0, 3.8))
+        fig, (ax,) = panels(size=(10.0, 3.8))
     if corridor is not None:
         _draw_corridor(ax, corridor)
     if path is not None:
@@ -306,14 +324,14 @@ def _trajectory(runs: list[_Run], path: Path | None, corridor) -> tuple[Figure, 
         ax.plot(r.h["x_m"], r.h["y_m"], **r.style())
     ax.set_ylabel("$Y$ [m] (exaggerated scale)")
     if with_dev:
-        _zero_line(axd)
+        zero_line(axd)
         for r in with_dev:
             axd.plot(r.h["x_m"], r.h["lateral_error_m"], **r.style())
         axd.set_ylabel("Lateral deviation\nfrom the path [m]")
         axd.set_xlabel("$X$ [m]")
     else:
         ax.set_xlabel("$X$ [m]")
-    _legend(fig, [ax])
+    figure_legend(fig, [ax])
     return fig, "Vehicle trajectory"
 
 
@@ -333,9 +351,9 @@ def _draw_corridor(ax: Axes, corridor) -> None:
         raise TypeError(f"corridor must be a ConeLayout or RoadEdges, got {type(corridor).__name__}")
 
 
-def _yaw_rate(runs: list[_Run]) -> tuple[Figure, str]:
-    fig, (ax, axe) = _panels(2, 1, size=(7.0, 3.0), sharex=True, height_ratios=[1.5, 1.0])
-    _tagged([ax, axe])
+def _yaw_rate(runs: list[PlottedRun]) -> tuple[Figure, str]:
+    fig, (ax, axe) = panels(2, 1, size=(7.0, 3.0), sharex=True, height_ratios=[1.5, 1.0])
+    tag_panels([ax, axe])
     for r in runs:
         ax.plot(r.h["t_s"], r.h["yaw_rate_radps"], **r.style())
     if _same_desired(runs):
@@ -347,15 +365,15 @@ def _yaw_rate(runs: list[_Run]) -> tuple[Figure, str]:
             ax.plot(r.h["t_s"], r.h["yaw_rate_ref_radps"], "--", color=r.color, lw=0.9,
                     label=rf"desired $\gamma_d$ of {r.label}", zorder=2.5)
     ax.set_ylabel(r"Yaw rate $\gamma$ [rad/s]")
-    _zero_line(axe)
+    zero_line(axe)
     for r in runs:
         axe.plot(r.h["t_s"], r.h["yaw_rate_radps"] - r.h["yaw_rate_ref_radps"], **r.style())
-    _time_axis(axe, r"Error $\gamma - \gamma_d$ [rad/s]")
-    _legend(fig, [ax])
+    time_axis(axe, r"Error $\gamma - \gamma_d$ [rad/s]")
+    figure_legend(fig, [ax])
     return fig, "Yaw rate"
 
 
-def _same_desired(runs: list[_Run], rel_tol: float = 0.02) -> bool:
+def _same_desired(runs: list[PlottedRun], rel_tol: float = 0.02) -> bool:
     """True if every run's γ_d matches the first one's (on their common time span) within
     ``rel_tol`` of its peak: then one γ_d line is drawn."""
     t0, g0 = runs[0].h["t_s"], runs[0].h["yaw_rate_ref_radps"]
@@ -370,22 +388,22 @@ def _same_desired(runs: list[_Run], rel_tol: float = 0.02) -> bool:
     return True
 
 
-def _sideslip(runs: list[_Run]) -> tuple[Figure, str]:
-    fig, (ax,) = _panels()
-    _zero_line(ax, r"desired $\beta_d = 0$")
+def _sideslip(runs: list[PlottedRun]) -> tuple[Figure, str]:
+    fig, (ax,) = panels()
+    zero_line(ax, r"desired $\beta_d = 0$")
     for r in runs:
         ax.plot(r.h["t_s"], DEG * r.h["beta_rad"], **r.style())
-    _time_axis(ax, r"Sideslip angle $\beta$ [deg]")
-    _legend(fig, [ax])
+    time_axis(ax, r"Sideslip angle $\beta$ [deg]")
+    figure_legend(fig, [ax])
     return fig, "Sideslip angle"
 
 
-def _phase_plane(runs: list[_Run], region: PhaseRegion | None) -> tuple[Figure, str]:
+def _phase_plane(runs: list[PlottedRun], region: PhaseRegion | None) -> tuple[Figure, str]:
     """(a) β-β̇ of every run, (b) a zoom on the runs that stay near the origin when others go far
     (their traces would be a dot in (a)), then κ_c(t)."""
     small = _near_origin(runs)
-    fig, axes = _panels(1, 3 if small else 2, size=(4.6, 4.0) if small else (5.4, 4.2))
-    _tagged(axes)
+    fig, axes = panels(1, 3 if small else 2, size=(4.6, 4.0) if small else (5.4, 4.2))
+    tag_panels(axes)
     _phase_axes(axes[0], runs, region)
     if small:
         _phase_axes(axes[1], small, region, zoom=True)
@@ -398,12 +416,12 @@ def _phase_plane(runs: list[_Run], region: PhaseRegion | None) -> tuple[Figure, 
     if not with_kappa:
         axk.text(0.5, 0.5, r"no run recorded $\kappa_c$", transform=axk.transAxes, ha="center",
                  va="center", color="0.4")
-    _time_axis(axk, r"Coordination coefficient $\kappa_c$ [-]")
-    _legend(fig, axes)
+    time_axis(axk, r"Coordination coefficient $\kappa_c$ [-]")
+    figure_legend(fig, axes)
     return fig, "Phase-plane trajectory and coordination coefficient"
 
 
-def _near_origin(runs: list[_Run]) -> list[_Run]:
+def _near_origin(runs: list[PlottedRun]) -> list[PlottedRun]:
     """The runs whose |β| and |β̇| both stay below :data:`ZOOM_SHARE` of the largest run's (none if
     every run is that small)."""
     b = np.array([np.max(np.abs(r.h["beta_rad"])) for r in runs])
@@ -412,7 +430,7 @@ def _near_origin(runs: list[_Run]) -> list[_Run]:
     return [] if small.all() else [r for r, s in zip(runs, small, strict=True) if s]
 
 
-def _phase_axes(ax: Axes, runs: list[_Run], region: PhaseRegion | None, zoom: bool = False) -> None:
+def _phase_axes(ax: Axes, runs: list[PlottedRun], region: PhaseRegion | None, zoom: bool = False) -> None:
     """β-β̇ traces of ``runs`` [deg, deg/s], their start points and the Eq. 49-54 region."""
     note = _draw_region(ax, runs, region) if region is not None else ""
     for r in runs:
@@ -429,7 +447,7 @@ def _phase_axes(ax: Axes, runs: list[_Run], region: PhaseRegion | None, zoom: bo
     ax.set_ylabel(r"Sideslip rate $\dot\beta$ [deg/s]")
 
 
-def _draw_region(ax: Axes, runs: list[_Run], region: PhaseRegion) -> str:
+def _draw_region(ax: Axes, runs: list[PlottedRun], region: PhaseRegion) -> str:
     """Eq. 49 stability lines β̇ = −K1A*(β − Δd) ± K2B* and the coordination lines at ±ξ K2B*,
     in degree units (the slope is unit-free in the scaling). The view fits the runs' data; it
     takes in the whole region only if the data reach :data:`REGION_VIEW_SHARE` of it, else lines
@@ -470,16 +488,16 @@ def _draw_region(ax: Axes, runs: list[_Run], region: PhaseRegion) -> str:
             "\nfrom the centre line (dotted): beyond this view")
 
 
-def _per_wheel(runs: list[_Run], column: str, ylabel: str, name: str, shade: str | None = None,
-               peak: Callable[[_Run], str] | None = None,
+def _per_wheel(runs: list[PlottedRun], column: str, ylabel: str, name: str, shade: str | None = None,
+               peak: Callable[[PlottedRun], str] | None = None,
                marker: tuple[float, str] | None = None) -> tuple[Figure, str]:
     """One panel per run, one line per wheel (``column`` formatted with the wheel name); spans
     where the optional ``shade`` column is > 0.5 (anti-slip active) are shaded in the wheel's
     colour, with a legend entry for each wheel where that happened in some run. ``peak(run)``
     adds a note to each panel's title (the panels share the y scale); ``marker`` (time, label)
     draws a labelled vertical line on every panel (a motor fault)."""
-    fig, axes = _panels(len(runs), 1, size=(7.0, 2.4), sharex=True, sharey=True)
-    _tagged(axes)
+    fig, axes = panels(len(runs), 1, size=(7.0, 2.4), sharex=True, sharey=True)
+    tag_panels(axes)
     shaded: set[str] = set()
     for ax, r in zip(axes, runs, strict=True):
         t = r.h["t_s"]
@@ -499,11 +517,11 @@ def _per_wheel(runs: list[_Run], column: str, ylabel: str, name: str, shade: str
     axes[-1].set_xlabel("Time $t$ [s]")
     extra = [(Patch(color=WHEEL_COLORS[w], alpha=0.3, lw=0), f"anti-slip active {w.upper()}")
              for w in WHEELS if w in shaded]
-    _legend(fig, axes[:1], extra=extra)
+    figure_legend(fig, axes[:1], extra=extra)
     return fig, name
 
 
-def _peak_slip(r: _Run) -> str:
+def _peak_slip(r: PlottedRun) -> str:
     peak = max(float(np.max(np.abs(r.h[SLIP.format(w)]))) for w in WHEELS)
     return rf"max $|s_i|$ = {peak:.3f}"
 
@@ -516,10 +534,10 @@ def _distance_m(h: dict[str, np.ndarray]) -> float:
     return float(np.sum(np.hypot(np.diff(h["x_m"]), np.diff(h["y_m"]))))
 
 
-def _power_loss(runs: list[_Run]) -> tuple[Figure, str]:
-    fig, axes = _panels(2, 2, size=(5.2, 3.3))
+def _power_loss(runs: list[PlottedRun]) -> tuple[Figure, str]:
+    fig, axes = panels(2, 2, size=(5.2, 3.3))
     axp, axe, axb, axd = axes
-    _tagged(axes)
+    tag_panels(axes)
     for r in runs:
         axp.plot(r.h["t_s"], 1e-3 * r.h["loss_power_w"], **r.style())
         axe.plot(r.h["t_s"], 1e-3 * r.h["motor_loss_j"], **r.style())
@@ -528,8 +546,8 @@ def _power_loss(runs: list[_Run]) -> tuple[Figure, str]:
         axe.plot([r.h["t_s"][-1] for r in stopped], [1e-3 * r.h["motor_loss_j"][-1] for r in stopped],
                  ls="none", marker="|", ms=14, mew=2.0, color="black", label="run stopped here")
         axe.set_ymargin(0.1)  # room for the end marks
-    _time_axis(axp, r"Total motor loss power $P_\mathrm{loss}$ [kW]")
-    _time_axis(axe, r"Cumulative motor loss $E_\mathrm{loss}$ [kJ]")
+    time_axis(axp, r"Total motor loss power $P_\mathrm{loss}$ [kW]")
+    time_axis(axe, r"Cumulative motor loss $E_\mathrm{loss}$ [kJ]")
     finals = np.array([1e-3 * r.h["motor_loss_j"][-1] for r in runs])
     dist = np.array([_distance_m(r.h) for r in runs])
     per_km = np.where(dist > 0, finals / np.maximum(dist, 1e-9) * 1e3, np.nan)
@@ -539,11 +557,11 @@ def _power_loss(runs: list[_Run]) -> tuple[Figure, str]:
     extra = []
     if any(r.stopped for r in runs):
         extra.append((Patch(fc="white", ec="0.3", hatch=STOPPED_HATCH), "stopped early (hatched)"))
-    _legend(fig, [axp, axe], extra=extra)
+    figure_legend(fig, [axp, axe], extra=extra)
     return fig, "Motor power loss and energy loss"
 
 
-def _bars(ax: Axes, runs: list[_Run], values: np.ndarray, texts: list[str], ylabel: str) -> None:
+def _bars(ax: Axes, runs: list[PlottedRun], values: np.ndarray, texts: list[str], ylabel: str) -> None:
     """One bar per run in its colour, labelled with ``texts``; the bars of runs that stopped early
     are hatched and say when and why they stopped."""
     x = np.arange(len(runs))

@@ -62,7 +62,7 @@ def test_cone_corridor_and_minimal_run(loop_runs, tmp_path):
     """ISO 3888-1 cones and a run with only the required columns (no κ_c, no region): the two
     figures these change, through the module's figure functions (cheaper than all seven)."""
     _, runs = loop_runs
-    minimal = figures._validated_runs({"only": {c: runs["uniform"][c] for c in REQUIRED_COLUMNS}})
+    minimal = figures.validated_runs({"only": {c: runs["uniform"][c] for c in REQUIRED_COLUMNS}})
     cones = cone_layout(load_scenario("iso3888_1_dry").scenario.path)
     for name, (fig, _) in (("cones.png", figures._trajectory(minimal, None, cones)),
                            ("phase.png", figures._phase_plane(minimal, None))):
@@ -119,7 +119,7 @@ def test_identical_traces_stay_visible_in_every_figure(loop_runs):
     wherever they share an axes their lines differ in line style or marker; the four wheels'
     lines differ the same way in the per-wheel figures."""
     _, runs = loop_runs
-    same = figures._validated_runs({"reference": runs["uniform"], "uniform": dict(runs["uniform"])})
+    same = figures.validated_runs({"reference": runs["uniform"], "uniform": dict(runs["uniform"])})
     for name, fig in _figure_functions(same).items():
         if name in ("wheel_torques", "slip_ratios"):   # one panel per run, one line per wheel
             assert [ax.get_title() for ax in fig.axes] == ["reference", "uniform"], name
@@ -139,7 +139,7 @@ def test_legends_outside_the_data_and_desired_is_not_reference(loop_runs):
     """No legend inside an axes; the figure legends overlap no axes; γ_d and the path are
     'desired', so 'reference' names only the policy; tracking figures have an error panel."""
     loop, runs = loop_runs
-    checked = figures._validated_runs({"reference": runs["uniform"], "proposed": runs["proposed"]})
+    checked = figures.validated_runs({"reference": runs["uniform"], "proposed": runs["proposed"]})
     figs = _figure_functions(checked)
     figs["trajectory"] = figures._trajectory(checked, loop.path, loop.path.corridor)[0]
     for name, fig in figs.items():
@@ -167,11 +167,11 @@ def test_anti_slip_legend_only_where_it_acted(loop_runs):
     _, runs = loop_runs
     never = dict(runs["proposed"], **{f"asr_active_{w}": np.zeros_like(runs["proposed"]["t_s"])
                                      for w in figures.WHEELS})
-    fig = figures._per_wheel(figures._validated_runs({"quiet": never, "uniform": runs["uniform"]}),
+    fig = figures._per_wheel(figures.validated_runs({"quiet": never, "uniform": runs["uniform"]}),
                              figures.SLIP, "s", "slip", shade=figures.ASR)[0]
     assert not [t for t in _legend_texts(fig) if "anti-slip" in t.lower() or "asr" in t.lower()]
     assert not any(ax.collections for ax in fig.axes)   # no shading either
-    fig = figures._per_wheel(figures._validated_runs({"proposed": runs["proposed"]}),
+    fig = figures._per_wheel(figures.validated_runs({"proposed": runs["proposed"]}),
                              figures.SLIP, "s", "slip", shade=figures.ASR)[0]   # FL only acted
     assert [t for t in _legend_texts(fig) if "anti-slip" in t] == ["anti-slip active FL"]
 
@@ -184,7 +184,7 @@ def test_stopped_runs_are_marked_in_the_energy_bars(loop_runs):
     full = runs["uniform"]
     n = full["t_s"].size // 2
     short = {k: v[:n] for k, v in full.items()}
-    checked = figures._validated_runs({"done": full, "spun": short}, outcomes={"spun": "spin_out"})
+    checked = figures.validated_runs({"done": full, "spun": short}, outcomes={"spun": "spin_out"})
     assert [r.stopped for r in checked] == [None, f"stopped at {short['t_s'][-1]:.1f} s (spin-out)"]
     fig = figures._power_loss(checked)[0]
     bars = [p for ax in fig.axes[2:] for p in ax.patches]
@@ -196,6 +196,6 @@ def test_stopped_runs_are_marked_in_the_energy_bars(loop_runs):
     assert f"{per_km:.0f} kJ/km" in labels[2]
     assert "stopped early (hatched)" in _legend_texts(fig)
     # station-based: the 150-step runs end far short of the DLC's end; no reason is known
-    inferred = figures._validated_runs({"spun": short}, path=loop.path)
+    inferred = figures.validated_runs({"spun": short}, path=loop.path)
     assert inferred[0].stopped == f"stopped at {short['t_s'][-1]:.1f} s"
-    assert figures._validated_runs({"x": short}, outcomes={"x": "completed"})[0].stopped is None
+    assert figures.validated_runs({"x": short}, outcomes={"x": "completed"})[0].stopped is None

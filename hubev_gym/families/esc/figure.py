@@ -16,7 +16,16 @@ from collections.abc import Mapping
 import numpy as np
 
 from hubev_gym.families.esc.criteria import YAW_RATIO_LIMIT_1_75S, YAW_RATIO_LIMIT_1S, evaluate_trace
-from hubev_gym.figures import DEG, DPI, _legend, _panels, _tagged, _time_axis, _validated_runs, _zero_line
+from hubev_gym.figures import (
+    DEG,
+    DPI,
+    figure_legend,
+    panels,
+    tag_panels,
+    time_axis,
+    validated_runs,
+    zero_line,
+)
 from hubev_gym.maneuvers.steering import SteeringProgram
 
 FILE = "esc_sine_with_dwell.png"
@@ -26,9 +35,9 @@ def esc_figure(runs: Mapping[str, Mapping[str, np.ndarray]], out_dir: str | path
                program: SteeringProgram, *, title: str = "",
                outcomes: Mapping[str, str] | None = None) -> pathlib.Path:
     """Write :data:`FILE` for ``runs`` (label → history with ``delta_rad`` and ``ay_mps2``)."""
-    checked = _validated_runs(runs, None, outcomes or {})
-    fig, (ax_sw, ax_r, ax_k) = _panels(3, 1, size=(9.0, 2.6), sharex=True)
-    _tagged([ax_sw, ax_r, ax_k])
+    checked = validated_runs(runs, None, outcomes or {})
+    fig, (ax_sw, ax_r, ax_k) = panels(3, 1, size=(9.0, 2.6), sharex=True)
+    tag_panels([ax_sw, ax_r, ax_k])
     bos, cos = program.bos_s, program.cos_s
     marks = ((bos, "BOS"), (cos, "COS"), (bos + 1.07, "BOS+1.07 s"), (cos + 1.0, "COS+1 s"),
              (cos + 1.75, "COS+1.75 s"))
@@ -57,18 +66,18 @@ def esc_figure(runs: Mapping[str, Mapping[str, np.ndarray]], out_dir: str | path
     for at, name in marks:
         ax_sw.annotate(name, (at, 1.0), xycoords=("data", "axes fraction"), rotation=90, va="top",
                        ha="right", fontsize="x-small", color="0.25")
-    _zero_line(ax_sw)
-    _zero_line(ax_r)
+    zero_line(ax_sw)
+    zero_line(ax_r)
     ax_r.plot([], [], color="0.3", lw=3, label="35 % / 20 % of ψ̇_peak at COS+1 s / COS+1.75 s")
     ax_r.plot([], [], "o", color="0.3", mfc="none", mew=1.5,
               label="ψ̇_peak (first peak after the sign change)")
     ax_sw.set_ylabel("Handwheel angle [°]")
     ax_r.set_ylabel("Yaw rate [°/s]")
-    _time_axis(ax_k, r"$\kappa_c$ [-]")
+    time_axis(ax_k, r"$\kappa_c$ [-]")
     ax_k.set_ylim(-0.05, 1.05)
     if not any("kappa_c" in r.h for r in checked):
         ax_k.text(0.5, 0.5, "no run records κ_c", transform=ax_k.transAxes, ha="center", va="center")
-    _legend(fig, [ax_sw, ax_r, ax_k])
+    figure_legend(fig, [ax_sw, ax_r, ax_k])
     name = (f"Sine with dwell, {program.params.direction} first, "
             f"{program.params.amplitude_factor:.2f} A = {program.amplitude_rad * DEG:.1f}°")
     fig.suptitle(f"{title}: {name}" if title else name)
