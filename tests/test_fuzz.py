@@ -107,8 +107,8 @@ def test_config_values_follow_the_metadata():
     for k in range(4):
         value, invalid = fuzz.value_for("HubEV-DLC-LowMu-v0", plant_dt, "at_bound", 0.5, k)
         assert invalid == (value <= 0)
-    cases = fuzz.draw_config_cases(fuzz._env_ids(), 40, seed=3)
-    assert cases == fuzz.draw_config_cases(fuzz._env_ids(), 40, seed=3)  # seeded
+    cases = fuzz.draw_config_cases(fuzz.hubev_env_ids(), 40, seed=3)
+    assert cases == fuzz.draw_config_cases(fuzz.hubev_env_ids(), 40, seed=3)  # seeded
     assert {c["category"] for c in cases} >= {f"configs.{c}" for c in fuzz.VALUE_CLASSES}
 
 

@@ -71,7 +71,7 @@ from typing import Any
 
 import numpy as np
 
-from hubev_gym.fuzz.actions import _action_strategy, run_action_program, state_fingerprint
+from hubev_gym.fuzz.actions import action_program_strategy, run_action_program, state_fingerprint
 from hubev_gym.fuzz.common import (
     ACTION_CATEGORIES,
     BAD_DTYPES,
@@ -82,7 +82,7 @@ from hubev_gym.fuzz.common import (
     VALID_DTYPES,
     VALUE_CLASSES,
     Tally,
-    _env_ids,
+    hubev_env_ids,
 )
 from hubev_gym.fuzz.configs import config_leaves, config_repro, draw_config_cases, value_for
 from hubev_gym.fuzz.workers import Pool
@@ -165,7 +165,7 @@ def run_campaign(steps: int = 2000, configs: int = 60, seed: int = 0, ids: list[
     from hubev_gym.envs.actions import ACTION_MODES
 
     t_start = time.perf_counter()
-    all_ids = _env_ids()
+    all_ids = hubev_env_ids()
     ids = list(ids or all_ids)
     unknown = [i for i in ids if i not in all_ids]
     if unknown:
@@ -210,7 +210,7 @@ def _action_tasks(ids: list[str], modes: list[str], steps: int, seed: int,
         return tasks, labels
     per = [steps // len(combos) + (1 if k < steps % len(combos) else 0) for k in range(len(combos))]
     n_programs = max(len(combos), steps // 60)
-    programs = _draw(_action_strategy(), n_programs, seed)  # plus one sweep_program per pair
+    programs = _draw(action_program_strategy(), n_programs, seed)  # plus one sweep_program per pair
     for k, ((env_id, mode), budget) in enumerate(zip(combos, per, strict=True)):
         if budget <= 0:
             continue
@@ -358,5 +358,5 @@ def soak(steps: int, seed: int = 0, env_id: str = "HubEV-Random-v0") -> dict:
 
 __all__ = ["ACTION_CATEGORIES", "BAD_DTYPES", "BAD_SHAPES", "CATEGORIES", "CONFIG_CATEGORIES", "EDGE_VALUES",
            "SOAK_GROWTH_LIMIT_MB", "VALID_DTYPES", "VALUE_CLASSES", "Pool", "Tally", "config_leaves",
-           "config_repro", "draw_config_cases", "format_report", "main", "replay", "run_action_program",
-           "run_campaign", "soak", "state_fingerprint", "sweep_program", "value_for"]
+           "config_repro", "draw_config_cases", "format_report", "hubev_env_ids", "main", "replay",
+           "run_action_program", "run_campaign", "soak", "state_fingerprint", "sweep_program", "value_for"]

@@ -68,8 +68,10 @@ def state_fingerprint(env: Any) -> str:
     return h.hexdigest()
 
 
-def _step_checks(env: Any, out: tuple) -> str | None:
-    """What is wrong with one step's output, or None."""
+def step_problem(env: Any, out: tuple) -> str | None:
+    """What is wrong with ``out``, the ``(obs, reward, terminated, truncated, info)`` of one
+    ``env.step``: an observation not finite or outside ``env.observation_space``, a reward or
+    ``info["cost"]`` not finite, flags not bool; None when nothing is."""
     obs, reward, terminated, truncated, info = out
     obs = np.asarray(obs)
     if not np.all(np.isfinite(obs)):
@@ -88,7 +90,11 @@ def _step_checks(env: Any, out: tuple) -> str | None:
 
 
 # ------------------------------------------------------------------------------------ actions
-def _action_strategy():
+def action_program_strategy():
+    """The hypothesis strategy of action programs (:func:`run_action_program`): ``{"seed": int,
+    "segments": [1-8 segments]}``, a segment a dict of ``"kind"`` (``uniform``, ``bang``,
+    ``bounds``, ``outside``, ``huge``, ``nonfinite``: actions of 4 entries; ``shape``, ``dtype``:
+    malformed actions, :data:`BAD_SHAPES`, :data:`BAD_DTYPES`) and its parameters."""
     from hypothesis import strategies as st
 
     n = st.integers(1, 40)
@@ -255,7 +261,7 @@ class _Program:
             self.tally.fail(category, kind_, f"{self.where(action)}: {type(exc).__name__}: "
                             f"{str(exc)[:300]}", self.repro)
             return
-        problem = _step_checks(self.env, out)
+        problem = step_problem(self.env, out)
         if problem is None and outside and not out[4].get("action_clipped", False):
             problem = "an entry outside [-1, 1] but info['action_clipped'] is not True"
         if problem is not None:
@@ -265,7 +271,10 @@ class _Program:
         self.advance(bool(out[2] or out[3]))
 
 
-def _task_actions(payload: dict) -> dict:
+def task_actions(payload: dict) -> dict:
+    """The worker task ``"actions"``: the action programs ``payload["programs"]`` run in turn (reseeded
+    once all ran) on ``gym.make(payload["id"], action_mode=payload["mode"])`` until
+    ``payload["budget"]`` steps are used; returns the :class:`Tally` as a dict."""
     import gymnasium as gym
 
     tally = Tally()

@@ -26,7 +26,8 @@ BAD_DTYPES = ("complex_zero_imag", "complex", "str_numeric", "str_text", "bytes"
               "object_none", "dict")
 
 
-def _env_ids() -> list[str]:
+def hubev_env_ids() -> list[str]:
+    """The ids of every registered ``HubEV-*`` env, in registration order."""
     import gymnasium as gym
 
     import hubev_gym  # noqa: F401  (registers the ids)

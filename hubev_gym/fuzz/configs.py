@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from hubev_gym.fuzz.actions import _step_checks
+from hubev_gym.fuzz.actions import step_problem
 from hubev_gym.fuzz.common import LONG, MAX_MESSAGE_CHARS, VALUE_CLASSES, Tally
 
 
@@ -412,7 +412,11 @@ def config_repro(case: dict) -> str:
     return f"gym.make({case['id']!r}, {args})"
 
 
-def _task_config(payload: dict) -> dict:
+def task_config(payload: dict) -> dict:
+    """The worker task ``"config"``: make the env of the config case ``payload["case"]``
+    (:func:`draw_config_cases`) and run ``payload["steps"]`` random steps from
+    ``reset(seed=payload["seed"])``; a refusal must be a short error naming the argument, an
+    invalid value must be refused. Returns the :class:`Tally` as a dict."""
     case = payload["case"]
     tally = Tally()
     cat = case["category"]
@@ -477,7 +481,7 @@ def _ran(env: Any, payload: dict, tally: Tally, repro: str) -> bool:
             for i in range(steps):
                 phase = f"step {i}"
                 out = env.step(rs.uniform(-1, 1, env.action_space.shape).astype(np.float32))
-                problem = _step_checks(env, out)
+                problem = step_problem(env, out)
                 if problem:
                     raise AssertionError(problem)
                 if out[2] or out[3]:

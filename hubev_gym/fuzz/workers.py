@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from hubev_gym.fuzz.actions import _task_actions
+from hubev_gym.fuzz.actions import task_actions
 from hubev_gym.fuzz.common import Tally
-from hubev_gym.fuzz.configs import _task_config
+from hubev_gym.fuzz.configs import task_config
 
 
 # -------------------------------------------------------------------------------- determinism
@@ -84,7 +84,7 @@ def _task_selftest_exit(payload: dict) -> dict:
     os._exit(3)
 
 
-TASKS = {"actions": _task_actions, "config": _task_config, "determinism": _task_determinism,
+TASKS = {"actions": task_actions, "config": task_config, "determinism": _task_determinism,
          "trace": _task_trace, "selftest_sleep": _task_selftest_sleep, "selftest_exit": _task_selftest_exit}
 
 
