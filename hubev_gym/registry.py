@@ -127,6 +127,20 @@ class _Registry(Mapping[str, PolicySpec]):
     def __repr__(self) -> str:
         return f"policy_registry({', '.join(self)})"
 
+    def registered(self, name: str) -> PolicySpec | None:
+        """The spec registered under ``name`` so far, or None, without loading the plugins (what
+        :func:`register_policy` compares a new registration with)."""
+        return self._specs.get(name)
+
+    def store(self, spec: PolicySpec) -> None:
+        """Put ``spec`` under ``spec.name``, replacing any spec there, unchecked:
+        :func:`register_policy` checks a registration and stores it with this."""
+        self._specs[spec.name] = spec
+
+    def remove(self, name: str) -> PolicySpec:
+        """Unregister ``name`` and return its spec (KeyError if it is not registered)."""
+        return self._specs.pop(name)
+
 
 policy_registry = _Registry()
 """Every registered policy by name (a read-only mapping of :class:`PolicySpec`)."""
@@ -150,12 +164,12 @@ def register_policy(name: str, entry_point: str | Callable[..., Any], kwargs: Ma
     if kwargs is not None and not isinstance(kwargs, Mapping):
         raise ConfigError(f"register_policy({name!r}): kwargs must be a mapping, got {type(kwargs).__name__}")
     spec = PolicySpec(name, entry_point, MappingProxyType(dict(kwargs or {})), file_pattern, description)
-    old = policy_registry._specs.get(name)
+    old = policy_registry.registered(name)
     if old is not None and not override and (old.entry_point, dict(old.kwargs), old.file_pattern) != \
             (spec.entry_point, dict(spec.kwargs), spec.file_pattern):
         raise ConfigError(f"policy {name!r} is already registered (entry point {old.entry_point!r}); "
                           "pass override=True to replace it")
-    policy_registry._specs[name] = spec
+    policy_registry.store(spec)
     return spec
 
 

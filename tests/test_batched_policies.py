@@ -211,7 +211,7 @@ def test_make_batched_policy_names_and_targets():
                                               "FunctionPolicy.*learned policies are not"):
             make_batched_policy("test_function_split", venv)
     finally:
-        policy_registry._specs.pop("test_function_split")
+        policy_registry.remove("test_function_split")
     with pytest.raises(ConfigError, match="'model.zip' has no batched form .a model file"):
         make_batched_policy("model.zip", venv)
     with pytest.raises(ValueError, match="n = 3 for a vector env of num_envs = 2"):

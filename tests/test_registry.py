@@ -48,10 +48,12 @@ def setup():
 def _registry_restored():
     """Each test's registrations are gone after it (the registry is process-wide)."""
     list(policy_registry)  # plugins loaded before the snapshot
-    saved = dict(policy_registry._specs)
+    saved = dict(policy_registry)
     yield
-    policy_registry._specs.clear()
-    policy_registry._specs.update(saved)
+    for name in list(policy_registry):
+        policy_registry.remove(name)
+    for spec in saved.values():
+        policy_registry.store(spec)
 
 
 def test_baselines_register_through_the_entry_point():
