@@ -231,7 +231,7 @@ def _env_facts(env_id: str, env_kwargs: dict) -> tuple[float, float, str, tuple,
     shape = env.observation_space.shape
     deterministic = env.unwrapped.deterministic
     env.close()
-    return b["yaw_rate_error_radps"], b["sideslip_deg"], family, shape, deterministic
+    return b.yaw_rate_error_radps, b.sideslip_deg, family, shape, deterministic
 
 
 def _unfit(policies: list[str], entry: SuiteEntryParams, trust_pickle: bool = False) -> dict[str, str]:

@@ -64,7 +64,7 @@ def test_terms_follow_the_documented_formula(overrides, inputs, expected):
 def test_defaults_are_the_documented_ones():
     w = Reward().w
     for name, value in DOC.items():
-        assert w[name] == value and getattr(w, name) == value, name
+        assert getattr(w, name) == value, name
 
 
 def _expected_env_terms(w: dict, info: dict) -> dict[str, float]:
