@@ -32,11 +32,11 @@ import numpy as np
 
 from agents.config import VEC_ENVS
 from agents.train import train
-from hubev_gym.bench_scaling import (
+from hubev_gym.config import ConfigError
+from hubev_gym.tools.bench_scaling import (
     Vectorisation,
     gym_vectorisations,
 )
-from hubev_gym.params import ConfigError
 
 
 def bench_training(algo: str, timesteps: int, env_id: str = "HubEV-Random-v0", learning_starts: int = 500,
@@ -110,7 +110,7 @@ def bench_policy(model: str | Path, steps: int = 2000, env_id: str = "HubEV-Rand
 
     import hubev_gym  # noqa: F401  (registers the ids)
     from agents.sb3_policy import SB3Policy
-    from hubev_gym.evaluation import policy_env_kwargs
+    from hubev_gym.tools.evaluation import policy_env_kwargs
 
     if steps < 1:
         raise ValueError(f"steps = {steps}: must be >= 1")

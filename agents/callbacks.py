@@ -18,8 +18,8 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, ProgressBarCallback
 
 from agents.model_files import legacy_stats_path, stats_path, write_description, write_stats
-from hubev_gym.evaluation import MODEL_ENV_KEYS, model_env_path, run_episode
-from hubev_gym.outputs import OutputSet, atomic_path, atomic_write_json, atomic_write_text
+from hubev_gym.tools.evaluation import MODEL_ENV_KEYS, model_env_path, run_episode
+from hubev_gym.tools.outputs import OutputSet, atomic_path, atomic_write_json, atomic_write_text
 
 MODEL_FILE = "model.zip"
 ACTION_INTERFACE_KEYS = MODEL_ENV_KEYS
@@ -116,7 +116,7 @@ class _EveryNSteps(BaseCallback):
 
 class ValidationCallback(_EveryNSteps):
     """Every ``eval_freq`` env steps, run the deterministic policy for one episode per validation
-    seed (``hubev_gym.evaluation.run_episode``, the code path of ``hubev-eval``) and keep the best
+    seed (``hubev_gym.tools.evaluation.run_episode``, the code path of ``hubev-eval``) and keep the best
     model under ``best_dir``.
 
     Best = highest completion rate, ties broken by mean episode return. Rows go to

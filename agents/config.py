@@ -1,5 +1,5 @@
 """Hyper-parameter files of ``hubev-train`` (``configs/agents/<algo>.yaml``, shipped as
-:func:`hubev_gym.params.config_dir` ``/ "agents"``), in the rl-zoo3 layout.
+:func:`hubev_gym.config.files.config_dir` ``/ "agents"``), in the rl-zoo3 layout.
 
 A file maps env ids to blocks; ``default`` applies to every env and an env id's block overrides
 it key by key. A block holds the algorithm's constructor arguments plus these training keys:
@@ -36,7 +36,7 @@ key                    meaning
 rl-zoo3. Nothing in the file is evaluated as Python. The training keys are :class:`TrainingKeys`
 (``normalize`` :class:`NormalizeOptions`, ``env_kwargs`` the env's
 :class:`~hubev_gym.envs.options.EnvOptions`), validated by the parameter loader: an unknown key or
-bad value is a :class:`~hubev_gym.params.ConfigError` naming the file and the dotted key.
+bad value is a :class:`~hubev_gym.config.errors.ConfigError` naming the file and the dotted key.
 """
 
 from __future__ import annotations
@@ -47,8 +47,7 @@ from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
-from hubev_gym.envs.options import EnvOptions
-from hubev_gym.params import (
+from hubev_gym.config import (
     ConfigError,
     bounded,
     build,
@@ -59,6 +58,7 @@ from hubev_gym.params import (
     parse_yaml,
     unknown_key,
 )
+from hubev_gym.envs.options import EnvOptions
 
 ALGOS = ("ppo", "sac", "td3")
 ACTIVATIONS = ("relu", "tanh", "elu", "leaky_relu")

@@ -29,7 +29,7 @@ demand (``expert_demand_residual`` says where this happened) and the env's ASR p
 
 Layout: ``--out DIR`` is the dataset's own directory, what Minari calls
 ``$MINARI_DATASETS_PATH/<dataset id>``: ``DIR/data/metadata.json`` and
-``DIR/data/main_data.hdf5`` (Minari's), plus ``DIR/manifest.json`` (:mod:`hubev_gym.outputs`:
+``DIR/data/main_data.hdf5`` (Minari's), plus ``DIR/manifest.json`` (:mod:`hubev_gym.tools.outputs`:
 staged and committed as one set; a non-empty ``DIR`` is refused without ``--overwrite``).
 ``MINARI_DATASETS_PATH`` is neither read nor changed: load the dataset with
 :func:`load_dataset` (``DIR`` or ``DIR/data``) or ``minari.MinariDataset("DIR/data")``; to have
@@ -65,16 +65,16 @@ import gymnasium as gym
 import numpy as np
 
 from agents.seeds import check_training_seeds
-from hubev_gym.evaluation import (
+from hubev_gym.config import ConfigError
+from hubev_gym.policy import is_torque_policy
+from hubev_gym.registry import make_policy
+from hubev_gym.tools.evaluation import (
     loader_kwargs,
     make_env,
     policy_env_kwargs,
     policy_label,
 )
-from hubev_gym.outputs import OutputSet, check_output_dir
-from hubev_gym.params import ConfigError
-from hubev_gym.policy import is_torque_policy
-from hubev_gym.registry import make_policy
+from hubev_gym.tools.outputs import OutputSet, check_output_dir
 
 DATASET_FORMAT = "hubev-gym/dataset/1"
 METADATA_KEY = "hubev"
@@ -143,7 +143,7 @@ def _reset_info_row() -> dict:
 def rollout(env: gym.Env, policy: Any, seed: int) -> tuple[dict, dict]:
     """One episode of ``policy`` from ``env.reset(seed=seed)`` (the policy reset with it): the
     episode's arrays (module docstring) and its metadata."""
-    from hubev_gym.evaluation import policy_action, start_episode
+    from hubev_gym.tools.evaluation import policy_action, start_episode
 
     base = env.unwrapped
     space = env.action_space

@@ -152,7 +152,7 @@ def behaviour_clone(model: Any, dataset: Dataset, normalize_obs: Any, epochs: in
 def prefill_replay_buffer(model: Any, dataset: Dataset) -> int:
     """Add the dataset's transitions to an off-policy model's replay buffer, ``n_envs`` at a time
     (a remainder of fewer steps is dropped); returns the number added. A truncation (time limit,
-    end of the manoeuvre) is stored as SB3 stores one: done, with ``TimeLimit.truncated``."""
+    end of the maneuver) is stored as SB3 stores one: done, with ``TimeLimit.truncated``."""
     buf = model.replay_buffer
     n_envs = buf.n_envs
     actions = model.policy.scale_action(dataset.actions)

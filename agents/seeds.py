@@ -7,8 +7,8 @@ held-out test seeds (:data:`hubev_gym.envs.HELD_OUT_SEEDS`) is refused.
 
 from __future__ import annotations
 
+from hubev_gym.config import ConfigError
 from hubev_gym.envs import HELD_OUT_SEEDS
-from hubev_gym.params import ConfigError
 
 VALIDATION_SEEDS = tuple(range(50_000, 50_100))
 """The seeds a training run evaluates its checkpoints on."""

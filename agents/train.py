@@ -19,7 +19,7 @@ Writes into ``--out``:
 ``training.json``               command, versions, wall time, env steps/s, env share of wall time;
                                 ``"finished": false`` and ``"interrupted": <stage>`` after Ctrl-C
 ``manifest.json``               the finished run's files with sizes and SHA-256 (not the
-                                checkpoints or tb/), written last (:mod:`hubev_gym.outputs`)
+                                checkpoints or tb/), written last (:mod:`hubev_gym.tools.outputs`)
 ==============================  ==================================================================
 
 Every file is written to a temporary name and renamed. A new run needs an empty ``--out``:
@@ -66,8 +66,9 @@ from agents.config import algo_class, algo_kwargs, default_config_path, load_age
 from agents.extras import TRAINING_MODULES, require_rl
 from agents.seeds import VALIDATION_SEEDS, check_training_seeds
 from hubev_gym.actions import ACTION_MODES
-from hubev_gym.evaluation import make_env, require_hubev_env
-from hubev_gym.outputs import (
+from hubev_gym.config import ConfigError
+from hubev_gym.tools.evaluation import make_env, require_hubev_env
+from hubev_gym.tools.outputs import (
     MANIFEST,
     OutputDirError,
     atomic_write_json,
@@ -76,7 +77,6 @@ from hubev_gym.outputs import (
     remove_manifest,
     write_manifest,
 )
-from hubev_gym.params import ConfigError
 
 RUN_FILES = ("model.zip", "model_vecnormalize.pkl", "model_env.json", "best", "checkpoints",
              "evaluations.csv", "tb", "config.yaml", "training.json", MANIFEST)

@@ -21,7 +21,7 @@ scale of 1 − γ, as rl-zoo3 does), ``{type: categorical, choices: [...]}`` (sc
 ``name: value`` for lists and mappings: ``net_arch``), or ``{same_as: KEY}`` (SAC's
 ``gradient_steps = train_freq``). Every bound and choice is checked with the base file through
 :func:`agents.config.load_agent_config` before the first trial: a bad key or value is a
-:class:`~hubev_gym.params.ConfigError` naming the file and the key.
+:class:`~hubev_gym.config.errors.ConfigError` naming the file and the key.
 
 **Objective** (maximised): a validation's score is :func:`objective_value`: the number of
 validation episodes completed, plus a tie-break in (0, 1) rising with the mean return: ordered
@@ -65,10 +65,9 @@ import yaml
 
 from agents.config import default_config_path, load_agent_config
 from agents.extras import TRAINING_MODULES, require_rl
-from hubev_gym.cli import one_line
+from hubev_gym.config import ConfigError, bounded, build, merge, one_line, parse_yaml, short
 from hubev_gym.extras import TUNE_MODULES, require_scale
-from hubev_gym.outputs import atomic_write_json, atomic_write_text, check_output_dir
-from hubev_gym.params import ConfigError, bounded, build, merge, parse_yaml, short
+from hubev_gym.tools.outputs import atomic_write_json, atomic_write_text, check_output_dir
 
 RETURN_SCALE = 1000.0
 """Return [-] at which the tie-break of :func:`objective_value` is half-way between its centre and

@@ -41,7 +41,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, SyncVectorEnv, VectorEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
-from hubev_gym.params import ConfigError
+from hubev_gym.config import ConfigError
 
 BATCHED_VECTORIZATION = "vector_entry_point"
 """How :func:`make_batched_env` vectorises (``gym.make_vec``'s ``vectorization_mode``). Tests

@@ -45,8 +45,8 @@ import numpy as np
 
 from hubev_gym import detmath
 from hubev_gym._numba import compiled_entry
+from hubev_gym.config import AllocationParams
 from hubev_gym.control.effectiveness import least_norm_torques
-from hubev_gym.params import AllocationParams
 from hubev_gym.plant.motor import MotorGrid, loss_coefficient_w_per_nm
 from hubev_gym.status import AllocationStatus
 
@@ -368,7 +368,7 @@ class AllocationQP:
     Parameters
     ----------
     params:
-        ``controller.allocation`` (:class:`~hubev_gym.params.AllocationParams`).
+        ``controller.allocation`` (:class:`~hubev_gym.config.controller.AllocationParams`).
     peak_torque_nm, radius_m, half_track_m:
         Motor peak torque (variable scaling), wheel radius R and half track c/2 (row scaling).
     """

@@ -58,9 +58,9 @@ from baselines.allocation_qp import (
 )
 from baselines.anti_slip import AntiSlip
 from hubev_gym import detmath
+from hubev_gym.config import ConfigError, Setup
 from hubev_gym.context import AllocationContext
 from hubev_gym.control.effectiveness import least_norm_torques
-from hubev_gym.params import ConfigError, Setup
 from hubev_gym.plant.motor import (
     IdleModel,
     MotorGrid,

@@ -15,7 +15,7 @@ coordination-region distance d_x = ξ d_s (Eq. 52)::
 
 The common factor 1/√(1 + (K_1 A*)²) of Eq. 50-51 cancels in Eq. 53. Tuning data and their
 source: ``controller.phase_plane`` in ``configs/controllers/default.yaml``, fitted to phase
-portraits of a nonlinear single-track model with this project's tyre by
+portraits of a nonlinear single-track model with this project's tire by
 :mod:`baselines.phase_plane_calibration` (the paper gives no numbers).
 """
 
@@ -23,8 +23,8 @@ from __future__ import annotations
 
 import math
 
+from hubev_gym.config import PhasePlaneParams
 from hubev_gym.control.phase_region import PhaseRegion, phase_region
-from hubev_gym.params import PhasePlaneParams
 
 
 def coordination_weight(region: PhaseRegion, beta_rad: float, beta_dot_radps: float) -> float:

@@ -1,4 +1,4 @@
-"""Calibration of the β–β̇ double-line stability region (paper Eq. 49-54) for our vehicle and tyre.
+"""Calibration of the β–β̇ double-line stability region (paper Eq. 49-54) for our vehicle and tire.
 
 The paper bounds the stable region by two parallel lines ``|β̇ + K1 A* (β − Δd)| = K2 B*`` and gives
 no numbers. This script derives them from phase portraits of a nonlinear single-track model.
@@ -6,7 +6,7 @@ no numbers. This script derives them from phase portraits of a nonlinear single-
 Model: constant speed v, states β (sideslip) and γ (yaw rate), front steer δ,
 ``β̇ = (F_yf cos δ + F_yr) cos β / (m v) − γ``, ``γ̇ = (a F_yf cos δ − b F_yr) / I_z``, slip
 angles from the exact contact-point velocities (front wheel frame rotated by δ). Axle forces are
-two of our tyres, :func:`hubev_gym.plant.tire.tire_forces` with pure lateral slip (κ = 0) at the
+two of our tires, :func:`hubev_gym.plant.tire.tire_forces` with pure lateral slip (κ = 0) at the
 static wheel loads (tabulated in α on a 0.03° grid per μ, interpolated so the integration is
 vectorised); chassis of ``load_vehicle("default")``. Open loop: no load transfer, no traction
 force, no yaw-moment control.
@@ -28,7 +28,7 @@ Fits (per μ, v; δ = 0, where the region is point-symmetric so Δd = 0):
 Paper form per design speed (the scenarios: 100 km/h on μ = 0.8, 40 → 60 km/h on μ = 0.2):
 standard road μ = 1, A* = A(1, v), B* = B(1, v), K1 = μ^p1, K2 = μ^p2 (log least squares, K(1) = 1).
 
-The simulated region is S-shaped on low μ (beyond the tyre's peak slip both axles saturate and the
+The simulated region is S-shaped on low μ (beyond the tire's peak slip both axles saturate and the
 boundaries flatten), so a straight band is an approximation there; see the printed accuracies.
 
 Run: ``python -m baselines.phase_plane_calibration [--plot out.png]`` (≈ 15 s).
@@ -41,7 +41,7 @@ import math
 
 import numpy as np
 
-from hubev_gym.params import GRAVITY_MPS2, load_vehicle
+from hubev_gym.config import GRAVITY_MPS2, load_vehicle
 from hubev_gym.plant.tire import tire_constants, tire_forces
 from hubev_gym.text_tables import HelpFormatter
 
@@ -59,7 +59,7 @@ _ALPHA = np.linspace(-1.2, 1.2, 4801)
 
 
 class SingleTrack:
-    """Nonlinear 2-DOF model at constant speed on road μ, axle forces from our tyre (κ = 0)."""
+    """Nonlinear 2-DOF model at constant speed on road μ, axle forces from our tire (κ = 0)."""
 
     def __init__(self, mu: float, v_mps: float, delta_rad: float = 0.0, vehicle: str = "default"):
         veh = load_vehicle(vehicle)

@@ -59,9 +59,9 @@ from baselines.phase_plane import kappa_c
 from baselines.uniform import uniform_torques
 from hubev_gym import detmath
 from hubev_gym._numba import compiled_entry
+from hubev_gym.config import ConfigError, Setup
 from hubev_gym.context import AllocationContext
 from hubev_gym.control.effectiveness import even_split
-from hubev_gym.params import ConfigError, Setup
 from hubev_gym.plant.motor import MotorModel
 from hubev_gym.policy import AllocationPolicy
 

@@ -16,7 +16,7 @@ from typing import Any
 def lazy_getattr(package: str, names: Mapping[str, str]) -> Callable[[str], Any]:
     """A module ``__getattr__`` for ``package``: ``names`` maps a public name to the module that
     defines it (imported at the first access); any other name that is a submodule of
-    ``package`` is imported as such (``hubev_gym.params`` after a bare ``import hubev_gym``)."""
+    ``package`` is imported as such (``hubev_gym.config`` after a bare ``import hubev_gym``)."""
 
     def __getattr__(name: str) -> Any:
         if name in names:

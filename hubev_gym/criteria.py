@@ -1,7 +1,7 @@
 """The scenario families: one :class:`Family` record each, registered by its module.
 
 A scenario names its test ``family`` (``ScenarioParams.family``, one of
-:data:`~hubev_gym.params.SCENARIO_FAMILIES`). A family's record says what the rest of the
+:data:`~hubev_gym.config.scenario.SCENARIO_FAMILIES`). A family's record says what the rest of the
 package needs of it:
 
 - its criteria (:class:`EpisodeCriteria`, built as ``cls(setup)`` by :func:`criteria_for`), which
@@ -10,7 +10,7 @@ package needs of it:
   :meth:`~hubev_gym.simulation.ClosedLoop.episode_metrics`; the names all start with the family's
   ``prefix`` (:func:`criteria_prefixes`, the leaderboard's columns);
 - the suite table's summary of its entries (:class:`FamilySummary`, read by
-  :func:`hubev_gym.leaderboard.suite_summary`);
+  :func:`hubev_gym.tools.leaderboard.suite_summary`);
 - whether a motor of its scenarios can fail (``motor_faults``: the observation then carries the
   announced torque bounds, :class:`~hubev_gym.envs.hubev_env.HubEVEnv`);
 - the steering programs whose reference angle it finds on the plant (``calibrations``, used by
@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, Literal, NamedTuple, Protocol
 
-from hubev_gym.params import ConfigError, Setup
+from hubev_gym.config import ConfigError, Setup
 
 FAMILY_PACKAGE = "hubev_gym.families"
 
@@ -111,7 +111,7 @@ class Family:
     setup's vehicle, when the scenario file gives none."""
     figure: str = ""
     """``"module:function"``: the family's own figure, which ``hubev-report`` adds to the paper's
-    (:func:`hubev_gym.report.scenario_figures`), called as ``function(runs, out_dir, loop, *,
+    (:func:`hubev_gym.tools.report.scenario_figures`), called as ``function(runs, out_dir, loop, *,
     title, outcomes)`` with the episode's closed loop; imported only when a report is drawn."""
 
     def __post_init__(self) -> None:

@@ -111,7 +111,7 @@ class SenseConstants(NamedTuple):
     a_m: float                  # CG to front axle
     track_m: float
     radius_m: float
-    eps_v_mps: float            # slip's low-speed regularisation (tyre.low_speed_eps_mps)
+    eps_v_mps: float            # slip's low-speed regularisation (tire.low_speed_eps_mps)
     g_min_torque_nm: float      # g_i of Eq. 9 evaluated at |T| >= this
     g_max_w_per_nm: float       # |g_i| clamp
     control_dt_s: float
@@ -142,7 +142,7 @@ class LoopConstants(NamedTuple):
     beta_max_rad: float       # |β| beyond: spin out
     heading_max_rad: float    # |ψ − ψ_p| beyond: spin out
     road_half_width_m: float  # |e| beyond: off road
-    end_station_m: float      # station at which the manoeuvre is completed
+    end_station_m: float      # station at which the maneuver is completed
     end_time_s: float         # time at which it is completed (a handwheel program's end; else inf)
     end_on_boundary: bool     # leaving the corridor ends the episode
     max_steps: int

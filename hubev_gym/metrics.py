@@ -9,7 +9,7 @@ idle_drag_kj                    ∫ Σ T_drag ω dt of the switched-off motors (
                                 taken from the vehicle's kinetic energy, paid back by the others [kJ]
 battery_energy_kj               ∫ Σ (T ω + P_loss) dt of the energised motors, net battery energy [kJ]
 battery_wh_per_km               battery energy per distance along the path [Wh/km]
-tyre_slip_work_kj               ∫ Σ tyre slip power dt, longitudinal and lateral (≥ 0) [kJ]
+tire_slip_work_kj               ∫ Σ tire slip power dt, longitudinal and lateral (≥ 0) [kJ]
 mechanical_energy_kj            ∫ Σ T ω dt, shaft work (an off motor's drag counts negative) [kJ]
 max_abs_yaw_rate_error          max |γ − γ_d| [rad/s]
 rms_yaw_rate_error              RMS of γ − γ_d [rad/s]
@@ -128,7 +128,7 @@ class EpisodeMetrics:
             "battery_energy_kj": battery_j / 1e3,
             # per km of path; 1 m floor so that a run stopped at its start stays finite
             "battery_wh_per_km": battery_j / 3.6 / max(float(distance_m), 1.0),
-            "tyre_slip_work_kj": energy.slip_work_j / 1e3,
+            "tire_slip_work_kj": energy.slip_work_j / 1e3,
             "mechanical_energy_kj": float(energy.mechanical_j.sum()) / 1e3,
             "max_abs_yaw_rate_error": float(a["max_yaw_err"]),
             "rms_yaw_rate_error": math.sqrt(a["sum_sq_yaw_err"] / n),

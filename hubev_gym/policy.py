@@ -4,7 +4,7 @@ Two kinds, told apart by what they read:
 
 * a **torque policy** (:class:`AllocationPolicy`): ``allocate(context) -> torques`` [N·m] (4,),
   fl, fr, rl, rr, from the :class:`~hubev_gym.context.AllocationContext` alone. It is built
-  from a :class:`~hubev_gym.params.Setup` (vehicle, motor map, controller config), so the same
+  from a :class:`~hubev_gym.config.scenario.Setup` (vehicle, motor map, controller config), so the same
   policy class runs on a bare :class:`~hubev_gym.simulation.ClosedLoop`, on a single env and on
   every sub-env of a vector env; on an env, :meth:`AllocationPolicy.act` maps its torques into
   that env's action space. Model-based baselines, residual bases and ``hubev-sim``
@@ -32,8 +32,8 @@ from typing import Any
 import numpy as np
 
 from hubev_gym.actions import AbsoluteAction, ActionType
+from hubev_gym.config import Setup
 from hubev_gym.context import AllocationContext
-from hubev_gym.params import Setup
 
 
 class AllocationPolicy:
@@ -43,7 +43,7 @@ class AllocationPolicy:
     ----------
     setup:
         The vehicle setup the policy is built for (``env.unwrapped.setup``, ``loop.setup`` or
-        :func:`~hubev_gym.params.load_scenario`).
+        :func:`~hubev_gym.config.files.load_scenario`).
     """
 
     name = "base"
@@ -52,7 +52,7 @@ class AllocationPolicy:
 
     def __init__(self, setup: Setup):
         if not isinstance(setup, Setup):
-            raise TypeError(f"{type(self).__name__} is built from a hubev_gym.params.Setup, "
+            raise TypeError(f"{type(self).__name__} is built from a hubev_gym.config.scenario.Setup, "
                             f"got {type(setup).__name__} (use hubev_gym.make_policy(name, env))")
         self.setup = setup
         self.diagnostics: dict[str, Any] = {}

@@ -44,7 +44,7 @@ from typing import Any
 
 import gymnasium as gym
 
-from hubev_gym.params import ConfigError, Setup
+from hubev_gym.config import ConfigError, Setup
 from hubev_gym.policy import BatchedPolicy, is_policy, is_torque_policy
 from hubev_gym.simulation import ClosedLoop
 
@@ -226,7 +226,7 @@ def _setup_of(target: Any) -> Setup:
 
 def make_policy(name_or_path: str | os.PathLike, env_or_setup: Any, **kwargs: Any) -> Any:
     """Build the policy ``name_or_path`` (a registered name or a file) for an env (any wrapper),
-    a :class:`~hubev_gym.simulation.ClosedLoop` or a :class:`~hubev_gym.params.Setup`.
+    a :class:`~hubev_gym.simulation.ClosedLoop` or a :class:`~hubev_gym.config.scenario.Setup`.
 
     ``kwargs`` update the registered ones. On an env the policy is attached to it (its action
     space for ``act``); on a closed loop it must be a torque policy. :class:`ConfigError` for an
@@ -317,7 +317,7 @@ def _no_batched_form(name: str, why: str) -> ConfigError:
 def copy_setups(venv: Any) -> list[Setup] | None:
     """The setups of a batched vector env's copies (:class:`~hubev_gym.envs.vector_env.HubEVVectorEnv`:
     a ``VectorEnv`` whose :attr:`envs` are the HubEV envs it steps itself, each with its
-    :class:`~hubev_gym.params.Setup`), or None for any other object (a ``SyncVectorEnv``'s copies
+    :class:`~hubev_gym.config.scenario.Setup`), or None for any other object (a ``SyncVectorEnv``'s copies
     are wrapped by ``gym.make`` and hand out no setup)."""
     envs = getattr(venv, "envs", None)
     if not isinstance(venv, gym.vector.VectorEnv) or not isinstance(envs, list) or len(envs) != venv.num_envs:
@@ -333,7 +333,7 @@ def make_batched_policy(name: str, target: Any, n: int | None = None, **kwargs: 
     ``target`` is a :class:`~hubev_gym.envs.vector_env.HubEVVectorEnv` (any wrapper; N is its
     ``num_envs``, copy k's policy is built from copy k's setup, as ``make_policy(name, env)`` for
     each of ``vec_env.envs``, and the batched policy is attached: :meth:`BatchedPolicy.act`
-    gives its actions) or a :class:`~hubev_gym.params.Setup` / single env / closed loop with
+    gives its actions) or a :class:`~hubev_gym.config.scenario.Setup` / single env / closed loop with
     ``n`` copies.
     :class:`ConfigError` for an unknown name (close matches, as :func:`make_policy`) or one
     without a batched form (close matches among those that have one); ``ValueError`` for a bad

@@ -24,6 +24,7 @@ import numpy as np
 from tqdm import tqdm
 
 from hubev_gym._numba import compiled_entry
+from hubev_gym.config import ConfigError, Setup, whole_multiple
 from hubev_gym.context import AllocationContext, ContextBlocks, context_from_blocks
 from hubev_gym.control.mpc import YawMomentMPC, idle_mpc_records
 from hubev_gym.control.reference_model import ReferenceModel
@@ -43,7 +44,6 @@ from hubev_gym.maneuvers.path import double_lane_change
 from hubev_gym.maneuvers.speed import SpeedProfile
 from hubev_gym.maneuvers.steering import SteeringProgram
 from hubev_gym.metrics import EpisodeMetrics
-from hubev_gym.params import ConfigError, Setup, whole_multiple
 from hubev_gym.plant.road import FrictionEstimator, Road
 from hubev_gym.plant.vehicle import FAULT_NONE, WHEEL_SIDE, WHEELS, Plant, torque_command
 from hubev_gym.status import TERMINATION_CODES, TerminationReason
@@ -102,7 +102,7 @@ class StepOutcome(NamedTuple):
 
     @property
     def truncated(self) -> bool:
-        """The episode ended without failing (manoeuvre completed or time limit)."""
+        """The episode ended without failing (maneuver completed or time limit)."""
         return self.termination.truncated
 
 
@@ -143,7 +143,7 @@ class ClosedLoop:
     Parameters
     ----------
     setup:
-        Scenario, vehicle and controller parameters (:func:`hubev_gym.params.load_scenario`).
+        Scenario, vehicle and controller parameters (:func:`hubev_gym.config.files.load_scenario`).
     upper_layer:
         ``"mpc"`` (ΔM_z from the incremental MPC) or ``"none"`` (ΔM_z = 0).
     record:
@@ -153,7 +153,7 @@ class ClosedLoop:
         (:meth:`~hubev_gym.maneuvers.path.Path.outside_corridor`); otherwise violations are only
         counted and only the wider road edge (``"off_road"``) ends it.
 
-    A scenario with a ``steering`` section (:class:`~hubev_gym.params.SteeringParams`) is steered
+    A scenario with a ``steering`` section (:class:`~hubev_gym.config.scenario.SteeringParams`) is steered
     open loop by its handwheel program (:attr:`steering`, :mod:`hubev_gym.maneuvers.steering`; the
     driver still measures station and errors and sets F_x), and a sine with dwell is completed by
     time, at :attr:`SteeringProgram.end_time_s <hubev_gym.maneuvers.steering.SteeringProgram.end_time_s>`

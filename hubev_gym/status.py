@@ -21,7 +21,7 @@ class TerminationReason(_Words):
     """Why an episode ended (``RUNNING`` while it goes on)."""
 
     RUNNING = "running"
-    COMPLETED = "completed"      # end of the manoeuvre reached (truncation)
+    COMPLETED = "completed"      # end of the maneuver reached (truncation)
     TIME_LIMIT = "time_limit"    # simulation.max_duration_s reached (truncation)
     SPIN_OUT = "spin_out"        # |β| or the heading error beyond its limit (failure)
     OFF_ROAD = "off_road"        # CG beyond the road edge (failure)

@@ -5,7 +5,7 @@ import pytest
 
 os.environ.setdefault("HUBEV_COMPILE_NOTICE", "0")  # no cold-start line in tests (tests/test_numba_cache.py)
 
-from hubev_gym.params import load_controller, load_vehicle  # noqa: E402
+from hubev_gym.config import load_controller, load_vehicle  # noqa: E402
 
 
 @pytest.fixture(scope="session")
@@ -20,9 +20,9 @@ def controller():
 
 @pytest.fixture(scope="session")
 def paper_results():
-    """The paper's six runs (``hubev_gym.paper.run_scenarios``), shared by the claim tests and the
+    """The paper's six runs (``hubev_gym.tools.paper.run_scenarios``), shared by the claim tests and the
     README pins."""
-    from hubev_gym.paper import run_scenarios
+    from hubev_gym.tools.paper import run_scenarios
 
     return run_scenarios()
 

@@ -26,8 +26,8 @@ def digest(quick: bool) -> dict:
     import gymnasium as gym
 
     from agents import pretrained_dir
-    from hubev_gym.evaluation import evaluate, policy_env_kwargs
     from hubev_gym.registry import make_policy
+    from hubev_gym.tools.evaluation import evaluate, policy_env_kwargs
 
     models = sorted(pretrained_dir().glob("*/seed*/model.zip"))
     if quick:

@@ -54,7 +54,7 @@ class StraightLine:
         rear = self.m * G * self.a / (2 * L) + d
         return np.maximum(np.array([front, front, rear, rear]), 0.0)
 
-    def tyre(self, v: float, w: np.ndarray, fz: np.ndarray, mu: float):
+    def tire(self, v: float, w: np.ndarray, fz: np.ndarray, mu: float):
         """(κ, F_x, D) per wheel."""
         kappa = (self.R * w - v) / np.maximum(np.maximum(np.abs(self.R * w), abs(v)), EPS_V)
         d = mu * np.maximum(0.1, 1 + self.pd2 * (fz - self.fz0) / self.fz0) * fz
@@ -67,7 +67,7 @@ class StraightLine:
         lim = self.envelope(w)
         clipped = np.clip(torque, -lim, lim)     # the envelope bounds the torque itself
         fz = self.loads(axf)
-        _, fx, _ = self.tyre(v, w, fz, mu)
+        _, fx, _ = self.tire(v, w, fz, mu)
         dv = (fx.sum() - self.drag * v * abs(v)) / self.m
         dw = (clipped - self.R * fx - self.f_r * fz * self.R * np.tanh(w / 0.5)) / self.J
         # first-order lag towards the clipped command; a torque the shrinking envelope cuts is

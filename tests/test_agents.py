@@ -21,10 +21,10 @@ from agents.train import VALIDATION_SEEDS, EnvTimer, train  # noqa: E402
 from hubev_gym.actions import ACTION_MODES  # noqa: E402
 from hubev_gym.cli.evaluate import main as eval_main
 from hubev_gym.cli.train import main as train_main
+from hubev_gym.config import ConfigError  # noqa: E402
 from hubev_gym.envs import HELD_OUT_SEEDS  # noqa: E402
-from hubev_gym.evaluation import evaluate  # noqa: E402
-from hubev_gym.leaderboard import leaderboard  # noqa: E402
-from hubev_gym.params import ConfigError  # noqa: E402
+from hubev_gym.tools.evaluation import evaluate  # noqa: E402
+from hubev_gym.tools.leaderboard import leaderboard  # noqa: E402
 
 ENV = "HubEV-DLC-HighMu-v0"   # the shortest paper episode (932 steps)
 TINY = {  # a few hundred steps on small networks: exercises every path, learns nothing

@@ -1,4 +1,4 @@
-"""hubev-leaderboard's task backends (hubev_gym.backends): the ray backend writes the tables the
+"""hubev-leaderboard's task backends (hubev_gym.tools.backends): the ray backend writes the tables the
 local one writes (everything but wall-clock timings and the command), in task order; errors on a
 worker come back as themselves; a missing extra or a bad option is one line."""
 
@@ -12,11 +12,11 @@ import sys
 
 import pytest
 
-from hubev_gym.backends import check_backend, run_tasks
 from hubev_gym.cli.leaderboard import main
+from hubev_gym.config import ConfigError
 from hubev_gym.extras import MissingExtraError
-from hubev_gym.leaderboard import _run, wilson_interval
-from hubev_gym.params import ConfigError
+from hubev_gym.tools.backends import check_backend, run_tasks
+from hubev_gym.tools.leaderboard import _run, wilson_interval
 
 ENV = "HubEV-DLC-HighMu-v0"   # the shortest paper episode
 TIMING = ("wall_time_s", "controller_ms_per_step")   # wall clock: differs between any two runs

@@ -9,8 +9,8 @@ import pytest
 import baselines  # noqa: F401  (registers the policies)
 from baselines.policies import POLICY_NAMES
 from hubev_gym.actions import uniform_base
+from hubev_gym.config import ConfigError
 from hubev_gym.context import AllocationContext
-from hubev_gym.params import ConfigError
 from hubev_gym.policy import FunctionPolicy
 from hubev_gym.registry import (
     batched_policy_names,
@@ -89,7 +89,7 @@ def _side_by_side(env_id: str, name: str, n: int, steps: int, seed: int = 5, **k
 
 @pytest.mark.parametrize("name", ["reference", "stability_only", "exact_loss"])
 def test_batched_policy_runs_the_single_envs_episodes_on_the_paper_scenario(name):
-    # HubEV-DLC-LowMu-v0 runs 1730 steps (the manoeuvre's end): the whole episode, then the
+    # HubEV-DLC-LowMu-v0 runs 1730 steps (the maneuver's end): the whole episode, then the
     # autoreset and the first steps of the next one (the policies reset by mask)
     ends, _ = _side_by_side("HubEV-DLC-LowMu-v0", name, 4, 1760)
     assert ends == 4
@@ -226,7 +226,7 @@ def test_make_batched_policy_names_and_targets():
         make_batched_policy("reference", residual)
     # the row kernels share the vehicle's constants: policies of another vehicle are refused
     from baselines.batched import BatchedReference
-    from hubev_gym.params import load_scenario
+    from hubev_gym.config import load_scenario
 
     setup = venv.unwrapped.envs[0].setup
     heavy = load_scenario("dlc_low_mu", vehicle_overrides={"chassis": {"mass_kg": 1900.0}})

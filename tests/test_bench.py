@@ -1,9 +1,9 @@
 """hubev-bench runs and reports its figures (a smoke test: no timing is asserted here)."""
 
-from hubev_gym.bench import benchmark_mpc
-from hubev_gym.bench_scaling import ACTIONS, bench_scaling, format_scaling, gym_vectorisations
 from hubev_gym.cli.bench import main
 from hubev_gym.control.mpc import SOLVERS
+from hubev_gym.tools.bench import benchmark_mpc
+from hubev_gym.tools.bench_scaling import ACTIONS, bench_scaling, format_scaling, gym_vectorisations
 
 
 def test_mpc_benchmark_reports_every_back_end():
@@ -45,7 +45,7 @@ def test_scaling_refuses_bad_options(capsys):
 
 
 def test_vector_benchmark_reports_every_size_next_to_the_single_env(capsys):
-    from hubev_gym.bench import VECTOR_VARIANTS, bench_vector_env
+    from hubev_gym.tools.bench import VECTOR_VARIANTS, bench_vector_env
 
     r = bench_vector_env(sizes=(1, 3), vehicle_steps=60)
     for n in (1, 3):
@@ -58,7 +58,7 @@ def test_vector_benchmark_reports_every_size_next_to_the_single_env(capsys):
 
 
 def test_vector_policy_benchmark_reports_every_size_next_to_the_single_policy(capsys):
-    from hubev_gym.bench import VECTOR_VARIANTS, bench_vector_policy
+    from hubev_gym.tools.bench import VECTOR_VARIANTS, bench_vector_policy
 
     r = bench_vector_policy("reference", env_id="HubEV-DLC-LowMu-v0", sizes=(1, 3), vehicle_steps=60,
                             episodes=1)

@@ -1,4 +1,4 @@
-"""The leaderboard's intervals (hubev_gym.board_stats): the expanded percentile bootstrap of a
+"""The leaderboard's intervals (hubev_gym.tools.board_stats): the expanded percentile bootstrap of a
 non-negative metric against scipy, inside [0, ∞) and around the mean whatever the data, its
 coverage on a known distribution, the Student-t interval of a signed one, and the minimum n."""
 
@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
-from hubev_gym.board_stats import (
+from hubev_gym.tools.board_stats import (
     BINARY,
     BOOTSTRAP_BATCH,
     BOOTSTRAP_RESAMPLES,

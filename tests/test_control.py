@@ -13,9 +13,7 @@ import pytest
 import qpsolvers
 import scipy.linalg
 
-from hubev_gym.control.mpc import SOLVERS, YawMomentMPC
-from hubev_gym.control.reference_model import ReferenceModel
-from hubev_gym.params import (
+from hubev_gym.config import (
     GRAVITY_MPS2,
     ConfigError,
     ControllerParams,
@@ -25,6 +23,8 @@ from hubev_gym.params import (
     load_vehicle,
     read_yaml,
 )
+from hubev_gym.control.mpc import SOLVERS, YawMomentMPC
+from hubev_gym.control.reference_model import ReferenceModel
 
 CP = load_controller()
 CH = load_vehicle().chassis

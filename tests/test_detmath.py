@@ -110,7 +110,7 @@ def inputs_1(name: str, rng: np.random.Generator) -> np.ndarray:
         return np.concatenate(
             [
                 _log_uniform(rng, -10, 6, n),
-                rng.uniform(-3.0, 3.0, 4000),  # tyre slips and the reduction intervals
+                rng.uniform(-3.0, 3.0, 4000),  # tire slips and the reduction intervals
                 _near(
                     np.array([7 / 16, 11 / 16, 19 / 16, 39 / 16, 0.4375, 2.0**66, 2.0**-27]) * [[1], [-1]], 2
                 ).ravel(),
@@ -585,7 +585,7 @@ def test_constants_match_their_hex_words():
 
 
 @numba.njit
-def _tyre_like(alpha, kappa):
+def _tire_like(alpha, kappa):
     # direct global calls from another kernel, as the plant will make them
     return dm.sin(1.3 * dm.atan(alpha)) * dm.cos(kappa) + dm.exp(-dm.hypot(alpha, kappa)) + dm.pow(kappa, 1.5)
 
@@ -595,4 +595,4 @@ def test_callable_from_other_kernels():
         want = dm.sin.py_func(1.3 * dm.atan.py_func(a)) * dm.cos.py_func(k)
         want = want + dm.exp.py_func(-dm.hypot.py_func(a, k))
         want = want + dm.pow.py_func(k, 1.5)
-        assert _tyre_like(a, k) == want
+        assert _tire_like(a, k) == want

@@ -16,6 +16,7 @@ import pytest
 import hubev_gym
 import hubev_gym.envs
 import hubev_gym.families
+from hubev_gym.config import SCENARIO_FAMILIES, ConfigError, load_scenario
 from hubev_gym.criteria import criteria_prefixes, families, family, family_table, steering_calibration
 from hubev_gym.envs.specs import (
     ENTRY_POINT,
@@ -27,7 +28,6 @@ from hubev_gym.envs.specs import (
     rst_table,
 )
 from hubev_gym.families.near_limit import NEAR_LIMIT_DEMANDS, near_limit_env_id, near_limit_overrides
-from hubev_gym.params import SCENARIO_FAMILIES, ConfigError, load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -89,7 +89,7 @@ def _fresh(code: str, **env: str) -> subprocess.CompletedProcess:
 
 def test_import_registers_without_the_env_stack_or_a_config_file():
     run = _fresh("import sys, gymnasium as gym, hubev_gym\n"
-                 "heavy = [m for m in ('numba', 'yaml', 'scipy', 'hubev_gym.params', "
+                 "heavy = [m for m in ('numba', 'yaml', 'scipy', 'hubev_gym.config', "
                  "'hubev_gym.envs.hubev_env', 'hubev_gym.registry') if m in sys.modules]\n"
                  "print(heavy, gym.spec('HubEV-Random-v0').max_episode_steps)")
     assert run.returncode == 0, run.stderr

@@ -13,8 +13,8 @@ from gymnasium.utils.env_checker import check_env
 import hubev_gym  # noqa: F401  (registers the ids)
 from hubev_gym import make_policy
 from hubev_gym.actions import ACTION_MODES, action_mode, nullspace_basis
+from hubev_gym.config import ConfigError
 from hubev_gym.envs import ENV_SCENARIOS
-from hubev_gym.params import ConfigError
 
 MODES = ("absolute", "residual", "nullspace", "axle_split", "pattern")
 

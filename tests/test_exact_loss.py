@@ -11,8 +11,8 @@ from scipy.optimize import Bounds, LinearConstraint, milp
 import hubev_gym
 from baselines.allocation_qp import announced_bounds, demand_feasible, torque_bounds
 from baselines.exact_loss import N_PATTERNS, ExactLossPolicy, exact_patterns, true_loss_w
+from hubev_gym.config import load_scenario
 from hubev_gym.control.effectiveness import effectiveness_matrix
-from hubev_gym.params import load_scenario
 from hubev_gym.plant.motor import IDLE_IDEAL_OFF, IDLE_PM, can_switch_off, map_loss_w, zero_command_loss_w
 
 
@@ -267,5 +267,5 @@ def test_hysteresis_keeps_the_pattern_and_registry(setup):
         switches[name] = pol.n_switches
     env.close()
     assert switches["exact_loss"] < switches["exact_loss_no_hysteresis"]
-    with pytest.raises(hubev_gym.params.ConfigError):
+    with pytest.raises(hubev_gym.config.errors.ConfigError):
         ExactLossPolicy(setup, hysteresis_w=-1.0)

@@ -31,7 +31,7 @@ from agents import pretrained_dir  # noqa: E402
 from agents.fast_mlp import UnsupportedNetwork, numpy_actor  # noqa: E402
 from agents.model_files import stats_path, write_description, write_stats  # noqa: E402
 from agents.sb3_policy import SB3Policy  # noqa: E402
-from hubev_gym.evaluation import policy_env_kwargs  # noqa: E402
+from hubev_gym.tools.evaluation import policy_env_kwargs  # noqa: E402
 
 ENV = "HubEV-DLC-HighMu-v0"
 U = 2.0**-24  # float32 unit round-off

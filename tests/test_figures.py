@@ -1,4 +1,4 @@
-"""Paper figures (hubev_gym.figures): seven valid PNGs from closed-loop histories; input checks."""
+"""Paper figures (hubev_gym.tools.figures): seven valid PNGs from closed-loop histories; input checks."""
 
 import sys
 
@@ -7,11 +7,11 @@ import pytest
 from matplotlib.image import imread
 
 from baselines.uniform import uniform_torques
-from hubev_gym import figures
-from hubev_gym.figures import FIGURE_FILES, REQUIRED_COLUMNS, PhaseRegion, paper_figures
+from hubev_gym.config import load_scenario
 from hubev_gym.maneuvers.path import cone_layout
-from hubev_gym.params import load_scenario
 from hubev_gym.simulation import ClosedLoop
+from hubev_gym.tools import figures
+from hubev_gym.tools.figures import FIGURE_FILES, REQUIRED_COLUMNS, PhaseRegion, paper_figures
 
 REGION = PhaseRegion(slope_per_s=5.0, half_width_radps=0.05, coordination_ratio=0.6)
 

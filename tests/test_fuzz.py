@@ -1,4 +1,4 @@
-"""The fault campaign (``hubev-fuzz``, :mod:`hubev_gym.fuzz`) at a small budget.
+"""The fault campaign (``hubev-fuzz``, :mod:`hubev_gym.tools.fuzz`) at a small budget.
 
 One run of ``--steps 2000 --configs 60 --determinism 8 --seed 0`` (module fixture, ~15-25 s on two
 cores) and then:
@@ -23,8 +23,8 @@ import json
 import numpy as np
 import pytest
 
-from hubev_gym import fuzz
 from hubev_gym.cli import fuzz as fuzz_cli
+from hubev_gym.tools import fuzz
 
 KNOWN: dict[tuple[str, str], str] = {}
 """(category, failure kind) → the work that removes it: kinds the small run finds and that are

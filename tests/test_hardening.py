@@ -21,10 +21,8 @@ import numpy as np
 import pytest
 
 import hubev_gym  # noqa: F401  (registers the ids)
-from hubev_gym import params
-from hubev_gym.envs.options import EnvOptions
-from hubev_gym.envs.randomization import FaultRandomization, Randomization
-from hubev_gym.params import (
+from hubev_gym import config
+from hubev_gym.config import (
     MAX_SUBSTEPS,
     ChassisParams,
     ConfigError,
@@ -35,6 +33,8 @@ from hubev_gym.params import (
     load_scenario,
     load_vehicle,
 )
+from hubev_gym.envs.options import EnvOptions
+from hubev_gym.envs.randomization import FaultRandomization, Randomization
 from hubev_gym.plant.motor import generate_map, load_map, read_stored_map
 
 ENV = "HubEV-DLC-LowMu-v0"
@@ -107,7 +107,7 @@ def _refused(texts, **kwargs) -> str:
 ])
 def test_nonsense_is_refused_at_make_naming_the_users_argument(kwargs, texts):
     message = _refused(texts, **kwargs)
-    shipped = str(params.config_dir())
+    shipped = str(config.config_dir())
     if "(on " not in message:  # a single value: named as given, no shipped file in the message
         assert shipped not in message, message
     assert len(message) < 400, message
@@ -168,8 +168,8 @@ def _range(meta):
     return low, high
 
 
-PHYSICAL = [c for c in vars(params).values() if isinstance(c, type) and dataclasses.is_dataclass(c)
-            and c.__module__ == params.__name__ and c is not params.Setup]
+PHYSICAL = [c for c in vars(config).values() if isinstance(c, type) and dataclasses.is_dataclass(c)
+            and c.__module__.startswith(f"{config.__name__}.") and c is not config.Setup]
 
 
 @pytest.mark.parametrize("cls", [*PHYSICAL, EnvOptions, Randomization, FaultRandomization],
@@ -270,11 +270,11 @@ def test_any_alias_is_refused_and_huge_files_too(tmp_path):
     path = tmp_path / "alias.yaml"
     path.write_text("x: &one 1\ny: *one\n")
     with pytest.raises(ConfigError, match="aliases"):
-        params.read_yaml(path)
+        config.read_yaml(path)
     big = tmp_path / "big.yaml"
-    big.write_text("x: '" + "a" * (params.MAX_YAML_BYTES + 10) + "'\n")
+    big.write_text("x: '" + "a" * (config.MAX_YAML_BYTES + 10) + "'\n")
     with pytest.raises(ConfigError, match="at most"):
-        params.read_yaml(big)
+        config.read_yaml(big)
 
 
 def test_quoted_values_are_truncated():
@@ -303,7 +303,7 @@ def test_a_corrupt_scenario_file_affects_only_its_ids(tmp_path, corrupt, broken,
         import gymnasium as gym
         import numpy as np
         import hubev_gym
-        from hubev_gym.params import ConfigError
+        from hubev_gym.config import ConfigError
         env = gym.make({fine!r})
         env.reset(seed=0)
         env.step(np.zeros(env.action_space.shape))

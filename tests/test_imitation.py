@@ -19,8 +19,8 @@ from agents.train import VALIDATION_SEEDS, train  # noqa: E402
 from hubev_gym.actions import pattern_index  # noqa: E402
 from hubev_gym.cli.dataset import main as dataset_main  # noqa: E402
 from hubev_gym.cli.train import main as train_main  # noqa: E402
-from hubev_gym.evaluation import evaluate, make_env  # noqa: E402
-from hubev_gym.params import ConfigError  # noqa: E402
+from hubev_gym.config import ConfigError  # noqa: E402
+from hubev_gym.tools.evaluation import evaluate, make_env  # noqa: E402
 
 ENV = "HubEV-DLC-LowMu-v0"  # the oracle switches between the front pair and all four here
 KWARGS = {"action_mode": "pattern", "safety_layer": "asr", "initial_speed_noise_kmh": 5.0}
@@ -67,7 +67,7 @@ def test_dataset_replays_in_a_fresh_env_from_its_metadata(dataset_dir):
         np.testing.assert_array_equal(np.asarray(observations), ep.observations)
         np.testing.assert_array_equal(np.asarray(rewards), ep.rewards)
         assert dones == list(zip(ep.terminations, ep.truncations, strict=True))
-        assert dones[-1] == (False, True)  # the oracle completes the manoeuvre
+        assert dones[-1] == (False, True)  # the oracle completes the maneuver
         np.testing.assert_array_equal(info["torque_cmd_nm"], ep.infos["torque_cmd_nm"][-1])
 
 
@@ -76,7 +76,7 @@ def test_the_expert_allocates_before_the_envs_anti_slip(dataset_dir):
     demand (the pattern mode represents it up to the float32 action's round-off, 6e-8 relative
     through a 2×2 solve: rtol 1e-6) and the
     env's stage did not act, the torques sent are the oracle's; where the stage acted it only
-    lowered driving torques, and it does act on this low-μ manoeuvre."""
+    lowered driving torques, and it does act on this low-μ maneuver."""
     data = load_dataset(dataset_dir)
     assert data.meta["policy_kwargs"] == {"anti_slip": False}
     infos = minari.MinariDataset(dataset_dir / "data").storage.get_episodes([0])
@@ -97,7 +97,7 @@ def test_the_expert_allocates_before_the_envs_anti_slip(dataset_dir):
 
 def test_eval_policy_kwarg_builds_the_expert_without_its_anti_slip():
     """``hubev-eval --policy-kwarg anti_slip=false`` is the registered ablation reference_no_asr
-    (on the low-μ manoeuvre, where the reference's ASR does act: the results differ from it)."""
+    (on the low-μ maneuver, where the reference's ASR does act: the results differ from it)."""
     runs = [evaluate("HubEV-DLC-LowMu-v0", name, seed=0, record=False, policy_kwargs=kwargs)[0]
             for name, kwargs in (("reference", {"anti_slip": False}), ("reference_no_asr", None),
                                  ("reference", None))]

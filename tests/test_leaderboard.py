@@ -17,8 +17,12 @@ import gymnasium as gym
 import pytest
 from scipy import stats
 
-from hubev_gym import leaderboard as lb
-from hubev_gym.board_stats import (
+from hubev_gym.cli.evaluate import main as eval_main
+from hubev_gym.cli.leaderboard import main
+from hubev_gym.envs import HELD_OUT_SEEDS
+from hubev_gym.text_tables import plain_text
+from hubev_gym.tools import leaderboard as lb
+from hubev_gym.tools.board_stats import (
     MIN_N,
     NONNEGATIVE,
     REAL,
@@ -29,12 +33,8 @@ from hubev_gym.board_stats import (
     vs_oracle_pct,
     wilson_interval,
 )
-from hubev_gym.cli.evaluate import main as eval_main
-from hubev_gym.cli.leaderboard import main
-from hubev_gym.envs import HELD_OUT_SEEDS
-from hubev_gym.evaluation import evaluate, make_policy, run_episode
-from hubev_gym.leaderboard import METRICS, PERCENT, SUPPORT, display_names, rank
-from hubev_gym.text_tables import plain_text
+from hubev_gym.tools.evaluation import evaluate, make_policy, run_episode
+from hubev_gym.tools.leaderboard import METRICS, PERCENT, SUPPORT, display_names, rank
 
 ENV = "HubEV-Random-v0"   # seeds give different scenarios, so the intervals are not degenerate
 
@@ -363,7 +363,7 @@ def test_a_seed_directory_is_one_configuration(seed_config, tmp_path):
     assert csv_row["training_seeds"] == "0 1000" and float(csv_row["motor_loss_kj_seed_min"]) == \
         pytest.approx(conf["motor_loss_kj_seed_min"])
     # the suite path pools the configuration's episodes
-    from hubev_gym.suites import SuiteEntryParams
+    from hubev_gym.tools.suites import SuiteEntryParams
 
     suite = lb.suite_summary(lb.run_entries([str(cfg)], [SuiteEntryParams(env=ENV, seed=HELD_OUT_SEEDS[0],
                                                                            episodes=1)]))
@@ -374,7 +374,7 @@ def _seed_entry(value: float, episodes: int = 5, spread: float = 0.0, completed:
                 deterministic_scenario: bool = True) -> dict:
     """A scored entry of ``episodes`` rows, every metric ``value`` (+ ``spread`` × seed), wall
     time varying per episode."""
-    from hubev_gym.leaderboard import episode_stats
+    from hubev_gym.tools.leaderboard import episode_stats
 
     rows = [{**{m.key: (float(completed) if m.key in PERCENT else value + spread * s) for m in METRICS},
              "controller_ms_per_step": 0.05 + 0.01 * s, "seed": s} for s in range(episodes)]
@@ -387,8 +387,8 @@ def test_a_deterministic_configuration_takes_its_intervals_from_the_training_see
     configuration's intervals are over its seeds' values (n = the seeds), its rates the share of
     seeds with their Wilson interval; wall time stays over the pooled episodes. With 3 seeds
     (< MIN_N) no continuous interval, ``(n=3)``; with 6 the bootstrap / Student t over the 6."""
-    from hubev_gym.board_stats import combine_seeds
-    from hubev_gym.leaderboard import WALL_CLOCK, _cell, episode_stats
+    from hubev_gym.tools.board_stats import combine_seeds
+    from hubev_gym.tools.leaderboard import WALL_CLOCK, _cell, episode_stats
 
     three = combine_seeds([(0, _seed_entry(1.0)), (1000, _seed_entry(2.0)), (2000, _seed_entry(4.0))],
                           episode_stats, pooled=WALL_CLOCK)
@@ -423,7 +423,7 @@ def test_the_issue_three_episodes_print_no_interval_below_zero():
     1.35`` (Student t, below 0 for non-negative quantities). Now: the mean and ``(n=3)``; from
     MIN_N episodes on an interval in [0, ∞) written ``[lo, hi]``, and no non-negative cell
     prints a number below 0."""
-    from hubev_gym.leaderboard import _cell, episode_stats
+    from hubev_gym.tools.leaderboard import _cell, episode_stats
 
     idle, beta = [0.0, 0.0, 5.98], [0.37, 0.37, 1.31]
     for x, printed in ((idle, "1.99 ± 8.58"), (beta, "0.68 ± 1.35")):   # what the board printed
@@ -453,7 +453,7 @@ def test_cell_formats():
     """Each support's cell: rate ``share [lo, hi]``, non-negative ``mean [lo, hi]`` (not shown where
     it rounds to the mean), signed ``mean ± h``, ``mean (n=k)`` below MIN_N; a policy on a
     deterministic scenario: the mean only, wall time aside."""
-    from hubev_gym.leaderboard import _cell
+    from hubev_gym.tools.leaderboard import _cell
 
     def stats(key, mean, lo, hi):
         return {f"{key}_mean": mean, f"{key}_lo": lo, f"{key}_hi": hi, f"{key}_n": 20}

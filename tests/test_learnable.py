@@ -9,8 +9,8 @@ import pytest
 
 import hubev_gym  # noqa: F401  (registers the ids)
 from hubev_gym.actions import PATTERN_WHEELS, PATTERNS, pattern_index
+from hubev_gym.config import ConfigError
 from hubev_gym.control.effectiveness import even_split
-from hubev_gym.params import ConfigError
 from hubev_gym.plant.motor import MotorModel, map_loss_w
 
 
@@ -186,7 +186,7 @@ def test_pattern_action_for_round_trip():
 def test_pattern_mode_survives_the_fault_campaign():
     """The permanent campaign's action invariants (issue 15) in the new mode (the campaign's
     default modes stay the README's pinned four)."""
-    from hubev_gym import fuzz
+    from hubev_gym.tools import fuzz
 
     report = fuzz.run_campaign(steps=600, configs=0, seed=1, ids=["HubEV-DLC-LowMu-v0", "HubEV-Random-v0"],
                                modes=["pattern"], determinism=2, timeout=120.0, workers=1)

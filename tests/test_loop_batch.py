@@ -8,9 +8,9 @@ import math
 import numpy as np
 import pytest
 
+from hubev_gym.config import load_scenario
 from hubev_gym.control.mpc import U_BATCH_SHORTCUT
 from hubev_gym.loop_batch import LoopBatch, batchable
-from hubev_gym.params import load_scenario
 from hubev_gym.plant.vehicle import S_VX, PlantBatch
 from hubev_gym.simulation import ClosedLoop
 

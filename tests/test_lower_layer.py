@@ -51,7 +51,7 @@ def test_kappa_continuous_across_both_boundaries(pp):
 @settings(max_examples=200, deadline=None)
 @given(st.floats(0.1, 1.2), st.floats(-0.1, 0.1), st.floats(-0.3, 0.3), st.floats(-1.5, 1.5))
 def test_kappa_in_unit_interval_and_monotone_in_distance(mu, delta, beta, beta_dot):
-    from hubev_gym.params import load_controller
+    from hubev_gym.config import load_controller
 
     pp = load_controller().phase_plane
     k = kappa_c(pp, mu, delta, beta, beta_dot)

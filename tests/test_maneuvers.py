@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pytest
 
+from hubev_gym.config import GRAVITY_MPS2, PathParams, SpeedProfileParams, load_scenario
 from hubev_gym.control.reference_model import stability_factor
 from hubev_gym.maneuvers.driver import Driver
 from hubev_gym.maneuvers.path import (
@@ -30,7 +31,6 @@ from hubev_gym.maneuvers.path import (
     quintic_peak_curvature,
 )
 from hubev_gym.maneuvers.speed import SpeedProfile
-from hubev_gym.params import GRAVITY_MPS2, PathParams, SpeedProfileParams, load_scenario
 
 SCENARIOS = ("dlc_high_mu", "dlc_low_mu")
 
@@ -424,7 +424,7 @@ def test_driver_speed_pi_feedforward_and_anti_windup(setups):
     for k in range(300):
         _, fx = drv.act(0.01 * k, 0.0, 0.0, 0.0, 1.0, 0.0, 0.01)
     assert fx == sc.driver.fx_max_n and drv.fx_saturated and drv.speed_integral_m == 0.0
-    # too slow but not saturated (the tyres limit, not the pedal): the integral is clamped
+    # too slow but not saturated (the tires limit, not the pedal): the integral is clamped
     drv = _driver(setup, fx_max_n=1e6)
     for k in range(1000):
         drv.act(0.01 * k, 0.0, 0.0, 0.0, 5.0, 0.0, 0.01)
@@ -438,7 +438,7 @@ def _closed_loop(name, speed=None, t_max=None):
     """The driver on the real plant through :class:`ClosedLoop` with ΔM_z = 0 and the uniform
     allocation T_i = F_x R / 4 (10 ms control steps); returns the path and the time history."""
     from baselines.uniform import uniform_torques
-    from hubev_gym.params import load_scenario
+    from hubev_gym.config import load_scenario
     from hubev_gym.simulation import ClosedLoop
 
     overrides = {}
@@ -466,13 +466,13 @@ def test_driver_completes_high_mu_dlc_on_the_plant(setups):
     # steering-rate limit never exceeded (first step starts from δ = 0)
     d = np.diff(np.concatenate(([0.0], h["delta"])))
     assert np.max(np.abs(d)) <= dp.steering_rate_max_radps * 0.01 + 1e-12
-    # the manoeuvre is really driven: the peak lateral acceleration matches the path's
+    # the maneuver is really driven: the peak lateral acceleration matches the path's
     # v² κ_max = 4.06 m/s² within ±25 % (preview smoothing / yaw overshoot; measured 4.0)
     ay_path = (100 / 3.6) ** 2 * quintic_peak_curvature(3.5, 62.0)
     assert 0.75 * ay_path < np.max(np.abs(h["ay"])) < 1.25 * ay_path
     # settled on the exit straight
     assert abs(h["e"][-1]) < 0.05 and abs(h["he"][-1]) < 0.01
-    # tyres far from the limit (paper section 5.1): small longitudinal slip
+    # tires far from the limit (paper section 5.1): small longitudinal slip
     assert np.max(np.abs(np.column_stack([h[f"k{i}"] for i in range(4)]))) < 0.02
 
 

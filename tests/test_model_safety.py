@@ -29,8 +29,8 @@ from agents.sb3_policy import SB3Policy  # noqa: E402
 from hubev_gym.cli.evaluate import main as eval_main  # noqa: E402
 from hubev_gym.cli.leaderboard import main as leaderboard_main  # noqa: E402
 from hubev_gym.cli.report import main as report_main  # noqa: E402
-from hubev_gym.evaluation import evaluate, policy_env_kwargs  # noqa: E402
-from hubev_gym.params import ConfigError  # noqa: E402
+from hubev_gym.config import ConfigError  # noqa: E402
+from hubev_gym.tools.evaluation import evaluate, policy_env_kwargs  # noqa: E402
 
 ENV = "HubEV-DLC-HighMu-v0"
 AGENT = "ppo_axle_split/seed0"

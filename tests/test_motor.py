@@ -91,7 +91,7 @@ def test_stored_map_matches_loss_model(vehicle):
 @given(st.floats(-1250, 1250), st.floats(0, 167))
 def test_bilinear_map_reproduces_loss_model(t, w):
     """Between grid nodes the interpolated loss stays within 1.5 % of the loss model (+5 W)."""
-    from hubev_gym.params import load_vehicle
+    from hubev_gym.config import load_vehicle
     p = load_vehicle().motor
     m = _cached_model(p)
     exact = float(physical_loss_w(t, w, p))

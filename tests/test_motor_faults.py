@@ -11,8 +11,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from hubev_gym.config import ConfigError, MotorFaultParams, load_scenario
 from hubev_gym.envs.randomization import Randomization
-from hubev_gym.params import ConfigError, MotorFaultParams, load_scenario
 from hubev_gym.plant.motor import MotorModel
 from hubev_gym.plant.vehicle import (
     B_AX,

@@ -1,4 +1,4 @@
-"""Outputs that survive interruption (hubev_gym/outputs.py) and the commands' one-line errors
+"""Outputs that survive interruption (hubev_gym/tools/outputs.py) and the commands' one-line errors
 (hubev_gym/cli/): sets committed whole or not at all, --out checked before any episode, foreign
 --out refused without --overwrite, exit codes, --debug, training's Ctrl-C."""
 
@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from test_cli_help import console_scripts
 
-from hubev_gym import evaluation
-from hubev_gym import outputs as outputs_mod
 from hubev_gym.cli import evaluate as eval_cli
-from hubev_gym.outputs import (
+from hubev_gym.tools import evaluation
+from hubev_gym.tools import outputs as outputs_mod
+from hubev_gym.tools.outputs import (
     MANIFEST,
     STAGING_PREFIX,
     IncompleteOutputError,
@@ -188,7 +188,7 @@ def test_hubev_eval_interrupted_while_writing_keeps_the_previous_run(tmp_path, m
 
 
 def test_leaderboard_failing_between_its_files_keeps_the_previous_board(tmp_path, monkeypatch):
-    from hubev_gym import leaderboard as lb
+    from hubev_gym.tools import leaderboard as lb
 
     board = lb.leaderboard(["uniform"], [ENV], episodes=1, seed=0)
     out = tmp_path / "board"

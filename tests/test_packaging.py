@@ -16,8 +16,8 @@ import yaml
 
 import agents
 import hubev_gym
-from hubev_gym import params
-from hubev_gym.params import (
+from hubev_gym import config
+from hubev_gym.config import (
     CONFIG_ENV,
     CONFIG_KINDS,
     CONFIG_PACKAGE,
@@ -151,7 +151,7 @@ def test_import_with_a_bad_override_names_the_variable(tmp_path):
                          capture_output=True, text=True, timeout=120)
     assert run.returncode != 0
     last = run.stderr.strip().splitlines()[-1]
-    assert last.startswith(f"hubev_gym.params.ConfigError: $HUBEV_CONFIG_DIR = "
+    assert last.startswith(f"hubev_gym.config.errors.ConfigError: $HUBEV_CONFIG_DIR = "
                            f"'{tmp_path}': no folder {tmp_path / 'scenarios'}"), run.stderr
 
 
@@ -166,7 +166,7 @@ def test_an_uninstalled_checkout_reads_its_own_configs(monkeypatch):
     monkeypatch.setattr(importlib.resources, "files", not_installed)
     assert config_dir() == ROOT / "configs"
     assert config_names("scenarios") == SHIPPED_SCENARIOS
-    monkeypatch.setattr(params, "__file__", "/nowhere/hubev_gym/params.py")
+    monkeypatch.setattr(config.files, "__file__", "/nowhere/hubev_gym/config/files.py")
     with pytest.raises(ConfigError, match=rf"package {CONFIG_PACKAGE}\) are not installed.*\${CONFIG_ENV}"):
         config_dir()
 

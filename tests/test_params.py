@@ -3,7 +3,7 @@
 import pytest
 import yaml
 
-from hubev_gym.params import (
+from hubev_gym.config import (
     ConfigError,
     config_file,
     load_controller,
@@ -99,14 +99,14 @@ def test_params_are_frozen(vehicle):
      "accel_mps2 = 0"),
 ])
 def test_scenario_consistency_checks(section, value, match):
-    from hubev_gym.params import load_scenario
+    from hubev_gym.config import load_scenario
 
     with pytest.raises(ConfigError, match=match):
         load_scenario("dlc_high_mu", overrides={section: value})
 
 
 def test_cone_sections_must_fit_on_the_straights():
-    from hubev_gym.params import load_scenario
+    from hubev_gym.config import load_scenario
 
     with pytest.raises(ConfigError, match="hold_length_m = 10.0 must be >= 25.0"):
         load_scenario("iso3888_1_dry", overrides={"path": {"hold_length_m": 10.0}})

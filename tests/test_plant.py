@@ -1,4 +1,4 @@
-"""Full-vehicle plant physics: tyre, slip, loads, resistances, stability of the integration."""
+"""Full-vehicle plant physics: tire, slip, loads, resistances, stability of the integration."""
 
 import dataclasses
 import math
@@ -8,7 +8,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from hubev_gym.params import GRAVITY_MPS2
+from hubev_gym.config import GRAVITY_MPS2
 from hubev_gym.plant.tire import (
     axle_cornering_stiffness,
     slip_ratio,
@@ -54,14 +54,14 @@ def test_steady_state_yaw_gain_matches_eq4(plant, vehicle, controller):
         assert r / delta == pytest.approx(v / ((1 + k * plant.state[S_VX] ** 2) * L), rel=0.05)
 
 
-def test_config_cornering_stiffness_is_tyre_slope(vehicle, controller):
+def test_config_cornering_stiffness_is_tire_slope(vehicle, controller):
     fz = vehicle.chassis.static_wheel_loads_n
     ref = controller.reference_model
     assert ref.cornering_stiffness_front_npr == pytest.approx(
         axle_cornering_stiffness(vehicle.tire, fz[0]), rel=1e-4)
     assert ref.cornering_stiffness_rear_npr == pytest.approx(
         axle_cornering_stiffness(vehicle.tire, fz[2]), rel=1e-4)
-    # and the combined-slip tyre at a small slip angle has that slope (finite difference)
+    # and the combined-slip tire at a small slip angle has that slope (finite difference)
     tc = tire_constants(vehicle.tire)
     alpha = 1e-4
     fy = tire_forces(0.0, alpha, fz[0], 0.8, tc)[1]
@@ -161,7 +161,7 @@ def test_combined_slip_reduces_both_forces(vehicle):
             assert math.hypot(fx, fy) <= 0.8 * 4000.0 * 1.0001
 
 
-def test_tyre_is_similar_across_mu(vehicle):
+def test_tire_is_similar_across_mu(vehicle):
     """λ_μ scales the peak, not the stiffness, and the combined-slip weighting acts on slips
     normalised by λ_μ: in normalised slips (κ/λ_μ, α/λ_μ) the force/λ_μ is the same on every road."""
     tc = tire_constants(vehicle.tire)
@@ -199,7 +199,7 @@ def test_low_speed_stability(plant):
 
 
 def test_plant_energy_balance_random_drive(plant):
-    """Battery energy = ΔKE + drag + rolling + tyre slip work + motor loss (to round-off), while
+    """Battery energy = ΔKE + drag + rolling + tire slip work + motor loss (to round-off), while
     driving, braking (regeneration) and steering on a slippery road (no motor switches off here;
     with idle drag: test_plant_bounds)."""
     rng = np.random.default_rng(0)
@@ -238,7 +238,7 @@ def test_bad_inputs_raise_clear_errors(plant):
 @pytest.mark.parametrize("mu", [0.8, 0.2])
 def test_skidpad_limit_is_near_mu_g(plant, mu):
     """Slowly increasing steer at 15 m/s: the body's lateral acceleration saturates at about μ g
-    (85-100 %: the tyres' load sensitivity costs a few percent under lateral load transfer, more
+    (85-100 %: the tires' load sensitivity costs a few percent under lateral load transfer, more
     on the high-μ road where the transfer is larger; measured 0.93 and 0.98)."""
     plant.reset(15.0)
     mus = np.full(4, mu)

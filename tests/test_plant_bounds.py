@@ -1,8 +1,8 @@
 """Physical bounds of the plant that its own definitions cannot make true (docs/design.md §4 trap).
 
 The energy balance closes by construction (slip work is defined from the force the body gets), so
-it cannot see a tyre handing over more force than friction allows. These tests check the bounds
-themselves — friction limit per wheel and sub-step, the body's acceleration, tyre slip work ≥ 0
+it cannot see a tire handing over more force than friction allows. These tests check the bounds
+themselves — friction limit per wheel and sub-step, the body's acceleration, tire slip work ≥ 0
 per sub-step — under uniformly random and bang-bang torques at full scale, on μ 0.2, 0.8 and a μ
 step; the plant against an independent stiff-solver reference; coast-down per idle model against
 the deceleration predicted from the parameters.
@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from straight_line_reference import StraightLine
 
-from hubev_gym.params import GRAVITY_MPS2, IDLE_LOSS_MODELS, config_file
+from hubev_gym.config import GRAVITY_MPS2, IDLE_LOSS_MODELS, config_file
 from hubev_gym.plant.motor import physical_loss_w
 from hubev_gym.plant.tire import tire_constants
 from hubev_gym.plant.vehicle import (
@@ -46,7 +46,7 @@ def _with_idle(vehicle, idle):
 
 
 def _friction_limit(fz, mu, tire):
-    """D = λ_μ μ_0(F_z) F_z written from the tyre parameters (MF load sensitivity p_D2, floored at
+    """D = λ_μ μ_0(F_z) F_z written from the tire parameters (MF load sensitivity p_D2, floored at
     0.1 λ_μ as the README states), not taken from the plant's outputs."""
     dfz = (fz - tire.nominal_load_n) / tire.nominal_load_n
     return mu * np.maximum(0.1, 1.0 + tire.friction_load_sensitivity * dfz) * fz
@@ -81,10 +81,10 @@ def _campaign(vehicle, road, kind, seed, n_sub=3000, v0=15.0, steer=0.1):
 
 @pytest.mark.parametrize("kind", ["random", "bang_bang"])
 @pytest.mark.parametrize("road", sorted(ROADS))
-def test_tyre_forces_within_friction_and_slip_work_nonnegative(vehicle, road, kind):
+def test_tire_forces_within_friction_and_slip_work_nonnegative(vehicle, road, kind):
     """Per wheel and sub-step: the force the body receives ≤ the friction limit D (margin 1e-9:
     round-off; the cap is exact), the body's horizontal acceleration ≤ Σ D / m + drag / m, and the
-    tyre slip work ≥ 0 per wheel and in total (second law; round-off margin 1e-9 J)."""
+    tire slip work ≥ 0 per wheel and in total (second law; round-off margin 1e-9 J)."""
     tire = vehicle.tire
     worst_force = worst_accel = 0.0
     for plant, mu, vx, d_slip in _campaign(vehicle, ROADS[road], kind, seed=1):
@@ -103,7 +103,7 @@ def test_tyre_forces_within_friction_and_slip_work_nonnegative(vehicle, road, ki
 
 @pytest.mark.parametrize("v0", [0.0, 0.05, 0.5])
 def test_bounds_hold_at_standstill_and_walking_pace(vehicle, v0):
-    """The same bounds where the tyre is stiffest relative to the wheel (the slip denominator is
+    """The same bounds where the tire is stiffest relative to the wheel (the slip denominator is
     ε_v = 0.1 m/s) and wheels reverse: bang-bang torques of random size from rest, steering up to
     ±0.3 rad, μ switching 0.8 ↔ 0.2, under ``pm`` (off motors drag)."""
     tire = vehicle.tire
@@ -123,7 +123,7 @@ def test_bounds_hold_at_standstill_and_walking_pace(vehicle, v0):
 
 def test_a_parked_car_with_spinning_wheels_comes_to_rest(vehicle):
     """Car at rest, wheels spinning at 1 rad/s, no torque: friction stops the wheels. Past the
-    tyre's peak the wheel update is explicit; without the end-of-step limit of the second-law
+    tire's peak the wheel update is explicit; without the end-of-step limit of the second-law
     rule a wheel would jump over the stable slip range each step and flip its slip and force
     (±2300 N on μ 0.8) for ever at zero slip work. The force does not change sign once the wheels
     have caught up."""
@@ -144,7 +144,7 @@ def test_a_parked_car_with_spinning_wheels_comes_to_rest(vehicle):
 
 @pytest.mark.parametrize("dt", [1e-3, 5e-3])
 def test_a_sliding_parked_car_stops_sliding(vehicle, dt):
-    """A car at rest with 1 cm/s of sideways speed, no torque: the tyres stop it. Applied to all
+    """A car at rest with 1 cm/s of sideways speed, no torque: the tires stop it. Applied to all
     wheels at once (each removing the whole slide), the second-law rule would collapse the side
     forces to zero and let the car drift on at 5 ms sub-steps; it is applied wheel by wheel
     (Gauss-Seidel, docs/design.md §4), checked here at 1 and 5 ms."""
@@ -171,7 +171,7 @@ def test_body_acceleration_from_state_differences_within_friction(vehicle):
 
 
 def test_full_braking_torque_on_ice_stays_within_friction(vehicle):
-    """−1000 N·m on all wheels at 11.1 m/s on μ 0.2. The tyre can give about D ≈ 930 N front,
+    """−1000 N·m on all wheels at 11.1 m/s on μ 0.2. The tire can give about D ≈ 930 N front,
     615 N rear; a wheel update linearised at zero slip would hand the body ≈ 1650 N per front
     wheel (≈ 1.8 μg for ~0.3 s, docs/design.md §4). The deceleration peaks at about 1 μg (load
     sensitivity lets the light rear wheels exceed μ F_z by ~2 %, drag adds 1.6 %) and falls to the
@@ -319,7 +319,7 @@ def test_off_motor_drag_is_paid_by_the_vehicle_not_the_battery(vehicle):
     assert d[E_BATT + 2] > 0.0  # the driven rear motors pay for the traction
 
 
-def test_tyre_slope_is_the_derivative_of_the_force(vehicle):
+def test_tire_slope_is_the_derivative_of_the_force(vehicle):
     """The local slope ∂F_x/∂κ the wheel update linearises with equals a central difference of the
     combined-slip force, weighting and friction-circle cap included (it goes negative past the
     peak; the wheel update clamps its stiffness at 0, docs/design.md §4)."""

@@ -9,8 +9,8 @@ import pytest
 import hubev_gym  # noqa: F401
 from baselines.policies import POLICY_NAMES
 from hubev_gym import make_policy
-from hubev_gym.evaluation import evaluate, run_episode
-from hubev_gym.paper import check_claims
+from hubev_gym.tools.evaluation import evaluate, run_episode
+from hubev_gym.tools.paper import check_claims
 
 
 def test_make_policy_names_and_errors():
@@ -72,7 +72,7 @@ def test_reference_concentrates_torque_when_stable(paper_results):
 
 
 def test_paper_claims_on_default_scenarios(paper_results):
-    """Every claim of :func:`hubev_gym.paper.check_claims` holds on the default scenarios except
+    """Every claim of :func:`hubev_gym.tools.paper.check_claims` holds on the default scenarios except
     one, documented in the README ("The paper's experiments"): at the scenario's 2.9 m/s² ramp
     MPC + uniform spins out (its yaw moment is made of torque differences on wheels beyond their
     adhesion limit)."""
@@ -98,13 +98,13 @@ def test_anti_slip_is_what_saves_the_car():
     """Ablation (hubev-paper): with the true μ̂ the QP's adhesion bound μ̂ R F_z (Eq. 44) holds the
     wheels without anti-slip (its fallback drives them 0.1 % inside the reachable set); with μ̂ =
     2μ the QP allows twice the transmissible torque, and only the anti-slip stage prevents the
-    spin; our tyre-derived s_opt holds less slip than the paper's 0.1."""
-    from hubev_gym.paper import ablation
+    spin; our tire-derived s_opt holds less slip than the paper's 0.1."""
+    from hubev_gym.tools.paper import ablation
 
     rows = {r["case"]: r for r in ablation()}
     exact, exact_no = rows["reference, μ̂ = μ"], rows["reference without anti-slip, μ̂ = μ"]
     assert exact["termination_reason"] == "completed" and exact["max_slip_ratio"] < 0.05
-    # the tyre's peak on ice is at κ ≈ 0.145 μ = 0.029 (combined slip lowers it): just past it
+    # the tire's peak on ice is at κ ≈ 0.145 μ = 0.029 (combined slip lowers it): just past it
     assert exact_no["termination_reason"] == "completed" and exact_no["max_slip_ratio"] < 0.1
     assert rows["reference without anti-slip, μ̂ = 2μ"]["termination_reason"] == "spin_out"
     wrong = rows["reference, μ̂ = 2μ"]

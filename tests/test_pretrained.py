@@ -11,7 +11,7 @@ pytest.importorskip("stable_baselines3")
 
 from agents import pretrained_dir  # noqa: E402
 from agents.sb3_policy import SB3Policy  # noqa: E402
-from hubev_gym.evaluation import evaluate  # noqa: E402
+from hubev_gym.tools.evaluation import evaluate  # noqa: E402
 
 PRETRAINED = pretrained_dir()
 MODELS = sorted(PRETRAINED.glob("*/seed*/model.zip"))

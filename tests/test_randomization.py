@@ -6,10 +6,10 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from hubev_gym.config import GRAVITY_MPS2
 from hubev_gym.envs import HELD_OUT_SEEDS
 from hubev_gym.envs.randomization import RANGES, Randomization
 from hubev_gym.maneuvers.path import peak_lateral_accel_mps2
-from hubev_gym.params import GRAVITY_MPS2
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from agents import pretrained_dir
-from hubev_gym.paper import PAPER, ablation, accel_sweep, idle_model_table
+from hubev_gym.tools.paper import PAPER, ablation, accel_sweep, idle_model_table
 
 README = Path(__file__).resolve().parents[1] / "README.md"
 _CELL_BORDER = re.compile(r"(?<!\\)\|")
@@ -60,7 +60,7 @@ def result_text(m: dict) -> str:
 
 # --------------------------------------------------------------------------------- environments
 def test_returns(paper_results):
-    from hubev_gym.evaluation import evaluate
+    from hubev_gym.tools.evaluation import evaluate
 
     rows = pinned_table("returns")[1:]
     for row in rows:
@@ -179,7 +179,7 @@ def test_paper_ablation():
 # --------------------------------------------------------------------------------- sim core
 def test_sim_uniform_table():
     from baselines.uniform import uniform_torques
-    from hubev_gym.params import load_scenario
+    from hubev_gym.config import load_scenario
     from hubev_gym.simulation import ClosedLoop
 
     for row in pinned_table("sim-uniform")[1:]:
@@ -195,7 +195,7 @@ def test_sim_uniform_table():
 
 def test_idle_assumption_table(rear_only):
     from baselines.uniform import uniform_torques
-    from hubev_gym.params import load_scenario
+    from hubev_gym.config import load_scenario
     from hubev_gym.simulation import ClosedLoop
 
     for row in pinned_table("idle-assumption")[1:]:
@@ -223,7 +223,7 @@ def board():
     repeats one episode, the README says so), so one episode stands for the twenty; the held-out
     set runs all twenty seeds."""
     pytest.importorskip("stable_baselines3")
-    from hubev_gym.leaderboard import leaderboard
+    from hubev_gym.tools.leaderboard import leaderboard
 
     out = leaderboard(BOARD_POLICIES, list(BOARD_ENVS[:2]), episodes=1, jobs=2)
     out.update(leaderboard(BOARD_POLICIES, [BOARD_ENVS[2]], episodes=20, jobs=2))
@@ -236,8 +236,8 @@ def board_values(e: dict, key: str, cell: str) -> list[float]:
     (bootstrap) and ``± h`` for a signed one (Student t); ``(n=k)``, the samples, where they
     were too few for an interval; and a configuration's training-seed spread
     ``(seeds min to max)``."""
-    from hubev_gym.board_stats import REAL, VS_ORACLE
-    from hubev_gym.leaderboard import SUPPORT
+    from hubev_gym.tools.board_stats import REAL, VS_ORACLE
+    from hubev_gym.tools.leaderboard import SUPPORT
 
     if key == VS_ORACLE:
         values = [e[VS_ORACLE]]
@@ -269,8 +269,8 @@ def test_leaderboard_tables(board, env_id):
     (an interval, ``(n=k)``, the seed spread) are those the code prints, so no interval where the
     board has none (a policy on a deterministic scenario; too few samples); ``ctrl ms/step`` is
     wall time and not pinned."""
-    from hubev_gym.board_stats import VS_ORACLE
-    from hubev_gym.leaderboard import METRICS, VS_ORACLE_HEADER, _cell, _vs_oracle_cell, rank_text
+    from hubev_gym.tools.board_stats import VS_ORACLE
+    from hubev_gym.tools.leaderboard import METRICS, VS_ORACLE_HEADER, _cell, _vs_oracle_cell, rank_text
 
     table = pinned_table(f"board-{env_id}")
     header, rows = table[0], table[1:]
@@ -299,7 +299,7 @@ def test_goal_table(board):
     """The issue-12 goal figure of each learned configuration (and stability_only), from the same
     recomputed boards: held-out completion, paper-scenario within-bounds shares, motor loss and
     battery against the reference (with the training-seed spread), the oracle gap closed."""
-    from hubev_gym.board_stats import goal_figures
+    from hubev_gym.tools.board_stats import goal_figures
 
     table = pinned_table("board-goal")
     assert len(table) == 5
@@ -340,8 +340,8 @@ def test_readme_python_examples_run(tmp_path, monkeypatch):
 
 # --------------------------------------------------------------------------- test families
 def test_near_limit_table():
-    from hubev_gym.evaluation import evaluate
     from hubev_gym.families.near_limit import NEAR_LIMIT_DEMANDS, near_limit_env_id
+    from hubev_gym.tools.evaluation import evaluate
 
     table = pinned_table("near-limit")
     assert [float(numbers(h)[0]) for h in table[0][1:]] == list(NEAR_LIMIT_DEMANDS)
@@ -359,9 +359,9 @@ def test_near_limit_table():
 def test_esc_table():
     import numpy as np
 
-    from hubev_gym.evaluation import evaluate
+    from hubev_gym.config import load_scenario
     from hubev_gym.families.esc.sis import reference_angle_deg
-    from hubev_gym.params import load_scenario
+    from hubev_gym.tools.evaluation import evaluate
 
     angle = reference_angle_deg(load_scenario("esc_sine_with_dwell"))
     assert f"**A = {angle:.1f}°**" in README.read_text()
@@ -383,11 +383,11 @@ def test_esc_table():
 
 
 def test_split_mu_table():
-    from hubev_gym.evaluation import evaluate
+    from hubev_gym.tools.evaluation import evaluate
 
     keys = ("split_mu_time_to_target_s", "split_mu_max_abs_lateral_deviation_m",
             "split_mu_peak_abs_yaw_rate_radps", "max_slip_ratio", "battery_energy_kj", "motor_loss_kj",
-            "tyre_slip_work_kj")
+            "tire_slip_work_kj")
     for row in pinned_table("split-mu")[1:]:
         m = evaluate("HubEV-SplitMu-Launch-v0", row[0], 1, 0, record=False)[0]["episodes"][0]
         assert m["split_mu_pass"], row[0]
@@ -407,7 +407,7 @@ FAULT_CASES = {
 
 
 def test_fault_table():
-    from hubev_gym.evaluation import evaluate
+    from hubev_gym.tools.evaluation import evaluate
 
     rows = pinned_table("faults")[1:]
     assert {r[0] for r in rows} == set(FAULT_CASES)
@@ -424,8 +424,8 @@ def test_fault_table():
 
 def test_standard_suite_summary():
     """The README's summary of the standard suite, recomputed (every entry, every policy)."""
-    from hubev_gym.leaderboard import run_entries, suite_summary
-    from hubev_gym.suites import load_suite
+    from hubev_gym.tools.leaderboard import run_entries, suite_summary
+    from hubev_gym.tools.suites import load_suite
 
     rows = pinned_table("suite-standard")[1:]
     policies = list(dict.fromkeys(r[1] for r in rows))
@@ -466,7 +466,7 @@ def numbers_free(cell: str) -> str:
 def test_fuzz_campaign_table():
     """The README's large fault campaign, rerun (deterministic for its seed; ~40 s on 2 cores):
     every category's tried / passed / failed counts."""
-    from hubev_gym import fuzz
+    from hubev_gym.tools import fuzz
 
     rows = pinned_table("fuzz")[1:]
     report = fuzz.run_campaign(steps=120_000, configs=2500, seed=0, determinism=50, config_steps=20,
@@ -479,7 +479,7 @@ def test_fuzz_campaign_table():
 
 
 def test_oracle_table():
-    from hubev_gym.evaluation import evaluate
+    from hubev_gym.tools.evaluation import evaluate
 
     for row in pinned_table("oracle")[1:]:
         env_id, n = row[0], int(row[1])

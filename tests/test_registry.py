@@ -12,11 +12,11 @@ import pytest
 import hubev_gym  # noqa: F401  (registers the envs)
 from baselines.policies import POLICY_NAMES
 from hubev_gym import make_policy, policy_registry, register_policy
-from hubev_gym.evaluation import run_episode
-from hubev_gym.params import ConfigError, load_scenario
+from hubev_gym.config import ConfigError, load_scenario
 from hubev_gym.policy import AllocationPolicy
 from hubev_gym.registry import find_spec, load_plugins, policy_names
 from hubev_gym.simulation import ClosedLoop
+from hubev_gym.tools.evaluation import run_episode
 
 ENV = "HubEV-DLC-HighMu-v0"
 
@@ -230,7 +230,7 @@ def test_run_episode_signals_each_episode_start(setup):
 
 def test_hubev_sim_runs_any_registered_torque_policy(capsys):
     from hubev_gym.cli.sim import main
-    from hubev_gym.sim import allocation_names
+    from hubev_gym.tools.sim import allocation_names
 
     register_policy("test_rear_only", RearOnly, {"share": 0.5}, override=True)
     assert "test_rear_only" in allocation_names() and "sb3" not in allocation_names()

@@ -9,8 +9,8 @@ import pytest
 pytest.importorskip("matplotlib")
 
 from baselines.uniform import uniform_torques  # noqa: E402
+from hubev_gym.config import load_scenario  # noqa: E402
 from hubev_gym.envs.rendering import _DRIVE, _REGEN, INSET_RECT, TopViewRenderer  # noqa: E402
-from hubev_gym.params import load_scenario  # noqa: E402
 from hubev_gym.plant.vehicle import S_PSI, S_TORQUE, S_X, S_Y  # noqa: E402
 from hubev_gym.simulation import ClosedLoop  # noqa: E402
 

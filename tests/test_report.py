@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 from hubev_gym.cli.report import main
-from hubev_gym.figures import FIGURE_FILES
+from hubev_gym.tools.figures import FIGURE_FILES
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from hubev_gym.params import ConfigError, RoadParams, build
+from hubev_gym.config import ConfigError, RoadParams, build
 from hubev_gym.plant.road import FrictionEstimator, Road
 
 WX = np.array([1.04, 1.04, -1.63, -1.63])

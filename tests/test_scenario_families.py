@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import hubev_gym  # noqa: F401  (registers the envs)
+from hubev_gym.config import GRAVITY_MPS2, ConfigError, PathParams, build, load_scenario
 from hubev_gym.criteria import criteria_for
 from hubev_gym.families.near_limit import (
     NEAR_LIMIT_DEMANDS,
@@ -21,7 +22,6 @@ from hubev_gym.families.near_limit import (
 from hubev_gym.maneuvers.driver import Driver
 from hubev_gym.maneuvers.path import double_lane_change, peak_lateral_accel_mps2
 from hubev_gym.maneuvers.speed import SpeedProfile
-from hubev_gym.params import GRAVITY_MPS2, ConfigError, PathParams, build, load_scenario
 
 
 # ------------------------------------------------------------------------------ straight path
@@ -126,7 +126,7 @@ def test_near_limit_criteria_report_the_demand_and_a_lane_pass():
 def test_near_limit_sweep_loses_the_uncontrolled_car_first():
     """d = 1.0: the uniform split with the MPC stays in the lane, no yaw control leaves it
     (README, "Near-limit double lane change"); 0.85 mu g is followable by both."""
-    from hubev_gym.evaluation import evaluate
+    from hubev_gym.tools.evaluation import evaluate
 
     res = {}
     for d in (0.85, 1.0):
@@ -146,7 +146,7 @@ def test_demand_out_of_range_is_refused():
 
 # ----------------------------------------------------------------------------- suites
 def test_wilson_interval_matches_the_closed_form_and_stays_in_0_1():
-    from hubev_gym.leaderboard import wilson_interval
+    from hubev_gym.tools.leaderboard import wilson_interval
 
     # Wilson (1927) / Newcombe (1998) table 1: 81/263 -> 0.2553-0.3662; 15/148 -> 0.0624-0.1605
     assert wilson_interval(81, 263) == pytest.approx((0.2553, 0.3662), abs=1e-4)
@@ -160,7 +160,7 @@ def test_wilson_interval_matches_the_closed_form_and_stays_in_0_1():
 
 
 def test_suite_files_load_and_name_registered_envs():
-    from hubev_gym.suites import load_suite, suite_names
+    from hubev_gym.tools.suites import load_suite, suite_names
 
     assert {"smoke", "standard"} <= set(suite_names())
     for name in suite_names():
@@ -169,7 +169,7 @@ def test_suite_files_load_and_name_registered_envs():
 
 
 def test_suite_rejects_duplicate_labels_and_bad_fields(tmp_path):
-    from hubev_gym.suites import load_suite
+    from hubev_gym.tools.suites import load_suite
 
     f = tmp_path / "s.yaml"
     f.write_text("name: s\ndescription: d\nentries:\n  - {env: HubEV-DLC-HighMu-v0}\n"
@@ -206,8 +206,8 @@ def test_suite_skips_a_model_that_cannot_see_the_env_and_says_why():
     table says why, the other pairs are."""
     pytest.importorskip("stable_baselines3")
     from agents import pretrained_dir
-    from hubev_gym.leaderboard import markdown, run_entries
-    from hubev_gym.suites import SuiteEntryParams
+    from hubev_gym.tools.leaderboard import markdown, run_entries
+    from hubev_gym.tools.suites import SuiteEntryParams
 
     model = str(pretrained_dir() / "ppo_axle_split" / "seed0" / "model.zip")
     board = run_entries(["reference", model], [SuiteEntryParams(env="HubEV-DLC-HighMu-v0"),
@@ -220,7 +220,7 @@ def test_suite_skips_a_model_that_cannot_see_the_env_and_says_why():
 
 
 def test_hubev_eval_table_shows_the_family_pass_column():
-    from hubev_gym.evaluation import evaluate, format_table
+    from hubev_gym.tools.evaluation import evaluate, format_table
 
     summary, _ = evaluate(near_limit_env_id(1.4), "no_control", 1, 0, record=False)
     head, rule, row, mean = format_table(summary).splitlines()

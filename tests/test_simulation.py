@@ -8,7 +8,7 @@ import pytest
 
 from baselines.uniform import uniform_torques
 from hubev_gym.cli.sim import main as sim_main
-from hubev_gym.params import load_scenario
+from hubev_gym.config import load_scenario
 from hubev_gym.plant.vehicle import E_BATT, E_DRAG, E_IDLE, E_LOSS, E_ROLL, E_SLIP
 from hubev_gym.simulation import HISTORY_COLUMNS, ClosedLoop
 
@@ -24,7 +24,7 @@ def high_mu():
 
 
 def test_energy_balance_over_full_scenario(low_mu):
-    """Battery energy = ΔKE + resistive work + tyre slip work + motor losses (required: within
+    """Battery energy = ΔKE + resistive work + tire slip work + motor losses (required: within
     1 %), over the whole low-μ scenario (wheel spin, MPC yaw moments, strong slip dissipation)."""
     loop = ClosedLoop(low_mu, upper_layer="mpc", record=False)
     loop.reset()
@@ -118,7 +118,7 @@ def test_hubev_sim_rejects_unknown_scenario(capsys):
 def test_mpc_sample_time_multiple_of_control_step(high_mu):
     import dataclasses
 
-    from hubev_gym.params import load_controller
+    from hubev_gym.config import load_controller
 
     slow = load_controller(overrides={"mpc": {"sample_time_s": 0.02}})
     loop = ClosedLoop(dataclasses.replace(high_mu, controller=slow), record=True)
@@ -138,8 +138,8 @@ def test_iso3888_cone_scenario_is_feasible_and_counts_violations():
     """The cone option in a closed loop: the ISO 3888-1 track at 60 km/h on a dry road demands
     ≤ 0.85 μ g and is driven without touching a cone; a body pushed 1 m sideways in the side lane
     does touch one."""
+    from hubev_gym.config import GRAVITY_MPS2
     from hubev_gym.maneuvers.path import peak_lateral_accel_mps2
-    from hubev_gym.params import GRAVITY_MPS2
 
     setup = load_scenario("iso3888_1_dry")
     loop = ClosedLoop(setup, upper_layer="mpc", record=False)
@@ -156,8 +156,8 @@ def test_mu_drop_scenario_estimate_lags_the_transition():
     """Road model end to end: μ under the front wheels drops to 0.25 at X = 45 m, the estimate
     follows with the configured 0.5 s lag (1 − e⁻¹ of the drop after 0.5 s), and the path stays
     feasible on snow at the top speed (≤ 0.85 μ g)."""
+    from hubev_gym.config import GRAVITY_MPS2
     from hubev_gym.maneuvers.path import peak_lateral_accel_mps2
-    from hubev_gym.params import GRAVITY_MPS2
 
     setup = load_scenario("dlc_mu_drop")
     loop = ClosedLoop(setup, upper_layer="mpc", record=True)
@@ -189,7 +189,7 @@ def test_idle_loss_assumption_decides_whether_concentrating_torque_saves_energy(
     45 % of motor loss when an idle motor costs nothing (the paper reports 42 %), 41 % when its
     friction and windage still drag (induction), and nothing when it cannot switch off (pm above
     its back-EMF limit speed, spinning). In battery energy the saving is 6.4 % at most: most of the
-    battery's energy is traction work the manoeuvre fixes. Same F_x and ΔM_z either way."""
+    battery's energy is traction work the maneuver fixes. Same F_x and ΔM_z either way."""
     setup = load_scenario("dlc_high_mu", {"motor_idle_loss": idle_loss})
     even = ClosedLoop(setup, record=False).run(uniform_torques)
     rear = ClosedLoop(setup, record=False).run(rear_only)

@@ -9,13 +9,13 @@ import numpy as np
 import pytest
 
 import hubev_gym  # noqa: F401  (registers the envs)
+from hubev_gym.config import GRAVITY_MPS2, ConfigError, SteeringParams, load_scenario
 from hubev_gym.control.effectiveness import even_split
-from hubev_gym.evaluation import evaluate
 from hubev_gym.families.esc.criteria import SineWithDwellCriteria, lateral_displacement_m
 from hubev_gym.families.esc.sis import reference_angle_deg, run_sis, sis_setup
 from hubev_gym.maneuvers.steering import SteeringProgram, amplitude_series
-from hubev_gym.params import GRAVITY_MPS2, ConfigError, SteeringParams, load_scenario
 from hubev_gym.simulation import ClosedLoop
+from hubev_gym.tools.evaluation import evaluate
 
 ENV = "HubEV-ESC-SineWithDwell-v0"
 F = 0.7  # S7.9.1

@@ -14,11 +14,11 @@ import numpy as np
 import pytest
 import yaml
 
+from hubev_gym.config import ConfigError, config_file, load_scenario
 from hubev_gym.families.split_mu import SplitMuLaunchCriteria
 from hubev_gym.maneuvers.driver import Driver
 from hubev_gym.maneuvers.path import double_lane_change
 from hubev_gym.maneuvers.speed import SpeedProfile
-from hubev_gym.params import ConfigError, config_file, load_scenario
 from hubev_gym.registry import make_policy
 from hubev_gym.simulation import ClosedLoop
 from hubev_gym.status import TerminationReason
@@ -80,7 +80,7 @@ def test_mu_follows_the_wheels_across_the_split_line():
 
 
 def test_the_mirrored_id_mirrors(uniform_runs):
-    """The model is left-right symmetric (symmetric chassis and tyres without shifts, a symmetric
+    """The model is left-right symmetric (symmetric chassis and tires without shifts, a symmetric
     driver law and a straight path), and uniform allocation has no solver, so swapping the sides
     must flip the sign of every lateral quantity and keep the longitudinal ones; only floating-point
     round-off (atan2, sin/cos of a sign-flipped ψ) separates the two runs. Tolerance: 1e-6 of the

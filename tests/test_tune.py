@@ -19,7 +19,7 @@ from agents.config import ALGOS, default_config_path, load_agent_config  # noqa:
 from agents.tune import default_space_path, load_search_space, objective_value, sample, tune  # noqa: E402
 from hubev_gym.cli.train import main as train_main  # noqa: E402
 from hubev_gym.cli.tune import main  # noqa: E402
-from hubev_gym.params import ConfigError  # noqa: E402
+from hubev_gym.config import ConfigError  # noqa: E402
 
 ENV = "HubEV-DLC-HighMu-v0"   # the shortest paper episode: one validation episode is ~1 s
 BASE = {"policy_kwargs": {"net_arch": {"pi": [16], "vf": [16]}}, "env_kwargs": {"action_mode": "nullspace"},

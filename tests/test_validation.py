@@ -1,4 +1,4 @@
-"""One validation path (hubev_gym.params.build) for every configuration: env options, reward weights,
+"""One validation path (hubev_gym.config.fields.build) for every configuration: env options, reward weights,
 cost bounds, randomisation ranges, agent hyper-parameter files, parameter files. Each rejects one
 bad value of each kind with a ConfigError naming the dotted field."""
 
@@ -10,11 +10,11 @@ import gymnasium as gym
 import pytest
 import yaml
 
+from hubev_gym.config import ConfigError, bounded, build, load_vehicle
 from hubev_gym.envs.hubev_env import HubEVEnv
 from hubev_gym.envs.options import EnvOptions
 from hubev_gym.envs.randomization import Randomization
 from hubev_gym.envs.reward import Reward
-from hubev_gym.params import ConfigError, bounded, build, load_vehicle
 
 
 def _raises(call, *texts: str) -> str:

@@ -17,7 +17,7 @@ import agents.vec_env as vec_env_module  # noqa: E402
 import hubev_gym  # noqa: E402, F401  (registers the ids)
 from agents.train import train  # noqa: E402
 from agents.vec_env import GymVectorAdapter, check_batched, make_batched_env  # noqa: E402
-from hubev_gym.params import ConfigError  # noqa: E402
+from hubev_gym.config import ConfigError  # noqa: E402
 
 TOY = "VecAdapterToy-v0"
 MODES = ("NextStep", "SameStep")

@@ -9,10 +9,10 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import hubev_gym  # noqa: F401  (registers the ids)
+from hubev_gym.config import ConfigError, load_scenario
 from hubev_gym.context import AllocationContext
 from hubev_gym.envs import ENV_SCENARIOS
 from hubev_gym.envs.vector_env import HubEVVectorEnv, batch_contexts, batch_infos
-from hubev_gym.params import ConfigError, load_scenario
 from hubev_gym.plant.vehicle import Plant, PlantBatch
 
 TIMING_METRICS = ("controller_ms_per_step",)  # wall time: the only metric that may differ

@@ -21,7 +21,7 @@ default:
   learning_starts: 5000
   batch_size: 256
   tau: 0.005
-  gamma: 0.99                   # 1 s horizon at 10 ms steps: the manoeuvre's time scale
+  gamma: 0.99                   # 1 s horizon at 10 ms steps: the maneuver's time scale
   train_freq: 2                 # one update per two env steps (update-to-data ratio 0.5)
   gradient_steps: 1
   ent_coef: auto

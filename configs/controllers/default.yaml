@@ -2,7 +2,7 @@
 name: default
 
 reference_model:
-  # Axle cornering stiffness C_f, C_r of Eq. 2 = 2 x the tyre model's K_y,alpha at the static wheel
+  # Axle cornering stiffness C_f, C_r of Eq. 2 = 2 x the tire model's K_y,alpha at the static wheel
   # loads of configs/vehicles/default.yaml (4731 N front, 3019 N rear); checked by a test.
   cornering_stiffness_front_npr: 140209.0
   cornering_stiffness_rear_npr: 105698.0
@@ -26,7 +26,7 @@ mpc:
 allocation:
   wheel_weights: [1.0, 1.0, 1.25, 1.25]  # sigma_i of Eq. 39: rear utilisation counts 25 % more (the
                                   # paper: "increasing the rear-wheel weights helps handling stability";
-                                  # the rear tyres carry the yaw-damping side force)
+                                  # the rear tires carry the yaw-damping side force)
   kappa_c_min: 0.02                 # floor on kappa_c (docs/design.md section 7): J strictly convex, so the
                                   # optimum is unique and moves continuously (Eq. 41 at kappa_c = 0 is an LP)
   normalisation: even_split       # J_1 and J_2 each divided by their value at the even split of the same
@@ -38,7 +38,7 @@ allocation:
 
 phase_plane:
   # Eq. 49: |beta_dot + K1 A* (beta - Delta_d)| = K2 B*. The paper gives no numbers; these are fitted
-  # to phase portraits of a nonlinear single-track model with this project's tyre (static loads,
+  # to phase portraits of a nonlinear single-track model with this project's tire (static loads,
   # open loop, unstable = |beta| > 15 deg within 8 s), `python -m baselines.phase_plane_calibration`.
   # Design speed 60 km/h (scenario 2, where the weight matters; at 100 km/h A* = 6.40, B* = 1.083,
   # p1 = 0.91, p2 = 0.92). Grid classification accuracy 0.90-0.95 on mu 0.2, 0.94-0.98 on mu >= 0.6.
@@ -53,14 +53,14 @@ phase_plane:
   min_mu: 0.1                     # K1, K2 evaluated at mu_hat >= 0.1
 
 anti_slip:
-  # Our tyre's longitudinal force peaks at kappa = 0.145 mu (0.029 on mu = 0.2, 0.115 on mu = 0.8;
+  # Our tire's longitudinal force peaks at kappa = 0.145 mu (0.029 on mu = 0.2, 0.115 on mu = 0.8;
   # hubev_gym/plant/tire.py, lambda_mu scales D only). The paper's s_opt = 0.1 lies past the peak on ice: there
   # Fx is 80 % of its peak and the side force at 1 deg slip angle 22 % of its free-rolling value.
-  # The targets are set for the low-mu tyre, the condition anti-slip exists for; on high mu a
+  # The targets are set for the low-mu tire, the condition anti-slip exists for; on high mu a
   # wheel never reaches 0.04 in these scenarios (max 0.005 at 100 km/h).
   slip_target: 0.03               # s_opt
   slip_on: 0.04                   # s_on  (Eq. 57 hysteresis)
   slip_off: 0.02                  # s_off
-  kp_nm: 10000.0                  # K_p: 0.01 slip excess removes 100 N m; ~ half of R K_x, the tyre's
+  kp_nm: 10000.0                  # K_p: 0.01 slip excess removes 100 N m; ~ half of R K_x, the tire's
                                   # torque per unit slip below the peak (R 18 F_z = 1.7-2.7e4 N m)
   kd_nms: 50.0                    # K_d: a slip rising 1 /s removes 50 N m

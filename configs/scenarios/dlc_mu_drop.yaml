@@ -37,7 +37,7 @@ path:
   exit_length_m: 60.0             # ~3 s of straight to settle after the change back
   lateral_offset_m: 3.5           # ISO 3888-1 lane offset; positive = left first
   cones: none
-  vehicle_width_m: 1.8            # mid-size car body width (track 1.565 m + tyres and body)
+  vehicle_width_m: 1.8            # mid-size car body width (track 1.565 m + tires and body)
   road_half_width_m: 6.0          # off-road: CG more than 6 m from the path (beyond a two-lane road
                                   # with shoulders) ends the episode
   lane_half_width_m: 1.75         # lane = path +/- 1.75 m (a 3.5 m lane): the 1.8 m body touches

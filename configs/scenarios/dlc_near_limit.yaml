@@ -8,7 +8,7 @@
 # The sweep lowers mu rather than shortening L_c: the driver's 0.6 s preview cuts a short lane
 # change's curvature peak (at mu = 0.8 the car needed <= 0.70 mu g up to a path demand of 1.6 mu g).
 # Below ~0.85 mu g every scheme follows the path with margin (docs/design.md §8's rule for the other
-# ids); above 1 the 2-DOF reference's yaw-rate cap (Eq. 6, 0.85 mu g / v) and the tyres limit what a
+# ids); above 1 the 2-DOF reference's yaw-rate cap (Eq. 6, 0.85 mu g / v) and the tires limit what a
 # controlled car can do, and the suite reports the largest demand each policy completes.
 # This file's own mu is the d = 1.00 value.
 name: dlc_near_limit

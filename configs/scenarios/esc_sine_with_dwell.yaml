@@ -7,7 +7,7 @@
 #   A = 19.9 deg on configs/vehicles/default.yaml with steering ratio 16 (regression slope
 #   0.0163 g/deg, intercept -0.024 g: the lateral acceleration lags the 13.5 deg/s ramp by 0.11 s;
 #   a quasi-static 1 deg/s ramp gives 18.1 deg, the angle of a steady 0.3 g, tests/test_sine_with_dwell.py)
-#   (python -c "from hubev_gym.params import load_scenario; from hubev_gym.families.esc.sis import reference_angle_deg; print(reference_angle_deg(load_scenario('esc_sine_with_dwell')))")
+#   (python -c "from hubev_gym.config import load_scenario; from hubev_gym.families.esc.sis import reference_angle_deg; print(reference_angle_deg(load_scenario('esc_sine_with_dwell')))")
 # Amplitude series (S7.9.4, hubev_gym.maneuvers.steering.amplitude_series): 1.5A = 29.9 deg in 0.5A steps;
 # 6.5A = 129.4 deg < 270 deg, so the steps continue to 13.5A = 268.7 deg and the final run is 270 deg (26 runs).
 # Select the amplitude and the direction with

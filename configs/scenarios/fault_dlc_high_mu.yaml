@@ -21,7 +21,7 @@
 #   h = 3.5 m, L_c = 62 m:  kappa_max = 5.7735 * 3.5 / 62^2 = 5.257e-3 1/m  (R_min = 190 m)
 #   v = 100 km/h = 27.78 m/s:  a_y,peak = v^2 kappa_max = 771.6 * 5.257e-3 = 4.06 m/s^2
 #   mu g = 0.8 * 9.81 = 7.85 m/s^2  ->  4.06 / 7.85 = 0.52 mu g  (limit 0.85 mu g = 6.67 m/s^2)
-#   i.e. the tyres stay far from the limit, as the paper says of this scenario.
+#   i.e. the tires stay far from the limit, as the paper says of this scenario.
 #   The change back uses the same length (same peak demand); the hold is 25 m (ISO 3888-1's
 #   section 3 length; 0.9 s at 100 km/h). The path is the same as in dlc_low_mu ("the same path",
 #   paper section 5.2), where the same geometry gives 0.74 mu g at 60 km/h on mu = 0.2.
@@ -46,7 +46,7 @@ path:
   exit_length_m: 60.0             # 2.2 s of straight to settle after the change back
   lateral_offset_m: 3.5           # ISO 3888-1 lane offset; positive = left first
   cones: none                     # the ISO 3888-1 cones (3.5 m over 30 m) would need 17 m/s^2 = 1.8 g here
-  vehicle_width_m: 1.8            # mid-size car body width (track 1.565 m + tyres and body)
+  vehicle_width_m: 1.8            # mid-size car body width (track 1.565 m + tires and body)
   road_half_width_m: 6.0          # off-road: CG more than 6 m from the path (beyond a two-lane road
                                   # with shoulders) ends the episode
   lane_half_width_m: 1.75         # lane = path +/- 1.75 m (a 3.5 m lane): the 1.8 m body touches

@@ -31,7 +31,7 @@
 #   uniform allocation: T_i = F_x R / 4 = 5021 * 0.313 / 4 = 393 N m per wheel (m a R / 4 = 359 N m),
 #   i.e. 1255 N of drive force per wheel against the adhesion limit mu F_z at the static loads:
 #     front: 0.2 * 4731 N = 946 N (296 N m),  rear: 0.2 * 3019 N = 604 N (189 N m)
-#   (with the tyre's load sensitivity p_Dx2 = -0.08: 932 N front, 616 N rear; the longitudinal load
+#   (with the tire's load sensitivity p_Dx2 = -0.08: 932 N front, 616 N rear; the longitudinal load
 #   transfer at the achievable 1.96 m/s^2 moves only 0.5 * 1580 * 1.96 * 0.542 / 2.67 = 314 N per
 #   wheel to the rear: rear limit ~ 670 N). All four wheels are driven beyond their limit (rear ones
 #   by ~2x), more so in the lane change where lateral force uses 74 % of the friction: without
@@ -58,7 +58,7 @@ path:                             # identical to dlc_high_mu ("the same path")
   exit_length_m: 60.0
   lateral_offset_m: 3.5           # ISO 3888-1 lane offset; positive = left first
   cones: none
-  vehicle_width_m: 1.8            # mid-size car body width (track 1.565 m + tyres and body)
+  vehicle_width_m: 1.8            # mid-size car body width (track 1.565 m + tires and body)
   road_half_width_m: 6.0          # off-road: CG more than 6 m from the path (beyond a two-lane road
                                   # with shoulders) ends the episode
   lane_half_width_m: 1.75         # lane = path +/- 1.75 m (a 3.5 m lane): the 1.8 m body touches

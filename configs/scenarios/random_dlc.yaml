@@ -28,7 +28,7 @@ path:                             # the paper scenarios' geometry; the offset is
   exit_length_m: 60.0
   lateral_offset_m: 3.5           # replaced by the draw (2.5 .. 4.0 m, either side)
   cones: none
-  vehicle_width_m: 1.8            # mid-size car body width (track 1.565 m + tyres and body)
+  vehicle_width_m: 1.8            # mid-size car body width (track 1.565 m + tires and body)
   road_half_width_m: 6.0          # off-road: CG more than 6 m from the path (beyond a two-lane road
                                   # with shoulders) ends the episode
   lane_half_width_m: 1.75         # lane = path +/- 1.75 m (a 3.5 m lane): the 1.8 m body touches

@@ -43,14 +43,14 @@ path:
   length_m: 150.0                 # the even select-low launch (1.9 m/s^2) reaches 60 km/h after
                                   # (16.67^2 - 4.17^2) / (2 * 1.9) = 69 m and then settles ~5 s;
                                   # a launch below 0.92 m/s^2 does not reach 60 km/h in 150 m
-  vehicle_width_m: 1.8            # mid-size car body width (track 1.565 m + tyres and body)
+  vehicle_width_m: 1.8            # mid-size car body width (track 1.565 m + tires and body)
   road_half_width_m: 6.0          # off-road: CG more than 6 m from the path ends the episode
   lane_half_width_m: 1.75         # lane = path +/- 1.75 m (a 3.5 m lane): the 1.8 m body touches
                                   # its edge at |lateral error| = 0.85 m (the pass limit)
 
 speed:
   initial_kmh: 15.0               # a rolling start: slip (Eq. 55) is regularised only below
-                                  # tyre.low_speed_eps_mps = 0.1 m/s (40x below 4.17 m/s), and 15 km/h
+                                  # tire.low_speed_eps_mps = 0.1 m/s (40x below 4.17 m/s), and 15 km/h
                                   # is above the MPC's speed guard mpc.min_speed_mps = 3 m/s, so the
                                   # upper layer runs its own model from the first step
   target_kmh: 60.0                # the paper's scenario-2 final speed; below the PM motor's 72 km/h

@@ -9,9 +9,9 @@ chassis:
   cg_to_rear_axle_m: 1.63         # paper Table 1 (b); a + b = L
   track_width_m: 1.565            # paper Table 1 (c)
   cg_height_m: 0.542              # paper Table 1 (h_g)
-  wheel_radius_m: 0.313           # paper Table 1 (R); a 205/55 R16 tyre rolls at ~0.31 m
+  wheel_radius_m: 0.313           # paper Table 1 (R); a 205/55 R16 tire rolls at ~0.31 m
   yaw_inertia_kgm2: 2100.0        # paper Table 1 (I_z)
-  wheel_inertia_kgm2: 1.2         # tyre + rim ~0.9 kg m^2 (205/55 R16) + outer rotor of a direct-drive hub motor ~0.3
+  wheel_inertia_kgm2: 1.2         # tire + rim ~0.9 kg m^2 (205/55 R16) + outer rotor of a direct-drive hub motor ~0.3
   roll_stiffness_front_share: 0.55  # typical passenger car: front anti-roll bar gives ~55 % of roll stiffness (mild understeer)
   load_transfer_time_constant_s: 0.05  # quasi-static roll/pitch with a first-order lag: suspension body modes ~1.5 Hz
 
@@ -19,14 +19,14 @@ resistance:
   drag_coefficient: 0.30          # typical current saloon/hatchback (0.27-0.32)
   frontal_area_m2: 2.2            # mid-size car, ~0.85 x width x height
   air_density_kgpm3: 1.206        # ISO 2533 at 20 degC, sea level
-  rolling_resistance_coeff: 0.012 # passenger tyre on asphalt (0.010-0.015); also used on ice (hysteresis-dominated)
+  rolling_resistance_coeff: 0.012 # passenger tire on asphalt (0.010-0.015); also used on ice (hysteresis-dominated)
 
 tire:
-  # Magic Formula without shifts; values of the MF 5.2 passenger-car example tyre (205/60 R15,
-  # Pacejka 2012, "Tyre and Vehicle Dynamics", ch. 4 / TNO example), rounded.
-  nominal_load_n: 4000.0          # F_z0, MF nominal load of the example tyre
+  # Magic Formula without shifts; values of the MF 5.2 passenger-car example tire (205/60 R15,
+  # Pacejka 2012, "Tire and Vehicle Dynamics", ch. 4 / TNO example), rounded.
+  nominal_load_n: 4000.0          # F_z0, MF nominal load of the example tire
   friction_load_sensitivity: -0.08  # p_Dx2 / p_Dy2: peak mu falls ~8 % per +100 % load (MF example -0.06 .. -0.09)
-  long_stiffness_per_load: 18.0   # K_x / F_z [1/unit slip]; MF example p_Kx1 ~ 21, radial passenger tyres 15-25
+  long_stiffness_per_load: 18.0   # K_x / F_z [1/unit slip]; MF example p_Kx1 ~ 21, radial passenger tires 15-25
   long_shape_c: 1.65              # p_Cx1 (MF example 1.65)
   long_curvature_e: 0.3           # p_Ex1; moderate post-peak fall (sliding/peak ~ 0.6 at full spin)
   lat_stiffness_peak_per_nominal_load: 20.0  # p_Ky1: max cornering stiffness = 20 F_z0 = 80 kN/rad (~1400 N/deg)

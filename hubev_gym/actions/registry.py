@@ -17,7 +17,7 @@ from collections.abc import Callable, Mapping
 from typing import Any, NamedTuple
 
 from hubev_gym.actions.core import ActionType
-from hubev_gym.params import Setup
+from hubev_gym.config import Setup
 
 
 class ModeInputs(NamedTuple):

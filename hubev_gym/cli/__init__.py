@@ -9,7 +9,7 @@ exit code 2.
         ...
 
 Errors reported in one line (``prog: message``, exit 2): :data:`CLI_ERRORS` (``ValueError`` and
-so :class:`~hubev_gym.params.ConfigError`, ``OSError``, ``gymnasium.error.Error``) and bad
+so :class:`~hubev_gym.config.errors.ConfigError`, ``OSError``, ``gymnasium.error.Error``) and bad
 command-line arguments. Ctrl-C: ``prog: interrupted``, exit 130. ``--debug`` prints the traceback
 before the line. Anything else is a bug and keeps its traceback.
 """
@@ -25,13 +25,13 @@ from collections.abc import Callable
 
 import gymnasium as gym
 
+from hubev_gym.config.errors import MAX_MESSAGE as MAX_MESSAGE  # re-exported
+from hubev_gym.config.errors import one_line
 from hubev_gym.text_tables import HelpFormatter
 
 CLI_ERRORS: tuple[type[BaseException], ...] = (ValueError, OSError, gym.error.Error)
 EXIT_ERROR = 2
 EXIT_INTERRUPTED = 130
-MAX_MESSAGE = 600
-"""Characters of an error message shown (the rest is cut: a message quoting a huge value)."""
 
 
 class UsageError(ValueError):
@@ -55,13 +55,6 @@ def add_overwrite(ap: argparse.ArgumentParser, what: str = "its files") -> None:
     """``--overwrite``: write into a non-empty ``--out`` (replacing ``what``)."""
     ap.add_argument("--overwrite", action="store_true",
                     help=f"write into a non-empty --out, replacing {what} (default: refuse)")
-
-
-def one_line(exc: BaseException) -> str:
-    """``exc``'s message on one line (whitespace runs → one space), cut to :data:`MAX_MESSAGE`
-    characters; the exception's type where it has no message."""
-    text = " ".join(str(exc).split()) or type(exc).__name__
-    return text if len(text) <= MAX_MESSAGE else text[:MAX_MESSAGE] + f"… ({len(text):,} characters)"
 
 
 def command_line(prog: str, argv: list[str] | None) -> str:

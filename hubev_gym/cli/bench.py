@@ -1,10 +1,11 @@
-"""``hubev-bench``: the simulator's speed benchmarks (:mod:`hubev_gym.bench`)."""
+"""``hubev-bench``: the simulator's speed benchmarks (:mod:`hubev_gym.tools.bench`)."""
 
 from __future__ import annotations
 
 import sys
 
-from hubev_gym.bench import (
+from hubev_gym.cli import CliParser, cli
+from hubev_gym.tools.bench import (
     VECTOR_POLICY_SIZES,
     VECTOR_SIZES,
     bench_allocation_qp,
@@ -16,14 +17,13 @@ from hubev_gym.bench import (
     benchmark_mpc,
     print_results,
 )
-from hubev_gym.bench_scaling import (
+from hubev_gym.tools.bench_scaling import (
     add_scaling_arguments,
     bench_scaling,
     check_scaling_arguments,
     format_scaling,
     gym_vectorisations,
 )
-from hubev_gym.cli import CliParser, cli
 
 
 @cli("hubev-bench")

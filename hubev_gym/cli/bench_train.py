@@ -10,14 +10,14 @@ import sys
 from agents.bench import bench_ppo_vectorisations, bench_training, format_ppo, scaling_vectorisations
 from agents.config import ALGOS
 from agents.extras import TRAINING_MODULES, require_rl
-from hubev_gym.bench_scaling import (
+from hubev_gym.cli import CliParser, cli
+from hubev_gym.config import config_dir
+from hubev_gym.tools.bench_scaling import (
     add_scaling_arguments,
     bench_scaling,
     check_scaling_arguments,
     format_scaling,
 )
-from hubev_gym.cli import CliParser, cli
-from hubev_gym.params import config_dir
 
 
 @cli("hubev-bench-train")

@@ -8,7 +8,7 @@ from pathlib import Path
 from agents.dataset import write_dataset
 from hubev_gym.actions import ACTION_MODES
 from hubev_gym.cli import CliParser, add_overwrite, cli, command_line
-from hubev_gym.evaluation import add_trust_pickle_argument, parse_env_kwargs
+from hubev_gym.tools.evaluation import add_trust_pickle_argument, parse_env_kwargs
 
 
 @cli("hubev-dataset")

@@ -1,4 +1,4 @@
-"""``hubev-eval``: evaluate a policy on an env (:mod:`hubev_gym.evaluation`)."""
+"""``hubev-eval``: evaluate a policy on an env (:mod:`hubev_gym.tools.evaluation`)."""
 
 from __future__ import annotations
 
@@ -6,16 +6,16 @@ import sys
 from pathlib import Path
 
 from hubev_gym.cli import CliParser, add_overwrite, cli, command_line
-from hubev_gym.evaluation import (
+from hubev_gym.registry import policy_names
+from hubev_gym.text_tables import plain_text
+from hubev_gym.tools.evaluation import (
     add_trust_pickle_argument,
     evaluate,
     format_table,
     parse_env_kwargs,
     write_eval_outputs,
 )
-from hubev_gym.outputs import check_output_dir
-from hubev_gym.registry import policy_names
-from hubev_gym.text_tables import plain_text
+from hubev_gym.tools.outputs import check_output_dir
 
 
 @cli("hubev-eval")

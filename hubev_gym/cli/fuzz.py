@@ -1,12 +1,12 @@
-"""``hubev-fuzz``: the fault campaign (:mod:`hubev_gym.fuzz`)."""
+"""``hubev-fuzz``: the fault campaign (:mod:`hubev_gym.tools.fuzz`)."""
 
 from __future__ import annotations
 
 import sys
 
 from hubev_gym.cli import CliParser, cli
-from hubev_gym.fuzz import SOAK_GROWTH_LIMIT_MB, format_report, replay, run_campaign, soak
-from hubev_gym.outputs import atomic_write_json
+from hubev_gym.tools.fuzz import SOAK_GROWTH_LIMIT_MB, format_report, replay, run_campaign, soak
+from hubev_gym.tools.outputs import atomic_write_json
 
 
 @cli("hubev-fuzz")
@@ -18,7 +18,7 @@ def main(argv: list[str] | None = None) -> int:
         "configurations (each in a worker killed at --timeout) and determinism comparisons. "
         "Prints the counts tried, passed and failed per category and the first failures with a "
         "reproducer; exit status 1 if any case failed. The invariants are listed in the module "
-        "docstring of hubev_gym/fuzz/.")
+        "docstring of hubev_gym/tools/fuzz/.")
     ap.add_argument("--steps", type=int, default=2000, help="action steps, over every id x action mode")
     ap.add_argument("--configs", type=int, default=60, help="generated gym.make configurations")
     ap.add_argument("--seed", type=int, default=0, help="seed of the draws (same seed -> same cases)")

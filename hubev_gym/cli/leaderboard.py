@@ -1,4 +1,4 @@
-"""``hubev-leaderboard``: policies x envs x seeds, ranked (:mod:`hubev_gym.leaderboard`)."""
+"""``hubev-leaderboard``: policies x envs x seeds, ranked (:mod:`hubev_gym.tools.leaderboard`)."""
 
 from __future__ import annotations
 
@@ -6,10 +6,13 @@ import shlex
 import sys
 from pathlib import Path
 
-from hubev_gym.backends import BACKENDS
 from hubev_gym.cli import CliParser, add_overwrite, cli
-from hubev_gym.evaluation import add_trust_pickle_argument, parse_env_kwargs
-from hubev_gym.leaderboard import (
+from hubev_gym.config import as_dict
+from hubev_gym.registry import policy_names
+from hubev_gym.text_tables import plain_text
+from hubev_gym.tools.backends import BACKENDS
+from hubev_gym.tools.evaluation import add_trust_pickle_argument, parse_env_kwargs
+from hubev_gym.tools.leaderboard import (
     leaderboard,
     markdown,
     run_entries,
@@ -17,11 +20,8 @@ from hubev_gym.leaderboard import (
     suite_summary,
     write_outputs,
 )
-from hubev_gym.outputs import check_output_dir
-from hubev_gym.params import as_dict
-from hubev_gym.registry import policy_names
-from hubev_gym.suites import SuiteEntryParams, load_suite, suite_names
-from hubev_gym.text_tables import plain_text
+from hubev_gym.tools.outputs import check_output_dir
+from hubev_gym.tools.suites import SuiteEntryParams, load_suite, suite_names
 
 
 def _parser() -> CliParser:

@@ -1,4 +1,4 @@
-"""``hubev-paper``: the paper's experiments, claim check and figures (:mod:`hubev_gym.paper`)."""
+"""``hubev-paper``: the paper's experiments, claim check and figures (:mod:`hubev_gym.tools.paper`)."""
 
 from __future__ import annotations
 
@@ -6,8 +6,9 @@ import sys
 from pathlib import Path
 
 from hubev_gym.cli import CliParser, add_overwrite, cli, command_line
-from hubev_gym.outputs import check_output_dir
-from hubev_gym.paper import (
+from hubev_gym.text_tables import plain_text
+from hubev_gym.tools.outputs import check_output_dir
+from hubev_gym.tools.paper import (
     ablation,
     accel_sweep,
     check_claims,
@@ -16,7 +17,6 @@ from hubev_gym.paper import (
     run_scenarios,
     write_outputs,
 )
-from hubev_gym.text_tables import plain_text
 
 
 @cli("hubev-paper")

@@ -1,4 +1,4 @@
-"""``hubev-report``: the paper-style figures for any env and policies (:mod:`hubev_gym.report`)."""
+"""``hubev-report``: the paper-style figures for any env and policies (:mod:`hubev_gym.tools.report`)."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ import sys
 from pathlib import Path
 
 from hubev_gym.cli import CliParser, add_overwrite, cli, command_line
-from hubev_gym.evaluation import add_trust_pickle_argument, parse_env_kwargs
 from hubev_gym.registry import policy_names
-from hubev_gym.report import report
+from hubev_gym.tools.evaluation import add_trust_pickle_argument, parse_env_kwargs
+from hubev_gym.tools.report import report
 
 
 @cli("hubev-report")

@@ -1,4 +1,5 @@
-"""``hubev-sim``: one closed-loop episode of a scenario with a named allocation (:mod:`hubev_gym.sim`)."""
+"""``hubev-sim``: one closed-loop episode of a scenario with a named allocation
+(:mod:`hubev_gym.tools.sim`)."""
 
 from __future__ import annotations
 
@@ -7,11 +8,11 @@ import sys
 from pathlib import Path
 
 from hubev_gym.cli import CliParser, add_overwrite, cli, command_line
-from hubev_gym.outputs import OutputSet, check_output_dir
-from hubev_gym.params import config_dir, config_names, load_scenario
+from hubev_gym.config import config_dir, config_names, load_scenario
 from hubev_gym.registry import make_torque_policy
-from hubev_gym.sim import allocation_names, format_metrics
 from hubev_gym.simulation import ClosedLoop
+from hubev_gym.tools.outputs import OutputSet, check_output_dir
+from hubev_gym.tools.sim import allocation_names, format_metrics
 
 
 @cli("hubev-sim")

@@ -10,8 +10,8 @@ from agents.config import ALGOS, VEC_ENVS
 from agents.train import TrainingInterrupted, done_line, train
 from hubev_gym.actions import ACTION_MODES
 from hubev_gym.cli import CliParser, cli
-from hubev_gym.evaluation import parse_env_kwargs
-from hubev_gym.params import config_dir
+from hubev_gym.config import config_dir
+from hubev_gym.tools.evaluation import parse_env_kwargs
 
 
 @cli("hubev-train")

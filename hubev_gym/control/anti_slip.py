@@ -24,7 +24,7 @@ import numba
 import numpy as np
 
 from hubev_gym._numba import compiled_entry
-from hubev_gym.params import AntiSlipParams
+from hubev_gym.config import AntiSlipParams
 
 
 @numba.njit(cache=True)

@@ -76,12 +76,12 @@ import numba
 import numpy as np
 
 from hubev_gym._numba import compiled_entry
+from hubev_gym.config import ChassisParams, ControllerParams
 from hubev_gym.control.reference_model import (
     SingleTrackConstants,
     single_track_coefficients,
     single_track_constants,
 )
-from hubev_gym.params import ChassisParams, ControllerParams
 
 SOLVERS = ("piqp", "qpsolvers")
 """Solver back-ends of :class:`YawMomentMPC` (the first is the default)."""

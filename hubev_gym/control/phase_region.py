@@ -1,5 +1,5 @@
 """The β–β̇ double-line region of Eq. 49-52 from ``controller.phase_plane``: used by the reference
-policy's κ_c (:mod:`baselines.phase_plane`), the phase-plane figures (:mod:`hubev_gym.figures`)
+policy's κ_c (:mod:`baselines.phase_plane`), the phase-plane figures (:mod:`hubev_gym.tools.figures`)
 and the renderer's inset."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import math
 from typing import NamedTuple
 
 from hubev_gym import detmath
-from hubev_gym.params import PhasePlaneParams
+from hubev_gym.config import PhasePlaneParams
 
 
 class PhaseRegion(NamedTuple):

@@ -1,7 +1,7 @@
 """Linear 2-DOF (single-track) reference model of the upper layer (paper Section 2.2, Eq. 1-6).
 
 States ``x = [beta, gamma]`` (sideslip [rad], yaw rate [rad/s]), input the front steering angle
-``delta_f`` [rad]. Linear tyres ``F_y = -C alpha`` with *axle* cornering stiffnesses ``C_f, C_r``
+``delta_f`` [rad]. Linear tires ``F_y = -C alpha`` with *axle* cornering stiffnesses ``C_f, C_r``
 [N/rad] (positive numbers), ISO 8855 signs (left turn: ``delta_f > 0``, ``gamma > 0``).
 
 * Eq. 1-3: ``x_dot = A(v) x + B(v) delta_f``.
@@ -30,7 +30,7 @@ import numba
 import numpy as np
 
 from hubev_gym import detmath
-from hubev_gym.params import GRAVITY_MPS2, ChassisParams, ReferenceModelParams
+from hubev_gym.config import GRAVITY_MPS2, ChassisParams, ReferenceModelParams
 
 
 class SingleTrackConstants(NamedTuple):

@@ -76,7 +76,7 @@ cannot be off above its back-EMF limit speed, 72 km/h). ``idle_loss="induction"`
 ## Motor faults
 
 On the ``HubEV-Fault-*`` ids (scenario family ``motor_fault``, docs/design.md §14) one motor fails
-during the manoeuvre (scenario section ``fault``: ``mode`` open / stuck / derated, ``wheel``,
+during the maneuver (scenario section ``fault``: ``mode`` open / stuck / derated, ``wheel``,
 ``time_s``, ``derate_factor``, ``detection_delay_s``; ``scenario_overrides={"fault": {...}}``);
 ``info["context"]`` announces it through ``torque_min_nm`` / ``torque_max_nm`` at once or, on
 the ``-Delayed`` ids (option ``fault_detection_delay_s``), 0.15 s later, and the observation
@@ -88,7 +88,7 @@ carries the same bounds (entries 43-50). The last ``episode_metrics`` add the ``
 Terminated: ``spin_out`` (|β| > ``simulation.sideslip_limit_deg`` or heading error >
 ``heading_error_limit_deg``), ``off_road`` (CG beyond ``path.road_half_width_m``) and, with
 ``end_on_boundary`` (default), ``boundary`` (body outside the lane or a cone gate). Truncated:
-``completed`` (end of the manoeuvre: the path's end, or for the sine with dwell of
+``completed`` (end of the maneuver: the path's end, or for the sine with dwell of
 ``HubEV-ESC-SineWithDwell-v0`` a fixed time after the completion of steer) and ``time_limit``.
 The last step's ``info`` carries ``episode_metrics`` (:mod:`hubev_gym.metrics`, plus the
 scenario family's criteria, e.g. ``esc_*``, :mod:`hubev_gym.criteria`).
@@ -105,6 +105,18 @@ import gymnasium as gym
 import numpy as np
 
 from hubev_gym.actions import ActionMode, ActionType, ModeInputs, action_mode, checked_actions
+from hubev_gym.config import (
+    MAX_SPEED_KMH,
+    ConfigError,
+    ScenarioParams,
+    Setup,
+    SpeedProfileParams,
+    check_overrides,
+    check_value,
+    load_scenario,
+    merge,
+    short,
+)
 from hubev_gym.context import AllocationContext
 from hubev_gym.control.anti_slip import AntiSlipConstants, AntiSlipState
 from hubev_gym.control.phase_region import phase_region
@@ -117,18 +129,6 @@ from hubev_gym.envs.reward import Reward
 from hubev_gym.envs.safety import SafetyLayer
 from hubev_gym.envs.step_info import F_CLIPPED, F_REACHABLE, F_SAFETY_ACTED, StepArrays, StepInfo, step_arrays
 from hubev_gym.maneuvers.speed import SpeedProfile
-from hubev_gym.params import (
-    MAX_SPEED_KMH,
-    ConfigError,
-    ScenarioParams,
-    Setup,
-    SpeedProfileParams,
-    check_overrides,
-    check_value,
-    load_scenario,
-    merge,
-    short,
-)
 from hubev_gym.plant.motor import MotorModel
 from hubev_gym.policy import AllocationPolicy, FunctionPolicy, is_torque_policy
 from hubev_gym.registry import check_registered_name, make_torque_policy

@@ -59,8 +59,8 @@ import numba
 import numpy as np
 
 from hubev_gym._numba import compiled_entry
+from hubev_gym.config import GRAVITY_MPS2, Setup
 from hubev_gym.context import AllocationContext
-from hubev_gym.params import GRAVITY_MPS2, Setup
 from hubev_gym.plant.motor import physical_loss_w
 from hubev_gym.plant.vehicle import WHEELS
 

@@ -1,6 +1,7 @@
 """Options of :class:`~hubev_gym.envs.hubev_env.HubEVEnv`: one frozen dataclass, validated by the
-parameter loader (:func:`hubev_gym.params.build`), so a bad option is a
-:class:`~hubev_gym.params.ConfigError` naming it (``HubEVEnv option residual_range = 3: must be <= 2``).
+parameter loader (:func:`hubev_gym.config.fields.build`), so a bad option is a
+:class:`~hubev_gym.config.errors.ConfigError` naming it
+(``HubEVEnv option residual_range = 3: must be <= 2``).
 
 ``None`` means the scenario file's value; those values, the overrides and the ``reward`` / ``cost``
 mappings are checked where they are used (the scenario loader, :mod:`hubev_gym.envs.reward`).
@@ -13,7 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from hubev_gym.actions import ACTION_MODES
-from hubev_gym.params import (
+from hubev_gym.config import (
     IDLE_LOSS_MODELS,
     ChassisParams,
     RoadParams,

@@ -41,8 +41,7 @@ from typing import Any
 
 import numpy as np
 
-from hubev_gym.maneuvers.path import quintic_peak_curvature
-from hubev_gym.params import (
+from hubev_gym.config import (
     FAULT_MODES,
     GRAVITY_MPS2,
     MAX_SPEED_KMH,
@@ -52,6 +51,7 @@ from hubev_gym.params import (
     build,
     short,
 )
+from hubev_gym.maneuvers.path import quintic_peak_curvature
 
 RANGES = ("mu", "mu_hat_scale", "mass_kg", "offset_m", "lateral_demand", "speed_gain_kmh", "accel_mps2")
 WHERE = "randomize"

@@ -25,7 +25,7 @@ may switch off), T the torques sent to the plant (after the ``safety_layer``), T
 least-norm split of [F_x, ΔM_z] within the announced bounds (the ``uniform`` policy, the
 ``residual`` default base). It is dense, zero for the even split, negative (a reward) for an
 allocation that loses less, and free of the scenario's variance: the traction work and the speed
-the manoeuvre fixes cancel. The term may then be negative; ``info["reward_terms"]["loss"]`` is it,
+the maneuver fixes cancel. The term may then be negative; ``info["reward_terms"]["loss"]`` is it,
 ``info["counterfactual_loss_w"]`` P_loss(T_even), ``info["loss_power_w"]`` stays the plant's
 true loss over the step. Only the even split is offered as the counterfactual: the reference's
 allocation is a stateful QP in ``baselines`` (κ_c filter, anti-slip), which ``hubev_gym`` does not
@@ -49,7 +49,7 @@ from typing import NamedTuple
 
 import numba
 
-from hubev_gym.params import bounded, build
+from hubev_gym.config import bounded, build
 
 LOSS_BASELINES = ("none", "even_split")
 """Choices of ``reward.loss_baseline`` (the counterfactual of the energy signal)."""

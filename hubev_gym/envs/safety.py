@@ -4,8 +4,8 @@ steps on which it reduced a wheel's torque (the episode metric ``safety_layer_ac
 
 from __future__ import annotations
 
+from hubev_gym.config import AntiSlipParams
 from hubev_gym.control.anti_slip import AntiSlip
-from hubev_gym.params import AntiSlipParams
 
 
 class SafetyLayer:

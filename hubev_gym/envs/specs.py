@@ -7,7 +7,7 @@ control_dt_s⌉ of the scenario), the family and the idle model are the scenario
 written down, and the near-limit ids' μ (:func:`hubev_gym.families.near_limit.near_limit_overrides`,
 rounded to 1e-6) likewise; tests/test_env_specs.py recomputes each from the files. A file that
 fails to load makes only the ids that read it fail, when one is made (``gym.make`` raises the
-file's :class:`~hubev_gym.params.ConfigError`).
+file's :class:`~hubev_gym.config.errors.ConfigError`).
 
 Adding an id: a row here (and its scenario YAML); the README's table is :func:`markdown_table`.
 """

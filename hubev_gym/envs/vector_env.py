@@ -66,13 +66,13 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from hubev_gym.actions import checked_actions
+from hubev_gym.config import ConfigError, short
 from hubev_gym.context import C_DELTA, R_TORQUE_MAX, R_TORQUE_MIN, WHEEL_FIELDS, AllocationContext
 from hubev_gym.envs.batch_actions import BatchedActions
 from hubev_gym.envs.batch_outputs import EnvOutputs
 from hubev_gym.envs.hubev_env import HubEVEnv
 from hubev_gym.envs.step_info import StepArrays, step_arrays
 from hubev_gym.loop_batch import FAILED, TRUNCATED, LoopBatch, batchable
-from hubev_gym.params import ConfigError, short
 from hubev_gym.plant.vehicle import PlantBatch
 
 

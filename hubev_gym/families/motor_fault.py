@@ -17,7 +17,7 @@ name                               meaning
 ``fault_reached``                  the episode ran to the fault time
 ``fault_max_abs_lateral_error_m``  max |path lateral error| in the window [m]
 ``fault_max_abs_yaw_rate_error_radps``  max |γ − γ_d| in the window [rad/s]
-``fault_completed``                the manoeuvre was completed (termination ``completed``)
+``fault_completed``                the maneuver was completed (termination ``completed``)
 ``fault_battery_energy_kj``        battery energy drawn in the window [kJ]
 ``fault_motor_loss_kj``            motor loss (energised loss + idle drag) in the window [kJ]
 ``fault_pass``                     completed, and max |lateral error| in the window within
@@ -31,8 +31,8 @@ from __future__ import annotations
 
 import math
 
+from hubev_gym.config import Setup
 from hubev_gym.criteria import Family, FamilySummary, LoopView, SummaryPart, register_family
-from hubev_gym.params import Setup
 from hubev_gym.status import TerminationReason
 
 
@@ -91,7 +91,7 @@ class FaultCriteria:
 
 
 MOTOR_FAULT = register_family(Family(
-    name="motor_fault", module=__name__, doc="one motor fails during the manoeuvre (docs/design.md §14)",
+    name="motor_fault", module=__name__, doc="one motor fails during the maneuver (docs/design.md §14)",
     criteria=FaultCriteria, prefix="fault_", motor_faults=True,
     summary=FamilySummary("mean after-fault max \\|e\\|, max \\|γ−γd\\|", (
         SummaryPart("mean", "fault_max_abs_lateral_error_m", "{:.2f} m"),

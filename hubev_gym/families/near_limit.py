@@ -15,9 +15,9 @@ largest demand each policy completes.
 
 from __future__ import annotations
 
+from hubev_gym.config import GRAVITY_MPS2, Setup, load_scenario
 from hubev_gym.criteria import Family, FamilySummary, LoopView, SummaryPart, register_family
 from hubev_gym.maneuvers.path import double_lane_change, peak_lateral_accel_mps2
-from hubev_gym.params import GRAVITY_MPS2, Setup, load_scenario
 from hubev_gym.status import TerminationReason
 
 NEAR_LIMIT_SCENARIO = "dlc_near_limit"

@@ -35,8 +35,8 @@ from __future__ import annotations
 
 import math
 
+from hubev_gym.config import Setup
 from hubev_gym.criteria import Family, FamilySummary, LoopView, SummaryPart, register_family
-from hubev_gym.params import Setup
 
 PREFIX = "split_mu_"
 

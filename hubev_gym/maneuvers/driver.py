@@ -20,7 +20,7 @@ allocation turns into wheel torques, and part of it accelerates the wheels); F_a
 and F_roll = f_r m g come from the vehicle's resistance parameters (0 when none are given).
 Anti-windup, two parts: conditional integration (∫e_v stops while the output is saturated and e_v
 pushes it further into saturation) and a clamp |k_i ∫e_v| ≤ speed_integral_limit_mps2. The clamp
-matters when the *tyres*, not the pedal, limit the acceleration (low μ: the demand stays below
+matters when the *tires*, not the pedal, limit the acceleration (low μ: the demand stays below
 fx_max_n while the car lags v_ref for seconds); without it the integral built up in the lag makes
 the speed overshoot v_ref by several km/h afterwards, and the path's lateral demand v²κ with it.
 ``DriverParams.longitudinal`` replaces the PI: ``coast`` holds F_x = 0 (pedal released: the sine-
@@ -52,10 +52,10 @@ import numpy as np
 
 from hubev_gym import detmath
 from hubev_gym._numba import compiled_entry
+from hubev_gym.config import GRAVITY_MPS2, ChassisParams, DriverParams, ResistanceParams
 from hubev_gym.control.reference_model import stability_factor
 from hubev_gym.maneuvers.path import SAMPLES_TYPE, Path, path_point_at, path_project
 from hubev_gym.maneuvers.speed import SpeedProfile, SpeedProfileConstants, speed_profile_ref
-from hubev_gym.params import GRAVITY_MPS2, ChassisParams, DriverParams, ResistanceParams
 
 _TWO_PI = 2.0 * math.pi
 

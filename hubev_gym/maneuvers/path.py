@@ -17,7 +17,7 @@ Both are thin wrappers of the compiled (``numba.njit``) functions :func:`path_po
 directly; the driver's per-step kernel (:mod:`hubev_gym.maneuvers.driver`) calls the same
 functions, so there is one implementation.
 
-:func:`double_lane_change` builds the benchmark's path from :class:`~hubev_gym.params.PathParams`:
+:func:`double_lane_change` builds the benchmark's path from :class:`~hubev_gym.config.scenario.PathParams`:
 straight entry, lane change, hold, change back, straight exit. Each lane change is the quintic
 minimum-jerk smoothstep y = h (10u³ − 15u⁴ + 6u⁵), u = (x − x_0)/L_c, whose slope and curvature are
 zero at both ends, so heading and curvature are continuous along the whole path. Its peak
@@ -50,7 +50,7 @@ import numpy as np
 
 from hubev_gym import detmath
 from hubev_gym._numba import compiled_entry
-from hubev_gym.params import PathParams
+from hubev_gym.config import PathParams
 
 _SQRT3 = math.sqrt(3.0)
 QUINTIC_PEAK_CURVATURE_FACTOR = 10.0 * _SQRT3 / 3.0

@@ -15,7 +15,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from hubev_gym.params import SpeedProfileParams
+from hubev_gym.config import SpeedProfileParams
 
 _F8 = numba.float64
 

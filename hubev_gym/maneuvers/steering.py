@@ -17,7 +17,7 @@ instant the zeroed handwheel angle first passes 5° in the direction of the firs
 which for a 1.5A = 30° test lies 38 ms after the waveform's start; for a program known exactly,
 its start is the natural origin and COS = BOS + 1/f + dwell is the waveform's own zero crossing.
 
-Angles are radians inside (degrees only in :class:`~hubev_gym.params.SteeringParams` and the
+Angles are radians inside (degrees only in :class:`~hubev_gym.config.scenario.SteeringParams` and the
 series' output, with the unit in the name); ``left`` steers counter-clockwise first, δ > 0 by
 ISO 8855. The closed loop applies ``road_wheel_rad(t)`` = handwheel / steering ratio at the start
 of each control step (held over the step, like the driver's δ).
@@ -29,7 +29,7 @@ import math
 from dataclasses import dataclass
 
 from hubev_gym import detmath
-from hubev_gym.params import ConfigError, SteeringParams
+from hubev_gym.config import ConfigError, SteeringParams
 
 FINAL_AMPLITUDE_MIN_DEG = 270.0
 """S7.9.4: the final run's amplitude is at least 270° ..."""
@@ -39,7 +39,7 @@ AMPLITUDE_CAP_DEG = 300.0
 
 @dataclass(frozen=True)
 class SteeringProgram:
-    """A handwheel program of :class:`~hubev_gym.params.SteeringParams` with A resolved.
+    """A handwheel program of :class:`~hubev_gym.config.scenario.SteeringParams` with A resolved.
 
     ``reference_angle_rad`` is A (the 0.3 g handwheel angle; unused by a ramp). Times in s from
     the episode start; angles in rad.

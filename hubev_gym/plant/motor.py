@@ -40,7 +40,7 @@ import numba
 import numpy as np
 
 from hubev_gym import detmath
-from hubev_gym.params import IDLE_LOSS_MODELS, MotorParams
+from hubev_gym.config import IDLE_LOSS_MODELS, MotorParams
 
 if TYPE_CHECKING:
     from importlib.resources.abc import Traversable

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import argparse
 
-from hubev_gym.params import load_vehicle
+from hubev_gym.config import load_vehicle
 from hubev_gym.plant.motor import generate_map, map_path, save_map
 from hubev_gym.text_tables import HelpFormatter
 

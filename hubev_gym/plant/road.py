@@ -22,7 +22,7 @@ import numpy as np
 
 from hubev_gym import detmath
 from hubev_gym._numba import compiled_entry
-from hubev_gym.params import RoadParams
+from hubev_gym.config import RoadParams
 
 _KINDS = {"uniform": 0, "split": 1, "segments": 2}
 

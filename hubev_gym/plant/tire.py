@@ -1,7 +1,7 @@
-"""Magic-Formula tyre with combined slip (Pacejka MF 5.2 structure, no shifts).
+"""Magic-Formula tire with combined slip (Pacejka MF 5.2 structure, no shifts).
 
 Pure slip: ``F = D sin(C atan(B x - E (B x - atan(B x))))``. The road friction λ_μ (the road's μ;
-the tyre's own peak coefficient is 1 at the nominal load) scales the peak ``D = λ_μ μ_0(F_z) F_z``
+the tire's own peak coefficient is 1 at the nominal load) scales the peak ``D = λ_μ μ_0(F_z) F_z``
 only; the slip stiffness ``K = B C D`` does not depend on λ_μ, so ``B = K / (C D)`` and the force
 peaks move to slips proportional to λ_μ (κ ≈ 0.03 on μ = 0.2).
 
@@ -11,7 +11,7 @@ Combined slip multiplies the pure-slip forces by the MF cosine weighting functio
 on the slips normalised by λ_μ, κ' = κ/λ_μ and α' = α/λ_μ. The MF coefficients are fitted at
 λ_μ = 1; since the peaks move with λ_μ, the normalisation keeps the interaction on the same part of
 the curves on every road (without it the resultant reaches 1.35 D on μ = 0.2 and 1.12 D on 0.8).
-What remains is the example tyre's own overshoot of the friction circle, ≤ 6.3 % at any μ, and the
+What remains is the example tire's own overshoot of the friction circle, ≤ 6.3 % at any μ, and the
 resultant is capped at D (friction circle).
 
 Sign conventions (ISO 8855, wheel frame): κ > 0 drives, α = atan(v_y,w / |v_x,w|) and the lateral
@@ -25,11 +25,11 @@ from typing import NamedTuple
 import numba
 
 from hubev_gym import detmath
-from hubev_gym.params import TireParams
+from hubev_gym.config import TireParams
 
 
 class TireConstants(NamedTuple):
-    """Tyre coefficients in the order the compiled kernels read them."""
+    """Tire coefficients in the order the compiled kernels read them."""
 
     fz0: float
     pd2: float
@@ -107,7 +107,7 @@ def tire_forces(slip: float, alpha: float, fz: float, mu: float,
                 tc: TireConstants) -> tuple[float, float, float]:
     """Combined-slip forces (F_x, F_y) [N] in the wheel frame and the local longitudinal slope
     ∂F_x/∂κ [N per unit slip] at slip ratio κ = ``slip`` and slip angle α = ``alpha`` [rad],
-    weighting and cap included (the wheel update linearises the tyre there; it is negative past
+    weighting and cap included (the wheel update linearises the tire there; it is negative past
     the force peak)."""
     if fz <= 1.0:
         return 0.0, 0.0, 0.0
@@ -140,7 +140,7 @@ def tire_forces(slip: float, alpha: float, fz: float, mu: float,
     fx = fx0 * gxa
     fy = fy0 * gyk
     dfx = dfx0 * gxa + fx0 * dgxa
-    # the example tyre's weighting overshoots the friction circle by up to 6.3 %: cap at D
+    # the example tire's weighting overshoots the friction circle by up to 6.3 %: cap at D
     f = detmath.hypot(fx, fy)
     if f > d:
         dfy = fy0 * dgyk
@@ -152,5 +152,5 @@ def tire_forces(slip: float, alpha: float, fz: float, mu: float,
 
 def axle_cornering_stiffness(p: TireParams, static_wheel_load_n: float) -> float:
     """Axle cornering stiffness 2 K_yα(F_z,static) [N/rad]: the C_f / C_r of Eq. 2 consistent with
-    this tyre at its static load."""
+    this tire at its static load."""
     return 2.0 * cornering_stiffness(static_wheel_load_n, tire_constants(p))

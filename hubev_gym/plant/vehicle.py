@@ -16,16 +16,16 @@ One sub-step of ``dt`` (1 ms by default):
    (exact discretisation), switched off below the threshold where the idle model allows it; an
    off motor's shaft torque is its drag, −T_drag(ω); a failed motor (:class:`FaultConstants`,
    from its onset sub-step on) follows its fault mode instead (:func:`_motor`, docs/design.md §14);
-4. wheel spin, linearly implicit in ω at the tyre's operating point (stable for the stiff
-   tyre–wheel mode at any speed): the tyre force is linearised as F_x + k (ω⁺ − ω) with
+4. wheel spin, linearly implicit in ω at the tire's operating point (stable for the stiff
+   tire–wheel mode at any speed): the tire force is linearised as F_x + k (ω⁺ − ω) with
    k = max(∂F_x/∂κ · ∂κ/∂ω, 0) — the local slope, never negative — so
    ω⁺ = ω + dt (T − R F_x − M_rr) / (J + dt R k);
-5. the force handed to the body, F = F_x + k (ω⁺ − ω), is then held to what the tyre can give:
+5. the force handed to the body, F = F_x + k (ω⁺ − ω), is then held to what the tire can give:
    |F| ≤ √(D² − F_y²) (the friction circle after the lateral force), and each force component
    lies between 0 and the value that stops the sliding it opposes at the sub-step's midpoint
-   (F_x against R ω_mid − v_x,w,mid, F_y against v_y,w,mid: tyre slip work ≥ 0, the second law)
+   (F_x against R ω_mid − v_x,w,mid, F_y against v_y,w,mid: tire slip work ≥ 0, the second law)
    and that does not drive it past zero by the sub-step's end (friction stops sliding);
-   the torque the tyre cannot take goes into the wheel: ω⁺ = ω + dt (T − R F − M_rr) / J, so the
+   the torque the tire cannot take goes into the wheel: ω⁺ = ω + dt (T − R F − M_rr) / J, so the
    wheel balance closes exactly with the force the body receives;
 6. body: m(v̇_x − r v_y) = ΣF_x − F_drag, m(v̇_y + r v_x) = ΣF_y, I_z ṙ = M_z, split into the
    force kick v + dt·a and the exact rotation of the body-frame velocity by −r dt (the Coriolis
@@ -47,7 +47,7 @@ discrete scheme conserves energy exactly: battery = ΔKE + drag + rolling + slip
 
 Energy (``Plant.energy``, J): per wheel mechanical work ∫Tω (negative for an off motor's drag),
 energised motor loss ∫P_loss (map), battery ∫(Tω + P_loss) of energised motors, idle drag
-∫T_drag ω of off motors; tyre slip work ∫Σ(R ω F_x − F·v_contact), aerodynamic and
+∫T_drag ω of off motors; tire slip work ∫Σ(R ω F_x − F·v_contact), aerodynamic and
 rolling-resistance work.
 """
 
@@ -61,8 +61,8 @@ import numpy as np
 
 from hubev_gym import detmath
 from hubev_gym._numba import compiled_entry, native_entry
-from hubev_gym.params import FAULT_MODES, GRAVITY_MPS2, MU_MAX, MotorFaultParams, VehicleParams
-from hubev_gym.params import WHEELS as WHEELS  # wheel order fl, fr, rl, rr (re-exported)
+from hubev_gym.config import FAULT_MODES, GRAVITY_MPS2, MU_MAX, MotorFaultParams, VehicleParams
+from hubev_gym.config import WHEELS as WHEELS  # wheel order fl, fr, rl, rr (re-exported)
 from hubev_gym.plant.motor import (
     DRAG_SMOOTHING_RADPS,
     IdleModel,
@@ -108,8 +108,8 @@ N_ENERGY = 19
 # per-wheel outputs of the last sub-step, rows of ``Plant.wheel``
 W_FZ, W_SLIP, W_ALPHA, W_FX, W_FY, W_TLIM, W_PLOSS, W_DMAX, W_PSLIP, W_PIDLE, W_IDLE_LOSS = range(11)
 N_WHEEL_OUT = 11
-# W_SLIP: the slip ratio; W_FX, W_FY: the forces the body received; W_DMAX the tyre's friction
-# limit D; W_PSLIP tyre slip power; W_PLOSS energised loss power; W_PIDLE an off motor's drag
+# W_SLIP: the slip ratio; W_FX, W_FY: the forces the body received; W_DMAX the tire's friction
+# limit D; W_PSLIP tire slip power; W_PLOSS energised loss power; W_PIDLE an off motor's drag
 # power; W_IDLE_LOSS the power a zero command would cost at this speed (drag if the motor may
 # switch off, else no-load loss)
 # body outputs of the last sub-step
@@ -117,7 +117,7 @@ B_AX, B_AY, B_BETA_DOT, B_RDOT = range(4)
 
 N_SECOND_LAW_PASSES = 8
 
-# motor fault modes (codes of params.FAULT_MODES) and the rows of the plant's fault state
+# motor fault modes (codes of config.FAULT_MODES) and the rows of the plant's fault state
 FAULT_NONE, FAULT_OPEN, FAULT_STUCK, FAULT_DERATED = range(4)
 # sub-steps since reset; a stuck motor's held state; the clock (Σ n_sub·dt over the calls)
 F_SUBSTEPS, F_HELD_TORQUE, F_HELD_ON, F_TIME = range(4)
@@ -145,16 +145,16 @@ class WheelView(NamedTuple):
     omega_radps: np.ndarray        # wheel speed
     shaft_torque_nm: np.ndarray    # motor shaft torque (an off motor's: its drag, negative)
     motor_on: np.ndarray           # 1.0 energised, 0.0 switched off
-    slip_ratio: np.ndarray         # true longitudinal slip (the tyre model's, not a measurement)
+    slip_ratio: np.ndarray         # true longitudinal slip (the tire model's, not a measurement)
     slip_angle_rad: np.ndarray
-    fx_n: np.ndarray               # tyre forces the body received, wheel frame
+    fx_n: np.ndarray               # tire forces the body received, wheel frame
     fy_n: np.ndarray
     fz_n: np.ndarray               # vertical load
-    friction_limit_n: np.ndarray   # the tyre's friction limit D
+    friction_limit_n: np.ndarray   # the tire's friction limit D
     torque_limit_nm: np.ndarray    # Eq. 10 envelope at the wheel's speed
     loss_power_w: np.ndarray       # energised motor loss (map)
     idle_drag_power_w: np.ndarray  # a switched-off motor's drag power
-    slip_power_w: np.ndarray       # tyre slip power
+    slip_power_w: np.ndarray       # tire slip power
     idle_loss_w: np.ndarray        # what a zero command would cost at this speed (idle model)
 
 
@@ -190,13 +190,13 @@ class EnergyTotals(NamedTuple):
     motor_loss_j: np.ndarray   # energised loss + idle drag: everything dissipated in the motor
     idle_drag_j: np.ndarray    # ∫ T_drag ω dt of switched-off motors
     battery_j: np.ndarray      # ∫ (T ω + P_loss) dt of energised motors
-    slip_work_j: float         # tyre slip work, longitudinal and lateral
+    slip_work_j: float         # tire slip work, longitudinal and lateral
     aero_drag_j: float
     rolling_j: float
 
 
 class FaultConstants(NamedTuple):
-    """A motor fault as the kernel reads it (:class:`~hubev_gym.params.MotorFaultParams`)."""
+    """A motor fault as the kernel reads it (:class:`~hubev_gym.config.scenario.MotorFaultParams`)."""
 
     mode: int              # FAULT_* code; FAULT_NONE: a healthy car
     wheel: int             # 0..3 (fl, fr, rl, rr)
@@ -317,15 +317,15 @@ class PlantSlot(NamedTuple):
 # The wheel contacts: body-frame position x, y [m], cos δ and sin δ of the wheel's steer.
 _XS, _YS, _CS, _SN = range(4)
 # The sub-step's scratch, set by steps 1-5, read by step 6: vertical load; the force handed to the
-# body (wheel frame); ω at the start; R ω at the midpoint with no tyre force; the contact velocity
+# body (wheel frame); ω at the start; R ω at the midpoint with no tire force; the contact velocity
 # at the start (wheel frame); rolling-resistance torque; motor shaft torque; motor energised (1/0).
 (_FZ, _FXW, _FYW, _W_START, _RIM_MID, _V_LONG0, _V_LAT0, _M_ROLL, _TORQUE,
  _ON) = range(10)
 _N_SCRATCH = 10
 
 
-class _TyreState(NamedTuple):
-    """One tyre at the sub-step's start (step 2)."""
+class _TireState(NamedTuple):
+    """One tire at the sub-step's start (step 2)."""
 
     slip: float              # slip ratio κ
     slip_angle_rad: float    # α
@@ -428,35 +428,35 @@ def _slip_rate(omega_r: float, vxw: float, radius: float, eps_v: float) -> float
 
 
 @numba.njit(cache=True, inline="always")
-def _tyre(omega: float, vxw: float, vyw: float, fz: float, mu: float, radius: float,
-          tc: TireConstants) -> _TyreState:
+def _tire(omega: float, vxw: float, vyw: float, fz: float, mu: float, radius: float,
+          tc: TireConstants) -> _TireState:
     """Step 2 for one wheel at wheel speed ``omega`` [rad/s] and wheel-frame centre velocity
     (vxw, vyw) [m/s]."""
     slip = slip_ratio(radius * omega, vxw, tc.eps_v)
     alpha = slip_angle(vxw, vyw, tc.eps_v)
     fx, fy, slope = tire_forces(slip, alpha, fz, mu, tc)
     d_max = peak_friction(fz, mu, tc) * fz if fz > 1.0 else 0.0
-    return _TyreState(slip, alpha, fx, fy, slope, d_max)
+    return _TireState(slip, alpha, fx, fy, slope, d_max)
 
 
 @numba.njit(cache=True, inline="always")
-def _linearised_wheel_force(w0: float, vxw: float, torque: float, m_roll: float, tyre: _TyreState,
+def _linearised_wheel_force(w0: float, vxw: float, torque: float, m_roll: float, tire: _TireState,
                             dt: float, pc: PlantConstants, eps_v: float) -> float:
     """Steps 4-5: F_x + k (ω⁺ − ω) of the linearly implicit wheel update, k = max(∂F_x/∂κ ∂κ/∂ω, 0),
     held to the friction circle after F_y, |F| ≤ √(D² − F_y²) [N]."""
     R = pc.radius
-    k = max(tyre.slope * _slip_rate(R * w0, vxw, R, eps_v), 0.0)
-    dw = dt * (torque - R * tyre.fx_n - m_roll) / (pc.j_wheel + dt * R * k)
-    d_max, fy = tyre.friction_limit_n, tyre.fy_n
+    k = max(tire.slope * _slip_rate(R * w0, vxw, R, eps_v), 0.0)
+    dw = dt * (torque - R * tire.fx_n - m_roll) / (pc.j_wheel + dt * R * k)
+    d_max, fy = tire.friction_limit_n, tire.fy_n
     f_cap = math.sqrt(max(d_max * d_max - fy * fy, 0.0))
-    return min(max(tyre.fx_n + k * dw, -f_cap), f_cap)
+    return min(max(tire.fx_n + k * dw, -f_cap), f_cap)
 
 
 @numba.njit(cache=True, inline="always")
 def _start_wheel(i: int, x: np.ndarray, wheel: np.ndarray, cmd: float, mu: float, vx: float,
                  vy: float, r: float, alpha_lag: float, dt: float, ct: np.ndarray, sub: np.ndarray,
                  fs: np.ndarray, pc: PlantConstants, tc: TireConstants) -> None:
-    """Steps 2-5 of wheel ``i`` at the sub-step's start: motor torque, tyre forces linearised in ω,
+    """Steps 2-5 of wheel ``i`` at the sub-step's start: motor torque, tire forces linearised in ω,
     the force handed to the body (before the second-law rule) into ``sub``; outputs into ``wheel``."""
     vxw, vyw = _wheel_frame_velocity(vx, vy, r, ct, i)
     w0 = x[S_OMEGA + i]
@@ -464,10 +464,10 @@ def _start_wheel(i: int, x: np.ndarray, wheel: np.ndarray, cmd: float, mu: float
     R = pc.radius
     tlim = torque_limit_nm(w0, pc.envelope)
     torque, on = _motor(i, cmd, x[S_TORQUE + i], x[S_ON + i], w0, tlim, alpha_lag, fs, pc)
-    tyre = _tyre(w0, vxw, vyw, fz, mu, R, tc)
+    tire = _tire(w0, vxw, vyw, fz, mu, R, tc)
     m_roll = pc.f_roll * fz * R * detmath.tanh(w0 / DRAG_SMOOTHING_RADPS)
-    sub[_FXW, i] = _linearised_wheel_force(w0, vxw, torque, m_roll, tyre, dt, pc, tc.eps_v)
-    sub[_FYW, i] = tyre.fy_n
+    sub[_FXW, i] = _linearised_wheel_force(w0, vxw, torque, m_roll, tire, dt, pc, tc.eps_v)
+    sub[_FYW, i] = tire.fy_n
     sub[_W_START, i] = w0
     sub[_RIM_MID, i] = R * (w0 + 0.5 * dt * (torque - m_roll) / pc.j_wheel)
     sub[_V_LONG0, i] = vxw
@@ -476,10 +476,10 @@ def _start_wheel(i: int, x: np.ndarray, wheel: np.ndarray, cmd: float, mu: float
     sub[_TORQUE, i] = torque
     sub[_ON, i] = 1.0 if on else 0.0
     wheel[W_FZ, i] = fz
-    wheel[W_SLIP, i] = tyre.slip
-    wheel[W_ALPHA, i] = tyre.slip_angle_rad
+    wheel[W_SLIP, i] = tire.slip
+    wheel[W_ALPHA, i] = tire.slip_angle_rad
     wheel[W_TLIM, i] = tlim
-    wheel[W_DMAX, i] = tyre.friction_limit_n
+    wheel[W_DMAX, i] = tire.friction_limit_n
 
 
 @numba.njit(cache=True, inline="always")

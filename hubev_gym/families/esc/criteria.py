@@ -35,9 +35,9 @@ import math
 
 import numpy as np
 
+from hubev_gym.config import Setup
 from hubev_gym.criteria import LoopView
 from hubev_gym.maneuvers.steering import SteeringProgram
-from hubev_gym.params import Setup
 
 YAW_RATIO_LIMIT_1S = 0.35       # S5.2.1
 YAW_RATIO_LIMIT_1_75S = 0.20    # S5.2.2

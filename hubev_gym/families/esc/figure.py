@@ -5,7 +5,7 @@ Marked: BOS, COS, BOS + 1.07 s (lateral displacement, S5.3), COS + 1.00 s and CO
 (S5.2.1, S5.2.2); at each yaw-rate measuring time a bar in the run's colour at 35 % and 20 % of
 that run's ψ̇_peak (in the second steer's direction), and a dot at its ψ̇_peak. The handwheel
 angle is the applied road-wheel angle × the steering ratio (history column ``delta_rad``).
-Drawn by ``hubev-report`` on a ``sine_with_dwell`` env, with the figures of :mod:`hubev_gym.figures`.
+Drawn by ``hubev-report`` on a ``sine_with_dwell`` env, with the figures of :mod:`hubev_gym.tools.figures`.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import numpy as np
 
 from hubev_gym.criteria import LoopView
 from hubev_gym.families.esc.criteria import YAW_RATIO_LIMIT_1_75S, YAW_RATIO_LIMIT_1S, evaluate_trace
-from hubev_gym.figures import (
+from hubev_gym.tools.figures import (
     DEG,
     DPI,
     figure_legend,

@@ -3,12 +3,12 @@
     python -m hubev_gym.families.esc.series --policies reference reference_kappa_floor no_control \\
         --directions left right --out runs/esc_series
 
-Each run is one :func:`hubev_gym.evaluation.evaluate` episode (the code path of ``hubev-eval``)
+Each run is one :func:`hubev_gym.tools.evaluation.evaluate` episode (the code path of ``hubev-eval``)
 of ``HubEV-ESC-SineWithDwell-v0`` with ``scenario_overrides={"steering": {"amplitude_factor": k,
 "direction": d}}``; the amplitudes are :func:`~hubev_gym.maneuvers.steering.amplitude_series` of
 the env's A. Each row: amplitude, the ``esc_*`` criteria, battery energy, motor loss, and the
 largest κ_c of the run (the policy's ``diagnostics["kappa_c"]``, recorded in the history by
-:func:`~hubev_gym.evaluation.run_episode`; empty for policies without one). Writes
+:func:`~hubev_gym.tools.evaluation.run_episode`; empty for policies without one). Writes
 ``series.json`` and ``series.md`` (one table per policy and direction).
 """
 
@@ -45,9 +45,9 @@ def run_series(policy: str, direction: str = "left", env_kwargs: dict | None = N
                factors: tuple[float, ...] | None = None) -> list[dict]:
     """One row per amplitude of the series (or of ``factors``) for ``policy`` steering ``direction`` first."""
     import hubev_gym  # noqa: F401  (registers the envs)
-    from hubev_gym.evaluation import evaluate
+    from hubev_gym.config import merge
     from hubev_gym.maneuvers.steering import amplitude_series
-    from hubev_gym.params import merge
+    from hubev_gym.tools.evaluation import evaluate
 
     kwargs = dict(env_kwargs or {})
     if factors is None:
@@ -75,7 +75,7 @@ def table(rows: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from hubev_gym.evaluation import parse_env_kwargs
+    from hubev_gym.tools.evaluation import parse_env_kwargs
 
     ap = argparse.ArgumentParser(prog="python -m hubev_gym.families.esc.series",
                                  description=__doc__.split("\n")[0])

@@ -29,8 +29,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from hubev_gym.control.effectiveness import even_split
-from hubev_gym.params import (
+from hubev_gym.config import (
     GRAVITY_MPS2,
     ConfigError,
     ControllerParams,
@@ -44,6 +43,7 @@ from hubev_gym.params import (
     SteeringParams,
     VehicleParams,
 )
+from hubev_gym.control.effectiveness import even_split
 
 SIS_SPEED_KMH = 80.0          # S7.6.1: 80 ± 2 km/h
 SIS_RATE_DEG_PER_S = 13.5     # S7.6.1: 13.5 deg/s
@@ -111,7 +111,7 @@ def run_sis(setup: Setup) -> SisRun:
         raise ConfigError(f"steering.reference_angle_deg: the slowly increasing steer (FMVSS 126 "
                           f"S7.6) that finds A on this vehicle reached {ay.max():.3f} g at most by "
                           f"{hw.max():.0f}° of handwheel ({fit.sum()} samples in {FIT_RANGE_G} g), so A "
-                          "cannot be found: a vehicle (or tyre) that cannot corner at "
+                          "cannot be found: a vehicle (or tire) that cannot corner at "
                           f"{SIS_STOP_G} g on a dry road; give reference_angle_deg to run the test anyway")
     slope, intercept = np.polyfit(hw[fit], ay[fit], 1)
     angle = round((TARGET_G - intercept) / slope, 1)

@@ -8,7 +8,7 @@ the MPC had to call piqp; env steps per second through ``gym.make`` with a zero 
 the reference policy (QP + κ_c + anti-slip) acting; and the allocation QP's median solve time next
 to piqp's own ``update`` + ``solve`` of the same problems. The first episode of each closed loop
 is a warm-up (numba cache load). ``--scaling`` prints env steps/s against the number of envs per
-vectorisation instead (:mod:`hubev_gym.bench_scaling`). ``--vector`` prints instead the batched
+vectorisation instead (:mod:`hubev_gym.tools.bench_scaling`). ``--vector`` prints instead the batched
 env's zero-action steps/s (:class:`~hubev_gym.envs.vector_env.HubEVVectorEnv`) at N = 1, 4, 16,
 64, 256 copies next to the single env's in the same run (:func:`bench_vector_env`);
 ``--vector-policy NAME`` the batched env driven by the batched form of a model-based policy
@@ -24,9 +24,9 @@ import time
 import numpy as np
 
 from hubev_gym._numba import compiled_entry
+from hubev_gym.config import load_controller, load_scenario, load_vehicle
 from hubev_gym.control.effectiveness import even_split
 from hubev_gym.control.mpc import SOLVERS, YawMomentMPC, build_qp
-from hubev_gym.params import load_controller, load_scenario, load_vehicle
 from hubev_gym.plant.vehicle import Plant
 from hubev_gym.simulation import ClosedLoop
 

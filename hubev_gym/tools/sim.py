@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-from hubev_gym.params import ConfigError
+from hubev_gym.config import ConfigError
 from hubev_gym.policy import is_torque_policy
 from hubev_gym.registry import policy_names, policy_registry
 

@@ -3,9 +3,9 @@
     hubev-report --env HubEV-DLC-LowMu-v0 --policies reference mpc_uniform \\
         agents/pretrained/bc_oracle_pattern/seed0/model.zip --seed 0 --out runs/report
 
-One episode per policy from ``reset(seed)`` (:func:`hubev_gym.evaluation.evaluate`, the code path
-of ``hubev-eval``; labels: :func:`hubev_gym.leaderboard.display_names` with ``-`` for ``_``), then
-the seven figures of :mod:`hubev_gym.figures` (the ones ``hubev-paper`` draws): trajectory with
+One episode per policy from ``reset(seed)`` (:func:`hubev_gym.tools.evaluation.evaluate`, the code path
+of ``hubev-eval``; labels: :func:`hubev_gym.tools.leaderboard.display_names` with ``-`` for ``_``), then
+the seven figures of :mod:`hubev_gym.tools.figures` (the ones ``hubev-paper`` draws): trajectory with
 the lane edges or cones and the lateral deviation, yaw rate against the desired γ_d with the error
 γ − γ_d, sideslip, β–β̇ phase plane with the Eq. 49-54 region and κ_c, wheel torques, slip ratios
 (anti-slip activity shaded) and motor loss power with cumulative energy and energy per distance;
@@ -29,14 +29,14 @@ import numpy as np
 
 from hubev_gym.control.phase_region import phase_region
 from hubev_gym.criteria import family_figure
-from hubev_gym.evaluation import (
+from hubev_gym.simulation import write_columns_csv
+from hubev_gym.tools.evaluation import (
     evaluate,
     make_env,
     require_hubev_env,
 )
-from hubev_gym.leaderboard import display_names
-from hubev_gym.outputs import OutputSet, check_output_dir
-from hubev_gym.simulation import write_columns_csv
+from hubev_gym.tools.leaderboard import display_names
+from hubev_gym.tools.outputs import OutputSet, check_output_dir
 
 
 def scenario_figures(env_id: str, runs: Mapping[str, Mapping[str, np.ndarray]], out: str | Path, *,
@@ -46,7 +46,7 @@ def scenario_figures(env_id: str, runs: Mapping[str, Mapping[str, np.ndarray]], 
     corridor and the Eq. 49 region at the road's μ (δ_f = 0) come from that env. ``outcomes``
     (label → termination reason) names why a run stopped early in the figures; without it a run
     that ends short of the path's end is marked "stopped at <t> s" with no reason."""
-    from hubev_gym.figures import paper_figures
+    from hubev_gym.tools.figures import paper_figures
 
     env = make_env(env_id, **(env_kwargs or {}))
     env.reset(seed=seed)
@@ -71,9 +71,9 @@ def report(env_id: str, policies: list[str], out: str | Path, seed: int = 0,
            env_kwargs: dict | None = None, overwrite: bool = True, command: str | None = None,
            trust_pickle: bool = False) -> list[Path]:
     """Run every policy for one episode and write the figures, ``metrics.json`` and the CSVs into
-    ``out`` as one set (:class:`~hubev_gym.outputs.OutputSet`). ``out`` is checked before the
-    first episode (:func:`~hubev_gym.outputs.check_output_dir`; a non-empty ``out`` only with
-    ``overwrite``); ``trust_pickle``: see :func:`hubev_gym.evaluation.evaluate`. Returns the
+    ``out`` as one set (:class:`~hubev_gym.tools.outputs.OutputSet`). ``out`` is checked before the
+    first episode (:func:`~hubev_gym.tools.outputs.check_output_dir`; a non-empty ``out`` only with
+    ``overwrite``); ``trust_pickle``: see :func:`hubev_gym.tools.evaluation.evaluate`. Returns the
     figures' paths."""
     if not policies:
         raise ValueError("need at least one policy")

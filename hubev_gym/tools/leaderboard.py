@@ -4,10 +4,10 @@
         agents/pretrained/bc_oracle_pattern/seed0/model.zip --envs HubEV-DLC-HighMu-v0 HubEV-Random-v0 \\
         --episodes 10 --out runs/leaderboard
 
-Each (env, policy) pair is run by :func:`hubev_gym.evaluation.evaluate`, the code path of
+Each (env, policy) pair is run by :func:`hubev_gym.tools.evaluation.evaluate`, the code path of
 ``hubev-eval``, for ``--episodes`` seeds from ``--seed`` (default 0; on ``HubEV-Random-v0`` the
 held-out test seeds :data:`hubev_gym.envs.HELD_OUT_SEEDS`, which training never uses).
-Statistics (:mod:`hubev_gym.board_stats`; each metric's support is in :data:`METRICS`): the
+Statistics (:mod:`hubev_gym.tools.board_stats`; each metric's support is in :data:`METRICS`): the
 completion and within-bounds rates are shares of episodes with their **Wilson 95 % interval**
 (``90 [70, 97]``: binomial, inside [0, 100], finite at 0 and all episodes); a non-negative metric
 (losses, |β|, |γ − γ_d|, slip, deviations, ms/step) is the mean and its 95 % **expanded percentile
@@ -23,7 +23,7 @@ configuration's intervals there are over its training seeds.
 fails one. Among those that complete all: the share of episodes within the stability bounds —
 max |γ − γ_d| and max |β| below the env's cost bounds (0.05 rad/s, 8°) — (higher first), then
 the mean battery energy (lower first): what a driver's range sees, motor loss, the idle drag of
-switched-off motors (paid back by the others) and the tyre slip work of concentrated torque
+switched-off motors (paid back by the others) and the tire slip work of concentrated torque
 included. Among those that fail an episode: completion rate, then within-bounds share (higher
 first), and **never energy** (a car that leaves the road early also uses little energy, over a
 shorter run): policies equal on both share a rank, printed ``5=``, listed by name.
@@ -58,7 +58,7 @@ tables as plain text (:func:`plain_text`: aligned columns, no Markdown escapes).
 Policies are shown by :func:`display_names`: a baseline's name, a model file's ``<dir>/<stem>``
 with more parent directories until no two models share a name (``a/best/model`` and
 ``b/best/model``). ``ctrl ms/step`` excludes first-use costs (JIT compile, lazy imports): every
-evaluation starts with one untimed step (:func:`hubev_gym.evaluation.warm_up`).
+evaluation starts with one untimed step (:func:`hubev_gym.tools.evaluation.warm_up`).
 
 A model path is loaded without unpickling anything (:mod:`agents.model_files`); one that needs
 unpickling is refused unless ``--trust-pickle`` (``trust_pickle=True``). Baselines are named; no
@@ -66,7 +66,7 @@ file is read unless its path is given (or it is a documented sidecar of a given 
 ``<stem>_env.json``, ``<stem>_vecnormalize.json``).
 
 The (env, policy, seeds) runs go to ``--jobs`` worker processes or, with ``--backend ray``, to Ray
-tasks on a local instance or a cluster (``--address``; :mod:`hubev_gym.backends`): the same
+tasks on a local instance or a cluster (``--address``; :mod:`hubev_gym.tools.backends`): the same
 function, the results in the same order, the same tables.
 """
 
@@ -85,8 +85,11 @@ from typing import NamedTuple
 
 import numpy as np
 
-from hubev_gym.backends import check_backend, run_tasks
-from hubev_gym.board_stats import (
+from hubev_gym.config import ConfigError
+from hubev_gym.criteria import criteria_prefixes, families
+from hubev_gym.registry import make_policy, policy_names
+from hubev_gym.tools.backends import check_backend, run_tasks
+from hubev_gym.tools.board_stats import (
     BINARY,
     BOOTSTRAP_RESAMPLES,
     BOOTSTRAP_SEED,
@@ -102,8 +105,7 @@ from hubev_gym.board_stats import (
     ranking_key,
     wilson_interval,
 )
-from hubev_gym.criteria import criteria_prefixes, families
-from hubev_gym.evaluation import (
+from hubev_gym.tools.evaluation import (
     evaluate,
     loader_kwargs,
     make_env,
@@ -111,15 +113,13 @@ from hubev_gym.evaluation import (
     policy_label,
     require_hubev_env,
 )
-from hubev_gym.outputs import OutputSet
-from hubev_gym.params import ConfigError
-from hubev_gym.registry import make_policy, policy_names
-from hubev_gym.suites import SuiteEntryParams
+from hubev_gym.tools.outputs import OutputSet
+from hubev_gym.tools.suites import SuiteEntryParams
 
 
 class Metric(NamedTuple):
     """A board column: its key, Markdown header, number format, 1 = higher is better / −1 =
-    lower / 0 = neither, and its support (:data:`hubev_gym.board_stats.SUPPORTS`), which sets
+    lower / 0 = neither, and its support (:data:`hubev_gym.tools.board_stats.SUPPORTS`), which sets
     its interval."""
 
     key: str
@@ -136,7 +136,7 @@ METRICS: tuple[Metric, ...] = (
     Metric("battery_wh_per_km", "battery Wh/km", "{:.1f}", -1, REAL),
     Metric("motor_loss_kj", "motor loss kJ", "{:.2f}", -1, NONNEGATIVE),
     Metric("idle_drag_kj", "of it idle drag kJ", "{:.2f}", -1, NONNEGATIVE),
-    Metric("tyre_slip_work_kj", "tyre slip kJ", "{:.2f}", -1, NONNEGATIVE),
+    Metric("tire_slip_work_kj", "tire slip kJ", "{:.2f}", -1, NONNEGATIVE),
     Metric("max_abs_yaw_rate_error", "max \\|γ−γd\\| rad/s", "{:.4f}", -1, NONNEGATIVE),
     Metric("rms_yaw_rate_error", "RMS γ−γd rad/s", "{:.4f}", -1, NONNEGATIVE),
     Metric("max_abs_sideslip_deg", "max \\|β\\| °", "{:.2f}", -1, NONNEGATIVE),
@@ -195,7 +195,7 @@ def configuration_models(policy: str) -> list[tuple[int, str]] | None:
 
 def display_names(policies: list[str]) -> dict[str, str]:
     """Unique names to show for ``policies`` (spec → name): a baseline's name; for a model file
-    :func:`~hubev_gym.evaluation.policy_label` (``<dir>/<stem>``) with parent directories added
+    :func:`~hubev_gym.tools.evaluation.policy_label` (``<dir>/<stem>``) with parent directories added
     in front until no other policy has the same name (``a/best/model`` vs ``b/best/model``); a
     name still shared once the whole path is used becomes the spec as given. The same spec
     listed twice keeps one name. A training-seed configuration (:func:`configuration_models`) is
@@ -255,8 +255,8 @@ def _run(env_id: str, policy: str, episodes: int, seed: int, env_kwargs: dict,
 
 
 def episode_stats(rows: list[dict], deterministic_scenario: bool = False) -> dict:
-    """Statistics of episode rows (:mod:`hubev_gym.board_stats`): each metric's mean, sample
-    count and 95 % interval by its support (:func:`~hubev_gym.board_stats.metric_stats`: the
+    """Statistics of episode rows (:mod:`hubev_gym.tools.board_stats`): each metric's mean, sample
+    count and 95 % interval by its support (:func:`~hubev_gym.tools.board_stats.metric_stats`: the
     rates' share and Wilson interval in %), the family criteria's means, and ``deterministic``:
     the scenario gives every seed the same episode and these rows are that one episode
     (wall time aside; a policy that varies on its own is not deterministic)."""
@@ -297,7 +297,7 @@ def check_policies(policies: list[str], env_id: str, env_kwargs: dict | None = N
                    trust_pickle: bool = False) -> None:
     """Build every policy once on ``env_id`` before any run: a typo, a missing file or extra, a
     model that needs ``trust_pickle``, or a bad plugin should not cost the runs before it
-    (:class:`~hubev_gym.params.ConfigError`)."""
+    (:class:`~hubev_gym.config.errors.ConfigError`)."""
     for policy in policies:
         probe = make_env(env_id, **{**policy_env_kwargs(policy), **(env_kwargs or {})})
         make_policy(policy, probe, **loader_kwargs(policy, trust_pickle))
@@ -309,7 +309,7 @@ def leaderboard(policies: list[str], env_ids: list[str], episodes: int = 10, see
                 trust_pickle: bool = False, backend: str = "local",
                 address: str | None = None) -> dict[str, list[dict]]:
     """{env id: ranked entries} for every policy on every env (see the module docstring);
-    ``backend``, ``address``: where the runs go (:func:`hubev_gym.backends.run_tasks`)."""
+    ``backend``, ``address``: where the runs go (:func:`hubev_gym.tools.backends.run_tasks`)."""
     if episodes < 1:
         raise ValueError(f"episodes = {episodes}: must be >= 1")
     if not env_ids:
@@ -323,12 +323,12 @@ def run_entries(policies: list[str], entries: list[SuiteEntryParams], jobs: int 
                 progress: bool = False, trust_pickle: bool = False, backend: str = "local",
                 address: str | None = None) -> dict[str, list[dict]]:
     """{entry title: ranked entries} for every policy on every suite entry (env id, seeds, env
-    options; :class:`~hubev_gym.suites.SuiteEntryParams`). Every env and policy is built once
+    options; :class:`~hubev_gym.tools.suites.SuiteEntryParams`). Every env and policy is built once
     before the first episode. A training-seed directory (:func:`configuration_models`) runs each
-    seed's model and becomes one entry (:func:`~hubev_gym.board_stats.combine_seeds`); a spec
+    seed's model and becomes one entry (:func:`~hubev_gym.tools.board_stats.combine_seeds`); a spec
     listed twice runs once. The (env, policy, seeds) runs go to ``backend`` (``local``: this
     process or ``jobs`` worker processes; ``ray``: Ray tasks, at ``address`` if given;
-    :func:`hubev_gym.backends.run_tasks`); the board does not depend on where they ran."""
+    :func:`hubev_gym.tools.backends.run_tasks`); the board does not depend on where they ran."""
     if not policies or not entries:
         raise ValueError("need at least one policy and one env id")
     check_backend(backend, jobs, address)
@@ -382,7 +382,7 @@ def _not_run(policies: list[str], members: dict[str, list[tuple[int | None, str]
 def _entry_board(entry: SuiteEntryParams, runs: list[tuple[str, int | None, dict]], facts: tuple,
                  names: dict[str, str]) -> list[dict]:
     """The ranked rows of one entry from its runs (policy spec, training seed or None, summary);
-    a policy's training seeds pooled into one row (:func:`~hubev_gym.board_stats.combine_seeds`)."""
+    a policy's training seeds pooled into one row (:func:`~hubev_gym.tools.board_stats.combine_seeds`)."""
     yaw, beta, family, _, deterministic = facts
     scored: dict[str, list[tuple[int | None, dict]]] = {}
     for p, s, summary in runs:
@@ -452,7 +452,7 @@ def suite_summary(board: dict[str, list[dict]]) -> list[dict]:
     episodes, not a sample), mean battery energy and motor loss per episode, and the
     family's summary (:func:`family_summary`: e.g. the largest near-limit demand passed). Policies
     within a group are ordered by the leaderboard's ranking rule, with the family's pass rate for
-    within bounds (:func:`~hubev_gym.board_stats.ranking_key`: energy only among policies that
+    within bounds (:func:`~hubev_gym.tools.board_stats.ranking_key`: energy only among policies that
     complete every episode); a configuration's episodes are pooled over its training seeds."""
     groups: dict[str, dict[str, list[tuple[dict, list[dict]]]]] = {}
     for entries in board.values():
@@ -509,7 +509,7 @@ def _cell(e: dict, key: str, fmt: str) -> str:
     """A metric's cell, by its support (:data:`SUPPORT`): a rate with its Wilson interval
     ``90 [70, 97]``; a non-negative metric with its bootstrap interval ``1.25 [0.62, 2.11]``; a
     signed one as mean ± Student-t half-width ``940 ± 148``; an interval that rounds to the mean
-    is not shown; a continuous metric over fewer than :data:`~hubev_gym.board_stats.MIN_N`
+    is not shown; a continuous metric over fewer than :data:`~hubev_gym.tools.board_stats.MIN_N`
     samples shows ``1.99 (n=3)``; a single policy on a deterministic scenario shows the mean
     only (:func:`no_interval`; wall time keeps its interval); a configuration's training-seed
     spread comes last."""
@@ -599,7 +599,7 @@ def write_outputs(board: dict[str, list[dict]], out: Path, command: str | None =
                   suite: str | None = None) -> list[Path]:
     """``leaderboard.md``, ``.csv``, ``.json`` in ``out``; for a suite also ``suite_summary.csv``,
     the summary on top of the Markdown and under ``suite`` in the JSON. Written as one set
-    (:class:`~hubev_gym.outputs.OutputSet`): staged, renamed into place, ``manifest.json`` last."""
+    (:class:`~hubev_gym.tools.outputs.OutputSet`): staged, renamed into place, ``manifest.json`` last."""
     with OutputSet(out, command=command) as staged:
         _write_board_files(board, staged.dir, command, suite)
         return staged.commit()

@@ -1,4 +1,4 @@
-"""The campaign's categories, value classes and tally (:mod:`hubev_gym.fuzz`)."""
+"""The campaign's categories, value classes and tally (:mod:`hubev_gym.tools.fuzz`)."""
 
 from __future__ import annotations
 

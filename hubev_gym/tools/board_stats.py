@@ -1,5 +1,5 @@
 """The leaderboard's statistics: intervals, the ranking rule, energy against the oracle, and the
-pooling of a configuration's training seeds (:mod:`hubev_gym.leaderboard` prints them).
+pooling of a configuration's training seeds (:mod:`hubev_gym.tools.leaderboard` prints them).
 
 Every metric declares its **support** (:data:`SUPPORTS`), and its 95 % interval follows from it:
 
@@ -235,7 +235,7 @@ def combine_seeds(seed_entries: list[tuple[int, dict]], stats_of: Callable[[list
                   pooled: Collection[str] = ()) -> dict:
     """One entry for a configuration from its training seeds' scored entries
     [(training seed, entry)], evaluated on the same env seeds. ``stats_of(rows)`` gives an
-    entry's statistics from episode rows (:func:`hubev_gym.leaderboard.episode_stats`).
+    entry's statistics from episode rows (:func:`hubev_gym.tools.leaderboard.episode_stats`).
 
     Each metric's ``_mean`` is the mean over training seeds of each seed's per-episode mean;
     intervals (:data:`INTERVAL_SUFFIXES`, by each metric's support) are over the pooled episodes,

@@ -12,7 +12,7 @@
   scenarios' default, ``induction``, ``pm``, ``spinning``): the saving in motor loss (idle drag
   included) and in battery energy, i.e. which motor technology the paper's 42 % holds for.
 
-Runs are driven to the end of the manoeuvre or to spin-out (``end_on_boundary=False``: leaving the
+Runs are driven to the end of the maneuver or to spin-out (``end_on_boundary=False``: leaving the
 lane is counted, not an end), so the figures show the whole failure. Writes ``DIR/paper.md`` and
 ``DIR/paper.json`` (metrics, the paper's values, the check of every claim), the paper-style figures
 ``DIR/scenario{1,2}/*.png`` and each run's time history ``DIR/scenario{1,2}/<policy>.csv``.
@@ -27,10 +27,10 @@ from typing import Any
 
 from tqdm import tqdm
 
-from hubev_gym.evaluation import evaluate
-from hubev_gym.outputs import OutputSet
-from hubev_gym.params import IDLE_LOSS_MODELS
+from hubev_gym.config import IDLE_LOSS_MODELS
 from hubev_gym.simulation import write_columns_csv
+from hubev_gym.tools.evaluation import evaluate
+from hubev_gym.tools.outputs import OutputSet
 
 SCENARIOS = {
     "scenario1": ("HubEV-DLC-HighMu-v0", ("uniform", "stability_only", "reference")),
@@ -112,7 +112,7 @@ def ablation(progress: bool = False) -> list[dict]:
 
 
 IDLE_METRICS = ("termination_reason", "motor_loss_kj", "idle_drag_kj", "battery_energy_kj",
-                "battery_wh_per_km", "tyre_slip_work_kj", "max_abs_yaw_rate_error")
+                "battery_wh_per_km", "tire_slip_work_kj", "max_abs_yaw_rate_error")
 
 
 def idle_model_table(progress: bool = False) -> list[dict]:
@@ -238,7 +238,7 @@ def write_outputs(results: dict, claims: list[dict], sweep: list[dict], out: Pat
                   figures: bool = True, ablation_rows: list[dict] = (),
                   idle_rows: list[dict] = (), command: str | None = None) -> list[Path]:
     """``paper.md``, ``paper.json`` and per scenario the CSVs and figures, written into ``out``
-    as one set (:class:`~hubev_gym.outputs.OutputSet`: staged, renamed, ``manifest.json`` last)."""
+    as one set (:class:`~hubev_gym.tools.outputs.OutputSet`: staged, renamed, ``manifest.json`` last)."""
     with OutputSet(out, command=command) as staged:
         for scenario, runs in results.items():
             d = staged.dir / scenario
@@ -256,7 +256,7 @@ def write_outputs(results: dict, claims: list[dict], sweep: list[dict], out: Pat
 
 
 def _figures(scenario: str, runs: dict, out: Path) -> list[Path]:
-    from hubev_gym.report import scenario_figures
+    from hubev_gym.tools.report import scenario_figures
 
     env_id = SCENARIOS[scenario][0]
     name = {"scenario1": "dlc_high_mu", "scenario2": "dlc_low_mu"}[scenario]

@@ -30,7 +30,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
-from hubev_gym.params import ConfigError
+from hubev_gym.config import ConfigError
 
 MANIFEST = "manifest.json"
 FORMAT = "hubev-gym-outputs/1"

@@ -28,7 +28,7 @@ Reading the figures:
   of the paper's policy;
 - one legend per figure, under the axes (never on the data), listing only what was drawn: the
   anti-slip (ASR) shading and its legend entry appear only for wheels where anti-slip acted;
-- a run that stopped before the end of the manoeuvre (spin-out, leaving the road, ...) is named
+- a run that stopped before the end of the maneuver (spin-out, leaving the road, ...) is named
   "stopped at 7.8 s (spin-out)" in the legends, and its energy bars are hatched: its energy covers
   a shorter drive, which the energy per distance puts on a common footing;
 - the slip ratio is *s* (the paper's symbol in Eq. 55-60: s_opt, s_on, s_off).
@@ -225,7 +225,7 @@ def validated_runs(runs: Mapping[str, Mapping[str, np.ndarray]], path: Path | No
 
 
 def _stopped(h: dict[str, np.ndarray], outcome: str | None, path: Path | None) -> str | None:
-    """"stopped at <t> s (<reason>)" for a run that ended before the manoeuvre did, else None:
+    """"stopped at <t> s (<reason>)" for a run that ended before the maneuver did, else None:
     from its termination reason if given, else from its last station against the path's end."""
     if outcome is not None:
         if outcome == "completed":

@@ -35,12 +35,12 @@ import gymnasium as gym
 import numpy as np
 from tqdm import tqdm
 
-from hubev_gym.outputs import OutputSet
-from hubev_gym.params import ConfigError
+from hubev_gym.config import ConfigError
 from hubev_gym.plant.vehicle import WHEELS
 from hubev_gym.registry import check_registered_name, make_policy, policy_names
 from hubev_gym.simulation import write_columns_csv
 from hubev_gym.status import AllocationStatus
+from hubev_gym.tools.outputs import OutputSet
 
 
 def _is_named(policy: str) -> bool:
@@ -327,7 +327,7 @@ def add_trust_pickle_argument(ap: argparse.ArgumentParser) -> None:
 def write_eval_outputs(summary: dict, episodes: list[Episode], out: Path,
                        command: str | None = None) -> list[Path]:
     """``summary.json`` and one ``history_seed<S>.csv`` per recorded episode, written into
-    ``out`` as one set (:class:`~hubev_gym.outputs.OutputSet`: staged, renamed, manifest last)."""
+    ``out`` as one set (:class:`~hubev_gym.tools.outputs.OutputSet`: staged, renamed, manifest last)."""
     with OutputSet(out, command=command) as staged:
         (staged.dir / "summary.json").write_text(json.dumps(summary, indent=2))
         for ep in episodes:

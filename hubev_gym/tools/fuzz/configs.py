@@ -1,5 +1,5 @@
 """Fuzzed ``gym.make`` configurations drawn from the parameter dataclasses' metadata
-(:mod:`hubev_gym.fuzz`)."""
+(:mod:`hubev_gym.tools.fuzz`)."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from hubev_gym.fuzz.actions import step_problem
-from hubev_gym.fuzz.common import LONG, MAX_MESSAGE_CHARS, VALUE_CLASSES, Tally
+from hubev_gym.tools.fuzz.actions import step_problem
+from hubev_gym.tools.fuzz.common import LONG, MAX_MESSAGE_CHARS, VALUE_CLASSES, Tally
 
 
 # ------------------------------------------------------------------------------------ configs
@@ -55,10 +55,7 @@ def _unwrap_optional(tp: Any) -> Any:
 
 
 def config_leaves() -> dict[str, list[Leaf]]:
-    from hubev_gym.envs.options import EnvOptions
-    from hubev_gym.envs.randomization import Randomization
-    from hubev_gym.envs.reward import CostBounds, RewardWeights
-    from hubev_gym.params import (
+    from hubev_gym.config import (
         ChassisParams,
         ControllerParams,
         RoadParams,
@@ -66,6 +63,9 @@ def config_leaves() -> dict[str, list[Leaf]]:
         SpeedProfileParams,
         VehicleParams,
     )
+    from hubev_gym.envs.options import EnvOptions
+    from hubev_gym.envs.randomization import Randomization
+    from hubev_gym.envs.reward import CostBounds, RewardWeights
 
     meta = {f.name: dict(f.metadata) for f in dataclasses.fields(EnvOptions)}
 
@@ -115,7 +115,7 @@ def _reference(env_id: str, leaf: Leaf) -> Any:
         return leaf.ref
     import gymnasium as gym
 
-    from hubev_gym.params import load_scenario
+    from hubev_gym.config import load_scenario
 
     scenario = gym.spec(env_id).kwargs["scenario"]
     if scenario not in _SETUPS:
@@ -440,7 +440,7 @@ def _made(case: dict, tally: Tally, repro: str) -> Any:
     short error that names the user's argument)."""
     import gymnasium as gym
 
-    from hubev_gym.params import ConfigError
+    from hubev_gym.config import ConfigError
 
     cat = case["category"]
     try:

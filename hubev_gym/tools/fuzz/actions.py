@@ -1,5 +1,5 @@
 """Fuzzed actions: the state fingerprint, the invariants of a step, the action programs
-(:mod:`hubev_gym.fuzz`)."""
+(:mod:`hubev_gym.tools.fuzz`)."""
 
 from __future__ import annotations
 
@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from hubev_gym.fuzz.common import BAD_DTYPES, BAD_SHAPES, EDGE_VALUES, HUGE_VALUES, VALID_DTYPES, Tally
+from hubev_gym.tools.fuzz.common import BAD_DTYPES, BAD_SHAPES, EDGE_VALUES, HUGE_VALUES, VALID_DTYPES, Tally
 
 
 # ------------------------------------------------------------------------------- fingerprints
@@ -194,7 +194,7 @@ class _Program:
         self.seed = program["seed"]
         self.episode = self.step = 0
         spec = json.dumps({"id": env_id, "mode": mode, "program": program})
-        self.repro = f"python -m hubev_gym.fuzz --replay '{spec}'"
+        self.repro = f"hubev-fuzz --replay '{spec}'"
 
     def where(self, action: Any) -> str:
         seed = self.seed + self.episode

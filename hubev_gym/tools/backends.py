@@ -24,8 +24,8 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
+from hubev_gym.config import CONFIG_ENV
 from hubev_gym.extras import require_scale
-from hubev_gym.params import CONFIG_ENV
 
 BACKENDS = ("local", "ray")
 

@@ -1,4 +1,5 @@
-"""Determinism comparisons and the killable worker processes every case runs in (:mod:`hubev_gym.fuzz`)."""
+"""Determinism comparisons and the killable worker processes every case runs in
+(:mod:`hubev_gym.tools.fuzz`)."""
 
 from __future__ import annotations
 
@@ -14,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from hubev_gym.fuzz.actions import task_actions
-from hubev_gym.fuzz.common import Tally
-from hubev_gym.fuzz.configs import task_config
+from hubev_gym.tools.fuzz.actions import task_actions
+from hubev_gym.tools.fuzz.common import Tally
+from hubev_gym.tools.fuzz.configs import task_config
 
 
 # -------------------------------------------------------------------------------- determinism

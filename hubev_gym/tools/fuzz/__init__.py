@@ -18,10 +18,10 @@ observation finite and inside ``observation_space``, the reward and ``info["cost
 compared before and after).
 
 **configs** (``--configs M`` generated ``gym.make`` calls). Each case is an id plus one to three
-perturbed fields, drawn from the dataclass metadata (:func:`hubev_gym.params.bounded`): a
+perturbed fields, drawn from the dataclass metadata (:func:`hubev_gym.config.fields.bounded`): a
 top-level keyword of :class:`~hubev_gym.envs.options.EnvOptions`, a field of
 ``scenario_overrides`` / ``vehicle_overrides`` / ``controller_overrides`` (any leaf of
-:class:`~hubev_gym.params.ScenarioParams`, ``VehicleParams``, ``ControllerParams``), of ``reward``
+:class:`~hubev_gym.config.scenario.ScenarioParams`, ``VehicleParams``, ``ControllerParams``), of ``reward``
 / ``cost`` or of a ``randomize`` mapping; its value is of a class: ``in_range``, ``at_bound``
 (exactly a bound, or the next float inside), ``out_of_range``, ``wrong_type``, ``nonfinite``,
 ``huge`` (±1e300, 1e308, 1e12 × the shipped value, 10⁴⁰⁰ for an int), ``tiny`` (1e−12 × the
@@ -71,8 +71,8 @@ from typing import Any
 
 import numpy as np
 
-from hubev_gym.fuzz.actions import action_program_strategy, run_action_program, state_fingerprint
-from hubev_gym.fuzz.common import (
+from hubev_gym.tools.fuzz.actions import action_program_strategy, run_action_program, state_fingerprint
+from hubev_gym.tools.fuzz.common import (
     ACTION_CATEGORIES,
     BAD_DTYPES,
     BAD_SHAPES,
@@ -84,8 +84,8 @@ from hubev_gym.fuzz.common import (
     Tally,
     hubev_env_ids,
 )
-from hubev_gym.fuzz.configs import config_leaves, config_repro, draw_config_cases, value_for
-from hubev_gym.fuzz.workers import Pool
+from hubev_gym.tools.fuzz.configs import config_leaves, config_repro, draw_config_cases, value_for
+from hubev_gym.tools.fuzz.workers import Pool
 
 
 # ----------------------------------------------------------------------------------- campaign
@@ -358,5 +358,5 @@ def soak(steps: int, seed: int = 0, env_id: str = "HubEV-Random-v0") -> dict:
 
 __all__ = ["ACTION_CATEGORIES", "BAD_DTYPES", "BAD_SHAPES", "CATEGORIES", "CONFIG_CATEGORIES", "EDGE_VALUES",
            "SOAK_GROWTH_LIMIT_MB", "VALID_DTYPES", "VALUE_CLASSES", "Pool", "Tally", "config_leaves",
-           "config_repro", "draw_config_cases", "format_report", "hubev_env_ids", "main", "replay",
+           "config_repro", "draw_config_cases", "format_report", "hubev_env_ids", "replay",
            "run_action_program", "run_campaign", "soak", "state_fingerprint", "sweep_program", "value_for"]

@@ -1,5 +1,5 @@
 """Evaluation suites: named sets of (env id, seeds, env options) that ``hubev-leaderboard --suite``
-runs as one leaderboard with a per-family summary (:func:`hubev_gym.leaderboard.suite_summary`).
+runs as one leaderboard with a per-family summary (:func:`hubev_gym.tools.leaderboard.suite_summary`).
 
 A suite is a YAML file in ``<config_dir()>/suites/`` (``configs/suites/standard.yaml``)::
 
@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from hubev_gym.params import ConfigError, bounded, config_names, load
+from hubev_gym.config import ConfigError, bounded, config_names, load
 
 
 @dataclass(frozen=True)

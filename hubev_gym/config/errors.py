@@ -1,0 +1,58 @@
+"""Configuration errors and how they are worded: :class:`ConfigError`, values quoted
+short (:func:`short`), the label of a dotted field, the unknown-key message with close
+matches, and any exception's message on one line (:func:`one_line`, the commands'
+one-line reports)."""
+
+from __future__ import annotations
+
+import difflib
+import reprlib
+from collections.abc import Iterable
+from typing import Any
+
+REPR_LIMIT = 80
+"""Quoted values in error messages are cut to this many characters (:func:`short`)."""
+
+
+class ConfigError(ValueError):
+    """A configuration (file, option, override) is invalid; the message names where and the field."""
+
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxtuple, _REPR.maxdict = 3, 8, 8, 8
+_REPR.maxstring = _REPR.maxother = _REPR.maxlong = REPR_LIMIT
+
+
+def short(value: Any) -> str:
+    """``repr(value)`` cut to :data:`REPR_LIMIT` characters (``...`` marks the cut); computed by
+    :mod:`reprlib`, so a huge value is never formatted in full."""
+    text = _REPR.repr(value)
+    return text if len(text) <= REPR_LIMIT else text[:REPR_LIMIT - 3] + "..."
+
+
+MAX_MESSAGE = 600
+"""Characters of an error message shown (the rest is cut: a message quoting a huge value)."""
+
+
+def one_line(exc: BaseException) -> str:
+    """``exc``'s message on one line (whitespace runs → one space), cut to :data:`MAX_MESSAGE`
+    characters; the exception's type where it has no message."""
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= MAX_MESSAGE else text[:MAX_MESSAGE] + f"… ({len(text):,} characters)"
+
+
+def field_path(where: str, name: str) -> str:
+    """Label of field ``name`` under ``where``: ``x.yaml: name`` below a file (ends in ``:``),
+    ``HubEVEnv option name`` below a phrase (ends in a space), ``parent.name`` below a field."""
+    if not where or where.endswith(" "):
+        return f"{where}{name}"
+    return f"{where} {name}" if where.endswith(":") else f"{where}.{name}"
+
+
+def unknown_key(where: str, key: Any, known: Iterable[str]) -> ConfigError:
+    """The error for an unknown ``key`` under ``where``: close matches first, then every known key."""
+    known = list(known)
+    text = str(key) if isinstance(key, str) and len(key) <= REPR_LIMIT else short(key)
+    close = difflib.get_close_matches(text, known, n=3)
+    hint = f"did you mean {' or '.join(map(repr, close))}? " if close else ""
+    return ConfigError(f"{field_path(where, text)}: unknown key ({hint}known: {', '.join(known)})")

@@ -1,0 +1,162 @@
+"""The vehicle file's schema (``configs/vehicles/*.yaml``): chassis, resistances, tire,
+motor, and the motor's idle-loss models."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from hubev_gym.config.errors import short
+from hubev_gym.config.fields import bounded
+from hubev_gym.config.limits import GRAVITY_MPS2
+
+IDLE_LOSS_MODELS = ("ideal-off", "induction", "pm", "spinning")
+"""What a motor commanded below ``motor.off_torque_threshold_nm`` costs (docs/design.md §5,
+:mod:`hubev_gym.plant.motor`): ``ideal-off`` nothing (the paper's reading of Eq. 7, an
+idealisation); ``induction`` friction + windage as a drag torque on the wheel; ``pm`` magnet iron
+loss + friction + windage as a drag torque, and no switch-off above the back-EMF limit speed;
+``spinning`` never off (full no-load loss)."""
+
+
+@dataclass(frozen=True)
+class ChassisParams:
+    """Rigid body and geometry (paper Table 1 plus what the paper leaves out)."""
+
+    mass_kg: float = bounded(ge=200, le=10_000)  # a quadricycle ~200 kg .. a 10 t light truck
+    wheelbase_m: float = bounded(ge=1, le=6)  # a city car ~1.8 m .. a long van ~4.3 m, bus chassis ~6 m
+    cg_to_front_axle_m: float = bounded(gt=0, le=6)  # inside the wheelbase (a + b = L, check)
+    cg_to_rear_axle_m: float = bounded(gt=0, le=6)  # inside the wheelbase (a + b = L, check)
+    track_width_m: float = bounded(ge=0.8, le=3)  # narrow quadricycle .. 2.55 m road-legal width
+    cg_height_m: float = bounded(ge=0.1, le=2.5)  # a race car ~0.3 m .. a loaded truck ~2 m
+    wheel_radius_m: float = bounded(ge=0.15, le=0.8)  # 10-inch quadricycle wheel .. truck tire
+    yaw_inertia_kgm2: float = bounded(ge=50, le=100_000)  # m k^2 over the mass range, k = 0.5-3 m
+    wheel_inertia_kgm2: float = bounded(ge=0.1, le=50)  # bare small wheel .. truck wheel + hub motor
+    roll_stiffness_front_share: float = bounded(gt=0, lt=1)
+    load_transfer_time_constant_s: float = bounded(gt=0, le=1)
+
+    def check(self) -> list[str]:
+        a_b = self.cg_to_front_axle_m + self.cg_to_rear_axle_m
+        if abs(a_b - self.wheelbase_m) > 1e-3:
+            return [f"cg_to_front_axle_m + cg_to_rear_axle_m = {a_b:.4f} m must equal wheelbase_m "
+                    f"= {self.wheelbase_m:.4f} m"]
+        return []
+
+    @property
+    def static_wheel_loads_n(self) -> tuple[float, float, float, float]:
+        """Static vertical loads fl, fr, rl, rr [N]."""
+        w = self.mass_kg * GRAVITY_MPS2
+        front = 0.5 * w * self.cg_to_rear_axle_m / self.wheelbase_m
+        rear = 0.5 * w * self.cg_to_front_axle_m / self.wheelbase_m
+        return (front, front, rear, rear)
+
+
+@dataclass(frozen=True)
+class ResistanceParams:
+    """Aerodynamic drag and rolling resistance."""
+
+    drag_coefficient: float = bounded(ge=0, le=2)
+    frontal_area_m2: float = bounded(gt=0, le=10)
+    air_density_kgpm3: float = bounded(gt=0, le=2)
+    rolling_resistance_coeff: float = bounded(ge=0, le=0.1)
+
+    @property
+    def drag_factor_kgpm(self) -> float:
+        """½ ρ C_d A [kg/m]: aerodynamic drag F = drag_factor · v²."""
+        return 0.5 * self.air_density_kgpm3 * self.drag_coefficient * self.frontal_area_m2
+
+
+@dataclass(frozen=True)
+class TireParams:
+    """Magic-Formula tire without shifts (Pacejka MF 5.2 naming, road μ as λ_μ).
+
+    Pure slip: F = D sin(C atan(B x - E (B x - atan(B x)))) with D = λ_μ μ_0(F_z) F_z and the slip
+    stiffness K = B C D independent of λ_μ (so B = K / (C D)). Combined slip by the MF cosine
+    weighting functions G_xα, G_yκ.
+    """
+
+    nominal_load_n: float = bounded(ge=500, le=50_000)  # F_z0 of a small car tire .. a truck tire
+    friction_load_sensitivity: float = bounded(ge=-0.5, le=0)
+    long_stiffness_per_load: float = bounded(ge=1, le=100)  # K_x/F_z: measured tires 10-30
+    long_shape_c: float = bounded(gt=1, lt=2)
+    long_curvature_e: float = bounded(ge=-10, lt=1)
+    lat_stiffness_peak_per_nominal_load: float = bounded(ge=1, le=100)  # p_Ky1: measured 10-30
+    lat_stiffness_load_at_peak_factor: float = bounded(ge=0.1, le=10)  # p_Ky2: measured 1-3
+    lat_shape_c: float = bounded(gt=1, lt=2)
+    lat_curvature_e: float = bounded(ge=-10, lt=1)
+    comb_rbx1: float = bounded(gt=0, le=100)  # MF combined-slip factors: measured 1-20
+    comb_rbx2: float = bounded(ge=0, le=100)
+    comb_rcx1: float = bounded(gt=0, le=10)  # shape factors near 1
+    comb_rby1: float = bounded(gt=0, le=100)
+    comb_rby2: float = bounded(ge=0, le=100)
+    comb_rcy1: float = bounded(gt=0, le=10)
+    low_speed_eps_mps: float = bounded(gt=0, le=2)
+
+
+@dataclass(frozen=True)
+class MotorParams:
+    """Direct-drive in-wheel motor: Eq. 10 envelope, torque lag and the physical loss model."""
+
+    peak_torque_nm: float = bounded(ge=10, le=10_000)  # a scooter hub motor .. 8x the Pd18's 1250 N m
+    max_power_w: float = bounded(ge=1000, le=1_000_000)  # 1 kW .. 1 MW per wheel
+    rated_speed_rpm: float = bounded(ge=10, le=30_000)  # direct drive ~100s of rpm; geared up to 20k
+    max_speed_rpm: float = bounded(ge=10, le=30_000)  # as rated_speed_rpm (> rated + taper, check)
+    overspeed_taper_rpm: float = bounded(gt=0, le=30_000)  # below max_speed_rpm (check)
+    torque_time_constant_s: float = bounded(gt=0, le=0.2)
+    idle_loss: str = bounded(choices=IDLE_LOSS_MODELS)
+    off_torque_threshold_nm: float = bounded(ge=0, le=100)  # a switch-off band, not a torque range
+    # pm: no-load back-EMF = bus voltage; no switch-off above (as rated_speed_rpm)
+    back_emf_limit_speed_rpm: float = bounded(gt=0, le=30_000)
+    copper_loss_w_per_nm2: float = bounded(ge=0, le=1)  # 1: 1.6 MW at 1250 N m, beyond any motor
+    iron_loss_w_at_max_speed: float = bounded(ge=0, le=100_000)  # <= 10 % of the largest max_power_w
+    iron_loss_speed_exponent: float = bounded(ge=1, le=2)
+    friction_loss_w_per_radps: float = bounded(ge=0, le=100)  # 0.5 shipped: 44 W at 100 km/h
+    windage_loss_w_per_radps3: float = bounded(ge=0, le=0.01)  # 0.01: 47 kW at 1600 rpm
+    field_weakening_loss_w: float = bounded(ge=0, le=100_000)  # <= 10 % of the largest max_power_w
+    inverter_idle_loss_w: float = bounded(ge=0, le=10_000)  # 80 W shipped
+    inverter_loss_w_per_nm: float = bounded(ge=0, le=100)  # 0.25 shipped: 310 W at peak torque
+    map_torque_points: int = bounded(ge=5, le=501)
+    map_speed_points: int = bounded(ge=5, le=501)
+    map_file: str = bounded()  # a file name in hubev_gym/data/ (no folders)
+
+    def check(self) -> list[str]:
+        errs = []
+        if not self.map_file.endswith(".npz") or Path(self.map_file).name != self.map_file:
+            errs.append(f"map_file = {short(self.map_file)}: must be a file name ending in .npz "
+                        "(a map in hubev_gym/data/)")
+        p_rated = self.peak_torque_nm * self.rated_speed_rpm * math.pi / 30.0
+        if abs(p_rated - self.max_power_w) > 0.01 * self.max_power_w:
+            errs.append(f"rated_speed_rpm = {self.rated_speed_rpm}: peak_torque_nm x rated speed = "
+                        f"{p_rated:.0f} W must equal max_power_w = {self.max_power_w:.0f} W within 1 % "
+                        "(Eq. 10 continuity at n_N)")
+        if self.max_speed_rpm <= self.rated_speed_rpm + self.overspeed_taper_rpm:
+            errs.append(f"max_speed_rpm = {self.max_speed_rpm} must exceed rated_speed_rpm + "
+                        "overspeed_taper_rpm")
+        return errs
+
+    @property
+    def rated_speed_radps(self) -> float:
+        return self.rated_speed_rpm * math.pi / 30.0
+
+    @property
+    def back_emf_limit_speed_radps(self) -> float:
+        return self.back_emf_limit_speed_rpm * math.pi / 30.0
+
+    @property
+    def max_speed_radps(self) -> float:
+        return self.max_speed_rpm * math.pi / 30.0
+
+    @property
+    def overspeed_taper_radps(self) -> float:
+        return self.overspeed_taper_rpm * math.pi / 30.0
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """A complete vehicle: body, resistances, four identical tires and motors."""
+
+    name: str = bounded()
+    chassis: ChassisParams = bounded()
+    resistance: ResistanceParams = bounded()
+    tire: TireParams = bounded()
+    motor: MotorParams = bounded()
