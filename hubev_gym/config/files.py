@@ -16,7 +16,7 @@ import yaml
 from hubev_gym.config.controller import ControllerParams
 from hubev_gym.config.errors import ConfigError, short
 from hubev_gym.config.fields import build, check_overrides, merge
-from hubev_gym.config.limits import MAX_YAML_BYTES
+from hubev_gym.config.limits import MAX_YAML_BYTES, MAX_YAML_DEPTH
 from hubev_gym.config.scenario import ScenarioParams, Setup
 from hubev_gym.config.vehicle import VehicleParams
 
@@ -110,9 +110,24 @@ def _resolve(kind: str, name_or_path: str | Path) -> Path | Traversable:
 _YAML_CACHE: dict[Path, tuple[int, int, dict]] = {}
 
 
+class _Refused(yaml.YAMLError):
+    """A file the loader refuses (too deep, a duplicate key); its message follows the file name."""
+
+
+_COLLECTION_START = (yaml.MappingStartEvent, yaml.SequenceStartEvent)
+_COLLECTION_END = (yaml.MappingEndEvent, yaml.SequenceEndEvent)
+
+
 class _NoAliasLoader(yaml.SafeLoader):
     """``yaml.SafeLoader`` that refuses aliases (``*name``): a config file has no use for them, and
-    nested aliases expand exponentially (an "alias bomb" of a few lines is gigabytes of data)."""
+    nested aliases expand exponentially (an "alias bomb" of a few lines is gigabytes of data);
+    collections nested deeper than :data:`~hubev_gym.config.limits.MAX_YAML_DEPTH` (the composer
+    recurses per level: a kilobyte of ``[[[...`` would exhaust Python's stack); and a key given twice
+    in one mapping (YAML forbids it; PyYAML would keep the last value silently)."""
+
+    def __init__(self, stream: Any):
+        super().__init__(stream)
+        self.depth = 0
 
     def compose_node(self, parent: Any, index: Any) -> Any:
         if self.check_event(yaml.AliasEvent):
@@ -120,17 +135,63 @@ class _NoAliasLoader(yaml.SafeLoader):
             raise yaml.composer.ComposerError(
                 None, None, f"found the alias *{short(event.anchor)[1:-1]}: aliases (and anchors) "
                 "are not accepted in config files, write the value out", event.start_mark)
-        return super().compose_node(parent, index)
+        if not self.check_event(*_COLLECTION_START):
+            return super().compose_node(parent, index)
+        self.depth += 1
+        if self.depth > MAX_YAML_DEPTH:
+            line = self.peek_event().start_mark.line + 1
+            raise _Refused(f"mappings and lists nested {self._deepest()} levels deep, at most "
+                           f"{MAX_YAML_DEPTH} in a config file (level {self.depth} opens on line {line})")
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self.depth -= 1
+
+    def _deepest(self) -> int:
+        """The deepest nesting of the rest of the stream, the events read one by one (no recursion);
+        as deep as read where the rest is not valid YAML."""
+        depth = deepest = self.depth - 1
+        try:
+            while not self.check_event(yaml.StreamEndEvent):
+                event = self.get_event()
+                if isinstance(event, _COLLECTION_START):
+                    depth += 1
+                    deepest = max(deepest, depth)
+                elif isinstance(event, _COLLECTION_END):
+                    depth -= 1
+        except yaml.YAMLError:
+            pass
+        return deepest
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        if isinstance(node, yaml.MappingNode):
+            seen: dict[Any, int] = {}
+            for key_node, _ in node.value:
+                if not isinstance(key_node, yaml.ScalarNode) or key_node.tag == "tag:yaml.org,2002:merge":
+                    continue
+                key, line = self.construct_object(key_node), key_node.start_mark.line + 1
+                try:
+                    first = seen.get(key)
+                except TypeError:  # unhashable: the constructor's own error follows
+                    continue
+                if first is not None:
+                    raise _Refused(f"duplicate key {short(key)} (lines {first} and {line}): a key may "
+                                   "appear once in a mapping")
+                seen[key] = line
+        return super().construct_mapping(node, deep=deep)
 
 
 def parse_yaml(text: str, where: str) -> Any:
     """``text`` parsed as YAML by the safe loader without aliases (:class:`_NoAliasLoader`), at most
-    :data:`~hubev_gym.config.limits.MAX_YAML_BYTES` long; a ConfigError naming ``where`` (the file)
-    otherwise."""
+    :data:`~hubev_gym.config.limits.MAX_YAML_BYTES` long and
+    :data:`~hubev_gym.config.limits.MAX_YAML_DEPTH` deep, every key of a mapping once; a one-line
+    ConfigError naming ``where`` (the file) otherwise."""
     if len(text) > MAX_YAML_BYTES:
         raise ConfigError(f"{where}: {len(text)} characters, at most {MAX_YAML_BYTES} in a config file")
     try:
         return yaml.load(text, Loader=_NoAliasLoader)  # noqa: S506 (a SafeLoader)
+    except _Refused as exc:
+        raise ConfigError(f"{where}: {exc}") from None
     except yaml.YAMLError as exc:
         detail = str(exc)
         if len(detail) > 400:

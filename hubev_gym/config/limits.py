@@ -37,5 +37,12 @@ MAX_ITEMS = 1000
 converted."""
 MAX_YAML_BYTES = 1_000_000
 """Largest config file read (the shipped ones are below 10 kB)."""
+MAX_YAML_DEPTH = 32
+"""Deepest nesting of mappings and lists in a config file (the top-level mapping is level 1). The
+deepest shipped file nests 6 levels (a suite: ``entries``, an entry, its ``env_kwargs``, their
+``scenario_overrides``, a section); the deepest an agent file's schema reaches (an env id's
+``env_kwargs.randomize.fault.time_s``) is 6 too. 32 leaves five times that, and
+keeps the YAML composer, which recurses a few Python frames per level, far below Python's stack
+limit (a kilobyte of 500 levels would exhaust it)."""
 MAX_INT = 2**53
 """Largest integer a config accepts (exact as a float; every integer field has far smaller bounds)."""
