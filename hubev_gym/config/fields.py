@@ -2,9 +2,9 @@
 defaults), :func:`build` from a mapping, override checks and deep merges.
 
 Field types the loader knows: ``float`` and ``int`` (bounds ``gt``/``ge``/``lt``/``le``; a bool is
-not a number), ``bool``, ``str`` (``choices``), ``X | None``, ``tuple[X, ...]`` and fixed-length
-``tuple[X, X]`` (bounds apply to every item), ``dict`` (any mapping, checked by its user), nested
-dataclasses, and ``Any`` (anything, checked elsewhere).
+not a number, a NumPy integer or floating scalar is), ``bool``, ``str`` (``choices``), ``X | None``,
+``tuple[X, ...]`` and fixed-length ``tuple[X, X]`` (bounds apply to every item), ``dict`` (any
+mapping, checked by its user), nested dataclasses, and ``Any`` (anything, checked elsewhere).
 """
 
 from __future__ import annotations
@@ -17,6 +17,8 @@ import typing
 from collections.abc import Callable
 from dataclasses import field
 from typing import Any
+
+import numpy as np
 
 from hubev_gym.config.errors import ConfigError, field_path, short, unknown_key
 from hubev_gym.config.limits import MAX_INT, MAX_ITEMS
@@ -67,8 +69,26 @@ def _check_value(value: Any, shown: Any, meta: dict, where: str) -> None:
                 raise ConfigError(f"{where} = {short(shown)}: must be {text} {bound}")
 
 
+def _string_hint(value: Any, tp: type) -> str:
+    """A hint for a string that reads as a number of type ``tp``: quotes make a string, and YAML
+    1.1 (PyYAML) reads ``1e-3``, with no dot in the mantissa, as one too."""
+    if not isinstance(value, str) or len(value) > 40:
+        return ""
+    try:
+        number = tp(value)
+    except ValueError:
+        return ""
+    if not math.isfinite(number):
+        return ""
+    if tp is int or "e" not in value.lower() or "." in value:
+        return " (a string: write it without quotes)"
+    return " (a string: YAML reads an exponent without a dot as text, write 1.0e-3 for 1e-3)"
+
+
 def _convert(tp: Any, value: Any, where: str) -> Any:
-    """``value`` as type ``tp`` (lists become tuples, ints floats), or a ConfigError naming ``where``."""
+    """``value`` as type ``tp`` (lists become tuples, ints floats), or a ConfigError naming ``where``.
+    A NumPy integer or floating scalar is a number (a Python ``int`` / ``float`` after conversion);
+    a NumPy bool is not, as a Python bool is not."""
     origin = typing.get_origin(tp)
     if tp is Any:
         return value
@@ -103,15 +123,16 @@ def _convert(tp: Any, value: Any, where: str) -> Any:
             raise ConfigError(f"{where} = {short(value)}: expected true or false")
         return value
     if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"{where} = {short(value)}: expected a number")
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            raise ConfigError(f"{where} = {short(value)}: expected a number{_string_hint(value, float)}")
         try:
             return float(value)
         except OverflowError:  # an int beyond float range
             raise ConfigError(f"{where} = {short(value)}: must be finite") from None
     if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"{where} = {short(value)}: expected an integer")
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise ConfigError(f"{where} = {short(value)}: expected an integer{_string_hint(value, int)}")
+        value = int(value)
         if abs(value) > MAX_INT:
             raise ConfigError(f"{where} = {short(value)}: must be <= {MAX_INT} in magnitude")
         return value
