@@ -314,7 +314,7 @@ def test_fault_randomisation_is_off_by_default_and_leaves_random_v0_unchanged():
 @pytest.mark.parametrize(("fault", "texts"), [
     ({"wheel": "rx"}, ["fault_dlc_high_mu.yaml: fault.wheel = 'rx'", "must be one of"]),
     ({"derate_factor": 1.0}, ["fault.derate_factor = 1.0", "must be < 1"]),
-    ({"derate_factor": 0.0}, ["fault.derate_factor = 0.0", "must be > 0"]),
+    ({"derate_factor": 0.0}, ["fault.derate_factor = 0.0", "must be >= 0.01"]),
     ({"time_s": -0.5}, ["fault.time_s = -0.5", "must be >= 0"]),
     ({"mode": "broken"}, ["fault.mode = 'broken'", "must be one of"]),
     ({"delay_s": 0.1}, ["fault.delay_s: unknown key", "detection_delay_s"]),

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 from hubev_gym.config.errors import short
 from hubev_gym.config.fields import bounded
-from hubev_gym.config.limits import MU_MAX
+from hubev_gym.config.limits import MU_MAX, MU_MIN
 
 
 @dataclass(frozen=True)
@@ -15,8 +15,9 @@ class ReferenceModelParams:
     """2-DOF reference (Eq. 1-6)."""
 
     cornering_stiffness_front_npr: float = bounded(ge=1000, le=1_000_000)  # axle C: 10-500 kN/rad measured
-    cornering_stiffness_rear_npr: float = bounded(ge=1000, le=1_000_000)
-    lateral_accel_margin: float = bounded(gt=0, le=1)
+    cornering_stiffness_rear_npr: float = bounded(ge=1000, le=1_000_000)  # as the front's
+    # Eq. 6: |γ_d| <= margin μ g / v; below 0.1 the reference asks for almost no yaw at all
+    lateral_accel_margin: float = bounded(ge=0.1, le=1)
     min_speed_mps: float = bounded(ge=0.1, le=10)  # the 1/v guard: 0.1-10 m/s
 
 
@@ -25,13 +26,14 @@ class MPCParams:
     """Incremental yaw-moment MPC (Eq. 11-34)."""
 
     sample_time_s: float = bounded(ge=0.001, le=0.1)  # as simulation.control_dt_s
-    prediction_horizon: int = bounded(ge=1, le=200)
-    control_horizon: int = bounded(ge=1, le=200)
+    prediction_horizon: int = bounded(ge=1, le=200)  # N_p steps: 200 = 2 s at 10 ms, past any yaw mode
+    control_horizon: int = bounded(ge=1, le=200)  # N_c <= N_p (check)
     weight_sideslip: float = bounded(ge=0, le=1e6)  # QP weights: a ratio beyond 1e15 is lost in float64
-    weight_yaw_rate: float = bounded(ge=1e-6, le=1e6)
+    weight_yaw_rate: float = bounded(ge=1e-6, le=1e6)  # > 0: the MPC's tracking objective (as above)
     weight_increment: float = bounded(ge=1e-15, le=1e6)  # 1e-9 shipped (per (N m)^2)
     yaw_moment_max_nm: float = bounded(ge=1, le=100_000)  # 4 x 10 kN m across a 3 m track
-    yaw_moment_increment_max_nm: float = bounded(gt=0, le=100_000)
+    # |Δu| per step (Eq. 30): >= 1 N m per step (the QP scales by it); 200 shipped
+    yaw_moment_increment_max_nm: float = bounded(ge=1, le=100_000)
     discretization: str = bounded(choices=("euler", "exact"))
     min_speed_mps: float = bounded(ge=0.1, le=10)  # the 1/v guard: 0.1-10 m/s
     unconstrained_shortcut: bool = bounded(default=True)
@@ -47,12 +49,16 @@ class MPCParams:
 class AllocationParams:
     """Lower layer, torque distribution QP (Eq. 35-48) and the docs/design.md §7 care it needs."""
 
-    wheel_weights: tuple[float, ...] = bounded(gt=0, le=100)  # σ_i of Eq. 39, fl, fr, rl, rr (relative)
+    # σ_i of Eq. 39, fl, fr, rl, rr (relative): a ratio of at most 10^4 between wheels
+    wheel_weights: tuple[float, ...] = bounded(ge=0.01, le=100)
     kappa_c_min: float = bounded(ge=0, lt=1)       # floor on κ_c: J strictly convex (unique optimum)
     normalisation: str = bounded(choices=("even_split", "none"))
-    loss_eval_min_torque_nm: float = bounded(gt=0, le=1000)  # g_i evaluated at |T| >= this (Eq. 9 at T -> 0)
-    loss_coefficient_max_w_per_nm: float = bounded(gt=0, le=10_000)  # |g| clamp; 120 at 1600 rpm shipped
-    wheel_load_floor_n: float = bounded(gt=0, le=10_000)  # F_z floor in H (Eq. 39) for a lifted wheel
+    # g_i evaluated at |T| >= this (Eq. 9 at T -> 0): >= 0.1 N m, below any hub motor's torque resolution
+    loss_eval_min_torque_nm: float = bounded(ge=0.1, le=1000)
+    # |g| clamp; 120 at 1600 rpm shipped; below 0.1 W per N m it flattens every real motor's g
+    loss_coefficient_max_w_per_nm: float = bounded(ge=0.1, le=10_000)
+    # F_z floor in H (Eq. 39) for a lifted wheel: >= 1 N (H holds 1 / F_z^2)
+    wheel_load_floor_n: float = bounded(ge=1, le=10_000)
     solver: str = bounded(choices=("piqp", "daqp"), default="piqp")
 
     def check(self) -> list[str]:
@@ -70,23 +76,24 @@ class PhasePlaneParams:
     Δd = ``steer_shift`` · δ_f.
     """
 
-    slope_per_s: float = bounded(gt=0, le=100)      # A* (7.3 fitted; no car's yaw mode is 100/s)
-    half_width_radps: float = bounded(gt=0, le=10)  # B* (1.375 fitted) [rad/s]
+    slope_per_s: float = bounded(ge=0.1, le=100)    # A* (7.3 fitted): a yaw mode of 0.1 .. 100 /s
+    # B* (1.375 fitted) [rad/s]: >= 0.01 rad/s, a yaw-rate sensor's noise (the weight divides by it)
+    half_width_radps: float = bounded(ge=0.01, le=10)
     k1_exponent: float = bounded(ge=0, le=3)        # K_1(μ) = μ^p_1
     k2_exponent: float = bounded(ge=0, le=3)        # K_2(μ) = μ^p_2
     steer_shift: float = bounded(ge=-10, le=10)     # Δd/δ_f [rad/rad] (0.92 fitted)
-    coordination_ratio: float = bounded(gt=0, lt=1)  # ξ of Eq. 52
-    min_mu: float = bounded(gt=0, le=MU_MAX)        # K_1, K_2 evaluated at μ̂ >= this
+    coordination_ratio: float = bounded(ge=0.01, lt=1)  # ξ of Eq. 52: a band of >= 1 % of the region
+    min_mu: float = bounded(ge=MU_MIN, le=MU_MAX)   # K_1, K_2 evaluated at μ̂ >= this (the road's range)
 
 
 @dataclass(frozen=True)
 class AntiSlipParams:
     """Anti-slip regulation, Eq. 55-60."""
 
-    slip_target: float = bounded(gt=0, lt=1)   # s_opt
-    slip_on: float = bounded(gt=0, lt=1)       # s_on
-    slip_off: float = bounded(ge=0, lt=1)      # s_off
-    kp_nm: float = bounded(gt=0, le=1e6)       # K_p [N·m per unit slip] (1e4 shipped)
+    slip_target: float = bounded(ge=0.001, lt=1)  # s_opt: >= 0.1 %, the free-rolling slip of a driven tire
+    slip_on: float = bounded(ge=0.001, lt=1)   # s_on (as slip_target)
+    slip_off: float = bounded(ge=0, lt=1)      # s_off: slip ratios, below 1 (a wheel at twice the road speed)
+    kp_nm: float = bounded(ge=1, le=1e6)       # K_p [N·m per unit slip] (1e4 shipped; 1: no regulation)
     kd_nms: float = bounded(ge=0, le=1e5)      # K_d [N·m·s per unit slip] (50 shipped)
 
     def check(self) -> list[str]:

@@ -42,11 +42,12 @@ class RoadParams:
     """Road friction: true μ(x, y) and the estimate μ̂ that controllers see."""
 
     kind: str = bounded(choices=("uniform", "split", "segments"))
-    mu: float = bounded(ge=MU_MIN, le=MU_MAX)
-    mu_left: float = bounded(ge=0, le=MU_MAX, default=0.0)
-    mu_right: float = bounded(ge=0, le=MU_MAX, default=0.0)
-    segment_starts_m: tuple[float, ...] = bounded(ge=-MAX_LENGTH_M, le=MAX_LENGTH_M, default=())
-    segment_mu: tuple[float, ...] = bounded(gt=0, le=MU_MAX, default=())
+    mu: float = bounded(ge=MU_MIN, le=MU_MAX)  # see MU_MIN, MU_MAX
+    mu_left: float = bounded(ge=0, le=MU_MAX, default=0.0)  # kind split: >= MU_MIN (check); 0 unset
+    mu_right: float = bounded(ge=0, le=MU_MAX, default=0.0)  # as mu_left
+    segment_starts_m: tuple[float, ...] = bounded(ge=-MAX_LENGTH_M, le=MAX_LENGTH_M, default=())  # stations
+    segment_mu: tuple[float, ...] = bounded(ge=MU_MIN, le=MU_MAX, default=())  # as mu
+    # lateral position of the μ split: on the road (MAX_ROAD_HALF_WIDTH_M)
     split_line_y_m: float = bounded(ge=-MAX_ROAD_HALF_WIDTH_M, le=MAX_ROAD_HALF_WIDTH_M, default=0.0)
     estimate_scale: float = bounded(ge=0.1, le=3, default=1.0)  # μ̂ = scale μ: a 10x misestimate at most
     estimate_time_constant_s: float = bounded(ge=0, le=60, default=0.0)  # an estimator lag, not an episode
@@ -75,18 +76,20 @@ class PathParams:
     open-loop and straight-line tests: sine with dwell, split-μ launch)."""
 
     kind: str = bounded(choices=("dlc", "straight"))
-    entry_length_m: float = bounded(ge=0, le=MAX_SECTION_M, default=0.0)
+    entry_length_m: float = bounded(ge=0, le=MAX_SECTION_M, default=0.0)  # 0: the change starts at once
     change_length_m: float = bounded(ge=1, le=MAX_SECTION_M, default=0.0)   # dlc: required
-    hold_length_m: float = bounded(ge=0, le=MAX_SECTION_M, default=0.0)
+    hold_length_m: float = bounded(ge=0, le=MAX_SECTION_M, default=0.0)  # 0: a single lane change back
     return_length_m: float = bounded(ge=1, le=MAX_SECTION_M, default=0.0)   # dlc: required
     exit_length_m: float = bounded(ge=1, le=MAX_SECTION_M, default=0.0)     # dlc: required
+    # the lane change's offset h (sign: side): on the road (MAX_ROAD_HALF_WIDTH_M)
     lateral_offset_m: float = bounded(ge=-MAX_ROAD_HALF_WIDTH_M, le=MAX_ROAD_HALF_WIDTH_M, default=0.0)
-    length_m: float = bounded(gt=0, le=MAX_LENGTH_M, default=0.0)  # straight: required
+    length_m: float = bounded(ge=1, le=MAX_LENGTH_M, default=0.0)  # straight: required; as change_length_m
     cones: str = bounded(choices=("none", "iso3888_1", "iso3888_2"), default="none")
     vehicle_width_m: float = bounded(ge=0.5, le=3, default=1.8)  # body width: as track_width_m
-    road_half_width_m: float = bounded(gt=0, le=MAX_ROAD_HALF_WIDTH_M, default=6.0)
-    # cones 'none': lane = path ± this (violations)
-    lane_half_width_m: float = bounded(gt=0, le=MAX_ROAD_HALF_WIDTH_M, default=1.75)
+    # the road edge: >= 1 m, half the narrowest single-lane road (2 m)
+    road_half_width_m: float = bounded(ge=1, le=MAX_ROAD_HALF_WIDTH_M, default=6.0)
+    # cones 'none': lane = path ± this (violations); >= 0.25 m, half the narrowest body (vehicle_width_m)
+    lane_half_width_m: float = bounded(ge=0.25, le=MAX_ROAD_HALF_WIDTH_M, default=1.75)
 
     _DLC_ONLY = ("entry_length_m", "change_length_m", "hold_length_m", "return_length_m",
                  "exit_length_m", "lateral_offset_m")
@@ -124,9 +127,10 @@ class PathParams:
 class SpeedProfileParams:
     """v_ref(t) = v0 until start_time_s, then ramp at accel_mps2 to target."""
 
-    initial_kmh: float = bounded(gt=0, le=MAX_SPEED_KMH)  # see MAX_SPEED_KMH
-    target_kmh: float = bounded(gt=0, le=MAX_SPEED_KMH)
-    accel_mps2: float = bounded(ge=0, le=15)
+    # >= 1 km/h: the 1/v guards of the reference and the MPC (>= 0.1 m/s) hold; see MAX_SPEED_KMH
+    initial_kmh: float = bounded(ge=1, le=MAX_SPEED_KMH)
+    target_kmh: float = bounded(ge=1, le=MAX_SPEED_KMH)  # as initial_kmh
+    accel_mps2: float = bounded(ge=0, le=15)  # 0: constant speed .. 15: beyond any tire (1.5 g)
     start_time_s: float = bounded(ge=0, le=MAX_DURATION_S)  # within the longest episode
 
     def check(self) -> list[str]:
@@ -140,14 +144,17 @@ class SpeedProfileParams:
 class DriverParams:
     """Preview steering (pure-pursuit with understeer compensation) + PI speed control."""
 
-    preview_time_s: float = bounded(gt=0, le=5)
-    min_preview_m: float = bounded(gt=0, le=100)  # a preview beyond 100 m sees past the maneuver
-    steering_rate_max_radps: float = bounded(gt=0, le=10)  # road wheel; a driver reaches ~1 rad/s
-    steering_max_rad: float = bounded(gt=0, le=1.0)
+    preview_time_s: float = bounded(ge=0.05, le=5)  # a driver looks 0.5-2 s ahead; 50 ms is none
+    # >= 0.5 m (pure pursuit divides by the preview squared); beyond 100 m it sees past the maneuver
+    min_preview_m: float = bounded(ge=0.5, le=100)
+    # road wheel; a driver reaches ~1 rad/s, the slowest steering ~0.01 rad/s (10 deg/s at the handwheel)
+    steering_rate_max_radps: float = bounded(ge=0.01, le=10)
+    steering_max_rad: float = bounded(ge=0.01, le=1.0)  # road-wheel lock: 0.6 deg .. 57 deg
     speed_kp_per_s: float = bounded(ge=0, le=100)  # gains beyond 100 /s outrun the 10 ms control step
-    speed_ki_per_s2: float = bounded(ge=0, le=100)
-    fx_max_n: float = bounded(gt=0, le=100_000)  # ~1 g of the heaviest car
-    fx_min_n: float = bounded(ge=-100_000, lt=0)
+    speed_ki_per_s2: float = bounded(ge=0, le=100)  # as speed_kp_per_s
+    # >= 100 N, 4x the rolling resistance of the lightest car .. ~1 g of the heaviest
+    fx_max_n: float = bounded(ge=100, le=100_000)
+    fx_min_n: float = bounded(ge=-100_000, le=-100)  # braking: as fx_max_n
     speed_integral_limit_mps2: float = bounded(ge=0, le=20, default=0.5)  # clamp of |k_i ∫e_v| (anti-windup)
     longitudinal: str = bounded(choices=("speed_control", "coast", "full_demand"), default="speed_control")
     """The pedal: ``speed_control`` (PI on the speed profile), ``coast`` (F_x = 0: pedal released,
@@ -161,9 +168,12 @@ class SimulationParams:
 
     plant_dt_s: float = bounded(ge=MIN_PLANT_DT_S, le=0.01)  # >= 0.1 ms: see MIN_PLANT_DT_S
     control_dt_s: float = bounded(ge=0.001, le=0.1)  # 1 ms .. 100 ms control periods
-    max_duration_s: float = bounded(gt=0, le=MAX_DURATION_S)  # see MAX_DURATION_S
-    sideslip_limit_deg: float = bounded(gt=0, le=90, default=15.0)
-    heading_error_limit_deg: float = bounded(gt=0, le=180, default=60.0)
+    # >= 0.1 s, one control step of the longest control period; see MAX_DURATION_S
+    max_duration_s: float = bounded(ge=0.1, le=MAX_DURATION_S)
+    # spin-out: >= 1 deg (ordinary cornering runs 2-5 deg) .. 90 deg (sideways)
+    sideslip_limit_deg: float = bounded(ge=1, le=90, default=15.0)
+    # as sideslip_limit_deg; 180 deg: driving backwards
+    heading_error_limit_deg: float = bounded(ge=1, le=180, default=60.0)
 
     def check(self) -> list[str]:
         k = whole_multiple(self.control_dt_s, self.plant_dt_s)
@@ -216,11 +226,14 @@ class SteeringParams:
     steering_ratio: float = bounded(gt=1, le=50, default=16.0)  # handwheel / road-wheel angle
     frequency_hz: float = bounded(ge=0.1, le=5, default=0.7)      # S7.9.1: 0.7 Hz
     dwell_s: float = bounded(ge=0, le=5, default=0.5)           # S7.9.1: 500 ms at the second peak
-    amplitude_factor: float = bounded(gt=0, le=30, default=0.0)  # sine_with_dwell: required
+    # sine_with_dwell: required; 0.1 .. 30 A (the standard's series: 1.5 to 6.5)
+    amplitude_factor: float = bounded(ge=0.1, le=30, default=0.0)
     reference_angle_deg: float | None = bounded(ge=0.1, le=300, default=None)  # A; None: SIS on the plant
+    # S5.2.2: at least until the last measurement, 1.75 s after the completion of steer
     run_after_completion_s: float = bounded(ge=LAST_MEASURING_TIME_AFTER_COS_S, le=30, default=2.5)
-    ramp_rate_deg_per_s: float = bounded(gt=0, le=1000, default=13.5)  # S7.6.1: 13.5 deg/s
-    hold_angle_deg: float | None = bounded(gt=0, le=720, default=None)
+    # S7.6.1: 13.5 deg/s; 0.1 deg/s turns the handwheel once an hour
+    ramp_rate_deg_per_s: float = bounded(ge=0.1, le=1000, default=13.5)
+    hold_angle_deg: float | None = bounded(ge=0.1, le=720, default=None)  # handwheel: 0.1 deg .. two turns
 
     def check(self) -> list[str]:
         if self.kind == "sine_with_dwell" and self.amplitude_factor <= 0:
@@ -243,8 +256,9 @@ class MotorFaultParams:
     mode: str = bounded(choices=FAULT_MODES, default="none")
     wheel: str = bounded(choices=WHEELS, default="rl")
     time_s: float = bounded(ge=0, le=MAX_DURATION_S, default=0.0)  # within the longest episode
-    derate_factor: float = bounded(gt=0, lt=1, default=0.5)   # derated: T_lim scaled by this
-    detection_delay_s: float = bounded(ge=0, le=10, default=0.0)
+    # derated: T_lim scaled by this; below 1 % the motor is as good as open (mode open)
+    derate_factor: float = bounded(ge=0.01, lt=1, default=0.5)
+    detection_delay_s: float = bounded(ge=0, le=10, default=0.0)  # 0: at once .. 10 s: an episode's part
 
     @property
     def wheel_index(self) -> int:

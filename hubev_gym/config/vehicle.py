@@ -25,15 +25,19 @@ class ChassisParams:
 
     mass_kg: float = bounded(ge=200, le=10_000)  # a quadricycle ~200 kg .. a 10 t light truck
     wheelbase_m: float = bounded(ge=1, le=6)  # a city car ~1.8 m .. a long van ~4.3 m, bus chassis ~6 m
-    cg_to_front_axle_m: float = bounded(gt=0, le=6)  # inside the wheelbase (a + b = L, check)
-    cg_to_rear_axle_m: float = bounded(gt=0, le=6)  # inside the wheelbase (a + b = L, check)
+    # inside the wheelbase (a + b = L, check); >= 0.1 m: 90 % of the load on one axle at L = 1 m
+    # (rear-engined cars carry ~60 %); a CG on an axle leaves the other wheels no load
+    cg_to_front_axle_m: float = bounded(ge=0.1, le=6)
+    cg_to_rear_axle_m: float = bounded(ge=0.1, le=6)  # as cg_to_front_axle_m
     track_width_m: float = bounded(ge=0.8, le=3)  # narrow quadricycle .. 2.55 m road-legal width
     cg_height_m: float = bounded(ge=0.1, le=2.5)  # a race car ~0.3 m .. a loaded truck ~2 m
     wheel_radius_m: float = bounded(ge=0.15, le=0.8)  # 10-inch quadricycle wheel .. truck tire
     yaw_inertia_kgm2: float = bounded(ge=50, le=100_000)  # m k^2 over the mass range, k = 0.5-3 m
     wheel_inertia_kgm2: float = bounded(ge=0.1, le=50)  # bare small wheel .. truck wheel + hub motor
-    roll_stiffness_front_share: float = bounded(gt=0, lt=1)
-    load_transfer_time_constant_s: float = bounded(gt=0, le=1)
+    # an anti-roll bar on one axle only still leaves the other axle's springs >= 5 % of the roll stiffness
+    roll_stiffness_front_share: float = bounded(ge=0.05, le=0.95)
+    # the body's roll/pitch lag: 10 ms (16 Hz, above wheel hop) .. 1 s (a soft motor home)
+    load_transfer_time_constant_s: float = bounded(ge=0.01, le=1)
 
     def check(self) -> list[str]:
         a_b = self.cg_to_front_axle_m + self.cg_to_rear_axle_m
@@ -55,10 +59,10 @@ class ChassisParams:
 class ResistanceParams:
     """Aerodynamic drag and rolling resistance."""
 
-    drag_coefficient: float = bounded(ge=0, le=2)
-    frontal_area_m2: float = bounded(gt=0, le=10)
-    air_density_kgpm3: float = bounded(gt=0, le=2)
-    rolling_resistance_coeff: float = bounded(ge=0, le=0.1)
+    drag_coefficient: float = bounded(ge=0, le=2)  # 0: no drag (a test) .. 2: a flat plate
+    frontal_area_m2: float = bounded(ge=0.5, le=10)  # a velomobile ~0.5 m^2 .. a bus ~8 m^2
+    air_density_kgpm3: float = bounded(ge=0.5, le=2)  # 0.66 at the highest road (5.8 km) .. 1.5 at -40 degC
+    rolling_resistance_coeff: float = bounded(ge=0, le=0.1)  # 0: none (a test) .. 0.1: soft sand
 
     @property
     def drag_factor_kgpm(self) -> float:
@@ -76,21 +80,23 @@ class TireParams:
     """
 
     nominal_load_n: float = bounded(ge=500, le=50_000)  # F_z0 of a small car tire .. a truck tire
-    friction_load_sensitivity: float = bounded(ge=-0.5, le=0)
+    friction_load_sensitivity: float = bounded(ge=-0.5, le=0)  # p_Dx2: measured -0.2 .. 0 per unit load
     long_stiffness_per_load: float = bounded(ge=1, le=100)  # K_x/F_z: measured tires 10-30
-    long_shape_c: float = bounded(gt=1, lt=2)
-    long_curvature_e: float = bounded(ge=-10, lt=1)
+    long_shape_c: float = bounded(gt=1, lt=2)  # C of the MF: 1 < C < 2 makes a peak and a fall (1.65 typical)
+    long_curvature_e: float = bounded(ge=-10, lt=1)  # E < 1 keeps the MF curve single-valued
     lat_stiffness_peak_per_nominal_load: float = bounded(ge=1, le=100)  # p_Ky1: measured 10-30
     lat_stiffness_load_at_peak_factor: float = bounded(ge=0.1, le=10)  # p_Ky2: measured 1-3
-    lat_shape_c: float = bounded(gt=1, lt=2)
-    lat_curvature_e: float = bounded(ge=-10, lt=1)
-    comb_rbx1: float = bounded(gt=0, le=100)  # MF combined-slip factors: measured 1-20
-    comb_rbx2: float = bounded(ge=0, le=100)
-    comb_rcx1: float = bounded(gt=0, le=10)  # shape factors near 1
-    comb_rby1: float = bounded(gt=0, le=100)
-    comb_rby2: float = bounded(ge=0, le=100)
-    comb_rcy1: float = bounded(gt=0, le=10)
-    low_speed_eps_mps: float = bounded(gt=0, le=2)
+    lat_shape_c: float = bounded(gt=1, lt=2)  # as long_shape_c (1.3 typical)
+    lat_curvature_e: float = bounded(ge=-10, lt=1)  # as long_curvature_e
+    # MF combined-slip factors: measured 1-20; 0.1 leaves the slips all but uncoupled
+    comb_rbx1: float = bounded(ge=0.1, le=100)
+    comb_rbx2: float = bounded(ge=0, le=100)  # as comb_rbx1 (0: no slip dependence)
+    comb_rcx1: float = bounded(ge=0.1, le=10)  # shape factors near 1 (measured 0.9-1.2)
+    comb_rby1: float = bounded(ge=0.1, le=100)  # as comb_rbx1
+    comb_rby2: float = bounded(ge=0, le=100)  # as comb_rbx2
+    comb_rcy1: float = bounded(ge=0.1, le=10)  # as comb_rcx1
+    # ε_v of Eq. 55, the slip's low-speed guard: 1 cm/s .. 2 m/s (0.1 shipped)
+    low_speed_eps_mps: float = bounded(ge=0.01, le=2)
 
 
 @dataclass(frozen=True)
@@ -101,22 +107,24 @@ class MotorParams:
     max_power_w: float = bounded(ge=1000, le=1_000_000)  # 1 kW .. 1 MW per wheel
     rated_speed_rpm: float = bounded(ge=10, le=30_000)  # direct drive ~100s of rpm; geared up to 20k
     max_speed_rpm: float = bounded(ge=10, le=30_000)  # as rated_speed_rpm (> rated + taper, check)
-    overspeed_taper_rpm: float = bounded(gt=0, le=30_000)  # below max_speed_rpm (check)
-    torque_time_constant_s: float = bounded(gt=0, le=0.2)
+    # below max_speed_rpm (check); >= 1 rpm: the envelope's slope T_peak / taper stays finite
+    overspeed_taper_rpm: float = bounded(ge=1, le=30_000)
+    # current loop + inverter lag: 1 ms (a 1 kHz loop, the fastest drives) .. 200 ms
+    torque_time_constant_s: float = bounded(ge=0.001, le=0.2)
     idle_loss: str = bounded(choices=IDLE_LOSS_MODELS)
     off_torque_threshold_nm: float = bounded(ge=0, le=100)  # a switch-off band, not a torque range
     # pm: no-load back-EMF = bus voltage; no switch-off above (as rated_speed_rpm)
-    back_emf_limit_speed_rpm: float = bounded(gt=0, le=30_000)
+    back_emf_limit_speed_rpm: float = bounded(ge=10, le=30_000)
     copper_loss_w_per_nm2: float = bounded(ge=0, le=1)  # 1: 1.6 MW at 1250 N m, beyond any motor
     iron_loss_w_at_max_speed: float = bounded(ge=0, le=100_000)  # <= 10 % of the largest max_power_w
-    iron_loss_speed_exponent: float = bounded(ge=1, le=2)
+    iron_loss_speed_exponent: float = bounded(ge=1, le=2)  # hysteresis ~ω .. eddy currents ~ω²
     friction_loss_w_per_radps: float = bounded(ge=0, le=100)  # 0.5 shipped: 44 W at 100 km/h
     windage_loss_w_per_radps3: float = bounded(ge=0, le=0.01)  # 0.01: 47 kW at 1600 rpm
     field_weakening_loss_w: float = bounded(ge=0, le=100_000)  # <= 10 % of the largest max_power_w
     inverter_idle_loss_w: float = bounded(ge=0, le=10_000)  # 80 W shipped
     inverter_loss_w_per_nm: float = bounded(ge=0, le=100)  # 0.25 shipped: 310 W at peak torque
-    map_torque_points: int = bounded(ge=5, le=501)
-    map_speed_points: int = bounded(ge=5, le=501)
+    map_torque_points: int = bounded(ge=5, le=501)  # loss-map grid: 5 .. 501 (a 1001 x 501 map, 4 MB)
+    map_speed_points: int = bounded(ge=5, le=501)  # as map_torque_points
     map_file: str = bounded()  # a file name in hubev_gym/data/ (no folders)
 
     def check(self) -> list[str]:

@@ -17,6 +17,7 @@ from hubev_gym.actions import ACTION_MODES
 from hubev_gym.config import (
     IDLE_LOSS_MODELS,
     ChassisParams,
+    MotorFaultParams,
     RoadParams,
     SpeedProfileParams,
     as_dict,
@@ -52,7 +53,7 @@ class EnvOptions:
     idle_loss: str | None = bounded(choices=IDLE_LOSS_MODELS, renamed={"de-energised": "ideal-off"},
                                     default=None)
     # motor-fault detection delay [s] (replaces the scenario's fault.detection_delay_s)
-    fault_detection_delay_s: float | None = bounded(ge=0, le=10, default=None)
+    fault_detection_delay_s: float | None = bounded_like(MotorFaultParams, "detection_delay_s", None)
     # the announced torque bounds in the observation (8 entries): None = where a motor can fail
     fault_features: bool | None = bounded(default=None)
     scenario_overrides: dict = bounded(factory=dict)   # any scenario field, nested mapping
@@ -62,8 +63,9 @@ class EnvOptions:
     action_mode: str = bounded(choices=ACTION_MODES, default="absolute")
     # a registered torque policy's name, a torque policy or a callable(ctx) -> torques
     residual_base: Any = bounded(default="uniform")
-    residual_range: float = bounded(gt=0, le=2, default=0.25)   # residual: |ΔT_i| <= r T_lim,i
-    nullspace_range: float = bounded(gt=0, le=2, default=0.5)   # nullspace: |z_j| <= r T_peak
+    # residual: |ΔT_i| <= r T_lim,i; >= 1 % (12 N m of the default motor) .. twice the limit
+    residual_range: float = bounded(ge=0.01, le=2, default=0.25)
+    nullspace_range: float = bounded(ge=0.01, le=2, default=0.5)   # nullspace: |z_j| <= r T_peak; as above
     # residual: |a_i| < d gives exactly the base torque (a_i = 0); 0 = no deadband
     residual_deadband: float = bounded(ge=0, lt=1, default=0.0)
     # after the action's torques: "none" or "asr" (the reference's anti-slip stage, Eq. 55-60)

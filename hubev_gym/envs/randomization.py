@@ -20,7 +20,7 @@ The final speed follows from the path and the draw, v_f = √(r μ g / κ_max) w
 [``min_speed_kmh``, ``max_speed_kmh``] (30 … 120 km/h); so every drawn path can be followed and the
 difficulty comes from the dynamics, as in the paper scenarios. Everything else comes from the
 template scenario (``configs/scenarios/random_dlc.yaml``). Every range lies within the bounds of
-the field it sets (``min_speed_kmh`` / ``max_speed_kmh`` within the speed profile's (0, 250] km/h;
+the field it sets (``min_speed_kmh`` / ``max_speed_kmh`` within the speed profile's [1, 250] km/h;
 ``tests/test_hardening.py`` checks them all), and the env loads one draw at make time, so a range
 accepted at make never fails a reset.
 
@@ -62,12 +62,12 @@ WHERE = "randomize"
 class FaultRandomization:
     """The per-episode motor-fault draw (module docstring); ``probability: 0`` (default) is off."""
 
-    probability: float = bounded(ge=0.0, le=1.0, default=0.0)
+    probability: float = bounded(ge=0.0, le=1.0, default=0.0)  # a probability
     modes: tuple[str, ...] = bounded(choices=FAULT_MODES[1:], default=FAULT_MODES[1:])
     wheels: tuple[str, ...] = bounded(choices=WHEELS, default=WHEELS)
     time_s: tuple[float, float] = bounded(ge=0.0, le=60.0, default=(1.5, 6.0))  # the first change: 1.8-6 s
-    detection_delay_s: tuple[float, float] = bounded(ge=0.0, le=10.0, default=(0.0, 0.2))
-    derate_factor: tuple[float, float] = bounded(gt=0.0, lt=1.0, default=(0.3, 0.7))
+    detection_delay_s: tuple[float, float] = bounded(ge=0.0, le=10.0, default=(0.0, 0.2))  # as the fault's
+    derate_factor: tuple[float, float] = bounded(ge=0.01, lt=1.0, default=(0.3, 0.7))  # as the fault's
 
     def check(self) -> list[str]:
         errs = [f"{name} = {list(getattr(self, name))}: must be [low, high] with low <= high"
@@ -92,17 +92,20 @@ class Randomization:
     """Ranges (low, high) of the per-episode draw; see the module docstring. Each end must lie
     within the field's bounds; built and validated by :meth:`from_config`."""
 
-    mu: tuple[float, float] = bounded(ge=0.05, le=1.5, default=(0.2, 1.0))
-    mu_hat_scale: tuple[float, float] = bounded(ge=0.1, le=3.0, default=(0.8, 1.2))
+    mu: tuple[float, float] = bounded(ge=0.05, le=1.5, default=(0.2, 1.0))  # the road's (MU_MIN, MU_MAX)
+    mu_hat_scale: tuple[float, float] = bounded(ge=0.1, le=3.0, default=(0.8, 1.2))  # road.estimate_scale's
+    # a small car .. a heavy van, within chassis.mass_kg's bounds
     mass_kg: tuple[float, float] = bounded(ge=500.0, le=5000.0, default=(1400.0, 1900.0))
-    offset_m: tuple[float, float] = bounded(gt=0.0, le=10.0, default=(2.5, 4.0))  # |h| > 0
+    # |h| >= 1 cm: the final speed divides by the path's peak curvature, ~|h|
+    offset_m: tuple[float, float] = bounded(ge=0.01, le=10.0, default=(2.5, 4.0))
+    # the peak a_y as a share of μ g: 1 % .. 95 % (beyond, no path is followed)
     lateral_demand: tuple[float, float] = bounded(ge=0.01, le=0.95, default=(0.4, 0.85))
-    speed_gain_kmh: tuple[float, float] = bounded(ge=0.0, le=100.0, default=(0.0, 20.0))
-    accel_mps2: tuple[float, float] = bounded(ge=0.0, le=10.0, default=(1.0, 3.0))
+    speed_gain_kmh: tuple[float, float] = bounded(ge=0.0, le=100.0, default=(0.0, 20.0))  # 0: constant speed
+    accel_mps2: tuple[float, float] = bounded(ge=0.0, le=10.0, default=(1.0, 3.0))  # as speed.accel_mps2's
     mirror: bool = bounded(default=True)                 # draw the side of the lane change
-    # the clip of the drawn speeds: they become the speed profile's, so its bounds (0, 250] km/h
-    min_speed_kmh: float = bounded(gt=0, le=MAX_SPEED_KMH, default=30.0)
-    max_speed_kmh: float = bounded(gt=0, le=MAX_SPEED_KMH, default=120.0)
+    # the clip of the drawn speeds: they become the speed profile's, so its bounds [1, 250] km/h
+    min_speed_kmh: float = bounded(ge=1, le=MAX_SPEED_KMH, default=30.0)
+    max_speed_kmh: float = bounded(ge=1, le=MAX_SPEED_KMH, default=120.0)  # as min_speed_kmh
     fault: FaultRandomization = bounded(factory=FaultRandomization)  # off unless probability > 0
 
     @classmethod

@@ -85,9 +85,9 @@ class RewardWeights:
 class CostBounds:
     """Bounds (> 0) of the Safety-Gymnasium cost indicators; the ``cost`` option overrides some."""
 
-    yaw_rate_error_radps: float = bounded(ge=1e-4, le=10, default=0.05)
-    sideslip_deg: float = bounded(ge=1e-3, le=90, default=8.0)
-    slip_ratio: float = bounded(ge=1e-4, le=10, default=0.12)
+    yaw_rate_error_radps: float = bounded(ge=1e-4, le=10, default=0.05)  # as reward.yaw_rate_ref_radps
+    sideslip_deg: float = bounded(ge=1e-3, le=90, default=8.0)  # 90 deg: sideways
+    slip_ratio: float = bounded(ge=1e-4, le=10, default=0.12)  # as reward.slip_ref
 
 
 TERM_NAMES = ("loss", "yaw_rate", "sideslip", "slip", "residual")
