@@ -8,7 +8,9 @@ the dotted field of the overrides they wrote), never a field of a shipped file t
 from __future__ import annotations
 
 import dataclasses
+import inspect
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -21,6 +23,7 @@ import numpy as np
 import pytest
 
 import hubev_gym  # noqa: F401  (registers the ids)
+from agents import config as agent_config
 from hubev_gym import config
 from hubev_gym.config import (
     MAX_SUBSTEPS,
@@ -35,6 +38,7 @@ from hubev_gym.config import (
 )
 from hubev_gym.envs.options import EnvOptions
 from hubev_gym.envs.randomization import FaultRandomization, Randomization
+from hubev_gym.envs.reward import CostBounds, RewardWeights
 from hubev_gym.plant.motor import generate_map, load_map, read_stored_map
 
 ENV = "HubEV-DLC-LowMu-v0"
@@ -163,21 +167,40 @@ def _numeric_fields(cls):
 
 
 def _range(meta):
-    low = meta["ge"] if meta.get("ge") is not None else meta.get("gt")
-    high = meta["le"] if meta.get("le") is not None else meta.get("lt")
+    """(low, high) of a field's bounds; an open bound at zero (``gt=0``, ``lt=0``) is none: every
+    float above zero passes it, down to 5e-324, which no physical quantity is."""
+    low = meta["ge"] if meta.get("ge") is not None else meta.get("gt") or None
+    high = meta["le"] if meta.get("le") is not None else meta.get("lt") or None
     return low, high
+
+
+def _reason(cls, name) -> bool:
+    """A comment on the field's line or right above it, or a docstring right below it."""
+    lines = inspect.getsource(cls).splitlines()
+    i = next(i for i, line in enumerate(lines) if re.match(rf"\s+{name}\s*:", line))
+    below = lines[i + 1].strip() if i + 1 < len(lines) else ""
+    return "  # " in lines[i] or lines[i - 1].strip().startswith("#") or below.startswith('"""')
 
 
 PHYSICAL = [c for c in vars(config).values() if isinstance(c, type) and dataclasses.is_dataclass(c)
             and c.__module__.startswith(f"{config.__name__}.") and c is not config.Setup]
+RECORDS = [*PHYSICAL, EnvOptions, Randomization, FaultRandomization, RewardWeights, CostBounds,
+           agent_config.TrainingKeys, agent_config.NormalizeOptions, agent_config.PolicyKwargs,
+           agent_config.PPOKeys, agent_config.SACKeys, agent_config.TD3Keys]
 
 
-@pytest.mark.parametrize("cls", [*PHYSICAL, EnvOptions, Randomization, FaultRandomization],
-                         ids=lambda c: c.__name__)
-def test_every_numeric_field_has_a_range(cls):
+@pytest.mark.parametrize("cls", RECORDS, ids=lambda c: c.__name__)
+def test_every_numeric_field_has_a_range_with_a_reason(cls):
     for f in _numeric_fields(cls):
         low, high = _range(f.metadata)
-        assert low is not None and high is not None, f"{cls.__name__}.{f.name} needs both bounds"
+        assert low is not None and high is not None, f"{cls.__name__}.{f.name}: both bounds (gt=0 is none)"
+        owner = next(c for c in cls.__mro__ if f.name in getattr(c, "__annotations__", {}))
+        assert _reason(owner, f.name), f"{cls.__name__}.{f.name}: say why the bounds are what they are"
+
+
+def test_an_open_bound_at_zero_does_not_count():
+    assert _range({"gt": 0, "le": 1}) == (None, 1) and _range({"ge": 0, "lt": 0}) == (0, None)
+    assert _range({"gt": 1, "lt": 2}) == (1, 2) and _range({"ge": 0.0, "le": 1}) == (0.0, 1)
 
 
 @pytest.mark.parametrize(("name", "target"), [
@@ -277,6 +300,50 @@ def test_any_alias_is_refused_and_huge_files_too(tmp_path):
         config.read_yaml(big)
 
 
+def test_deep_nesting_is_refused_naming_the_file_and_the_depth():
+    t0 = time.perf_counter()
+    with pytest.raises(ConfigError) as err:
+        config.parse_yaml("a: " + "[" * 500 + "]" * 500, "deep.yaml")
+    assert time.perf_counter() - t0 < 5.0
+    message = str(err.value)
+    assert message.startswith("deep.yaml: mappings and lists nested 501 levels deep, at most 32"), message
+    assert "\n" not in message
+    block = "\n".join("  " * i + f"k{i}:" for i in range(40)) + " 1\n"  # block style, 40 levels
+    with pytest.raises(ConfigError, match=r"b\.yaml: mappings and lists nested 40 levels deep"):
+        config.parse_yaml(block, "b.yaml")
+    ok = "a: " + "[" * 31 + "]" * 31    # the limit itself (the top mapping is level 1)
+    assert config.parse_yaml(ok, "ok.yaml")["a"] is not None
+
+
+def test_every_shipped_yaml_file_is_within_the_depth_and_has_no_duplicate_key():
+    root = Path(__file__).resolve().parents[1]
+    files = [*root.glob("configs/**/*.yaml"), *root.glob("agents/pretrained/**/*.yaml")]
+    assert len(files) > 15
+    for path in files:
+        config.parse_yaml(path.read_text(encoding="utf-8"), str(path))
+
+
+@pytest.mark.parametrize(("text", "said"), [
+    ("a: 1\nb: 2\na: 3\n", "f.yaml: duplicate key 'a' (lines 1 and 3)"),
+    ("outer:\n  x: 1\n  y: 2\n  x: 1\n", "f.yaml: duplicate key 'x' (lines 2 and 4)"),
+    ("a: {x: 1, x: 2}\n", "f.yaml: duplicate key 'x' (lines 1 and 1)"),
+    ("- {n: 1}\n- {n: 2, n: 3}\n", "f.yaml: duplicate key 'n' (lines 2 and 2)"),
+    ("1: a\n1.0: b\n", "f.yaml: duplicate key 1.0 (lines 1 and 2)"),   # equal as keys
+])
+def test_a_duplicate_key_is_refused_naming_the_key_and_both_lines(text, said):
+    with pytest.raises(ConfigError) as err:
+        config.parse_yaml(text, "f.yaml")
+    assert str(err.value).startswith(said) and "\n" not in str(err.value), str(err.value)
+
+
+def test_a_duplicate_key_in_a_scenario_file_names_the_file(tmp_path):
+    path = tmp_path / "twice.yaml"
+    text = config.config_file("scenarios", "dlc_low_mu").read_text()
+    path.write_text(text + "\nroad: {kind: uniform, mu: 0.9}\n")
+    with pytest.raises(ConfigError, match=rf"{path}: duplicate key 'road' \(lines \d+ and \d+\)"):
+        load_scenario(path)
+
+
 def test_quoted_values_are_truncated():
     message = _refused(["HubEVEnv option scenario_overrides.road.kind = "],
                        scenario_overrides={"road": {"kind": "x" * 10**6}})
@@ -292,13 +359,23 @@ def _config_copy(tmp_path) -> Path:
     return root
 
 
-@pytest.mark.parametrize(("corrupt", "broken", "fine"), [
-    ("dlc_high_mu.yaml", "HubEV-DLC-HighMu-v0", "HubEV-DLC-LowMu-v0"),
-    ("dlc_near_limit.yaml", "HubEV-DLC-NearLimit-100-v0", "HubEV-Random-v0"),
+DEEP = "name: " + "[" * 500 + "]" * 500 + "\n"   # a kilobyte that would exhaust Python's stack
+TWICE = "name: x\ndescription: y\nname: z\n"
+
+
+@pytest.mark.parametrize(("corrupt", "broken", "fine", "text", "said"), [
+    ("dlc_high_mu.yaml", "HubEV-DLC-HighMu-v0", "HubEV-DLC-LowMu-v0", "name: [unclosed\n  : : :\n",
+     "not valid YAML"),
+    ("dlc_near_limit.yaml", "HubEV-DLC-NearLimit-100-v0", "HubEV-Random-v0", "name: [unclosed\n  : : :\n",
+     "not valid YAML"),
+    ("dlc_high_mu.yaml", "HubEV-DLC-HighMu-v0", "HubEV-DLC-LowMu-v0", DEEP,
+     f"mappings and lists nested 501 levels deep, at most {config.MAX_YAML_DEPTH}"),
+    ("dlc_high_mu.yaml", "HubEV-DLC-HighMu-v0", "HubEV-DLC-LowMu-v0", TWICE,
+     "duplicate key 'name' (lines 1 and 3)"),
 ])
-def test_a_corrupt_scenario_file_affects_only_its_ids(tmp_path, corrupt, broken, fine):
+def test_a_corrupt_scenario_file_affects_only_its_ids(tmp_path, corrupt, broken, fine, text, said):
     root = _config_copy(tmp_path)
-    (root / "scenarios" / corrupt).write_text("name: [unclosed\n  : : :\n")
+    (root / "scenarios" / corrupt).write_text(text)
     code = textwrap.dedent(f"""
         import gymnasium as gym
         import numpy as np
@@ -319,7 +396,21 @@ def test_a_corrupt_scenario_file_affects_only_its_ids(tmp_path, corrupt, broken,
     env = dict(os.environ, HUBEV_CONFIG_DIR=str(root))
     out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]
-    assert "REFUSED" in out.stdout and "not valid YAML" in out.stdout
+    assert "REFUSED" in out.stdout and said in out.stdout, out.stdout
+
+
+def test_a_too_deep_file_is_one_line_and_exit_2_of_the_command_that_reads_it(tmp_path, monkeypatch, capsys):
+    from hubev_gym.cli.sim import main
+
+    root = _config_copy(tmp_path)
+    (root / "scenarios" / "dlc_high_mu.yaml").write_text(DEEP)
+    monkeypatch.setenv("HUBEV_CONFIG_DIR", str(root))
+    assert main(["--scenario", "dlc_high_mu", "--no-progress"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "Traceback" not in err, err
+    assert err.startswith("hubev-sim: ") and str(root / "scenarios" / "dlc_high_mu.yaml") in err, err
+    assert "nested 501 levels deep" in err and len(err) < 300, err
+    assert load_scenario("dlc_low_mu").scenario.name == "dlc_low_mu"  # the folder's other files load
 
 
 def test_valid_files_keep_their_registration():

@@ -7,6 +7,7 @@ from __future__ import annotations
 import dataclasses
 
 import gymnasium as gym
+import numpy as np
 import pytest
 import yaml
 
@@ -96,7 +97,7 @@ def test_reward_weights_and_cost_bounds_are_fields():
     ({"mirror": "yes"}, ("randomize.mirror = 'yes': expected true or false",)),
     ({"mu": [0.9, 0.2]}, ("randomize.mu = [0.9, 0.2]: must be [low, high] with low <= high",)),
     ({"mu": [0.2, 2.0]}, ("randomize.mu[1] = 2.0: must be <= 1.5",)),
-    ({"offset_m": [0.0, 3.0]}, ("randomize.offset_m[0] = 0.0: must be > 0",)),
+    ({"offset_m": [0.0, 3.0]}, ("randomize.offset_m[0] = 0.0: must be >= 0.01",)),
     ({"min_speed_kmh": 150.0}, ("randomize.min_speed_kmh = 150.0: must be <= max_speed_kmh",)),
     ({"mass": [1400, 1500]}, ("randomize.mass: unknown key", "did you mean 'mass_kg'")),
     ("yes", ("randomize = 'yes': use false, true or a mapping",)),
@@ -131,6 +132,130 @@ def test_agent_configs(tmp_path, block, texts):
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump({"default": block}))
     _raises(lambda: load_agent_config(path, "ppo", "HubEV-Random-v0"), f"{path}: ", *texts)
+
+
+@pytest.mark.parametrize(("algo", "block", "texts"), [
+    ("ppo", {"gamma": 5.0}, ("gamma = 5.0: must be <= 1.0",)),               # would end in NaN
+    ("ppo", {"gamma": 0.0}, ("gamma = 0.0: must be >= 0.5",)),
+    ("sac", {"gamma": 1.5}, ("gamma = 1.5: must be <= 1.0",)),
+    ("ppo", {"policy_kwargs": {"net_arch": [100_000_000]}},                   # would allocate 17 GB
+     ("policy_kwargs.net_arch[0] = 100000000: must be <= 1024",)),
+    ("ppo", {"policy_kwargs": {"net_arch": {"pi": [64] * 9, "vf": [64]}}},
+     ("policy_kwargs.net_arch.pi: 9 layers, at most 8",)),
+    ("ppo", {"policy_kwargs": {"net_arch": [64, 0]}}, ("policy_kwargs.net_arch[1] = 0: must be >= 1",)),
+    ("ppo", {"policy_kwargs": {"net_arch": "big"}}, ("policy_kwargs.net_arch = 'big': expected a list",)),
+    ("sac", {"policy_kwargs": {"net_arch": {"pi": [64]}}}, ("policy_kwargs.net_arch: missing 'qf'",)),
+    ("td3", {"policy_kwargs": {"net_arch": {"pi": [64], "vf": [64]}}},
+     ("policy_kwargs.net_arch.vf: unknown key", "known: pi, qf")),
+    ("td3", {"policy_kwargs": {"log_std_init": -2.0}}, ("policy_kwargs.log_std_init: unknown key",)),
+    ("ppo", {"policy_kwargs": {"log_std_init": 50.0}}, ("policy_kwargs.log_std_init = 50.0: must be <= 2",)),
+    ("ppo", {"n_epochs": "1e12"}, ("n_epochs = '1e12': expected an integer",)),   # SB3 would raise
+    ("ppo", {"n_epochs": 10**12}, ("n_epochs = 1000000000000: must be <= 100",)),
+    ("ppo", {"n_steps": 1}, ("n_steps = 1: must be >= 8",)),
+    ("ppo", {"batch_size": 1}, ("batch_size = 1: must be >= 2",)),
+    ("ppo", {"learning_rate": 5.0}, ("learning_rate = 5.0: must be <= 1.0",)),
+    ("ppo", {"learning_rate": "lin_5"}, ("learning_rate = 'lin_5': must be <= 1.0 (the initial value)",)),
+    ("ppo", {"learning_rate": "1e-3"}, ("learning_rate = '1e-3': must be a number or 'lin_<x>'",)),
+    ("ppo", {"clip_range": 0.0}, ("clip_range = 0.0: must be >= 0.01",)),
+    ("ppo", {"noise_type": "normal"}, ("noise_type = 'normal': action noise is SAC's and TD3's",)),
+    ("ppo", {"policy": "CnnPolicy"}, ("policy = 'CnnPolicy': must be one of ['MlpPolicy']",)),
+    ("ppo", {"n_envs": 1000}, ("n_envs = 1000: must be <= 64",)),
+    ("ppo", {"eval_episodes": 1000}, ("eval_episodes = 1000: must be <= 100",)),
+    ("sac", {"buffer_size": 10**9}, ("buffer_size = 1000000000: must be <= 2000000",)),
+    ("sac", {"tau": 2.0}, ("tau = 2.0: must be <= 1",)),
+    ("sac", {"train_freq": [4, "week"]}, ("train_freq = [4, 'week']: must be n or [n, 'step' | 'episode']",)),
+    ("sac", {"train_freq": 0}, ("train_freq = 0: must be >= 1",)),
+    ("sac", {"gradient_steps": 0}, ("gradient_steps = 0: must be -1",)),
+    ("sac", {"ent_coef": "auto_x"}, ("ent_coef = 'auto_x': must be 'auto', 'auto_<x>' or a number",)),
+    ("sac", {"ent_coef": "auto_0"}, ("ent_coef = 'auto_0': must be >= 1e-06",)),
+    ("sac", {"target_entropy": "high"}, ("target_entropy = 'high': must be 'auto' or a number",)),
+    ("sac", {"optimize_memory_usage": True}, ("optimize_memory_usage: unknown key",)),
+    ("td3", {"policy_delay": 0}, ("policy_delay = 0: must be >= 1",)),
+    ("td3", {"noise_std": 0.0}, ("noise_std = 0.0: must be >= 0.001",)),
+    ("td3", {"normalize": {"clip_obs": 0.0}}, ("normalize.clip_obs = 0.0: must be >= 0.1",)),
+])
+def test_agent_hyper_parameters_are_bounded(tmp_path, algo, block, texts):
+    from agents.config import load_agent_config
+
+    path = tmp_path / "best_config.yaml"
+    path.write_text(yaml.safe_dump({"default": block}))
+    message = _raises(lambda: load_agent_config(path, algo, "HubEV-Random-v0"), f"{path}: ", *texts)
+    assert "\n" not in message and len(message) < 700, message   # an unknown key lists the known
+
+
+def test_check_agent_config_checks_a_block_before_it_is_written():
+    from agents.config import TRAIN_DEFAULTS, check_agent_config, default_config_path, load_agent_config
+
+    for algo in ("ppo", "sac", "td3"):
+        block = load_agent_config(default_config_path(algo), algo, "HubEV-Random-v0")
+        check_agent_config(block, "best_config.yaml:", algo)     # a loaded block passes
+    check_agent_config({"gamma": 0.98}, "tuned:", "ppo")           # missing keys: the defaults
+    check_agent_config({**TRAIN_DEFAULTS, "gamma": np.float64(0.98), "n_epochs": np.int64(5)}, "t:", "ppo")
+    _raises(lambda: check_agent_config({"gamma": 5.0}, "out/best_config.yaml:", "ppo"),
+            "out/best_config.yaml: gamma = 5.0: must be <= 1.0")
+    _raises(lambda: check_agent_config({"gamma": 0.9}, "x:", "a2c"), "algorithm 'a2c': one of ppo, sac, td3")
+    _raises(lambda: check_agent_config([1], "x:", "ppo"), "x: expected a mapping of keys, got list")
+
+
+def test_the_algorithm_keys_are_the_installed_sb3_arguments():
+    sb3 = pytest.importorskip("stable_baselines3")
+    import inspect
+
+    from stable_baselines3.common.policies import ActorCriticPolicy
+    from stable_baselines3.sac.policies import SACPolicy
+    from stable_baselines3.td3.policies import TD3Policy
+
+    from agents.config import ALGO_KEYS, POLICY_KWARGS
+
+    for algo, schema in ALGO_KEYS.items():
+        known = set(inspect.signature(getattr(sb3, algo.upper()).__init__).parameters)
+        assert {f.name for f in dataclasses.fields(schema)} <= known, algo
+    for algo, policy in (("ppo", ActorCriticPolicy), ("sac", SACPolicy), ("td3", TD3Policy)):
+        assert set(POLICY_KWARGS[algo]) <= set(inspect.signature(policy.__init__).parameters), algo
+
+
+# ---------------------------------------------------------------------------- numpy scalars
+@pytest.mark.parametrize("value", [np.float32(0.3), np.float64(0.3), np.float16(0.25), np.int64(1)])
+def test_numpy_numbers_are_numbers(value):
+    opts = EnvOptions.from_mapping({"mu": value, "residual_range": value})
+    assert type(opts.mu) is float and opts.mu == float(value) and type(opts.residual_range) is float
+    r = Randomization.from_config({"mu": [value, np.float32(1.0)]})
+    assert r.mu == (float(value), 1.0) and all(type(x) is float for x in r.mu)
+
+
+def test_numpy_integers_are_integers_and_the_env_runs_as_with_python_numbers():
+    from hubev_gym.config import load_controller
+
+    mpc = load_controller(overrides={"mpc": {"prediction_horizon": np.int32(20)}}).mpc
+    assert type(mpc.prediction_horizon) is int and mpc.prediction_horizon == 20
+    a = gym.make("HubEV-DLC-LowMu-v0", mu=np.float32(0.3), speed_kmh=np.int64(40))
+    b = gym.make("HubEV-DLC-LowMu-v0", mu=float(np.float32(0.3)), speed_kmh=40.0)
+    assert a.unwrapped.config["mu"] == b.unwrapped.config["mu"] and type(a.unwrapped.config["mu"]) is float
+    oa, _ = a.reset(seed=1)
+    ob, _ = b.reset(seed=1)
+    for _ in range(3):
+        oa, ra, *_ = a.step(np.full(4, 0.2))
+        ob, rb, *_ = b.step(np.full(4, 0.2))
+    assert np.array_equal(oa, ob) and ra == rb
+
+
+@pytest.mark.parametrize(("value", "text"), [
+    (np.bool_(True), "expected a number"),            # a bool is not a number, NumPy's neither
+    (np.complex128(0.3), "expected a number"),
+    (np.array([0.3]), "expected a number"),           # an array, not a scalar
+    (np.float32("nan"), "must be finite"),
+    (np.float64(2.0), "must be <= 1.5"),
+])
+def test_numpy_values_that_are_not_numbers_or_out_of_range_are_refused(value, text):
+    _raises(lambda: EnvOptions.from_mapping({"mu": value}), "HubEVEnv option mu = ", text)
+
+
+def test_an_integer_field_refuses_a_numpy_float_and_a_numpy_bool():
+    from hubev_gym.config import load_controller
+
+    for value in (np.float64(20.0), np.bool_(True)):
+        _raises(lambda v=value: load_controller(overrides={"mpc": {"prediction_horizon": v}}),
+                "mpc.prediction_horizon = ", "expected an integer")
 
 
 # --------------------------------------------------------------------- parameter files, loader
