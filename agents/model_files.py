@@ -33,6 +33,7 @@ import os
 import re
 import sys
 import zipfile
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +46,13 @@ STATS_SUFFIX = "_vecnormalize.json"
 LEGACY_STATS_SUFFIX = "_vecnormalize.pkl"
 TRUST_FLAG = "--trust-pickle"
 MAX_JSON_BYTES = 16 * 2**20  # a data JSON or description larger than this is not read
+MAX_ENTRY_BYTES = 128 * 2**20
+"""The largest uncompressed entry of a model zip that is read [bytes]: about 70 times the largest
+shipped ``policy.pth`` (1.9 MB, TD3 with its target networks), room for TD3 or SAC on three
+1024-unit layers (~50 MB of weights with the targets) or on [2048, 2048] (~100 MB)."""
+MAX_ZIP_BYTES = 4 * MAX_ENTRY_BYTES
+"""The largest sum of a model zip's uncompressed entries [bytes] (weights, optimiser states, data)."""
+JSON_ENTRIES = ("data", "hubev_policy.json")
 
 ALGORITHMS = ("PPO", "SAC", "TD3", "A2C", "DDPG")
 # algorithm -> (module, class) of its MLP policy: the only classes built
@@ -120,6 +128,11 @@ def write_stats(vecnorm: Any, path: Path) -> None:
     tmp.replace(path)
 
 
+STATS_RANGES = {"clip_obs": (0.0, 1e6), "clip_reward": (0.0, 1e6), "gamma": (0.0, 1.0), "epsilon": (0.0, 1.0)}
+"""The ranges of the VecNormalize settings: (low, high], ``gamma`` [0, 1]; an epsilon of 0 divides
+by a zero variance, a clip of 0 zeroes every observation."""
+
+
 def _read_json(path: Path, what: str) -> Any:
     if path.stat().st_size > MAX_JSON_BYTES:
         raise ValueError(f"{path}: {what} larger than {MAX_JSON_BYTES // 2**20} MB")
@@ -140,8 +153,8 @@ def _rms(path: Path, key: str, data: Any) -> dict:
     except (KeyError, TypeError, ValueError) as exc:
         raise ValueError(f"{path}: {key}: {exc}") from exc
     if not (np.all(np.isfinite(mean)) and np.all(np.isfinite(var)) and np.all(var >= 0)
-            and math.isfinite(count)):
-        raise ValueError(f"{path}: {key}: mean, var and count must be finite and var >= 0")
+            and math.isfinite(count) and count >= 0):
+        raise ValueError(f"{path}: {key}: mean, var and count must be finite, var and count >= 0")
     return {"mean": mean, "var": var, "count": count}
 
 
@@ -152,11 +165,13 @@ def read_stats(path: Path) -> dict:
         raise ValueError(f"{path}: not a {STATS_FORMAT} file")
     out = {"obs_rms": _rms(path, "obs_rms", data.get("obs_rms")),
            "ret_rms": _rms(path, "ret_rms", data.get("ret_rms"))}
-    for key in ("clip_obs", "clip_reward", "gamma", "epsilon"):
+    for key, (low, high) in STATS_RANGES.items():
         value = data.get(key)
+        closed = key == "gamma"  # a discount of 0 is a return of one step; the others must be > 0
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
-                or value < 0:
-            raise ValueError(f"{path}: {key} = {value!r}: a finite number >= 0")
+                or value > high or value < low or (value == low and not closed):
+            raise ValueError(f"{path}: {key} = {str(value)[:40]}: a number in "
+                             f"{'[' if closed else '('}{low:g}, {high:g}]")
         out[key] = float(value)
     for key in ("norm_obs", "norm_reward"):
         if not isinstance(data.get(key), bool):
@@ -192,8 +207,10 @@ class ObsNormalizer:
         return z.astype(np.float32)
 
 
-def vecnormalize_from_stats(stats: dict, venv: Any) -> Any:
-    """A training VecNormalize on ``venv`` holding ``stats`` (what ``VecNormalize.load`` restores)."""
+def vecnormalize_from_stats(stats: dict, venv: Any,
+                            where: str | os.PathLike = "VecNormalize statistics") -> Any:
+    """A training VecNormalize on ``venv`` holding ``stats`` (what ``VecNormalize.load`` restores);
+    ``where`` (the file they came from) names them in the error for a shape that is not the env's."""
     from stable_baselines3.common.vec_env import VecNormalize
 
     vecnorm = VecNormalize(venv, training=True, norm_obs=stats["norm_obs"], norm_reward=stats["norm_reward"],
@@ -202,7 +219,7 @@ def vecnormalize_from_stats(stats: dict, venv: Any) -> Any:
     for key in ("obs_rms", "ret_rms"):
         rms, saved = getattr(vecnorm, key), stats[key]
         if np.shape(rms.mean) != saved["mean"].shape:
-            raise ValueError(f"VecNormalize statistics of shape {saved['mean'].shape} for an env of "
+            raise ValueError(f"{where}: {key} of shape {saved['mean'].shape} for an env of "
                              f"{np.shape(rms.mean)}")
         rms.mean, rms.var, rms.count = saved["mean"].copy(), saved["var"].copy(), saved["count"]
     return vecnorm
@@ -354,11 +371,58 @@ def description_from_data(data: dict, where: str) -> dict:
     return _checked(desc, where)
 
 
-def _read_entry(archive: zipfile.ZipFile, name: str, path: Path) -> bytes:
-    info = archive.getinfo(name)
-    if info.file_size > MAX_JSON_BYTES:
-        raise ValueError(f"{path}: entry {name} larger than {MAX_JSON_BYTES // 2**20} MB")
-    return archive.read(name)
+def entry_cap(name: str) -> int:
+    """The uncompressed size [bytes] an entry of a model zip may have: :data:`MAX_JSON_BYTES` for
+    the JSON entries, :data:`MAX_ENTRY_BYTES` for the rest."""
+    return MAX_JSON_BYTES if name in JSON_ENTRIES else MAX_ENTRY_BYTES
+
+
+def _too_large(path: Path | str, name: str, size: int, cap: int) -> ValueError:
+    return ValueError(f"{path}: entry {name} holds {size:,} bytes uncompressed, more than the {cap:,} "
+                      "a model file's entry may hold: not read")
+
+
+def check_zip(archive: zipfile.ZipFile, path: Path | str) -> None:
+    """Refuse a zip whose directory declares an entry above its cap (:func:`entry_cap`) or entries
+    above :data:`MAX_ZIP_BYTES` in all, before any entry is read."""
+    total = 0
+    for info in archive.infolist():
+        if info.file_size > entry_cap(info.filename):
+            raise _too_large(path, info.filename, info.file_size, entry_cap(info.filename))
+        total += info.file_size
+    if total > MAX_ZIP_BYTES:
+        raise ValueError(f"{path}: its entries hold {total:,} bytes uncompressed, more than the "
+                         f"{MAX_ZIP_BYTES:,} a model file may hold: not read")
+
+
+def check_zip_file(path: Path | str) -> None:
+    """:func:`check_zip` of the file at ``path`` (ValueError for a file that is not a zip)."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            check_zip(archive, path)
+    except zipfile.BadZipFile as exc:
+        raise ValueError(f"{path}: not a zip file ({exc})") from exc
+
+
+def read_entry(archive: zipfile.ZipFile, name: str, path: Path | str, cap: int | None = None) -> bytes:
+    """The bytes of entry ``name``, at most ``cap`` (default :func:`entry_cap`) of them: the size
+    is checked in the zip's directory and again while decompressing, so an entry whose header
+    understates it is refused (or fails zipfile's CRC check) instead of being read whole."""
+    cap = entry_cap(name) if cap is None else cap
+    try:
+        info = archive.getinfo(name)
+    except KeyError as exc:
+        raise ValueError(f"{path}: no entry {name} in the zip") from exc
+    if info.file_size > cap:
+        raise _too_large(path, name, info.file_size, cap)
+    try:
+        with archive.open(info) as fh:
+            blob = fh.read(cap + 1)
+    except (zipfile.BadZipFile, zlib.error, EOFError, NotImplementedError, RuntimeError) as exc:
+        raise ValueError(f"{path}: cannot read entry {name} ({exc})") from exc
+    if len(blob) > cap:
+        raise _too_large(path, name, len(blob), cap)
+    return blob
 
 
 def read_description(path: Path) -> dict:
@@ -367,18 +431,19 @@ def read_description(path: Path) -> dict:
     describes it without unpickling; ValueError for a file that is not an SB3 zip."""
     try:
         with zipfile.ZipFile(path) as archive:
+            check_zip(archive, path)
             names = archive.namelist()
             if "policy.pth" not in names:
                 raise ValueError(f"{path}: not a Stable-Baselines3 model (no policy.pth in the zip)")
             if DESCRIPTION_ENTRY in names:
-                text, where = _read_entry(archive, DESCRIPTION_ENTRY, path), f"{path}: {DESCRIPTION_ENTRY}"
+                text, where = read_entry(archive, DESCRIPTION_ENTRY, path), f"{path}: {DESCRIPTION_ENTRY}"
                 try:
                     return _checked(json.loads(text), where)
                 except (UnicodeDecodeError, json.JSONDecodeError) as exc:
                     raise ValueError(f"{where}: not valid JSON ({exc})") from exc
             if "data" not in names:
                 raise ValueError(f"{path}: not a Stable-Baselines3 model (no data in the zip)")
-            raw = _read_entry(archive, "data", path)
+            raw = read_entry(archive, "data", path)
     except zipfile.BadZipFile as exc:
         raise ValueError(f"{path}: not a zip file ({exc})") from exc
     try:
@@ -405,12 +470,50 @@ def _box(spec: dict, where: str) -> Any:
         raise ValueError(f"{where}: cannot build the space ({exc})") from exc
 
 
+def _check_torch_archive(blob: bytes, path: Path | str, name: str) -> None:
+    """A ``torch.save`` file is itself a zip (torch reads deflated members too): its members must
+    not declare more than :data:`MAX_ENTRY_BYTES` in all, so a small entry cannot unpack to a
+    huge one inside torch."""
+    if not zipfile.is_zipfile(io.BytesIO(blob)):
+        return  # torch's older format: read from the bytes in memory, bounded by them
+    try:
+        with zipfile.ZipFile(io.BytesIO(blob)) as inner:
+            total = sum(info.file_size for info in inner.infolist())
+    except zipfile.BadZipFile as exc:
+        raise ValueError(f"{path}: {name} is not a torch file ({exc})") from exc
+    if total > MAX_ENTRY_BYTES:
+        raise _too_large(path, f"{name} (its members)", total, MAX_ENTRY_BYTES)
+
+
+def load_tensors(archive: zipfile.ZipFile, name: str, path: Path | str) -> Any:
+    """A ``.pth`` entry read with ``torch.load(weights_only=True)`` (tensors and plain types
+    only, never an arbitrary object), its size capped (:func:`read_entry`); ValueError naming
+    the file and the entry if it holds more or cannot be read."""
+    import pickle
+
+    import torch
+
+    blob = read_entry(archive, name, path)
+    _check_torch_archive(blob, path, name)
+    try:
+        return torch.load(io.BytesIO(blob), map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as exc:  # torch's weights-only unpickler: tensors and plain types only
+        raise ValueError(f"{path}: {name} holds more than tensors ({str(exc).splitlines()[0]})") from exc
+    except (RuntimeError, EOFError, OSError, ValueError, KeyError) as exc:
+        raise ValueError(f"{path}: cannot read {name} ({one_line_text(exc)})") from exc
+
+
+def one_line_text(exc: BaseException) -> str:
+    """The first line of an exception's text (torch's messages run over many lines)."""
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
 def build_policy(path: Path, desc: dict, observation_space: Any = None, action_space: Any = None) -> Any:
     """The SB3 policy network of ``desc`` with the weights of ``path``'s ``policy.pth``, read with
     ``torch.load(weights_only=True)``, in evaluation mode. The spaces are the env's when given,
     else the description's."""
     import importlib
-    import pickle
 
     import torch
 
@@ -437,10 +540,9 @@ def build_policy(path: Path, desc: dict, observation_space: Any = None, action_s
         raise ValueError(f"{path}: cannot build its {cls_name} ({exc})") from exc
     try:
         with zipfile.ZipFile(path) as archive:
-            state = torch.load(io.BytesIO(archive.read("policy.pth")), map_location="cpu", weights_only=True)
-    except pickle.UnpicklingError as exc:  # torch's weights-only unpickler: tensors and plain types only
-        raise ValueError(f"{path}: policy.pth holds more than tensors ({str(exc).splitlines()[0]})") from exc
-    except (zipfile.BadZipFile, KeyError, RuntimeError, EOFError, OSError) as exc:
+            check_zip(archive, path)
+            state = load_tensors(archive, "policy.pth", path)
+    except zipfile.BadZipFile as exc:
         raise ValueError(f"{path}: cannot read policy.pth ({exc})") from exc
     try:
         policy.load_state_dict(state)
@@ -456,8 +558,6 @@ def convert_model(path: str | os.PathLike, trust_pickle: bool = False) -> list[P
     still loads it) and write ``<stem>_vecnormalize.json`` from ``<stem>_vecnormalize.pkl``
     (the pickle is left in place: remove it once the conversion is checked). Loading the old
     files unpickles them: ``trust_pickle`` must say so. Returns the files written."""
-    import pickle
-
     import stable_baselines3 as sb3
 
     path = Path(path)
@@ -465,8 +565,9 @@ def convert_model(path: str | os.PathLike, trust_pickle: bool = False) -> list[P
         raise needs_trust(path, "converting an old model loads it with SB3")
     written = []
     with zipfile.ZipFile(path) as archive:
+        check_zip(archive, path)
         described = DESCRIPTION_ENTRY in archive.namelist()
-        data = None if described else json.loads(archive.read("data"))
+        data = None if described else json.loads(read_entry(archive, "data", path))
     if data is not None:
         warn_unpickling(path)
         algo = _algorithm_of(data, str(path))
@@ -475,9 +576,27 @@ def convert_model(path: str | os.PathLike, trust_pickle: bool = False) -> list[P
         written.append(path)
     legacy = legacy_stats_path(path)
     if legacy.is_file() and not stats_path(path).is_file():
-        warn_unpickling(legacy)
-        with legacy.open("rb") as fh:
-            vecnorm = pickle.load(fh)
-        write_stats(vecnorm, stats_path(path))
+        write_stats(unpickle_vecnormalize(legacy), stats_path(path))
         written.append(stats_path(path))
     return written
+
+
+def unpickle_vecnormalize(path: Path, prog: str = "hubev") -> Any:
+    """The VecNormalize pickled in ``path`` (SB3's ``VecNormalize.save``), for a caller the user
+    told to trust it (:data:`TRUST_FLAG`): the warning first, then ValueError naming the file and
+    the type found if it holds anything else."""
+    import pickle
+
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    warn_unpickling(path, prog)
+    try:
+        with Path(path).open("rb") as fh:
+            obj = pickle.load(fh)  # noqa: S301 - the user passed --trust-pickle
+    except Exception as exc:  # a pickle can raise anything: the file is broken, say which
+        raise ValueError(f"{path}: not a pickled VecNormalize ({type(exc).__name__}: "
+                         f"{one_line_text(exc)})") from exc
+    if not isinstance(obj, VecNormalize):
+        raise ValueError(f"{path}: holds a {type(obj).__module__}.{type(obj).__qualname__}, not a "
+                         "VecNormalize (SB3's VecNormalize.save)")
+    return obj

@@ -32,7 +32,6 @@ column comparable; the compiled kernel runs on one thread and calls no BLAS.
 
 from __future__ import annotations
 
-import pickle
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -43,11 +42,13 @@ from agents.model_files import (
     ALGORITHMS,
     ObsNormalizer,
     UnsafeModelError,
+    check_zip_file,
     legacy_stats_path,
     needs_trust,
     read_description,
     read_stats,
     stats_path,
+    unpickle_vecnormalize,
     warn_unpickling,
 )
 
@@ -68,6 +69,7 @@ def _unpickled_algorithm(path: Path) -> str:
     """The algorithm from the unpickled policy class (only for a model the user trusts)."""
     from stable_baselines3.common.save_util import load_from_zip_file
 
+    check_zip_file(path)  # SB3 reads every entry whole
     data, _, _ = load_from_zip_file(path, device="cpu", load_data=True)
     module = getattr(data.get("policy_class"), "__module__", "")
     if module.endswith("sac.policies"):
@@ -195,6 +197,7 @@ class SB3Policy:
     def _unpickle_model(self, algorithm: str | None) -> Any:
         import stable_baselines3 as sb3
 
+        check_zip_file(self.path)
         warn_unpickling(self.path)
         self.algorithm = algorithm or _unpickled_algorithm(self.path)
         return getattr(sb3, self.algorithm).load(self.path, device="cpu")
@@ -204,15 +207,17 @@ class SB3Policy:
         ``trust_pickle``); else none."""
         stats, legacy = stats_path(self.path), legacy_stats_path(self.path)
         if stats.is_file():
-            return ObsNormalizer(read_stats(stats))
+            normalizer = ObsNormalizer(read_stats(stats))
+            shape, ours = normalizer.mean.shape, self.model.observation_space.shape
+            if shape != ours:
+                raise ValueError(f"{stats}: obs_rms of shape {shape} for a model of observation shape {ours}")
+            return normalizer
         if not legacy.is_file():
             return None
         if not self.trust_pickle:
             raise needs_trust(legacy, "observation statistics only as a pickle (convert them to "
                               f"{stats.name} with agents.model_files.convert_model)")
-        warn_unpickling(legacy)
-        with legacy.open("rb") as fh:
-            normalizer = pickle.load(fh)  # noqa: S301 - the user passed --trust-pickle
+        normalizer = unpickle_vecnormalize(legacy)
         normalizer.training = False
         return normalizer
 

@@ -36,6 +36,7 @@ import numpy as np
 from tqdm import tqdm
 
 from hubev_gym.config import ConfigError
+from hubev_gym.envs.options import EnvOptions
 from hubev_gym.plant.vehicle import WHEELS
 from hubev_gym.registry import check_registered_name, make_policy, policy_names
 from hubev_gym.simulation import write_columns_csv
@@ -80,7 +81,8 @@ def policy_env_kwargs(policy: str) -> dict:
 
     The file may hold only the keys of :data:`MODEL_ENV_KEYS`, with plain values; its
     ``residual_base`` must be a registered policy name (never a module path or a file): a
-    model's file cannot make the env import or load anything (ValueError naming the file)."""
+    model's file cannot make the env import or load anything. A value out of its option's range
+    or choices is refused here too: every error names the file (ValueError)."""
     if _is_named(policy):
         return {}
     sidecar = model_env_path(policy)
@@ -104,11 +106,12 @@ def policy_env_kwargs(policy: str) -> dict:
                 raise ValueError(f"{sidecar}: {key} = {str(value)[:80]}: must be a string")
         elif isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ValueError(f"{sidecar}: {key} = {str(value)[:80]}: must be a number")
-    if "residual_base" in data:
-        try:
+    try:
+        if "residual_base" in data:
             check_registered_name(data["residual_base"], "residual_base")
-        except ConfigError as exc:
-            raise ValueError(f"{sidecar}: {exc}") from exc
+        EnvOptions.from_mapping(data)  # choices and ranges, as gym.make would check them
+    except ConfigError as exc:
+        raise ValueError(f"{sidecar}: {exc}") from exc
     return data
 
 
