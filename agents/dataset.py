@@ -32,7 +32,9 @@ Layout: ``--out DIR`` is the dataset's own directory, what Minari calls
 ``DIR/data/main_data.hdf5`` (Minari's), plus ``DIR/manifest.json`` (:mod:`hubev_gym.tools.outputs`:
 staged and committed as one set; a non-empty ``DIR`` is refused without ``--overwrite``).
 ``MINARI_DATASETS_PATH`` is neither read nor changed: load the dataset with
-:func:`load_dataset` (``DIR`` or ``DIR/data``) or ``minari.MinariDataset("DIR/data")``; to have
+:func:`load_dataset` (``DIR`` or ``DIR/data``; :mod:`agents.dataset_files` reads it as data,
+never through Minari's loader, which makes the env of a stored spec: for a dataset you did not
+write, use :func:`load_dataset`) or ``minari.MinariDataset("DIR/data")``; to have
 ``minari.load_dataset(id)`` find it, pass ``--out $MINARI_DATASETS_PATH/<id>`` (the id defaults
 to ``hubev/<policy>-<action mode>[-asr]-v0``; ``--dataset-id`` sets it).
 
@@ -57,13 +59,22 @@ from __future__ import annotations
 
 import re
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
+from agents.dataset_files import (  # noqa: F401  (the reader, re-exported)
+    DATA_DIR,
+    DATASET_FORMAT,
+    METADATA_KEY,
+    Dataset,
+    data_path,
+    load_dataset,
+    read_metadata,
+    replay_env,
+)
 from agents.seeds import check_training_seeds
 from hubev_gym.config import ConfigError
 from hubev_gym.policy import is_torque_policy
@@ -76,39 +87,7 @@ from hubev_gym.tools.evaluation import (
 )
 from hubev_gym.tools.outputs import OutputSet, check_output_dir
 
-DATASET_FORMAT = "hubev-gym/dataset/1"
-METADATA_KEY = "hubev"
-DATA_DIR = "data"
 _ID_PART = re.compile(r"[^-_\w]+")
-
-
-@dataclass
-class Dataset:
-    """A HubEV dataset as flat arrays (all episodes' steps, in order).
-
-    ``obs`` (N, n_obs) float32 and ``next_obs`` (N, n_obs) the observations before and after each
-    step, ``actions`` (N, n_act) float32, ``rewards`` (N,), ``terminations`` / ``truncations``
-    (N,) bool, ``episode`` (N,) the episode index of each step; ``meta`` the
-    :data:`METADATA_KEY` metadata, ``dataset_id`` Minari's id, ``path`` the ``data`` directory."""
-
-    obs: np.ndarray
-    next_obs: np.ndarray
-    actions: np.ndarray
-    rewards: np.ndarray
-    terminations: np.ndarray
-    truncations: np.ndarray
-    episode: np.ndarray
-    meta: dict
-    dataset_id: str
-    path: Path
-
-    @property
-    def n_episodes(self) -> int:
-        return int(self.episode.max()) + 1 if self.episode.size else 0
-
-    @property
-    def action_mode(self) -> str:
-        return str(self.meta["env_kwargs"].get("action_mode", "absolute"))
 
 
 def expert_policy(policy: str, env: gym.Env, policy_kwargs: dict | None = None,
@@ -256,57 +235,3 @@ def write_dataset(out: str | Path, policy: str, env_id: str = "HubEV-Random-v0",
             "wall_time_s": wall, "completed": float(np.mean([m["completed"] for m in metas])),
             "motor_loss_kj": float(np.mean([m["motor_loss_kj"] for m in metas])),
             "policy_kwargs": used_kwargs}
-
-
-def data_path(path: str | Path) -> Path:
-    """The Minari ``data`` directory of a dataset given as ``DIR`` or ``DIR/data``
-    (``ConfigError`` if neither holds a dataset)."""
-    path = Path(path)
-    for candidate in (path / DATA_DIR, path):
-        if (candidate / "metadata.json").is_file():
-            return candidate
-    raise ConfigError(f"dataset {path}: no Minari dataset there (no {path / DATA_DIR / 'metadata.json'}; "
-                      "write one with hubev-dataset)")
-
-
-def open_dataset(path: str | Path) -> Any:
-    """The ``minari.MinariDataset`` at ``path`` (``DIR`` or ``DIR/data``)."""
-    import minari
-
-    return minari.MinariDataset(data_path(path))
-
-
-def hubev_metadata(ds: Any, where: str | Path) -> dict:
-    """The :data:`METADATA_KEY` metadata of a Minari dataset, checked (``ConfigError`` if it is
-    not a hubev-dataset)."""
-    meta = ds.storage.metadata.get(METADATA_KEY)
-    if not isinstance(meta, dict) or meta.get("format") != DATASET_FORMAT:
-        raise ConfigError(f"dataset {where}: not a {DATASET_FORMAT} dataset (no {METADATA_KEY!r} metadata; "
-                          "write one with hubev-dataset)")
-    return meta
-
-
-def load_dataset(path: str | Path) -> Dataset:
-    """A hubev-dataset as flat arrays (:class:`Dataset`)."""
-    ds = open_dataset(path)
-    meta = hubev_metadata(ds, path)
-    parts: dict[str, list] = {k: [] for k in ("obs", "next_obs", "actions", "rewards", "terminations",
-                                              "truncations", "episode")}
-    for k, ep in enumerate(ds.iterate_episodes()):
-        obs = np.asarray(ep.observations, np.float32)
-        parts["obs"].append(obs[:-1])
-        parts["next_obs"].append(obs[1:])
-        parts["actions"].append(np.asarray(ep.actions, np.float32))
-        parts["rewards"].append(np.asarray(ep.rewards, float))
-        parts["terminations"].append(np.asarray(ep.terminations, bool))
-        parts["truncations"].append(np.asarray(ep.truncations, bool))
-        parts["episode"].append(np.full(len(ep.rewards), k))
-    if not parts["obs"]:
-        raise ConfigError(f"dataset {path}: holds no episodes")
-    flat = {k: np.concatenate(v) for k, v in parts.items()}
-    return Dataset(**flat, meta=meta, dataset_id=ds.spec.dataset_id, path=data_path(path))
-
-
-def replay_env(meta: dict, **overrides: Any) -> gym.Env:
-    """A fresh env of a dataset's metadata (:data:`METADATA_KEY`): its env id and options."""
-    return make_env(meta["env_id"], **{**meta["env_kwargs"], **overrides})

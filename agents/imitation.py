@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.dataset import Dataset
+from agents.dataset_files import Dataset
 from hubev_gym.actions import pattern_index
 
 STATS_EPSILON = 1e-8
