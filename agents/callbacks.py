@@ -17,6 +17,14 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, ProgressBarCallback
 
+from agents.checkpoints import (
+    BUFFER_FILE,
+    LATEST_FILE,
+    LEGACY_BUFFER_FILE,
+    inside,
+    read_latest,
+    save_replay_buffer,
+)
 from agents.model_files import legacy_stats_path, stats_path, write_description, write_stats
 from hubev_gym.tools.evaluation import MODEL_ENV_KEYS, model_env_path, run_episode
 from hubev_gym.tools.outputs import OutputSet, atomic_path, atomic_write_json, atomic_write_text
@@ -244,21 +252,9 @@ class CheckpointCallback(_EveryNSteps):
         return save_checkpoint(self.model, self.directory, self.env_kwargs, self.keep, scheduled=True)
 
 
-LATEST_FILE = "latest.json"
-BUFFER_FILE = "replay_buffer.pkl"
-
-
 def checkpoint_steps(path: Path) -> int:
     """N of ``model_<N>_steps.zip``."""
     return int(path.stem.split("_")[1])
-
-
-def read_latest(directory: Path) -> dict | None:
-    """``latest.json`` of a checkpoint directory: ``model`` (file name), ``timesteps``, ``scheduled``
-    (written by the ``save_freq`` schedule) and ``env_rng`` (each training env's generator state);
-    ``None`` if there is none."""
-    meta = Path(directory) / LATEST_FILE
-    return json.loads(meta.read_text()) if meta.is_file() else None
 
 
 def save_checkpoint(model: Any, directory: Path, env_kwargs: dict | None = None, keep: int = 3,
@@ -282,9 +278,12 @@ def save_checkpoint(model: Any, directory: Path, env_kwargs: dict | None = None,
         scheduled = scheduled or previous.get("scheduled", True)
     save_model(model, path, env_kwargs)
     if getattr(model, "replay_buffer", None) is not None:
-        tmp = directory / "replay_buffer.tmp.pkl"
-        model.save_replay_buffer(tmp)
-        tmp.replace(directory / BUFFER_FILE)
+        if save_replay_buffer(model.replay_buffer, directory / BUFFER_FILE):
+            (directory / LEGACY_BUFFER_FILE).unlink(missing_ok=True)  # an older run's, now replaced
+        else:  # another buffer class: only SB3's pickle holds it (resuming needs --trust-pickle)
+            tmp = directory / "replay_buffer.tmp.pkl"
+            model.save_replay_buffer(tmp)
+            tmp.replace(directory / LEGACY_BUFFER_FILE)
     latest = {"model": path.name, "timesteps": steps, "scheduled": scheduled, "env_rng": _env_rng(model)}
     tmp = directory / "latest.tmp.json"
     tmp.write_text(json.dumps(latest))
@@ -310,12 +309,13 @@ def _env_rng(model: Any) -> list[dict] | None:
 
 
 def latest_checkpoint(directory: Path) -> Path | None:
-    """The newest checkpoint's model file (``latest.json``), ``None`` if there is none."""
+    """The newest checkpoint's model file (``latest.json``, checked: :func:`read_latest`), ``None``
+    if there is none; ConfigError if it names a file that is not in ``directory``."""
     latest = read_latest(directory)
     if latest is None:
         return None
     path = Path(directory) / latest["model"]
-    return path if path.is_file() else None
+    return inside(directory, path, "the checkpoint latest.json names") if path.exists() else None
 
 
 class RolloutStart(BaseCallback):

@@ -13,7 +13,8 @@ Writes into ``--out``:
 ``best/model.zip`` (+ stats)    the best model on the validation seeds (:mod:`agents.callbacks`)
 ``evaluations.csv``             every validation: completion rate, return, energy loss, slip
 ``checkpoints/``                the newest three checkpoints, the newest always of the final
-                                model (+ replay buffer, env generators), for ``--resume``
+                                model (+ replay buffer as plain arrays, env generators), for
+                                ``--resume`` (:mod:`agents.checkpoints`)
 ``tb/``                         tensorboard logs (``tensorboard --logdir DIR/tb``)
 ``config.yaml``                 the resolved hyper-parameters and env options
 ``training.json``               command, versions, wall time, env steps/s, env share of wall time;
@@ -26,7 +27,11 @@ Every file is written to a temporary name and renamed. A new run needs an empty 
 ``--resume`` continues the run there, ``--overwrite`` removes its files (:data:`RUN_FILES`)
 first. Ctrl-C (also after ``learn`` returned) leaves a checkpoint of what was trained and a
 ``training.json`` saying where it stopped; ``--resume`` finishes it. ``--resume`` on a finished
-run says so and exits with 2 (nothing to do at that ``--timesteps``).
+run says so and exits with 2 (nothing to do at that ``--timesteps``). Resuming unpickles nothing:
+the model is made from the config again and gets the checkpoint's weights, optimiser states,
+progress and replay buffer as data (:mod:`agents.checkpoints`; a checkpoint trained with other
+hyper-parameters than the config's is refused); an older run's pickled replay buffer or
+statistics need ``--trust-pickle``.
 
 Warm start (``--init-from DATASET``, a ``hubev-dataset`` directory, :mod:`agents.imitation`): the
 actor is behaviour-cloned on the dataset's (observation, action) pairs before ``learn``; the
@@ -148,12 +153,12 @@ def make_training_env(env_id: str, env_kwargs: dict, n_envs: int, seed: int, vec
     ``subproc``, the id's batched vector env for ``batched`` (:func:`agents.vec_env.make_batched_env`:
     VecMonitor, the adapter's own timer and generator resume), wrapped in VecNormalize when asked;
     ``stats`` = saved statistics to continue from (``*_vecnormalize.json``; a ``.pkl`` of an older
-    run is unpickled, as resuming unpickles the checkpoint), or statistics to start from (a dict
-    as :func:`agents.model_files.read_stats` returns, e.g. a dataset's)."""
+    run is unpickled: the caller has checked ``--trust-pickle``), or statistics to start from (a
+    dict as :func:`agents.model_files.read_stats` returns, e.g. a dataset's)."""
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecNormalize
 
-    from agents.model_files import read_stats, vecnormalize_from_stats
+    from agents.model_files import read_stats, unpickle_vecnormalize, vecnormalize_from_stats
     from agents.vec_env import make_batched_env
 
     if vec_env == "batched":
@@ -167,8 +172,10 @@ def make_training_env(env_id: str, env_kwargs: dict, n_envs: int, seed: int, vec
         return vecnormalize_from_stats(stats, venv)
     if stats is not None and stats.is_file():
         if stats.suffix == ".json":  # plain statistics (agents.model_files)
-            return vecnormalize_from_stats(read_stats(stats), venv)
-        return VecNormalize.load(str(stats), venv)  # a checkpoint of an older run: SB3's pickle
+            return vecnormalize_from_stats(read_stats(stats), venv, stats)
+        vecnorm = unpickle_vecnormalize(stats, "hubev-train")  # an older run's: the caller checked the flag
+        vecnorm.set_venv(venv)
+        return vecnorm
     return VecNormalize(venv, gamma=gamma, **normalize)
 
 
@@ -244,6 +251,21 @@ def _clear_previous_run(out: Path) -> None:
             path.unlink(missing_ok=True)
 
 
+def _read_summary(path: Path) -> dict:
+    """A run's ``training.json`` (``{}`` if there is none), read as bounded plain JSON."""
+    if not path.is_file():
+        return {}
+    if path.stat().st_size > 2**20:
+        raise ConfigError(f"{path}: larger than 1 MiB: not a run summary")
+    try:
+        done = json.loads(path.read_bytes())
+    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+        raise ConfigError(f"{path}: not valid JSON ({exc})") from exc
+    if not isinstance(done, dict):
+        raise ConfigError(f"{path}: must hold a JSON object (a run summary)")
+    return done
+
+
 def _resume_point(out: Path, total: int) -> tuple[Path, dict]:
     """The checkpoint to resume from and its ``latest.json``; refuses a finished run."""
     from agents.callbacks import latest_checkpoint, read_latest
@@ -253,8 +275,7 @@ def _resume_point(out: Path, total: int) -> tuple[Path, dict]:
     if path is None or latest is None:
         raise ConfigError(f"--resume: no checkpoint in {ckpt_dir}")
     steps = int(latest["timesteps"])
-    summary = out / "training.json"
-    done = json.loads(summary.read_text()) if summary.is_file() else {}
+    done = _read_summary(out / "training.json")
     finished = done.get("timesteps") == steps and not done.get("interrupted")
     if steps >= total and finished:
         raise ConfigError(f"--resume: the run in {out} is finished: {steps:,} steps trained ({path.name}), "
@@ -364,8 +385,8 @@ def _plan(algo: str, env_id: str, config: str | Path | None, timesteps: int | No
                  None if init_from is None else Path(init_from))
 
 
-def _start(plan: _Plan, resume: bool, threads: int, verbose: int,
-           overwrite: bool = False) -> tuple[Any, Any, Path | None, dict | None]:
+def _start(plan: _Plan, resume: bool, threads: int, verbose: int, overwrite: bool = False,
+           trust_pickle: bool = False) -> tuple[Any, Any, Path | None, dict | None]:
     """The training envs and the model: a new one (warm-started from ``plan.init_from``), or the
     newest checkpoint's with its replay buffer and env generators (``resume``); ``overwrite``
     removes a previous run first. Writes ``config.yaml``; returns (venv, model, checkpoint resumed
@@ -383,7 +404,6 @@ def _start(plan: _Plan, resume: bool, threads: int, verbose: int,
     if resume:
         resume_from, latest = _resume_point(out, plan.total)
         check_output_dir(out, resume=True)
-        remove_manifest(out)  # the run's files change from here on
     elif overwrite:
         check_output_dir(out, overwrite=True)
         _clear_previous_run(out)
@@ -394,27 +414,28 @@ def _start(plan: _Plan, resume: bool, threads: int, verbose: int,
     torch.set_num_threads(threads)
     set_random_seed(plan.seed)
     gamma = float(block.get("gamma", 0.99))
-    stats = _resume_stats(resume_from) if resume_from else None
+    stats = _resume_stats(resume_from, trust_pickle) if resume_from else None
+    if resume_from is not None and stats is None and block["normalize"] is not False:
+        raise ConfigError(f"--resume: {resume_from} has no statistics ({resume_from.stem}_vecnormalize.json) "
+                          "and the config normalises observations: the model would see other inputs")
     if dataset is not None and block["normalize"] is not False:
         from agents.imitation import dataset_stats
 
         stats = dataset_stats(dataset, block["normalize"], gamma)
     venv = make_training_env(plan.env_id, plan.env_kwargs, block["n_envs"], plan.seed, block["vec_env"],
                              block["normalize"], gamma, stats=stats)
-    if resume_from is not None:
-        model = _load_model(plan, venv, resume_from, latest)
-    else:
-        model = _new_model(plan, venv, verbose)
-    warm = None
-    if dataset is not None:
-        try:
-            warm = _warm_start(plan, dataset, model, venv)
-        except BaseException:
-            venv.close()
-            raise
+    try:
+        model = (_new_model(plan, venv, verbose) if resume_from is None
+                 else _load_model(plan, venv, resume_from, latest, verbose, trust_pickle))
+        warm = None if dataset is None else _warm_start(plan, dataset, model, venv)
+    except BaseException:
+        venv.close()
+        raise
     if not (dataset is not None and plan.total == 0):  # supervised only: nothing to warn about
         for text in budget_warnings(model, plan.algo, plan.total):
             _warn(text)
+    if resume_from is not None:
+        remove_manifest(out)  # the run's files change from here on (the checkpoint was read whole)
     resolved = {"algo": plan.algo, "env_id": plan.env_id, "seed": plan.seed, "timesteps": plan.total,
                 "config_file": str(plan.config), **{k: v for k, v in block.items() if k != "env_kwargs"},
                 "env_kwargs": plan.env_kwargs}
@@ -490,12 +511,21 @@ def _warm_start(plan: _Plan, dataset: Any, model: Any, venv: Any) -> dict:
     return record
 
 
-def _resume_stats(checkpoint: Path) -> Path:
-    """A checkpoint's VecNormalize statistics: the plain JSON, or the pickle of an older run."""
-    from agents.model_files import legacy_stats_path, stats_path
+def _resume_stats(checkpoint: Path, trust_pickle: bool) -> Path | None:
+    """A checkpoint's VecNormalize statistics (a file in its directory, :func:`agents.checkpoints.inside`):
+    the plain JSON, or the pickle of an older run (refused without ``trust_pickle``); None if none."""
+    from agents.checkpoints import inside
+    from agents.model_files import legacy_stats_path, needs_trust, stats_path
 
     plain, legacy = stats_path(checkpoint), legacy_stats_path(checkpoint)
-    return legacy if legacy.is_file() and not plain.is_file() else plain
+    if plain.exists() or plain.is_symlink():
+        return inside(checkpoint.parent, plain, "the checkpoint's statistics")
+    if not (legacy.exists() or legacy.is_symlink()):
+        return None
+    real = inside(checkpoint.parent, legacy, "the checkpoint's statistics")
+    if not trust_pickle:
+        raise needs_trust(real, "the observation statistics of an older run's checkpoint are a pickle")
+    return real
 
 
 def _new_model(plan: _Plan, venv: Any, verbose: int) -> Any:
@@ -508,17 +538,22 @@ def _new_model(plan: _Plan, venv: Any, verbose: int) -> Any:
         raise ConfigError(f"{plan.config}: {plan.algo.upper()} rejected the hyper-parameters: {exc}") from exc
 
 
-def _load_model(plan: _Plan, venv: Any, resume_from: Path, latest: dict) -> Any:
-    """The checkpoint's model on ``venv``, its replay buffer, and each env's saved generator."""
-    from agents.callbacks import BUFFER_FILE
+def _load_model(plan: _Plan, venv: Any, resume_from: Path, latest: dict, verbose: int,
+                trust_pickle: bool) -> Any:
+    """The checkpoint's model on ``venv`` (made from the config, the checkpoint's weights and
+    progress restored without unpickling: :mod:`agents.checkpoints`), its replay buffer, and each
+    env's saved generator."""
+    from agents.checkpoints import restore_checkpoint, restore_replay_buffer
     from agents.vec_env import GymVectorAdapter
 
-    model = algo_class(plan.algo).load(resume_from, env=venv, device="cpu",
-                                       tensorboard_log=str(plan.out / "tb"))
-    buffer = plan.ckpt_dir / BUFFER_FILE
-    if hasattr(model, "load_replay_buffer") and buffer.is_file():
-        model.load_replay_buffer(buffer)
     states = latest.get("env_rng") or []
+    if states and len(states) != venv.num_envs:
+        raise ConfigError(f"{plan.ckpt_dir / 'latest.json'}: env_rng holds {len(states)} generator states, "
+                          f"the run trains {venv.num_envs} envs (n_envs): resume with the run's own config")
+    model = _new_model(plan, venv, verbose)
+    restore_checkpoint(model, resume_from, int(latest["timesteps"]))
+    if getattr(model, "replay_buffer", None) is not None:
+        restore_replay_buffer(model, plan.ckpt_dir, trust_pickle)
     if isinstance(venv.unwrapped, GymVectorAdapter):
         if states:
             venv.unwrapped.resume_rng(states)
@@ -644,7 +679,7 @@ def train(algo: str, env_id: str, config: str | Path | None = None, timesteps: i
           progress: bool = True, threads: int = 1, verbose: int = 0, command: str | None = None,
           overrides: dict | None = None, callbacks: list | None = None, eta: bool = True,
           overwrite: bool = False, on_validation: Callable[[dict], bool] | None = None,
-          init_from: str | Path | None = None) -> TrainingRun:
+          init_from: str | Path | None = None, trust_pickle: bool = False) -> TrainingRun:
     """Train ``algo`` on ``env_id`` (``overrides``: keys replacing the config file's, e.g.
     ``{"eval_freq": 0}``; ``callbacks``: more SB3 callbacks, run after validation and checkpoints;
     ``eta``: print the one-line time estimate; ``on_validation(row)``: called with each
@@ -660,14 +695,15 @@ def train(algo: str, env_id: str, config: str | Path | None = None, timesteps: i
     (:data:`RUN_FILES`) first. Ctrl-C: :class:`TrainingInterrupted` (a ``KeyboardInterrupt``)
     after the checkpoint and a ``training.json`` marked ``"interrupted"`` are written.
     ``init_from``: a ``hubev-dataset`` directory to warm-start from (module docstring; with
-    ``timesteps=0`` the supervised allocator).
+    ``timesteps=0`` the supervised allocator). ``trust_pickle``: a resume may unpickle what an
+    older run kept only as a pickle (its replay buffer, its statistics; a warning first).
     """
     require_rl("training", TRAINING_MODULES)
     import hubev_gym  # noqa: F401  (registers the envs)
 
     plan = _plan(algo, env_id, config, timesteps, seed, out, action_mode, n_envs, vec_env, overrides,
                  init_from)
-    venv, model, resume_from, warm = _start(plan, resume, threads, verbose, overwrite)
+    venv, model, resume_from, warm = _start(plan, resume, threads, verbose, overwrite, trust_pickle)
     done_before = model.num_timesteps
     cbs = _callbacks(plan, model, eta, progress, callbacks, verbose, on_validation)
     resumed = {} if resume_from is None else {"resumed_from": str(resume_from),

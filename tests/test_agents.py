@@ -115,7 +115,7 @@ def test_resume_continues_from_the_newest_checkpoint(tmp_path):
     cfg = tiny_config(tmp_path, "sac", save_freq=64, eval_freq=0)
     out = tmp_path / "run"
     train("sac", ENV, cfg, timesteps=128, seed=1, out=out, progress=False)
-    assert (out / "checkpoints" / "replay_buffer.pkl").is_file()
+    assert (out / "checkpoints" / "replay_buffer.npz").is_file()
     with pytest.raises(ConfigError, match="--resume"):
         train("sac", ENV, cfg, timesteps=256, seed=1, out=out, progress=False)
     run = train("sac", ENV, cfg, timesteps=256, seed=1, out=out, progress=False, resume=True)

@@ -20,8 +20,8 @@ def main(argv: list[str] | None = None) -> int:
         prog="hubev-train",
         description="Train a Stable-Baselines3 allocator on a HubEV environment. Hyper-parameters come from "
                     f"an rl-zoo3-style YAML file ({config_dir() / 'agents'}/<algo>.yaml). Every run ends "
-                    "with a checkpoint in DIR/checkpoints; --resume continues from the newest one, which "
-                    "unpickles it: resume only directories you trust.")
+                    "with a checkpoint in DIR/checkpoints; --resume continues from the newest one, read as "
+                    "data (weights, progress, replay buffer: nothing is unpickled).")
     ap.add_argument("--algo", required=True, choices=ALGOS, help="SB3 algorithm")
     ap.add_argument("--env", default="HubEV-Random-v0",
                     help="env id (default: HubEV-Random-v0, the training distribution)")
@@ -53,6 +53,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="a hubev-dataset directory: behaviour-clone the actor on it first (TD3/SAC: and "
                          "pre-fill the replay buffer, warm up the critic); --timesteps 0 = the "
                          "supervised allocator only")
+    ap.add_argument("--trust-pickle", action="store_true",
+                    help="--resume may unpickle what an older run kept only as a pickle (its "
+                         "checkpoints/replay_buffer.pkl, *_vecnormalize.pkl): a pickle can run any code, "
+                         "so only for runs you trust; a warning is printed")
     ap.add_argument("--no-progress", action="store_true",
                     help="no progress bar (it shows the steps done, the rate and the time left)")
     ap.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2),
@@ -65,7 +69,8 @@ def main(argv: list[str] | None = None) -> int:
         summary = train(args.algo, args.env, args.config, args.timesteps, args.seed, args.out,
                         args.action_mode, args.resume, args.n_envs, args.vec_env, not args.no_progress,
                         args.threads, args.verbose, command=command, overwrite=args.overwrite,
-                        init_from=args.init_from, overrides=overrides).summary
+                        init_from=args.init_from, overrides=overrides,
+                        trust_pickle=args.trust_pickle).summary
     except TrainingInterrupted:  # the checkpoint is written and named on stderr, in one line
         return 130
     print(done_line(summary, args.out))
