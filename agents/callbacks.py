@@ -315,7 +315,7 @@ def latest_checkpoint(directory: Path) -> Path | None:
     if latest is None:
         return None
     path = Path(directory) / latest["model"]
-    return inside(directory, path, "the checkpoint latest.json names") if path.exists() else None
+    return inside(directory, path, "the checkpoint named by latest.json") if path.exists() else None
 
 
 class RolloutStart(BaseCallback):

@@ -223,8 +223,9 @@ def _dataset(group: Any, name: str, where: str) -> Any:
 def _first_bad(where: str, name: str, values: np.ndarray, bad: np.ndarray, why: str) -> None:
     if bad.any():
         index = tuple(int(i) for i in np.argwhere(bad)[0])
+        n = int(bad.sum())
         raise ConfigError(f"{where}: {name}[{', '.join(map(str, index))}] = {values[index]:.6g} {why} "
-                          f"({int(bad.sum()):,} such entries)")
+                          f"({n:,} bad {'entry' if n == 1 else 'entries'} in all)")
 
 
 def read_episode(group: Any, where: str, space: tuple[gym.spaces.Box, gym.spaces.Box],
