@@ -4,10 +4,15 @@
 
 from __future__ import annotations
 
+import errno
 import importlib
 import json
 import os
+import shutil
 import signal
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -28,6 +33,7 @@ from hubev_gym.tools.outputs import (
 )
 
 ENV = "HubEV-DLC-HighMu-v0"
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def main_of(command: str):
@@ -407,3 +413,102 @@ def test_training_leaves_a_checkpoint_and_training_json_on_every_ctrl_c(tmp_path
     assert (out / "notes.txt").read_text() == "mine"
     assert train_cli.main([*args, "--timesteps", "64", "--overwrite", "--resume"]) == 2
     assert "choose one" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------- full device, killed writers
+def enospc(*args, **kwargs):
+    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+
+def test_a_full_device_is_one_line_naming_out_and_nothing_is_left(tmp_path, monkeypatch, capsys):
+    commit(tmp_path / "set", OLD)
+    with pytest.raises(OutputDirError) as info, OutputSet(tmp_path / "set") as staged:
+        (staged.dir / "summary.json").write_text("{")
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(staged.dir / "summary.json"))
+    assert str(info.value) == (f"--out {tmp_path / 'set'}: no space left on the device (No space left on "
+                               "device, writing summary.json)")
+    assert contents(tmp_path / "set") == OLD and no_staging_left(tmp_path / "set")
+    # a command: one line, exit 2, the staged files removed
+    monkeypatch.setattr(eval_cli, "evaluate", fake_evaluate)
+    monkeypatch.setattr(evaluation, "write_columns_csv", enospc)
+    out = tmp_path / "eval"
+    assert eval_cli.main(["--env", ENV, "--out", str(out), "--no-progress"]) == 2
+    err = one_line_error(capsys.readouterr().err, "hubev-eval")
+    assert err == f"hubev-eval: --out {out}: no space left on the device (No space left on device)\n"
+    assert list(out.iterdir()) == []
+    # full before the first episode: the probe file does not fit
+    monkeypatch.setattr(outputs_mod.os, "write", enospc)
+    with pytest.raises(OutputDirError, match="no space left on the device"):
+        check_output_dir(tmp_path / "full")
+
+
+KILLED_IN_THE_COMMIT = """
+import os, sys
+from pathlib import Path
+from hubev_gym.tools import outputs
+out = Path(sys.argv[1])
+calls = []
+real = os.replace
+def replace(a, b):
+    calls.append(a)
+    if len(calls) == 3:   # the old manifest and a file set aside, one new file in place
+        os.kill(os.getpid(), 9)
+    return real(a, b)
+outputs.os.replace = replace
+with outputs.OutputSet(out, command="killed", replaces=("summary.json", "history_seed*.csv")) as staged:
+    for name in ("summary.json", "history_seed0.csv", "history_seed1.csv"):
+        (staged.dir / name).write_text("new " + name)
+    staged.commit()
+"""
+
+
+def test_a_writer_killed_mid_commit_leaves_nothing_stale_for_the_next_run(tmp_path, monkeypatch):
+    out = tmp_path / "eval"
+    files = {"summary.json": "old", **{f"history_seed{s}.csv": f"old {s}" for s in range(5)}}
+    commit(out, files)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    run = subprocess.run([sys.executable, "-c", KILLED_IN_THE_COMMIT, str(out)], env=env, timeout=120)
+    assert run.returncode == -signal.SIGKILL
+    staging = [p.name for p in out.iterdir() if p.name.startswith(STAGING_PREFIX)]
+    assert len(staging) == 2 and not (out / MANIFEST).exists()   # the new set's and the old one's
+    sleeper = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
+    try:   # a running writer's folder, another host's and an unnamed one are left alone
+        live = out / f"{STAGING_PREFIX}{sleeper.pid}-{outputs_mod._host()}-abc"
+        other = out / f"{STAGING_PREFIX}4194999-elsewhere.example-abc"
+        unnamed = out / f"{STAGING_PREFIX}abcdef"
+        for d in (live, other, unnamed):
+            d.mkdir()
+        # the next run into the same --out, with --overwrite: two episodes instead of five
+        monkeypatch.setattr(evaluation, "write_columns_csv", lambda cols, path: path.write_text("csv"))
+        check_output_dir(out, overwrite=True)
+        assert sorted(p.name for p in out.iterdir() if p.name.startswith(STAGING_PREFIX)) == sorted(
+            d.name for d in (live, other, unnamed))
+        summary, episodes = fake_evaluate()
+        evaluation.write_eval_outputs(summary, episodes, out, "again")
+    finally:
+        sleeper.kill()
+        sleeper.wait()
+    assert set(contents(out)) == {"summary.json", "history_seed0.csv", "history_seed1.csv"}
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(STAGING_PREFIX)) == [
+        "history_seed0.csv", "history_seed1.csv", MANIFEST, "summary.json"]   # seeds 2-4 gone
+
+
+def test_overwrite_removes_every_file_the_command_writes_and_only_those(tmp_path, monkeypatch):
+    monkeypatch.setattr(eval_cli, "evaluate", fake_evaluate)
+    for name in ("history_seed7.csv", "history_seed12.csv", "summary.json", "notes.txt", "history.txt"):
+        (tmp_path / name).write_text("from before, no manifest")
+    args = ["--env", ENV, "--out", str(tmp_path), "--no-progress", "--overwrite"]
+    assert eval_cli.main(args) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "history.txt", "history_seed0.csv", "history_seed1.csv", MANIFEST, "notes.txt", "summary.json"]
+
+
+def test_a_broken_scenario_file_is_named_by_hubev_eval(tmp_path, monkeypatch, capsys):
+    root = tmp_path / "configs"
+    shutil.copytree(ROOT / "configs", root)
+    bad = root / "scenarios" / "dlc_high_mu.yaml"
+    bad.write_text("name: dlc_high_mu\nmu_typo: 0.3\n")
+    monkeypatch.setenv("HUBEV_CONFIG_DIR", str(root))
+    assert main_of("hubev-eval")(["--env", ENV, "--no-progress"]) == 2
+    err = one_line_error(capsys.readouterr().err, "hubev-eval")
+    assert err.startswith(f"hubev-eval: {bad}: mu_typo: unknown key") and "not a HubEV env" not in err

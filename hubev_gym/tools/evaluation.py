@@ -324,11 +324,15 @@ def add_trust_pickle_argument(ap: argparse.ArgumentParser) -> None:
                          "can run any code, so only for files you trust; a warning is printed")
 
 
+EVAL_FILES = ("summary.json", "history_seed*.csv")
+"""What ``hubev-eval --out`` writes (glob patterns): ``--overwrite`` replaces all of them."""
+
+
 def write_eval_outputs(summary: dict, episodes: list[Episode], out: Path,
                        command: str | None = None) -> list[Path]:
     """``summary.json`` and one ``history_seed<S>.csv`` per recorded episode, written into
     ``out`` as one set (:class:`~hubev_gym.tools.outputs.OutputSet`: staged, renamed, manifest last)."""
-    with OutputSet(out, command=command) as staged:
+    with OutputSet(out, command=command, replaces=EVAL_FILES) as staged:
         (staged.dir / "summary.json").write_text(json.dumps(summary, indent=2))
         for ep in episodes:
             if ep.history is not None:

@@ -595,12 +595,16 @@ def markdown(board: dict[str, list[dict]], command: str | None = None) -> str:
     return "\n".join(lines)
 
 
+BOARD_FILES = ("leaderboard.md", "leaderboard.csv", "leaderboard.json", "suite_summary.csv")
+"""What ``hubev-leaderboard --out`` writes: ``--overwrite`` replaces all of them."""
+
+
 def write_outputs(board: dict[str, list[dict]], out: Path, command: str | None = None,
                   suite: str | None = None) -> list[Path]:
     """``leaderboard.md``, ``.csv``, ``.json`` in ``out``; for a suite also ``suite_summary.csv``,
     the summary on top of the Markdown and under ``suite`` in the JSON. Written as one set
     (:class:`~hubev_gym.tools.outputs.OutputSet`): staged, renamed into place, ``manifest.json`` last."""
-    with OutputSet(out, command=command) as staged:
+    with OutputSet(out, command=command, replaces=BOARD_FILES) as staged:
         _write_board_files(board, staged.dir, command, suite)
         return staged.commit()
 

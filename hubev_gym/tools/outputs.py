@@ -13,20 +13,31 @@
 * :func:`atomic_path`, :func:`atomic_write_text` and :func:`write_manifest` do the same for the
   files that are written one by one over a long run (training: checkpoints, ``evaluations.csv``,
   ``training.json``).
+* A staging folder is named after its process (``.hubev-staging-<pid>-<host>-<random>``): the
+  next run into the same ``--out`` on that host removes those of processes that are gone
+  (:func:`remove_stale_staging`; a ``kill -9`` leaves them). ``replaces`` (glob patterns) names
+  the files a command writes: at the commit, those the new set does not have are removed too
+  (``history_seed*.csv`` of a longer run), manifest or not.
+* A full device (``ENOSPC``, a quota, a file-size limit) while staging or committing is one
+  :class:`OutputDirError` naming ``--out`` (:func:`full_device_error`), the staged files removed.
 """
 
 from __future__ import annotations
 
 import contextlib
 import datetime
+import errno
+import fnmatch
 import hashlib
 import json
 import os
+import re
 import shutil
 import signal
+import socket
 import tempfile
 import threading
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +46,15 @@ from hubev_gym.config import ConfigError
 MANIFEST = "manifest.json"
 FORMAT = "hubev-gym-outputs/1"
 STAGING_PREFIX = ".hubev-staging-"
-"""Hidden directories a writer stages in (left behind only by a killed process; ignored)."""
+"""Hidden directories a writer stages in (left behind only by a killed process; ignored, and
+removed by the next run on the same host once their process is gone)."""
+_STAGING_NAME = re.compile(re.escape(STAGING_PREFIX) + r"(\d+)-([A-Za-z0-9._]+)-[^-]*$")
+_LIVE_STAGING: set[str] = set()
+"""The staging directories this process has open (a dead process may have had the same pid)."""
+FULL_DEVICE = {errno.ENOSPC: "no space left on the device", errno.EFBIG: "file too large (file-size limit)",
+               **({errno.EDQUOT: "disk quota exceeded"} if hasattr(errno, "EDQUOT") else {})}
+"""The errors meaning a write did not fit (errno → what the one-line message says)."""
+_STAGING_LOCK = threading.Lock()
 
 
 class OutputDirError(ConfigError):
@@ -44,6 +63,45 @@ class OutputDirError(ConfigError):
 
 class IncompleteOutputError(ValueError):
     """A directory does not hold a complete output set (no manifest, or a file differs from it)."""
+
+
+def full_device_error(exc: BaseException | None, out: str | os.PathLike) -> OutputDirError | None:
+    """The one-line error for ``exc`` if it, or an exception it was raised from or during, is an
+    ``OSError`` of :data:`FULL_DEVICE` (``--out OUT: no space left on the device (...)``);
+    ``None`` for any other error."""
+    seen: set[int] = set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        if isinstance(exc, OSError) and exc.errno in FULL_DEVICE:
+            where = f", writing {_shown_file(exc.filename, Path(out))}" if exc.filename else ""
+            return OutputDirError(f"--out {out}: {FULL_DEVICE[exc.errno]} "
+                                  f"({exc.strerror or os.strerror(exc.errno)}{where})")
+        exc = exc.__cause__ or exc.__context__
+    return None
+
+
+def _shown_file(filename: Any, out: Path) -> str:
+    """``filename`` relative to ``out``, a staging folder's files as where they were going."""
+    try:
+        parts = Path(os.fsdecode(filename)).relative_to(out).parts
+    except (TypeError, ValueError):
+        return str(filename)
+    if parts and parts[0].startswith(STAGING_PREFIX):
+        parts = parts[1:]
+    return "/".join(parts) or str(filename)
+
+
+@contextlib.contextmanager
+def full_device_reported(out: str | os.PathLike) -> Iterator[None]:
+    """A full device in the block (:func:`full_device_error`) is raised as its one-line
+    :class:`OutputDirError`; any other error as itself."""
+    try:
+        yield
+    except Exception as exc:
+        err = full_device_error(exc, out)
+        if err is None:
+            raise
+        raise err from exc
 
 
 # ------------------------------------------------------------------------ single files
@@ -101,6 +159,56 @@ def _entries(out: Path) -> list[str]:
     return sorted(p.name for p in out.iterdir() if not p.name.startswith(STAGING_PREFIX))
 
 
+def _host() -> str:
+    return re.sub(r"[^A-Za-z0-9.]", "_", socket.gethostname())[:64] or "host"
+
+
+def _process_gone(pid: int) -> bool:
+    """Whether no process ``pid`` runs on this host (POSIX; elsewhere: never said)."""
+    if os.name != "posix":
+        return False
+    if pid == os.getpid():
+        return True  # ours only if in _LIVE_STAGING (checked by the caller)
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except OSError:  # another user's process, or cannot tell
+        return False
+    return False
+
+
+def remove_stale_staging(out: str | os.PathLike) -> list[str]:
+    """Remove the staging folders in ``out`` of processes of this host that are gone (a killed
+    writer's); returns their names. Folders of other hosts, of running processes, and folders
+    not named after a process are left."""
+    out = Path(out)
+    removed = []
+    try:
+        candidates = [p for p in out.iterdir() if p.name.startswith(STAGING_PREFIX)]
+    except OSError:
+        return removed
+    host = _host()
+    with _STAGING_LOCK:
+        live = set(_LIVE_STAGING)
+    for path in candidates:
+        m = _STAGING_NAME.match(path.name)
+        if (m is None or m.group(2) != host or str(path) in live
+                or not _process_gone(int(m.group(1))) or not path.is_dir()):
+            continue
+        shutil.rmtree(path, ignore_errors=True)
+        removed.append(path.name)
+    return removed
+
+
+def _staging_dir(out: Path) -> Path:
+    """A new staging folder in ``out``, named after this process (:func:`remove_stale_staging`)."""
+    with _STAGING_LOCK:
+        path = Path(tempfile.mkdtemp(prefix=f"{STAGING_PREFIX}{os.getpid()}-{_host()}-", dir=out))
+        _LIVE_STAGING.add(str(path))
+    return path
+
+
 def check_output_dir(out: str | os.PathLike, *, overwrite: bool = False, resume: bool = False,
                      hint: str = "pass --overwrite to replace them, or choose another --out") -> Path:
     """Before any episode: ``out`` is a directory this process can write to (created if needed;
@@ -117,6 +225,7 @@ def check_output_dir(out: str | os.PathLike, *, overwrite: bool = False, resume:
             raise OutputDirError(f"--out {out}: not empty (holds {shown}): {hint}")
     try:
         out.mkdir(parents=True, exist_ok=True)
+        remove_stale_staging(out)
         fd, probe = tempfile.mkstemp(prefix=".hubev-probe-", dir=out)
         try:
             os.write(fd, b"probe")
@@ -124,7 +233,8 @@ def check_output_dir(out: str | os.PathLike, *, overwrite: bool = False, resume:
             os.close(fd)
             os.unlink(probe)
     except OSError as exc:
-        raise OutputDirError(f"--out {out}: cannot write there ({exc.strerror or exc})") from exc
+        raise (full_device_error(exc, out)
+               or OutputDirError(f"--out {out}: cannot write there ({exc.strerror or exc})")) from exc
     return out
 
 
@@ -213,24 +323,34 @@ class OutputSet:
             paths = staged.commit()
 
     Leaving the block without :meth:`commit` (an exception, Ctrl-C) removes the staged files and
-    leaves ``out`` as it was."""
+    leaves ``out`` as it was; a full device is raised as :func:`full_device_error`'s one line.
+    ``replaces``: glob patterns (relative to ``out``) of the files the command writes; at the
+    commit, files matching them that the new set does not have are removed with the previous set's
+    (``history_seed*.csv`` of a longer run, left without a manifest by a killed commit)."""
 
-    def __init__(self, out: str | os.PathLike, command: str | None = None):
+    def __init__(self, out: str | os.PathLike, command: str | None = None, replaces: Sequence[str] = ()):
         self.out = Path(out)
         self.command = command
+        self.replaces = tuple(replaces)
         self.dir: Path | None = None
         self._previous: Path | None = None
 
     def __enter__(self) -> OutputSet:
-        self.out.mkdir(parents=True, exist_ok=True)
-        self.dir = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=self.out))
+        with full_device_reported(self.out):
+            self.out.mkdir(parents=True, exist_ok=True)
+            remove_stale_staging(self.out)
+            self.dir = _staging_dir(self.out)
         return self
 
-    def __exit__(self, *exc: object) -> None:
+    def __exit__(self, exc_type: type | None, exc: BaseException | None, tb: object) -> None:
         for d in (self.dir, self._previous):
             if d is not None:
                 shutil.rmtree(d, ignore_errors=True)
+                _LIVE_STAGING.discard(str(d))
         self.dir = self._previous = None
+        err = full_device_error(exc, self.out) if isinstance(exc, Exception) else None
+        if err is not None and not isinstance(exc, OutputDirError):
+            raise err from exc
 
     def staged_files(self) -> list[str]:
         """The staged files, relative to the staging directory (POSIX separators), sorted."""
@@ -240,8 +360,8 @@ class OutputSet:
 
     def commit(self) -> list[Path]:
         """Move the staged files into ``out`` and write the manifest; returns their final paths.
-        Files of the previous set (its manifest) that this set does not have are removed; files
-        that no manifest names are left alone."""
+        Files of the previous set (its manifest) or matching :attr:`replaces` that this set does
+        not have are removed; other files are left alone."""
         files = self.staged_files()
         if not files:
             raise ValueError(f"{self.out}: no files to write")
@@ -254,10 +374,21 @@ class OutputSet:
         atomic_write_json(self.dir / MANIFEST, _manifest_doc(entries, self.command))
         old = read_manifest(self.out)
         stale = [rel for rel in (old or {}).get("files", {}) if rel not in entries]
-        self._previous = Path(tempfile.mkdtemp(prefix=STAGING_PREFIX, dir=self.out))
+        stale += [rel for rel in self._replaced() if rel not in entries and rel not in stale]
+        self._previous = _staging_dir(self.out)
         with _sigint_held():
             self._swap(files, stale)
         return [self.out / rel for rel in files]
+
+    def _replaced(self) -> list[str]:
+        """The files in ``out`` matching :attr:`replaces` (relative, POSIX separators), sorted."""
+        found = set()
+        for pattern in self.replaces:
+            for path in self.out.glob(pattern):
+                rel = path.relative_to(self.out).as_posix()
+                if path.is_file() and not rel.startswith(STAGING_PREFIX) and fnmatch.fnmatch(rel, pattern):
+                    found.add(rel)
+        return sorted(found)
 
     def _swap(self, files: list[str], stale: list[str]) -> None:
         """The renames of :meth:`commit`, undone in reverse order if one fails."""

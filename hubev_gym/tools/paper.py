@@ -234,12 +234,16 @@ def markdown(results: dict, claims: list[dict], sweep: list[dict], ablation_rows
     return "\n".join(lines) + "\n"
 
 
+PAPER_FILES = ("paper.md", "paper.json", *(f"{s}/*.{ext}" for s in SCENARIOS for ext in ("csv", "png")))
+"""What ``hubev-paper --out`` writes (glob patterns): ``--overwrite`` replaces all of them."""
+
+
 def write_outputs(results: dict, claims: list[dict], sweep: list[dict], out: Path,
                   figures: bool = True, ablation_rows: list[dict] = (),
                   idle_rows: list[dict] = (), command: str | None = None) -> list[Path]:
     """``paper.md``, ``paper.json`` and per scenario the CSVs and figures, written into ``out``
     as one set (:class:`~hubev_gym.tools.outputs.OutputSet`: staged, renamed, ``manifest.json`` last)."""
-    with OutputSet(out, command=command) as staged:
+    with OutputSet(out, command=command, replaces=PAPER_FILES) as staged:
         for scenario, runs in results.items():
             d = staged.dir / scenario
             d.mkdir()

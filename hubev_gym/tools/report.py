@@ -38,6 +38,10 @@ from hubev_gym.tools.evaluation import (
 from hubev_gym.tools.leaderboard import display_names
 from hubev_gym.tools.outputs import OutputSet, check_output_dir
 
+REPORT_FILES = ("metrics.json", "history_*.csv", "trajectory.png", "yaw_rate.png", "sideslip.png",
+                "phase_plane.png", "wheel_torques.png", "slip_ratios.png", "power_loss.png", "esc_*.png")
+"""What ``hubev-report --out`` writes (glob patterns): ``--overwrite`` replaces all of them."""
+
 
 def scenario_figures(env_id: str, runs: Mapping[str, Mapping[str, np.ndarray]], out: str | Path, *,
                      seed: int = 0, env_kwargs: dict | None = None, title: str | None = None,
@@ -90,7 +94,7 @@ def report(env_id: str, policies: list[str], out: str | Path, seed: int = 0,
         runs[label] = episodes[0].history
         metrics[label] = {k: v for k, v in episodes[0].as_dict().items()}
         outcomes[label] = episodes[0].metrics["termination_reason"]
-    with OutputSet(out, command=command) as staged:
+    with OutputSet(out, command=command, replaces=REPORT_FILES) as staged:
         figures = scenario_figures(env_id, runs, staged.dir, seed=seed, env_kwargs=env_kwargs,
                                    outcomes=outcomes)
         (staged.dir / "metrics.json").write_text(json.dumps({"env_id": env_id, "seed": seed,
