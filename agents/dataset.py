@@ -55,7 +55,10 @@ evaluation sets into a warm start).
 
 from __future__ import annotations
 
+import os
 import re
+import signal
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -65,7 +68,7 @@ import gymnasium as gym
 import numpy as np
 
 from agents.seeds import check_training_seeds
-from hubev_gym.config import ConfigError
+from hubev_gym.config import ConfigError, one_line
 from hubev_gym.policy import is_torque_policy
 from hubev_gym.registry import make_policy
 from hubev_gym.tools.evaluation import (
@@ -74,7 +77,7 @@ from hubev_gym.tools.evaluation import (
     policy_env_kwargs,
     policy_label,
 )
-from hubev_gym.tools.outputs import OutputSet, check_output_dir
+from hubev_gym.tools.outputs import FULL_DEVICE, OutputSet, check_output_dir
 
 DATASET_FORMAT = "hubev-gym/dataset/1"
 METADATA_KEY = "hubev"
@@ -208,7 +211,6 @@ def write_dataset(out: str | Path, policy: str, env_id: str = "HubEV-Random-v0",
     import minari
     from minari.data_collector import EpisodeBuffer
     from minari.dataset.minari_dataset import parse_dataset_id
-    from minari.dataset.minari_storage import MinariStorage
     from tqdm import tqdm
 
     import hubev_gym
@@ -238,24 +240,97 @@ def write_dataset(out: str | Path, policy: str, env_id: str = "HubEV-Random-v0",
     hubev_meta = {"format": DATASET_FORMAT, "env_id": env_id, "env_kwargs": env_kwargs, "policy": policy,
                   "policy_kwargs": used_kwargs, "seeds": seeds, "hubev_gym_version": hubev_gym.__version__,
                   "command": command}
-    with OutputSet(out, command=command) as staged:
-        storage = MinariStorage.new(staged.dir / DATA_DIR, observation_space=env.observation_space,
-                                    action_space=env.action_space, env_spec=env.spec)
-        storage.update_metadata({"dataset_id": dataset_id, "minari_version": minari.__version__,
-                                 "algorithm_name": policy_label(policy),
-                                 "description": f"{policy_label(policy)} on {env_id} {env_kwargs}, "
-                                                f"seeds {seed}..{seed + episodes - 1} (hubev-dataset)",
-                                 "author": {"hubev-gym"},
-                                 "code_permalink": "hubev-gym " + hubev_gym.__version__,
-                                 METADATA_KEY: hubev_meta})
-        storage.update_episodes(buffers)
-        storage.update_episode_metadata(metas, range(len(metas)))
+    metadata = {"dataset_id": dataset_id, "minari_version": minari.__version__,
+                "algorithm_name": policy_label(policy),
+                "description": f"{policy_label(policy)} on {env_id} {env_kwargs}, "
+                               f"seeds {seed}..{seed + episodes - 1} (hubev-dataset)",
+                "author": {"hubev-gym"}, "code_permalink": "hubev-gym " + hubev_gym.__version__,
+                METADATA_KEY: hubev_meta}
+    with OutputSet(out, command=command, replaces=(f"{DATA_DIR}/*",)) as staged:
+        write_minari(staged.dir / DATA_DIR, env, buffers, metas, metadata)
         staged.commit()
     steps = sum(len(b.rewards) for b in buffers)
     return {"dataset_id": dataset_id, "path": str(out / DATA_DIR), "episodes": episodes, "steps": steps,
             "wall_time_s": wall, "completed": float(np.mean([m["completed"] for m in metas])),
             "motor_loss_kj": float(np.mean([m["motor_loss_kj"] for m in metas])),
             "policy_kwargs": used_kwargs}
+
+
+def _store(data_dir: Path, spaces: tuple, spec: Any, buffers: list, metas: list, metadata: dict) -> None:
+    from minari.dataset.minari_storage import MinariStorage
+
+    storage = MinariStorage.new(data_dir, observation_space=spaces[0], action_space=spaces[1], env_spec=spec)
+    storage.update_metadata(metadata)
+    storage.update_episodes(buffers)
+    storage.update_episode_metadata(metas, range(len(metas)))
+
+
+def _failure(exc: BaseException) -> tuple[str, int | None, str, str | None]:
+    """What the parent needs of a writer's error: type, errno (an HDF5 error's message carries
+    it: ``errno = 28``), message, file."""
+    code = exc.errno if isinstance(exc, OSError) else None
+    found = re.search(r"errno = (\d+)", str(exc))
+    if found and code not in FULL_DEVICE:
+        code = int(found.group(1))
+    filename = getattr(exc, "filename", None)
+    return type(exc).__name__, code, one_line(exc), str(filename) if filename else None
+
+
+def _writer_process(conn: Any, *args: Any) -> None:
+    """The child of :func:`write_minari`: stores the dataset, sends ``None`` or :func:`_failure`,
+    and exits at once. HDF5 reports a failed write while closing an object (``sys.unraisablehook``)
+    and goes on, with a corrupt cache, to a segfault: the first such report ends the child."""
+    def stop(unraisable: Any) -> None:
+        conn.send(_failure(unraisable.exc_value))
+        os._exit(1)
+
+    sys.unraisablehook = stop
+    sys.stderr = open(os.devnull, "w")  # noqa: SIM115  (h5py prints each failed close; reported above)
+    try:
+        _store(*args)
+    except BaseException as exc:  # noqa: B036  (everything is reported, then the child ends)
+        conn.send(_failure(exc))
+        os._exit(1)
+    conn.send(None)
+    os._exit(0)
+
+
+def write_minari(data_dir: Path, env: gym.Env, buffers: list, metas: list, metadata: dict) -> None:
+    """Minari's files in ``data_dir`` (``main_data.hdf5``, ``metadata.json``), written by a child
+    process: HDF5 can crash the process that writes on a full device (:func:`_writer_process`).
+    A failed write is an ``OSError`` (its errno, so a full device is named as one by
+    :class:`~hubev_gym.tools.outputs.OutputSet`); a writer that died is one naming its signal."""
+    import multiprocessing
+
+    method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+    ctx = multiprocessing.get_context(method)
+    receive, send = ctx.Pipe(duplex=False)
+    args = (data_dir, (env.observation_space, env.action_space), env.spec, buffers, metas, metadata)
+    proc = ctx.Process(target=_writer_process, args=(send, *args), daemon=True)
+    proc.start()
+    send.close()
+    try:
+        try:
+            report = receive.recv()
+        except EOFError:  # died without a word
+            report = "died"
+        proc.join()
+    finally:  # Ctrl-C: the child is not left writing
+        if proc.is_alive():
+            proc.kill()
+            proc.join()
+        receive.close()
+    if report is None and proc.exitcode == 0:
+        return
+    where = data_dir / "main_data.hdf5"
+    if not isinstance(report, tuple):
+        code = -proc.exitcode if proc.exitcode and proc.exitcode < 0 else None
+        died = signal.Signals(code).name if code else f"exit status {proc.exitcode}"
+        raise OSError(f"writing the dataset {where}: the writer process died ({died})")
+    kind, code, message, filename = report
+    if code is not None:
+        raise OSError(code, os.strerror(code), filename or str(where))
+    raise OSError(f"writing the dataset {where}: {kind}: {message}")
 
 
 def data_path(path: str | Path) -> Path:
