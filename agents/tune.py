@@ -39,17 +39,25 @@ one study, and the sampler sees them all. The study records its algorithm, env i
 validation, training seed and base config: joining it with other ones is a ConfigError (their
 trials would not be comparable). Give each process its own ``--sampler-seed`` (default: none, a
 random one): equal seeds propose equal first trials. A trial whose hyper-parameters the algorithm
-rejects is marked failed and the study goes on.
+rejects is marked failed and the study goes on. A running trial records a heartbeat every
+:data:`HEARTBEAT_S`; one whose process was killed (no heartbeat for :data:`GRACE_S`) is marked
+failed by the next process that opens the study (or starts a trial), not counted as running for
+ever. A storage that cannot record a trial (a full disk) ends the run with one line naming it.
 
 **Outputs** in ``--out`` (rewritten by each process at its end, from the whole study):
 ``best_config.yaml`` (the base block with the best trial's values, under ``default``: a file
 ``hubev-train --config`` reads), ``trials.csv`` (every trial: state, value, validation numbers,
 parameters) and ``tune.json`` (the study, its storage without password, the best trial, the
 command). A new study needs an empty ``--out``; one holding ``tune.json`` continues it.
+``best_config.yaml`` is checked by :func:`agents.config.load_agent_config` (the bounds of a
+hand-written config) before it is put in place: a study whose best values are not a valid config
+(a tampered storage) is refused in one line and nothing is written. A full disk under ``--out`` is
+one line naming it.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import io
 import json
@@ -57,6 +65,7 @@ import math
 import shutil
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -67,7 +76,14 @@ from agents.config import default_config_path, load_agent_config
 from agents.extras import TRAINING_MODULES, require_rl
 from hubev_gym.config import ConfigError, bounded, build, merge, one_line, parse_yaml, short
 from hubev_gym.extras import TUNE_MODULES, require_scale
-from hubev_gym.tools.outputs import atomic_write_json, atomic_write_text, check_output_dir
+from hubev_gym.tools.outputs import (
+    atomic_path,
+    atomic_write_json,
+    atomic_write_text,
+    check_output_dir,
+    full_device_error,
+    full_device_reported,
+)
 
 RETURN_SCALE = 1000.0
 """Return [-] at which the tie-break of :func:`objective_value` is half-way between its centre and
@@ -80,6 +96,10 @@ TUNE_FILE = "tune.json"
 TRIAL_STATES = ("COMPLETE", "PRUNED", "FAIL", "RUNNING", "WAITING")
 OPEN_ATTEMPTS = 4
 """Tries to open the storage when processes starting together race to create its tables."""
+HEARTBEAT_S = 60
+"""A running trial's heartbeat period [s] (Optuna's ``heartbeat_interval``)."""
+GRACE_S = 180
+"""A running trial without a heartbeat for this long [s] is failed (its process is gone)."""
 
 
 @dataclass(frozen=True)
@@ -224,6 +244,10 @@ def objective_value(completion_rate: float, mean_return: float, episodes: int) -
     return round(completion_rate * episodes) + 0.5 + math.atan(mean_return / RETURN_SCALE) / math.pi
 
 
+class FullDeviceError(RuntimeError):
+    """A trial found ``--out``'s device full: the study stops (not a failed trial to go on from)."""
+
+
 @dataclass
 class TuneResult:
     """What :func:`tune` returns: the study (all its trials, of every process) and the best
@@ -264,24 +288,59 @@ def tune(algo: str, env_id: str, timesteps: int, out: str | Path, config: str | 
         raise ConfigError(f"eval_episodes = {eval_episodes}: must be >= 1")
     trial_keys = {"eval_freq": math.ceil(timesteps / n_evaluations), "eval_episodes": eval_episodes,
                   "save_freq": 0}
+    own_db = None if storage or (out / "study.db").exists() else out / "study.db"  # made by this run
     storage = storage or f"sqlite:///{(out / 'study.db').resolve()}"
     study_name = study_name or f"{algo}_{env_id}"
     attrs = {"algo": algo, "env_id": env_id, "timesteps": timesteps, "n_evaluations": n_evaluations,
              "eval_episodes": eval_episodes, "seed": seed, "base_block": json.loads(json.dumps(base))}
     optuna.logging.set_verbosity(optuna.logging.ERROR)  # one line per trial instead (_report_trial)
     study = _open_study(storage, study_name, attrs, sampler_seed, n_startup_trials,
-                        _pruner(pruner, n_startup_trials, n_evaluations))
+                        _pruner(pruner, n_startup_trials, n_evaluations), own_db)
 
     def objective(trial: Any) -> float:
         return _run_trial(trial, algo, env_id, config, search, trial_keys, timesteps, seed, out, threads)
 
-    write_outputs(study, out, storage, command)  # tune.json now: a killed run's --out continues
+    with full_device_reported(out):
+        write_outputs(study, out, storage, command)  # tune.json now: a killed run's --out continues
+        try:
+            _optimize(study, objective, n_trials, timeout, storage)
+        except BaseException:  # also Ctrl-C: the trials finished so far, if they can be written
+            with contextlib.suppress(Exception):
+                write_outputs(study, out, storage, command)
+            raise
+        best = write_outputs(study, out, storage, command)
+    return TuneResult(study, best)
+
+
+def _optimize(study: Any, objective: Any, n_trials: int, timeout: float | None, storage: str) -> None:
+    """``study.optimize``; a storage that fails to record a trial (Optuna then fails an internal
+    assertion) is a ConfigError naming ``--storage`` and the database's own message."""
+    import optuna
+    from sqlalchemy.exc import SQLAlchemyError
+
     try:
         study.optimize(objective, n_trials=n_trials, timeout=timeout, catch=(ConfigError,),
                        callbacks=[_report_trial])
-    finally:  # also after Ctrl-C: the trials finished so far
-        best = write_outputs(study, out, storage, command)
-    return TuneResult(study, best)
+    except (AssertionError, SQLAlchemyError, optuna.exceptions.StorageInternalError) as exc:
+        cause = _storage_cause(exc)
+        if cause is None:
+            raise
+        raise ConfigError(f"--storage {_shown_url(storage)}: cannot record a trial: "
+                          f"{one_line(cause)}") from exc
+
+
+def _storage_cause(exc: BaseException) -> BaseException | None:
+    """The innermost storage error ``exc`` was raised from or during (``None`` if there is none)."""
+    import optuna
+    from sqlalchemy.exc import SQLAlchemyError
+
+    found, seen = None, set()
+    while exc is not None and id(exc) not in seen:
+        seen.add(id(exc))
+        if isinstance(exc, (SQLAlchemyError, optuna.exceptions.StorageInternalError)):
+            found = exc.orig if isinstance(getattr(exc, "orig", None), Exception) else exc
+        exc = exc.__cause__ or exc.__context__
+    return found
 
 
 def _pruner(pruner: Any, n_startup_trials: int, n_evaluations: int) -> Any:
@@ -298,38 +357,79 @@ def _pruner(pruner: Any, n_startup_trials: int, n_evaluations: int) -> Any:
 
 
 def _open_study(storage: str, name: str, attrs: dict, sampler_seed: int | None, n_startup_trials: int,
-                pruner: Any) -> Any:
-    """The study ``name`` at ``storage``, created with ``attrs`` or checked against them."""
+                pruner: Any, own_db: Path | None = None) -> Any:
+    """The study ``name`` at ``storage`` (:func:`_connect`, :func:`_joined`). A storage error is a
+    ConfigError naming ``--storage`` and the database's own message; ``own_db``: the SQLite file
+    this run creates, removed if the study cannot be made (nothing half-written)."""
     import optuna
-    from sqlalchemy.exc import IntegrityError, OperationalError, ProgrammingError, SQLAlchemyError
+    from sqlalchemy.exc import SQLAlchemyError
+
+    try:
+        try:
+            study = _connect(storage, name, sampler_seed, n_startup_trials, pruner)
+            return _joined(study, name, storage, attrs)
+        except (SQLAlchemyError, optuna.exceptions.StorageInternalError) as exc:
+            cause = one_line(_storage_cause(exc) or exc)
+            raise ConfigError(f"--storage {_shown_url(storage)}: {cause}") from None
+    except BaseException:
+        if own_db is not None:
+            for path in (own_db, own_db.with_name(own_db.name + "-journal")):
+                path.unlink(missing_ok=True)
+        raise
+
+
+def _connect(storage: str, name: str, sampler_seed: int | None, n_startup_trials: int, pruner: Any) -> Any:
+    """``optuna.create_study(load_if_exists=True)`` on an RDB storage with Optuna's heartbeat;
+    processes starting together race to create the tables: the loser retries."""
+    import optuna
+    from sqlalchemy.exc import IntegrityError, OperationalError, ProgrammingError
 
     engine = {"connect_args": {"timeout": 60}} if storage.startswith("sqlite") else {}  # wait for a lock
     sampler = optuna.samplers.TPESampler(seed=sampler_seed, n_startup_trials=n_startup_trials)
-    for attempt in range(OPEN_ATTEMPTS):
+    attempt = 0
+    while True:
         try:
-            rdb = optuna.storages.RDBStorage(storage, engine_kwargs=engine)
-            study = optuna.create_study(storage=rdb, study_name=name, direction="maximize", sampler=sampler,
-                                        pruner=pruner, load_if_exists=True)
-            break
+            with warnings.catch_warnings():  # the heartbeat is an experimental argument
+                warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+                rdb = optuna.storages.RDBStorage(
+                    storage, engine_kwargs=engine, heartbeat_interval=HEARTBEAT_S, grace_period=GRACE_S,
+                    heartbeat_stale_trial_callback=_report_stale_trial)
+            return optuna.create_study(storage=rdb, study_name=name, direction="maximize", sampler=sampler,
+                                       pruner=pruner, load_if_exists=True)
         except (OperationalError, IntegrityError, ProgrammingError) as exc:
-            # processes starting together race to create the tables: the loser retries
-            if attempt + 1 == OPEN_ATTEMPTS or not _is_creation_race(exc):
-                raise ConfigError(f"--storage {_shown_url(storage)}: {one_line(exc)}") from None
-            time.sleep(1.0 + attempt)
-        except (ImportError, ValueError, SQLAlchemyError, optuna.exceptions.StorageInternalError) as exc:
+            attempt += 1
+            if attempt == OPEN_ATTEMPTS or not _is_creation_race(exc):
+                raise
+            time.sleep(attempt)
+        except (ImportError, ValueError) as exc:
             raise ConfigError(f"--storage {_shown_url(storage)}: {one_line(exc)}") from None
+
+
+def _joined(study: Any, name: str, storage: str, attrs: dict) -> Any:
+    """A new ``study`` given ``attrs``; an existing one checked against them
+    (:func:`_check_study`), the trials of killed processes failed (no heartbeat for :data:`GRACE_S`)."""
+    import optuna
+
     held = study.user_attrs
     if not held:
         for key, value in attrs.items():
             study.set_user_attr(key, value)
         return study
+    _check_study(study, name, storage, held, attrs)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        optuna.storages.fail_stale_trials(study)
+    return study
+
+
+def _check_study(study: Any, name: str, storage: str, held: dict, attrs: dict) -> None:
+    """ConfigError if the study ``name`` was made with other :data:`STUDY_KEYS` than ``attrs``."""
     for key in STUDY_KEYS:
         if held.get(key) != attrs[key]:
             shown = "the base config block" if key == "base_block" else f"{key} = {held.get(key)!r}"
             raise ConfigError(f"study {name!r} at {_shown_url(storage)} was made with {shown}, this run has "
                               f"{'another' if key == 'base_block' else repr(attrs[key])}: its trials would "
                               "not be comparable (use another --study-name)")
-    return study
 
 
 def _is_creation_race(exc: Exception) -> bool:
@@ -377,6 +477,8 @@ def _run_trial(trial: Any, algo: str, env_id: str, config: Path, search: dict[st
                     threads=threads, overrides=merge(overrides, trial_keys), on_validation=report)
     except ConfigError as exc:
         trial.set_user_attr("error", one_line(exc))
+        if full_device_error(exc, out) is not None:  # every further trial would fail too
+            raise FullDeviceError(one_line(exc)) from exc
         raise
     finally:
         shutil.rmtree(run_dir / "checkpoints", ignore_errors=True)
@@ -391,12 +493,23 @@ def _run_trial(trial: Any, algo: str, env_id: str, config: Path, search: dict[st
     return objective_value(completion, ret, episodes)
 
 
+def _report_stale_trial(study: Any, trial: Any) -> None:
+    """One line on stderr for a trial failed because its process stopped (no heartbeat)."""
+    print(f"hubev-tune: trial {trial.number}: failed: its process stopped (no heartbeat for {GRACE_S} s)",
+          file=sys.stderr)
+
+
 def _report_trial(study: Any, trial: Any) -> None:
     """One line on stderr per finished trial."""
-    a = trial.user_attrs
-    what = {"COMPLETE": f"value {trial.value:.4f}", "PRUNED": f"pruned at validation "
-            f"{a.get('pruned_at_validation', '?')}", "FAIL": f"failed: {a.get('error', 'see --debug')}"}
-    line = what.get(trial.state.name, trial.state.name.lower())
+    a, state = trial.user_attrs, trial.state.name
+    if state == "COMPLETE":
+        line = f"value {trial.value:.4f}"
+    elif state == "PRUNED":
+        line = f"pruned at validation {a.get('pruned_at_validation', '?')}"
+    elif state == "FAIL":
+        line = f"failed: {a.get('error', 'see --debug')}"
+    else:
+        line = state.lower()
     if "completion_rate" in a:
         line += f" (best validation: {a['completion_rate']:.0%} completed, return {a['mean_return']:.1f})"
     print(f"hubev-tune: trial {trial.number}: {line}", file=sys.stderr)
@@ -408,6 +521,40 @@ def best_trial(trials: list[Any]) -> Any | None:
     return max(done, key=lambda t: t.value) if done else None
 
 
+def _best_config_text(study: Any, best: Any, path: Path) -> str:
+    """``best_config.yaml``'s text: the base block with ``best``'s values (a ConfigError naming the
+    trial if the study does not hold them as it records them: a tampered storage)."""
+    attrs, a = study.user_attrs, best.user_attrs
+    what = f"study {study.study_name!r}: the best trial ({best.number}): its values are not a valid config"
+    for key, held in (("overrides", a.get("overrides")), ("base_block", attrs.get("base_block"))):
+        if not isinstance(held, dict):
+            raise ConfigError(f"{what} ({key} = {short(held)}: must be a mapping); {path} not written")
+    for key in ("completion_rate", "mean_return"):
+        if isinstance(a.get(key), bool) or not isinstance(a.get(key), (int, float)):
+            raise ConfigError(f"{what} ({key} = {short(a.get(key))}: must be a number); {path} not written")
+    block = merge(attrs["base_block"], a["overrides"])
+    head = (f"# hubev-tune: the best trial ({best.number}) of study {study.study_name!r}, value "
+            f"{best.value:.4f}:\n# {a['completion_rate']:.0%} of the validation "
+            f"episodes completed, mean return {a['mean_return']:.1f},\n# after "
+            f"{attrs['timesteps']} env steps on {attrs['env_id']} (seed {attrs['seed']}).\n"
+            f"#   hubev-train --algo {attrs['algo']} --env {attrs['env_id']} --config {path} --out DIR\n")
+    return head + yaml.safe_dump({"default": block}, sort_keys=False)
+
+
+def _write_best_config(path: Path, text: str, attrs: dict, what: str) -> None:
+    """``text`` to ``path``, read first as ``hubev-train --config`` reads it
+    (:func:`~agents.config.load_agent_config`, the checks and bounds of a hand-written config):
+    a ConfigError naming the key, and nothing written, if it is not a valid config."""
+    with atomic_path(path) as tmp:
+        tmp.write_text(text)
+        try:
+            load_agent_config(tmp, attrs["algo"], attrs["env_id"])
+        except ConfigError as exc:
+            message = str(exc).replace(str(tmp), path.name)
+            raise ConfigError(f"{what}: its values are not a valid config ({message}); {path} not "
+                              "written") from None
+
+
 def write_outputs(study: Any, out: Path, storage: str, command: str | None = None) -> Path | None:
     """``best_config.yaml``, ``trials.csv`` and ``tune.json`` in ``out`` (module docstring), from
     one snapshot of the study's trials; returns the config's path (``None`` while no trial has
@@ -417,15 +564,9 @@ def write_outputs(study: Any, out: Path, storage: str, command: str | None = Non
     best = best_trial(trials)
     path = None
     if best is not None:
-        block = merge(attrs["base_block"], best.user_attrs["overrides"])
         path = out / "best_config.yaml"
-        head = (f"# hubev-tune: the best trial ({best.number}) of study {study.study_name!r}, value "
-                f"{best.value:.4f}:\n# {best.user_attrs['completion_rate']:.0%} of the validation "
-                f"episodes completed, mean return {best.user_attrs['mean_return']:.1f},\n# after "
-                f"{attrs['timesteps']} env steps on {attrs['env_id']} (seed {attrs['seed']}).\n"
-                f"#   hubev-train --algo {attrs['algo']} --env {attrs['env_id']} --config {path} --out DIR\n")
-        atomic_write_text(path, head + yaml.safe_dump({"default": block}, sort_keys=False))
-        load_agent_config(path, attrs["algo"], attrs["env_id"])  # what hubev-train --config reads
+        _write_best_config(path, _best_config_text(study, best, path), attrs,
+                           f"study {study.study_name!r}: the best trial ({best.number})")
     names = sorted({k for t in trials for k in t.params})
     buf = io.StringIO(newline="")
     writer = csv.writer(buf)

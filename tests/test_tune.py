@@ -5,9 +5,16 @@ trial's config reproducing the trial's numbers through hubev-train."""
 from __future__ import annotations
 
 import csv
+import errno
 import json
 import math
+import os
+import sqlite3
+import subprocess
 import sys
+import time
+from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 import yaml
@@ -21,6 +28,7 @@ from hubev_gym.cli.train import main as train_main  # noqa: E402
 from hubev_gym.cli.tune import main  # noqa: E402
 from hubev_gym.config import ConfigError  # noqa: E402
 
+ROOT = Path(__file__).resolve().parents[1]
 ENV = "HubEV-DLC-HighMu-v0"   # the shortest paper episode: one validation episode is ~1 s
 BASE = {"policy_kwargs": {"net_arch": {"pi": [16], "vf": [16]}}, "env_kwargs": {"action_mode": "nullspace"},
         "eval_freq": 128, "eval_episodes": 1, "save_freq": 128,
@@ -179,3 +187,191 @@ def test_without_the_extra_or_with_a_used_out_one_line(files, tmp_path, monkeypa
     assert capsys.readouterr().err.splitlines() == [
         "hubev-tune: tuning needs the `scale` extra: pip install 'hubev-gym[scale]' (no module 'optuna')"]
     assert not (tmp_path / "new").exists()
+
+
+# ---------------------------------------------------------------- failing cleanly
+TUNE_ARGS = ["--algo", "ppo", "--env", ENV, "--timesteps", "256", "--n-evaluations", "2", "--study-name", "s"]
+
+
+def tune_args(files, out, *extra: str) -> list[str]:
+    base, space = files
+    return [*TUNE_ARGS, "--config", str(base), "--space", str(space), "--out", str(out), *extra]
+
+
+def fake_train(*args, **kwargs):
+    """A trial's training, instantly: a run whose best validation completed every episode."""
+    return SimpleNamespace(summary={"best_validation": (1.0, 500.0), "timesteps": 256})
+
+
+def validator_refuses(tmp_path, override: dict) -> bool:
+    """Whether a hand-written config with ``override`` is refused (agents.config's bounds)."""
+    path = tmp_path / "hand_written.yaml"
+    path.write_text(yaml.safe_dump({"default": {**BASE, **override}}))
+    try:
+        load_agent_config(path, "ppo", ENV)
+    except ConfigError:
+        return True
+    return False
+
+
+@pytest.mark.parametrize("tampered", [{"n_envs": 0}, {"learning_rate": -5}])
+def test_a_tampered_study_is_refused_before_best_config_is_written(files, tmp_path, monkeypatch, capsys,
+                                                                   tampered):
+    if not validator_refuses(tmp_path, tampered):
+        pytest.skip(f"agents.config does not bound {list(tampered)} (yet)")
+    import agents.train
+
+    monkeypatch.setattr(agents.train, "train", fake_train)
+    out = tmp_path / "out"
+    assert main(tune_args(files, out, "--n-trials", "1")) == 0
+    before = (out / "best_config.yaml").read_text()
+    db = sqlite3.connect(out / "study.db")   # the best trial's values, changed behind the study's back
+    with db:
+        db.execute("UPDATE trial_user_attributes SET value_json = ? WHERE key = 'overrides'",
+                   (json.dumps(tampered),))
+    db.close()
+    capsys.readouterr()
+    assert main(tune_args(files, out, "--n-trials", "1")) == 2
+    err = capsys.readouterr().err.splitlines()
+    key = next(iter(tampered))
+    assert len(err) == 1 and err[0].startswith("hubev-tune: study 's': the best trial (0): its values are "
+                                               f"not a valid config (best_config.yaml: {key} = ")
+    assert err[0].endswith(f"{out / 'best_config.yaml'} not written")
+    assert (out / "best_config.yaml").read_text() == before and not list(out.glob(".best_config.*"))
+    assert len(optuna.load_study(study_name="s", storage=f"sqlite:///{out / 'study.db'}").trials) == 1
+
+
+@pytest.mark.parametrize(("key", "value", "says"), [
+    ("overrides", "not a mapping", "overrides = 'not a mapping': must be a mapping"),
+    ("completion_rate", None, "completion_rate = None: must be a number")])
+def test_a_study_whose_records_are_tampered_is_one_line(files, tmp_path, monkeypatch, capsys, key, value,
+                                                         says):
+    import agents.train
+
+    monkeypatch.setattr(agents.train, "train", fake_train)
+    out = tmp_path / "out"
+    assert main(tune_args(files, out, "--n-trials", "1")) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file() and p.suffix != ".db"}
+    db = sqlite3.connect(out / "study.db")
+    with db:
+        if value is None:
+            db.execute("DELETE FROM trial_user_attributes WHERE key = ?", (key,))
+        else:
+            db.execute("UPDATE trial_user_attributes SET value_json = ? WHERE key = ?",
+                       (json.dumps(value), key))
+    db.close()
+    capsys.readouterr()
+    assert main(tune_args(files, out, "--n-trials", "1")) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        f"hubev-tune: study 's': the best trial (0): its values are not a valid config ({says}); "
+        f"{out / 'best_config.yaml'} not written"]
+    assert {p.name: p.read_bytes() for p in out.iterdir() if p.is_file() and p.suffix != ".db"} == before
+
+
+KILLED_TRIAL = """
+import sys, time
+import agents.train, agents.tune
+from hubev_gym.cli.tune import main
+agents.tune.HEARTBEAT_S, agents.tune.GRACE_S = 1, 2
+agents.train.train = lambda *a, **k: time.sleep(600)   # a trial that runs until it is killed
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+def test_a_killed_trial_is_failed_by_the_next_run_not_running_for_ever(files, tmp_path, monkeypatch, capsys):
+    import agents.train
+    import agents.tune as tune_mod
+
+    out = tmp_path / "out"
+    storage = f"sqlite:///{tmp_path / 'study.db'}"
+    args = tune_args(files, out, "--n-trials", "1", "--storage", storage)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    proc = subprocess.Popen([sys.executable, "-c", KILLED_TRIAL, *args], env=env, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline:
+            if (tmp_path / "study.db").exists() and [t.state.name for t in trials_of(storage)] == ["RUNNING"]:
+                break
+            time.sleep(0.5)
+        else:
+            raise AssertionError("the trial never started")
+    finally:
+        proc.kill()
+        proc.wait()
+    time.sleep(3)   # > GRACE_S without a heartbeat
+    monkeypatch.setattr(tune_mod, "HEARTBEAT_S", 1)
+    monkeypatch.setattr(tune_mod, "GRACE_S", 2)
+    monkeypatch.setattr(agents.train, "train", fake_train)
+    assert main(args) == 0
+    captured = capsys.readouterr()
+    assert "hubev-tune: trial 0: failed: its process stopped (no heartbeat for 2 s)" in captured.err
+    assert "study 's': 2 trials (1 complete, 0 pruned, 1 failed)" in captured.out
+    assert [t.state.name for t in trials_of(storage)] == ["FAIL", "COMPLETE"]
+    assert [r["state"] for r in read_trials(out)] == ["FAIL", "COMPLETE"]
+
+
+def trials_of(storage: str) -> list:
+    try:
+        return optuna.load_study(study_name="s", storage=storage).trials
+    except (KeyError, ValueError, optuna.exceptions.StorageInternalError):   # not created yet
+        return []
+
+
+def test_a_storage_that_cannot_record_a_trial_is_one_line(files, tmp_path, monkeypatch, capsys):
+    from sqlalchemy.exc import OperationalError
+
+    import agents.train
+
+    def full(self, trial_id, state, values=None):
+        try:
+            raise OperationalError("COMMIT", {}, sqlite3.OperationalError("database or disk is full"))
+        except OperationalError as exc:
+            raise optuna.exceptions.StorageInternalError("An exception is raised during the commit.") from exc
+
+    monkeypatch.setattr(agents.train, "train", fake_train)
+    monkeypatch.setattr(optuna.storages.RDBStorage, "set_trial_state_values", full)
+    out = tmp_path / "out"
+    assert main(tune_args(files, out, "--n-trials", "1")) == 2   # Optuna: "AssertionError: Should not reach."
+    assert capsys.readouterr().err.splitlines()[-1] == (
+        f"hubev-tune: --storage sqlite:///{(out / 'study.db').resolve()}: cannot record a trial: database or "
+        "disk is full")
+
+
+def test_a_study_that_cannot_be_made_is_one_line_and_leaves_no_database(files, tmp_path, monkeypatch, capsys):
+    from sqlalchemy.exc import OperationalError
+
+    def full(*args, **kwargs):
+        try:
+            raise OperationalError("INSERT", {}, sqlite3.OperationalError("database or disk is full"))
+        except OperationalError as exc:
+            raise optuna.exceptions.StorageInternalError("An exception is raised during the commit.") from exc
+
+    monkeypatch.setattr(optuna, "create_study", full)   # after RDBStorage made the tables in study.db
+    out = tmp_path / "out"
+    assert main(tune_args(files, out, "--n-trials", "1")) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        f"hubev-tune: --storage sqlite:///{(out / 'study.db').resolve()}: database or disk is full"]
+    assert list(out.iterdir()) == []
+    storage = tmp_path / "mine.db"   # a storage of the user's: never removed
+    args = tune_args(files, tmp_path / "out2", "--n-trials", "1", "--storage", f"sqlite:///{storage}")
+    assert main(args) == 2
+    assert storage.exists()
+
+
+@pytest.mark.parametrize("raised", ["os", "config"])
+def test_a_full_device_under_out_ends_the_study_in_one_line(files, tmp_path, monkeypatch, capsys, raised):
+    import agents.train
+    from hubev_gym.tools.outputs import OutputDirError
+
+    def no_space(*args, **kwargs):
+        exc = OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        if raised == "os":   # a file of the trial's run
+            raise exc
+        raise OutputDirError(f"--out {args[5]}: no space left on the device") from exc   # its --out check
+
+    monkeypatch.setattr(agents.train, "train", no_space)
+    out = tmp_path / "out"
+    assert main(tune_args(files, out, "--n-trials", "3")) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err[-1] == f"hubev-tune: --out {out}: no space left on the device (No space left on device)"
+    assert len([line for line in err if ": trial " in line]) <= 1   # not one failed trial after another

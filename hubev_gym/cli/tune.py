@@ -58,8 +58,9 @@ def main(argv: list[str] | None = None) -> int:
                   args.sampler_seed, args.pruner, args.n_startup_trials, args.timeout, args.threads, command)
     doc = json.loads((args.out / TUNE_FILE).read_text())  # the study as written, not as it is now
     done = doc["trials"]
+    running = f", {done['RUNNING']} running" if done.get("RUNNING") else ""
     line = (f"study {doc['study_name']!r}: {sum(done.values())} trials ({done['COMPLETE']} complete, "
-            f"{done['PRUNED']} pruned, {done['FAIL']} failed)")
+            f"{done['PRUNED']} pruned, {done['FAIL']} failed{running})")
     if result.best_config is None:
         print(line + "; no finished trial yet")
         return 0
