@@ -8,16 +8,22 @@ import contextlib
 import csv
 import io
 import json
+import os
+import signal
+import subprocess
 import sys
+import time
+from pathlib import Path
 
 import pytest
 
 from hubev_gym.cli.leaderboard import main
 from hubev_gym.config import ConfigError
 from hubev_gym.extras import MissingExtraError
-from hubev_gym.tools.backends import check_backend, run_tasks
+from hubev_gym.tools.backends import WorkerDiedError, check_backend, run_tasks
 from hubev_gym.tools.leaderboard import _run, wilson_interval
 
+ROOT = Path(__file__).resolve().parents[1]
 ENV = "HubEV-DLC-HighMu-v0"   # the shortest paper episode
 TIMING = ("wall_time_s", "controller_ms_per_step")   # wall clock: differs between any two runs
 GRID = ["--policies", "reference", "uniform", "--envs", ENV, "HubEV-Random-v0", "--episodes", "2"]
@@ -121,3 +127,72 @@ def test_cli_without_ray_names_the_extra_before_any_episode(tmp_path, monkeypatc
     assert err.splitlines() == ["hubev-leaderboard: the ray backend needs the `scale` extra: "
                                 "pip install 'hubev-gym[scale]' (no module 'ray')"]
     assert not any(out.glob("*"))
+
+
+# ---------------------------------------------------------------- failing cleanly
+def _die(*args):
+    """A task whose worker process dies under it (killed, out of memory)."""
+    os._exit(1)
+
+
+def test_a_worker_that_dies_is_one_line_naming_the_backend(ray_instance, tmp_path, monkeypatch, capsys):
+    from hubev_gym.tools import leaderboard as lb
+
+    with pytest.raises(WorkerDiedError, match=r"^local backend: a worker process died under a task"):
+        run_tasks(_die, [(1,), (2,)], jobs=2)
+    with pytest.raises(WorkerDiedError, match=r"^ray backend: task 1 \(x\): its worker process died \(The "
+                                              r"worker died unexpectedly"):
+        run_tasks(lambda: os._exit(1), [()], backend="ray", labels=["x"])   # by value: Ray's workers
+    monkeypatch.setattr(lb, "_run", _die)
+    assert main([*GRID, "--jobs", "2", "--out", str(tmp_path / "board")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("hubev-leaderboard: local backend: a worker process died")
+
+
+def children(pid: int) -> list[int]:
+    """The processes whose parent is ``pid`` (Linux /proc)."""
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid and fields[0] != "Z":
+            found.append(int(stat.parent.name))
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads the process tree from /proc")
+@pytest.mark.parametrize("to", ["the process group", "the command only"])
+def test_ctrl_c_ends_a_two_job_board_within_seconds(tmp_path, to):
+    """Ctrl-C (SIGINT to the terminal's process group, or to the command alone) while both workers
+    run long tasks: the command ends within seconds, its workers terminated, one line, exit 130."""
+    code = "import sys; from hubev_gym.cli.leaderboard import main; sys.exit(main())"
+    args = ["--jobs", "2", "--policies", "reference", "uniform", "--envs", "HubEV-Random-v0",
+            "--episodes", "200", "--out", str(tmp_path / "board")]
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    proc = subprocess.Popen([sys.executable, "-c", code, *args], env=env, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 300
+        while len(children(proc.pid)) < 2 and time.monotonic() < deadline and proc.poll() is None:
+            time.sleep(0.2)
+        workers = children(proc.pid)
+        assert len(workers) >= 2, f"the workers never started: {proc.poll()}"
+        time.sleep(3)   # inside their tasks
+        t0 = time.monotonic()
+        if to == "the process group":
+            os.killpg(proc.pid, signal.SIGINT)
+        else:
+            os.kill(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+        took = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert took < 5, f"{took:.1f} s after Ctrl-C"
+    assert proc.returncode == 130 and err.splitlines()[-1] == "hubev-leaderboard: interrupted", err[-2000:]
+    assert "Traceback" not in err
+    time.sleep(1)
+    assert [w for w in workers if Path(f"/proc/{w}").exists()] == []
