@@ -8,8 +8,12 @@ submodule are imported at their first use.
 
 __version__ = "0.1.0"
 
-from hubev_gym._lazy import lazy_getattr, when_imported
-from hubev_gym.envs.specs import register_envs as _register_envs
+from hubev_gym._startup import one_line_interrupts as _one_line_interrupts
+
+_one_line_interrupts()  # first: Ctrl-C while the rest imports (for a hubev-* command only)
+
+from hubev_gym._lazy import lazy_getattr, when_imported  # noqa: E402
+from hubev_gym.envs.specs import register_envs as _register_envs  # noqa: E402
 
 
 def _numba_hooks() -> None:

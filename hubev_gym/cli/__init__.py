@@ -10,7 +10,8 @@ exit code 2.
 
 Errors reported in one line (``prog: message``, exit 2): :data:`CLI_ERRORS` (``ValueError`` and
 so :class:`~hubev_gym.config.errors.ConfigError`, ``OSError``, ``gymnasium.error.Error``) and bad
-command-line arguments. Ctrl-C: ``prog: interrupted``, exit 130. ``--debug`` prints the traceback
+command-line arguments. Ctrl-C: ``prog: interrupted``, exit 130 (before ``main`` runs, while the
+command's modules import, the same: :mod:`hubev_gym._startup`). ``--debug`` prints the traceback
 before the line. Anything else is a bug and keeps its traceback.
 """
 
@@ -25,13 +26,14 @@ from collections.abc import Callable
 
 import gymnasium as gym
 
+from hubev_gym._startup import EXIT_INTERRUPTED as EXIT_INTERRUPTED  # re-exported
+from hubev_gym._startup import is_interrupt
 from hubev_gym.config.errors import MAX_MESSAGE as MAX_MESSAGE  # re-exported
 from hubev_gym.config.errors import one_line
 from hubev_gym.text_tables import HelpFormatter
 
 CLI_ERRORS: tuple[type[BaseException], ...] = (ValueError, OSError, gym.error.Error)
 EXIT_ERROR = 2
-EXIT_INTERRUPTED = 130
 
 
 class UsageError(ValueError):
@@ -64,8 +66,9 @@ def command_line(prog: str, argv: list[str] | None) -> str:
 
 def cli(prog: str) -> Callable[[Callable[[list[str] | None], int]], Callable[[list[str] | None], int]]:
     """Decorate a command's ``main(argv) -> int``: :data:`CLI_ERRORS` and usage errors → one line
-    on stderr and :data:`EXIT_ERROR`; ``KeyboardInterrupt`` → ``prog: interrupted`` and
-    :data:`EXIT_INTERRUPTED`; with ``--debug`` in ``argv`` the traceback first."""
+    on stderr and :data:`EXIT_ERROR`; ``KeyboardInterrupt`` (or an error raised from or while
+    handling one) → ``prog: interrupted`` and :data:`EXIT_INTERRUPTED`; with ``--debug`` in
+    ``argv`` the traceback first."""
 
     def decorate(main: Callable[[list[str] | None], int]) -> Callable[[list[str] | None], int]:
         @functools.wraps(main)
@@ -76,7 +79,12 @@ def cli(prog: str) -> Callable[[Callable[[list[str] | None], int]], Callable[[li
             except KeyboardInterrupt as exc:
                 _report(prog, "interrupted", exc, debug)
                 return EXIT_INTERRUPTED
-            except CLI_ERRORS as exc:
+            except Exception as exc:
+                if is_interrupt(exc):  # e.g. a RuntimeError wrapping Ctrl-C in a lazy import
+                    _report(prog, "interrupted", exc, debug)
+                    return EXIT_INTERRUPTED
+                if not isinstance(exc, CLI_ERRORS):
+                    raise
                 _report(prog, one_line(exc), exc, debug)
                 return EXIT_ERROR
 
