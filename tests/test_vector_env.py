@@ -9,6 +9,7 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import hubev_gym  # noqa: F401  (registers the ids)
+from hubev_gym.actions import checked_actions
 from hubev_gym.config import ConfigError, load_scenario
 from hubev_gym.context import AllocationContext
 from hubev_gym.envs import ENV_SCENARIOS
@@ -194,7 +195,8 @@ def test_bad_input_is_refused_with_the_state_untouched():
     before = [env.loop.plant.state.copy() for env in venv.envs]
     bad = np.zeros((2, 4), np.float32)
     bad[1, 2] = np.nan
-    with pytest.raises(ValueError, match="NaN"):
+    with pytest.raises(ValueError, match=r"^action contains NaN or inf: copy 1, element 2 is nan \(1 of 2 "
+                                         r"copies have NaN or inf\)$"):
         venv.step(bad)
     with pytest.raises(ValueError, match="shape"):
         venv.step(np.zeros((3, 4), np.float32))
@@ -373,3 +375,17 @@ def test_threads_give_the_same_steps():
 def test_step_options_must_be_bools(option):
     with pytest.raises(ConfigError, match=f"{option} = 'yes': must be True or False"):
         HubEVVectorEnv(2, **{option: "yes"})
+
+
+def test_a_bad_batch_is_named_in_one_short_line():
+    """N = 256 with NaN and inf in some copies: the first bad copy, its element and value, and how
+    many copies are bad; never the batch itself."""
+    actions = np.zeros((256, 4), np.float32)
+    actions[37, 3] = np.inf
+    actions[200, 0] = actions[201, 1] = np.nan
+    with pytest.raises(ValueError) as info:
+        checked_actions(actions, (256, 4))
+    assert str(info.value) == ("action contains NaN or inf: copy 37, element 3 is inf (3 of 256 copies have "
+                               "NaN or inf)")
+    with pytest.raises(ValueError, match=r"^action contains NaN or inf: element 0 is -inf$"):
+        checked_actions(np.array([-np.inf, 0.0, 0.0, 0.0]), (4,))

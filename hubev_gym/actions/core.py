@@ -35,6 +35,20 @@ def _scan_rows(a: np.ndarray, out_of_range: np.ndarray) -> int:
 _scan_entry = compiled_entry(_scan_rows, np.zeros((1, 1)), np.zeros(1, np.bool_))
 
 
+def non_finite_message(a: np.ndarray) -> str:
+    """One short line for an action with NaN or inf: the first bad element and its value; for a
+    batch (N, n) the copy it is in and how many copies have one (never the whole batch)."""
+    bad = ~np.isfinite(a)
+    if a.ndim < 2:
+        j = int(np.flatnonzero(bad.reshape(-1))[0])
+        return f"action contains NaN or inf: element {j} is {a.reshape(-1)[j]}"
+    rows = bad.reshape(a.shape[0], -1).any(axis=1)
+    k = int(np.flatnonzero(rows)[0])
+    j = int(np.flatnonzero(bad[k].reshape(-1))[0])
+    return (f"action contains NaN or inf: copy {k}, element {j} is {a[k].reshape(-1)[j]} "
+            f"({int(rows.sum())} of {a.shape[0]} copies have NaN or inf)")
+
+
 def _as_float(action, shape: tuple[int, ...]) -> np.ndarray:
     """``action`` as a float64 C array of ``shape`` (real numbers only, long double bounded to
     float64's range), or a ``ValueError``; finiteness unchecked."""
@@ -49,7 +63,7 @@ def _as_float(action, shape: tuple[int, ...]) -> np.ndarray:
         raise ValueError(f"action shape {a.shape}: expected {shape}")
     if a.dtype.itemsize > 8:  # long double: finite beyond float64's range stays finite (and > 1)
         if not np.isfinite(a).all():
-            raise ValueError(f"action contains NaN or inf: {a.tolist()}")
+            raise ValueError(non_finite_message(a))
         big = np.finfo(float).max
         return np.clip(a, -big, big).astype(float, order="C")
     return a.astype(float, order="C")  # exact up to 8-byte dtypes: finite stays finite
@@ -65,7 +79,7 @@ def checked_actions(action, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndar
     clipped = np.empty(rows.shape[0], np.bool_)
     code = _scan_entry(rows, clipped)
     if code == 2:
-        raise ValueError(f"action contains NaN or inf: {np.asarray(action).tolist()}")
+        raise ValueError(non_finite_message(a))
     if code == 1:  # finite but out of range, however large (1e308)
         a = np.clip(a, -1.0, 1.0)
     return a, (clipped if a.ndim > 1 else code == 1)
@@ -78,7 +92,7 @@ def as_action(action, shape: tuple[int, ...]) -> np.ndarray:
     a = _as_float(action, shape)
     rows = a.reshape(-1, a.shape[-1]) if a.ndim else a.reshape(1, 1)
     if _scan_entry(rows, np.empty(rows.shape[0], np.bool_)) == 2:
-        raise ValueError(f"action contains NaN or inf: {np.asarray(action).tolist()}")
+        raise ValueError(non_finite_message(a))
     return a
 
 
