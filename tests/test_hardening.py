@@ -40,6 +40,7 @@ from hubev_gym.envs.options import EnvOptions
 from hubev_gym.envs.randomization import FaultRandomization, Randomization
 from hubev_gym.envs.reward import CostBounds, RewardWeights
 from hubev_gym.plant.motor import generate_map, load_map, read_stored_map
+from hubev_gym.tools.fuzz import artefacts as af
 
 ENV = "HubEV-DLC-LowMu-v0"
 NAN, INF = float("nan"), float("inf")
@@ -266,16 +267,7 @@ def test_motor_loss_parameters_are_not_ignored():
 
 
 # ------------------------------------------------------------------------------ YAML files
-ALIAS_BOMB = textwrap.dedent("""\
-    a: &a ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]
-    b: &b [*a, *a, *a, *a, *a, *a, *a, *a, *a]
-    c: &c [*b, *b, *b, *b, *b, *b, *b, *b, *b]
-    d: &d [*c, *c, *c, *c, *c, *c, *c, *c, *c]
-    e: &e [*d, *d, *d, *d, *d, *d, *d, *d, *d]
-    f: &f [*e, *e, *e, *e, *e, *e, *e, *e, *e]
-    g: &g [*f, *f, *f, *f, *f, *f, *f, *f, *f]
-    name: [*g, *g, *g, *g, *g, *g, *g, *g, *g]
-    """)
+ALIAS_BOMB = af.ALIAS_BOMB   # nine lists of nine aliases of nine ...: 10^9 strings if expanded
 
 
 def test_a_yaml_alias_bomb_is_refused_fast_with_a_short_message(tmp_path):
@@ -359,8 +351,8 @@ def _config_copy(tmp_path) -> Path:
     return root
 
 
-DEEP = "name: " + "[" * 500 + "]" * 500 + "\n"   # a kilobyte that would exhaust Python's stack
-TWICE = "name: x\ndescription: y\nname: z\n"
+DEEP = af.deep_yaml("name", 500)   # a kilobyte that would exhaust Python's stack
+TWICE = af.DUPLICATE_KEY_YAML
 
 
 @pytest.mark.parametrize(("corrupt", "broken", "fine", "text", "said"), [

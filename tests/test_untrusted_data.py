@@ -1,17 +1,17 @@
 """Data never runs code (docs/design.md §12, "Model files are data, not code"): hostile datasets
 (``hubev-train --init-from``), hostile run directories (``--resume``), oversized zip entries, and
-sidecars out of range. Each artefact is built in tmp_path; each refusal is one line naming the
+sidecars out of range. Each artefact is built in tmp_path by the builders of
+:mod:`hubev_gym.tools.fuzz.artefacts` (``hubev-fuzz`` builds its ``artefacts.*`` cases with the
+same, and runs them as subprocesses of the commands); each refusal is one line naming the
 file and the field, exit status 2 (or ConfigError / ValueError), nothing executed (a payload that
 would write a marker file), nothing written."""
 
 from __future__ import annotations
 
-import base64
 import io
 import json
 import pickle
 import shutil
-import struct
 import zipfile
 from pathlib import Path
 
@@ -31,30 +31,17 @@ from agents.train import train  # noqa: E402
 from hubev_gym.cli.evaluate import main as eval_main  # noqa: E402
 from hubev_gym.cli.train import main as train_main  # noqa: E402
 from hubev_gym.config import ConfigError  # noqa: E402
+from hubev_gym.tools.fuzz import artefacts as af  # noqa: E402
+from hubev_gym.tools.fuzz.artefacts import snapshot  # noqa: E402
 
 ENV = "HubEV-DLC-HighMu-v0"
 AGENT = "ppo_axle_split/seed0"
-
-
-class Payload:
-    """Unpickling it writes ``marker`` and returns the object pickled in ``value`` (or None)."""
-
-    def __init__(self, marker: Path, value: bytes | None = None):
-        self.marker, self.value = str(marker), value
-
-    def __reduce__(self):
-        tail = "None" if self.value is None else f"__import__('pickle').loads({self.value!r})"
-        return (eval, (f"(__import__('pathlib').Path({self.marker!r}).write_text('ran'), {tail})[1]",))
 
 
 def one_line(capsys, prog: str) -> str:
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith(f"{prog}: "), err
     return err.strip()
-
-
-def snapshot(root: Path) -> dict[str, bytes]:
-    return {p.relative_to(root).as_posix(): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
 
 
 # --------------------------------------------------------------- datasets (hubev-train --init-from)
@@ -88,13 +75,6 @@ def init_from(dataset: Path, tmp_path: Path) -> tuple[int, Path]:
     return rc, out
 
 
-def edit_metadata(dataset: Path, edit) -> None:
-    path = dataset / "data" / "metadata.json"
-    meta = json.loads(path.read_text())
-    edit(meta)
-    path.write_text(json.dumps(meta))
-
-
 def test_the_genuine_dataset_loads(genuine_dataset):
     data = load_dataset(genuine_dataset)
     assert data.n_episodes == 2 and data.obs.shape[1] == 43 and data.meta["env_id"] == ENV
@@ -105,13 +85,7 @@ def test_a_stored_env_spec_is_never_made(dataset, tmp_path, capsys):
     Minari's own loader runs the command; hubev-train refuses it in one line naming the dataset
     and the field, and nothing runs or is written."""
     marker = tmp_path / "marker"
-
-    def hostile(meta: dict) -> None:
-        del meta["observation_space"]
-        spec = json.loads(meta["env_spec"])
-        spec.update(entry_point="os:system", kwargs={"command": f"touch {marker}"})
-        meta["env_spec"] = json.dumps(spec)
-    edit_metadata(dataset, hostile)
+    af.os_system_env_spec(dataset, marker)
     rc, out = init_from(dataset, tmp_path)
     err = one_line(capsys, "hubev-train")
     assert rc == 2 and "env_spec.entry_point" in err and str(dataset / "data") in err and "os:system" in err
@@ -128,52 +102,36 @@ def test_a_stored_env_spec_is_never_made(dataset, tmp_path, capsys):
     assert marker.exists()
 
 
-@pytest.mark.parametrize("edit, field", [
-    (lambda m: m["hubev"].update(env_id="CartPole-v1"), "hubev.env_id"),
-    (lambda m: m["hubev"].update(env_id="os:system"), "hubev.env_id"),
-    (lambda m: m["hubev"]["env_kwargs"].update(scenario="/etc/passwd"), "hubev.env_kwargs.scenario"),
-    (lambda m: m["hubev"]["env_kwargs"].update(residual_base="os:system", action_mode="residual"),
-     "hubev.env_kwargs"),
-    (lambda m: m["hubev"]["env_kwargs"].update(residual_range=-1.0), "residual_range"),
-    (lambda m: m["hubev"].update(seeds="0"), "hubev.seeds"),
-    (lambda m: m.update(data_format="arrow"), "data_format"),
-    (lambda m: m.update(total_episodes=True), "total_episodes"),
-    (lambda m: m.pop("hubev"), "not a hubev-gym/dataset/1 dataset"),
-])
+def test_a_stored_spec_that_runs_a_script_is_never_made(dataset, tmp_path, capsys):
+    marker = tmp_path / "marker"
+    af.script_env_spec(dataset, marker)
+    rc, out = init_from(dataset, tmp_path)
+    err = one_line(capsys, "hubev-train")
+    assert rc == 2 and "env_spec.entry_point" in err and "runpy:run_path" in err
+    assert not marker.exists() and not out.exists()
+
+
+@pytest.mark.parametrize("edit, field", list(af.METADATA_EDITS.values()), ids=list(af.METADATA_EDITS))
 def test_metadata_is_checked_field_by_field(dataset, tmp_path, capsys, edit, field):
-    edit_metadata(dataset, edit)
+    af.edit_metadata(dataset, edit)
     rc, out = init_from(dataset, tmp_path)
     err = one_line(capsys, "hubev-train")
     assert rc == 2 and field in err and str(dataset / "data") in err and not out.exists()
 
 
-@pytest.mark.parametrize("content", [b"[1, 2]", b"{not json", b"{" + b" " * (5 * 2**20) + b"}"])
+@pytest.mark.parametrize("content", list(af.METADATA_CONTENTS.values()), ids=list(af.METADATA_CONTENTS))
 def test_metadata_is_bounded_plain_json(dataset, tmp_path, capsys, content):
-    (dataset / "data" / "metadata.json").write_bytes(content)
+    af.metadata_path(dataset).write_bytes(content)
     rc, out = init_from(dataset, tmp_path)
     err = one_line(capsys, "hubev-train")
     assert rc == 2 and "metadata.json" in err and not out.exists()
 
 
-def _set_array(dataset: Path, name: str, index: tuple, value: float, episode: int = 1) -> None:
-    with h5py.File(dataset / "data" / "main_data.hdf5", "r+") as f:
-        arr = f[f"episode_{episode}/{name}"]
-        data = arr[()].astype(np.float64)
-        data[index] = value
-        del f[f"episode_{episode}/{name}"]
-        f[f"episode_{episode}"].create_dataset(name, data=data)
-
-
-@pytest.mark.parametrize("name, index, value, why", [
-    ("actions", (17, 2), 1e30, "outside the env's action space"),
-    ("actions", (5, 0), np.nan, "not finite"),
-    ("observations", (3, 40), np.inf, "not finite"),
-    ("rewards", (9,), -np.inf, "not finite"),
-])
+@pytest.mark.parametrize("name, index, value, why", list(af.ARRAY_EDITS.values()), ids=list(af.ARRAY_EDITS))
 def test_arrays_are_finite_and_actions_in_the_space(dataset, tmp_path, capsys, name, index, value, why):
     """A dataset with actions of 1e30 would train to an infinite MSE with rc 0: refused before
     training, naming the dataset, the episode, the array and the first bad index."""
-    _set_array(dataset, name, index, value)
+    af.set_array(dataset, name, index, value)
     rc, out = init_from(dataset, tmp_path)
     err = one_line(capsys, "hubev-train")
     assert rc == 2 and why in err and f"episode_1: {name}[{', '.join(map(str, index))}]" in err
@@ -182,9 +140,7 @@ def test_arrays_are_finite_and_actions_in_the_space(dataset, tmp_path, capsys, n
 
 def test_arrays_must_be_stored_in_the_file(dataset, tmp_path, capsys):
     """An external link (another file's array) or a wrong shape is refused by name."""
-    with h5py.File(dataset / "data" / "main_data.hdf5", "r+") as f:
-        del f["episode_0/rewards"]
-        f["episode_0/rewards"] = h5py.ExternalLink("/etc/passwd", "/x")
+    af.external_link(dataset, "/etc/passwd")
     rc, _ = init_from(dataset, tmp_path)
     assert rc == 2 and "episode_0: rewards is a link (ExternalLink)" in one_line(capsys, "hubev-train")
     with h5py.File(dataset / "data" / "main_data.hdf5", "r+") as f:
@@ -216,46 +172,23 @@ def resume(run_dir: Path, cfg: str, *extra: str, timesteps: int = 256) -> int:
                        "--timesteps", str(timesteps), "--no-progress", "--resume", *extra])
 
 
-def _poison_pickles(zip_path: Path, marker: Path) -> None:
-    with zipfile.ZipFile(zip_path) as src:
-        entries = {n: src.read(n) for n in src.namelist()}
-    data = json.loads(entries["data"])
-    for value in data.values():
-        if isinstance(value, dict) and ":serialized:" in value:
-            value[":serialized:"] = base64.b64encode(pickle.dumps(Payload(marker))).decode()
-    entries["data"] = json.dumps(data).encode()
-    with zipfile.ZipFile(zip_path, "w") as dst:
-        for name, blob in entries.items():
-            dst.writestr(name, blob)
-
-
 def test_resume_unpickles_nothing(run, tmp_path, capsys):
     """Every pickled entry of the checkpoint's data replaced by a payload: the resume reads the
     weights, progress and replay buffer as data, trains on, and the payload never runs."""
     run_dir, cfg = run
     marker = tmp_path / "marker"
-    _poison_pickles(run_dir / "checkpoints" / "model_128_steps.zip", marker)
+    assert af.poison_pickles(run_dir / "checkpoints" / "model_128_steps.zip", marker) > 0
     assert resume(run_dir, cfg) == 0
     assert not marker.exists()
     assert json.loads((run_dir / "training.json").read_text())["timesteps"] == 256
     assert "unpickling" not in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("latest, field", [
-    ({"model": "../../outside/model_128_steps.zip"}, "model"),
-    ({"model": "/tmp/model_128_steps.zip"}, "model"),
-    ({"timesteps": "128"}, "timesteps"),
-    ({"timesteps": 64}, "timesteps"),
-    ({"scheduled": "yes"}, "scheduled"),
-    ({"env_rng": [{"bit_generator": "seed"}]}, "env_rng[0]"),
-    ({"env_rng": [{"bit_generator": "PCG64", "state": {"state": "x", "inc": 1}}]}, "env_rng[0]"),
-    ({"env_rng": "x"}, "env_rng"),
-    ({"extra": 1}, "must be an object of model, timesteps and optionally scheduled, env_rng"),
-])
+@pytest.mark.parametrize("latest, field", list(af.LATEST_EDITS.values()), ids=list(af.LATEST_EDITS))
 def test_latest_json_is_checked(run, tmp_path, capsys, latest, field):
     run_dir, cfg = run
-    path = run_dir / "checkpoints" / "latest.json"
-    path.write_text(json.dumps({**json.loads(path.read_text()), **latest}))
+    path = af.latest_path(run_dir)
+    af.patch_latest(run_dir, latest)
     before = snapshot(run_dir)
     assert resume(run_dir, cfg) == 2
     err = one_line(capsys, "hubev-train")
@@ -263,7 +196,7 @@ def test_latest_json_is_checked(run, tmp_path, capsys, latest, field):
     assert snapshot(run_dir) == before
 
 
-@pytest.mark.parametrize("content", [b"[]", b"{}", b"{bad", b'{"model": null}'])
+@pytest.mark.parametrize("content", list(af.MALFORMED_LATEST.values()), ids=list(af.MALFORMED_LATEST))
 def test_a_malformed_latest_json_is_one_line(run, capsys, content):
     run_dir, cfg = run
     (run_dir / "checkpoints" / "latest.json").write_bytes(content)
@@ -276,11 +209,9 @@ def test_a_checkpoint_outside_the_run_is_never_read(run, tmp_path, capsys):
     SB3's load would run): refused, the payload never runs."""
     run_dir, cfg = run
     marker, outside = tmp_path / "marker", tmp_path / "elsewhere.zip"
-    ckpt = run_dir / "checkpoints" / "model_128_steps.zip"
-    shutil.copy(ckpt, outside)
-    _poison_pickles(outside, marker)
-    ckpt.unlink()
-    ckpt.symlink_to(outside)
+    assert af.checkpoint_path(run_dir) == run_dir / "checkpoints" / "model_128_steps.zip"
+    af.checkpoint_symlinked_outside(run_dir, outside, marker)
+    assert (run_dir / "checkpoints" / "model_128_steps.zip").is_symlink()
     before = snapshot(run_dir)
     assert resume(run_dir, cfg) == 2
     err = one_line(capsys, "hubev-train")
@@ -292,8 +223,7 @@ def test_a_checkpoint_outside_the_run_is_never_read(run, tmp_path, capsys):
 def test_every_file_a_resume_reads_lies_in_the_run(run, tmp_path, capsys, name):
     run_dir, cfg = run
     path, outside = run_dir / "checkpoints" / name, tmp_path / name
-    shutil.move(path, outside)
-    path.symlink_to(outside)
+    af.move_outside(path, outside)
     before = snapshot(run_dir)
     assert resume(run_dir, cfg) == 2
     err = one_line(capsys, "hubev-train")
@@ -346,8 +276,8 @@ def test_a_pickled_replay_buffer_needs_the_flag(run, tmp_path, capsys):
     ckpt_dir = run_dir / "checkpoints"
     buffer = _plain_buffer(ckpt_dir / BUFFER_FILE)
     marker = tmp_path / "marker"
-    (ckpt_dir / LEGACY_BUFFER_FILE).write_bytes(pickle.dumps(Payload(marker, pickle.dumps(buffer))))
-    (ckpt_dir / BUFFER_FILE).unlink()
+    legacy = af.pickled_buffer(run_dir, marker, BUFFER_FILE, LEGACY_BUFFER_FILE, pickle.dumps(buffer))
+    assert legacy == ckpt_dir / LEGACY_BUFFER_FILE and not (ckpt_dir / BUFFER_FILE).exists()
     before = snapshot(run_dir)
     assert resume(run_dir, cfg) == 2
     err = one_line(capsys, "hubev-train")
@@ -405,32 +335,7 @@ def test_the_plain_buffer_round_trips(genuine_run):
 
 # --------------------------------------------------------------- zip entries: sizes capped
 def _copy_agent(tmp_path: Path) -> Path:
-    dst = tmp_path / "agent"
-    dst.mkdir()
-    for f in ("model.zip", "model_env.json", "model_vecnormalize.json"):
-        shutil.copy(pretrained_dir() / AGENT / f, dst / f)
-    return dst / "model.zip"
-
-
-def _replace_entry(model: Path, name: str, blob: bytes, compression: int = zipfile.ZIP_STORED) -> None:
-    with zipfile.ZipFile(model) as src:
-        entries = {n: src.read(n) for n in src.namelist()}
-    entries[name] = blob
-    with zipfile.ZipFile(model, "w") as dst:
-        for n, b in entries.items():
-            dst.writestr(n, b, compress_type=compression if n == name else zipfile.ZIP_STORED)
-
-
-def _declare_size(model: Path, name: str, size: int) -> None:
-    """Rewrite the uncompressed size of ``name`` in the zip's central directory (a lying header)."""
-    raw = bytearray(model.read_bytes())
-    pos = raw.find(b"PK\x01\x02")
-    while pos != -1:  # central directory records: size at +24, name length at +28, name at +46
-        length = struct.unpack("<H", raw[pos + 28:pos + 30])[0]
-        if raw[pos + 46:pos + 46 + length] == name.encode():
-            struct.pack_into("<I", raw, pos + 24, size)
-        pos = raw.find(b"PK\x01\x02", pos + 4)
-    model.write_bytes(bytes(raw))
+    return af.copy_agent(pretrained_dir() / AGENT, tmp_path / "agent")
 
 
 def test_an_entry_larger_than_the_cap_is_never_read(tmp_path, capsys):
@@ -438,13 +343,13 @@ def test_an_entry_larger_than_the_cap_is_never_read(tmp_path, capsys):
     file, the entry and both sizes; so is one whose directory claims 3 GiB."""
     model = _copy_agent(tmp_path)
     size = MAX_ENTRY_BYTES + 2**20
-    _replace_entry(model, "policy.pth", bytes(size), zipfile.ZIP_DEFLATED)
+    af.replace_entry(model, "policy.pth", size, zipfile.ZIP_DEFLATED)  # zeros, written in chunks
     assert model.stat().st_size < 2**20
     assert eval_main(["--env", ENV, "--policy", str(model), "--no-progress"]) == 2
     err = one_line(capsys, "hubev-eval")
     assert str(model) in err and "entry policy.pth" in err
     assert f"holds {size:,} bytes uncompressed, more than the {MAX_ENTRY_BYTES:,}" in err
-    _declare_size(model, "policy.pth", 3 * 2**30)
+    af.declare_size(model, "policy.pth", 3 * 2**30)
     with pytest.raises(ValueError, match=f"entry policy.pth holds {3 * 2**30:,} bytes"):
         read_description(model)
     assert eval_main(["--env", ENV, "--policy", str(model), "--no-progress", "--trust-pickle"]) == 2
@@ -455,8 +360,8 @@ def test_a_header_that_understates_an_entry_does_not_bypass_the_cap(tmp_path, ca
     """The directory says 1000 bytes, the entry inflates to 129 MiB: at most the declared bytes are
     decompressed, and zipfile's CRC check refuses what was cut short."""
     model = _copy_agent(tmp_path)
-    _replace_entry(model, "policy.pth", bytes(MAX_ENTRY_BYTES + 2**20), zipfile.ZIP_DEFLATED)
-    _declare_size(model, "policy.pth", 1000)
+    af.replace_entry(model, "policy.pth", MAX_ENTRY_BYTES + 2**20, zipfile.ZIP_DEFLATED)
+    af.declare_size(model, "policy.pth", 1000)
     assert eval_main(["--env", ENV, "--policy", str(model), "--no-progress"]) == 2
     err = one_line(capsys, "hubev-eval")
     assert str(model) in err and "policy.pth" in err
@@ -470,12 +375,7 @@ def test_a_torch_file_cannot_unpack_past_the_cap(tmp_path, capsys):
     model = _copy_agent(tmp_path)
     buf = io.BytesIO()
     torch.save({"w": torch.zeros(4)}, buf)
-    inner_src = zipfile.ZipFile(io.BytesIO(buf.getvalue()))
-    inner = io.BytesIO()
-    with zipfile.ZipFile(inner, "w", zipfile.ZIP_DEFLATED) as z:
-        for n in inner_src.namelist():
-            z.writestr(n, inner_src.read(n) if not n.endswith("data/0") else bytes(MAX_ENTRY_BYTES + 2**20))
-    _replace_entry(model, "policy.pth", inner.getvalue())
+    af.replace_entry(model, "policy.pth", af.torch_file_past_cap(buf.getvalue(), MAX_ENTRY_BYTES + 2**20))
     assert eval_main(["--env", ENV, "--policy", str(model), "--no-progress"]) == 2
     err = one_line(capsys, "hubev-eval")
     assert str(model) in err and "policy.pth (its members)" in err
@@ -493,18 +393,11 @@ def test_a_trusted_pickle_that_is_no_vecnormalize(tmp_path, capsys):
     assert str(legacy) in lines[1] and "holds a builtins.list, not a VecNormalize" in lines[1]
 
 
-@pytest.mark.parametrize("sidecar, edit, match", [
-    ("model_env.json", {"residual_range": 5.0}, "residual_range"),
-    ("model_env.json", {"action_mode": "teleport"}, "action_mode"),
-    ("model_vecnormalize.json", {"epsilon": 0.0}, "epsilon"),
-    ("model_vecnormalize.json", {"clip_obs": -1.0}, "clip_obs"),
-    ("model_vecnormalize.json", {"obs_rms": {"shape": [2], "mean": [0, 0], "var": [1, 1], "count": 1}},
-     "obs_rms of shape"),
-])
+@pytest.mark.parametrize("sidecar, edit, match", list(af.SIDECAR_EDITS.values()), ids=list(af.SIDECAR_EDITS))
 def test_a_sidecar_out_of_range_names_the_file(tmp_path, capsys, sidecar, edit, match):
     model = _copy_agent(tmp_path)
     path = model.with_name(sidecar)
-    path.write_text(json.dumps({**json.loads(path.read_text()), **edit}))
+    af.patch_json(path, edit)
     assert eval_main(["--env", ENV, "--policy", str(model), "--no-progress"]) == 2
     err = one_line(capsys, "hubev-eval")
     assert str(path) in err and match in err
