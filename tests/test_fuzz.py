@@ -1,7 +1,7 @@
 """The fault campaign (``hubev-fuzz``, :mod:`hubev_gym.tools.fuzz`) at a small budget.
 
-One run of ``--steps 2000 --configs 60 --determinism 8 --seed 0`` (module fixture, ~15-25 s on two
-cores) and then:
+One run of ``--steps 2000 --configs 60 --determinism 8 --seed 0 --artefacts 0 --artefact-bounds 0``
+(module fixture, ~15-25 s on two cores) and then:
 
 - every category is tried (the budget reaches each of them);
 - no failure of a *new* kind appears: the kinds the run finds today are listed in ``KNOWN``, each
@@ -14,6 +14,11 @@ The campaign is deterministic for a given seed (hypothesis ``@seed`` for the act
 hypothesis's constants from loaded local modules switched off, so the draws do not depend on which
 tests ran before; a fixed sweep program per (id, mode) that reaches every bad dtype and shape; a
 seeded generator for the configs), so the set of kinds found is stable.
+
+A second run tries the artefact family only, one case of every kind (``--artefacts`` = the number
+of kinds) and the bounds of a few fields (~1.5-2 min on two cores: each case is a command run as a
+subprocess): every kind whose needs are met here is tried, and every case passes except those of
+``ARTEFACTS_KNOWN``, each with its own strict xfail.
 """
 
 from __future__ import annotations
@@ -30,11 +35,25 @@ KNOWN: dict[tuple[str, str], str] = {}
 """(category, failure kind) → the work that removes it: kinds the small run finds and that are
 accepted for now. Empty: the eleven kinds found before the issue-15 hardening landed are fixed."""
 
+ARTEFACTS_KNOWN: dict[str, str] = {
+    "disk_full.dataset": "fix on branch i26c",      # h5py segfaults on ENOSPC, staging left behind
+    "disk_full.tune_out": "fix on branch i26c",     # one line, but a half-written study.db is left
+    "disk_full.tune_storage": "fix on branch i26c",  # the same, with --storage on the full disk
+}
+"""Artefact case → the work that makes it pass: cases that fail on this branch."""
+
 
 @pytest.fixture(scope="module")
 def report():
     return fuzz.run_campaign(steps=2000, configs=60, seed=0, determinism=8, config_steps=20,
-                             timeout=120.0, workers=2)  # generous: a loaded CI machine is no hang
+                             timeout=120.0, workers=2,  # generous: a loaded CI machine is no hang
+                             artefacts=0, artefact_bounds=0)
+
+
+@pytest.fixture(scope="module")
+def artefact_report():
+    return fuzz.run_campaign(steps=0, configs=0, seed=0, determinism=0, workers=2, artefacts=len(fuzz.KINDS),
+                             artefact_bounds=3, artefact_steps=10, artefact_timeout=300.0)
 
 
 def _kinds(report) -> set[tuple[str, str]]:
@@ -59,6 +78,94 @@ def test_category_passes(report, category):
     assert report["failed"].get(category, 0) == 0, [
         f for f in report["failures"] if f["category"] == category][:3]
 
+
+def test_the_artefacts_are_opt_in(report):
+    assert report["artefacts"]["cases"] == {} and report["artefacts"]["fields"] == []
+    assert not any(report["tried"].get(c) for c in fuzz.ARTEFACT_CATEGORIES)
+
+
+# ----------------------------------------------------------------------------- the artefacts
+def _kind(case: str) -> str:
+    return ".".join(case.split(".")[:2])
+
+
+def test_every_artefact_kind_is_tried(artefact_report):
+    art = artefact_report["artefacts"]
+    available = set(art["available"])
+    if "rl" not in available:  # the rl extra: a note, not a failure
+        assert any("rl extra" in n for n in art["notes"]), art["notes"]
+    expected = {f"{c.family}.{c.kind}" for c in fuzz.CASES if c.needs <= available}
+    assert expected >= {"yaml.config_dir_deep", "tiny.yaw_moment_increment_max_nm", "tiny.half_width_radps"}
+    assert expected - {_kind(c) for c in art["cases"]} == set()
+    assert len(art["cases"]) == len(expected)   # one case of each kind at this budget
+    assert artefact_report["tried"].get("artefacts.bounds", 0) >= 3 * 2 * 2  # 3 fields, 2 bounds, in and past
+    for category in fuzz.ARTEFACT_CATEGORIES:
+        if any(f"artefacts.{c.family}" == category and c.needs <= available for c in fuzz.CASES):
+            assert artefact_report["tried"].get(category, 0) > 0, category
+    if "mount" not in available:
+        assert any("cannot mount" in n for n in art["notes"]), art["notes"]
+
+
+def test_no_artefact_case_fails(artefact_report):
+    failed = sorted(c for c, r in artefact_report["artefacts"]["cases"].items()
+                    if r["status"] != "passed" and c not in ARTEFACTS_KNOWN)
+    setup = [f for f in artefact_report["failures"] if f["kind"] in ("setup_failed", "campaign_error")]
+    bounds = [f for f in artefact_report["failures"] if f["category"] == "artefacts.bounds"]
+    shown = [f for f in artefact_report["failures"] if any(f["repro"].startswith(f"[{c}]") for c in failed)]
+    assert not failed and not setup and not bounds, "\n".join(
+        f"[{f['category']}] {f['kind']}: {f['detail'][:1500]}\n  reproduce: {f['repro']}"
+        for f in (setup + bounds + shown)[:6])
+
+
+@pytest.mark.parametrize("case", [pytest.param(c, marks=pytest.mark.xfail(strict=True, reason=reason))
+                                  for c, reason in ARTEFACTS_KNOWN.items()])
+def test_known_artefact_failure_is_fixed(artefact_report, case):
+    result = artefact_report["artefacts"]["cases"].get(case)
+    if result is None:
+        pytest.skip(f"{case} was not tried here: {artefact_report['artefacts']['notes']}")
+    assert result["status"] == "passed", [f for f in artefact_report["failures"]
+                                          if f["repro"].startswith(f"[{case}]")][:1]
+
+
+def test_artefact_cases_are_chosen_kind_by_kind():
+    everything = {"rl", "mount", "optuna", "configs"}
+    first = fuzz.select_cases(len(fuzz.KINDS), everything)
+    assert [f"{c.family}.{c.kind}" for c in first] == list(fuzz.KINDS)
+    assert {c.name for c in fuzz.select_cases(10**6, everything)} == {c.name for c in fuzz.CASES}
+    assert len({c.name for c in fuzz.CASES}) == len(fuzz.CASES) > len(fuzz.KINDS)
+    assert all(c.family in ("yaml", "tiny") for c in fuzz.select_cases(10**6, {"configs"}))
+    more = [fuzz.select_cases(len(fuzz.KINDS) + 5, everything, seed=s)[-5:] for s in (1, 1, 2)]
+    assert more[0] == more[1] != more[2]   # the variants after the first of each kind: seeded
+    assert {c.name for c in fuzz.select_cases(9, everything, ["tiny.half_width"])} == {
+        "tiny.half_width_radps.controller_file", "tiny.half_width_radps.env_kwarg"}
+
+
+def test_the_artefact_builders_leave_the_genuine_files_alone(tmp_path):
+    """A payload runs when unpickled (so a case would see it), the snapshot sees a changed byte
+    and a symlink, and the 129 MiB entry is a small zip."""
+    import pickle
+    import zipfile
+
+    from hubev_gym.tools.fuzz import artefacts as af
+
+    marker = tmp_path / "marker"
+    assert pickle.loads(af.payload_bytes(marker, pickle.dumps([1, 2]))) == [1, 2] and marker.exists()
+    (tmp_path / "d").mkdir()
+    (tmp_path / "d" / "f").write_bytes(b"x")
+    before = af.snapshot(tmp_path / "d")
+    (tmp_path / "d" / "f").write_bytes(b"y")
+    assert af.snapshot(tmp_path / "d") != before and af.snapshot(tmp_path / "absent") == {}
+    (tmp_path / "d" / "link").symlink_to(tmp_path / "elsewhere")
+    assert af.snapshot(tmp_path / "d")["link"] == f"-> {tmp_path / 'elsewhere'}"
+    (tmp_path / "d" / ".hubev-staging-x").mkdir()
+    assert af.staging_left(tmp_path) == [str(tmp_path / "d" / ".hubev-staging-x")]
+    model = tmp_path / "m.zip"
+    af.write_entries(model, {"a": b"1", "policy.pth": b"2"})
+    af.replace_entry(model, "policy.pth", 129 * 2**20, zipfile.ZIP_DEFLATED)
+    assert model.stat().st_size < 2**20
+    assert zipfile.ZipFile(model).getinfo("policy.pth").file_size == 129 * 2**20
+    af.declare_size(model, "policy.pth", 1000)
+    assert zipfile.ZipFile(model).getinfo("policy.pth").file_size == 1000
 
 if KNOWN:  # an accepted failure turns into an XPASS (a failure of the suite) the day it is fixed
     @pytest.mark.parametrize("known", [pytest.param(k, id=f"{k[0]}:{k[1]}",
@@ -113,10 +220,13 @@ def test_config_values_follow_the_metadata():
 
 
 def test_cli_prints_the_table_and_replays(capsys):
-    code = fuzz_cli.main(["--steps", "80", "--configs", "3", "--determinism", "1", "--ids",
-                      "HubEV-DLC-LowMu-v0", "--workers", "1"])
+    code = fuzz_cli.main(["--steps", "80", "--configs", "3", "--determinism", "1", "--workers", "1",
+                          "--ids", "HubEV-DLC-LowMu-v0", "--artefacts", "0", "--artefact-bounds", "1"])
     out = capsys.readouterr().out
     assert code in (0, 1) and "category" in out and "actions.valid" in out and "total" in out
+    assert "artefacts.bounds" in out and "the bounds of 1 fields" in out
+    assert fuzz_cli.main(["--artefact-case", "no_such_case"]) == 2
+    assert "hubev-fuzz: --artefact-case 'no_such_case': no case" in capsys.readouterr().err
     program = {"seed": 5, "segments": [{"kind": "uniform", "n": 3, "rng": 1, "dtype": "float32"},
                                        {"kind": "nonfinite", "values": [float("nan"), 0.0, 0.0, 0.0]}]}
     spec = json.dumps({"id": "HubEV-DLC-LowMu-v0", "mode": "absolute", "program": program})

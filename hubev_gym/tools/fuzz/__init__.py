@@ -1,6 +1,6 @@
 """``hubev-fuzz``: the permanent fault campaign (issue 15), tried as a hostile or careless user would.
 
-Three categories, each with its invariants:
+Four category families, each with its invariants:
 
 **actions** (``--steps N`` env steps, spread evenly over every registered id × every action mode
 of :data:`~hubev_gym.actions.ACTION_MODES`). Each (id, mode) runs *programs*: a reset seed and
@@ -39,6 +39,70 @@ be refused. Each case runs in a worker process killed at the timeout, so a hang 
 is bit-identical (observations, rewards, flags) when repeated on the same env, after episodes with
 other seeds, on an env rebuilt by ``pickle``, and in another worker process.
 
+**artefacts** (``--artefacts N`` command cases, ``--artefact-bounds K`` fields; issue 26): hostile
+and careless-user files given to the real commands, each case a subprocess ``python -m
+hubev_gym.cli.<command>`` (:mod:`~hubev_gym.tools.fuzz.artefact_cases` lists them, built by
+:mod:`~hubev_gym.tools.fuzz.artefacts`). The genuine artefacts they are made from are built once
+per campaign in a temporary folder, by subprocess too (this package imports nothing of
+``agents``): a two-episode dataset (``hubev-dataset``), a 128-step SAC run with its checkpoint
+and replay buffer (``hubev-train``), a shipped agent of ``agents/pretrained`` (copied), the config
+folder (copied). Categories and cases:
+
+- ``artefacts.datasets`` (``hubev-train --init-from``): a ``metadata.json`` without
+  ``observation_space`` whose ``env_spec`` entry point is ``os:system`` or ``runpy:run_path``
+  (Minari's own loader would make it), nine tampered fields (a non-HubEV or entry-point env id, a
+  scenario path, a residual base ``os:system``, an option out of range, wrong types, no ``hubev``
+  section), a metadata file that is no object, no JSON, or 5 MiB; actions of NaN, 1e30 or 1.5
+  (outside the action space), an infinite observation or reward; an HDF5 external link.
+- ``artefacts.runs`` (``hubev-train --resume``): every pickled entry of the checkpoint replaced
+  by a payload (must resume, rc 0, nothing unpickled), ``latest.json`` naming a file outside the
+  run (relative, absolute, a symlinked checkpoint), nine fields out of place, four malformed
+  files (a list, ``{}``, no JSON, a null model); the replay buffer or statistics symlinked
+  outside; a pickled replay buffer or statistics file without ``--trust-pickle``.
+- ``artefacts.models`` (``hubev-eval --policy``): a ``policy.pth`` of 129 MiB of zeros (a small
+  zip), a directory declaring 3 GiB (with and without ``--trust-pickle``) or understating the
+  size, a ``.pth`` whose own member inflates past the cap, five sidecar values out of range; the
+  shipped agent with its pickled entries replaced by payloads must still evaluate.
+- ``artefacts.yaml``: a ``--config`` nested 500 lists deep and one with a duplicate key
+  (``hubev-train``); a ``HUBEV_CONFIG_DIR`` whose ``dlc_high_mu.yaml`` is nested 500 deep, read by
+  ``hubev-sim`` and by ``hubev-eval`` (refused), while another scenario of the folder runs; a
+  scenario file with a duplicate key, of 10 MB (the cap is 1 MB), an alias bomb (``hubev-sim``).
+- ``artefacts.tiny``: ``mpc.yaw_moment_increment_max_nm`` = 1e-205,
+  ``allocation.loss_eval_min_torque_nm`` = 1e-300, ``phase_plane.half_width_radps`` = 5e-324, in
+  the controller file of a ``HUBEV_CONFIG_DIR`` (``hubev-sim``) and as ``hubev-eval --env-kwarg
+  controller_overrides=...``.
+- ``artefacts.disk_full`` (only where a tmpfs can be mounted, else a note): ``hubev-dataset``
+  writing into a 2 MB tmpfs left with 16 kB, ``hubev-tune`` with its ``--out`` there and with its
+  ``--storage`` there.
+- ``artefacts.bounds`` (in a worker, :mod:`~hubev_gym.tools.fuzz.bounds`; the whole sweep is
+  tests/test_bounds_sweep.py): a seeded sample of K numeric fields of the vehicle, controller and
+  scenario files, env options, reward and cost (all of them if K is large), each at each of its
+  bounds (the next float inside an open one), where the env resets and the ``reference`` policy
+  steps ``--artefact-steps`` times with finite observations and rewards (or a check between
+  fields refuses it in one line), and just past each bound, where it is refused by a one-line
+  ``ConfigError`` naming the field's dotted path.
+
+Invariants of a command case: (a) a hostile or invalid input exits non-zero (not by a signal) with
+stderr exactly one line starting ``<prog>: ``, no ``Traceback``, naming the file and the field
+(the line ``hubev_gym: compiling kernels ...`` of a first run is not counted); a legitimate
+control input exits 0; (b) no code ran: each pickle-bearing artefact carries a payload whose
+unpickling writes a marker file (a stored env spec runs a command or a script that would), and the
+marker is absent afterwards; (c) nothing half-written: the files of the output folder and of the
+inputs (the run folder for a resume) are the same before and after a refused case (a snapshot of
+every file's bytes and every symlink), and no ``.hubev-staging-*`` is left anywhere in the case's
+folder; (d) each command exits within ``--artefact-timeout`` seconds, else its process group is
+killed (a ``hang``). A case fails with the first broken invariant as its kind (``hang``,
+``code_ran``, ``crashed``, ``accepted``, ``traceback``, ``not_one_line``, ``does_not_name``,
+``half_written``, ``staging_left``, ``control_failed``, ``stderr_says``), all of them in the
+detail. Budget: the first ``len(KINDS)`` cases are one of every kind (its first variant), then the
+other variants follow in an order drawn from ``--seed`` (``--artefacts 100`` runs every case);
+``--artefact-case NAME`` runs the cases whose name starts with NAME. Without the rl extra
+(stable_baselines3, h5py, minari) the dataset, run, model, agent-config and disk-full cases are
+skipped with a note, and without optuna the ``hubev-tune`` ones; a genuine artefact that cannot be
+made is a failure (``setup_failed``). The artefact family runs only when asked for:
+:func:`run_campaign`'s default is none, ``hubev-fuzz``'s :data:`DEFAULT_ARTEFACTS` cases and
+:data:`DEFAULT_ARTEFACT_BOUNDS` fields (about 2 min on 2 cores).
+
 How the cases are drawn. A hypothesis property stops at its first failure and shrinks it, while
 a campaign must count every case tried, passed and failed, so hypothesis's runner is used only to
 *draw*: the action programs come from a ``@given`` property run with ``settings(max_examples=...,
@@ -67,13 +131,19 @@ import math
 import os
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from hubev_gym.tools.fuzz.actions import action_program_strategy, run_action_program, state_fingerprint
+from hubev_gym.tools.fuzz.artefact_cases import CASE_TIMEOUT_S, CASES, KINDS, select_cases
+from hubev_gym.tools.fuzz.artefact_checks import cleanup, prepare
+from hubev_gym.tools.fuzz.bounds import sample_fields
 from hubev_gym.tools.fuzz.common import (
     ACTION_CATEGORIES,
+    ALL_CATEGORIES,
+    ARTEFACT_CATEGORIES,
     BAD_DTYPES,
     BAD_SHAPES,
     CATEGORIES,
@@ -86,6 +156,12 @@ from hubev_gym.tools.fuzz.common import (
 )
 from hubev_gym.tools.fuzz.configs import config_leaves, config_repro, draw_config_cases, value_for
 from hubev_gym.tools.fuzz.workers import Pool
+
+DEFAULT_ARTEFACTS = 40
+"""Artefact command cases at the default budget: every kind of :data:`KINDS` once, then further
+variants (see :func:`~hubev_gym.tools.fuzz.artefact_cases.select_cases`)."""
+DEFAULT_ARTEFACT_BOUNDS = 40
+"""Fields of the bounds sweep at the default budget (a seeded sample)."""
 
 
 # ----------------------------------------------------------------------------------- campaign
@@ -157,14 +233,23 @@ def sweep_program(k: int, seed: int) -> dict:
 
 def run_campaign(steps: int = 2000, configs: int = 60, seed: int = 0, ids: list[str] | None = None,
                  modes: list[str] | None = None, determinism: int = 12, config_steps: int = 20,
-                 timeout: float = 30.0, workers: int | None = None, progress: bool = False) -> dict:
-    """Run the campaign; returns ``{"tried", "failed", "kinds", "failures", "notes", "seconds",
-    "settings"}`` (``tried``/``failed`` per category of :data:`CATEGORIES`)."""
+                 timeout: float = 30.0, workers: int | None = None, progress: bool = False,
+                 artefacts: int = 0, artefact_bounds: int = 0,
+                 artefact_steps: int = 20, artefact_timeout: float = CASE_TIMEOUT_S,
+                 artefact_cases: list[str] | None = None) -> dict:
+    """Run the campaign; returns ``{"tried", "failed", "kinds", "failures", "notes", "artefacts",
+    "seconds", "settings"}`` (``tried``/``failed`` per category of :data:`ALL_CATEGORIES`). The
+    artefact cases run only when asked for (``hubev-fuzz`` asks for :data:`DEFAULT_ARTEFACTS`
+    and :data:`DEFAULT_ARTEFACT_BOUNDS`)."""
     import gymnasium as gym
 
     from hubev_gym.actions import ACTION_MODES
 
     t_start = time.perf_counter()
+    unknown = [p for p in artefact_cases or [] if not any(c.name.startswith(p) for c in CASES)]
+    if unknown:
+        raise ValueError(f"--artefact-case {unknown[0]!r}: no case's name starts so (the kinds: "
+                         f"{', '.join(KINDS)})")
     all_ids = hubev_env_ids()
     ids = list(ids or all_ids)
     unknown = [i for i in ids if i not in all_ids]
@@ -183,7 +268,13 @@ def run_campaign(steps: int = 2000, configs: int = 60, seed: int = 0, ids: list[
         labels.append({"category": case["category"], "repro": config_repro(case)})
     trace_pairs = _determinism_tasks(ids, modes, determinism, seed, timeout, tasks, labels)
     tally = Tally()
-    traces = _run_tasks(tasks, labels, workers, tally, progress, t_start)
+    art = _artefact_tasks(artefacts, artefact_bounds, seed, artefact_steps, artefact_timeout, tasks, labels,
+                          tally, artefact_cases)
+    try:
+        traces = _run_tasks(tasks, labels, workers, tally, progress, t_start, art["cases"])
+    finally:
+        if art["root"] is not None:
+            cleanup(art.pop("root"))
     for i, (j,) in trace_pairs.items():
         if i in traces and j in traces:
             if traces[i] == traces[j]:
@@ -192,11 +283,54 @@ def run_campaign(steps: int = 2000, configs: int = 60, seed: int = 0, ids: list[
                 tally.fail("determinism", "differs_other_process", "the same seeded episode differs in "
                            "another process", labels[i]["repro"])
     report = tally.as_dict()
+    report["artefacts"] = {k: v for k, v in art.items() if k != "root"}
     report["seconds"] = round(time.perf_counter() - t_start, 1)
     report["settings"] = {"steps": steps, "configs": configs, "seed": seed, "ids": ids, "modes": modes,
                           "determinism": determinism, "config_steps": config_steps, "timeout": timeout,
-                          "workers": workers, "configs_drawn": len(cases)}
+                          "workers": workers, "configs_drawn": len(cases), "artefacts": artefacts,
+                          "artefact_bounds": artefact_bounds, "artefact_steps": artefact_steps,
+                          "artefact_timeout": artefact_timeout}
     return report
+
+
+def _artefact_tasks(n: int, k: int, seed: int, steps: int, timeout: float,
+                    tasks: list[tuple[str, dict, float]], labels: list[dict], tally: Tally,
+                    only: list[str] | None) -> dict:
+    """Append the artefact tasks: ``n`` command cases (those whose name starts with one of
+    ``only``, if given; after making the genuine artefacts in a temporary folder) and the bounds
+    of ``k`` fields. Returns ``{"root": the folder or None, "cases": {case: {"status": "passed" |
+    "failed", "seconds": ...}} (filled as they finish), "notes": [...], "fields": [...],
+    "available": what the cases may need that is here (``rl``, ``mount``, ...)}``."""
+    import tempfile
+
+    out: dict = {"root": None, "cases": {}, "notes": [], "fields": [], "available": []}
+    if n > 0:
+        root = Path(tempfile.mkdtemp(prefix="hubev-fuzz-artefacts-"))
+        out["root"] = root
+        try:
+            ctx, available, notes, failures = prepare(root, timeout)
+        except BaseException:
+            cleanup(root)
+            raise
+        out["notes"] += notes
+        out["available"] = sorted(available)
+        for category, detail in failures:
+            tally.fail(category, "setup_failed", detail, f"making the genuine artefacts in {root}")
+        chosen = select_cases(n, available, only, seed + 3)
+        skipped = sorted({c.name for c in CASES if not c.needs <= available})
+        if skipped:
+            out["notes"].append(f"artefacts: {len(skipped)} case(s) cannot run here: "
+                                f"{', '.join(skipped[:8])}{' ...' if len(skipped) > 8 else ''}")
+        for case in chosen:
+            tasks.append(("artefact", {"case": case.name, "ctx": ctx, "timeout": timeout}, timeout + 60))
+            labels.append({"category": f"artefacts.{case.family}", "case": case.name,
+                           "repro": f"[{case.name}] hubev-fuzz --steps 0 --configs 0 --determinism 0 "
+                                    f"--artefact-bounds 0 --artefact-case {case.name}"})
+    for path in sample_fields(k, seed + 2) if k > 0 else []:
+        tasks.append(("bounds", {"path": path, "steps": steps}, timeout + 60))
+        labels.append({"category": "artefacts.bounds", "repro": f"the bounds of {path}"})
+        out["fields"].append(path)
+    return out
 
 
 def _action_tasks(ids: list[str], modes: list[str], steps: int, seed: int,
@@ -241,9 +375,10 @@ def _determinism_tasks(ids: list[str], modes: list[str], determinism: int, seed:
 
 
 def _run_tasks(tasks: list[tuple[str, dict, float]], labels: list[dict], workers: int, tally: Tally,
-               progress: bool, t_start: float) -> dict[int, str]:
+               progress: bool, t_start: float, cases: dict[str, str]) -> dict[int, str]:
     """Run the tasks in ``workers`` killable processes, tallying each result (a hang, a dead
-    worker, a campaign error, or the task's own tally); returns the traces by task index."""
+    worker, a campaign error, or the task's own tally) and each artefact case's outcome in
+    ``cases``; returns the traces by task index."""
     traces: dict[int, str] = {}
     done = [0]
 
@@ -266,6 +401,10 @@ def _run_tasks(tasks: list[tuple[str, dict, float]], labels: list[dict], workers
                 traces[i] = result["trace"]
             if "tried" in result:
                 tally.merge(result)
+        if "case" in lab:
+            failed = any(k in result for k in ("hang", "died", "error")) or bool(result.get("failed"))
+            cases[lab["case"]] = {"status": "failed" if failed else "passed",
+                                  "seconds": result.get("seconds")}
 
     Pool(workers).run(tasks, on_result)
     return traces
@@ -276,10 +415,12 @@ def format_report(report: dict, show: int = 12) -> str:
     lines = [f"hubev-fuzz: seed {s['seed']}, {s['steps']} action steps over {len(s['ids'])} ids x "
              f"{len(s['modes'])} action modes, {s['configs_drawn']} configs ({s['config_steps']} steps "
              f"each, timeout {s['timeout']:g} s), {s['determinism']} determinism comparisons, "
-             f"{s['workers']} workers, {report['seconds']} s", "",
+             f"{len(report['artefacts']['cases'])} artefact cases and the bounds of "
+             f"{len(report['artefacts']['fields'])} fields, {s['workers']} workers, "
+             f"{report['seconds']} s", "",
              f"{'category':<24} {'tried':>8} {'passed':>8} {'failed':>8}"]
     tot = [0, 0]
-    for cat in CATEGORIES:
+    for cat in CATEGORIES + (ARTEFACT_CATEGORIES if s["artefacts"] or s["artefact_bounds"] else ()):
         t, f = report["tried"].get(cat, 0), report["failed"].get(cat, 0)
         tot[0] += t
         tot[1] += f
@@ -301,6 +442,7 @@ def format_report(report: dict, show: int = 12) -> str:
     if report["notes"]:
         lines += ["", f"notes: {len(report['notes'])} extreme values accepted (ran fine), e.g.:"]
         lines += [f"    {n['accepted_and_ran']}" for n in report["notes"][:5]]
+    lines += [f"note: {n}" for n in report["artefacts"]["notes"]]
     return "\n".join(lines)
 
 
@@ -356,7 +498,9 @@ def soak(steps: int, seed: int = 0, env_id: str = "HubEV-Random-v0") -> dict:
             "growth_mb": end - start, "passed": end - start <= SOAK_GROWTH_LIMIT_MB}
 
 
-__all__ = ["ACTION_CATEGORIES", "BAD_DTYPES", "BAD_SHAPES", "CATEGORIES", "CONFIG_CATEGORIES", "EDGE_VALUES",
-           "SOAK_GROWTH_LIMIT_MB", "VALID_DTYPES", "VALUE_CLASSES", "Pool", "Tally", "config_leaves",
-           "config_repro", "draw_config_cases", "format_report", "hubev_env_ids", "replay",
-           "run_action_program", "run_campaign", "soak", "state_fingerprint", "sweep_program", "value_for"]
+__all__ = ["ACTION_CATEGORIES", "ALL_CATEGORIES", "ARTEFACT_CATEGORIES", "BAD_DTYPES", "BAD_SHAPES",
+           "CASES", "CASE_TIMEOUT_S", "CATEGORIES", "CONFIG_CATEGORIES", "DEFAULT_ARTEFACTS",
+           "DEFAULT_ARTEFACT_BOUNDS", "EDGE_VALUES", "KINDS", "SOAK_GROWTH_LIMIT_MB", "VALID_DTYPES",
+           "VALUE_CLASSES", "Pool", "Tally", "config_leaves", "config_repro", "draw_config_cases",
+           "format_report", "hubev_env_ids", "replay", "run_action_program", "run_campaign",
+           "select_cases", "soak", "state_fingerprint", "sweep_program", "value_for"]

@@ -13,7 +13,10 @@ ACTION_CATEGORIES = ("actions.valid", "actions.clipped", "actions.huge_finite", 
                      "actions.wrong_shape", "actions.wrong_dtype")
 VALUE_CLASSES = ("in_range", "at_bound", "out_of_range", "wrong_type", "nonfinite", "huge", "tiny", "long")
 CONFIG_CATEGORIES = tuple(f"configs.{c}" for c in VALUE_CLASSES) + ("configs.combined",)
+ARTEFACT_FAMILIES = ("datasets", "runs", "models", "yaml", "bounds", "tiny", "disk_full")
+ARTEFACT_CATEGORIES = tuple(f"artefacts.{f}" for f in ARTEFACT_FAMILIES)
 CATEGORIES = ACTION_CATEGORIES + CONFIG_CATEGORIES + ("determinism",)
+ALL_CATEGORIES = CATEGORIES + ARTEFACT_CATEGORIES
 MAX_MESSAGE_CHARS = 2000
 LONG = 100_000
 F32_MAX = float(np.finfo(np.float32).max)

@@ -16,6 +16,8 @@ from typing import Any
 import numpy as np
 
 from hubev_gym.tools.fuzz.actions import task_actions
+from hubev_gym.tools.fuzz.artefact_checks import task_artefact
+from hubev_gym.tools.fuzz.bounds import task_bounds
 from hubev_gym.tools.fuzz.common import Tally
 from hubev_gym.tools.fuzz.configs import task_config
 
@@ -85,7 +87,8 @@ def _task_selftest_exit(payload: dict) -> dict:
     os._exit(3)
 
 
-TASKS = {"actions": task_actions, "config": task_config, "determinism": _task_determinism,
+TASKS = {"actions": task_actions, "config": task_config, "artefact": task_artefact, "bounds": task_bounds,
+         "determinism": _task_determinism,
          "trace": _task_trace, "selftest_sleep": _task_selftest_sleep, "selftest_exit": _task_selftest_exit}
 
 
