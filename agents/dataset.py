@@ -281,6 +281,7 @@ def write_minari(data_dir: Path, env: gym.Env, buffers: list, metas: list, metad
     :class:`~hubev_gym.tools.outputs.OutputSet`); a writer that died is one naming its signal."""
     import multiprocessing
 
+    data_dir = Path(data_dir).absolute()  # Minari joins a relative data path twice
     method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
     ctx = multiprocessing.get_context(method)
     receive, send = ctx.Pipe(duplex=False)

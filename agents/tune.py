@@ -288,7 +288,7 @@ def tune(algo: str, env_id: str, timesteps: int, out: str | Path, config: str | 
         raise ConfigError(f"eval_episodes = {eval_episodes}: must be >= 1")
     trial_keys = {"eval_freq": math.ceil(timesteps / n_evaluations), "eval_episodes": eval_episodes,
                   "save_freq": 0}
-    own_db = None if storage or (out / "study.db").exists() else out / "study.db"  # made by this run
+    own_db = _new_sqlite_file(storage, out)
     storage = storage or f"sqlite:///{(out / 'study.db').resolve()}"
     study_name = study_name or f"{algo}_{env_id}"
     attrs = {"algo": algo, "env_id": env_id, "timesteps": timesteps, "n_evaluations": n_evaluations,
@@ -303,7 +303,7 @@ def tune(algo: str, env_id: str, timesteps: int, out: str | Path, config: str | 
     with full_device_reported(out):
         write_outputs(study, out, storage, command)  # tune.json now: a killed run's --out continues
         try:
-            _optimize(study, objective, n_trials, timeout, storage)
+            _optimize(study, objective, n_trials, timeout, storage, own_db)
         except BaseException:  # also Ctrl-C: the trials finished so far, if they can be written
             with contextlib.suppress(Exception):
                 write_outputs(study, out, storage, command)
@@ -312,9 +312,31 @@ def tune(algo: str, env_id: str, timesteps: int, out: str | Path, config: str | 
     return TuneResult(study, best)
 
 
-def _optimize(study: Any, objective: Any, n_trials: int, timeout: float | None, storage: str) -> None:
+def _new_sqlite_file(storage: str | None, out: Path) -> Path | None:
+    """The SQLite file this run creates: ``OUT/study.db`` or a ``sqlite:///PATH`` storage that does
+    not exist yet (``None``: it exists, or the storage is another database)."""
+    if storage is None:
+        path = out / "study.db"
+    elif storage.startswith("sqlite:///"):
+        path = Path(storage[len("sqlite:///"):].split("?", 1)[0])
+    else:
+        return None
+    return None if path.exists() else path
+
+
+def _remove_db(own_db: Path | None) -> None:
+    """The SQLite file this run made (:func:`_new_sqlite_file`) and its journal, removed."""
+    if own_db is not None:
+        for path in (own_db, own_db.with_name(own_db.name + "-journal")):
+            path.unlink(missing_ok=True)
+
+
+def _optimize(study: Any, objective: Any, n_trials: int, timeout: float | None, storage: str,
+              own_db: Path | None = None) -> None:
     """``study.optimize``; a storage that fails to record a trial (Optuna then fails an internal
-    assertion) is a ConfigError naming ``--storage`` and the database's own message."""
+    assertion) is a ConfigError naming ``--storage`` and the database's own message. A database
+    this run made (``own_db``) that holds no complete or pruned trial then is removed (nothing
+    half-written)."""
     import optuna
     from sqlalchemy.exc import SQLAlchemyError
 
@@ -325,6 +347,9 @@ def _optimize(study: Any, objective: Any, n_trials: int, timeout: float | None, 
         cause = _storage_cause(exc)
         if cause is None:
             raise
+        with contextlib.suppress(Exception):
+            if not any(t.state.name in ("COMPLETE", "PRUNED") for t in study.get_trials(deepcopy=False)):
+                _remove_db(own_db)
         raise ConfigError(f"--storage {_shown_url(storage)}: cannot record a trial: "
                           f"{one_line(cause)}") from exc
 
@@ -372,9 +397,7 @@ def _open_study(storage: str, name: str, attrs: dict, sampler_seed: int | None, 
             cause = one_line(_storage_cause(exc) or exc)
             raise ConfigError(f"--storage {_shown_url(storage)}: {cause}") from None
     except BaseException:
-        if own_db is not None:
-            for path in (own_db, own_db.with_name(own_db.name + "-journal")):
-                path.unlink(missing_ok=True)
+        _remove_db(own_db)
         raise
 
 

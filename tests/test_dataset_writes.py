@@ -84,3 +84,12 @@ def test_a_writer_that_dies_or_fails_is_an_os_error(tmp_path, monkeypatch):
     monkeypatch.setattr(dataset, "_store", lambda *a: (_ for _ in ()).throw(ValueError("bad episode")))
     with pytest.raises(OSError, match=r"main_data.hdf5: ValueError: bad episode"):
         dataset.write_minari(tmp_path / "data", env, [], [], {})
+
+
+def test_a_relative_out_is_written(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    summary = dataset.write_dataset("ds", "uniform", env_id=ENV, episodes=1)
+    assert summary["episodes"] == 1 and summary["steps"] > 0
+    loaded = dataset.load_dataset("ds")
+    assert loaded.n_episodes == 1 and len(loaded.actions) == summary["steps"]
+    assert not [p.name for p in (tmp_path / "ds").iterdir() if p.name.startswith(STAGING_PREFIX)]

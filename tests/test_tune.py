@@ -335,6 +335,7 @@ def test_a_storage_that_cannot_record_a_trial_is_one_line(files, tmp_path, monke
     assert capsys.readouterr().err.splitlines()[-1] == (
         f"hubev-tune: --storage sqlite:///{(out / 'study.db').resolve()}: cannot record a trial: database or "
         "disk is full")
+    assert not (out / "study.db").exists()   # made by this run, no trial finished in it
 
 
 def test_a_study_that_cannot_be_made_is_one_line_and_leaves_no_database(files, tmp_path, monkeypatch, capsys):
@@ -352,8 +353,13 @@ def test_a_study_that_cannot_be_made_is_one_line_and_leaves_no_database(files, t
     assert capsys.readouterr().err.splitlines() == [
         f"hubev-tune: --storage sqlite:///{(out / 'study.db').resolve()}: database or disk is full"]
     assert list(out.iterdir()) == []
-    storage = tmp_path / "mine.db"   # a storage of the user's: never removed
+    storage = tmp_path / "new.db"   # named by --storage, made by this run: removed as well
     args = tune_args(files, tmp_path / "out2", "--n-trials", "1", "--storage", f"sqlite:///{storage}")
+    assert main(args) == 2
+    assert not storage.exists()
+    storage = tmp_path / "mine.db"   # a database that was there before the run: never removed
+    storage.write_bytes(b"")   # SQLite reads an empty file as an empty database
+    args = tune_args(files, tmp_path / "out3", "--n-trials", "1", "--storage", f"sqlite:///{storage}")
     assert main(args) == 2
     assert storage.exists()
 
