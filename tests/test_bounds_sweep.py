@@ -1,4 +1,4 @@
-"""Every numeric field at each of its bounds makes an env that steps (issue 26).
+"""Every numeric field at each of its bounds makes an env that steps.
 
 Each numeric field of the vehicle, controller and scenario files, and of the env options, reward
 and cost, is set on its own to its lower and to its upper bound (for an open bound ``gt`` / ``lt``

@@ -67,8 +67,18 @@ def _ulp_error(got: float, exact) -> float:
     return float(abs(mpmath.mpf(got) - exact) / ulp)
 
 
+_LOG2_10 = 3.321928094887362  # log2(10), written out: no libm call at import
+_LN2 = 0.6931471805599453  # ln 2, correctly rounded
+
+
 def _log_uniform(rng, lo_exp: float, hi_exp: float, n: int, signed: bool = True) -> np.ndarray:
-    x = 10.0 ** rng.uniform(lo_exp, hi_exp, n)
+    """|x| spread log-uniformly over about [10^lo_exp, 10^hi_exp]: a uniform mantissa in [1, 2)
+    scaled by a uniform power of two, both exact. ``10.0 ** u`` would not do: where numpy has no
+    SIMD loop for float64 ``power`` it calls the C library's ``pow``, whose last bit follows the
+    CPU (glibc's FMA and non-FMA variants), so the inputs would differ between the environments
+    that :func:`test_same_bits_across_cpus` compares."""
+    exponents = rng.integers(math.floor(lo_exp * _LOG2_10), math.ceil(hi_exp * _LOG2_10), n)
+    x = np.ldexp(rng.uniform(1.0, 2.0, n), exponents)
     return x * rng.choice([-1.0, 1.0], n) if signed else x
 
 
@@ -132,7 +142,7 @@ def inputs_1(name: str, rng: np.random.Generator) -> np.ndarray:
                     ),
                     2,
                 ),
-                _near(np.array([0.5, 1.5]) * np.log(2) * [[1], [-1]], 2).ravel(),
+                _near(np.array([0.5, 1.5]) * _LN2 * [[1], [-1]], 2).ravel(),
                 [1.0, -1.0, 5e-324, -5e-324],
             ]
         )
@@ -142,7 +152,7 @@ def inputs_1(name: str, rng: np.random.Generator) -> np.ndarray:
                 rng.uniform(-40.0, 709.0, n),
                 rng.uniform(-2.0, 2.0, 3000),
                 _log_uniform(rng, -20, 0, 2000),
-                _near(np.array([56 * np.log(2), -56 * np.log(2), 0.5 * np.log(2), -0.5 * np.log(2)]), 2),
+                _near(np.array([56 * _LN2, -56 * _LN2, 0.5 * _LN2, -0.5 * _LN2]), 2),
                 _SUBNORMALS,
                 -_SUBNORMALS,
                 [709.78, -709.0, 1e-16],

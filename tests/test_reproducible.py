@@ -53,6 +53,33 @@ SETTINGS = {
 }
 
 
+BLAS_CPU_FLAGS = {"Prescott": {"pni"}, "Haswell": {"avx2", "fma"},
+                  "SkylakeX": {"avx512f", "avx512dq", "avx512bw", "avx512vl"}}
+"""The CPU flags (``/proc/cpuinfo``) each forced OpenBLAS kernel executes: on a CPU without them
+the kernel dies of an illegal instruction (SIGILL), so that setting cannot be tried there."""
+
+
+def _cpu_flags() -> set[str]:
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return set()
+    line = next((ln for ln in text.splitlines() if ln.startswith("flags")), "")
+    return set(line.partition(":")[2].split())
+
+
+CPU_FLAGS = _cpu_flags()
+
+
+def missing_flags(setting: str) -> set[str]:
+    """The CPU flags that ``setting``'s BLAS kernel needs and this CPU lacks (empty: it runs)."""
+    core = SETTINGS[setting].get("OPENBLAS_CORETYPE")
+    return BLAS_CPU_FLAGS.get(core, set()) - CPU_FLAGS if core else set()
+
+
+RUNNABLE = [name for name in SETTINGS if not missing_flags(name)]
+
+
 def run_digest(extra: dict, tmp: Path, quick: bool = False) -> dict:
     env = {k: v for k, v in os.environ.items() if k not in CLEARED}
     env.update(extra, HUBEV_COMPILE_NOTICE="0", PYTHONPATH=str(ROOT))
@@ -70,12 +97,15 @@ def digests(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("digest")
     with ThreadPoolExecutor(2) as pool:
         futures = {name: pool.submit(run_digest, extra, tmp) for name, extra in
-                   {"machine default": {}, **SETTINGS}.items()}
+                   {"machine default": {}, **{k: SETTINGS[k] for k in RUNNABLE}}.items()}
         return {name: f.result() for name, f in futures.items()}
 
 
 @pytest.mark.parametrize("setting", list(SETTINGS))
 def test_every_episode_is_identical_to_the_last_bit(digests, setting):
+    if missing_flags(setting):
+        pytest.skip(f"{setting}: this CPU lacks {', '.join(sorted(missing_flags(setting)))} "
+                    "(the kernel would die of an illegal instruction)")
     base, other = digests["machine default"], digests[setting]
     assert other.keys() == base.keys()
     changed = [k for k in base if other[k] != base[k]]
@@ -97,13 +127,14 @@ def test_the_digest_covers_every_shipped_agent_on_the_compiled_path(digests):
 
 def test_the_settings_take_effect():
     """Each setting changes what it claims to, so an identical digest is not a setting ignored:
-    the BLAS kernel changes a float32 matrix product, numpy's switch its ``exp``, the glibc
+    the BLAS kernel changes a float32 matrix product, numpy's switch its float32 ``exp``, the glibc
     tunable ``math.exp`` inside numba, the numba CPU the compiled code."""
     probe = r"""
 import hashlib, math, sys, numpy as np, numba
 rng = np.random.default_rng(0)
 a, b = rng.standard_normal((64, 256), np.float32), rng.standard_normal((256, 256), np.float32)
 x = rng.uniform(-700.0, 700.0, 200_000)
+x32 = rng.uniform(-80.0, 80.0, 200_000).astype(np.float32)  # numpy has SIMD float32 exp on AVX2 and AVX-512
 @numba.njit
 def libm(x):
     out = np.empty_like(x)
@@ -111,7 +142,7 @@ def libm(x):
         out[i] = math.exp(x[i]) + math.sin(x[i])
     return out
 h = lambda arr: hashlib.sha256(np.ascontiguousarray(arr).tobytes()).hexdigest()[:12]
-print(h(a @ b), h(np.exp(x)), h(libm(x)), numba.config.CPU_NAME or "host")
+print(h(a @ b), h(np.exp(x32)), h(libm(x)), numba.config.CPU_NAME or "host")
 """
     def run(extra: dict) -> list[str]:
         env = {k: v for k, v in os.environ.items() if k not in CLEARED} | extra
@@ -120,7 +151,11 @@ print(h(a @ b), h(np.exp(x)), h(libm(x)), numba.config.CPU_NAME or "host")
         return out.stdout.split()
 
     base = run({})
-    assert run(SETTINGS["blas SkylakeX, 2 threads"])[0] != run(SETTINGS["blas Prescott, 1 thread"])[0]
+    widest = next(k for k in ("blas SkylakeX, 2 threads", "blas Haswell, 1 thread", "blas Prescott, 1 thread")
+                  if k in RUNNABLE)
+    if widest == "blas Prescott, 1 thread":
+        pytest.skip("this CPU runs no BLAS kernel but Prescott's: nothing to compare it with")
+    assert run(SETTINGS[widest])[0] != run(SETTINGS["blas Prescott, 1 thread"])[0]
     assert run(SETTINGS["numpy without SIMD"])[1] != base[1]
     assert run(SETTINGS["glibc libm without FMA/AVX2"])[2] != base[2]
     assert run(SETTINGS["numba for a generic x86-64"])[3] == "generic"

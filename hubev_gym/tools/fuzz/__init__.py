@@ -39,7 +39,7 @@ be refused. Each case runs in a worker process killed at the timeout, so a hang 
 is bit-identical (observations, rewards, flags) when repeated on the same env, after episodes with
 other seeds, on an env rebuilt by ``pickle``, and in another worker process.
 
-**artefacts** (``--artefacts N`` command cases, ``--artefact-bounds K`` fields; issue 26): hostile
+**artefacts** (``--artefacts N`` command cases, ``--artefact-bounds K`` fields): hostile
 and careless-user files given to the real commands, each case a subprocess ``python -m
 hubev_gym.cli.<command>`` (:mod:`~hubev_gym.tools.fuzz.artefact_cases` lists them, built by
 :mod:`~hubev_gym.tools.fuzz.artefacts`). The genuine artefacts they are made from are built once
