@@ -48,6 +48,7 @@ from agents.model_files import (
     read_entry,
 )
 from hubev_gym.config import ConfigError
+from hubev_gym.config.json_file import read_json
 
 LATEST_FILE = "latest.json"
 BUFFER_FILE = "replay_buffer.npz"
@@ -99,23 +100,13 @@ def _check_rng(path: Path, states: Any) -> None:
             raise _bad(path, f"env_rng[{i}]", f"not a {state['bit_generator']} state ({exc})") from exc
 
 
-def _read_json(path: Path) -> Any:
-    size = path.stat().st_size
-    if size > MAX_LATEST_BYTES:
-        raise ConfigError(f"{path}: {size:,} bytes, more than the {MAX_LATEST_BYTES:,} of a checkpoint index")
-    try:
-        return json.loads(path.read_bytes())
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        raise ConfigError(f"{path}: not valid JSON ({exc})") from exc
-
-
 def read_latest(directory: Path) -> dict | None:
     """``latest.json`` of a checkpoint directory, checked (module docstring); ``None`` if there is
     none; ConfigError naming the file and the field otherwise."""
     path = Path(directory) / LATEST_FILE
     if not path.is_file():
         return None
-    latest = _read_json(path)
+    latest = read_json(path, MAX_LATEST_BYTES, "a checkpoint index")
     if (not isinstance(latest, dict) or not {"model", "timesteps"} <= set(latest)
             or not set(latest) <= set(LATEST_KEYS)):
         keys = sorted(latest) if isinstance(latest, dict) else type(latest).__name__

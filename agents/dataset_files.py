@@ -34,6 +34,7 @@ import gymnasium as gym
 import numpy as np
 
 from hubev_gym.config import ConfigError
+from hubev_gym.config.json_file import read_json
 
 DATASET_FORMAT = "hubev-gym/dataset/1"
 METADATA_KEY = "hubev"
@@ -92,21 +93,6 @@ def data_path(path: str | Path) -> Path:
 
 def _refuse(where: Path, field: str, why: str) -> ConfigError:
     return ConfigError(f"dataset {where}: {METADATA_FILE} {field}: {why}")
-
-
-def _read_json(where: Path) -> dict:
-    path = where / METADATA_FILE
-    size = path.stat().st_size
-    if size > MAX_METADATA_BYTES:
-        raise ConfigError(f"dataset {where}: {METADATA_FILE} holds {size:,} bytes, more than the "
-                          f"{MAX_METADATA_BYTES:,} a dataset's metadata may hold: not read")
-    try:
-        data = json.loads(path.read_bytes())
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        raise ConfigError(f"dataset {where}: {METADATA_FILE} is not valid JSON ({exc})") from exc
-    if not isinstance(data, dict):
-        raise ConfigError(f"dataset {where}: {METADATA_FILE} must hold a JSON object")
-    return data
 
 
 def _count(where: Path, data: dict, key: str, low: int, high: int) -> int:
@@ -180,7 +166,7 @@ def read_metadata(path: str | Path) -> tuple[dict, dict]:
     """``metadata.json`` of the dataset at ``path`` (``DIR`` or ``DIR/data``), checked as the
     module docstring says: (Minari's metadata, its :data:`METADATA_KEY` entry)."""
     where = data_path(path)
-    data = _read_json(where)
+    data = read_json(where / METADATA_FILE, MAX_METADATA_BYTES, "a dataset's metadata", mapping=True)
     if data.get("data_format") != "hdf5":
         raise _refuse(where, "data_format", f"{str(data.get('data_format'))[:40]!r}: only 'hdf5' (what "
                       "hubev-dataset writes) is read")

@@ -39,6 +39,8 @@ from typing import Any
 
 import numpy as np
 
+from hubev_gym.config.json_file import read_json
+
 DESCRIPTION_ENTRY = "hubev_policy.json"
 DESCRIPTION_FORMAT = "hubev-gym/sb3-policy/1"
 STATS_FORMAT = "hubev-gym/vecnormalize/1"
@@ -133,15 +135,6 @@ STATS_RANGES = {"clip_obs": (0.0, 1e6), "clip_reward": (0.0, 1e6), "gamma": (0.0
 by a zero variance, a clip of 0 zeroes every observation."""
 
 
-def _read_json(path: Path, what: str) -> Any:
-    if path.stat().st_size > MAX_JSON_BYTES:
-        raise ValueError(f"{path}: {what} larger than {MAX_JSON_BYTES // 2**20} MB")
-    try:
-        return json.loads(path.read_text())
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{path}: {what} is not valid JSON ({exc})") from exc
-
-
 def _rms(path: Path, key: str, data: Any) -> dict:
     if not isinstance(data, dict):
         raise ValueError(f"{path}: {key} must be an object with shape, mean, var, count")
@@ -160,7 +153,7 @@ def _rms(path: Path, key: str, data: Any) -> dict:
 
 def read_stats(path: Path) -> dict:
     """The statistics of a :data:`STATS_FORMAT` file, validated (arrays as float64)."""
-    data = _read_json(path, "VecNormalize statistics")
+    data = read_json(path, MAX_JSON_BYTES, "VecNormalize statistics")
     if not isinstance(data, dict) or data.get("format") != STATS_FORMAT:
         raise ValueError(f"{path}: not a {STATS_FORMAT} file")
     out = {"obs_rms": _rms(path, "obs_rms", data.get("obs_rms")),

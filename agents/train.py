@@ -54,7 +54,6 @@ validation uses :data:`~agents.seeds.VALIDATION_SEEDS`, the leaderboard's test s
 
 from __future__ import annotations
 
-import json
 import math
 import platform
 import sys
@@ -72,6 +71,7 @@ from agents.extras import TRAINING_MODULES, require_rl
 from agents.seeds import VALIDATION_SEEDS, check_training_seeds
 from hubev_gym.actions import ACTION_MODES
 from hubev_gym.config import ConfigError
+from hubev_gym.config.json_file import read_json
 from hubev_gym.tools.evaluation import make_env, require_hubev_env
 from hubev_gym.tools.outputs import (
     MANIFEST,
@@ -255,15 +255,7 @@ def _read_summary(path: Path) -> dict:
     """A run's ``training.json`` (``{}`` if there is none), read as bounded plain JSON."""
     if not path.is_file():
         return {}
-    if path.stat().st_size > 2**20:
-        raise ConfigError(f"{path}: larger than 1 MiB: not a run summary")
-    try:
-        done = json.loads(path.read_bytes())
-    except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
-        raise ConfigError(f"{path}: not valid JSON ({exc})") from exc
-    if not isinstance(done, dict):
-        raise ConfigError(f"{path}: must hold a JSON object (a run summary)")
-    return done
+    return read_json(path, 2**20, "a run summary", mapping=True)
 
 
 def _resume_point(out: Path, total: int) -> tuple[Path, dict]:
