@@ -132,13 +132,23 @@ def _run_ray(fn: Callable[..., Any], tasks: Sequence[tuple], jobs: int, address:
         return results
     except BaseException:
         if not started:  # a caller's instance goes on: our tasks do not
-            for ref in refs:
-                with contextlib.suppress(Exception):
-                    ray.cancel(ref, force=True)
+            _cancel_unfinished(ray, refs)
         raise
     finally:
         if started:
             ray.shutdown()
+
+
+def _cancel_unfinished(ray: Any, refs: list) -> None:
+    """Cancel the tasks of ``refs`` that have not finished, without killing their workers: a
+    forced cancel racing with a task's completion aborts the driver process inside Ray
+    (``Check failed: it != submissible_tasks_.end()``, seen with Ray 2.61 when one task failed and
+    the finished ones were cancelled)."""
+    with contextlib.suppress(Exception):
+        _, pending = ray.wait(refs, num_returns=len(refs), timeout=0)
+        for ref in pending:
+            with contextlib.suppress(Exception):
+                ray.cancel(ref, force=False)
 
 
 RAY_DEATHS = {"WorkerCrashedError": "its worker process died", "NodeDiedError": "its node died",
