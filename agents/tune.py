@@ -74,6 +74,7 @@ import yaml
 
 from agents.config import default_config_path, load_agent_config
 from agents.extras import TRAINING_MODULES, require_rl
+from hubev_gym._startup import exception_chain
 from hubev_gym.config import ConfigError, bounded, build, merge, one_line, parse_yaml, short
 from hubev_gym.extras import TUNE_MODULES, require_scale
 from hubev_gym.tools.outputs import (
@@ -359,12 +360,10 @@ def _storage_cause(exc: BaseException) -> BaseException | None:
     import optuna
     from sqlalchemy.exc import SQLAlchemyError
 
-    found, seen = None, set()
-    while exc is not None and id(exc) not in seen:
-        seen.add(id(exc))
-        if isinstance(exc, (SQLAlchemyError, optuna.exceptions.StorageInternalError)):
-            found = exc.orig if isinstance(getattr(exc, "orig", None), Exception) else exc
-        exc = exc.__cause__ or exc.__context__
+    found = None
+    for err in exception_chain(exc):
+        if isinstance(err, (SQLAlchemyError, optuna.exceptions.StorageInternalError)):
+            found = err.orig if isinstance(getattr(err, "orig", None), Exception) else err
     return found
 
 

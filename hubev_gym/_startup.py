@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Iterator
 
 EXIT_INTERRUPTED = 130
 
@@ -19,15 +20,18 @@ def is_console_command(argv: list[str]) -> bool:
     return bool(argv) and os.path.basename(argv[0]).startswith("hubev-")
 
 
-def is_interrupt(exc: BaseException | None) -> bool:
-    """Whether ``exc`` is a ``KeyboardInterrupt`` or was raised from or while handling one."""
+def exception_chain(exc: BaseException | None) -> Iterator[BaseException]:
+    """``exc``, then the exception it was raised from or while handling, and so on, each once."""
     seen: set[int] = set()
     while exc is not None and id(exc) not in seen:
-        if isinstance(exc, KeyboardInterrupt):
-            return True
         seen.add(id(exc))
+        yield exc
         exc = exc.__cause__ or exc.__context__
-    return False
+
+
+def is_interrupt(exc: BaseException | None) -> bool:
+    """Whether ``exc`` is a ``KeyboardInterrupt`` or was raised from or while handling one."""
+    return any(isinstance(e, KeyboardInterrupt) for e in exception_chain(exc))
 
 
 def one_line_interrupts() -> None:

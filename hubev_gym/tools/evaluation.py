@@ -36,6 +36,7 @@ import numpy as np
 from tqdm import tqdm
 
 from hubev_gym.config import ConfigError
+from hubev_gym.config.json_file import read_json
 from hubev_gym.envs.options import EnvOptions
 from hubev_gym.plant.vehicle import WHEELS
 from hubev_gym.registry import check_registered_name, make_policy, policy_names
@@ -88,14 +89,7 @@ def policy_env_kwargs(policy: str) -> dict:
     sidecar = model_env_path(policy)
     if not sidecar.is_file():
         return {}
-    if sidecar.stat().st_size > MAX_SIDECAR_BYTES:
-        raise ValueError(f"{sidecar}: larger than {MAX_SIDECAR_BYTES} bytes: not an action interface")
-    try:
-        data = json.loads(sidecar.read_text())
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ValueError(f"{sidecar}: not valid JSON ({exc})") from exc
-    if not isinstance(data, dict):
-        raise ValueError(f"{sidecar}: must hold a JSON object of env options")
+    data = read_json(sidecar, MAX_SIDECAR_BYTES, "an action interface (env options)", mapping=True)
     unknown = sorted(set(data) - set(MODEL_ENV_KEYS))
     if unknown:
         raise ValueError(f"{sidecar}: {', '.join(map(repr, unknown))}: not an action-interface option "

@@ -41,6 +41,7 @@ from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+from hubev_gym._startup import exception_chain
 from hubev_gym.config import ConfigError
 
 MANIFEST = "manifest.json"
@@ -69,14 +70,11 @@ def full_device_error(exc: BaseException | None, out: str | os.PathLike) -> Outp
     """The one-line error for ``exc`` if it, or an exception it was raised from or during, is an
     ``OSError`` of :data:`FULL_DEVICE` (``--out OUT: no space left on the device (...)``);
     ``None`` for any other error."""
-    seen: set[int] = set()
-    while exc is not None and id(exc) not in seen:
-        seen.add(id(exc))
-        if isinstance(exc, OSError) and exc.errno in FULL_DEVICE:
-            where = f", writing {_shown_file(exc.filename, Path(out))}" if exc.filename else ""
-            return OutputDirError(f"--out {out}: {FULL_DEVICE[exc.errno]} "
-                                  f"({exc.strerror or os.strerror(exc.errno)}{where})")
-        exc = exc.__cause__ or exc.__context__
+    for err in exception_chain(exc):
+        if isinstance(err, OSError) and err.errno in FULL_DEVICE:
+            where = f", writing {_shown_file(err.filename, Path(out))}" if err.filename else ""
+            return OutputDirError(f"--out {out}: {FULL_DEVICE[err.errno]} "
+                                  f"({err.strerror or os.strerror(err.errno)}{where})")
     return None
 
 
