@@ -78,6 +78,7 @@ from agents.dataset_files import (  # noqa: F401  (the reader, re-exported)
     read_metadata,
     replay_env,
 )
+from agents.extras import DATASET_MODULES, require_rl
 from agents.seeds import check_training_seeds
 from hubev_gym.config import ConfigError, one_line
 from hubev_gym.policy import is_torque_policy
@@ -186,7 +187,8 @@ def write_dataset(out: str | Path, policy: str, env_id: str = "HubEV-Random-v0",
                   progress: bool = False, command: str | None = None) -> dict:
     """Roll ``policy`` out for ``episodes`` training seeds from ``seed`` and write the dataset into
     ``out`` (module docstring); returns a summary (id, episodes, steps, wall time [s], completion,
-    mean motor loss [kJ])."""
+    mean motor loss [kJ]). Without the ``rl`` extra: :class:`~agents.extras.MissingExtraError`."""
+    require_rl("writing a dataset", DATASET_MODULES)
     import minari
     from minari.data_collector import EpisodeBuffer
     from minari.dataset.minari_dataset import parse_dataset_id

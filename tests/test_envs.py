@@ -22,15 +22,26 @@ MODES = ("absolute", "residual", "nullspace", "axle_split", "pattern")
 @pytest.mark.parametrize("env_id", list(ENV_SCENARIOS))
 @pytest.mark.parametrize("mode", MODES)
 def test_env_checkers_pass_without_warnings(env_id, mode):
+    env = gym.make(env_id, action_mode=mode)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped, skip_render_check=True)
+    assert [str(w.message) for w in caught] == []
+    assert env.spec.max_episode_steps == env.unwrapped.max_episode_steps
+    env.close()
+
+
+@pytest.mark.parametrize("env_id", list(ENV_SCENARIOS))
+@pytest.mark.parametrize("mode", MODES)
+def test_sb3_env_checker_passes_without_warnings(env_id, mode):
+    pytest.importorskip("stable_baselines3", reason="Stable-Baselines3's checker needs the rl extra")
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
     env = gym.make(env_id, action_mode=mode)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        check_env(env.unwrapped, skip_render_check=True)
         sb3_check_env(env.unwrapped, warn=True)
     assert [str(w.message) for w in caught] == []
-    assert env.spec.max_episode_steps == env.unwrapped.max_episode_steps
     env.close()
 
 

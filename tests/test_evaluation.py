@@ -54,6 +54,7 @@ def test_hubev_paper_outputs(tmp_path):
 
 def test_hubev_eval_runs_a_saved_sb3_model(tmp_path):
     """A model path is a policy: the algorithm is read from the file, actions come from predict."""
+    pytest.importorskip("stable_baselines3", reason="a saved SB3 model needs the rl extra")
     import gymnasium as gym
     from stable_baselines3 import PPO
 

@@ -33,6 +33,17 @@ def test_require_rl_names_the_extra_and_the_missing_module(monkeypatch):
     assert isinstance(info.value, ImportError) and isinstance(info.value, ValueError)
 
 
+def test_hubev_dataset_without_the_extra(tmp_path, monkeypatch, capsys):
+    from hubev_gym.cli.dataset import main as dataset_main
+
+    monkeypatch.setitem(sys.modules, "minari", None)
+    out = tmp_path / "data"
+    assert dataset_main(["--policy", "uniform", "--env", ENV, "--episodes", "1", "--no-progress",
+                         "--out", str(out)]) == 2
+    one_line_naming_the_extra(capsys.readouterr().err, "hubev-dataset")
+    assert not out.exists()
+
+
 def test_model_commands_without_the_extra(tmp_path, monkeypatch, capsys):
     from hubev_gym.cli.evaluate import main as eval_main
     from hubev_gym.cli.leaderboard import main as board_main

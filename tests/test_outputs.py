@@ -246,6 +246,9 @@ OUT_COMMANDS = {
 }
 
 
+NEEDS_RL = {"hubev-train": "stable_baselines3", "hubev-dataset": "minari"}
+
+
 def one_line_error(err: str, command: str) -> str:
     assert err.endswith("\n") and err.count("\n") == 1, err
     assert err.startswith(f"{command}: "), err
@@ -254,8 +257,8 @@ def one_line_error(err: str, command: str) -> str:
 
 @pytest.mark.parametrize("command", sorted(OUT_COMMANDS))
 def test_an_unwritable_out_is_refused_before_any_episode(command, tmp_path, no_episodes, capsys):
-    if command == "hubev-train":
-        pytest.importorskip("stable_baselines3")
+    if command in NEEDS_RL:
+        pytest.importorskip(NEEDS_RL[command], reason=f"{command} needs the rl extra")
     blocker = tmp_path / "a_file"
     blocker.write_text("not a directory")
     out = blocker / "out"
@@ -267,8 +270,8 @@ def test_an_unwritable_out_is_refused_before_any_episode(command, tmp_path, no_e
 
 @pytest.mark.parametrize("command", sorted(OUT_COMMANDS))
 def test_a_non_empty_out_is_refused_without_overwrite(command, tmp_path, no_episodes, capsys):
-    if command == "hubev-train":
-        pytest.importorskip("stable_baselines3")
+    if command in NEEDS_RL:
+        pytest.importorskip(NEEDS_RL[command], reason=f"{command} needs the rl extra")
     (tmp_path / "notes.txt").write_text("someone else's")
     assert main_of(command)([*OUT_COMMANDS[command], "--out", str(tmp_path)]) == 2
     err = one_line_error(capsys.readouterr().err, command)
