@@ -87,7 +87,8 @@ def _side_by_side(env_id: str, name: str, n: int, steps: int, seed: int = 5, **k
     return ends, info
 
 
-@pytest.mark.parametrize("name", ["reference", "stability_only", "exact_loss"])
+@pytest.mark.parametrize("name", [pytest.param("reference", marks=pytest.mark.slow), "stability_only",
+                                  pytest.param("exact_loss", marks=pytest.mark.slow)])
 def test_batched_policy_runs_the_single_envs_episodes_on_the_paper_scenario(name):
     # HubEV-DLC-LowMu-v0 runs 1730 steps (the maneuver's end): the whole episode, then the
     # autoreset and the first steps of the next one (the policies reset by mask)
@@ -95,7 +96,8 @@ def test_batched_policy_runs_the_single_envs_episodes_on_the_paper_scenario(name
     assert ends == 4
 
 
-@pytest.mark.parametrize("name", ["reference", "stability_only", "exact_loss"])
+@pytest.mark.parametrize("name", ["reference", pytest.param("stability_only", marks=pytest.mark.slow),
+                                  pytest.param("exact_loss", marks=pytest.mark.slow)])
 def test_batched_policy_runs_the_single_envs_episodes_on_random_draws(name):
     # HubEV-Random-v0 draws a scenario per reset: the copies end at different steps (825-1131 for
     # these seeds), so the autoresets happen while the other copies are mid-episode

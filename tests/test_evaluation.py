@@ -40,6 +40,7 @@ def test_hubev_eval_errors(capsys):
     assert "HubEVEnv option mu = -1: must be >= 0.05" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_hubev_paper_outputs(tmp_path):
     assert paper_main(["--out", str(tmp_path), "--no-sweep"]) == 0
     doc = json.loads((tmp_path / "paper.json").read_text())

@@ -51,12 +51,14 @@ def _kinds(report) -> set[tuple[str, str]]:
     return {tuple(key.split(": ", 1)) for key in report["kinds"]}
 
 
+@pytest.mark.slow
 def test_every_category_is_tried(report):
     untried = [c for c in fuzz.CATEGORIES if report["tried"].get(c, 0) == 0]
     assert not untried, f"the small budget never reaches {untried}"
     assert sum(report["tried"].get(c, 0) for c in fuzz.ACTION_CATEGORIES) >= 2000
 
 
+@pytest.mark.slow
 def test_no_new_kind_of_failure(report):
     new = sorted(_kinds(report) - set(KNOWN))
     shown = [f for f in report["failures"] if (f["category"], f["kind"]) in set(new)][:5]
@@ -64,12 +66,14 @@ def test_no_new_kind_of_failure(report):
         f"[{f['category']}] {f['kind']}: {f['detail']}\n  reproduce: {f['repro']}" for f in shown)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("category", [c for c in fuzz.CATEGORIES if not any(k[0] == c for k in KNOWN)])
 def test_category_passes(report, category):
     assert report["failed"].get(category, 0) == 0, [
         f for f in report["failures"] if f["category"] == category][:3]
 
 
+@pytest.mark.slow
 def test_the_artefacts_are_opt_in(report):
     assert report["artefacts"]["cases"] == {} and report["artefacts"]["fields"] == []
     assert not any(report["tried"].get(c) for c in fuzz.ARTEFACT_CATEGORIES)
@@ -80,6 +84,7 @@ def _kind(case: str) -> str:
     return ".".join(case.split(".")[:2])
 
 
+@pytest.mark.slow
 def test_every_artefact_kind_is_tried(artefact_report):
     art = artefact_report["artefacts"]
     available = set(art["available"])
@@ -97,6 +102,7 @@ def test_every_artefact_kind_is_tried(artefact_report):
         assert any("cannot mount" in n for n in art["notes"]), art["notes"]
 
 
+@pytest.mark.slow
 def test_no_artefact_case_fails(artefact_report):
     failed = sorted(c for c, r in artefact_report["artefacts"]["cases"].items()
                     if r["status"] != "passed")
@@ -149,6 +155,7 @@ def test_the_artefact_builders_leave_the_genuine_files_alone(tmp_path):
     assert zipfile.ZipFile(model).getinfo("policy.pth").file_size == 1000
 
 if KNOWN:  # an accepted failure turns into an XPASS (a failure of the suite) the day it is fixed
+    @pytest.mark.slow
     @pytest.mark.parametrize("known", [pytest.param(k, id=f"{k[0]}:{k[1]}",
                                                     marks=pytest.mark.xfail(strict=True, reason=reason))
                                        for k, reason in KNOWN.items()])

@@ -358,12 +358,13 @@ TWICE = af.DUPLICATE_KEY_YAML
 @pytest.mark.parametrize(("corrupt", "broken", "fine", "text", "said"), [
     ("dlc_high_mu.yaml", "HubEV-DLC-HighMu-v0", "HubEV-DLC-LowMu-v0", "name: [unclosed\n  : : :\n",
      "not valid YAML"),
-    ("dlc_near_limit.yaml", "HubEV-DLC-NearLimit-100-v0", "HubEV-Random-v0", "name: [unclosed\n  : : :\n",
-     "not valid YAML"),
-    ("dlc_high_mu.yaml", "HubEV-DLC-HighMu-v0", "HubEV-DLC-LowMu-v0", DEEP,
-     f"mappings and lists nested 501 levels deep, at most {config.MAX_YAML_DEPTH}"),
-    ("dlc_high_mu.yaml", "HubEV-DLC-HighMu-v0", "HubEV-DLC-LowMu-v0", TWICE,
-     "duplicate key 'name' (lines 1 and 3)"),
+    pytest.param("dlc_near_limit.yaml", "HubEV-DLC-NearLimit-100-v0", "HubEV-Random-v0",
+                 "name: [unclosed\n  : : :\n", "not valid YAML", marks=pytest.mark.slow),
+    pytest.param("dlc_high_mu.yaml", "HubEV-DLC-HighMu-v0", "HubEV-DLC-LowMu-v0", DEEP,
+                 f"mappings and lists nested 501 levels deep, at most {config.MAX_YAML_DEPTH}",
+                 marks=pytest.mark.slow),
+    pytest.param("dlc_high_mu.yaml", "HubEV-DLC-HighMu-v0", "HubEV-DLC-LowMu-v0", TWICE,
+                 "duplicate key 'name' (lines 1 and 3)", marks=pytest.mark.slow),
 ])
 def test_a_corrupt_scenario_file_affects_only_its_ids(tmp_path, corrupt, broken, fine, text, said):
     root = _config_copy(tmp_path)

@@ -101,6 +101,7 @@ def digests(tmp_path_factory):
         return {name: f.result() for name, f in futures.items()}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("setting", list(SETTINGS))
 def test_every_episode_is_identical_to_the_last_bit(digests, setting):
     if missing_flags(setting):
@@ -112,6 +113,7 @@ def test_every_episode_is_identical_to_the_last_bit(digests, setting):
     assert not changed, f"{setting}: {changed[:4]} differ, e.g. {other[changed[0]]} vs {base[changed[0]]}"
 
 
+@pytest.mark.slow
 def test_the_digest_covers_every_shipped_agent_on_the_compiled_path(digests):
     from agents import pretrained_dir
 
