@@ -7,6 +7,10 @@ block (N, N_CONTEXT_ROWS, 4) (:data:`WHEEL_FIELDS` order, rows ``R_*``), ``effec
 (N, 2, 4) and the step's outcome rows (N, 2, 4) (``O_*``: mean motor loss power [W], true slip).
 One vehicle's context is row k of each (:func:`context_from_blocks`); the column and row indices
 are derived from the field names, so the compiled stages and the env read one layout.
+
+A vector env's ``info["context"]`` is a :class:`ContextArray`: the N contexts as an object array
+(Gymnasium's batching of a value that is not a number or an array) that also holds them as one
+batched :class:`AllocationContext` (:attr:`ContextArray.batch`).
 """
 
 from __future__ import annotations
@@ -130,3 +134,48 @@ def context_from_blocks(blocks: ContextBlocks, k: int) -> AllocationContext:
     read-only views of the blocks."""
     w = blocks.rows[k]
     return AllocationContext(*blocks.scalars[k].tolist(), *w[:_B_D_AT], blocks.b_d[k], *w[_B_D_AT:])
+
+
+def split_context(batch: AllocationContext) -> list[AllocationContext]:
+    """The N single-vehicle contexts of a batched one (floats (N,), wheel arrays (N, 4),
+    ``effectiveness`` (N, 2, 4)): floats as Python floats, as a single env's, arrays as row views."""
+    cols = [v.tolist() if v.ndim == 1 else v for v in batch]
+    return list(map(AllocationContext, *cols))
+
+
+def stack_contexts(contexts: list[AllocationContext]) -> AllocationContext:
+    """N contexts as one of arrays with a leading axis N (fresh arrays)."""
+    return AllocationContext(*(np.array(values) for values in zip(*contexts, strict=True)))
+
+
+class ContextArray(np.ndarray):
+    """The contexts of N vehicles as Gymnasium's vector envs batch an info value that is not a
+    number or an array: an object array (N,) whose element k is vehicle k's
+    :class:`AllocationContext` (what ``SyncVectorEnv`` gives and ``DictInfoToList`` splits), and
+    as :attr:`batch` the same N contexts as one :class:`AllocationContext` of arrays with a
+    leading axis N (floats (N,), wheel arrays (N, 4), ``effectiveness`` (N, 2, 4)) for policies
+    that allocate all N in one call; the batch's fields are attributes too
+    (``info["context"].slip_ratio`` is (N, 4)). A slice or an unpickled copy computes its batch
+    from its elements."""
+
+    def __new__(cls, contexts: list[AllocationContext], batch: AllocationContext | None = None) -> ContextArray:
+        out = np.empty(len(contexts), dtype=object).view(cls)
+        for k, c in enumerate(contexts):
+            out[k] = c
+        out._batch = batch
+        return out
+
+    def __array_finalize__(self, obj: object) -> None:
+        self._batch = None
+
+    @property
+    def batch(self) -> AllocationContext:
+        """The N contexts as one :class:`AllocationContext` of arrays (leading axis N)."""
+        if self._batch is None or len(self._batch.time_s) != len(self):
+            self._batch = stack_contexts(list(self))
+        return self._batch
+
+    def __getattr__(self, name: str):
+        if name in AllocationContext._fields:
+            return getattr(self.batch, name)
+        raise AttributeError(f"{type(self).__name__} has no attribute {name!r}")

@@ -33,7 +33,7 @@ import numpy as np
 
 from hubev_gym.actions import AbsoluteAction, ActionType
 from hubev_gym.config import Setup
-from hubev_gym.context import AllocationContext
+from hubev_gym.context import AllocationContext, ContextArray, split_context
 
 
 class AllocationPolicy:
@@ -111,6 +111,8 @@ def check_batched_context(ctx: Any, n: int) -> None:
     """``ValueError`` naming the field unless ``ctx`` is an :class:`AllocationContext` of N = ``n``
     rows (floats (N,), wheel arrays (N, 4), ``effectiveness`` (N, 2, 4), real dtypes): the
     ``info["context"]`` of a :class:`~hubev_gym.envs.vector_env.HubEVVectorEnv` with ``n`` copies."""
+    if isinstance(ctx, ContextArray):
+        ctx = ctx.batch
     if not isinstance(ctx, AllocationContext):
         raise ValueError(f"batched context: got {type(ctx).__name__}, expected the AllocationContext of a "
                          "HubEVVectorEnv's info['context']")
@@ -188,7 +190,7 @@ class BatchedPolicy:
         """Torque commands [N·m] (N, 4) for the batched context ``ctx`` (a vector env's
         ``info["context"]``); ``ValueError`` for a context of another N or shape."""
         check_batched_context(ctx, self.n)
-        return self._allocate(ctx)
+        return self._allocate(batched_context(ctx))
 
     def _allocate(self, ctx: AllocationContext) -> np.ndarray:
         raise NotImplementedError
@@ -225,20 +227,26 @@ class BatchedPolicy:
             raise ValueError(f"{self.name} action_for_batch: torques of shape {t.shape}, "
                              f"expected ({self.n}, 4)")
         check_batched_context(ctx, self.n)
-        return self.action_type.action_for_rows(t, ctx.torque_limit_nm)
+        return self.action_type.action_for_rows(t, batched_context(ctx).torque_limit_nm)
 
     def act(self, observation: Any, info: dict) -> np.ndarray:
         """The vector env's actions (N, 4) for ``info["context"]`` (the observation is not used)."""
-        ctx = info["context"]
+        ctx = batched_context(info["context"])
         check_batched_context(ctx, self.n)
         return self.action_type.action_for_rows(self._allocate(ctx), ctx.torque_limit_nm)
+
+
+def batched_context(ctx: AllocationContext | ContextArray) -> AllocationContext:
+    """The batched :class:`AllocationContext` of a vector env's ``info["context"]`` (a
+    :class:`~hubev_gym.context.ContextArray`'s :attr:`~hubev_gym.context.ContextArray.batch`, or
+    already one)."""
+    return ctx.batch if isinstance(ctx, ContextArray) else ctx
 
 
 def context_rows(ctx: AllocationContext) -> list[AllocationContext]:
     """The N single-vehicle contexts of a batched one (checked by the caller): floats as Python
     floats, as a single env's, arrays as row views."""
-    cols = [v.tolist() if v.ndim == 1 else v for v in ctx]
-    return [AllocationContext(*(c[k] for c in cols)) for k in range(len(ctx.time_s))]
+    return split_context(batched_context(ctx))
 
 
 class RowwisePolicy(BatchedPolicy):

@@ -72,8 +72,13 @@ def test_kwargs_override_and_validate():
     assert info["context"].speed_mps == pytest.approx(50 / 3.6)
     with pytest.raises(ConfigError, match="HubEVEnv option mu = -0.1: must be >= 0.05"):
         gym.make("HubEV-DLC-LowMu-v0", mu=-0.1)
-    with pytest.raises(ConfigError, match="HubEVEnv option friction: unknown key"):
+    with pytest.raises(ConfigError, match="HubEVEnv.. got an unexpected keyword argument 'friction'"):
         gym.make("HubEV-DLC-LowMu-v0", friction=0.3)
+    # Python's own error for an unknown keyword, so that wrappers probing one (TorchRL's frameskip) work
+    with pytest.raises(TypeError, match="unexpected keyword argument 'frameskip'"):
+        gym.make("HubEV-DLC-LowMu-v0", frameskip=1)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'frameskip'"):
+        gym.make_vec("HubEV-DLC-LowMu-v0", num_envs=2, vectorization_mode="vector_entry_point", frameskip=1)
     with pytest.raises(ValueError, match="action_mode"):
         gym.make("HubEV-DLC-LowMu-v0", action_mode="torque")
     with pytest.raises(ValueError, match="reward.loss = -1"):

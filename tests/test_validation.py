@@ -36,9 +36,11 @@ def _raises(call, *texts: str) -> str:
     ({"reward": [1.0]}, ("HubEVEnv option reward = [1.0]: expected a mapping",)),
     ({"residual_range": 3}, ("HubEVEnv option residual_range = 3: must be <= 2",)),
     ({"initial_speed_noise_kmh": -1.0}, ("HubEVEnv option initial_speed_noise_kmh = -1.0: must be >= 0",)),
-    ({"residual_rang": 0.1}, ("HubEVEnv option residual_rang: unknown key", "did you mean 'residual_range'",
-                              "known: scenario, mu,")),
+    ({"residual_rang": 0.1}, ("HubEVEnv() got an unexpected keyword argument 'residual_rang'",
+                              "did you mean 'residual_range'", "known options: scenario, mu,")),
     ({"action_mode": "torque"}, ("HubEVEnv option action_mode = 'torque': must be one of",)),
+    ({"action_mode": "nullspce"}, ("HubEVEnv option action_mode = 'nullspce': must be one of",
+                                   "(did you mean 'nullspace'?)")),
     ({"idle_loss": "de-energised"}, ("HubEVEnv option idle_loss", "'de-energised' is called 'ideal-off'")),
 ])
 def test_env_options(given, texts):

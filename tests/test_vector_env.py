@@ -19,6 +19,10 @@ from hubev_gym.plant.vehicle import Plant, PlantBatch
 TIMING_METRICS = ("controller_ms_per_step",)  # wall time: the only metric that may differ
 
 
+def _same_context(a: AllocationContext, b: AllocationContext) -> bool:
+    return type(a) is type(b) and all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+
+
 def _same_info(single: dict, batched: dict, k: int) -> None:
     """Copy k's entries of the batched info equal the single env's info: every key (masked in)
     and value, the context's fields, the reward terms and costs, the metrics (wall time aside)."""
@@ -27,7 +31,8 @@ def _same_info(single: dict, batched: dict, k: int) -> None:
         assert np.array_equal(getattr(ctx, name)[k], value), name
     for key, value in single.items():
         assert batched[f"_{key}"][k], key
-        if key in ("context", "episode_metrics", "scenario_draw"):
+        if key == "context":
+            assert _same_context(batched[key][k], value)  # element k: copy k's own context
             continue
         got = batched[key]
         if isinstance(value, dict):
@@ -38,12 +43,15 @@ def _same_info(single: dict, batched: dict, k: int) -> None:
             assert got[k] == value and type(got[k]) in (type(value), np.dtype(type(value)).type), key
     present = {key for key in batched if not key.startswith("_") and batched[f"_{key}"][k]}
     assert present == set(single)  # nothing more either
-    if "episode_metrics" in single:
-        assert batched["_episode_metrics"][k]
-        for name, v in single["episode_metrics"].items():
-            if name not in TIMING_METRICS:
-                got = batched["episode_metrics"][name][k]
-                assert got == v or (isinstance(v, float) and math.isnan(v) and math.isnan(got)), name
+
+
+def _same_metrics(single: dict, batched: dict) -> None:
+    """An ended episode's metrics (``episode_metrics()``) of a copy equal the single env's."""
+    assert single.keys() == batched.keys()
+    for name, v in single.items():
+        if name not in TIMING_METRICS:
+            got = batched[name]
+            assert got == v or (isinstance(v, float) and math.isnan(v) and math.isnan(got)), name
 
 
 def _compare(env_id: str, n: int, steps: int, seed: int = 3, action_seed: int = 0,
@@ -75,6 +83,8 @@ def _compare(env_id: str, n: int, steps: int, seed: int = 3, action_seed: int = 
             assert (rew[k], term[k], trunc[k]) == (r, te, tr)
             _same_info(i, info, k)
         done = term | trunc
+        for k in np.flatnonzero(done):  # the summary of an ended episode, before the copy resets
+            _same_metrics(singles[k].unwrapped.episode_metrics(), venv.call("episode_metrics")[k])
         ends += int(done.sum())
     venv.close()
     return ends
@@ -118,11 +128,12 @@ def test_next_step_autoreset_semantics():
         assert not (term | trunc).any()
     _, rew, term, trunc, info = venv.step(a)
     assert trunc.all() and not term.any()  # the time limit
-    assert "episode_metrics" not in info  # as gym.make's TimeLimit: the loop itself did not end
+    assert (info["termination_reason"] == "running").all()  # as gym.make's TimeLimit: the loop did not end
+    keys = info.keys()
     obs, rew, term, trunc, info = venv.step(np.ones((2, 4), np.float32))  # ignored: reset step
     assert np.array_equal(obs, obs0)  # same scenario, no noise: the start again
     assert (rew == 0.0).all() and not (term | trunc).any()
-    assert "torque_cmd_nm" not in info  # a reset's info, not a step's
+    assert info.keys() == keys and not info["torque_cmd_nm"].any()  # a reset's info: the same keys, idle
     assert (info["context"].time_s == 0.0).all()
 
 
@@ -180,11 +191,33 @@ def test_batched_context_has_a_leading_copy_axis():
     venv = HubEVVectorEnv(4, scenario="dlc_low_mu")
     _, info = venv.reset(seed=0)
     ctx = info["context"]
-    assert isinstance(ctx, AllocationContext)
+    # Gymnasium's batching of a value that is not a number: an object array of the copies' contexts
+    assert isinstance(ctx, np.ndarray) and ctx.dtype == object and ctx.shape == (4,)
+    assert all(isinstance(c, AllocationContext) for c in ctx) and _same_context(ctx[2], venv.envs[2].context)
+    assert isinstance(ctx.batch, AllocationContext)  # and the same contexts as batched arrays
     assert ctx.speed_mps.shape == (4,) and ctx.omega_radps.shape == (4, 4)
     assert ctx.effectiveness.shape == (4, 2, 4)
     single = batch_contexts([venv.envs[2].context])
     assert np.array_equal(single.effectiveness[0], ctx.effectiveness[2])
+    part = ctx[1:3]  # a slice stacks its batch from its elements
+    assert np.array_equal(part.omega_radps, ctx.omega_radps[1:3])
+
+
+def test_dict_info_to_list_gives_each_copy_its_single_env_info():
+    venv = gym.make_vec("HubEV-Random-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    listed = gym.wrappers.vector.DictInfoToList(venv)
+    singles = [gym.make("HubEV-Random-v0") for _ in range(3)]
+    _, infos = listed.reset(seed=5)
+    a = np.zeros((3, 4), np.float32)
+    for step in range(3):
+        for k, (info, env) in enumerate(zip(infos, singles, strict=True)):
+            own = env.reset(seed=5 + k)[1] if step == 0 else env.step(a[k])[4]
+            assert info.keys() == own.keys()
+            assert _same_context(info["context"], own["context"])
+            assert info["termination_reason"] == own["termination_reason"]
+            assert info["scenario_draw"] == own["scenario_draw"]
+            assert np.array_equal(info["allocation_residual"], own["allocation_residual"])
+        _, _, _, _, infos = listed.step(a)
 
 
 def test_bad_input_is_refused_with_the_state_untouched():
@@ -267,14 +300,15 @@ def _same_batch(ours: dict, theirs: dict) -> None:
             _same_batch(got, want)
         else:
             assert got.dtype == want.dtype and got.shape == want.shape, key
-            assert all(np.array_equal(g, w) if isinstance(w, np.ndarray) else g == w
+            assert all(np.array_equal(g, w) if isinstance(w, np.ndarray) else
+                       _same_context(g, w) if isinstance(w, AllocationContext) else g == w
                        for g, w in zip(got, want, strict=True)), key
 
 
 @pytest.mark.parametrize("present", ["all", "some"])
 def test_info_batching_is_gymnasiums(present):
     """batch_infos (the usual step's gathered path and the general one) builds what Gymnasium's
-    own ``VectorEnv._add_info`` builds copy by copy (the batched context aside: tested above)."""
+    own ``VectorEnv._add_info`` builds copy by copy, the contexts' object array included."""
     env = gym.make("HubEV-DLC-HighMu-v0", safety_layer="asr")
     env.reset(seed=0)
     infos = []
@@ -290,10 +324,9 @@ def test_info_batching_is_gymnasiums(present):
     theirs: dict = {}
     for k, info in enumerate(picked):
         if info is not None:
-            theirs = fake._add_info(theirs, {**info, "context": None}, k)
+            theirs = fake._add_info(theirs, info, k)
     ours = batch_infos(picked, 3)
-    assert isinstance(ours.pop("context"), AllocationContext) or present == "some"
-    theirs.pop("context")
+    assert isinstance(ours["context"].batch, AllocationContext) or present == "some"
     _same_batch(ours, theirs)
 
 
@@ -315,6 +348,8 @@ def _same_batched(a, b, where: str = "info") -> None:
             for x, y in zip(a, b, strict=True):
                 if isinstance(x, dict):
                     _same_batched(x, y, where)
+                elif isinstance(x, AllocationContext):
+                    assert _same_context(x, y), where
                 else:
                     assert x == y and type(x) is type(y), where
         else:

@@ -30,9 +30,11 @@ from hubev_gym.config.errors import (
     MAX_MESSAGE,
     REPR_LIMIT,
     ConfigError,
+    UnknownOptionError,
     one_line,
     short,
     unknown_key,
+    unknown_option,
 )
 from hubev_gym.config.fields import (
     as_dict,
@@ -111,7 +113,8 @@ __all__ = ["AllocationParams", "AntiSlipParams", "CONFIG_ENV", "CONFIG_KINDS", "
            "MotorFaultParams", "MotorParams", "PathParams", "PhasePlaneParams", "REPR_LIMIT",
            "ReferenceModelParams", "ResistanceParams", "RoadParams", "SCENARIO_FAMILIES", "STEERING_KINDS",
            "ScenarioParams", "Setup", "SimulationParams", "SpeedProfileParams", "SteeringParams",
-           "TireParams", "VehicleParams", "WHEELS", "as_dict", "bounded", "bounded_like", "build",
+           "TireParams", "UnknownOptionError", "VehicleParams", "WHEELS", "as_dict", "bounded", "bounded_like", "build",
            "check_overrides", "check_value", "config_dir", "config_file", "config_names", "field_defaults",
            "load", "load_controller", "load_scenario", "load_vehicle", "merge", "one_line", "parse_yaml",
-           "read_yaml", "short", "type_hints", "unknown_key", "whole_multiple"]
+           "read_yaml", "short", "type_hints", "unknown_key", "unknown_option",
+           "whole_multiple"]

@@ -1,6 +1,6 @@
 """Configuration errors and how they are worded: :class:`ConfigError`, values quoted
 short (:func:`short`), the label of a dotted field, the unknown-key message with close
-matches, and any exception's message on one line (:func:`one_line`, the commands'
+matches (:class:`UnknownOptionError` for a keyword option, as Python's own), and any exception's message on one line (:func:`one_line`, the commands'
 one-line reports)."""
 
 from __future__ import annotations
@@ -16,6 +16,13 @@ REPR_LIMIT = 80
 
 class ConfigError(ValueError):
     """A configuration (file, option, override) is invalid; the message names where and the field."""
+
+
+class UnknownOptionError(ConfigError, TypeError):
+    """A keyword option a constructor does not take: a ``TypeError`` worded as Python's own
+    (``HubEVEnv() got an unexpected keyword argument 'frameskip'``), so that wrappers which probe a
+    keyword and drop it on that error (TorchRL's ``frameskip``) work, and a :class:`ConfigError`,
+    so that the commands report it in one line."""
 
 
 _REPR = reprlib.Repr()
@@ -49,10 +56,22 @@ def field_path(where: str, name: str) -> str:
     return f"{where} {name}" if where.endswith(":") else f"{where}.{name}"
 
 
+def _hint(text: str, known: list[str]) -> str:
+    close = difflib.get_close_matches(text, known, n=3)
+    return f"did you mean {' or '.join(map(repr, close))}? " if close else ""
+
+
+def unknown_option(owner: str, key: Any, known: Iterable[str]) -> UnknownOptionError:
+    """The error for a keyword option ``key`` that ``owner`` (``HubEVEnv``) does not take: Python's
+    wording, then the close matches and every known option."""
+    known = list(known)
+    text = str(key) if isinstance(key, str) and len(key) <= REPR_LIMIT else short(key)
+    return UnknownOptionError(f"{owner}() got an unexpected keyword argument {text!r} "
+                              f"({_hint(text, known)}known options: {', '.join(known)})")
+
+
 def unknown_key(where: str, key: Any, known: Iterable[str]) -> ConfigError:
     """The error for an unknown ``key`` under ``where``: close matches first, then every known key."""
     known = list(known)
     text = str(key) if isinstance(key, str) and len(key) <= REPR_LIMIT else short(key)
-    close = difflib.get_close_matches(text, known, n=3)
-    hint = f"did you mean {' or '.join(map(repr, close))}? " if close else ""
-    return ConfigError(f"{field_path(where, text)}: unknown key ({hint}known: {', '.join(known)})")
+    return ConfigError(f"{field_path(where, text)}: unknown key ({_hint(text, known)}known: {', '.join(known)})")

@@ -10,6 +10,7 @@ mapping, checked by its user), nested dataclasses, and ``Any`` (anything, checke
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import functools
 import math
 import types
@@ -58,7 +59,9 @@ def _check_value(value: Any, shown: Any, meta: dict, where: str) -> None:
     choices = meta.get("choices")
     if choices is not None and value not in choices:
         new = meta.get("renamed", {}).get(value)
-        hint = f" ({short(value)} is called {short(new)})" if new else ""
+        close = difflib.get_close_matches(value, choices, n=1) if isinstance(value, str) and not new else []
+        hint = f" ({short(value)} is called {short(new)})" if new else (
+            f" (did you mean {close[0]!r}?)" if close else "")
         raise ConfigError(f"{where} = {short(shown)}: must be one of {list(choices)}{hint}")
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         if not math.isfinite(value):

@@ -133,7 +133,6 @@ from hubev_gym.plant.motor import MotorModel
 from hubev_gym.policy import AllocationPolicy, FunctionPolicy, is_torque_policy
 from hubev_gym.registry import check_registered_name, make_torque_policy
 from hubev_gym.simulation import ClosedLoop, PendingStep
-from hubev_gym.status import TerminationReason
 
 
 class _PendingEnvStep(NamedTuple):
@@ -209,7 +208,7 @@ class HubEVEnv(gym.Env):
                                         self.obs_builder.kernel_constants())
         """The step's reward, costs and observation (:mod:`hubev_gym.envs.batch_outputs`)."""
         self.info_spec = StepInfo(self.reward_fn.counterfactual, self.safety is not None,
-                                  self.reports_demand_reachable)
+                                  self.reports_demand_reachable, self.randomization is not None)
         """The keys of a step's info (:mod:`hubev_gym.envs.step_info`)."""
         self._arrays = step_arrays(1)  # this env's step, a batch of one
         self._stage = None  # the native entry of the safety layer and energy signal (built on first use)
@@ -436,10 +435,8 @@ class HubEVEnv(gym.Env):
         self._allocation_time_s = 0.0
         if self._renderer is not None:
             self._renderer.reset()
-        info = self._info(ctx)
-        if self.scenario_draw is not None:
-            info["scenario_draw"] = dict(self.scenario_draw)
-        return self.obs_builder(ctx), info
+        return self.obs_builder(ctx), self.info_spec.reset_info(ctx, self.loop.termination_reason,
+                                                                 self.scenario_draw)
 
     def set_allocation_time(self, seconds: float) -> None:
         """Wall time the caller's policy took for the coming step (counted in the
@@ -539,16 +536,10 @@ class HubEVEnv(gym.Env):
 
     def step_info(self, arrays: StepArrays, k: int = 0) -> dict:
         """The info of a step that ended in the loop's present context (module docstring), read
-        from row ``k`` of the step's ``arrays`` (:class:`~hubev_gym.envs.step_info.StepInfo`),
-        the loop's termination reason and, when the episode ended, its metrics included."""
-        reason = self.loop.termination_reason
-        info = self.info_spec.copy(arrays, k, self.loop.context, reason)
-        if reason is not TerminationReason.RUNNING:
-            info["episode_metrics"] = self.episode_metrics()
-        return info
-
-    def _info(self, ctx: AllocationContext) -> dict:
-        return {"context": ctx, "termination_reason": self.loop.termination_reason}
+        from row ``k`` of the step's ``arrays`` (:class:`~hubev_gym.envs.step_info.StepInfo`)
+        and the loop's termination reason."""
+        return self.info_spec.copy(arrays, k, self.loop.context, self.loop.termination_reason,
+                                   self.scenario_draw)
 
     # ------------------------------------------------------------------------- render
     def render(self):

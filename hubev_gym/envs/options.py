@@ -1,7 +1,10 @@
 """Options of :class:`~hubev_gym.envs.hubev_env.HubEVEnv`: one frozen dataclass, validated by the
 parameter loader (:func:`hubev_gym.config.fields.build`), so a bad option is a
 :class:`~hubev_gym.config.errors.ConfigError` naming it
-(``HubEVEnv option residual_range = 3: must be <= 2``).
+(``HubEVEnv option residual_range = 3: must be <= 2``); an option that does not exist is an
+:class:`~hubev_gym.config.errors.UnknownOptionError`, a ``ConfigError`` and a ``TypeError`` worded
+as Python's own (``HubEVEnv() got an unexpected keyword argument 'frameskip' (...)``), so that
+wrappers probing a keyword (TorchRL's ``frameskip``) work.
 
 ``None`` means the scenario file's value; those values, the overrides and the ``reward`` / ``cost``
 mappings are checked where they are used (the scenario loader, :mod:`hubev_gym.envs.reward`).
@@ -25,6 +28,7 @@ from hubev_gym.config import (
     bounded_like,
     build,
     field_defaults,
+    unknown_option,
 )
 from hubev_gym.simulation import UPPER_LAYERS
 
@@ -86,7 +90,13 @@ class EnvOptions:
 
     @classmethod
     def from_mapping(cls, given: Mapping[str, Any]) -> EnvOptions:
-        """Options from a mapping of some of them (the rest default); ConfigError if invalid."""
+        """Options from a mapping of some of them (the rest default); ConfigError if invalid, an
+        :class:`~hubev_gym.config.errors.UnknownOptionError` (a ``TypeError`` too) for an option
+        that does not exist."""
+        known = cls.__dataclass_fields__
+        for key in given:
+            if key not in known:
+                raise unknown_option("HubEVEnv", key, known)
         return build(cls, dict(given), where=WHERE)
 
     def as_config(self) -> dict[str, Any]:

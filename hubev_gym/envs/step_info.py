@@ -4,23 +4,32 @@ env's N is 1) either as one copy's dict of Python values (:meth:`StepInfo.copy`)
 env's batched dict (:meth:`StepInfo.batched`: what Gymnasium's vector convention makes of the
 copies' dicts, keys, values, dtypes and ``_key`` masks alike).
 
+One env reports **one set of keys on every step and on reset** (Gymnasium's recommendation: a
+replay buffer or a vector wrapper stacks them): which keys depends only on the options (the last
+three rows), never on the step. Reset's values of the step keys are those of a step that did
+nothing (zeros, False, ``demand_reachable`` True).
+
 =========================  ================================  =====================================
 key                        per copy                          batched (N copies)
 =========================  ================================  =====================================
-``context``                :class:`AllocationContext`        one context of arrays (N, ...)
-``termination_reason``     :class:`TerminationReason`        object (N,)
+``context``                :class:`AllocationContext`        :class:`ContextArray` object (N,)
+``termination_reason``     str (``"running"`` until the end)  object (N,) of str
+``termination_code``       int (:data:`TERMINATION_CODES`)   int64 (N,)
 ``action_clipped``         bool                              bool (N,)
 ``torque_cmd_nm``          float64 (4,) [N·m]                float64 (N, 4)
 ``loss_power_w``           float [W]                         float64 (N,)
 ``reward_terms``           {term: float}                     {term: float64 (N,)}
 ``cost``, ``costs``        float, {constraint: float}        float64 (N,), {constraint: (N,)}
-``allocation_residual``    (float [N], float [N·m])          object (N,) of tuples
+``allocation_residual``    float64 (2,) [N, N·m]             float64 (N, 2)
+``scenario_draw``          {quantity: float} (randomize)     {quantity: float64 (N,)}
 ``counterfactual_loss_w``  float [W] (the energy signal on)  float64 (N,)
 ``safety_layer_acted``     bool (a safety layer)             bool (N,)
 ``demand_reachable``       bool (the mode reports it)        bool (N,)
 =========================  ================================  =====================================
 
-A step that ends an episode adds ``episode_metrics`` (the env's, per copy).
+The episode summary is not an info key: it is ``env.unwrapped.episode_metrics()`` (the ended
+episode's until the next reset; a vector env's copies: ``envs.call("episode_metrics")`` before
+they reset).
 """
 
 from __future__ import annotations
@@ -30,9 +39,11 @@ from typing import Any
 
 import numpy as np
 
-from hubev_gym.context import AllocationContext
+from hubev_gym.context import AllocationContext, ContextArray, split_context
 from hubev_gym.envs.reward import COST_NAMES, TERM_NAMES
-from hubev_gym.status import TerminationReason
+from hubev_gym.status import TERMINATION_CODES, TerminationReason
+
+_CODE = {reason: code for code, reason in enumerate(TERMINATION_CODES)}
 
 # columns of StepArrays.values and StepArrays.flags
 V_LOSS = 0
@@ -82,13 +93,6 @@ def _columns(names: tuple[str, ...], block: np.ndarray) -> dict:
     return with_masks(dict(zip(names, block.T.copy(), strict=True)), block.shape[0])
 
 
-def _residuals(a: StepArrays) -> np.ndarray:
-    out = np.full(a.n, None, dtype=object)
-    for k, r in enumerate(a.residual.tolist()):
-        out[k] = tuple(r)
-    return out
-
-
 _KEYS = ("action_clipped", "torque_cmd_nm", "loss_power_w", "reward_terms", "cost", "costs",
          "allocation_residual", "counterfactual_loss_w", "safety_layer_acted", "demand_reachable")
 """The info keys read from a step's arrays, in order (the module table)."""
@@ -98,15 +102,27 @@ def _copy_values(v: list, f: list, t: np.ndarray) -> tuple:
     """Every :data:`_KEYS` value of one copy, from its row's Python values ``v``, flags ``f`` and
     torques ``t``."""
     return (f[F_CLIPPED], t, v[V_LOSS], dict(zip(TERM_NAMES, v[V_TERMS], strict=True)), v[V_COST],
-            dict(zip(COST_NAMES, v[V_COSTS], strict=True)), tuple(v[V_RESIDUAL]), v[V_COUNTERFACTUAL],
+            dict(zip(COST_NAMES, v[V_COSTS], strict=True)), np.array(v[V_RESIDUAL]), v[V_COUNTERFACTUAL],
             f[F_SAFETY_ACTED], f[F_REACHABLE])
 
 
 def _batched_values(a: StepArrays) -> tuple:
     """Every :data:`_KEYS` value of N copies, batched."""
     return (a.clipped.copy(), a.torque_nm.copy(), a.loss_w.copy(), _columns(TERM_NAMES, a.terms),
-            a.cost.copy(), _columns(COST_NAMES, a.costs), _residuals(a), a.counterfactual_w.copy(),
+            a.cost.copy(), _columns(COST_NAMES, a.costs), a.residual.copy(), a.counterfactual_w.copy(),
             a.safety_acted.copy(), a.reachable.copy())
+
+
+def _stacked(values: list) -> np.ndarray:
+    """One key's values of N copies as ``SyncVectorEnv`` batches them: numbers in an array of their
+    type, anything else an object array."""
+    first = values[0]
+    if type(first) in (int, float, bool) or isinstance(first, np.number):
+        return np.array(values, dtype=type(first))
+    out = np.full(len(values), None, dtype=object)
+    for k, v in enumerate(values):
+        out[k] = v
+    return out
 
 
 def with_masks(values: dict, n: int) -> dict:
@@ -123,26 +139,47 @@ class StepInfo:
     """The step info of one env's options: which keys it reports (:attr:`keys`, module table)
     and how they are read from a step's :class:`StepArrays`."""
 
-    def __init__(self, counterfactual: bool, safety_layer: bool, demand_reachable: bool):
+    def __init__(self, counterfactual: bool, safety_layer: bool, demand_reachable: bool,
+                 scenario_draw: bool = False):
         optional = {"counterfactual_loss_w": counterfactual, "safety_layer_acted": safety_layer,
                     "demand_reachable": demand_reachable}
         self.array_keys = tuple(k for k in _KEYS if optional.get(k, True))
         """The keys read from the arrays, in order."""
-        self.keys = ("context", "termination_reason", *self.array_keys)
-        """Every key of a step's info (``episode_metrics`` added when the episode ended)."""
+        self.scenario_draw = scenario_draw
+        """The info has ``scenario_draw`` (the options randomise the scenario)."""
+        self.keys = ("context", "termination_reason", "termination_code", *self.array_keys,
+                     *(("scenario_draw",) if scenario_draw else ()))
+        """Every key of a step's (and a reset's) info."""
         self._pick = itemgetter(*(_KEYS.index(k) for k in self.array_keys))
+        self._idle = step_arrays(1)  # a step that did nothing: the reset's values
 
-    def copy(self, arrays: StepArrays, k: int, context: AllocationContext, reason: TerminationReason) -> dict:
-        """Copy ``k``'s info: Python values (fresh arrays) of row ``k``."""
+    def copy(self, arrays: StepArrays, k: int, context: AllocationContext, reason: TerminationReason,
+             draw: dict | None = None) -> dict:
+        """Copy ``k``'s info: Python values (fresh arrays) of row ``k``; ``draw`` the scenario draw
+        (when the options randomise)."""
         values = _copy_values(arrays.values[k].tolist(), arrays.flags[k].tolist(), arrays.torque_nm[k].copy())
-        return dict(zip(self.keys, (context, reason, *self._pick(values)), strict=True))
+        info = dict(zip(self.keys, (context, reason.value, _CODE[reason], *self._pick(values)), strict=False))
+        if self.scenario_draw:
+            info["scenario_draw"] = dict(draw or {})
+        return info
 
-    def batched(self, arrays: StepArrays, context: AllocationContext) -> dict:
+    def reset_info(self, context: AllocationContext, reason: TerminationReason, draw: dict | None) -> dict:
+        """The info of a reset: the step keys with the values of a step that did nothing."""
+        return self.copy(self._idle, 0, context, reason, draw)
+
+    def batched(self, arrays: StepArrays, context: AllocationContext, draws: list[dict] | None = None) -> dict:
         """The vector info of a step where every copy stepped and none ended: ``context`` the
-        copies' contexts as one of arrays (N, ...), every reason ``RUNNING``."""
+        copies' contexts (a :class:`ContextArray` of ``context``, their batch), every reason
+        ``"running"``; ``draws`` each copy's scenario draw (when the options randomise)."""
         n = arrays.n
-        reasons = np.empty(n, dtype=object)
-        reasons[:] = [TerminationReason.RUNNING] * n  # np.full would store the str
-        values: dict[str, Any] = {"context": context, "termination_reason": reasons}
+        reasons = np.full(n, None, dtype=object)
+        reasons[:] = TerminationReason.RUNNING.value
+        values: dict[str, Any] = {"context": ContextArray(split_context(context), context),
+                                  "termination_reason": reasons,
+                                  "termination_code": np.full(n, _CODE[TerminationReason.RUNNING])}
         values.update(zip(self.array_keys, self._pick(_batched_values(arrays)), strict=True))
-        return with_masks(values, n)
+        out = with_masks(values, n)
+        if self.scenario_draw:
+            out["scenario_draw"] = with_masks({name: _stacked([d[name] for d in draws]) for name in draws[0]}, n)
+            out["_scenario_draw"] = np.ones(n, np.bool_)
+        return out

@@ -47,10 +47,16 @@ observation, the last one in ``info["final_obs"]`` and its info in ``info["final
 ``reset(seed=s)`` seeds copy i with s + i (a list: one seed per copy; None: fresh entropy), and
 an autoreset continues each copy's own generator, as the single env's ``reset()`` without a seed.
 
-``info`` follows Gymnasium's vector convention: every key of the copies' infos holds an array
-over the copies with a boolean mask ``info["_key"]`` (nested dicts recurse). ``info["context"]``
-is one :class:`~hubev_gym.context.AllocationContext` whose fields are batched arrays: floats
-(N,), wheel arrays (N, 4), ``effectiveness`` (N, 2, 4), for model-based policies.
+``info`` follows Gymnasium's vector convention, as ``SyncVectorEnv`` batches the copies' infos
+(:mod:`hubev_gym.envs.step_info`): every key holds a NumPy array over the copies (numbers and
+arrays stacked, anything else an object array) with a boolean mask ``info["_key"]`` (nested dicts
+recurse), so ``gymnasium.wrappers.vector.DictInfoToList`` gives each copy's own info.
+``info["context"]`` is a :class:`~hubev_gym.context.ContextArray`: element k is copy k's
+:class:`~hubev_gym.context.AllocationContext`, and ``info["context"].batch`` (or a field as an
+attribute, ``info["context"].slip_ratio``) the N contexts as one of batched arrays: floats
+(N,), wheel arrays (N, 4), ``effectiveness`` (N, 2, 4), for model-based policies. The episode
+summary of copy k is ``envs.call("episode_metrics")[k]`` after its ending step (``next_step``
+autoreset: before the step that resets it) or ``info["final_info"]``'s step keys (``same_step``).
 """
 
 from __future__ import annotations
@@ -67,7 +73,7 @@ from gymnasium.vector.utils import batch_space
 
 from hubev_gym.actions import checked_actions
 from hubev_gym.config import ConfigError, short
-from hubev_gym.context import C_DELTA, R_TORQUE_MAX, R_TORQUE_MIN, WHEEL_FIELDS, AllocationContext
+from hubev_gym.context import C_DELTA, R_TORQUE_MAX, R_TORQUE_MIN, WHEEL_FIELDS, AllocationContext, ContextArray
 from hubev_gym.envs.batch_actions import BatchedActions
 from hubev_gym.envs.batch_outputs import EnvOutputs
 from hubev_gym.envs.hubev_env import HubEVEnv
@@ -77,8 +83,9 @@ from hubev_gym.plant.vehicle import PlantBatch
 
 
 def batch_contexts(contexts: Sequence[AllocationContext],
-                   rows: Sequence[np.ndarray] | None = None) -> AllocationContext:
-    """The contexts of N copies as one :class:`AllocationContext` of arrays with a leading axis N
+                   rows: Sequence[np.ndarray] | None = None) -> ContextArray:
+    """The contexts of N copies as a :class:`~hubev_gym.context.ContextArray`: the contexts
+    themselves, and as its batch one :class:`AllocationContext` of arrays with a leading axis N
     (floats (N,), wheel arrays (N, 4), ``effectiveness`` (N, 2, 4)); fresh, writeable arrays,
     gathered with one call per kind of field (floats, wheel rows, the rest). ``rows``: each
     context's :attr:`ClosedLoop.context_rows <hubev_gym.simulation.ClosedLoop.context_rows>` (its
@@ -104,7 +111,7 @@ def batch_contexts(contexts: Sequence[AllocationContext],
     for i, v in enumerate(fields):
         if v is None:
             fields[i] = np.array([c[i] for c in contexts])
-    return AllocationContext(*fields)
+    return ContextArray(list(contexts), AllocationContext(*fields))
 
 
 def _batch_value(values: list, present: Sequence[int], n: int) -> np.ndarray:
@@ -227,7 +234,9 @@ class _BatchStep:
         n_wheel = WHEEL_FIELDS.index("motor_on") + 1  # the wheel fields before B_d
         context = AllocationContext(*scalars.T.copy(), *wr[:n_wheel], b_d.copy(), wr[R_TORQUE_MIN],
                                     wr[R_TORQUE_MAX])
-        return self.venv.envs[0].info_spec.batched(self.arrays, context)
+        envs = self.venv.envs
+        spec = envs[0].info_spec
+        return spec.batched(self.arrays, context, [e.scenario_draw for e in envs] if spec.scenario_draw else None)
 
 
 def _autoreset_mode(mode: str | AutoresetMode) -> AutoresetMode:
