@@ -208,7 +208,8 @@ class HubEVEnv(gym.Env):
                                         self.obs_builder.kernel_constants())
         """The step's reward, costs and observation (:mod:`hubev_gym.envs.batch_outputs`)."""
         self.info_spec = StepInfo(self.reward_fn.counterfactual, self.safety is not None,
-                                  self.reports_demand_reachable, self.randomization is not None)
+                                  self.reports_demand_reachable, self.randomization is not None,
+                                  cfg["numeric_info"])
         """The keys of a step's info (:mod:`hubev_gym.envs.step_info`)."""
         self._arrays = step_arrays(1)  # this env's step, a batch of one
         self._stage = None  # the native entry of the safety layer and energy signal (built on first use)

@@ -82,6 +82,8 @@ class EnvOptions:
     reward: dict = bounded(factory=dict)               # weights and references (reward.RewardWeights)
     cost: dict = bounded(factory=dict)                 # cost bounds (reward.CostBounds)
     record_history: bool = bounded(default=False)      # keep the time history (ClosedLoop.history)
+    # infos of numbers and arrays only (TorchRL, replay buffers): context a dict, no termination_reason
+    numeric_info: bool = bounded(default=False)
 
     @classmethod
     def defaults(cls) -> dict[str, Any]:

@@ -27,6 +27,13 @@ key                        per copy                          batched (N copies)
 ``demand_reachable``       bool (the mode reports it)        bool (N,)
 =========================  ================================  =====================================
 
+With the option ``numeric_info=True`` the info is flat and every value a number or an array (what
+TorchRL's ``GymWrapper`` and tensor replay buffers store): a nested dict's entries become keys
+``outer/inner`` (``context/slip_ratio`` (4,), ``reward_terms/loss``, ``costs/slip``,
+``scenario_draw/mu``; batched (N, ...)), and ``termination_reason`` is left out
+(``termination_code`` says it); a policy that reads ``info["context"]`` as an
+:class:`AllocationContext` needs the default.
+
 The episode summary is not an info key: it is ``env.unwrapped.episode_metrics()`` (the ended
 episode's until the next reset; a vector env's copies: ``envs.call("episode_metrics")`` before
 they reset).
@@ -140,15 +147,18 @@ class StepInfo:
     and how they are read from a step's :class:`StepArrays`."""
 
     def __init__(self, counterfactual: bool, safety_layer: bool, demand_reachable: bool,
-                 scenario_draw: bool = False):
+                 scenario_draw: bool = False, numeric: bool = False):
         optional = {"counterfactual_loss_w": counterfactual, "safety_layer_acted": safety_layer,
                     "demand_reachable": demand_reachable}
         self.array_keys = tuple(k for k in _KEYS if optional.get(k, True))
         """The keys read from the arrays, in order."""
         self.scenario_draw = scenario_draw
         """The info has ``scenario_draw`` (the options randomise the scenario)."""
-        self.keys = ("context", "termination_reason", "termination_code", *self.array_keys,
-                     *(("scenario_draw",) if scenario_draw else ()))
+        self.numeric = numeric
+        """Numbers and arrays only (option ``numeric_info``): ``context`` a dict of its fields, no
+        ``termination_reason``."""
+        self.keys = ("context", *(() if numeric else ("termination_reason",)), "termination_code",
+                     *self.array_keys, *(("scenario_draw",) if scenario_draw else ()))
         """Every key of a step's (and a reset's) info."""
         self._pick = itemgetter(*(_KEYS.index(k) for k in self.array_keys))
         self._idle = step_arrays(1)  # a step that did nothing: the reset's values
@@ -158,10 +168,11 @@ class StepInfo:
         """Copy ``k``'s info: Python values (fresh arrays) of row ``k``; ``draw`` the scenario draw
         (when the options randomise)."""
         values = _copy_values(arrays.values[k].tolist(), arrays.flags[k].tolist(), arrays.torque_nm[k].copy())
-        info = dict(zip(self.keys, (context, reason.value, _CODE[reason], *self._pick(values)), strict=False))
+        head = (context._asdict(), _CODE[reason]) if self.numeric else (context, reason.value, _CODE[reason])
+        info = dict(zip(self.keys, (*head, *self._pick(values)), strict=False))
         if self.scenario_draw:
             info["scenario_draw"] = dict(draw or {})
-        return info
+        return flat(info) if self.numeric else info
 
     def reset_info(self, context: AllocationContext, reason: TerminationReason, draw: dict | None) -> dict:
         """The info of a reset: the step keys with the values of a step that did nothing."""
@@ -177,9 +188,24 @@ class StepInfo:
         values: dict[str, Any] = {"context": ContextArray(split_context(context), context),
                                   "termination_reason": reasons,
                                   "termination_code": np.full(n, _CODE[TerminationReason.RUNNING])}
+        if self.numeric:
+            values["context"] = context._asdict()
+            del values["termination_reason"]
         values.update(zip(self.array_keys, self._pick(_batched_values(arrays)), strict=True))
         out = with_masks(values, n)
         if self.scenario_draw:
             out["scenario_draw"] = with_masks({name: _stacked([d[name] for d in draws]) for name in draws[0]}, n)
             out["_scenario_draw"] = np.ones(n, np.bool_)
-        return out
+        return with_masks(flat({k: v for k, v in out.items() if k[0] != "_"}), n) if self.numeric else out
+
+
+def flat(values: dict, prefix: str = "") -> dict:
+    """``values`` with each nested dict's entries as keys ``outer/inner`` (masks ``_key`` of the
+    nested dicts left out)."""
+    out: dict[str, Any] = {}
+    for key, v in values.items():
+        if isinstance(v, dict):
+            out.update(flat({k: x for k, x in v.items() if k[0] != "_"}, f"{prefix}{key}/"))
+        else:
+            out[prefix + key] = v
+    return out

@@ -1,0 +1,109 @@
+"""The RL libraries people already use, unchanged, on the envs (the ``clients`` extra; each test
+is skipped when its library is absent): TorchRL's ``GymEnv`` / ``GymWrapper`` with
+``check_env_specs``, Tianshou's collector and replay buffer (the check its trainer makes after
+each collection), rl-zoo3's ``train`` and ``enjoy``. Gymnasium's ``DictInfoToList`` on the batched
+env is in tests/test_vector_env.py."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import hubev_gym  # noqa: F401  (registers the ids)
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.slow
+def test_torchrl_gym_env_probes_frameskip_and_passes_check_env_specs():
+    pytest.importorskip("torchrl")
+    from torchrl.envs import GymEnv
+    from torchrl.envs.utils import check_env_specs
+
+    # GymEnv passes frameskip=1 to gym.make and drops it on Python's own "unexpected keyword" TypeError
+    env = GymEnv("HubEV-DLC-LowMu-v0")
+    check_env_specs(env)
+    rollout = env.rollout(5)
+    assert rollout["next", "observation"].shape == (5, 43)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("autoreset", ["same_step", "next_step"])
+def test_torchrl_gym_wrapper_on_the_vector_env(autoreset):
+    pytest.importorskip("torchrl")
+    from torchrl.envs import GymWrapper
+    from torchrl.envs.utils import check_env_specs
+
+    venv = gym.make_vec("HubEV-DLC-HighMu-v0", num_envs=2, vectorization_mode="vector_entry_point",
+                        autoreset_mode=autoreset, max_episode_steps=4, numeric_info=True)
+    env = GymWrapper(venv)
+    check_env_specs(env)
+    data = env.rollout(8, break_when_any_done=False)
+    assert data.batch_size == (2, 8)
+    # the info's numbers reach the tensordict: the torques sent to the plant, per copy and step
+    torque = data["next", "torque_cmd_nm"]
+    assert torque.shape == (2, 8, 4) and bool(torque.abs().sum() > 0)
+    assert data["next", "context/slip_ratio"].shape == (2, 8, 4)
+
+
+@pytest.mark.slow
+def test_tianshou_collector_fills_a_buffer_without_nulls():
+    pytest.importorskip("tianshou")
+    from tianshou.algorithm.algorithm_base import RandomActionPolicy
+    from tianshou.data import Collector, VectorReplayBuffer
+    from tianshou.env import DummyVectorEnv
+
+    envs = DummyVectorEnv([lambda: gym.make("HubEV-Random-v0", max_episode_steps=25) for _ in range(2)])
+    buffer = VectorReplayBuffer(200, 2)
+    collector = Collector(RandomActionPolicy(envs.action_space[0]), envs, buffer)
+    collector.reset()
+    stats = collector.collect(n_step=80)
+    assert stats.n_collected_episodes >= 2  # steps on both sides of episode ends
+    # the trainer's check after each collection (MalformedBufferError): infos with one set of keys
+    assert not buffer.hasnull()
+    assert set(buffer.info.keys()) >= {"termination_code", "torque_cmd_nm", "scenario_draw"}
+
+
+@pytest.mark.slow
+def test_rl_zoo3_trains_and_enjoys(tmp_path):
+    pytest.importorskip("rl_zoo3")
+    conf = tmp_path / "ppo.yml"
+    conf.write_text("HubEV-DLC-LowMu-v0:\n  n_timesteps: 128\n  policy: 'MlpPolicy'\n  n_steps: 64\n"
+                    "  batch_size: 32\n  n_epochs: 1\n")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    common = ["--algo", "ppo", "--env", "HubEV-DLC-LowMu-v0", "--gym-packages", "hubev_gym", "-f",
+              str(tmp_path / "logs")]
+    train = subprocess.run([sys.executable, "-m", "rl_zoo3.train", *common, "-conf", str(conf), "--seed", "0",
+                            "--eval-freq", "-1"], capture_output=True, text=True, env=env, timeout=900)
+    assert train.returncode == 0, train.stderr[-2000:]
+    assert list((tmp_path / "logs" / "ppo").glob("HubEV-DLC-LowMu-v0_1/HubEV-DLC-LowMu-v0.zip"))
+    enjoy = subprocess.run([sys.executable, "-m", "rl_zoo3.enjoy", *common, "-n", "50", "--no-render"],
+                           capture_output=True, text=True, env=env, timeout=600)
+    assert enjoy.returncode == 0, enjoy.stderr[-2000:]
+
+
+def test_numeric_info_is_flat_numbers_with_the_same_keys_on_every_step():
+    env = gym.make("HubEV-DLC-LowMu-v0", numeric_info=True)
+    _, first = env.reset(seed=0)
+    a = np.zeros(4, np.float32)
+    for _ in range(3):
+        _, _, _, _, info = env.step(a)
+        assert info.keys() == first.keys()
+    assert "termination_reason" not in info and info["termination_code"] == 0
+    assert all(isinstance(v, (int, float, bool, np.ndarray)) for v in info.values())
+    ctx = env.unwrapped.context
+    assert np.array_equal(info["context/slip_ratio"], ctx.slip_ratio)
+    assert info["context/speed_mps"] == ctx.speed_mps
+
+
+def test_the_module_prefixed_id_makes_without_importing_hubev_gym():
+    # gym.make("hubev_gym:HubEV-...") imports the package (which registers the ids) itself
+    code = ("import gymnasium as gym, sys; env = gym.make('hubev_gym:HubEV-DLC-LowMu-v0'); "
+            "assert 'hubev_gym' in sys.modules; print(env.spec.id)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=300)
+    assert out.returncode == 0 and out.stdout.strip() == "HubEV-DLC-LowMu-v0", out.stderr[-1000:]
