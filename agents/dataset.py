@@ -163,7 +163,7 @@ def rollout(env: gym.Env, policy: Any, seed: int) -> tuple[dict, dict]:
     for key in extra_keys:
         rows[0][key] = False
     infos = {key: np.asarray([r[key] for r in rows]) for key in rows[0]}
-    metrics = info.get("episode_metrics") or base.episode_metrics()
+    metrics = base.episode_metrics()
     meta = {"completed": bool(metrics["completed"]), "motor_loss_kj": float(metrics["motor_loss_kj"]),
             "termination_reason": str(metrics.get("termination_reason", "")),
             **{f"scenario_draw/{k}": float(v) for k, v in (base.scenario_draw or {}).items()}}

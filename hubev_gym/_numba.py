@@ -62,6 +62,19 @@ def kernel_cache_dir(dispatcher: Any) -> str | None:
         return None
 
 
+def cache_place(where: str | None) -> str:
+    """Where the kernels are cached, for the compile notice: one folder (``$NUMBA_CACHE_DIR``, the
+    user cache folder), or, when numba caches next to the sources, every ``__pycache__`` folder
+    below the package's root (one per module folder, not only the first kernel's)."""
+    if where is None:
+        return "numba's cache"
+    path = Path(where)
+    if path.name != "__pycache__":
+        return where
+    here = Path(__file__).resolve().parent
+    return f"the __pycache__ folders below {here.parent if path.is_relative_to(here.parent) else path.parent}"
+
+
 class CompileNotice(numba.core.event.Listener):
     """Prints :data:`NOTICE` once on stderr when numba starts compiling one of this package's
     kernels: numba broadcasts ``numba:compile`` only after a cache miss, so a run that loads
@@ -80,8 +93,8 @@ class CompileNotice(numba.core.event.Listener):
         if os.environ.get(COMPILE_NOTICE_ENV, "1") == "0":
             return
         self.shown = True
-        print(self.NOTICE.format(where=kernel_cache_dir(dispatcher) or "numba's cache"), file=sys.stderr,
-              flush=True)
+        where = cache_place(kernel_cache_dir(dispatcher))
+        print(self.NOTICE.format(where=where), file=sys.stderr, flush=True)
 
     def on_end(self, event: Any) -> None:
         pass

@@ -158,7 +158,8 @@ class ContextArray(np.ndarray):
     (``info["context"].slip_ratio`` is (N, 4)). A slice or an unpickled copy computes its batch
     from its elements."""
 
-    def __new__(cls, contexts: list[AllocationContext], batch: AllocationContext | None = None) -> ContextArray:
+    def __new__(cls, contexts: list[AllocationContext],
+                batch: AllocationContext | None = None) -> ContextArray:
         out = np.empty(len(contexts), dtype=object).view(cls)
         for k, c in enumerate(contexts):
             out[k] = c

@@ -107,3 +107,13 @@ def test_the_module_prefixed_id_makes_without_importing_hubev_gym():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          env={**os.environ, "PYTHONPATH": str(ROOT)}, timeout=300)
     assert out.returncode == 0 and out.stdout.strip() == "HubEV-DLC-LowMu-v0", out.stderr[-1000:]
+
+
+def test_every_action_mode_names_its_entries():
+    from hubev_gym.actions import ACTION_MODES
+
+    for mode in ACTION_MODES:
+        env = gym.make("HubEV-DLC-LowMu-v0", action_mode=mode).unwrapped
+        n = env.action_space.shape[0]
+        assert len(env.action_names) == len(env.action_units) == n, mode
+        assert len(set(env.action_names)) == n and all(env.action_units), mode

@@ -3,9 +3,10 @@
 A mode is **one module** in :mod:`hubev_gym.actions.modes`: its :class:`ActionType`, and an
 :class:`ActionMode` record named ``MODE`` that this registry finds there (the package's modules
 are imported in name order; ``rank`` orders :data:`ACTION_MODES <hubev_gym.actions.ACTION_MODES>`,
-the option's choices, the docs). The env builds the mode's action type from ``make`` and the
-vector env maps a batch through ``rows`` where the mode has one; a mode without (``rows=None``)
-maps per copy, through its own :meth:`ActionType.torques`.
+the option's choices, the docs). ``names`` and ``units`` say what each action entry is (the env's
+``action_names`` and ``action_units``, beside ``observation_names``). The env builds the mode's
+action type from ``make`` and the vector env maps a batch through ``rows`` where the mode has
+one; a mode without (``rows=None``) maps per copy, through its own :meth:`ActionType.torques`.
 """
 
 from __future__ import annotations
@@ -46,6 +47,8 @@ class ActionMode(NamedTuple):
     reports_demand_reachable: bool               # info["demand_reachable"] from ActionType.last_feasible
     rank: int                                    # place among the modes (the option's choices, docs)
     rows: Any = None
+    names: tuple[str, ...] = ()                  # each action entry's name (env.action_names)
+    units: tuple[str, ...] = ()                  # what a_j = ±1 means, per entry (env.action_units)
 
 
 @functools.cache

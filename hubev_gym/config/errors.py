@@ -1,7 +1,7 @@
 """Configuration errors and how they are worded: :class:`ConfigError`, values quoted
 short (:func:`short`), the label of a dotted field, the unknown-key message with close
-matches (:class:`UnknownOptionError` for a keyword option, as Python's own), and any exception's message on one line (:func:`one_line`, the commands'
-one-line reports)."""
+matches (:class:`UnknownOptionError` for a keyword option, as Python's own), and any
+exception's message on one line (:func:`one_line`, the commands' one-line reports)."""
 
 from __future__ import annotations
 
@@ -74,4 +74,5 @@ def unknown_key(where: str, key: Any, known: Iterable[str]) -> ConfigError:
     """The error for an unknown ``key`` under ``where``: close matches first, then every known key."""
     known = list(known)
     text = str(key) if isinstance(key, str) and len(key) <= REPR_LIMIT else short(key)
-    return ConfigError(f"{field_path(where, text)}: unknown key ({_hint(text, known)}known: {', '.join(known)})")
+    hint = _hint(text, known)
+    return ConfigError(f"{field_path(where, text)}: unknown key ({hint}known: {', '.join(known)})")

@@ -16,6 +16,19 @@ plant sub-steps).
 | ``pattern`` | Box(−1, 1, (3,), float32) | on/off pattern (a_0) + axle split: off motors at 0 |
 
 ``residual_deadband`` d (default 0) maps |a_i| < d to exactly the base torque in ``residual``.
+The entries are named in ``env.unwrapped.action_names`` and their scales in ``action_units``
+(beside ``observation_names``):
+
+==============  ====================================================  ===================================
+mode            ``action_names``                                      ``action_units`` (a = ±1)
+==============  ====================================================  ===================================
+``absolute``    torque_fl, torque_fr, torque_rl, torque_rr            ± T_lim,i (the wheel's limit)
+``residual``    delta_torque_fl, delta_torque_fr, delta_torque_rl,    ± r T_lim,i (r ``residual_range``)
+                delta_torque_rr
+``nullspace``   nullspace_axle, nullspace_diagonal                    ± r T_peak (r ``nullspace_range``)
+``axle_split``  rear_share_fx, rear_share_mz                          rear share (a + 1)/2 in 0 .. 1
+``pattern``     pattern, rear_share_fx, rear_share_mz                 pattern by fifths of [−1, 1]; shares
+==============  ====================================================  ===================================
 
 ## Safety layer
 
@@ -80,8 +93,8 @@ during the maneuver (scenario section ``fault``: ``mode`` open / stuck / derated
 ``time_s``, ``derate_factor``, ``detection_delay_s``; ``scenario_overrides={"fault": {...}}``);
 ``info["context"]`` announces it through ``torque_min_nm`` / ``torque_max_nm`` at once or, on
 the ``-Delayed`` ids (option ``fault_detection_delay_s``), 0.15 s later, and the observation
-carries the same bounds (entries 43-50). The last ``episode_metrics`` add the ``fault_*`` criteria
-(:mod:`hubev_gym.families.motor_fault`).
+carries the same bounds (entries 43-50). The episode's metrics (:meth:`HubEVEnv.episode_metrics`)
+add the ``fault_*`` criteria (:mod:`hubev_gym.families.motor_fault`).
 
 ## Episode end
 
@@ -90,8 +103,53 @@ Terminated: ``spin_out`` (|β| > ``simulation.sideslip_limit_deg`` or heading er
 ``end_on_boundary`` (default), ``boundary`` (body outside the lane or a cone gate). Truncated:
 ``completed`` (end of the maneuver: the path's end, or for the sine with dwell of
 ``HubEV-ESC-SineWithDwell-v0`` a fixed time after the completion of steer) and ``time_limit``.
-The last step's ``info`` carries ``episode_metrics`` (:mod:`hubev_gym.metrics`, plus the
-scenario family's criteria, e.g. ``esc_*``, :mod:`hubev_gym.criteria`).
+Every step's ``info["termination_reason"]`` says which (``"running"`` before the end;
+``info["termination_code"]`` the same as an int, :data:`hubev_gym.status.TERMINATION_CODES`).
+
+## Info
+
+One set of keys on reset and on every step (Gymnasium's recommendation, so that replay buffers
+and vector wrappers can stack them); which keys depends only on the options, never on the step,
+and every value is a number, a NumPy array, a str or a dict of them, except ``context``
+(:mod:`hubev_gym.envs.step_info` has the table with the batched forms):
+
+=========================  ==========================================================================
+key                        value
+=========================  ==========================================================================
+``context``                :class:`~hubev_gym.context.AllocationContext` of the new state
+``termination_reason``     str: ``running``, ``completed``, ``time_limit``, ``spin_out``, ``off_road``,
+                           ``boundary``
+``termination_code``       int, the same (index in :data:`~hubev_gym.status.TERMINATION_CODES`)
+``action_clipped``         bool: the action was outside [−1, 1] and clipped
+``torque_cmd_nm``          float64 (4,): the torques sent to the plant [N·m], fl, fr, rl, rr
+``loss_power_w``           float: the motors' loss power over the step [W]
+``reward_terms``           {term: float}: the reward's penalties (:mod:`hubev_gym.envs.reward`)
+``cost``, ``costs``        float, {constraint: float}: Safety-Gymnasium costs
+``allocation_residual``    float64 (2,): B_d u − v_d of the commands [N, N·m] (Eq. 37)
+``scenario_draw``          {quantity: value}: the episode's draw (only with ``randomize``)
+``counterfactual_loss_w``  float: P_loss(T_even) [W] (only with the even-split energy signal)
+``safety_layer_acted``     bool (only with a ``safety_layer``)
+``demand_reachable``       bool (only in the modes that report it: ``nullspace``, ``axle_split``,
+                           ``pattern``)
+=========================  ==========================================================================
+
+A reset's values of the step keys are those of a step that did nothing (zeros, False). The
+**episode summary** is not in the info: it is :meth:`HubEVEnv.episode_metrics`
+(``env.unwrapped.episode_metrics()``: :mod:`hubev_gym.metrics` plus the scenario family's
+criteria, e.g. ``esc_*``, :mod:`hubev_gym.criteria`), the ended episode's until the next reset.
+``numeric_info=True`` makes the info flat and numeric (nested keys ``context/slip_ratio``,
+``reward_terms/loss``; no ``termination_reason``) for TorchRL and tensor replay buffers.
+Gymnasium-style wrappers see the same keys on every step: ``DictInfoToList`` on the vector env
+gives each copy this info.
+
+## Making an env
+
+``import hubev_gym`` registers the ids; without that import, name the module in the id and
+``gym.make`` imports it: ``gym.make("hubev_gym:HubEV-DLC-LowMu-v0")`` (also the form for
+tools that take an id string: rl-zoo3's ``--env``, TorchRL's ``GymEnv``). A keyword that is not
+an option raises the ``TypeError`` Python gives for an unknown keyword (``HubEVEnv() got an
+unexpected keyword argument 'frameskip' (...)``, with close matches), which is also a
+:class:`~hubev_gym.config.errors.ConfigError`; a bad value of a known option is a ``ConfigError``.
 """
 
 from __future__ import annotations
@@ -201,6 +259,10 @@ class HubEVEnv(gym.Env):
         self.reports_demand_reachable = self.action_mode.reports_demand_reachable
         """The action mode says whether the demand was reachable (``info["demand_reachable"]``)."""
         self.action_space = self.action_type.space
+        self.action_names: tuple[str, ...] = self.action_mode.names
+        """Each action entry's name (the mode's, :mod:`hubev_gym.actions`; module docstring table)."""
+        self.action_units: tuple[str, ...] = self.action_mode.units
+        """What a_j = ±1 means for each entry (a fraction of a torque limit, a share)."""
         self._motor: MotorModel | None = None  # the counterfactual energy signal's map, built once
         self.safety: SafetyLayer | None = self._make_safety_layer()
         """The ``safety_layer`` stage and its counts, or None."""

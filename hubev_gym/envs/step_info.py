@@ -178,7 +178,8 @@ class StepInfo:
         """The info of a reset: the step keys with the values of a step that did nothing."""
         return self.copy(self._idle, 0, context, reason, draw)
 
-    def batched(self, arrays: StepArrays, context: AllocationContext, draws: list[dict] | None = None) -> dict:
+    def batched(self, arrays: StepArrays, context: AllocationContext,
+                draws: list[dict] | None = None) -> dict:
         """The vector info of a step where every copy stepped and none ended: ``context`` the
         copies' contexts (a :class:`ContextArray` of ``context``, their batch), every reason
         ``"running"``; ``draws`` each copy's scenario draw (when the options randomise)."""
@@ -194,7 +195,8 @@ class StepInfo:
         values.update(zip(self.array_keys, self._pick(_batched_values(arrays)), strict=True))
         out = with_masks(values, n)
         if self.scenario_draw:
-            out["scenario_draw"] = with_masks({name: _stacked([d[name] for d in draws]) for name in draws[0]}, n)
+            drawn = {name: _stacked([d[name] for d in draws]) for name in draws[0]}
+            out["scenario_draw"] = with_masks(drawn, n)
             out["_scenario_draw"] = np.ones(n, np.bool_)
         return with_masks(flat({k: v for k, v in out.items() if k[0] != "_"}), n) if self.numeric else out
 

@@ -73,7 +73,14 @@ from gymnasium.vector.utils import batch_space
 
 from hubev_gym.actions import checked_actions
 from hubev_gym.config import ConfigError, short
-from hubev_gym.context import C_DELTA, R_TORQUE_MAX, R_TORQUE_MIN, WHEEL_FIELDS, AllocationContext, ContextArray
+from hubev_gym.context import (
+    C_DELTA,
+    R_TORQUE_MAX,
+    R_TORQUE_MIN,
+    WHEEL_FIELDS,
+    AllocationContext,
+    ContextArray,
+)
 from hubev_gym.envs.batch_actions import BatchedActions
 from hubev_gym.envs.batch_outputs import EnvOutputs
 from hubev_gym.envs.hubev_env import HubEVEnv
@@ -236,7 +243,8 @@ class _BatchStep:
                                     wr[R_TORQUE_MAX])
         envs = self.venv.envs
         spec = envs[0].info_spec
-        return spec.batched(self.arrays, context, [e.scenario_draw for e in envs] if spec.scenario_draw else None)
+        draws = [e.scenario_draw for e in envs] if spec.scenario_draw else None
+        return spec.batched(self.arrays, context, draws)
 
 
 def _autoreset_mode(mode: str | AutoresetMode) -> AutoresetMode:
@@ -297,6 +305,8 @@ class HubEVVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_names = first.observation_names
+        self.action_names = first.action_names
+        self.action_units = first.action_units
         self._n_sub = first.loop.n_sub
         self._plants = PlantBatch(self.num_envs, threaded=threaded)
         self._loops = LoopBatch(self.num_envs, threaded=threaded)

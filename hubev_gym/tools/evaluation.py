@@ -211,7 +211,7 @@ def run_episode(env: gym.Env, policy: Any, seed: int, record: bool = True) -> Ep
         steps += 1
         if terminated or truncated:
             break
-    metrics = info.get("episode_metrics") or base.episode_metrics()
+    metrics = base.episode_metrics()
     history = None
     if record and base.record_history:
         history = dict(base.history)

@@ -53,4 +53,6 @@ def _make(inputs: ModeInputs) -> AbsoluteAction:
     return AbsoluteAction()
 
 
-MODE = ActionMode("absolute", _make, (4,), "T_i = a_i T_lim,i(ω_i), fl, fr, rl, rr", False, 0, absolute_rows)
+MODE = ActionMode("absolute", _make, (4,), "T_i = a_i T_lim,i(ω_i), fl, fr, rl, rr", False, 0, absolute_rows,
+                  names=("torque_fl", "torque_fr", "torque_rl", "torque_rr"),
+                  units=("T_lim,fl", "T_lim,fr", "T_lim,rl", "T_lim,rr"))

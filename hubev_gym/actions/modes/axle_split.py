@@ -88,4 +88,5 @@ def _make(inputs: ModeInputs) -> AxleSplitAction:
 
 
 MODE = ActionMode("axle_split", _make, (2,), "rear-axle shares of F_x and ΔM_z: meets both", True, 3,
-                  axle_split_rows)
+                  axle_split_rows, names=("rear_share_fx", "rear_share_mz"),
+                  units=("rear share 0 .. 1 of F_x", "rear share 0 .. 1 of ΔM_z"))

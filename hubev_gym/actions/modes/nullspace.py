@@ -47,4 +47,5 @@ def _make(inputs: ModeInputs) -> NullspaceAction:
                            inputs.options["nullspace_range"])
 
 
-MODE = ActionMode("nullspace", _make, (2,), "u_ln + N(δ_f) z: always meets F_x and ΔM_z", True, 2)
+MODE = ActionMode("nullspace", _make, (2,), "u_ln + N(δ_f) z: always meets F_x and ΔM_z", True, 2,
+                  names=("nullspace_axle", "nullspace_diagonal"), units=("r T_peak", "r T_peak"))

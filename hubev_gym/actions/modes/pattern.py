@@ -111,4 +111,6 @@ def _make(inputs: ModeInputs) -> PatternAction:
 
 
 MODE = ActionMode("pattern", _make, (3,), "on/off pattern (a_0) + axle split: off motors at 0", True, 4,
-                  pattern_rows)
+                  pattern_rows, names=("pattern", "rear_share_fx", "rear_share_mz"),
+                  units=("front, diagonal fl-rr, all, diagonal fr-rl, rear by fifths",
+                         "rear share 0 .. 1 of F_x (all four)", "rear share 0 .. 1 of ΔM_z (all four)"))

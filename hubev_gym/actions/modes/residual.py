@@ -52,4 +52,6 @@ def _make(inputs: ModeInputs) -> ResidualAction:
     return ResidualAction(base, o["residual_range"], o["residual_deadband"])
 
 
-MODE = ActionMode("residual", _make, (4,), "T = T_base + a r T_lim, base = ``residual_base``", False, 1)
+MODE = ActionMode("residual", _make, (4,), "T = T_base + a r T_lim, base = ``residual_base``", False, 1,
+                  names=("delta_torque_fl", "delta_torque_fr", "delta_torque_rl", "delta_torque_rr"),
+                  units=("r T_lim,fl", "r T_lim,fr", "r T_lim,rl", "r T_lim,rr"))
