@@ -337,8 +337,9 @@ class RolloutStart(BaseCallback):
 
 
 class ProgressBar(ProgressBarCallback):
-    """SB3's progress bar (tqdm + rich: steps, rate, time elapsed and time left) over the steps the
-    run will make (``total``, e.g. PPO's whole rollouts), also closed on Ctrl-C (:meth:`close`)."""
+    """SB3's progress bar (tqdm + rich: steps, rate, time elapsed and time left) up to the steps the
+    run will have made (``total``, e.g. PPO's whole rollouts; a resumed run starts at its
+    checkpoint's steps, as ``hubev-train``'s messages count), also closed on Ctrl-C (:meth:`close`)."""
 
     def __init__(self, total: int):
         super().__init__()
@@ -348,7 +349,8 @@ class ProgressBar(ProgressBarCallback):
     def _on_training_start(self) -> None:
         from tqdm.rich import tqdm
 
-        self.pbar = tqdm(total=max(self.total - self.model.num_timesteps, 0))
+        # the run's steps in all, from those a resumed run already has: the done line's count
+        self.pbar = tqdm(total=max(self.total, self.model.num_timesteps), initial=self.model.num_timesteps)
 
     def close(self) -> None:
         if self.pbar is not None:

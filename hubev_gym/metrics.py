@@ -14,7 +14,9 @@ mechanical_energy_kj            ∫ Σ T ω dt, shaft work (an off motor's drag 
 max_abs_yaw_rate_error          max |γ − γ_d| [rad/s]
 rms_yaw_rate_error              RMS of γ − γ_d [rad/s]
 max_abs_sideslip_deg            max |β| [deg]
-max_slip_ratio                  max over wheels and time of the driving slip ratio κ [-]
+max_slip_ratio                  "max slip" (:data:`MAX_SLIP_NAME`): max over wheels and time of the
+                                driving slip max(κ_i, 0) of the plant's true slip ratio [-] (a
+                                braking wheel's negative slip does not count)
 max_slip_ratio_<wheel>          the same per wheel (fl, fr, rl, rr)
 max_lateral_deviation_m         max |lateral error| from the reference path [m]
 boundary_violations             control steps with the car body outside the lane / cone corridor
@@ -41,6 +43,9 @@ import numpy as np
 from hubev_gym._numba import compiled_entry
 from hubev_gym.plant.vehicle import WHEELS, EnergyTotals
 from hubev_gym.status import TerminationReason
+
+MAX_SLIP_NAME = "max slip"
+"""The one name of ``max_slip_ratio`` in tables and figure titles (the driving slip, module table)."""
 
 ACCUMULATOR = np.dtype([
     ("steps", "f8"), ("sum_sq_yaw_err", "f8"), ("max_yaw_err", "f8"), ("max_beta", "f8"),

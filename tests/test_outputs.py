@@ -512,3 +512,15 @@ def test_a_broken_scenario_file_is_named_by_hubev_eval(tmp_path, monkeypatch, ca
     assert main_of("hubev-eval")(["--env", ENV, "--no-progress"]) == 2
     err = one_line_error(capsys.readouterr().err, "hubev-eval")
     assert err.startswith(f"hubev-eval: {bad}: mu_typo: unknown key") and "not a HubEV env" not in err
+
+
+def test_atomic_files_get_the_mode_of_every_other_output_file(tmp_path):
+    # mkstemp makes 0600 files: manifest.json, model.zip, config.yaml, training.json were -rw-------
+    old = os.umask(0o022)
+    try:
+        plain = tmp_path / "plain.txt"
+        plain.write_text("x")
+        atomic = outputs_mod.atomic_write_text(tmp_path / "atomic.txt", "x")
+    finally:
+        os.umask(old)
+    assert (atomic.stat().st_mode & 0o777) == (plain.stat().st_mode & 0o777) == 0o644

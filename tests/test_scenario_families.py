@@ -216,7 +216,7 @@ def test_suite_skips_a_model_that_cannot_see_the_env_and_says_why():
     fault = board["HubEV-Fault-HighMu-v0"]
     assert [e["policy"] for e in fault] == ["reference"]
     assert "observation shape (43,)" in next(iter(fault[0]["not_run"].values()))
-    assert "Not run: seed0/model" in markdown(board)
+    assert "Not run: ppo_axle_split/seed0" in markdown(board)  # named by its configuration and seed
 
 
 def test_hubev_eval_table_shows_the_family_pass_column():

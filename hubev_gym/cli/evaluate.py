@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from hubev_gym.cli import CliParser, add_overwrite, cli, command_line
+from hubev_gym.cli import CliParser, UsageError, add_overwrite, cli, command_line
 from hubev_gym.registry import policy_names
 from hubev_gym.text_tables import plain_text
 from hubev_gym.tools.evaluation import (
@@ -13,8 +13,10 @@ from hubev_gym.tools.evaluation import (
     evaluate,
     format_table,
     parse_env_kwargs,
+    policy_label,
     write_eval_outputs,
 )
+from hubev_gym.tools.leaderboard import configuration_models, default_seed
 from hubev_gym.tools.outputs import check_output_dir
 
 
@@ -31,11 +33,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--env", default="HubEV-DLC-LowMu-v0",
                     help=f"env id ({', '.join(ENV_SCENARIOS)}; default HubEV-DLC-LowMu-v0)")
     ap.add_argument("--policy", default="reference",
-                    help=f"baseline name ({', '.join(policy_names())}; default reference) or path of a "
-                         "saved SB3 model (.zip; needs the rl extra)")
+                    help=f"baseline name ({', '.join(policy_names())}; default reference), path of a "
+                         "saved SB3 model (.zip; needs the rl extra) or a training-seed configuration "
+                         "folder (agents/pretrained/<config>: each seed<S>/model.zip in turn)")
     ap.add_argument("--episodes", type=int, default=1, metavar="N",
                     help="number of episodes, seeds SEED .. SEED+N-1 (default 1)")
-    ap.add_argument("--seed", type=int, default=0, help="seed of the first episode (default 0)")
+    ap.add_argument("--seed", type=int, default=None,
+                    help="seed of the first episode (default: the held-out test seeds, 100000, on "
+                         "HubEV-Random-v0, as hubev-leaderboard; 0 elsewhere)")
     ap.add_argument("--out", type=Path, default=None, metavar="DIR",
                     help="directory for summary.json, the history CSVs and manifest.json (default: none "
                          "written); checked before the first episode, refused if not empty")
@@ -49,18 +54,40 @@ def main(argv: list[str] | None = None) -> int:
     add_trust_pickle_argument(ap)
     args = ap.parse_args(argv)
     kwargs = parse_env_kwargs(args.env_kwarg)
+    seeded = configuration_models(args.policy)
+    models = [args.policy] if seeded is None else [model for _, model in seeded]
+    if args.out is not None and len(models) > 1:
+        raise UsageError(f"--out with the configuration {args.policy} of {len(models)} seeds: give one "
+                         f"seed's model (e.g. {models[0]})")
     if args.out is not None:
         check_output_dir(args.out, overwrite=args.overwrite)
-    summary, episodes = evaluate(args.env, args.policy, args.episodes, args.seed, kwargs,
-                                 progress=not args.no_progress, record=args.out is not None,
-                                 trust_pickle=args.trust_pickle,
-                                 policy_kwargs=parse_env_kwargs(args.policy_kwarg, "--policy-kwarg"))
-    print(f"{args.env}, policy {args.policy}, {args.episodes} episode(s) from seed {args.seed}")
-    print(plain_text(format_table(summary)))
+    seed = default_seed(args.env) if args.seed is None else args.seed
+    seeds = seed_set(args.env, seed, args.episodes)
+    for model in models:
+        summary, episodes = evaluate(args.env, model, args.episodes, seed, kwargs,
+                                     progress=not args.no_progress, record=args.out is not None,
+                                     trust_pickle=args.trust_pickle,
+                                     policy_kwargs=parse_env_kwargs(args.policy_kwarg, "--policy-kwarg"))
+        print(f"{args.env}, policy {policy_label(model)}, {args.episodes} episode(s) from seed {seed}{seeds}")
+        print(plain_text(format_table(summary)))
     if args.out is not None:
         paths = write_eval_outputs(summary, episodes, args.out, command_line("hubev-eval", argv))
         print(f"wrote {args.out / 'summary.json'} and {len(paths) - 1} history CSV(s)")
     return 0
+
+
+def seed_set(env_id: str, seed: int, episodes: int) -> str:
+    """Which seed set the episodes' seeds are in, where the env draws its scenario from the seed
+    (`` (held-out test seeds)``, `` (training seeds)``); empty where the seed changes nothing."""
+    from hubev_gym.envs import ENV_OPTIONS, HELD_OUT_SEEDS
+
+    if not ENV_OPTIONS.get(env_id, {}).get("randomize"):
+        return ""
+    held = set(HELD_OUT_SEEDS)
+    inside = sum(s in held for s in range(seed, seed + episodes))
+    if inside == episodes:
+        return " (held-out test seeds)"
+    return " (training seeds)" if inside == 0 else f" ({inside} of them held-out test seeds)"
 
 
 if __name__ == "__main__":

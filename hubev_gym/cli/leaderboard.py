@@ -20,7 +20,7 @@ from hubev_gym.tools.leaderboard import (
     suite_summary,
     write_outputs,
 )
-from hubev_gym.tools.outputs import check_output_dir
+from hubev_gym.tools.outputs import check_output_dir, removed_if_left_empty
 from hubev_gym.tools.suites import SuiteEntryParams, load_suite, suite_names
 
 
@@ -77,7 +77,13 @@ def main(argv: list[str] | None = None) -> int:
     command = "hubev-leaderboard " + " ".join(shlex.quote(a) for a in given)
     kwargs = parse_env_kwargs(args.env_kwarg)
     suite = load_suite(args.suite) if args.suite is not None else None
-    check_output_dir(args.out, overwrite=args.overwrite)
+    with removed_if_left_empty(args.out):
+        check_output_dir(args.out, overwrite=args.overwrite)
+        return _run(args, kwargs, suite, command)
+
+
+def _run(args, kwargs: dict, suite, command: str) -> int:
+    """The board of the parsed ``args`` written to ``--out`` (checked) and printed."""
     where = {"backend": args.backend, "address": args.address}
     if suite is not None:
         entries = [SuiteEntryParams(**{**as_dict(e), "env_kwargs": {**e.env_kwargs, **kwargs}})

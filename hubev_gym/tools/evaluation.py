@@ -27,6 +27,7 @@ import argparse
 import difflib
 import json
 import math
+import re
 import time
 from pathlib import Path
 from typing import Any
@@ -50,10 +51,14 @@ def _is_named(policy: str) -> bool:
 
 
 def policy_label(policy: str) -> str:
-    """Short name: the registered name, or ``<dir>/<stem>`` of a model file."""
+    """Short name: the registered name, ``<config>/seed<S>`` of a training seed's ``model.zip``
+    (``agents/pretrained/<config>/seed<S>/model.zip``, a ``hubev-train`` run's layout), else
+    ``<dir>/<stem>`` of a model file."""
     if _is_named(policy):
         return policy
     path = Path(policy)
+    if path.stem == "model" and re.fullmatch(r"seed\d+", path.parent.name) and path.parent.parent.name:
+        return f"{path.parent.parent.name}/{path.parent.name}"
     return f"{path.parent.name}/{path.stem}" if path.parent.name else path.stem
 
 

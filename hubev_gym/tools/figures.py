@@ -60,6 +60,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 
 from hubev_gym.control.phase_region import PhaseRegion
+from hubev_gym.metrics import MAX_SLIP_NAME
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -522,8 +523,10 @@ def _per_wheel(runs: list[PlottedRun], column: str, ylabel: str, name: str, shad
 
 
 def _peak_slip(r: PlottedRun) -> str:
-    peak = max(float(np.max(np.abs(r.h[SLIP.format(w)]))) for w in WHEELS)
-    return rf"max $|s_i|$ = {peak:.3f}"
+    """The panel's note: the ``max_slip_ratio`` metric of the run (:mod:`hubev_gym.metrics`: the
+    driving slip, κ floored at 0, over wheels and time), under the tables' name."""
+    peak = max(float(np.max(np.maximum(r.h[SLIP.format(w)], 0.0))) for w in WHEELS)
+    return f"{MAX_SLIP_NAME} = {peak:.3f}"
 
 
 def _distance_m(h: dict[str, np.ndarray]) -> float:

@@ -122,10 +122,18 @@ def _fsync_dir(path: Path) -> None:
         os.close(fd)
 
 
+def _umask() -> int:
+    """The process's umask (read by setting it and setting it back)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """A temporary name next to ``path`` (same suffix, so writers that append one keep it) to
-    write to; on success it is fsynced and renamed to ``path``, on an exception removed."""
+    write to; on success it is fsynced, given the mode a plain ``open`` gives (0666 less the
+    umask, like every other output file) and renamed to ``path``, on an exception removed."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, name = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=path.parent)
@@ -134,6 +142,7 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     try:
         yield tmp
         _fsync_file(tmp)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp's 0600 → what open() gives (0644 under umask 022)
         os.replace(tmp, path)
     except BaseException:
         tmp.unlink(missing_ok=True)
@@ -205,6 +214,22 @@ def _staging_dir(out: Path) -> Path:
         path = Path(tempfile.mkdtemp(prefix=f"{STAGING_PREFIX}{os.getpid()}-{_host()}-", dir=out))
         _LIVE_STAGING.add(str(path))
     return path
+
+
+@contextlib.contextmanager
+def removed_if_left_empty(out: str | os.PathLike) -> Iterator[None]:
+    """An ``--out`` that did not exist before the block is removed again when the block ends on
+    an error or Ctrl-C and left it empty (a run interrupted before it wrote anything leaves no
+    empty folder behind); a folder that existed, or holds anything, stays."""
+    out = Path(out)
+    existed = out.exists()
+    try:
+        yield
+    except BaseException:
+        if not existed:
+            with contextlib.suppress(OSError):
+                out.rmdir()  # only an empty folder
+        raise
 
 
 def check_output_dir(out: str | os.PathLike, *, overwrite: bool = False, resume: bool = False,
