@@ -1,5 +1,8 @@
 """Hyper-parameter files of ``hubev-train`` (``configs/agents/<algo>.yaml``, shipped as
-:func:`hubev_gym.config.files.config_dir` ``/ "agents"``), in the rl-zoo3 layout.
+:func:`hubev_gym.config.files.config_dir` ``/ "agents"``). Laid out like rl-zoo3's
+hyper-parameter files but **not** rl-zoo3's format: ``python -m rl_zoo3.train -conf`` refuses them
+(the training keys below, such as ``vec_env``, ``eval_freq`` and the ``bc_*`` keys, are not SB3
+arguments, and ``activation_fn`` is a name, not Python); ``hubev-train`` reads them.
 
 A file maps env ids to blocks; ``default`` applies to every env and an env id's block overrides
 it key by key. A block holds the algorithm's constructor arguments plus these training keys:

@@ -163,11 +163,15 @@ class ContextArray(np.ndarray):
         out = np.empty(len(contexts), dtype=object).view(cls)
         for k, c in enumerate(contexts):
             out[k] = c
-        out._batch = batch
+        out.keep_batch(batch)
         return out
 
     def __array_finalize__(self, obj: object) -> None:
         self._batch = None
+
+    def keep_batch(self, batch: AllocationContext | None) -> None:
+        """Hold ``batch`` (the elements' contexts as batched arrays) as :attr:`batch`."""
+        self._batch = batch
 
     @property
     def batch(self) -> AllocationContext:

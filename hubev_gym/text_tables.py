@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import shutil
 import textwrap
 
 _CELL_BORDER = re.compile(r"(?<!\\)\|")  # a "|" that is not escaped
@@ -17,8 +18,9 @@ with a training-seed spread ``(seeds 1.2 to 1.8)``, ``—``."""
 
 def plain_text(md: str) -> str:
     """Markdown as terminal text: tables as aligned columns (numbers right-aligned) whose cells
-    have no Markdown escapes (``\\|`` → ``|``), headings without their ``#`` and underlined, code
-    spans and bold without their markers."""
+    have no Markdown escapes (``\\|`` → ``|``), fitting the terminal's width (headers wrapped,
+    then blocks of columns: :func:`_text_table`), headings without their ``#`` and underlined,
+    code spans and bold without their markers."""
     out: list[str] = []
     table: list[str] = []
     for line in md.splitlines():
@@ -46,19 +48,64 @@ def _text_line(line: str) -> list[str]:
     return [title, ("=" if len(heading.group(1)) == 1 else "-") * len(title)]
 
 
-def _text_table(rows: list[str]) -> list[str]:
+def table_width() -> int:
+    """Columns a terminal table may use: ``$COLUMNS`` or the terminal's width (80 when neither
+    is known, e.g. output to a file), at least 40."""
+    return max(shutil.get_terminal_size((80, 24)).columns, 40)
+
+
+def _text_table(rows: list[str], width: int | None = None) -> list[str]:
+    """A Markdown table as aligned columns fitting ``width`` (:func:`table_width`): headers wrap
+    onto several lines to the width of their column's values, and a table still too wide is cut
+    into blocks of columns, each repeating the first (the row's name)."""
     cells = [[_unescape(c.strip()) for c in _CELL_BORDER.split(r.strip().strip("|"))] for r in rows]
     cells = [r for r in cells if not all(_RULE.match(c) for c in r)]
     n = max(len(r) for r in cells)
     cells = [r + [""] * (n - len(r)) for r in cells]
-    widths = [max(len(r[k]) for r in cells) for k in range(n)]
-    numeric = [all(_NUMBER.match(r[k]) for r in cells[1:]) and len(cells) > 1 for k in range(n)]
+    width = table_width() if width is None else width
+    body = cells[1:]
+    numeric = [all(_NUMBER.match(r[k]) for r in body) and len(cells) > 1 for k in range(n)]
+    need = [max([len(r[k]) for r in body] + [_longest_word(cells[0][k])]) for k in range(n)]
+    full = [max(len(r[k]) for r in cells) for k in range(n)]
+    widths = full if sum(full) + 2 * (n - 1) <= width else need
+    out: list[str] = []
+    for group in _column_groups(widths, width):
+        if out:
+            out.append("")
+        out += _block(cells, group, widths, numeric)
+    return out
+
+
+def _longest_word(text: str) -> int:
+    return max((len(w) for w in text.split()), default=0)
+
+
+def _column_groups(widths: list[int], width: int) -> list[list[int]]:
+    """Column indices per block: the first column, then as many of the others as fit ``width``."""
+    groups: list[list[int]] = []
+    current, used = [0], widths[0]
+    for k in range(1, len(widths)):
+        if used + 2 + widths[k] > width and len(current) > 1:
+            groups.append(current)
+            current, used = [0], widths[0]
+        current.append(k)
+        used += 2 + widths[k]
+    groups.append(current)
+    return groups
+
+
+def _block(cells: list[list[str]], cols: list[int], widths: list[int], numeric: list[bool]) -> list[str]:
+    """The columns ``cols`` of the table: the header wrapped to each column's width, a rule, the rows."""
+    head = [textwrap.wrap(cells[0][k], widths[k], break_on_hyphens=False) or [""] for k in cols]
+    depth = max(len(h) for h in head)
+    head = [[""] * (depth - len(h)) + h for h in head]  # headers end on the line above the rule
 
     def line(r: list[str]) -> str:
-        return "  ".join(c.rjust(w) if num else c.ljust(w)
-                         for c, w, num in zip(r, widths, numeric, strict=True)).rstrip()
+        return "  ".join(c.rjust(widths[k]) if numeric[k] else c.ljust(widths[k])
+                         for c, k in zip(r, cols, strict=True)).rstrip()
 
-    return [line(cells[0]), "  ".join("-" * w for w in widths)] + [line(r) for r in cells[1:]]
+    return ([line([h[i] for h in head]) for i in range(depth)] + ["  ".join("-" * widths[k] for k in cols)]
+            + [line([r[k] for k in cols]) for r in cells[1:]])
 
 
 class HelpFormatter(argparse.HelpFormatter):

@@ -11,6 +11,7 @@ import csv
 import io
 import json
 import math
+import re
 import shutil
 
 import gymnasium as gym
@@ -243,16 +244,31 @@ def test_bad_input_is_reported(tmp_path, capsys):
     assert "a directory without seed<S>/model.zip" in capsys.readouterr().err
 
 
+def _is_rule(line: str) -> bool:
+    return bool(line) and set(line.replace(" ", "")) == {"-"}
+
+
+def _header(lines: list[str], rule: int) -> list[str]:
+    """The header cells of the terminal table whose rule is ``lines[rule]``: each column's
+    wrapped header lines (above the rule, up to a blank line) joined."""
+    spans = [(m.start(), m.end()) for m in re.finditer(r"-+", lines[rule])]
+    top = rule
+    while top > 0 and lines[top - 1].strip() and not _is_rule(lines[top - 1]):
+        top -= 1
+    return [" ".join(ln[a:b].strip() for ln in lines[top:rule] if ln[a:b].strip()) for a, b in spans]
+
+
 def test_terminal_tables_are_plain_text(tiny_board):
     """What hubev-leaderboard prints has no Markdown escapes and no table pipes; the Markdown file
     keeps its valid escaping."""
     text = (tiny_board / "terminal.txt").read_text()
     assert "\\" not in text and "`" not in text and "**" not in text
     assert not [ln for ln in text.splitlines() if ln.lstrip().startswith("|")]
-    header = next(ln for ln in text.splitlines() if ln.startswith("rank"))
-    assert "max |γ−γd| rad/s" in header and "max |β| °" in header
     lines = text.splitlines()
-    start = lines.index(header) + 2   # after the header's rule
+    start, header = next((i + 1, _header(lines, i)) for i, ln in enumerate(lines)
+                         if _is_rule(ln) and _header(lines, i)[0] == "rank")
+    assert "max |γ−γd| rad/s" in header and "max |β| °" in header
+    assert max(len(ln) for ln in lines if _is_rule(ln)) <= 80  # fits the terminal (80 without one)
     assert sorted(ln.split()[1] for ln in lines[start:start + 3]) == ["exact_loss", "reference", "uniform"]
     md = (tiny_board / "leaderboard.md").read_text()
     assert "max \\|γ−γd\\| rad/s" in md

@@ -1,4 +1,6 @@
-# PPO for HubEV environments (rl-zoo3 layout; keys documented in agents/config.py). Eight in-process
+# Not rl-zoo3's file: laid out like it (one block per env id, `default` for all), but hubev-train's keys
+# (vec_env, eval_*, save_freq, noise_*, bc_*, activation_fn by name) make `rl_zoo3.train -conf` refuse it.
+# PPO for HubEV environments (keys documented in agents/config.py). Eight in-process
 # envs x 512 steps = 4096 transitions per update (a few episodes of the training distribution);
 # rewards normalised (returns are O(1000)), a small initial action std (exp(-2) = 0.14).
 default:

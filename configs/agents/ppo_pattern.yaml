@@ -1,3 +1,5 @@
+# Not rl-zoo3's file: laid out like it (one block per env id, `default` for all), but hubev-train's keys
+# (vec_env, eval_*, save_freq, noise_*, bc_*, activation_fn by name) make `rl_zoo3.train -conf` refuse it.
 # PPO on the learnable allocation problem of issue 12 (README, "Making the allocation learnable"):
 # the hybrid `pattern` action (a_0 picks front pair / diagonal / all four / diagonal / rear pair,
 # a_1..2 the all-four axle split), the reference's anti-slip after the agent's torques

@@ -1,4 +1,6 @@
-# SAC for HubEV environments (rl-zoo3 layout: `default` for every env id, an env id's block overrides
+# Not rl-zoo3's file: laid out like it (one block per env id, `default` for all), but hubev-train's keys
+# (vec_env, eval_*, save_freq, noise_*, bc_*, activation_fn by name) make `rl_zoo3.train -conf` refuse it.
+# SAC for HubEV environments (`default` for every env id, an env id's block overrides
 # it key by key; keys documented in agents/config.py). Sized for a 2-core CPU: one in-process env,
 # 256x256 networks (SB3's defaults, Haarnoja et al. 2018), one gradient step per two env steps: an
 # update costs ~15-25 ms on one core, so at UTD 1 the budget would buy half the data.

@@ -1,4 +1,6 @@
-# TD3 for HubEV environments (rl-zoo3 layout; keys documented in agents/config.py). Fujimoto et al.
+# Not rl-zoo3's file: laid out like it (one block per env id, `default` for all), but hubev-train's keys
+# (vec_env, eval_*, save_freq, noise_*, bc_*, activation_fn by name) make `rl_zoo3.train -conf` refuse it.
+# TD3 for HubEV environments (keys documented in agents/config.py). Fujimoto et al.
 # 2018 defaults with Gaussian exploration noise of 0.1 action units; one update per two env steps
 # (as sac.yaml). The shipped TD3 agent is trained with --action-mode residual: a correction of at
 # most residual_range x T_lim on the reference policy (QP + kappa_c + ASR).

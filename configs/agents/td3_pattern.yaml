@@ -1,3 +1,5 @@
+# Not rl-zoo3's file: laid out like it (one block per env id, `default` for all), but hubev-train's keys
+# (vec_env, eval_*, save_freq, noise_*, bc_*, activation_fn by name) make `rl_zoo3.train -conf` refuse it.
 # TD3 warm-started from the exact_loss oracle (issue 12): the `pattern` action, the reference's
 # anti-slip after the agent (safety_layer: asr) and the counterfactual energy signal. With
 # `--init-from DATASET --timesteps 0` it is the supervised allocator (behaviour cloning only);
