@@ -92,7 +92,7 @@ FIGURE_FILES = ("trajectory.png", "yaw_rate.png", "sideslip.png", "phase_plane.p
                 "wheel_torques.png", "slip_ratios.png", "power_loss.png")
 DPI = 120
 DEG = 180.0 / math.pi
-MARKER_SPACING = 0.12  # distance between a line's markers, as a fraction of the axes diagonal
+MARKER_SPACING = 0.12  # distance between a line's markers, as a fraction of its samples
 END_TOLERANCE_M = 1.0  # a run whose last station is this far short of the path's end stopped early
 STOPPED_HATCH = "///"
 # legend layout [inches]: width of a character and of the handle + gaps at "small" size, row height
@@ -121,22 +121,32 @@ class PlottedRun(NamedTuple):
 
     def style(self, *, lw_scale: float = 1.0, spacing: float = MARKER_SPACING) -> dict[str, Any]:
         """Keyword arguments of ``Axes.plot`` for this run's line: its colour, line style, width,
-        marker (every ``spacing`` of the axes diagonal, staggered against the other runs'
-        markers) and ``gid`` = ``"run:<label>"``."""
+        marker (every ``spacing`` of the run's samples, staggered against the other runs'
+        markers: :func:`marker_every`) and ``gid`` = ``"run:<label>"``."""
         k = self.index
         return {"color": self.color, "ls": RUN_LINESTYLES[k % len(RUN_LINESTYLES)],
                 "lw": lw_scale * RUN_LINEWIDTHS[k % len(RUN_LINEWIDTHS)],
                 "marker": RUN_MARKERS[k % len(RUN_MARKERS)], "ms": 5.5, "mec": "white", "mew": 0.6,
-                "markevery": (spacing * (k + 0.5) / self.count, spacing),
+                "markevery": marker_every(len(self.h["t_s"]), spacing, (k + 0.5) / self.count),
                 "label": self.legend, "gid": f"run:{self.label}"}
 
 
-def wheel_style(wheel: str) -> dict[str, Any]:
-    """Keyword arguments of ``Axes.plot`` for one wheel's line (colour, line style, marker)."""
+def marker_every(samples: int, spacing: float, phase: float) -> tuple[int, int]:
+    """``markevery`` of a line of ``samples`` points: a marker every ``spacing`` of the samples
+    (about 1/spacing markers per line), the first at ``phase`` of that step. By samples, not by
+    the drawn length: a chattering line (a policy switching each step) is a long path on the
+    page, and markers by distance would cover it solid."""
+    step = max(round(samples * spacing), 1)
+    return min(round(phase * step), samples - 1 if samples else 0), step
+
+
+def wheel_style(wheel: str, samples: int) -> dict[str, Any]:
+    """Keyword arguments of ``Axes.plot`` for one wheel's line of ``samples`` points (colour,
+    line style, marker)."""
     k = WHEELS.index(wheel)
     return {"color": WHEEL_COLORS[wheel], "ls": WHEEL_LINESTYLES[wheel], "lw": 1.8 - 0.25 * k,
             "marker": WHEEL_MARKERS[wheel], "ms": 4.5, "mec": "white", "mew": 0.5,
-            "markevery": (MARKER_SPACING * (k + 0.5) / len(WHEELS), MARKER_SPACING),
+            "markevery": marker_every(samples, MARKER_SPACING, (k + 0.5) / len(WHEELS)),
             "label": wheel.upper(), "gid": f"wheel:{wheel}"}
 
 
@@ -503,7 +513,7 @@ def _per_wheel(runs: list[PlottedRun], column: str, ylabel: str, name: str, shad
     for ax, r in zip(axes, runs, strict=True):
         t = r.h["t_s"]
         for w in WHEELS:
-            ax.plot(t, r.h[column.format(w)], **wheel_style(w))
+            ax.plot(t, r.h[column.format(w)], **wheel_style(w, len(t)))
             active = r.h.get(shade.format(w)) if shade is not None else None
             if active is not None and np.any(active > 0.5):
                 ax.fill_between(t, 0, 1, where=active > 0.5, color=WHEEL_COLORS[w], alpha=0.15, lw=0,
