@@ -72,7 +72,8 @@ def test_env_block_overrides_default(tmp_path):
     assert linear_schedule(3e-4)(0.5) == pytest.approx(1.5e-4)
 
 
-@pytest.mark.parametrize("algo", ALGOS)
+@pytest.mark.parametrize("algo", [a if a == "td3" else pytest.param(a, marks=pytest.mark.slow)
+                                  for a in ALGOS])
 def test_train_save_reload_evaluate(tmp_path, algo):
     out = tmp_path / "run"
     run = train(algo, ENV, tiny_config(tmp_path, algo), timesteps=256, seed=3, out=out, progress=False)
@@ -155,7 +156,7 @@ RESUME_CASES = {"sac": {"save_freq": 64, "eval_freq": 96, "timesteps": 320},
                 "ppo": {"save_freq": 96, "eval_freq": 160, "timesteps": 320}}
 
 
-@pytest.mark.parametrize("algo", sorted(RESUME_CASES))
+@pytest.mark.parametrize("algo", ["ppo", pytest.param("sac", marks=pytest.mark.slow)])
 def test_resume_after_ctrl_c_writes_what_an_uninterrupted_run_writes(tmp_path, algo, capsys):
     case = RESUME_CASES[algo]
     cfg = tiny_config(tmp_path, algo, save_freq=case["save_freq"], eval_freq=case["eval_freq"])
@@ -238,6 +239,7 @@ def test_residual_mode_trains_on_the_reference(tmp_path):
     assert summary["env_kwargs"]["residual_base"] == "reference"
 
 
+@pytest.mark.slow
 def test_training_benchmark_prints_its_figures(capsys):
     from hubev_gym.cli.bench_train import main as bench_main
 

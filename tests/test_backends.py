@@ -163,7 +163,8 @@ def children(pid: int) -> list[int]:
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads the process tree from /proc")
-@pytest.mark.parametrize("to", [pytest.param("the process group", marks=pytest.mark.slow), "the command only"])
+@pytest.mark.parametrize("to", [pytest.param("the process group", marks=pytest.mark.slow),
+                                "the command only"])
 def test_ctrl_c_ends_a_two_job_board_within_seconds(tmp_path, to):
     """Ctrl-C (SIGINT to the terminal's process group, or to the command alone) while both workers
     run long tasks: the command ends within seconds, its workers terminated, one line, exit 130."""

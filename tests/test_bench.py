@@ -1,5 +1,7 @@
 """hubev-bench runs and reports its figures (a smoke test: no timing is asserted here)."""
 
+import pytest
+
 from hubev_gym.cli.bench import main
 from hubev_gym.control.mpc import SOLVERS
 from hubev_gym.tools.bench import benchmark_mpc
@@ -14,6 +16,7 @@ def test_mpc_benchmark_reports_every_back_end():
         assert 0 < r[name]["saturated_fraction"] < 1  # both QP forms were timed
 
 
+@pytest.mark.slow
 def test_hubev_bench_prints_the_figures(capsys):
     assert main(["--quick"]) == 0
     out = capsys.readouterr().out
@@ -44,6 +47,7 @@ def test_scaling_refuses_bad_options(capsys):
     assert "--ns 0: every N must be >= 1" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_vector_benchmark_reports_every_size_next_to_the_single_env(capsys):
     from hubev_gym.tools.bench import VECTOR_VARIANTS, bench_vector_env
 
@@ -57,6 +61,7 @@ def test_vector_benchmark_reports_every_size_next_to_the_single_env(capsys):
     assert r["plant_batch_steps_per_s_3"] > 0
 
 
+@pytest.mark.slow
 def test_vector_policy_benchmark_reports_every_size_next_to_the_single_policy(capsys):
     from hubev_gym.tools.bench import VECTOR_VARIANTS, bench_vector_policy
 

@@ -132,6 +132,7 @@ def test_pattern_loss_ignores_the_unused_shares():
     assert set(train_idx).isdisjoint(val_idx)
 
 
+@pytest.mark.slow
 def test_supervised_allocator_clones_the_oracle_and_evaluates_as_a_model(dataset_dir, tmp_path):
     """``--timesteps 0``: BC alone. The validation MSE (a held-out episode) ends far below the
     untrained actor's. The saved model, loaded through SB3Policy (plain files, the dataset's

@@ -127,6 +127,7 @@ def test_the_digest_covers_every_shipped_agent_on_the_compiled_path(digests):
             assert float(ep["motor_loss_kj"]) > 0 and float(ep["battery_energy_kj"]) > 0
 
 
+@pytest.mark.slow
 def test_the_settings_take_effect():
     """Each setting changes what it claims to, so an identical digest is not a setting ignored:
     the BLAS kernel changes a float32 matrix product, numpy's switch its float32 ``exp``, the glibc

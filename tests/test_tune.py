@@ -118,6 +118,7 @@ def read_trials(out) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
+@pytest.mark.slow
 def test_two_runs_share_one_sqlite_study_and_the_best_config_gives_the_same_numbers(files, tmp_path, capsys):
     base, space = files
     storage = f"sqlite:///{tmp_path / 'shared.db'}"

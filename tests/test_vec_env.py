@@ -269,6 +269,7 @@ def test_make_batched_env_through_a_vector_entry_point():
     assert _compare(ours, _dummy(TOY, 3, 4), 100, 5) > 10
 
 
+@pytest.mark.slow
 def test_training_scaling_adds_dummy_vec_env_and_ppo_rows(monkeypatch, capsys):
     """hubev-bench-train --scaling: hubev-bench's table with SB3's DummyVecEnv, then PPO per
     vec_env (the runs stubbed here, except batched: a real PPO run on HubEVVectorEnv)."""
