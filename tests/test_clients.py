@@ -32,14 +32,14 @@ def test_torchrl_gym_env_probes_frameskip_and_passes_check_env_specs():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("autoreset", ["same_step", "next_step"])
-def test_torchrl_gym_wrapper_on_the_vector_env(autoreset):
+def test_torchrl_gym_wrapper_on_the_vector_env():
+    # TorchRL takes a same-step vector env (it refuses next_step autoreset, whoever's env it is)
     pytest.importorskip("torchrl")
     from torchrl.envs import GymWrapper
     from torchrl.envs.utils import check_env_specs
 
     venv = gym.make_vec("HubEV-DLC-HighMu-v0", num_envs=2, vectorization_mode="vector_entry_point",
-                        autoreset_mode=autoreset, max_episode_steps=4, numeric_info=True)
+                        autoreset_mode="same_step", max_episode_steps=4, numeric_info=True)
     env = GymWrapper(venv)
     check_env_specs(env)
     data = env.rollout(8, break_when_any_done=False)
@@ -117,3 +117,17 @@ def test_every_action_mode_names_its_entries():
         n = env.action_space.shape[0]
         assert len(env.action_names) == len(env.action_units) == n, mode
         assert len(set(env.action_names)) == n and all(env.action_units), mode
+
+
+def test_a_training_seeds_model_is_named_by_its_configuration_and_seed():
+    from hubev_gym.cli.evaluate import seed_set
+    from hubev_gym.envs import HELD_OUT_SEEDS
+    from hubev_gym.tools.evaluation import policy_label
+    from hubev_gym.tools.leaderboard import default_seed
+
+    assert policy_label("agents/pretrained/ppo_axle_split/seed1000/model.zip") == "ppo_axle_split/seed1000"
+    assert policy_label("runs/a/best/model.zip") == "best/model"
+    assert default_seed("HubEV-Random-v0") == HELD_OUT_SEEDS[0] and default_seed("HubEV-DLC-LowMu-v0") == 0
+    assert seed_set("HubEV-Random-v0", HELD_OUT_SEEDS[0], 3) == " (held-out test seeds)"
+    assert seed_set("HubEV-Random-v0", 0, 3) == " (training seeds)"
+    assert seed_set("HubEV-DLC-LowMu-v0", 0, 3) == ""

@@ -199,3 +199,11 @@ def test_stopped_runs_are_marked_in_the_energy_bars(loop_runs):
     inferred = figures.validated_runs({"spun": short}, path=loop.path)
     assert inferred[0].stopped == f"stopped at {short['t_s'][-1]:.1f} s"
     assert figures.validated_runs({"x": short}, outcomes={"x": "completed"})[0].stopped is None
+
+
+def test_markers_are_spaced_by_samples_not_by_drawn_length():
+    from hubev_gym.tools.figures import MARKER_SPACING, marker_every
+
+    start, step = marker_every(2500, MARKER_SPACING, 0.5)
+    assert 7 <= len(range(start, 2500, step)) <= 9  # about 1/spacing markers, however the line wiggles
+    assert marker_every(3, MARKER_SPACING, 0.5)[1] == 1 and marker_every(0, MARKER_SPACING, 0.5) == (0, 1)

@@ -524,3 +524,18 @@ def test_atomic_files_get_the_mode_of_every_other_output_file(tmp_path):
     finally:
         os.umask(old)
     assert (atomic.stat().st_mode & 0o777) == (plain.stat().st_mode & 0o777) == 0o644
+
+
+def test_an_out_made_by_a_run_that_fails_before_writing_is_removed(tmp_path):
+    made, kept = tmp_path / "new", tmp_path / "old"
+    kept.mkdir()
+    for out in (made, kept):
+        with pytest.raises(KeyboardInterrupt), outputs_mod.removed_if_left_empty(out):
+            outputs_mod.check_output_dir(out)
+            raise KeyboardInterrupt
+    assert not made.exists() and kept.is_dir()  # a folder that was there before stays
+    with pytest.raises(RuntimeError), outputs_mod.removed_if_left_empty(made):
+        outputs_mod.check_output_dir(made)
+        (made / "partial.txt").write_text("x")
+        raise RuntimeError("late")
+    assert (made / "partial.txt").is_file()  # one that holds something stays
