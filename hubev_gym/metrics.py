@@ -3,7 +3,7 @@
 ==============================  =====================================================================
 name                            meaning
 ==============================  =====================================================================
-motor_loss_kj                  motor loss: ∫ Σ P_loss dt of the energised motors (motor + inverter,
+motor_loss_kj                   motor loss: ∫ Σ P_loss dt of the energised motors (motor + inverter,
                                 from the map) + the idle drag of the switched-off ones [kJ]
 idle_drag_kj                    ∫ Σ T_drag ω dt of the switched-off motors (0 under ``ideal-off``):
                                 taken from the vehicle's kinetic energy, paid back by the others [kJ]

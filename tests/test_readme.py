@@ -1,6 +1,7 @@
-"""The README's numbers are the code's: every table marked ``<!-- pinned: NAME -->`` is recomputed
-here and compared cell by cell, to the precision it is printed with (half a unit of its last
-digit, plus 1e-9 for platform round-off). A change of code or text that moves a number fails."""
+"""The manual's numbers are the code's: every table marked ``<!-- pinned: NAME -->`` in README.md or
+a page of docs/ is recomputed here and compared cell by cell, to the precision it is printed with
+(half a unit of its last digit, plus 1e-9 for platform round-off). A change of code or text that
+moves a number fails. The tests that recompute episodes are ``slow`` (``pytest -m slow``)."""
 
 from __future__ import annotations
 
@@ -12,19 +13,36 @@ import pytest
 from agents import pretrained_dir
 from hubev_gym.tools.paper import PAPER, ablation, accel_sweep, idle_model_table
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+PAGES = (README, *sorted((ROOT / "docs").glob("*.md")))
+"""Every page that may hold a pinned table."""
 _CELL_BORDER = re.compile(r"(?<!\\)\|")
 _NUMBER = re.compile(r"[-+−]?\d+(?:\.\d+)?")
+slow = pytest.mark.slow
+
+
+def page_of(marker: str) -> Path:
+    """The one page that holds ``marker``."""
+    holders = [p for p in PAGES for _ in range(p.read_text(encoding="utf-8").count(marker))]
+    assert len(holders) == 1, f"{marker} must stand once in README.md or docs/*.md, found in {holders}"
+    return holders[0]
+
+
+def page_text(name: str) -> str:
+    """The text of the page that holds the pinned table ``name``."""
+    return page_of(f"<!-- pinned: {name} -->").read_text(encoding="utf-8")
 
 
 def pinned_table(name: str) -> list[list[str]]:
-    """Rows (header first, rule dropped) of the Markdown table right after the marker."""
-    text = README.read_text()
+    """Rows (header first, rule dropped) of the Markdown table right after the marker (other
+    markers between them skipped)."""
     marker = f"<!-- pinned: {name} -->"
-    assert text.count(marker) == 1, f"README must hold the marker {marker} once"
     rows = []
-    for line in text.split(marker, 1)[1].lstrip("\n").splitlines():
+    for line in page_text(name).split(marker, 1)[1].lstrip("\n").splitlines():
         line = line.strip()
+        if line.startswith("<!--") and not rows:
+            continue
         if not line.startswith("|"):
             break
         rows.append([c.strip().replace("**", "").replace("`", "").replace("\\|", "|")
@@ -38,7 +56,7 @@ def numbers(cell: str) -> list[str]:
 
 
 def same(printed: str, value: float) -> bool:
-    """``value`` rounds to ``printed`` (a number as the README prints it, − for minus)."""
+    """``value`` rounds to ``printed`` (a number as a page prints it, − for minus)."""
     text = printed.replace("−", "-")
     decimals = len(text.split(".")[1]) if "." in text else 0
     return abs(float(text) - value) <= 0.5 * 10.0 ** -decimals + 1e-9
@@ -48,7 +66,7 @@ def check(cell: str, *values: float) -> None:
     found = numbers(cell)
     assert len(found) >= len(values), (cell, values)
     for printed, value in zip(found, values, strict=False):
-        assert same(printed, value), f"README {cell!r}: code gives {value!r}"
+        assert same(printed, value), f"pinned {cell!r}: code gives {value!r}"
 
 
 def result_text(m: dict) -> str:
@@ -59,6 +77,7 @@ def result_text(m: dict) -> str:
 
 
 # --------------------------------------------------------------------------------- environments
+@slow
 def test_returns(paper_results):
     from hubev_gym.tools.evaluation import evaluate
 
@@ -89,6 +108,7 @@ def test_idle_model_table(vehicle):
 
 
 # --------------------------------------------------------------------------- paper experiments
+@slow
 def test_paper_scenario_1(paper_results):
     runs = paper_results["scenario1"]
     rows = pinned_table("paper-s1")[1:]
@@ -103,6 +123,7 @@ def test_paper_scenario_1(paper_results):
             check(cell, m[key])
 
 
+@slow
 def test_paper_scenario_2(paper_results):
     runs = paper_results["scenario2"]
     rows = pinned_table("paper-s2")[1:]
@@ -124,6 +145,7 @@ def idle_rows():
     return {r["idle_loss"]: r for r in idle_model_table()}
 
 
+@slow
 def test_paper_idle_models(idle_rows):
     rows = pinned_table("paper-idle")[1:]
     assert [r[0].split()[0] for r in rows] == list(idle_rows)
@@ -138,9 +160,10 @@ def test_paper_idle_models(idle_rows):
             check(cell, 100 * sv["motor_loss"], 100 * sv["battery"])
 
 
+@slow
 def test_paper_prose(paper_results, idle_rows):
     """The scenario-1 sentences quote the same numbers the tables hold."""
-    text = README.read_text()
+    text = page_text("paper-s1")
     s1 = {p: m for p, (m, _) in paper_results["scenario1"].items()}
     for other, label in (("uniform", "against uniform"), ("stability_only", "against stability-only")):
         saving = 100 * (1 - s1["reference"]["motor_loss_kj"] / s1[other]["motor_loss_kj"])
@@ -153,6 +176,7 @@ def test_paper_prose(paper_results, idle_rows):
     assert match and same(match.group(1), saved_loss) and same(match.group(2), saved_batt)
 
 
+@slow
 def test_paper_sweep():
     rows = pinned_table("paper-sweep")[1:]
     sweep = accel_sweep()
@@ -165,6 +189,7 @@ def test_paper_sweep():
             check(cell, m["max_slip_ratio"])
 
 
+@slow
 def test_paper_ablation():
     rows = pinned_table("paper-ablation")[1:]
     res = ablation()
@@ -177,6 +202,7 @@ def test_paper_ablation():
 
 
 # --------------------------------------------------------------------------------- sim core
+@slow
 def test_sim_uniform_table():
     from baselines.uniform import uniform_torques
     from hubev_gym.config import load_scenario
@@ -193,6 +219,7 @@ def test_sim_uniform_table():
             check(cell, m[key])
 
 
+@slow
 def test_idle_assumption_table(rear_only):
     from baselines.uniform import uniform_torques
     from hubev_gym.config import load_scenario
@@ -219,8 +246,8 @@ BOARD_POLICIES = ["reference", "stability_only", "uniform", "no_control", "exact
 
 @pytest.fixture(scope="module")
 def board():
-    """The README's leaderboard, recomputed: the paper scenarios are deterministic (every seed
-    repeats one episode, the README says so), so one episode stands for the twenty; the held-out
+    """The manual's leaderboard, recomputed: the paper scenarios are deterministic (every seed
+    repeats one episode, the results page says so), so one episode stands for the twenty; the held-out
     set runs all twenty seeds."""
     pytest.importorskip("stable_baselines3")
     from hubev_gym.tools.leaderboard import leaderboard
@@ -261,11 +288,12 @@ def cell_parts(cell: str) -> tuple[bool, ...]:
     return ("[" in cell, "±" in cell, "(n=" in cell, "(seeds" in cell)
 
 
+@slow
 @pytest.mark.parametrize("env_id", BOARD_ENVS)
 def test_leaderboard_tables(board, env_id):
     """Rank order and shared ranks, completion and within-bounds, energy, motor loss against the
     oracle (``—`` for a policy that failed an episode), stability and return columns of each
-    README board: every number a cell prints (:func:`board_values`), and the parts it prints
+    board: every number a cell prints (:func:`board_values`), and the parts it prints
     (an interval, ``(n=k)``, the seed spread) are those the code prints, so no interval where the
     board has none (a policy on a deterministic scenario; too few samples); ``ctrl ms/step`` is
     wall time and not pinned."""
@@ -295,8 +323,45 @@ def test_leaderboard_tables(board, env_id):
         assert row[-1] == (", ".join(e["failures"]) or "—")
 
 
+@slow
+def test_readme_glance_table(board):
+    """The README's results at a glance: its rows are the held-out board's (same order), every
+    number but the wall-time ``ctrl ms/step`` is the board's mean, and ``vs oracle`` is ``—``
+    where the board has none."""
+    from hubev_gym.tools.board_stats import VS_ORACLE
+
+    table = pinned_table("glance")
+    assert page_of("<!-- pinned: glance -->") == README
+    entries = {e["policy"]: e for e in board[BOARD_ENVS[2]]}
+    order = [e["policy"] for e in board[BOARD_ENVS[2]]]
+    names = [re.sub(r" \((?!3 seeds\))[^)]*\)", "", r[0]) for r in table[1:]]
+    assert names == [n for n in order if n in names], names
+    keys = ("completed", "battery_wh_per_km", "motor_loss_kj", VS_ORACLE, "max_abs_yaw_rate_error")
+    for name, row in zip(names, table[1:], strict=True):
+        e = entries[name]
+        for cell, key in zip(row[1:6], keys, strict=True):
+            if key == VS_ORACLE and e[VS_ORACLE] is None:
+                assert cell == "—", (name, cell)
+            else:
+                check(cell, e[key] if key == VS_ORACLE else e[f"{key}_mean"])
+
+
+@slow
+def test_readme_headline(idle_rows):
+    """The README's scenario-1 sentence: the reference's motor-loss saving against the even split
+    under ``ideal-off`` and its extra loss under ``pm`` (the paper-idle table's numbers)."""
+    text = README.read_text(encoding="utf-8")
+    saved = 100 * idle_rows["ideal-off"]["saving"]["uniform"]["motor_loss"]
+    extra = -100 * idle_rows["pm"]["saving"]["uniform"]["motor_loss"]
+    match = re.search(r"saves \*\*(\d+\.\d) %\*\* of motor loss against the even split", text)
+    assert match and same(match.group(1), saved), saved
+    match = re.search(r"it spends \*\*(\d+\.\d) %\*\* more", text)
+    assert match and same(match.group(1), extra), extra
+
+
+@slow
 def test_goal_table(board):
-    """The issue-12 goal figure of each learned configuration (and stability_only), from the same
+    """The goal figure of each learned configuration (and stability_only), from the same
     recomputed boards: held-out completion, paper-scenario within-bounds shares, motor loss and
     battery against the reference (with the training-seed spread), the oracle gap closed."""
     from hubev_gym.tools.board_stats import goal_figures
@@ -315,30 +380,58 @@ def test_goal_table(board):
 
 
 def test_markers_are_all_checked():
-    """Every pinned table in the README has a test here (a new marker without one fails)."""
-    names = set(re.findall(r"<!-- pinned: ([\w-]+) -->", README.read_text()))
+    """Every pinned table of README.md and docs/*.md has a test here (a new marker without one
+    fails), and each marker stands once."""
+    found = [n for p in PAGES
+             for n in re.findall(r"<!-- pinned: ([\w-]+) -->", p.read_text(encoding="utf-8"))]
+    assert len(found) == len(set(found)), sorted(found)
+    names = set(found)
     tested = {"returns", "idle-models", "paper-s1", "paper-s2", "paper-idle", "paper-sweep",
               "paper-ablation", "sim-uniform", "idle-assumption", "near-limit", "esc", "split-mu",
-              "faults", "suite-standard", "env-ids", "fuzz", "oracle"} | BOARD_MARKERS
+              "faults", "suite-standard", "env-ids", "fuzz", "oracle", "glance"} | BOARD_MARKERS
     assert names == tested, names ^ tested
 
 
 
-def test_readme_python_examples_run(tmp_path, monkeypatch):
-    """Every ```python block of the README runs, in order, in one namespace (from a temporary
-    directory: the examples write files)."""
-    blocks = re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
-    assert len(blocks) >= 3
-    monkeypatch.chdir(tmp_path)
+def python_blocks(page: Path) -> list[str]:
+    return re.findall(r"```python\n(.*?)```", page.read_text(encoding="utf-8"), flags=re.S)
+
+
+def run_blocks(page: Path) -> dict:
+    """Every ```python block of ``page``, in order, in one namespace."""
     namespace: dict = {}
-    for block in blocks:
-        exec(compile(block, "README.md", "exec"), namespace)  # noqa: S102 - our own README
-    assert isinstance(namespace["policy"], namespace["RearHeavy"]) and namespace["policy"].rear_share == 0.7
-    assert namespace["metrics"]["termination_reason"] in ("completed", "spin_out", "off_road")
+    for block in python_blocks(page):
+        exec(compile(block, str(page.relative_to(ROOT)), "exec"), namespace)  # noqa: S102 - our own docs
+    return namespace
+
+
+@slow
+def test_readme_python_example_runs(tmp_path, monkeypatch):
+    """The README's Gymnasium example runs one episode to its end (from a temporary directory)."""
+    assert len(python_blocks(README)) == 1
+    monkeypatch.chdir(tmp_path)
+    namespace = run_blocks(README)
+    assert namespace["info"]["termination_reason"] == "completed"
+    assert namespace["info"]["episode_metrics"]["battery_energy_kj"] > 0
+
+
+@slow
+def test_docs_python_examples_run(tmp_path, monkeypatch):
+    """Every ```python block of the manual runs, page by page, in order, in one namespace per page
+    (from a temporary directory: the examples write files)."""
+    monkeypatch.chdir(tmp_path)
+    pages = {p.name: p for p in PAGES[1:] if python_blocks(p)}
+    assert {"environments.md", "policies.md"} <= set(pages)
+    spaces = {name: run_blocks(page) for name, page in pages.items()}
+    env_ns, pol_ns = spaces["environments.md"], spaces["policies.md"]
+    assert env_ns["info"]["termination_reason"] == "completed"
+    assert isinstance(pol_ns["policy"], pol_ns["RearHeavy"]) and pol_ns["policy"].rear_share == 0.7
+    assert pol_ns["metrics"]["termination_reason"] in ("completed", "spin_out", "off_road")
     assert (tmp_path / "rear_only.csv").is_file()
 
 
 # --------------------------------------------------------------------------- test families
+@slow
 def test_near_limit_table():
     from hubev_gym.families.near_limit import NEAR_LIMIT_DEMANDS, near_limit_env_id
     from hubev_gym.tools.evaluation import evaluate
@@ -356,6 +449,7 @@ def test_near_limit_table():
             check(dev, m["max_lateral_deviation_m"])
 
 
+@slow
 def test_esc_table():
     import numpy as np
 
@@ -364,7 +458,7 @@ def test_esc_table():
     from hubev_gym.tools.evaluation import evaluate
 
     angle = reference_angle_deg(load_scenario("esc_sine_with_dwell"))
-    assert f"**A = {angle:.1f}°**" in README.read_text()
+    assert f"**A = {angle:.1f}°**" in page_text("esc")
     table = pinned_table("esc")
     factors = [float(numbers(h)[0]) for h in table[0][1:]]
     for row in table[1:]:
@@ -382,6 +476,7 @@ def test_esc_table():
                 check(parts[3], float(np.nanmax(ep.history["kappa_c"])))
 
 
+@slow
 def test_split_mu_table():
     from hubev_gym.tools.evaluation import evaluate
 
@@ -406,6 +501,7 @@ FAULT_CASES = {
 }
 
 
+@slow
 def test_fault_table():
     from hubev_gym.tools.evaluation import evaluate
 
@@ -422,8 +518,9 @@ def test_fault_table():
             check(cell, m[key])
 
 
+@slow
 def test_standard_suite_summary():
-    """The README's summary of the standard suite, recomputed (every entry, every policy)."""
+    """The manual's summary of the standard suite, recomputed (every entry, every policy)."""
     from hubev_gym.tools.leaderboard import run_entries, suite_summary
     from hubev_gym.tools.suites import load_suite
 
@@ -438,16 +535,18 @@ def test_standard_suite_summary():
         assert numbers(row[7]) == numbers(s["family_summary"].replace("\\|", "|")), row
 
 
+@slow
 def test_env_id_table():
-    """The README's id table is the env-spec table's (:func:`hubev_gym.envs.specs.markdown_table`)
+    """The manual's id table is the env-spec table's (:func:`hubev_gym.envs.specs.markdown_table`)
     and every row holds for the made env: its idle-loss model and episode step limit."""
     import gymnasium as gym
 
     from hubev_gym.envs import ENV_SCENARIOS
     from hubev_gym.envs.specs import markdown_table
 
-    text = README.read_text().split("<!-- pinned: env-ids -->\n", 1)[1]
-    assert text.startswith(markdown_table() + "\n\n")
+    table = pinned_table("env-ids")
+    code = markdown_table().splitlines()
+    assert len(table) == len(code) - 1 and table[0] == [c.strip() for c in code[0].strip("|").split("|")]
     rows = pinned_table("env-ids")[1:]
     assert [r[0] for r in rows] == list(ENV_SCENARIOS)
     for env_id, _, family, idle, steps in rows:
@@ -463,8 +562,9 @@ def numbers_free(cell: str) -> str:
     return cell.split(" ")[0]
 
 
+@slow
 def test_fuzz_campaign_table():
-    """The README's large fault campaign, rerun (deterministic for its seed; ~40 s on 2 cores):
+    """The manual's large fault campaign, rerun (deterministic for its seed; ~40 s on 2 cores):
     every category's tried / passed / failed counts."""
     from hubev_gym.tools import fuzz
 
@@ -478,6 +578,7 @@ def test_fuzz_campaign_table():
             report["tried"].get(category, 0), report["tried"].get(category, 0) - n_failed, n_failed), category
 
 
+@slow
 def test_oracle_table():
     from hubev_gym.tools.evaluation import evaluate
 
