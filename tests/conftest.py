@@ -21,7 +21,7 @@ def controller():
 @pytest.fixture(scope="session")
 def paper_results():
     """The paper's six runs (``hubev_gym.tools.paper.run_scenarios``), shared by the claim tests and the
-    README pins."""
+    pins of the manual (tests/test_readme.py)."""
     from hubev_gym.tools.paper import run_scenarios
 
     return run_scenarios()
@@ -29,7 +29,7 @@ def paper_results():
 
 @pytest.fixture(scope="session")
 def rear_only():
-    """The README's ``rear_only`` allocation: all of F_x on the rear axle, ΔM_z as a left/right
+    """The manual's ``rear_only`` allocation (docs/policies.md): all of F_x on the rear axle, ΔM_z as a left/right
     difference there (exact at any δ_f: the rear columns of B_d do not depend on it)."""
 
     def allocate(ctx):

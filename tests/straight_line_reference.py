@@ -1,6 +1,6 @@
 """An independent straight-line reference of the plant, for tests only.
 
-Written from the model's description (README "Physics"), not from ``hubev_gym.plant``: it reads
+Written from the model's description (docs/physics.md), not from ``hubev_gym.plant``: it reads
 only the vehicle YAML and imports no project code. Four wheels on a straight road, pure
 longitudinal Magic Formula, quasi-static longitudinal load transfer with its lag, rolling
 resistance as a wheel moment, drag, first-order motor lag clipped to the Eq. 10 envelope — the

@@ -44,7 +44,7 @@ def test_registration_metadata():
 
 
 def test_idle_loss_model_per_env_id():
-    """The README's first table: the paper's ids (and their motor-fault twins, which must compare
+    """The env-id table (docs/environments.md): the paper's ids (and their motor-fault twins, which must compare
     with them) run the paper's ideal-off reading, every other id the vehicle's pm motor;
     ``idle_loss=`` overrides the scenario, an explicit vehicle override wins over both; a bad name
     is refused naming the choices."""

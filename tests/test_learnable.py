@@ -185,7 +185,7 @@ def test_pattern_action_for_round_trip():
 
 def test_pattern_mode_survives_the_fault_campaign():
     """The permanent campaign's action invariants (issue 15) in the new mode (the campaign's
-    default modes stay the README's pinned four)."""
+    default modes stay the pinned four of docs/environments.md)."""
     from hubev_gym.tools import fuzz
 
     report = fuzz.run_campaign(steps=600, configs=0, seed=1, ids=["HubEV-DLC-LowMu-v0", "HubEV-Random-v0"],

@@ -47,7 +47,7 @@ def _with_idle(vehicle, idle):
 
 def _friction_limit(fz, mu, tire):
     """D = λ_μ μ_0(F_z) F_z written from the tire parameters (MF load sensitivity p_D2, floored at
-    0.1 λ_μ as the README states), not taken from the plant's outputs."""
+    0.1 λ_μ as docs/physics.md states), not taken from the plant's outputs."""
     dfz = (fz - tire.nominal_load_n) / tire.nominal_load_n
     return mu * np.maximum(0.1, 1.0 + tire.friction_load_sensitivity * dfz) * fz
 

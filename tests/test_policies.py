@@ -73,7 +73,7 @@ def test_reference_concentrates_torque_when_stable(paper_results):
 
 def test_paper_claims_on_default_scenarios(paper_results):
     """Every claim of :func:`hubev_gym.tools.paper.check_claims` holds on the default scenarios except
-    one, documented in the README ("The paper's experiments"): at the scenario's 2.9 m/s² ramp
+    one, documented in docs/results.md ("The paper's experiments"): at the scenario's 2.9 m/s² ramp
     MPC + uniform spins out (its yaw moment is made of torque differences on wheels beyond their
     adhesion limit)."""
     claims = {c["claim"]: c for c in check_claims(paper_results)}

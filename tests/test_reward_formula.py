@@ -1,4 +1,4 @@
-"""The reward against its documented formula (hubev_gym/envs/reward.py docstring, README "Reward").
+"""The reward against its documented formula (hubev_gym/envs/reward.py docstring, docs/environments.md).
 
     r = alive − w_loss P_loss / P_ref − w_yaw min((e_γ / e_ref)², c) − w_beta min((β / β_ref)², c)
         − w_slip min(Σ_i max(κ_i − κ_th, 0) / κ_ref, c) − w_res min(|r_F| / F_ref + |r_M| / M_ref, c)

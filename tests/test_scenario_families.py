@@ -125,7 +125,7 @@ def test_near_limit_criteria_report_the_demand_and_a_lane_pass():
 
 def test_near_limit_sweep_loses_the_uncontrolled_car_first():
     """d = 1.0: the uniform split with the MPC stays in the lane, no yaw control leaves it
-    (README, "Near-limit double lane change"); 0.85 mu g is followable by both."""
+    (docs/results.md, "Near-limit double lane change"); 0.85 mu g is followable by both."""
     from hubev_gym.tools.evaluation import evaluate
 
     res = {}

@@ -176,7 +176,7 @@ def test_mu_drop_scenario_estimate_lags_the_transition():
     assert mu_hat[k_half] == pytest.approx(expected, rel=1e-6)
 
 
-# README "The energy assumption that decides the results": rear-only against the even split on
+# docs/physics.md, "The energy assumption that decides the results": rear-only against the even split on
 # dlc_high_mu (100 km/h, above the pm back-EMF limit), saving in motor loss and in battery energy.
 # Pinned to ±0.5 percentage points: the runs are deterministic, the margin is for platform round-off.
 IDLE_SAVINGS = {"ideal-off": (0.454, 0.064), "induction": (0.408, 0.058), "pm": (-0.023, -0.007),

@@ -58,7 +58,7 @@ Numerics and speed
 Solvers (``solver=``): ``"piqp"`` -- piqp's native ``DenseSolver``, set up once, ``update()`` per step
 (default: measured fastest, see ``hubev-bench``); ``"qpsolvers"`` --
 ``qpsolvers.solve_qp(..., solver="piqp")``, which builds a new problem and solver every call.
-``hubev-bench`` measures both (README, "Results of the simulation core").
+``hubev-bench`` measures both (docs/benchmarks.md).
 
 Known limitation of the paper's formulation (not changed here): the incremental form is
 offset-free only while the plant has the prediction model's equilibria. There is no disturbance

@@ -1,15 +1,17 @@
 """The env ids of HubEV-Gym as data: one :class:`EnvIdSpec` per id in :data:`ENV_SPECS`.
 
-Registration (:func:`register_envs`), the id tables of the README and of :mod:`hubev_gym.envs`
-(:func:`markdown_table`, :func:`rst_table`) and the id lists of the command-line tools are built
-from this table. It reads no config file: ``max_episode_steps`` (⌈max_duration_s /
-control_dt_s⌉ of the scenario), the family and the idle model are the scenario files' values
-written down, and the near-limit ids' μ (:func:`hubev_gym.families.near_limit.near_limit_overrides`,
-rounded to 1e-6) likewise; tests/test_env_specs.py recomputes each from the files. A file that
-fails to load makes only the ids that read it fail, when one is made (``gym.make`` raises the
-file's :class:`~hubev_gym.config.errors.ConfigError`).
+Registration (:func:`register_envs`), the id tables of the manual (docs/environments.md) and of
+:mod:`hubev_gym.envs` (:func:`markdown_table`, :func:`rst_table`) and the id lists of the
+command-line tools are built from this table. It reads no config file: ``max_episode_steps``
+(⌈max_duration_s / control_dt_s⌉ of the scenario), the family and the idle model are the scenario
+files' values written down, and the near-limit ids' μ
+(:func:`hubev_gym.families.near_limit.near_limit_overrides`, rounded to 1e-6) likewise;
+tests/test_env_specs.py recomputes each from the files. A file that fails to load makes only the ids
+that read it fail, when one is made (``gym.make`` raises the file's
+:class:`~hubev_gym.config.errors.ConfigError`).
 
-Adding an id: a row here (and its scenario YAML); the README's table is :func:`markdown_table`.
+Adding an id: a row here (and its scenario YAML); the manual's table is :func:`markdown_table`
+(``python -m hubev_gym.tools.docs_tables --write``).
 """
 
 from __future__ import annotations
@@ -130,7 +132,7 @@ def _idle_cell(idle_loss: str, code: str) -> str:
 
 
 def markdown_table() -> str:
-    """The README's id table (Markdown)."""
+    """The manual's id table (Markdown; docs/environments.md)."""
     lines = ["| id | scenario | family | motor idle-loss model (default) | steps (limit) |",
              "|---|---|---|---|---|"]
     lines += [f"| `{s.id}` | {s.doc} | `{s.family}` | {_idle_cell(s.idle_loss, '`')} | "

@@ -5,9 +5,9 @@ Paper scenario 1's path and speed (the 3.5 m double lane change with L_c = 62 m 
 demand is a given fraction ``d`` of μ g: μ = a / (d g), for the demands :data:`NEAR_LIMIT_DEMANDS`
 (0.85 → 1.40; docs/design.md §8 keeps every other path at ≤ 0.85). Each demand is an env id
 (:func:`near_limit_env_id`). The sweep changes μ, not the path: the driver's preview then sees
-the same path at every demand. (Shortening L_c at μ = 0.8 instead was tried: the preview driver
-cuts a short lane change's curvature peak, and the car never needed more than 0.70 μg up to a
-path demand of 1.6 μg — every policy completed; README, "Near-limit double lane change".)
+the same path at every demand. (A shorter L_c at μ = 0.8 does not load the car: the preview
+driver cuts a short lane change's curvature peak, and the car needs at most 0.70 μg up to a path
+demand of 1.6 μg; docs/results.md, "Near-limit double lane change".)
 
 :class:`NearLimitCriteria` reports the built path's exact demand so that a suite can state the
 largest demand each policy completes.
