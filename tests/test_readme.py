@@ -419,10 +419,16 @@ def test_readme_python_example_runs(tmp_path, monkeypatch):
 def test_docs_python_examples_run(tmp_path, monkeypatch):
     """Every ```python block of the manual runs, page by page, in order, in one namespace per page
     (from a temporary directory: the examples write files)."""
+    from hubev_gym import policy_registry
+
     monkeypatch.chdir(tmp_path)
     pages = {p.name: p for p in PAGES[1:] if python_blocks(p)}
     assert {"environments.md", "policies.md"} <= set(pages)
-    spaces = {name: run_blocks(page) for name, page in pages.items()}
+    try:
+        spaces = {name: run_blocks(page) for name, page in pages.items()}
+    finally:  # the example's policy leaves the registry (the generated policy table lists it)
+        if policy_registry.registered("rear_heavy") is not None:
+            policy_registry.remove("rear_heavy")
     env_ns, pol_ns = spaces["environments.md"], spaces["policies.md"]
     assert env_ns["info"]["termination_reason"] == "completed"
     assert isinstance(pol_ns["policy"], pol_ns["RearHeavy"]) and pol_ns["policy"].rear_share == 0.7

@@ -206,6 +206,32 @@ def families_table() -> str:
     return _table(("family", "what it tests", "module", "metric prefix", "ids"), rows)
 
 
+def _range(meta) -> str:
+    lo = (
+        f"≥ {meta['ge']:g}"
+        if meta.get("ge") is not None
+        else (f"> {meta['gt']:g}" if meta.get("gt") is not None else "")
+    )
+    hi = (
+        f"≤ {meta['le']:g}"
+        if meta.get("le") is not None
+        else (f"< {meta['lt']:g}" if meta.get("lt") is not None else "")
+    )
+    return ", ".join(p for p in (lo, hi) if p) or "any"
+
+
+def config_fields() -> str:
+    """Every numeric env option and config field ``gym.make`` takes, with its allowed range (the
+    loader's bounds, :func:`hubev_gym.config.fields.bounded`)."""
+    from hubev_gym.tools.fuzz.bounds import swept_fields
+
+    rows = []
+    for path, tp, meta in swept_fields():
+        kind = tp.__name__ if isinstance(tp, type) else "tuple of float"
+        rows.append((f"`{path}`", kind, _range(meta)))
+    return _table(("option or field (as `gym.make` takes it)", "type", "allowed range"), rows)
+
+
 # -------------------------------------------------------------------------------- policies
 def policies() -> str:
     """The policy registry: name, what it is, entry point and default keyword arguments."""
@@ -247,6 +273,7 @@ BLOCKS: dict[str, Callable[[], str]] = {
     "families": families_table,
     "policies": policies,
     "commands": commands,
+    "config-fields": config_fields,
 }
 """Block name → the function that returns its Markdown."""
 
