@@ -67,7 +67,14 @@ from hubev_gym.control.mpc import (
     unconstrained_optimum,
 )
 from hubev_gym.control.reference_model import ReferenceConstants, desired_yaw_rate
-from hubev_gym.maneuvers.driver import DriverConstants, DriverState, driver_outputs, driver_step
+from hubev_gym.maneuvers.driver import (
+    O_DELTA,
+    S_DELTA,
+    DriverConstants,
+    DriverState,
+    driver_outputs,
+    driver_step,
+)
 from hubev_gym.maneuvers.path import PathConstants, path_corridor_excess
 from hubev_gym.metrics import update_accumulator
 from hubev_gym.plant.motor import MotorGrid, loss_coefficient_w_per_nm
@@ -80,9 +87,10 @@ from hubev_gym.plant.road import (
 )
 from hubev_gym.plant.tire import slip_ratio
 from hubev_gym.plant.vehicle import (
+    FAULT_DERATED,
     FAULT_NONE,
     FAULT_OPEN,
-    FAULT_STUCK,
+    FAULT_REVERSED,
     WHEEL_SIDE,
     PlantReadout,
     PlantState,
@@ -139,6 +147,8 @@ class LoopConstants(NamedTuple):
     fault_mode: int           # FAULT_* of the scenario's motor fault
     fault_wheel: int
     derate: float
+    hold_from: float          # plant sub-steps [hold_from, hold_until): the driver holds δ (a fault's
+    hold_until: float         # reaction time, MotorFaultParams.driver_reaction_s; empty: never)
     beta_max_rad: float       # |β| beyond: spin out
     heading_max_rad: float    # |ψ − ψ_p| beyond: spin out
     road_half_width_m: float  # |e| beyond: off road
@@ -188,11 +198,11 @@ def _announced_bounds(limit: float, torque: float, fault_mode: int, derate: floa
     ``FAULT_NONE``; AllocationContext)."""
     if fault_mode == FAULT_NONE:
         return -limit, limit
-    if fault_mode == FAULT_OPEN:
+    if fault_mode == FAULT_OPEN or fault_mode == FAULT_REVERSED:  # reversed: 0 is what it does right
         return 0.0, 0.0
-    if fault_mode == FAULT_STUCK:
-        return torque, torque
-    return derate * -limit, derate * limit
+    if fault_mode == FAULT_DERATED:
+        return derate * -limit, derate * limit
+    return torque, torque  # stuck, short_circuit, generating, runaway, seized: not the command's
 
 
 @numba.njit(cache=True)
@@ -296,8 +306,11 @@ def _upper_layer_one(rec: LoopRecord, k: int, cmd: np.ndarray, delta_in: np.ndar
     estimator_step(lp.mu, ec.scale, ec.tau_s, c.dt, est.lag, est.mu_hat)
     mu_hat = est.mu_hat
     pa = rec.path
+    held = rec.driver.state[S_DELTA]
     delta, fx = driver_step(pa.samples, pa.s0_m, pa.ds_m, rec.driver_constants, rec.driver.state,
                             rec.driver.out, p.time_s, p.x_m, p.y_m, p.psi_rad, vx, p.vy_mps, c.dt)
+    if c.hold_from <= p.substeps < c.hold_until:  # the driver's reaction time: the handwheel held
+        delta = rec.driver.state[S_DELTA] = rec.driver.out[O_DELTA] = held
     if delta_in[k] == delta_in[k]:  # a handwheel program steers (NaN: the driver does)
         delta = delta_in[k]
     mu_mean = 0.25 * (mu_hat[0] + mu_hat[1] + mu_hat[2] + mu_hat[3])

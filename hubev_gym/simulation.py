@@ -232,9 +232,11 @@ class ClosedLoop:
                                veh.tire.low_speed_eps_mps, alloc.loss_eval_min_torque_nm,
                                alloc.loss_coefficient_max_w_per_nm, self.dt, self.plant.motor.grid)
         end_time = math.inf if self.steering is None else self.steering.end_time_s - 1e-9
+        hold = self.driver_hold_substeps
         return LoopConstants(
             float(self.dt), self.mpc is not None, int(self._mpc_every), float(self._announce_at),
-            int(fc.mode), int(fc.wheel), float(fc.derate), math.radians(sim.sideslip_limit_deg),
+            int(fc.mode), int(fc.wheel), float(fc.derate), float(hold[0]), float(hold[1]),
+            math.radians(sim.sideslip_limit_deg),
             math.radians(sim.heading_error_limit_deg), float(sc.path.road_half_width_m),
             float(self.path.length_m - 0.5), float(end_time), self.end_on_boundary, int(self.max_steps),
             self.wheel_x, self.wheel_y, sense)
@@ -285,6 +287,16 @@ class ClosedLoop:
     def set_speed_profile(self, profile: SpeedProfile) -> None:
         """Drive the next episodes with ``profile`` (the driver's speed reference); call reset()."""
         self.speed_profile = self.driver.speed_profile = profile
+
+    @property
+    def driver_hold_substeps(self) -> tuple[float, float]:
+        """Plant sub-steps [from, until) in whose contexts the driver holds the handwheel after the
+        fault (``fault.driver_reaction_s`` from ``fault.time_s``, any mode; (inf, inf): never)."""
+        f, dt = self.setup.scenario.fault, self.sim.plant_dt_s
+        if not f.driver_reaction_s > 0.0:
+            return math.inf, math.inf
+        return (float(math.ceil(f.time_s / dt - 1e-9)),
+                float(math.ceil((f.time_s + f.driver_reaction_s) / dt - 1e-9)))
 
     @property
     def fault_announced(self) -> bool:

@@ -78,8 +78,10 @@ from hubev_gym.config.limits import (
     WHEELS,
 )
 from hubev_gym.config.scenario import (
+    DRIVER_REACTION_S,
     FAULT_MODES,
     LAST_MEASURING_TIME_AFTER_COS_S,
+    LEGACY_FAULT_MODES,
     SCENARIO_FAMILIES,
     STEERING_KINDS,
     DriverParams,
@@ -103,7 +105,8 @@ from hubev_gym.config.vehicle import (
 )
 
 __all__ = ["AllocationParams", "AntiSlipParams", "CONFIG_ENV", "CONFIG_KINDS", "CONFIG_PACKAGE",
-           "ChassisParams", "ConfigError", "ControllerParams", "DriverParams", "FAULT_MODES", "GRAVITY_MPS2",
+           "ChassisParams", "ConfigError", "ControllerParams", "DRIVER_REACTION_S", "DriverParams",
+           "FAULT_MODES", "GRAVITY_MPS2", "LEGACY_FAULT_MODES",
            "IDLE_LOSS_MODELS", "LAST_MEASURING_TIME_AFTER_COS_S", "MAX_DURATION_S", "MAX_INT", "MAX_ITEMS",
            "MAX_LENGTH_M", "MAX_MESSAGE", "MAX_ROAD_HALF_WIDTH_M", "MAX_SECTION_M", "MAX_SPEED_KMH",
            "MAX_STEPS", "MAX_SUBSTEPS", "MAX_YAML_BYTES", "MAX_YAML_DEPTH",

@@ -24,10 +24,27 @@ from hubev_gym.config.limits import (
 )
 from hubev_gym.config.vehicle import IDLE_LOSS_MODELS, VehicleParams
 
-FAULT_MODES = ("none", "open", "stuck", "derated")
-"""Motor fault modes (:class:`MotorFaultParams`, docs/design.md §14): ``open`` inverter off (no
-electromagnetic torque), ``stuck`` shaft torque held at its value at the fault time, ``derated``
-torque limit scaled by ``derate_factor``."""
+FAULT_MODES = ("none", "open", "stuck", "derated", "short_circuit", "generating", "runaway", "reversed",
+               "seized")
+"""Motor fault modes (:class:`MotorFaultParams`, docs/design.md §14; the plant's models:
+:func:`hubev_gym.plant.vehicle._motor`): ``open`` inverter off (no electromagnetic torque),
+``stuck`` shaft torque held at its value at the fault time, ``derated`` torque limit scaled by
+``derate_factor``, ``short_circuit`` three-phase winding short circuit (a speed-dependent braking
+torque, :mod:`hubev_gym.plant.motor_faults`), ``generating`` inverter off with the diodes
+rectifying above the back-EMF speed (uncontrolled generation), ``runaway`` torque driven to +T_lim
+whatever the command, ``reversed`` the command's sign flipped, ``seized`` the wheel locked (ω = 0,
+the tire slides)."""
+LEGACY_FAULT_MODES = FAULT_MODES[1:4]
+"""The modes the fault randomisation draws by default (its draws unchanged by the later modes)."""
+
+DRIVER_REACTION_S = 1.0
+"""The driver's hold after a fault [s] of the heavy-fault ids (:attr:`MotorFaultParams.driver_reaction_s`):
+the median perception-reaction time to an unexpected event is ~1.25 s, 0.7-0.75 s when the event is
+expected (M. Green, "How long does it take to stop? Methodological analysis of driver
+perception-brake times", Transportation Human Factors 2(3), 2000, 195-216); steering reactions to a
+felt sudden yaw disturbance are of the same order ("Driver steering reaction time to abrupt-onset
+crosswinds, as measured in a moving-base driving simulator", Human Factors 25(1), 1983, 103-116).
+1 s is the round value between them: a surprised driver who holds the handwheel before correcting."""
 
 
 def whole_multiple(value: float, step: float) -> int | None:
@@ -250,8 +267,11 @@ class MotorFaultParams:
     """One motor fails (scenario section ``fault``; docs/design.md §14): from ``time_s`` on, the
     motor of ``wheel`` behaves as ``mode`` says (the plant, :func:`hubev_gym.plant.vehicle._motor`);
     the allocation context announces it ``detection_delay_s`` later
-    (:class:`hubev_gym.context.AllocationContext` ``torque_min_nm`` / ``torque_max_nm``).
-    ``mode: none`` (the default) is a healthy car."""
+    (:class:`hubev_gym.context.AllocationContext` ``torque_min_nm`` / ``torque_max_nm``), and the
+    driver (the path follower, not a handwheel program) holds the handwheel at its angle for
+    ``driver_reaction_s`` from ``time_s`` before steering again (:data:`DRIVER_REACTION_S`). The hold
+    does not depend on ``mode``: the healthy twin (``mode: none``) of a faulted run holds too, so
+    their difference is the fault's. ``mode: none`` (the default) is a healthy car."""
 
     mode: str = bounded(choices=FAULT_MODES, default="none")
     wheel: str = bounded(choices=WHEELS, default="rl")
@@ -259,6 +279,8 @@ class MotorFaultParams:
     # derated: T_lim scaled by this; below 1 % the motor is as good as open (mode open)
     derate_factor: float = bounded(ge=0.01, lt=1, default=0.5)
     detection_delay_s: float = bounded(ge=0, le=10, default=0.0)  # 0: at once .. 10 s: an episode's part
+    # the path-following driver holds the handwheel this long from time_s (0: no hold; mode none too)
+    driver_reaction_s: float = bounded(ge=0, le=10, default=0.0)
 
     @property
     def wheel_index(self) -> int:

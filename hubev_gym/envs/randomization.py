@@ -26,7 +26,9 @@ accepted at make never fails a reset.
 
 **Motor faults** (``fault``, :class:`FaultRandomization`; docs/design.md §14), off by default
 (``probability: 0``): with ``probability`` p > 0 every episode becomes a ``motor_fault`` scenario;
-with probability p a motor fails (mode, wheel drawn evenly from ``modes``, ``wheels``; ``time_s``,
+with probability p a motor fails (mode, wheel drawn evenly from ``modes`` — by default open /
+stuck / derated, :data:`~hubev_gym.config.LEGACY_FAULT_MODES`; the later modes may be named —
+and ``wheels``; ``time_s``,
 ``detection_delay_s`` and ``derate_factor`` uniformly from their ranges), else it runs healthy
 (``mode: none``, so the fault metrics compare like with like). The fault draw comes after all the
 others and only when p > 0: with the option off the draws, the held-out seeds' episodes and the
@@ -44,6 +46,7 @@ import numpy as np
 from hubev_gym.config import (
     FAULT_MODES,
     GRAVITY_MPS2,
+    LEGACY_FAULT_MODES,
     MAX_SPEED_KMH,
     WHEELS,
     ConfigError,
@@ -63,7 +66,7 @@ class FaultRandomization:
     """The per-episode motor-fault draw (module docstring); ``probability: 0`` (default) is off."""
 
     probability: float = bounded(ge=0.0, le=1.0, default=0.0)  # a probability
-    modes: tuple[str, ...] = bounded(choices=FAULT_MODES[1:], default=FAULT_MODES[1:])
+    modes: tuple[str, ...] = bounded(choices=FAULT_MODES[1:], default=LEGACY_FAULT_MODES)
     wheels: tuple[str, ...] = bounded(choices=WHEELS, default=WHEELS)
     time_s: tuple[float, float] = bounded(ge=0.0, le=60.0, default=(1.5, 6.0))  # the first change: 1.8-6 s
     detection_delay_s: tuple[float, float] = bounded(ge=0.0, le=10.0, default=(0.0, 0.2))  # as the fault's

@@ -67,6 +67,26 @@ NEAR_LIMIT_MU = {0.85: 0.484845, 1.00: 0.412118, 1.10: 0.374653, 1.20: 0.343432,
 """Peak path demand [μ g] → the road μ that makes it on ``dlc_near_limit``'s path at 100 km/h."""
 
 
+HEAVY_FAULTS = {"Open": "open", "ShortCircuit": "short_circuit", "Generating": "generating",
+                "Runaway": "runaway", "Reversed": "reversed", "Seized": "seized"}
+"""Name in the id → fault mode of the ``HubEV-Fault-Accel-*-v0`` ids (``fault_dlc_accel``)."""
+HEAVY_FAULT_DOCS = {
+    "open": "inverter off",
+    "short_circuit": "three-phase winding short circuit (braking T_sc(ω))",
+    "generating": "inverter off, diodes rectifying above the back-EMF speed",
+    "runaway": "torque driven to +T_lim",
+    "reversed": "torque command's sign flipped",
+    "seized": "wheel locked (ω = 0, the tire slides)",
+}
+
+
+def _heavy_fault(name: str, mode: str) -> EnvIdSpec:
+    return EnvIdSpec(f"HubEV-Fault-Accel-{name}-v0", "fault_dlc_accel", "motor_fault", 1400, "pm",
+                     f"rear-right motor at 3.8 s mid-corner under 0.46 g, μ 1.0: {HEAVY_FAULT_DOCS[mode]}; "
+                     f"announced {FAULT_DETECTION_DELAY_S} s later, driver holds 1 s",
+                     {"scenario_overrides": {"fault": {"mode": mode}}})
+
+
 def _near_limit(demand: float, mu: float) -> EnvIdSpec:
     return EnvIdSpec(f"HubEV-DLC-NearLimit-{round(100 * demand):03d}-v0", "dlc_near_limit", "near_limit",
                      1200, "pm", f"scenario 1's path at 100 km/h on μ {mu:.4f}: a peak path demand of "
@@ -101,6 +121,7 @@ ENV_SPECS: tuple[EnvIdSpec, ...] = (
     EnvIdSpec("HubEV-Fault-LowMu-Delayed-v0", "fault_dlc_low_mu", "motor_fault", 2500, "ideal-off",
               f"scenario 2's motor fault, announced {FAULT_DETECTION_DELAY_S} s after it",
               {"fault_detection_delay_s": FAULT_DETECTION_DELAY_S}),
+    *(_heavy_fault(name, mode) for name, mode in HEAVY_FAULTS.items()),
     *(_near_limit(d, mu) for d, mu in NEAR_LIMIT_MU.items()),
 )
 """Every id, in registration order."""

@@ -15,7 +15,8 @@ One sub-step of ``dt`` (1 ms by default):
 3. motor (:mod:`hubev_gym.plant.motor`): command clipped to the Eq. 10 envelope, first-order lag
    (exact discretisation), switched off below the threshold where the idle model allows it; an
    off motor's shaft torque is its drag, −T_drag(ω); a failed motor (:class:`FaultConstants`,
-   from its onset sub-step on) follows its fault mode instead (:func:`_motor`, docs/design.md §14);
+   from its onset sub-step on) follows its fault mode instead (:func:`_motor`, docs/design.md §14;
+   the winding faults' torques: :mod:`hubev_gym.plant.motor_faults`);
 4. wheel spin, linearly implicit in ω at the tire's operating point (stable for the stiff
    tire–wheel mode at any speed): the tire force is linearised as F_x + k (ω⁺ − ω) with
    k = max(∂F_x/∂κ · ∂κ/∂ω, 0) — the local slope, never negative — so
@@ -26,7 +27,12 @@ One sub-step of ``dt`` (1 ms by default):
    (F_x against R ω_mid − v_x,w,mid, F_y against v_y,w,mid: tire slip work ≥ 0, the second law)
    and that does not drive it past zero by the sub-step's end (friction stops sliding);
    the torque the tire cannot take goes into the wheel: ω⁺ = ω + dt (T − R F − M_rr) / J, so the
-   wheel balance closes exactly with the force the body receives;
+   wheel balance closes exactly with the force the body receives. A *seized* wheel (fault
+   ``seized``) is a constraint instead: its force is the tire's at its speed, held to the
+   friction circle (no linearisation: ω does not move with F), the rule of step 5 sees a wheel of
+   zero mobility, and ω⁺ = 0: the lock's torque T = R F + M_rr − J ω / dt stops the wheel in the
+   onset sub-step (its spin energy ½ J ω² goes into the lock, booked as the motor's idle drag)
+   and then holds it (T ω = 0: no work); the tire slides at slip −1;
 6. body: m(v̇_x − r v_y) = ΣF_x − F_drag, m(v̇_y + r v_x) = ΣF_y, I_z ṙ = M_z, split into the
    force kick v + dt·a and the exact rotation of the body-frame velocity by −r dt (the Coriolis
    terms; a rotation does no work); then X, Y, ψ from the new velocities (semi-implicit Euler).
@@ -77,6 +83,12 @@ from hubev_gym.plant.motor import (
     torque_limit_nm,
     zero_command_loss_w,
 )
+from hubev_gym.plant.motor_faults import (
+    WindingConstants,
+    generating_powers_w,
+    short_circuit_torque_nm,
+    winding_constants,
+)
 from hubev_gym.plant.tire import (
     TireConstants,
     peak_friction,
@@ -118,7 +130,8 @@ B_AX, B_AY, B_BETA_DOT, B_RDOT = range(4)
 N_SECOND_LAW_PASSES = 8
 
 # motor fault modes (codes of config.FAULT_MODES) and the rows of the plant's fault state
-FAULT_NONE, FAULT_OPEN, FAULT_STUCK, FAULT_DERATED = range(4)
+(FAULT_NONE, FAULT_OPEN, FAULT_STUCK, FAULT_DERATED, FAULT_SHORT_CIRCUIT, FAULT_GENERATING, FAULT_RUNAWAY,
+ FAULT_REVERSED, FAULT_SEIZED) = range(9)
 # sub-steps since reset; a stuck motor's held state; the clock (Σ n_sub·dt over the calls)
 F_SUBSTEPS, F_HELD_TORQUE, F_HELD_ON, F_TIME = range(4)
 N_FAULT_STATE = 4
@@ -202,14 +215,21 @@ class FaultConstants(NamedTuple):
     wheel: int             # 0..3 (fl, fr, rl, rr)
     onset_substep: float   # the fault acts from the sub-step starting at or after time_s
     derate: float          # derated: the Eq. 10 limit is scaled by this
+    winding: WindingConstants  # short_circuit, generating (:mod:`hubev_gym.plant.motor_faults`)
 
 
-def fault_constants(fault: MotorFaultParams | None, dt: float) -> FaultConstants:
-    """The kernel's view of ``fault`` (``None``: healthy) for plant sub-steps of ``dt``."""
+NO_WINDING = WindingConstants(0.0, 1.0, 0.0, 1.0)
+"""Winding constants of a motor without winding-fault data (the winding faults' torques are 0)."""
+
+
+def fault_constants(fault: MotorFaultParams | None, dt: float,
+                    winding: WindingConstants = NO_WINDING) -> FaultConstants:
+    """The kernel's view of ``fault`` (``None``: healthy) for plant sub-steps of ``dt``, with the
+    motor's ``winding`` constants."""
     if fault is None or fault.mode == "none":
-        return FaultConstants(FAULT_NONE, 0, 0.0, 1.0)
+        return FaultConstants(FAULT_NONE, 0, 0.0, 1.0, winding)
     return FaultConstants(FAULT_MODES.index(fault.mode), fault.wheel_index,
-                          float(math.ceil(fault.time_s / dt - 1e-9)), float(fault.derate_factor))
+                          float(math.ceil(fault.time_s / dt - 1e-9)), float(fault.derate_factor), winding)
 
 
 class PlantConstants(NamedTuple):
@@ -246,7 +266,8 @@ def plant_constants(v: VehicleParams, fault: MotorFaultParams | None = None,
         c.roll_stiffness_front_share, c.load_transfer_time_constant_s,
         r.drag_factor_kgpm, r.rolling_resistance_coeff, GRAVITY_MPS2,
         mo.torque_time_constant_s, mo.off_torque_threshold_nm, motor_envelope(mo), idle_model(mo),
-        c.static_wheel_loads_n[0], c.static_wheel_loads_n[2], fault_constants(fault, dt))
+        c.static_wheel_loads_n[0], c.static_wheel_loads_n[2],
+        fault_constants(fault, dt, winding_constants(mo)))
 
 
 class PlantState(NamedTuple):
@@ -318,10 +339,11 @@ class PlantSlot(NamedTuple):
 _XS, _YS, _CS, _SN = range(4)
 # The sub-step's scratch, set by steps 1-5, read by step 6: vertical load; the force handed to the
 # body (wheel frame); ω at the start; R ω at the midpoint with no tire force; the contact velocity
-# at the start (wheel frame); rolling-resistance torque; motor shaft torque; motor energised (1/0).
+# at the start (wheel frame); rolling-resistance torque; motor shaft torque; motor energised (1/0);
+# the wheel is seized (1/0); a faulted energised motor's loss power (< 0: the map's).
 (_FZ, _FXW, _FYW, _W_START, _RIM_MID, _V_LONG0, _V_LAT0, _M_ROLL, _TORQUE,
- _ON) = range(10)
-_N_SCRATCH = 10
+ _ON, _SEIZED, _FAULT_LOSS) = range(12)
+_N_SCRATCH = 12
 
 
 class _TireState(NamedTuple):
@@ -379,6 +401,29 @@ def _wheel_frame_velocity(vx: float, vy: float, r: float, ct: np.ndarray, i: int
 
 
 @numba.njit(cache=True, inline="always")
+def _fault_of(i: int, fs: np.ndarray, pc: PlantConstants) -> int:
+    """The FAULT_* mode motor ``i`` runs in this sub-step (``FAULT_NONE``: healthy)."""
+    f = pc.fault
+    if f.mode != FAULT_NONE and i == f.wheel and fs[F_SUBSTEPS] >= f.onset_substep:
+        return f.mode
+    return FAULT_NONE
+
+
+@numba.njit(cache=True, inline="always")
+def _winding_fault(mode: int, w: float, pc: PlantConstants) -> tuple[float, bool, float]:
+    """(shaft torque [N·m], energised, loss power [W]) of a ``short_circuit`` or ``generating``
+    motor at ω = ``w`` (:mod:`hubev_gym.plant.motor_faults`), the idle model's drag included."""
+    drag = off_drag_torque_nm(w, pc.idle)
+    wc = pc.fault.winding
+    if mode == FAULT_SHORT_CIRCUIT:
+        return short_circuit_torque_nm(w, wc) - drag, False, 0.0
+    p_bus, p_cu = generating_powers_w(w, wc)
+    if p_bus + p_cu > 0.0:  # r > 1, so |ω| > ω_b > 0
+        return -math.copysign((p_bus + p_cu) / abs(w), w) - drag, True, p_cu + drag * w
+    return -drag, False, 0.0
+
+
+@numba.njit(cache=True, inline="always")
 def _motor(i: int, cmd: float, t_prev: float, on_prev: float, w: float, tlim: float, alpha_lag: float,
            fs: np.ndarray, pc: PlantConstants) -> tuple[float, bool]:
     """(shaft torque [N·m], energised) of motor ``i`` after one sub-step; see the module
@@ -388,22 +433,44 @@ def _motor(i: int, cmd: float, t_prev: float, on_prev: float, w: float, tlim: fl
       the idle model's switched-off drag −T_drag(ω) (:func:`~hubev_gym.plant.motor.off_drag_torque_nm`:
       exactly 0 under ``ideal-off`` and ``spinning``, friction + windage under ``induction``,
       + iron loss under ``pm``, at any speed: the diodes' uncontrolled generation above the
-      back-EMF limit is not modelled), paid by the vehicle, not the battery;
+      back-EMF limit is mode ``generating``), paid by the vehicle, not the battery;
     * ``stuck`` — holds the shaft torque it had at the onset (latched into ``fs``), within the
       Eq. 10 envelope at the present speed, energised (its loss comes from the map, its energy
       from the battery); a motor that was off at the onset stays off (its drag);
-    * ``derated`` — the Eq. 10 limit scaled by ``derate`` (command, lag and switch-off as healthy).
+    * ``derated`` — the Eq. 10 limit scaled by ``derate`` (command, lag and switch-off as healthy);
+    * ``short_circuit`` — the three-phase winding short circuit's braking torque T_sc(ω)
+      (:func:`~hubev_gym.plant.motor_faults.short_circuit_torque_nm`) plus the drag, switched
+      off: the winding dissipates it (idle drag), the battery delivers nothing;
+    * ``generating`` — inverter off, the diodes rectify above the back-EMF speed
+      (:func:`~hubev_gym.plant.motor_faults.generating_powers_w`): energised, the battery takes
+      P_bus, the winding P_cu (:func:`_winding_fault`); below it as ``open``;
+    * ``runaway`` — the command is +T_lim(ω) whatever the allocation asks (a torque controller
+      stuck at full drive), through the lag, energised;
+    * ``reversed`` — the command's sign flipped (a 180° electrical rotor-angle error), otherwise
+      healthy;
+    * ``seized`` — the wheel is locked (:func:`_start_wheel`, :func:`_finish_wheel`); here: 0, off.
     """
-    f = pc.fault
-    if f.mode != FAULT_NONE and i == f.wheel and fs[F_SUBSTEPS] >= f.onset_substep:
-        if f.mode == FAULT_STUCK and fs[F_SUBSTEPS] == f.onset_substep:
+    mode = _fault_of(i, fs, pc)
+    if mode != FAULT_NONE:
+        f = pc.fault
+        if mode == FAULT_STUCK and fs[F_SUBSTEPS] == f.onset_substep:
             fs[F_HELD_TORQUE] = t_prev if on_prev > 0.5 else 0.0
             fs[F_HELD_ON] = on_prev
-        if f.mode == FAULT_OPEN or (f.mode == FAULT_STUCK and fs[F_HELD_ON] < 0.5):
+        if mode == FAULT_OPEN or (mode == FAULT_STUCK and fs[F_HELD_ON] < 0.5):
             return -off_drag_torque_nm(w, pc.idle), False
-        if f.mode == FAULT_STUCK:
+        if mode == FAULT_STUCK:
             return min(max(fs[F_HELD_TORQUE], -tlim), tlim), True
-        tlim *= f.derate
+        if mode == FAULT_SHORT_CIRCUIT or mode == FAULT_GENERATING:
+            t, on, _ = _winding_fault(mode, w, pc)
+            return t, on
+        if mode == FAULT_SEIZED:
+            return 0.0, False
+        if mode == FAULT_RUNAWAY:
+            cmd = tlim
+        elif mode == FAULT_REVERSED:
+            cmd = -cmd
+        else:
+            tlim *= f.derate
     may_off = can_switch_off(w, pc.idle)
     # a command below the threshold asks the inverter to switch off: the torque decays
     # through the lag and the inverter stops once it is below the threshold too
@@ -466,10 +533,18 @@ def _start_wheel(i: int, x: np.ndarray, wheel: np.ndarray, cmd: float, mu: float
     torque, on = _motor(i, cmd, x[S_TORQUE + i], x[S_ON + i], w0, tlim, alpha_lag, fs, pc)
     tire = _tire(w0, vxw, vyw, fz, mu, R, tc)
     m_roll = pc.f_roll * fz * R * detmath.tanh(w0 / DRAG_SMOOTHING_RADPS)
-    sub[_FXW, i] = _linearised_wheel_force(w0, vxw, torque, m_roll, tire, dt, pc, tc.eps_v)
+    mode = _fault_of(i, fs, pc)
+    sub[_SEIZED, i] = 1.0 if mode == FAULT_SEIZED else 0.0
+    sub[_FAULT_LOSS, i] = _winding_fault(mode, w0, pc)[2] if mode == FAULT_GENERATING else -1.0
+    if mode == FAULT_SEIZED:  # ω is held at 0 (reached by this sub-step's end): no linearisation
+        f_cap = math.sqrt(max(tire.friction_limit_n ** 2 - tire.fy_n ** 2, 0.0))
+        sub[_FXW, i] = min(max(tire.fx_n, -f_cap), f_cap)
+        sub[_RIM_MID, i] = R * 0.5 * w0
+    else:
+        sub[_FXW, i] = _linearised_wheel_force(w0, vxw, torque, m_roll, tire, dt, pc, tc.eps_v)
+        sub[_RIM_MID, i] = R * (w0 + 0.5 * dt * (torque - m_roll) / pc.j_wheel)
     sub[_FYW, i] = tire.fy_n
     sub[_W_START, i] = w0
-    sub[_RIM_MID, i] = R * (w0 + 0.5 * dt * (torque - m_roll) / pc.j_wheel)
     sub[_V_LONG0, i] = vxw
     sub[_V_LAT0, i] = vyw
     sub[_M_ROLL, i] = m_roll
@@ -515,6 +590,8 @@ def _second_law_forces(i: int, accel: tuple[float, float, float], velocity: tupl
     past zero by its end (``r2_j`` = R²/J, the wheel's mobility)."""
     ax, ay, rdot = accel
     vx, vy, r = velocity
+    if sub[_SEIZED, i] != 0.0:  # a locked wheel does not turn: the tire force moves only the body
+        r2_j = 0.0
     half = 0.5 * dt
     vxm, vym, rm = vx + half * ax, vy + half * ay, r + half * rdot
     v_long, v_lat = _wheel_frame_velocity(vxm, vym, rm, ct, i)
@@ -589,7 +666,11 @@ def _finish_wheel(i: int, x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, 
     torque = sub[_TORQUE, i]
     fx, fy = sub[_FXW, i], sub[_FYW, i]
     m_roll = sub[_M_ROLL, i]
-    w1 = w0 + dt * (torque - pc.radius * fx - m_roll) / pc.j_wheel
+    if sub[_SEIZED, i] != 0.0:  # the lock's torque stops the wheel in this sub-step and holds it
+        torque = pc.radius * fx + m_roll - pc.j_wheel * w0 / dt
+        w1 = 0.0
+    else:
+        w1 = w0 + dt * (torque - pc.radius * fx - m_roll) / pc.j_wheel
     x[S_OMEGA + i] = w1
     x[S_TORQUE + i] = torque
     x[S_ON + i] = sub[_ON, i]
@@ -601,7 +682,7 @@ def _finish_wheel(i: int, x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, 
     energy[E_SLIP] += p_slip * dt
     energy[E_ROLL] += m_roll * w_mid * dt
     if sub[_ON, i] != 0.0:
-        ploss = map_loss_w(torque, w_mid, grid)
+        ploss = map_loss_w(torque, w_mid, grid) if sub[_FAULT_LOSS, i] < 0.0 else sub[_FAULT_LOSS, i]
         energy[E_LOSS + i] += ploss * dt
         energy[E_BATT + i] += (pmech + ploss) * dt
         wheel[W_PLOSS, i] = ploss
