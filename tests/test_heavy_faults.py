@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from hubev_gym.config import MotorFaultParams, load_scenario
-from hubev_gym.plant.motor import MotorModel
+from hubev_gym.plant.motor import MotorModel, idle_model, off_drag_torque_nm
 from hubev_gym.plant.vehicle import (
     E_BATT,
     E_DRAG,
@@ -85,7 +85,7 @@ def test_short_circuit_torque_follows_the_pm_short_circuit(vehicle, pole_pairs, 
     assert plant.torque[RL] == pytest.approx(-13.50, abs=0.01)
     pm = _with_idle(vehicle, "pm")
     plant, w0 = _first_substep_torque(pm, "short_circuit", 27.78)
-    drag = MotorModel(pm.motor).off_drag_torque_nm(np.array([w0]))[0]
+    drag = off_drag_torque_nm(w0, idle_model(pm.motor))  # friction, windage, iron: the magnets spin
     assert drag > 0.0 and plant.torque[RL] == pytest.approx(
         _short_circuit_torque(w0, 10, 0.05, *_machine(vehicle, 10, 0.05)) - drag, rel=1e-9
     )
@@ -275,3 +275,34 @@ def test_fault_scores_against_the_twin_by_hand():
     assert s["fault_margin_sideslip_deg"] == pytest.approx(9.0)
     assert s["fault_margin_yaw_rate_error_radps"] == pytest.approx(0.2)
     assert s["fault_score"] == pytest.approx(min(0.34 / 0.85, 9.0 / 15.0, 0.2 / 0.4))
+
+
+HEAVY_IDS = [
+    f"HubEV-Fault-Accel-{name}-v0"
+    for name in ("Open", "ShortCircuit", "Generating", "Runaway", "Reversed", "Seized")
+]
+ALLOCATIONS = ("reference", "stability_only", "uniform", "exact_loss", "no_control")
+# what a test-track RTK GNSS/INS system resolves, x 2.5 (OxTS RT3000 class: 0.02 m position,
+# 0.15 deg slip angle); yaw rate: 0.005 rad/s = 0.29 deg/s, well above a yaw sensor's resolution
+RESOLVED = {
+    "fault_delta_lateral_m": 0.05,
+    "fault_delta_sideslip_deg": 0.3,
+    "fault_delta_yaw_rate_error_radps": 0.005,
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env_id", HEAVY_IDS)
+def test_every_allocation_feels_the_heavy_fault(env_id):
+    """Done-when of issue 28: on each heavy-fault id, every allocation's run differs from its
+    healthy twin (same seed, fault off, same driver hold) in the first 2 s after the fault by more
+    than a test track resolves, in at least one of Δ max |e|, Δ peak |β|, Δ max |γ − γ_d|; the
+    score is finite and below 1 (the fault cost something) for every allocation."""
+    from hubev_gym.families.motor_fault import evaluate_with_healthy_twin
+
+    for policy in ALLOCATIONS:
+        _, faulted, _ = evaluate_with_healthy_twin(env_id, policy, 1, 0, record=False)
+        m = faulted[0].metrics
+        seen = {k: abs(m[k]) / v for k, v in RESOLVED.items()}
+        assert max(seen.values()) >= 1.0, (policy, {k: m[k] for k in RESOLVED})
+        assert math.isfinite(m["fault_score"]) and m["fault_score"] < 1.0, (policy, m["fault_score"])

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 from hubev_gym.cli import CliParser, add_overwrite, cli, command_line
+from hubev_gym.envs.specs import SPECS, env_ids
 from hubev_gym.registry import policy_names
 from hubev_gym.text_tables import plain_text
 from hubev_gym.tools.evaluation import (
@@ -16,6 +17,16 @@ from hubev_gym.tools.evaluation import (
     write_eval_outputs,
 )
 from hubev_gym.tools.outputs import check_output_dir
+
+
+def print_twin_scores(episodes: list) -> None:
+    """One line per faulted episode: its graded score against the healthy twin."""
+    for e in episodes:
+        m = e.metrics
+        print(f"seed {e.seed}: fault_score {m['fault_score']:.3f} (larger is better); against the "
+              f"healthy twin, 0-2 s after the fault: Δ max |e| {m['fault_delta_lateral_m']:+.3f} m, "
+              f"Δ peak |β| {m['fault_delta_sideslip_deg']:+.2f} deg, Δ max |γ−γd| "
+              f"{m['fault_delta_yaw_rate_error_radps']:+.4f} rad/s")
 
 
 @cli("hubev-eval")
@@ -46,17 +57,29 @@ def main(argv: list[str] | None = None) -> int:
                     help="policy constructor option, repeatable (e.g. anti_slip=false: the reference's or "
                          "exact_loss's allocation before its anti-slip stage)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ap.add_argument("--healthy-twin", action="store_true",
+                    help="motor-fault ids: run the same seeds with the fault off too and add the graded "
+                         "score against that healthy twin (fault_score, fault_margin_*, fault_delta_*)")
     add_trust_pickle_argument(ap)
     args = ap.parse_args(argv)
     kwargs = parse_env_kwargs(args.env_kwarg)
+    if args.healthy_twin and (args.env not in SPECS or SPECS[args.env].family != "motor_fault"):
+        ap.error(f"--healthy-twin: {args.env} is not a motor-fault id ({', '.join(env_ids('motor_fault'))})")
     if args.out is not None:
         check_output_dir(args.out, overwrite=args.overwrite)
-    summary, episodes = evaluate(args.env, args.policy, args.episodes, args.seed, kwargs,
-                                 progress=not args.no_progress, record=args.out is not None,
-                                 trust_pickle=args.trust_pickle,
-                                 policy_kwargs=parse_env_kwargs(args.policy_kwarg, "--policy-kwarg"))
+    run = dict(progress=not args.no_progress, record=args.out is not None, trust_pickle=args.trust_pickle,
+               policy_kwargs=parse_env_kwargs(args.policy_kwarg, "--policy-kwarg"))
+    if args.healthy_twin:
+        from hubev_gym.families.motor_fault import evaluate_with_healthy_twin
+
+        summary, episodes, _ = evaluate_with_healthy_twin(args.env, args.policy, args.episodes, args.seed,
+                                                          kwargs, **run)
+    else:
+        summary, episodes = evaluate(args.env, args.policy, args.episodes, args.seed, kwargs, **run)
     print(f"{args.env}, policy {args.policy}, {args.episodes} episode(s) from seed {args.seed}")
     print(plain_text(format_table(summary)))
+    if args.healthy_twin:
+        print_twin_scores(episodes)
     if args.out is not None:
         paths = write_eval_outputs(summary, episodes, args.out, command_line("hubev-eval", argv))
         print(f"wrote {args.out / 'summary.json'} and {len(paths) - 1} history CSV(s)")
