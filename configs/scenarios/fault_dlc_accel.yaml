@@ -1,7 +1,10 @@
-# Motor-fault family (docs/design.md §14), the heavy case: a motor fails at peak torque, i.e. mid-corner
-# under hard acceleration at high speed, and the driver holds the handwheel for 1 s before
-# correcting. The fault ids HubEV-Fault-Accel-*-v0 pick the mode (scenario_overrides); this file's
-# default is `open`.
+# Motor-fault family (docs/design.md §14), the heavy case mid-corner: a motor fails at peak torque
+# in the first lane change under hard acceleration at speed, and the driver holds the handwheel for
+# 1 s before correcting. No env id runs it: the hold applies to the healthy twin too (so the score's
+# difference is the fault's), and in a lane change a 1 s hold alone takes the healthy car 1.7-2.9 m
+# off the path within 2 s for every allocation, so the lateral difference measures the hold's
+# geometry more than the fault. The HubEV-Fault-Accel-*-v0 ids run the same fault on a straight
+# (fault_straight_accel.yaml). Other modes: scenario_overrides {"fault": {"mode": ...}}.
 #
 # Path: paper scenario 1's double lane change (dlc_high_mu.yaml: quintic changes, h = 3.5 m,
 #   L_c = 62 m, kappa_max = 5.257e-3 1/m at u = 0.211, i.e. station 50 + 0.211 * 62 = 63 m).

@@ -29,25 +29,25 @@ id                                     scenario                                 
                                        after it
 ``HubEV-Fault-LowMu-Delayed-v0``       scenario 2's motor fault, announced 0.15 s      ``ideal-off``  2500
                                        after it
-``HubEV-Fault-Accel-Open-v0``          rear-right motor at 3.8 s mid-corner under      ``pm``         1400
-                                       0.46 g, μ 1.0: inverter off; announced 0.15 s
+``HubEV-Fault-Accel-Open-v0``          rear-right motor at 3.8 s, 85 km/h under 0.46   ``pm``         1200
+                                       g, μ 1.0: inverter off; announced 0.15 s
                                        later, driver holds 1 s
-``HubEV-Fault-Accel-ShortCircuit-v0``  rear-right motor at 3.8 s mid-corner under      ``pm``         1400
-                                       0.46 g, μ 1.0: three-phase winding short
-                                       circuit (braking T_sc(ω)); announced 0.15 s
-                                       later, driver holds 1 s
-``HubEV-Fault-Accel-Generating-v0``    rear-right motor at 3.8 s mid-corner under      ``pm``         1400
-                                       0.46 g, μ 1.0: inverter off, diodes rectifying
+``HubEV-Fault-Accel-ShortCircuit-v0``  rear-right motor at 3.8 s, 85 km/h under 0.46   ``pm``         1200
+                                       g, μ 1.0: three-phase winding short circuit
+                                       (braking T_sc(ω)); announced 0.15 s later,
+                                       driver holds 1 s
+``HubEV-Fault-Accel-Generating-v0``    rear-right motor at 3.8 s, 85 km/h under 0.46   ``pm``         1200
+                                       g, μ 1.0: inverter off, diodes rectifying
                                        above the back-EMF speed; announced 0.15 s
                                        later, driver holds 1 s
-``HubEV-Fault-Accel-Runaway-v0``       rear-right motor at 3.8 s mid-corner under      ``pm``         1400
-                                       0.46 g, μ 1.0: torque driven to +T_lim;
+``HubEV-Fault-Accel-Runaway-v0``       rear-right motor at 3.8 s, 85 km/h under 0.46   ``pm``         1200
+                                       g, μ 1.0: torque driven to +T_lim; announced
+                                       0.15 s later, driver holds 1 s
+``HubEV-Fault-Accel-Reversed-v0``      rear-right motor at 3.8 s, 85 km/h under 0.46   ``pm``         1200
+                                       g, μ 1.0: torque command's sign flipped;
                                        announced 0.15 s later, driver holds 1 s
-``HubEV-Fault-Accel-Reversed-v0``      rear-right motor at 3.8 s mid-corner under      ``pm``         1400
-                                       0.46 g, μ 1.0: torque command's sign flipped;
-                                       announced 0.15 s later, driver holds 1 s
-``HubEV-Fault-Accel-Seized-v0``        rear-right motor at 3.8 s mid-corner under      ``pm``         1400
-                                       0.46 g, μ 1.0: wheel locked (ω = 0, the tire
+``HubEV-Fault-Accel-Seized-v0``        rear-right motor at 3.8 s, 85 km/h under 0.46   ``pm``         1200
+                                       g, μ 1.0: wheel locked (ω = 0, the tire
                                        slides); announced 0.15 s later, driver holds
                                        1 s
 ``HubEV-DLC-NearLimit-085-v0``         scenario 1's path at 100 km/h on μ 0.4848: a    ``pm``         1200
@@ -75,10 +75,12 @@ The motor-fault ids (docs/design.md §14) take other modes, wheels and times thr
 ``open``, ``stuck``, ``derated`` with ``derate_factor``, ``short_circuit``, ``generating``,
 ``runaway``, ``reversed``, ``seized``; ``driver_reaction_s``: the driver's hold); their observation
 has 51 entries (the announced torque bounds per wheel, :mod:`hubev_gym.envs.observations`), every
-other id keeps 43. The ``HubEV-Fault-Accel-*`` ids (scenario ``fault_dlc_accel``) fail the
-rear-right motor at peak torque, mid-corner under hard acceleration, with the driver holding the
+other id keeps 43. The ``HubEV-Fault-Accel-*`` ids (scenario ``fault_straight_accel``) fail the
+rear-right motor at peak torque, at speed under hard acceleration, with the driver holding the
 handwheel for :data:`~hubev_gym.config.DRIVER_REACTION_S`; their graded score against the healthy
-twin is :func:`hubev_gym.families.motor_fault.evaluate_with_healthy_twin`.
+twin is :func:`hubev_gym.families.motor_fault.evaluate_with_healthy_twin` (``hubev-eval
+--healthy-twin``). Scenario ``fault_dlc_accel`` is the same fault mid-corner (no id: the hold in
+the lane change takes the healthy twin off its path too).
 
 The idle model is what a switched-off motor costs (``idle_loss`` option,
 :mod:`hubev_gym.plant.motor`): the paper's scenarios keep the paper's ``ideal-off`` reading of

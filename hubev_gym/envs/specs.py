@@ -69,7 +69,10 @@ NEAR_LIMIT_MU = {0.85: 0.484845, 1.00: 0.412118, 1.10: 0.374653, 1.20: 0.343432,
 
 HEAVY_FAULTS = {"Open": "open", "ShortCircuit": "short_circuit", "Generating": "generating",
                 "Runaway": "runaway", "Reversed": "reversed", "Seized": "seized"}
-"""Name in the id → fault mode of the ``HubEV-Fault-Accel-*-v0`` ids (``fault_dlc_accel``)."""
+"""Name in the id → fault mode of the ``HubEV-Fault-Accel-*-v0`` ids (``fault_straight_accel``: the
+motor fails at ~600 N·m under 0.46 g on a straight, the driver holding the handwheel 1 s). They
+run with ``end_on_boundary=False`` (only leaving the road ends an episode), so the score compares
+whole 2 s windows of the faulted run and its healthy twin."""
 HEAVY_FAULT_DOCS = {
     "open": "inverter off",
     "short_circuit": "three-phase winding short circuit (braking T_sc(ω))",
@@ -81,10 +84,10 @@ HEAVY_FAULT_DOCS = {
 
 
 def _heavy_fault(name: str, mode: str) -> EnvIdSpec:
-    return EnvIdSpec(f"HubEV-Fault-Accel-{name}-v0", "fault_dlc_accel", "motor_fault", 1400, "pm",
-                     f"rear-right motor at 3.8 s mid-corner under 0.46 g, μ 1.0: {HEAVY_FAULT_DOCS[mode]}; "
+    return EnvIdSpec(f"HubEV-Fault-Accel-{name}-v0", "fault_straight_accel", "motor_fault", 1200, "pm",
+                     f"rear-right motor at 3.8 s, 85 km/h under 0.46 g, μ 1.0: {HEAVY_FAULT_DOCS[mode]}; "
                      f"announced {FAULT_DETECTION_DELAY_S} s later, driver holds 1 s",
-                     {"scenario_overrides": {"fault": {"mode": mode}}})
+                     {"scenario_overrides": {"fault": {"mode": mode}}, "end_on_boundary": False})
 
 
 def _near_limit(demand: float, mu: float) -> EnvIdSpec:

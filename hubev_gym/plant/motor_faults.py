@@ -38,7 +38,7 @@ bridge imposes a phase voltage V = ψ p ω_b in phase with the current I, so
 
 the bus takes P_bus = (3/2) V I = K_t I_ch ω_b i (it charges the battery), the winding dissipates
 P_cu = (3/2) R I² = P_fw i², and the wheel feels T = −(P_bus + P_cu) / ω (default vehicle at
-100 km/h: r = 1.39, i = 0.69, T ≈ −207 N·m; below ω_b: no current, the open motor's drag only).
+100 km/h: r = 1.39, i = 0.67, T ≈ −199 N·m; below ω_b: no current, the open motor's drag only).
 """
 
 from __future__ import annotations
