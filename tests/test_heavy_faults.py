@@ -282,27 +282,25 @@ HEAVY_IDS = [
     for name in ("Open", "ShortCircuit", "Generating", "Runaway", "Reversed", "Seized")
 ]
 ALLOCATIONS = ("reference", "stability_only", "uniform", "exact_loss", "no_control")
-# what a test-track RTK GNSS/INS system resolves, x 2.5 (OxTS RT3000 class: 0.02 m position,
-# 0.15 deg slip angle); yaw rate: 0.005 rad/s = 0.29 deg/s, well above a yaw sensor's resolution
-RESOLVED = {
-    "fault_delta_lateral_m": 0.05,
-    "fault_delta_sideslip_deg": 0.3,
-    "fault_delta_yaw_rate_error_radps": 0.005,
-}
+# what a test track resolves, x 2.5: an RTK GNSS/INS system (OxTS RT3000 class) measures lateral
+# position to 0.02 m; 0.005 rad/s = 0.29 deg/s is ~30 x a yaw-rate sensor's resolution
+RESOLVED_LATERAL_M = 0.05
+RESOLVED_YAW_RATE_RADPS = 0.005
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("env_id", HEAVY_IDS)
 def test_every_allocation_feels_the_heavy_fault(env_id):
-    """Done-when of issue 28: on each heavy-fault id, every allocation's run differs from its
+    """Done-when of issue 28: on each heavy-fault id, every allocation's run is worse than its
     healthy twin (same seed, fault off, same driver hold) in the first 2 s after the fault by more
-    than a test track resolves, in at least one of Δ max |e|, Δ peak |β|, Δ max |γ − γ_d|; the
-    score is finite and below 1 (the fault cost something) for every allocation."""
+    than a test track resolves, both in max |e| and in max |γ − γ_d| (measured: at least +0.072 m
+    and +0.022 rad/s, the reference on the open motor), and its score is below 1."""
     from hubev_gym.families.motor_fault import evaluate_with_healthy_twin
 
     for policy in ALLOCATIONS:
         _, faulted, _ = evaluate_with_healthy_twin(env_id, policy, 1, 0, record=False)
         m = faulted[0].metrics
-        seen = {k: abs(m[k]) / v for k, v in RESOLVED.items()}
-        assert max(seen.values()) >= 1.0, (policy, {k: m[k] for k in RESOLVED})
-        assert math.isfinite(m["fault_score"]) and m["fault_score"] < 1.0, (policy, m["fault_score"])
+        seen = (m["fault_delta_lateral_m"], m["fault_delta_yaw_rate_error_radps"], m["fault_score"])
+        assert m["fault_delta_lateral_m"] >= RESOLVED_LATERAL_M, (policy, seen)
+        assert m["fault_delta_yaw_rate_error_radps"] >= RESOLVED_YAW_RATE_RADPS, (policy, seen)
+        assert math.isfinite(m["fault_score"]) and m["fault_score"] < 1.0, (policy, seen)
