@@ -73,3 +73,4 @@ fault:
   derate_factor: 0.5              # mode derated only
   detection_delay_s: 0.15         # hubev_gym.envs.FAULT_DETECTION_DELAY_S
   driver_reaction_s: 1.0          # hubev_gym.config.DRIVER_REACTION_S
+  score_window_s: 2.0             # the fault_window_* metrics: hold + as long again to correct

@@ -281,6 +281,8 @@ class MotorFaultParams:
     detection_delay_s: float = bounded(ge=0, le=10, default=0.0)  # 0: at once .. 10 s: an episode's part
     # the path-following driver holds the handwheel this long from time_s (0: no hold; mode none too)
     driver_reaction_s: float = bounded(ge=0, le=10, default=0.0)
+    # the graded score's window after time_s (family motor_fault's fault_window_* metrics; 0: none)
+    score_window_s: float = bounded(ge=0, le=10, default=0.0)
 
     @property
     def wheel_index(self) -> int:

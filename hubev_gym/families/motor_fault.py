@@ -25,7 +25,9 @@ name                               meaning
                                    (1.75 − 0.9 = 0.85 m in the paper paths: the body stays
                                    in its 3.5 m lane)
 ``fault_window_max_abs_lateral_error_m``  max |lateral error| in the *score window*, the
-                                   first 2 s (:data:`SCORE_WINDOW_S`) of the after-fault window [m]
+                                   first ``fault.score_window_s`` of the after-fault window [m]
+                                   (the ``fault_window_*`` keys only where it is > 0: 2 s,
+                                   :data:`SCORE_WINDOW_S`, in the ``HubEV-Fault-Accel-*`` ids)
 ``fault_window_peak_abs_sideslip_deg``    peak |β| in the score window [deg]
 ``fault_window_max_abs_yaw_rate_error_radps``  max |γ − γ_d| in the score window [rad/s]
 ``fault_window_yaw_rate_budget_radps``  Σ D / (m v) at the window's start: the largest yaw
@@ -35,7 +37,7 @@ name                               meaning
 
 **Graded score against the healthy twin** (:func:`fault_scores`, the same run with
 ``fault.mode: none``: same seed, path, driver hold and policy; :func:`evaluate_with_healthy_twin`
-runs both in one call). Over the score window:
+runs both in one call, with a 2 s score window where the id sets none). Over the score window:
 
 =====================================  ===================================================
 ``fault_delta_lateral_m``              Δ max |e| = faulted − healthy [m] (smaller is better)
@@ -67,7 +69,8 @@ from hubev_gym.criteria import Family, FamilySummary, LoopView, SummaryPart, reg
 from hubev_gym.status import TerminationReason
 
 SCORE_WINDOW_S = 2.0
-"""Length of the score window after the fault [s]: the driver's ~1 s hold
+"""Length of the score window after the fault [s] (``fault.score_window_s`` of the heavy-fault ids,
+and what :func:`evaluate_with_healthy_twin` sets where an id has none): the driver's ~1 s hold
 (:data:`hubev_gym.config.DRIVER_REACTION_S`) and as long again for the correction."""
 WINDOW_NAMES = ("fault_window_max_abs_lateral_error_m", "fault_window_peak_abs_sideslip_deg",
                 "fault_window_max_abs_yaw_rate_error_radps", "fault_window_yaw_rate_budget_radps")
@@ -79,16 +82,18 @@ SCORE_NAMES = ("fault_delta_lateral_m", "fault_delta_sideslip_deg", "fault_delta
 class FaultCriteria:
     """The ``motor_fault`` family's criteria (module docstring); one per closed loop."""
 
-    names = ("fault_mode", "fault_wheel", "fault_time_s", "fault_detection_delay_s", "fault_reached",
-             "fault_max_abs_lateral_error_m", "fault_max_abs_yaw_rate_error_radps", "fault_completed",
-             "fault_battery_energy_kj", "fault_motor_loss_kj", "fault_pass") + WINDOW_NAMES
+    base_names = ("fault_mode", "fault_wheel", "fault_time_s", "fault_detection_delay_s", "fault_reached",
+                  "fault_max_abs_lateral_error_m", "fault_max_abs_yaw_rate_error_radps", "fault_completed",
+                  "fault_battery_energy_kj", "fault_motor_loss_kj", "fault_pass")
+    names = base_names  # + WINDOW_NAMES where fault.score_window_s > 0 (set per instance)
 
     def __init__(self, setup: Setup):
         sc = setup.scenario
         self.fault = sc.fault
         self.onset_substep = math.ceil(sc.fault.time_s / sc.simulation.plant_dt_s - 1e-9)
-        dt = sc.simulation.plant_dt_s
-        self.window_end_substep = math.floor((sc.fault.time_s + SCORE_WINDOW_S) / dt + 1e-9)
+        dt, window = sc.simulation.plant_dt_s, sc.fault.score_window_s
+        self.window_end_substep = math.floor((sc.fault.time_s + window) / dt + 1e-9)
+        self.names = self.base_names + (WINDOW_NAMES if window > 0.0 else ())
         self.lane_margin_m = sc.path.lane_half_width_m - 0.5 * sc.path.vehicle_width_m
         self.mass_kg = setup.vehicle.chassis.mass_kg
 
@@ -143,7 +148,8 @@ class FaultCriteria:
             "fault_completed": self._completed,
             "fault_battery_energy_kj": self._battery_kj, "fault_motor_loss_kj": self._loss_kj,
             "fault_pass": bool(self._completed and self._start is not None and lat <= self.lane_margin_m),
-            **{k: (v if math.isfinite(v) else 1e9) for k, v in zip(WINDOW_NAMES, self._window, strict=True)},
+            **{k: (v if math.isfinite(v) else 1e9) for k, v in zip(WINDOW_NAMES, self._window, strict=True)
+               if k in self.names},
         }
 
 
@@ -170,18 +176,22 @@ MOTOR_FAULT = register_family(Family(
         SummaryPart("mean", "fault_max_abs_yaw_rate_error_radps", "{:.3f} rad/s")))))
 
 
-def healthy_twin_kwargs(env_id: str, env_kwargs: Mapping | None = None) -> dict:
-    """The env options of ``env_id``'s healthy twin: ``env_kwargs`` with ``fault.mode: none``
-    merged into the id's and the caller's ``scenario_overrides`` (everything else the same)."""
+def _with_fault(env_id: str, env_kwargs: Mapping | None, fault: dict) -> dict:
+    """``env_kwargs`` with ``fault`` merged into the id's and the caller's ``scenario_overrides``."""
     import gymnasium as gym
 
     from hubev_gym.config.fields import merge
 
     kwargs = dict(env_kwargs or {})
     registered = dict(gym.spec(env_id).kwargs.get("scenario_overrides") or {})
-    overrides = merge(merge(registered, dict(kwargs.get("scenario_overrides") or {})),
-                      {"fault": {"mode": "none"}})
+    overrides = merge(merge(registered, dict(kwargs.get("scenario_overrides") or {})), {"fault": fault})
     return {**kwargs, "scenario_overrides": overrides}
+
+
+def healthy_twin_kwargs(env_id: str, env_kwargs: Mapping | None = None) -> dict:
+    """The env options of ``env_id``'s healthy twin: ``env_kwargs`` with ``fault.mode: none``
+    merged into the id's and the caller's ``scenario_overrides`` (everything else the same)."""
+    return _with_fault(env_id, env_kwargs, {"mode": "none"})
 
 
 def evaluate_with_healthy_twin(env_id: str, policy: str, episodes: int = 1, seed: int = 0,
@@ -193,12 +203,14 @@ def evaluate_with_healthy_twin(env_id: str, policy: str, episodes: int = 1, seed
     episodes with the scores in its means, faulted episodes, twin episodes)."""
     from hubev_gym.tools.evaluation import evaluate, make_env, summarise
 
+    env = make_env(env_id, **(env_kwargs or {}))
+    sc = env.unwrapped.setup.scenario
+    env.close()
+    if not sc.fault.score_window_s > 0.0:  # an id without a score window: the standard one
+        env_kwargs = _with_fault(env_id, env_kwargs, {"score_window_s": SCORE_WINDOW_S})
     summary, faulted = evaluate(env_id, policy, episodes, seed, env_kwargs, **evaluate_kwargs)
     twin_kwargs = healthy_twin_kwargs(env_id, summary["env_kwargs"])
     _, healthy = evaluate(env_id, policy, episodes, seed, twin_kwargs, **evaluate_kwargs)
-    env = make_env(env_id, **summary["env_kwargs"])
-    sc = env.unwrapped.setup.scenario
-    env.close()
     lane = sc.path.lane_half_width_m - 0.5 * sc.path.vehicle_width_m
     for f, h in zip(faulted, healthy, strict=True):
         f.metrics.update(fault_scores(f.metrics, h.metrics, lane, sc.simulation.sideslip_limit_deg))
