@@ -16,7 +16,8 @@
 #
 # Timing: settle 0.5 s (free rolling from 80.5 km/h, pedal released), BOS = 0.5 s, COS = BOS +
 # 1/0.7 + 0.5 = 2.429 s; the measuring times COS + 1.00 s and COS + 1.75 s (S5.2.1, S5.2.2) and
-# BOS + 1.07 s (S5.3); the episode is completed at COS + 2.5 s = 4.929 s (steering.run_after_completion_s).
+# BOS + 1.07 s (S5.2.3; the criteria take BOS and COS from the filtered data, S7.11.6, S7.11.7);
+# the episode is completed at COS + 2.5 s = 4.929 s (steering.run_after_completion_s).
 # Coasting at ~80 km/h (drag, rolling resistance and the pm motors' no-load loss: they cannot switch
 # off above 72 km/h) takes ~0.85 km/h per second, so the speed at BOS is 80.1 km/h (S7.9.2: 80 +/- 2 km/h).
 name: esc_sine_with_dwell
@@ -62,7 +63,7 @@ steering:
   steering_ratio: 16.0            # handwheel / road wheel, as the driver comments of every scenario assume
   frequency_hz: 0.7               # S7.9.1
   dwell_s: 0.5                    # S7.9.1: 500 ms delay at the second peak
-  amplitude_factor: 5.0           # default run: 5A, the smallest amplitude the 1.83 m criterion applies to (S5.3)
+  amplitude_factor: 5.0           # default run: 5A, the smallest amplitude the 1.83 m criterion applies to (S5.2.3)
   reference_angle_deg: null       # A by the SIS on the plant (19.9 deg, above); a number pins it
   run_after_completion_s: 2.5     # >= 1.75 s, the last measuring time (S5.2.2), plus 0.75 s to see the decay
 

@@ -219,6 +219,10 @@ class HubEVEnv(gym.Env):
         self._base_speed = self.setup.scenario.speed
         self._allocation_time_s = 0.0
         self._renderer = None
+        self._time_limit_checked = False
+        self.time_limit_steps: int | None = None
+        """The step count of the ``TimeLimit`` the caller wrapped this env in, when it is not the
+        id's registered one (:func:`hubev_gym.tools.evaluation.make_env` sets it)."""
 
     # --------------------------------------------------------------------------- set-up
     @staticmethod
@@ -429,6 +433,7 @@ class HubEVEnv(gym.Env):
                 sp, initial_kmh=min(max(sp.initial_kmh + dv, lo), hi),
                 target_kmh=min(max(sp.target_kmh + dv, lo), hi)))
             self.loop.set_speed_profile(profile)
+        self._warn_short_time_limit()
         ctx = self.loop.reset()
         self.action_type.reset()
         if self.safety is not None:
@@ -440,6 +445,25 @@ class HubEVEnv(gym.Env):
         if self.scenario_draw is not None:
             info["scenario_draw"] = dict(self.scenario_draw)
         return self.obs_builder(ctx), info
+
+    def _warn_short_time_limit(self) -> None:
+        """Warn once when the id's registered ``TimeLimit`` (steps at the scenario file's control
+        step) ends episodes before this env's own time limit (a ``control_dt_s`` override): the
+        end of a time-based test (the ESC run's COS + 2.5 s) would be cut off."""
+        spec = self.spec
+        if self._time_limit_checked or spec is None or spec.id not in gym.registry:
+            return
+        self._time_limit_checked = True
+        registered = self.time_limit_steps or gym.spec(spec.id).max_episode_steps
+        if registered is not None and registered < self.max_episode_steps:
+            import warnings
+
+            warnings.warn(
+                f"{spec.id}: the id's TimeLimit of {registered} steps ends an episode at "
+                f"{registered * self.loop.dt:.3f} s with control_dt_s = {self.loop.dt:g} s, before the "
+                f"scenario's max_duration_s ({self.max_episode_steps} steps): pass "
+                f"gym.make(..., max_episode_steps={self.max_episode_steps}) (the tools of "
+                "hubev_gym.tools.evaluation do)", stacklevel=3)
 
     def set_allocation_time(self, seconds: float) -> None:
         """Wall time the caller's policy took for the coming step (counted in the

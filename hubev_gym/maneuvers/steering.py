@@ -12,10 +12,11 @@ at 80 km/h:
   T_0 of the yaw-rate criteria) is 1/f + dwell after BOS. The amplitudes run from 1.5A in steps
   of 0.5A (S7.9.4, :func:`amplitude_series`).
 
-Here BOS is the start of the commanded waveform. The standard finds BOS in measured data as the
-instant the zeroed handwheel angle first passes 5° in the direction of the first steer (S7.11.5),
-which for a 1.5A = 30° test lies 38 ms after the waveform's start; for a program known exactly,
-its start is the natural origin and COS = BOS + 1/f + dwell is the waveform's own zero crossing.
+The program's BOS is the start of the commanded waveform and its COS = BOS + 1/f + dwell the
+waveform's own zero. The criteria do not use these: they find BOS and COS in the processed
+measurements as the standard does (S7.11.6: the filtered, zeroed handwheel angle's first 5°
+crossing in the first steer's direction, 38 ms after the waveform's start at 1.5A = 30°; S7.11.7:
+the filtered angle's return to zero, ~14 ms after the waveform's; :mod:`hubev_gym.families.esc.processing`).
 
 Angles are radians inside (degrees only in :class:`~hubev_gym.config.scenario.SteeringParams` and the
 series' output, with the unit in the name); ``left`` steers counter-clockwise first, δ > 0 by

@@ -132,10 +132,20 @@ def require_hubev_env(env_id: str) -> None:
 
 def make_env(env_id: str, **env_kwargs: Any) -> gym.Env:
     """``gym.make`` of a HubEV env (:func:`require_hubev_env`); an option of the wrong type that
-    Gymnasium or the env rejects with a ``TypeError`` becomes a ``ValueError`` naming the option."""
+    Gymnasium or the env rejects with a ``TypeError`` becomes a ``ValueError`` naming the option.
+
+    The time limit is the built env's own (``⌈max_duration_s / control_dt_s⌉`` of its scenario
+    after the overrides, :attr:`~hubev_gym.envs.HubEVEnv.max_episode_steps`), not the id's
+    registered step count, which holds for the file's ``control_dt_s`` only: a
+    ``simulation.control_dt_s`` override of 0.002 s would otherwise end a 5.5 s ESC run after
+    550 steps = 1.1 s. An explicit ``max_episode_steps`` option is passed on as given."""
     require_hubev_env(env_id)
     try:
-        return gym.make(env_id, **env_kwargs)
+        if "max_episode_steps" in env_kwargs:
+            return gym.make(env_id, **env_kwargs)
+        env = gym.make(env_id, max_episode_steps=-1, **env_kwargs)
+        env.unwrapped.time_limit_steps = env.unwrapped.max_episode_steps
+        return gym.wrappers.TimeLimit(env, env.unwrapped.max_episode_steps)
     except TypeError as exc:
         text = " ".join(str(exc).split())
         named = [k for k in env_kwargs if k in text] or sorted(env_kwargs)

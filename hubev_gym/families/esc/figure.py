@@ -1,7 +1,7 @@
 """The sine-with-dwell figure ``esc_sine_with_dwell.png``: (a) handwheel angle, (b) yaw rate with
 the standard's measuring times and limits, (c) κ_c, against time, one line per run.
 
-Marked: BOS, COS, BOS + 1.07 s (lateral displacement, S5.3), COS + 1.00 s and COS + 1.75 s
+Marked: BOS, COS, BOS + 1.07 s (lateral displacement, S5.2.3), COS + 1.00 s and COS + 1.75 s
 (S5.2.1, S5.2.2); at each yaw-rate measuring time a bar in the run's colour at 35 % and 20 % of
 that run's ψ̇_peak (in the second steer's direction), and a dot at its ψ̇_peak. The handwheel
 angle is the applied road-wheel angle × the steering ratio (history column ``delta_rad``).
@@ -40,7 +40,7 @@ def esc_figure(runs: Mapping[str, Mapping[str, np.ndarray]], out_dir: str | path
     checked = validated_runs(runs, None, outcomes or {})
     fig, (ax_sw, ax_r, ax_k) = panels(3, 1, size=(9.0, 2.6), sharex=True)
     tag_panels([ax_sw, ax_r, ax_k])
-    bos, cos = program.bos_s, program.cos_s
+    bos, cos = program.bos_s, program.cos_s  # the program's; each run's S7.11 instants differ by ms
     marks = ((bos, "BOS"), (cos, "COS"), (bos + 1.07, "BOS+1.07 s"), (cos + 1.0, "COS+1 s"),
              (cos + 1.75, "COS+1.75 s"))
     ratio = program.params.steering_ratio
@@ -51,7 +51,8 @@ def esc_figure(runs: Mapping[str, Mapping[str, np.ndarray]], out_dir: str | path
         style = r.style()
         ax_sw.plot(t, np.asarray(h["delta_rad"], float) * ratio * DEG, **style)
         ax_r.plot(t, r.h["yaw_rate_radps"] * DEG, **style)
-        m = evaluate_trace(t, r.h["yaw_rate_radps"], np.asarray(h["ay_mps2"], float), program)
+        hw = np.array([program.handwheel_rad(x) for x in t])
+        m = evaluate_trace(t, hw, r.h["yaw_rate_radps"], np.asarray(h["ay_mps2"], float), program)
         peak = m["esc_yaw_rate_peak_radps"]
         if peak > 0:  # on top of every line; bars side by side, one per run
             ax_r.plot([m["esc_yaw_rate_peak_time_s"]], [s2 * peak * DEG], "o", color=r.color,
