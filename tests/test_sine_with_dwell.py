@@ -1,4 +1,5 @@
-"""The ESC sine-with-dwell family (FMVSS No. 126 S5.2, S5.3, S7.6, S7.9; hubev_gym.families.esc)."""
+"""The ESC sine-with-dwell family (FMVSS No. 126 S5.2, S7.6, S7.9; hubev_gym.families.esc; S7.11:
+tests/test_esc_processing.py)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import pytest
 import hubev_gym  # noqa: F401  (registers the envs)
 from hubev_gym.config import GRAVITY_MPS2, ConfigError, SteeringParams, load_scenario
 from hubev_gym.control.effectiveness import even_split
-from hubev_gym.families.esc.criteria import SineWithDwellCriteria, lateral_displacement_m
+from hubev_gym.families.esc.criteria import SineWithDwellCriteria
 from hubev_gym.families.esc.sis import reference_angle_deg, run_sis, sis_setup
 from hubev_gym.maneuvers.steering import SteeringProgram, amplitude_series
 from hubev_gym.simulation import ClosedLoop
@@ -105,9 +106,10 @@ def test_amplitude_series_follows_s7_9_4(a_deg, last_step, final_deg):
 
 # ------------------------------------------------------------------- criteria on a synthetic trace
 def _trace(prog, tau_s, ay_mps2, end_s=None):
-    """A hand-built test: first lobe of yaw rate, a bump to −P (second steer's direction for a left
-    start) peaking at 1.7 s, then exponential decay with time constant ``tau_s``; constant a_y from
-    BOS. A small local wiggle before the sign change must not be taken for ψ̇_peak."""
+    """A hand-built run: the program's handwheel angle; a first lobe of yaw rate, a bump to −P
+    (the second steer's direction for a left start) peaking at 1.7 s, then exponential decay with
+    time constant ``tau_s``; constant a_y from BOS. (Known answers through the standard's filters:
+    tests/test_esc_processing.py.)"""
     s = prog.sign
     dt = 0.01
     t = np.arange(0.0, (end_s or prog.end_time_s) + 1e-9, dt)
@@ -115,58 +117,13 @@ def _trace(prog, tau_s, ay_mps2, end_s=None):
     y = np.zeros_like(t)
     first = (t > prog.bos_s) & (t <= prog.sign_change_s)
     y[first] = 0.3 * np.sin(np.pi * (t[first] - prog.bos_s) / (prog.sign_change_s - prog.bos_s))
-    y[first] += 0.01 * np.sin(40 * t[first])  # wiggles: local peaks before the sign change
     rise = (t > prog.sign_change_s) & (t <= peak_t)
     y[rise] = -p * np.sin(0.5 * np.pi * (t[rise] - prog.sign_change_s) / (peak_t - prog.sign_change_s))
     fall = t > peak_t
     y[fall] = -p * np.exp(-(t[fall] - peak_t) / tau_s)
-    ay = np.where(t >= prog.bos_s - 1e-9, ay_mps2, 0.0)  # a step at BOS
-    return t, s * y, s * ay, (peak_t, p)
-
-
-@pytest.mark.parametrize("direction", ["left", "right"])
-def test_criteria_on_a_hand_built_trace(direction):
-    """S5.2: ratios of ψ̇ at COS + 1 s and COS + 1.75 s to the first peak after the sign change;
-    S5.3: ∬a_y from BOS to BOS + 1.07 s. Known answers: ratio = exp(−(COS + k − 1.7)/τ),
-    displacement = a_y · 1.07²/2 (the trapezoid rule is exact for a constant)."""
-    prog = _program(6.0, direction)
-    cos = prog.cos_s
-    tau = (cos + 1.0 - 1.7) / math.log(1 / 0.30)  # 30 % at COS + 1 s: a pass
-    t, yaw, ay, (peak_t, p) = _trace(prog, tau, 4.0)
-    crit = SineWithDwellCriteria(None, prog)
-    for row in zip(t, yaw, ay, strict=True):
-        crit.record(*row)
-    m = crit.result()
-    assert m["esc_yaw_rate_peak_radps"] == pytest.approx(p, rel=1e-9)
-    assert m["esc_yaw_rate_peak_time_s"] == pytest.approx(peak_t, abs=0.01)
-    assert m["esc_yaw_ratio_1s"] == pytest.approx(0.30, abs=2e-3)  # linear interpolation of an exponential
-    assert m["esc_yaw_ratio_1_75s"] == pytest.approx(math.exp(-(cos + 1.75 - 1.7) / tau), abs=2e-3)
-    assert m["esc_lateral_displacement_m"] == pytest.approx(4.0 * 1.07 ** 2 / 2, rel=1e-9)
-    assert m["esc_cos_s"] == pytest.approx(0.5 + 1 / F + 0.5)
-    assert m["esc_amplitude_deg"] == pytest.approx(120.0)
-    assert m["esc_lateral_displacement_applies"] and m["esc_measured"] and m["esc_pass"]
-
-    # a slower decay fails S5.2.1 (and S5.2.2); less lateral acceleration fails S5.3 at >= 5A only
-    slow = (cos + 1.0 - 1.7) / math.log(1 / 0.40)
-    crit = SineWithDwellCriteria(None, prog)
-    for row in zip(*_trace(prog, slow, 4.0)[:3], strict=True):
-        crit.record(*row)
-    m = crit.result()
-    assert m["esc_yaw_ratio_1s"] == pytest.approx(0.40, abs=2e-3) and not m["esc_pass"]
-    # a yaw rate swung back past zero to 50 % of the peak the other way fails too (|ratio| > 35 %)
-    t, yaw, ay, _ = _trace(prog, tau, 4.0)
-    late = t > cos + 0.5
-    yaw[late] = prog.sign * 0.5 * p  # the first steer's direction: a negative ratio
-    crit = SineWithDwellCriteria(None, prog)
-    for row in zip(t, yaw, ay, strict=True):
-        crit.record(*row)
-    m = crit.result()
-    assert m["esc_yaw_ratio_1s"] == pytest.approx(-0.5) and not m["esc_pass"]
-    for factor, passes in ((6.0, False), (4.5, True)):
-        crit = SineWithDwellCriteria(None, _program(factor, direction))
-        for row in zip(*_trace(prog, tau, 3.0)[:3], strict=True):  # 3 · 1.07²/2 = 1.717 m < 1.83 m
-            crit.record(*row)
-        assert crit.result()["esc_pass"] is passes
+    ay = np.where(t >= prog.bos_s - 1e-9, ay_mps2, 0.0)
+    hw = np.array([prog.handwheel_rad(x) for x in t])
+    return t, hw, s * y, s * ay
 
 
 def test_a_run_that_ends_early_fails_with_finite_values():
@@ -174,10 +131,11 @@ def test_a_run_that_ends_early_fails_with_finite_values():
     prog = _program(6.0)
     tau = (prog.cos_s + 1.0 - 1.7) / math.log(1 / 0.30)
     crit = SineWithDwellCriteria(None, prog)
-    for row in zip(*_trace(prog, tau, 4.0, end_s=prog.cos_s + 1.2)[:3], strict=True):
+    for row in zip(*_trace(prog, tau, 4.0, end_s=prog.cos_s + 1.2), strict=True):
         crit.record(*row)
     m = crit.result()
-    assert m["esc_yaw_ratio_1s"] == pytest.approx(0.30, abs=2e-3) and m["esc_yaw_ratio_1_75s"] == 1.0
+    # 30 % at the program's COS + 1 s; S7.11.7's COS is ~15 ms later: a little less
+    assert 0.28 < m["esc_yaw_ratio_1s"] < 0.30 and m["esc_yaw_ratio_1_75s"] == 1.0
     assert not m["esc_measured"] and not m["esc_pass"]
     assert all(math.isfinite(v) for v in m.values())
 
@@ -218,7 +176,7 @@ def test_slowly_increasing_steer_finds_the_0_3_g_angle():
 # -------------------------------------------------------------------- the env and the policies
 def test_kappa_c_leaves_its_floor_at_high_amplitude_and_the_double_integral_is_the_displacement():
     """At 6.5A the reference's κ_c leaves allocation.kappa_c_min; reference_kappa_floor keeps it
-    there. The S5.3 double integral of the body's a_y matches the inertial Y displacement of the CG
+    there. The S5.2.3 double integral of the body's a_y matches the inertial Y displacement of the CG
     from its straight path at BOS + 1.07 s within 3 %: the body has turned by 6.8° by then, and the
     double integral of the body-frame a_y does not rotate with it (2.1 % apart at 6.5A; 0.3 % at
     1.5A, 3.9 % at 13.5A)."""
@@ -232,8 +190,6 @@ def test_kappa_c_leaves_its_floor_at_high_amplitude_and_the_double_integral_is_t
     at = m["esc_bos_s"] + 1.07
     inertial = np.interp(at, h["t_s"], h["y_m"]) - np.interp(m["esc_bos_s"], h["t_s"], h["y_m"])
     assert m["esc_lateral_displacement_m"] == pytest.approx(inertial, rel=0.03)
-    assert m["esc_lateral_displacement_m"] == pytest.approx(
-        lateral_displacement_m(h["t_s"], h["ay_mps2"], m["esc_bos_s"], at))
     assert m["completed"] and m["esc_measured"]
 
 
