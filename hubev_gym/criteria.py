@@ -15,7 +15,10 @@ package needs of it:
   announced torque bounds, :class:`~hubev_gym.envs.hubev_env.HubEVEnv`);
 - the steering programs whose reference angle it finds on the plant (``calibrations``, used by
   :func:`~hubev_gym.simulation.steering_program`);
-- its own figure in a report, if it has one (``figure``, an entry-point string).
+- its own figure in a report, if it has one (``figure``, an entry-point string);
+- its graded metrics: a criteria class's ``directions`` (metric → ``"higher"`` / ``"lower"`` is
+  better), collected by :func:`score_directions`; ``<prefix>score`` is the family's graded score
+  (:func:`family_score`), ``<prefix>margin_<limit>`` the distance to one limit in its units.
 
 The records are found, not listed: the first lookup imports every module of the package
 :mod:`hubev_gym.families` (each calls :func:`register_family` at its import), so a new family is
@@ -160,6 +163,23 @@ def criteria_for(setup: Setup) -> list[EpisodeCriteria]:
     """The criteria of ``setup``'s scenario family (an empty list when it has none)."""
     cls = family(setup.scenario.family).criteria
     return [] if cls is None else [cls(setup)]
+
+
+def score_directions() -> dict[str, str]:
+    """Every family's graded metrics (``<prefix>score``, ``<prefix>margin_*``, ...) → which way is
+    better, ``"higher"`` or ``"lower"``: the criteria classes' ``directions`` (their docstrings
+    give each metric's limit and units)."""
+    out: dict[str, str] = {}
+    for f in families():
+        out.update(getattr(f.criteria, "directions", {}))
+    return out
+
+
+def family_score(name: str) -> str | None:
+    """The name of family ``name``'s graded score metric (``<prefix>score``; None: it has none)."""
+    f = family(name)
+    key = f"{f.prefix}score"
+    return key if key in getattr(f.criteria, "directions", {}) else None
 
 
 def criteria_prefixes() -> tuple[str, ...]:

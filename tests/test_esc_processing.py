@@ -25,7 +25,8 @@ def _handwheel_deg(t, amp_deg, s):
     tau = t - T0
     w = 2 * np.pi * F
     out = np.where(tau < 0.75 / F, amp_deg * np.sin(w * tau), -amp_deg)
-    out = np.where((tau >= 0.75 / F + DWELL) & (tau < 1 / F + DWELL), amp_deg * np.sin(w * (tau - DWELL)), out)
+    last = (tau >= 0.75 / F + DWELL) & (tau < 1 / F + DWELL)
+    out = np.where(last, amp_deg * np.sin(w * (tau - DWELL)), out)
     return s * np.where((tau <= 0) | (tau >= 1 / F + DWELL), 0.0, out)
 
 
@@ -39,7 +40,8 @@ def _synthetic(factor, tau_s, direction, dt=0.01, end=5.0, a0=8.0):
     tc = T0 + 0.5 / F
     p = 0.5
     x = np.clip((t - tc) / tau_s, 0.0, None)
-    yaw = np.where(t <= tc, 0.3 * np.sin(np.pi * np.clip(t - T0, 0, None) / (tc - T0)), -p * x * np.exp(1 - x))
+    lobe = 0.3 * np.sin(np.pi * np.clip(t - T0, 0, None) / (tc - T0))
+    yaw = np.where(t <= tc, lobe, -p * x * np.exp(1 - x))
     yaw = np.where(t < T0, 0.0, yaw)
     ay = np.where(t < T0, 0.0, a0 * np.sin(2 * np.pi * F * (t - T0)))
     return t, _handwheel_deg(t, amp, s), s * yaw, s * ay, (tc, tau_s, p, a0, amp)

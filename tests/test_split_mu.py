@@ -243,3 +243,49 @@ def test_scenario_design_full_demand_exceeds_the_low_side():
 def test_bad_input_is_a_config_error(override, field):
     with pytest.raises(ConfigError, match=field):
         load_scenario("split_mu_launch", override)
+
+
+# ------------------------------------------------------------------------------ graded score
+def test_traction_bound_and_time_bound_from_the_vehicle_file():
+    """Σ μ_i F_z,i with static loads: the sides carry m g / 2 each, so the bound is m g (μ_l + μ_r)/2
+    (no wheel reaches T_peak / R = 3994 N: 0.8 × 4731 N = 3785 N). The time bound is the closed
+    form ∫ m_eff dv / (F₀ − k v²) = m_eff / √(F₀ k) · [artanh(v √(k / F₀))], F₀ = F − f_r m g."""
+    setup = load_scenario("split_mu_launch")
+    veh = yaml.safe_load(config_file("vehicles", "default").read_text())
+    ch, res = veh["chassis"], veh["resistance"]
+    m, g = ch["mass_kg"], 9.81  # the plant's g (hubev_gym.config.GRAVITY_MPS2)
+    c = SplitMuLaunchCriteria(setup)
+    assert c.traction_bound_n == pytest.approx(m * g * (0.2 + 0.8) / 2, rel=1e-9)
+    f0 = c.traction_bound_n - res["rolling_resistance_coeff"] * m * g
+    k = 0.5 * res["air_density_kgpm3"] * res["drag_coefficient"] * res["frontal_area_m2"]
+    m_eff = m + 4 * ch["wheel_inertia_kgm2"] / ch["wheel_radius_m"] ** 2
+    q = math.sqrt(k / f0)
+    closed = m_eff / math.sqrt(f0 * k) * (math.atanh(q * 60 / 3.6) - math.atanh(q * 15 / 3.6))
+    assert c.time_bound_s == pytest.approx(closed, rel=1e-4)
+    assert 2.6 < c.time_bound_s < 2.8  # 12.5 m/s at ~4.7 m/s²
+
+
+def test_steering_correction_and_score_rank_two_passing_launches():
+    """The correction is the largest |δ − δ(0)| × 16 (R13-H's 120° in 2 s, 240° in total); of two
+    launches that both pass, the faster one with less correction scores higher; 130° in the
+    first 2 s fails the score (< 0) though the lane is kept."""
+    def run(t_target, steer_deg, steer_time=1.0):
+        c = _criteria(60.0)
+        for k in range(1, 801):
+            t = 0.01 * k
+            v = 15 / 3.6 + (45 / 3.6) * min(t / t_target, 1.0)
+            d = math.radians(steer_deg / 16.0) if abs(t - steer_time) < 0.05 else 0.0
+            c.observe(t, v, 0.0, 0.0, 0.0, steer_rad=d)
+        return c.result()
+
+    fast, slow = run(3.0, 20.0), run(6.0, 20.0)
+    assert fast["split_mu_steer_correction_2s_deg"] == pytest.approx(20.0)
+    assert fast["split_mu_margin_steer_total_deg"] == pytest.approx(220.0)
+    use = fast["split_mu_time_bound_s"] / 3.0
+    assert fast["split_mu_traction_utilisation"] == pytest.approx(use, rel=0.01)
+    assert fast["split_mu_pass"] and slow["split_mu_pass"]
+    assert fast["split_mu_score"] > slow["split_mu_score"] > 0
+    late = run(3.0, 130.0, steer_time=3.0)  # after the first 2 s: within 240° total
+    assert late["split_mu_steer_correction_2s_deg"] == 0.0 and late["split_mu_score"] > 0
+    early = run(3.0, 130.0)
+    assert early["split_mu_margin_steer_2s_deg"] == pytest.approx(-10.0) and early["split_mu_score"] < 0

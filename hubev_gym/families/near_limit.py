@@ -15,6 +15,8 @@ largest demand each policy completes.
 
 from __future__ import annotations
 
+import math
+
 from hubev_gym.config import GRAVITY_MPS2, Setup, load_scenario
 from hubev_gym.criteria import Family, FamilySummary, LoopView, SummaryPart, register_family
 from hubev_gym.maneuvers.path import double_lane_change, peak_lateral_accel_mps2
@@ -49,13 +51,31 @@ def near_limit_overrides(demand_mu_g: float, scenario: str = NEAR_LIMIT_SCENARIO
 class NearLimitCriteria:
     """Criteria of family ``near_limit``: the path's exact peak demand ``near_limit_demand_mu_g``
     = max v_ref² |κ| / (μ g) over the built path, and ``near_limit_pass``: completed with the body
-    inside the lane corridor throughout (``boundary_violations`` = 0). The episode's other metrics
-    say how close the car came (``max_lateral_deviation_m``, ``max_abs_sideslip_deg``)."""
+    inside the lane corridor throughout (``boundary_violations`` = 0).
 
-    names = ("near_limit_demand_mu_g", "near_limit_pass")
+    **Graded score** (larger is better):
+
+    - ``near_limit_margin_lane_m`` [m]: the lane's slack (``path.lane_half_width_m`` −
+      ``path.vehicle_width_m`` / 2, 0.85 m for the 3.5 m lane and the 1.8 m body) − max |e|, e
+      the CG's lateral error: how close the body came to the lane edge (< 0: over it);
+    - ``near_limit_margin_sideslip_deg`` [deg]: ``simulation.sideslip_limit_deg`` (the spin-out
+      limit, 15°) − max |β|;
+    - ``near_limit_score``: the smaller margin as a fraction of its limit (slack, sideslip limit);
+      a run that did not complete scores min(that, 0) − (1 − the fraction of the path it covered)
+      (≤ 0, lower the earlier it ended). > 0 ⇔ ``near_limit_pass``.
+    """
+
+    names = ("near_limit_demand_mu_g", "near_limit_pass", "near_limit_margin_lane_m",
+             "near_limit_margin_sideslip_deg", "near_limit_score")
+    directions = {"near_limit_margin_lane_m": "higher", "near_limit_margin_sideslip_deg": "higher",
+                  "near_limit_score": "higher"}
+    """Which way each graded metric is better (:func:`hubev_gym.criteria.score_directions`)."""
 
     def __init__(self, setup: Setup):
-        self._mu_g = setup.scenario.road.mu * GRAVITY_MPS2
+        sc = setup.scenario
+        self._mu_g = sc.road.mu * GRAVITY_MPS2
+        self._slack_m = sc.path.lane_half_width_m - 0.5 * sc.path.vehicle_width_m
+        self._beta_limit_deg = sc.simulation.sideslip_limit_deg
         self._demand = float("nan")
         self._loop: LoopView | None = None
 
@@ -69,9 +89,18 @@ class NearLimitCriteria:
 
     def result(self) -> dict:
         loop = self._loop
+        acc = loop.metrics.acc[0]
         done = loop.termination_reason == TerminationReason.COMPLETED
+        lane = self._slack_m - float(acc["max_lat_err"])
+        beta = self._beta_limit_deg - math.degrees(float(acc["max_beta"]))
+        score = min(lane / self._slack_m, beta / self._beta_limit_deg)
+        if not done:
+            covered = min(max(loop.driver.station_m - loop.path.s_start_m, 0.0) / loop.path.length_m, 1.0)
+            score = min(score, 0.0) - (1.0 - covered)
         return {"near_limit_demand_mu_g": float(self._demand),
-                "near_limit_pass": bool(done and loop.metrics.acc[0]["violations"] == 0.0)}
+                "near_limit_pass": bool(done and acc["violations"] == 0.0),
+                "near_limit_margin_lane_m": lane, "near_limit_margin_sideslip_deg": beta,
+                "near_limit_score": float(score)}
 
 
 NEAR_LIMIT = register_family(Family(

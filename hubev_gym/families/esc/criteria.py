@@ -53,9 +53,6 @@ METRICS = ("esc_bos_s", "esc_cos_s", "esc_program_bos_s", "esc_program_cos_s", "
            "esc_yaw_ratio_1_75s", "esc_lateral_displacement_m", "esc_lateral_displacement_applies",
            "esc_measured", "esc_pass", "esc_margin_yaw_ratio_1s", "esc_margin_yaw_ratio_1_75s",
            "esc_margin_lateral_displacement_m", "esc_score")
-SCORE_DIRECTIONS = {"esc_score": "higher", "esc_margin_yaw_ratio_1s": "higher",
-                    "esc_margin_yaw_ratio_1_75s": "higher", "esc_margin_lateral_displacement_m": "higher"}
-"""Which way each graded metric is better (:func:`hubev_gym.criteria.score_directions`)."""
 
 
 def _finite(x: float, default: float = 0.0) -> float:
@@ -113,6 +110,9 @@ class SineWithDwellCriteria:
     trace through."""
 
     names = METRICS
+    directions = {"esc_score": "higher", "esc_margin_yaw_ratio_1s": "higher",
+                  "esc_margin_yaw_ratio_1_75s": "higher", "esc_margin_lateral_displacement_m": "higher"}
+    """Which way each graded metric is better (:func:`hubev_gym.criteria.score_directions`)."""
 
     def __init__(self, setup: Setup, program: SteeringProgram | None = None):
         self.setup = setup

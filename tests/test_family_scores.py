@@ -1,0 +1,41 @@
+"""The graded scores of the families (``<prefix>score``, ``<prefix>margin_*``): declared with their
+direction, positive exactly when the family's pass criterion holds, and ranking passing runs."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+import hubev_gym  # noqa: F401  (registers the envs)
+from hubev_gym.criteria import families, family_score, score_directions
+
+
+def test_every_graded_metric_is_a_criteria_metric_with_a_direction():
+    directions = score_directions()
+    for f in families():
+        if f.criteria is None:
+            continue
+        names = set(f.criteria.names)
+        own = {k: v for k, v in directions.items() if k.startswith(f.prefix)}
+        assert set(own) <= names, f.name
+        assert all(v in ("higher", "lower") for v in own.values())
+    for name in ("sine_with_dwell", "near_limit", "split_mu_launch"):
+        assert family_score(name) in directions, name
+    assert family_score("path_following") is None
+
+
+@pytest.mark.slow
+def test_near_limit_margins_are_the_runs_extremes_and_the_score_follows_the_pass():
+    """Lane margin = 0.85 m − max |e|, sideslip margin = 15° − max |β| (the run's own episode
+    metrics); the score is > 0 on a completed, in-lane run and < 0 on a run that left the lane."""
+    from hubev_gym.families.near_limit import near_limit_env_id
+    from hubev_gym.tools.evaluation import evaluate
+
+    for demand, passes in ((1.0, True), (1.4, False)):
+        m = evaluate(near_limit_env_id(demand), "uniform", 1, 0, record=False)[0]["episodes"][0]
+        assert m["near_limit_margin_lane_m"] == pytest.approx(0.85 - m["max_lateral_deviation_m"], abs=1e-12)
+        beta = m["max_abs_sideslip_deg"]
+        assert m["near_limit_margin_sideslip_deg"] == pytest.approx(15.0 - beta, abs=1e-9)
+        assert m["near_limit_pass"] is passes and (m["near_limit_score"] > 0) is passes
+        assert math.isfinite(m["near_limit_score"])
