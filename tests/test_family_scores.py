@@ -39,3 +39,23 @@ def test_near_limit_margins_are_the_runs_extremes_and_the_score_follows_the_pass
         assert m["near_limit_margin_sideslip_deg"] == pytest.approx(15.0 - beta, abs=1e-9)
         assert m["near_limit_pass"] is passes and (m["near_limit_score"] > 0) is passes
         assert math.isfinite(m["near_limit_score"])
+
+
+def test_limit_search_brackets_a_known_threshold():
+    """Bisection through the seam: a policy that passes up to 4.3 × A is bracketed within the
+    resolution; one that fails the mildest value or passes the harshest is reported so."""
+    from hubev_gym.cli.limits import SEVERITIES, find_limit
+
+    calls = []
+
+    def passes(policy, sev, value):
+        calls.append(value)
+        return value <= {"a": 4.3, "b": 0.0, "c": 99.0}[policy]
+
+    r = find_limit("a", "esc_amplitude", passes=passes)
+    assert r["largest_passed"] <= 4.3 < r["smallest_failed"]
+    assert r["smallest_failed"] - r["largest_passed"] <= r["resolution"] == SEVERITIES["esc_amplitude"].resolution
+    assert r["runs"] == len(calls)
+    assert find_limit("b", "esc_amplitude", passes=passes)["largest_passed"] is None
+    top = find_limit("c", "near_limit", passes=passes)
+    assert top["largest_passed"] == SEVERITIES["near_limit"].high and top["smallest_failed"] is None
