@@ -18,7 +18,7 @@ severity            what is varied                  pass criterion
 ``split_mu``        the μ contrast Δμ = 0.8 − μ_low ``split_mu_pass`` (target speed, body in
                     of the launch [-]               lane)
 ``entry_speed``     the lane change's constant      ``near_limit_pass``
-                    speed [km/h] on μ = 0.39
+                    speed [km/h] on μ = 0.414
 ==================  ==============================  ===========================================
 
 The result states the bracket [largest passed, smallest failed] and the search's resolution
@@ -70,9 +70,15 @@ def _split_mu(contrast: float) -> dict:
     return {"scenario_overrides": {"road": {"mu_left": round(0.8 - contrast, 6), "mu_right": 0.8}}}
 
 
+ENTRY_SPEED_MU = 0.414  # NearLimit-100's road: a peak demand of 1.0 μ g at 100 km/h
+
+
 def _entry_speed(kmh: float) -> dict:
-    return {"scenario_overrides": {"road": {"mu": 0.39},
-                                   "speed": {"initial_kmh": float(kmh), "target_kmh": float(kmh)}}}
+    """The near-limit lane change (259 m) at ``kmh`` on μ 0.414; the time limit covers the path
+    at that speed (+ 3 s)."""
+    return {"scenario_overrides": {
+        "road": {"mu": ENTRY_SPEED_MU}, "speed": {"initial_kmh": float(kmh), "target_kmh": float(kmh)},
+        "simulation": {"max_duration_s": round(259.0 / (kmh / 3.6) + 3.0, 3)}}}
 
 
 @dataclass(frozen=True)
@@ -98,8 +104,8 @@ SEVERITIES = {
                            "double lane change peak demand"),
     "split_mu": Severity(SPLIT_MU_ID, _split_mu, "split_mu_pass", 0.0, 0.75, 0.025, "Δμ",
                          "split-μ launch contrast (high side 0.8)"),
-    "entry_speed": Severity(NEAR_LIMIT_ID, _entry_speed, "near_limit_pass", 60.0, 140.0, 2.0, "km/h",
-                            "double lane change speed on μ 0.39"),
+    "entry_speed": Severity(NEAR_LIMIT_ID, _entry_speed, "near_limit_pass", 70.0, 140.0, 1.0, "km/h",
+                            "double lane change speed on μ 0.414"),
 }
 
 
