@@ -54,8 +54,18 @@ def test_limit_search_brackets_a_known_threshold():
 
     r = find_limit("a", "esc_amplitude", passes=passes)
     assert r["largest_passed"] <= 4.3 < r["smallest_failed"]
-    assert r["smallest_failed"] - r["largest_passed"] <= r["resolution"] == SEVERITIES["esc_amplitude"].resolution
+    assert r["resolution"] == SEVERITIES["esc_amplitude"].resolution
+    assert r["smallest_failed"] - r["largest_passed"] <= r["resolution"]
     assert r["runs"] == len(calls)
     assert find_limit("b", "esc_amplitude", passes=passes)["largest_passed"] is None
     top = find_limit("c", "near_limit", passes=passes)
     assert top["largest_passed"] == SEVERITIES["near_limit"].high and top["smallest_failed"] is None
+
+
+def test_limits_command_refuses_a_bad_seed_count_in_one_line(capsys):
+    from hubev_gym.cli.limits import main
+
+    code = main(["table", "--seeds", "1"])
+    err = capsys.readouterr().err
+    assert code != 0 and "--seeds 1: must be 2 .. 10" in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1

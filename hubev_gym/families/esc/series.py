@@ -27,6 +27,7 @@ COLUMNS = (("esc_amplitude_deg", "amplitude °", "{:.1f}"), ("esc_amplitude_fact
            ("max_kappa_c", "max κ_c", "{:.3f}"), ("esc_yaw_ratio_1s", "ψ̇(COS+1)/ψ̇p", "{:.3f}"),
            ("esc_yaw_ratio_1_75s", "ψ̇(COS+1.75)/ψ̇p", "{:.3f}"),
            ("esc_lateral_displacement_m", "lat. disp. m", "{:.2f}"), ("esc_pass", "pass", "{}"),
+           ("esc_score", "score", "{:.3f}"),
            ("termination_reason", "end", "{}"), ("battery_energy_kj", "battery kJ", "{:.1f}"),
            ("motor_loss_kj", "motor loss kJ", "{:.2f}"))
 
