@@ -8,7 +8,11 @@ Per id and mode two action streams run to the episode's end: zeros (a long, calm
 split in ``nullspace`` / ``axle_split``, no torque in ``absolute``), and a seeded uniform draw in
 [−1.2, 1.2] (clipped actions, bang-bang-like torques). The vector env runs both streams as two
 copies (plus, for ``absolute``, the safety layer and the even-split energy signal as options).
-``--detail`` prints one hash per run instead of only the total.
+``--detail`` prints one hash per run instead of only the total; ``--old-info`` hashes the infos
+in their layout before issue 25 (no ``termination_code``, ``scenario_draw`` at reset only,
+``allocation_residual`` tuples, the batched context as one of arrays, a reset's info only the
+context and the reason, ``episode_metrics`` on the single env's last step), so the total can be
+compared with one taken before that change.
 """
 
 from __future__ import annotations
@@ -47,6 +51,37 @@ def canon(x) -> object:
     return str(x)
 
 
+OLD_INFO = "--old-info" in sys.argv[1:]
+
+
+def old_single(info: dict, env, reset: bool) -> dict:
+    """A single env's info as it was before issue 25 (module docstring)."""
+    if not OLD_INFO:
+        return info
+    if reset:
+        return {k: v for k, v in info.items() if k in ("context", "termination_reason", "scenario_draw")}
+    out = {k: v for k, v in info.items() if k not in ("termination_code", "scenario_draw")}
+    out["allocation_residual"] = tuple(float(x) for x in info["allocation_residual"])
+    if info["termination_reason"] != "running":
+        out["episode_metrics"] = env.unwrapped.episode_metrics()
+    return out
+
+
+def old_vector(info: dict, reset: bool) -> dict:
+    """A vector env's info as it was before issue 25 (module docstring; no episode ended)."""
+    if not OLD_INFO:
+        return info
+    keep = ("context", "termination_reason", "scenario_draw")
+    out = {k: v for k, v in info.items() if not reset or k.lstrip("_") in keep}
+    out["context"] = info["context"].batch
+    if not reset:
+        for k in ("termination_code", "scenario_draw"):
+            out.pop(k, None)
+            out.pop(f"_{k}", None)
+        out["allocation_residual"] = [tuple(r) for r in info["allocation_residual"].tolist()]
+    return out
+
+
 def actions(space, seed: int, n: int) -> list[np.ndarray]:
     rng = np.random.default_rng(seed)
     return [rng.uniform(-1.2, 1.2, space.shape).astype(np.float32) for _ in range(n)]
@@ -58,12 +93,13 @@ def single_run(env_id: str, kwargs: dict, stream: int) -> str:
     env = gym.make(env_id, **kwargs)
     h = hashlib.sha256()
     obs, info = env.reset(seed=7)
-    h.update(json.dumps([canon(obs), canon(info)]).encode())
+    h.update(json.dumps([canon(obs), canon(old_single(info, env, True))]).encode())
     draws = actions(env.action_space, 11, 5000)
     for t in range(5000):
         a = np.zeros(env.action_space.shape, np.float32) if stream == 0 else draws[t]
         obs, r, term, trunc, info = env.step(a)
-        h.update(json.dumps([canon(obs), canon(r), bool(term), bool(trunc), canon(info)]).encode())
+        h.update(json.dumps([canon(obs), canon(r), bool(term), bool(trunc),
+                             canon(old_single(info, env, False))]).encode())
         if term or trunc:
             break
     env.close()
@@ -76,12 +112,13 @@ def vector_run(env_id: str, kwargs: dict, steps: int) -> str:
     envs = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point", **kwargs)
     h = hashlib.sha256()
     obs, info = envs.reset(seed=7)
-    h.update(json.dumps([canon(obs), canon(info)]).encode())
+    h.update(json.dumps([canon(obs), canon(old_vector(info, True))]).encode())
     draws = actions(envs.single_action_space, 11, steps)
     for t in range(steps):
         a = np.stack([np.zeros(envs.single_action_space.shape, np.float32), draws[t]])
         obs, r, term, trunc, info = envs.step(a)
-        h.update(json.dumps([canon(obs), canon(r), canon(term), canon(trunc), canon(info)]).encode())
+        h.update(json.dumps([canon(obs), canon(r), canon(term), canon(trunc),
+                             canon(old_vector(info, False))]).encode())
     envs.close()
     return h.hexdigest()
 

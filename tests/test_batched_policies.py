@@ -132,6 +132,7 @@ def _stepped(env_id: str, n: int, name: str, steps: int):
 
 def _row(ctx: AllocationContext, k: int) -> AllocationContext:
     """Copy k's context out of a batched one (floats as Python floats, as a single env's)."""
+    ctx = getattr(ctx, "batch", ctx)  # a vector env's info["context"] (a ContextArray) or its batch
     return AllocationContext(*(v[k].item() if v.ndim == 1 else v[k] for v in ctx))
 
 
@@ -180,9 +181,9 @@ def test_bad_input_is_refused_naming_the_problem():
     with pytest.raises(ValueError, match="single env's context"):
         batched.allocate_batch(venv.unwrapped.envs[0].context)
     with pytest.raises(ValueError, match=r"field 'effectiveness': shape \(3, 4\), expected \(3, 2, 4\)"):
-        batched.allocate_batch(ctx._replace(effectiveness=ctx.effectiveness[:, 0]))
+        batched.allocate_batch(ctx.batch._replace(effectiveness=ctx.effectiveness[:, 0]))
     with pytest.raises(ValueError, match="dtype"):
-        batched.allocate_batch(ctx._replace(mu_hat=ctx.mu_hat.astype(object)))
+        batched.allocate_batch(ctx.batch._replace(mu_hat=ctx.mu_hat.astype(object)))
     with pytest.raises(ValueError, match="expected the AllocationContext"):
         batched.allocate_batch(info)
     with pytest.raises(ValueError, match=r"torques of shape \(4, 4\), expected \(3, 4\)"):
@@ -193,7 +194,7 @@ def test_bad_input_is_refused_naming_the_problem():
     slip = ctx.slip_ratio.copy()
     slip[2, 1] = np.nan  # a non-finite measurement: anti-slip names the row, never a silent NaN
     with pytest.raises(ValueError, match="non-finite input in row 2"):
-        batched.allocate_batch(ctx._replace(slip_ratio=slip))
+        batched.allocate_batch(ctx.batch._replace(slip_ratio=slip))
 
 
 def test_make_batched_policy_names_and_targets():

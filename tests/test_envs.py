@@ -262,7 +262,8 @@ def test_reward_and_costs_follow_the_documented_terms():
             break
     assert te and info["termination_reason"] in ("spin_out", "boundary", "off_road")
     assert terms["slip"] > 0 and total_cost > 0
-    m = info["episode_metrics"]
+    assert "episode_metrics" not in info  # the summary is the env's method, not an info key
+    m = env.unwrapped.episode_metrics()
     assert not m["completed"] and m["max_slip_ratio"] > 0.12
 
 
@@ -270,15 +271,17 @@ def test_completion_truncates_with_metrics():
     env = gym.make("HubEV-DLC-HighMu-v0")
     pol = make_policy("uniform", env)
     obs, info = env.reset(seed=0)
+    keys = info.keys()
     while True:
         obs, r, te, tr, info = env.step(pol.act(obs, info))
+        assert info.keys() == keys  # one set of keys, the last step's too
         if te or tr:
             break
-    assert tr and not te and info["termination_reason"] == "completed"
+    assert tr and not te and info["termination_reason"] == "completed" and info["termination_code"] == 4
     for key in ("motor_loss_kj", "battery_energy_kj", "max_abs_yaw_rate_error", "rms_yaw_rate_error",
                 "max_abs_sideslip_deg", "max_slip_ratio", "max_lateral_deviation_m", "completed",
                 "termination_reason", "max_allocation_residual", "controller_ms_per_step"):
-        assert key in info["episode_metrics"]
+        assert key in env.unwrapped.episode_metrics()
 
 
 def test_rgb_render():

@@ -265,8 +265,10 @@ def test_terminal_tables_are_plain_text(tiny_board):
     assert "\\" not in text and "`" not in text and "**" not in text
     assert not [ln for ln in text.splitlines() if ln.lstrip().startswith("|")]
     lines = text.splitlines()
-    start, header = next((i + 1, _header(lines, i)) for i, ln in enumerate(lines)
-                         if _is_rule(ln) and _header(lines, i)[0] == "rank")
+    blocks = [(i + 1, _header(lines, i)) for i, ln in enumerate(lines)
+              if _is_rule(ln) and _header(lines, i)[0] == "rank"]
+    start = blocks[0][0]  # the board's first block of columns (the others repeat its first column)
+    header = [cell for _, cells in blocks for cell in cells]
     assert "max |γ−γd| rad/s" in header and "max |β| °" in header
     assert max(len(ln) for ln in lines if _is_rule(ln)) <= 80  # fits the terminal (80 without one)
     assert sorted(ln.split()[1] for ln in lines[start:start + 3]) == ["exact_loss", "reference", "uniform"]

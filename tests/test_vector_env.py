@@ -326,7 +326,7 @@ def test_info_batching_is_gymnasiums(present):
         if info is not None:
             theirs = fake._add_info(theirs, info, k)
     ours = batch_infos(picked, 3)
-    assert isinstance(ours["context"].batch, AllocationContext) or present == "some"
+    assert present == "some" or isinstance(ours["context"].batch, AllocationContext)
     _same_batch(ours, theirs)
 
 
