@@ -84,18 +84,18 @@ def _drive(env, action):
     while True:
         _, _, term, trunc, info = env.step(action)
         if term or trunc:
-            return info
+            return env.unwrapped.episode_metrics()
 
 
 def test_safety_layer_lets_an_even_axle_split_complete_low_mu():
     """Paper scenario 2: the even axle split (action 0) spins out without the safety layer and
     completes with the reference's anti-slip after it."""
     a = np.zeros(2, np.float32)
-    bare = _drive(gym.make("HubEV-DLC-LowMu-v0", action_mode="axle_split"), a)["episode_metrics"]
+    bare = _drive(gym.make("HubEV-DLC-LowMu-v0", action_mode="axle_split"), a)
     assert not bare["completed"]
     assert "safety_layer_active_fraction" not in bare
     safe = _drive(gym.make("HubEV-DLC-LowMu-v0", action_mode="axle_split", safety_layer="asr"),
-                  a)["episode_metrics"]
+                  a)
     assert safe["completed"], safe["termination_reason"]
     assert 0.0 < safe["safety_layer_active_fraction"] < 1.0
     with pytest.raises(ConfigError, match="safety_layer"):

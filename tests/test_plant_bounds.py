@@ -361,5 +361,5 @@ def test_reference_policy_on_the_mu_drop_stays_within_friction():
         worst = max(worst, float(ratio.max()))
         if terminated or truncated:
             break
-    assert info["episode_metrics"]["completed"]
+    assert env.unwrapped.episode_metrics()["completed"]
     assert 0.9 < worst <= 1.0 + 1e-9  # the limit is reached (anti-slip territory), never exceeded

@@ -77,7 +77,7 @@ def test_the_closed_loop_steers_with_the_program_and_coasts():
     expected = np.array([prog.road_wheel_rad(x) for x in start])
     np.testing.assert_allclose(h["delta_rad"], expected, atol=1e-12)
     assert np.all(h["fx_demand_n"] == 0.0)
-    m = info["episode_metrics"]
+    m = base.episode_metrics()
     assert m["termination_reason"] == "completed" and trunc and not term
     assert h["t_s"][-1] == pytest.approx(prog.cos_s + 2.5, abs=base.loop.dt + 1e-9)
 
