@@ -46,7 +46,8 @@ def test_residual_on_the_reference_base():
         if te or tr:
             break
     ref, _ = evaluate("HubEV-DLC-HighMu-v0", "reference", record=False)
-    assert env.unwrapped.episode_metrics()["motor_loss_kj"] == pytest.approx(ref["mean"]["motor_loss_kj"], rel=1e-9)
+    got = env.unwrapped.episode_metrics()["motor_loss_kj"]
+    assert got == pytest.approx(ref["mean"]["motor_loss_kj"], rel=1e-9)
 
 
 def test_reference_torques_are_smooth_on_high_mu(paper_results):
