@@ -16,7 +16,6 @@ from hubev_gym.tools.evaluation import (
     policy_label,
     write_eval_outputs,
 )
-from hubev_gym.tools.leaderboard import configuration_models, default_seed
 from hubev_gym.tools.outputs import check_output_dir
 
 
@@ -24,6 +23,7 @@ from hubev_gym.tools.outputs import check_output_dir
 def main(argv: list[str] | None = None) -> int:
     import hubev_gym  # noqa: F401  (registers the envs)
     from hubev_gym.envs import ENV_SCENARIOS
+    from hubev_gym.tools.leaderboard import configuration_models, default_seed  # scipy: not for --help
 
     ap = CliParser(
         prog="hubev-eval",
