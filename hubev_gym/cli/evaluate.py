@@ -17,7 +17,6 @@ from hubev_gym.tools.evaluation import (
     policy_label,
     write_eval_outputs,
 )
-from hubev_gym.tools.leaderboard import configuration_models, default_seed
 from hubev_gym.tools.outputs import check_output_dir
 
 
@@ -47,6 +46,7 @@ def run_model(args, model: str, seed: int, kwargs: dict) -> tuple:
 def main(argv: list[str] | None = None) -> int:
     import hubev_gym  # noqa: F401  (registers the envs)
     from hubev_gym.envs import ENV_SCENARIOS
+    from hubev_gym.tools.leaderboard import configuration_models, default_seed  # scipy: not for --help
 
     ap = CliParser(
         prog="hubev-eval",
