@@ -412,7 +412,7 @@ def test_readme_python_example_runs(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     namespace = run_blocks(README)
     assert namespace["info"]["termination_reason"] == "completed"
-    assert namespace["info"]["episode_metrics"]["battery_energy_kj"] > 0
+    assert namespace["env"].unwrapped.episode_metrics()["battery_energy_kj"] > 0
 
 
 @slow

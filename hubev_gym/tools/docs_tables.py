@@ -144,14 +144,14 @@ def info_keys() -> str:
 
     rows = _docstring_rows(step_info.__doc__ or "")
     keys = [k for row in rows for k in re.findall(r"``(\w+)``", row[0])]
-    code = step_info.StepInfo(True, True, True).keys
+    code = step_info.StepInfo(True, True, True, scenario_draw=True).keys
     if sorted(keys) != sorted(code):
         raise ValueError(f"hubev_gym.envs.step_info's table lists {keys}, StepInfo has {code}")
     table = _table(("key", "one env", "vector env (N copies)"), [tuple(map(_rst_to_md, r)) for r in rows])
     return (
         f"{table}\n\n`reward_terms`: {', '.join(f'`{t}`' for t in TERM_NAMES)}; `costs`: "
-        f"{', '.join(f'`{c}`' for c in COST_NAMES)}. A step that ends an episode adds "
-        "`episode_metrics`."
+        f"{', '.join(f'`{c}`' for c in COST_NAMES)}. The episode's summary is "
+        "`env.unwrapped.episode_metrics()`, not an info key."
     )
 
 
@@ -184,7 +184,7 @@ def metrics() -> str:
     ]
     return (
         _table(("metric", "meaning"), rows) + "\n\nAdded by a scenario family "
-        '(`info["episode_metrics"]` of its ids):\n\n' + _table(("family", "criteria metrics"), crit)
+        '(`episode_metrics()` of its ids):\n\n' + _table(("family", "criteria metrics"), crit)
     )
 
 
