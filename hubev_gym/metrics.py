@@ -7,7 +7,8 @@ motor_loss_kj                  motor loss: ∫ Σ P_loss dt of the energised mot
                                 from the map) + the idle drag of the switched-off ones [kJ]
 idle_drag_kj                    ∫ Σ T_drag ω dt of the switched-off motors (0 under ``ideal-off``):
                                 taken from the vehicle's kinetic energy, paid back by the others [kJ]
-battery_energy_kj               ∫ Σ (T ω + P_loss) dt of the energised motors, net battery energy [kJ]
+battery_energy_kj               ∫ Σ (T ω + P_loss) dt of the energised motors, net battery energy [kJ];
+                                ``battery: pack``: the pack's energy ∫ V_oc I dt (that + I²R)
 battery_wh_per_km               battery energy per distance along the path [Wh/km]
 tire_slip_work_kj               ∫ Σ tire slip power dt, longitudinal and lateral (≥ 0) [kJ]
 mechanical_energy_kj            ∫ Σ T ω dt, shaft work (an off motor's drag counts negative) [kJ]
@@ -120,7 +121,7 @@ class EpisodeMetrics:
         n = max(a["steps"], 1.0)
         max_slip = np.maximum(a["max_slip"], 0.0)
         idle_j = float(energy.idle_drag_j.sum())
-        battery_j = float(energy.battery_j.sum())
+        battery_j = float(energy.battery_j.sum()) if energy.pack_j is None else energy.pack_j
         termination_reason = TerminationReason(termination_reason)
         out = {
             "motor_loss_kj": float(energy.motor_loss_j.sum()) / 1e3,

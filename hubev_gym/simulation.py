@@ -39,6 +39,7 @@ from hubev_gym.loop_stages import (
     SenseConstants,
     allocation_residual,
 )
+from hubev_gym.maneuvers.cycle import CycleTrace, load_cycle
 from hubev_gym.maneuvers.driver import Driver
 from hubev_gym.maneuvers.path import double_lane_change
 from hubev_gym.maneuvers.speed import SpeedProfile
@@ -181,7 +182,8 @@ class ClosedLoop:
         self.wheel_x = np.array([ch.cg_to_front_axle_m] * 2 + [-ch.cg_to_rear_axle_m] * 2)
         self.wheel_y = 0.5 * ch.track_width_m * np.array(WHEEL_SIDE)
         self.fault = sc.fault
-        self.plant = Plant(veh, dt=self.sim.plant_dt_s, fault=sc.fault)
+        self.plant = Plant(veh, dt=self.sim.plant_dt_s, fault=sc.fault, braking=sc.braking,
+                           battery=sc.battery)
         fc = self.plant.pc.fault
         # announced from the first context at or after time_s + detection_delay_s (sub-step clock)
         self._announce_at = (math.ceil((sc.fault.time_s + sc.fault.detection_delay_s) / self.sim.plant_dt_s
@@ -191,7 +193,9 @@ class ClosedLoop:
         self.path = double_lane_change(sc.path)
         # an open-loop handwheel program replaces the driver's steering (the ESC sine with dwell)
         self.steering = steering_program(setup)
-        self.speed_profile = SpeedProfile(sc.speed)
+        self.cycle = load_cycle(sc.cycle.name) if sc.cycle is not None else None
+        """The drive cycle the driver follows (:mod:`hubev_gym.maneuvers.cycle`; None: the profile)."""
+        self.speed_profile = SpeedProfile(sc.speed) if self.cycle is None else CycleTrace(self.cycle)
         ref = ctl.reference_model
         self.driver = Driver(sc.driver, ch, ref.cornering_stiffness_front_npr,
                              ref.cornering_stiffness_rear_npr, self.path, self.speed_profile,
@@ -232,6 +236,8 @@ class ClosedLoop:
                                veh.tire.low_speed_eps_mps, alloc.loss_eval_min_torque_nm,
                                alloc.loss_coefficient_max_w_per_nm, self.dt, self.plant.motor.grid)
         end_time = math.inf if self.steering is None else self.steering.end_time_s - 1e-9
+        if self.cycle is not None:  # a drive cycle ends with its trace
+            end_time = self.speed_profile.duration_s - 1e-9
         return LoopConstants(
             float(self.dt), self.mpc is not None, int(self._mpc_every), float(self._announce_at),
             int(fc.mode), int(fc.wheel), float(fc.derate), math.radians(sim.sideslip_limit_deg),
@@ -285,6 +291,7 @@ class ClosedLoop:
     def set_speed_profile(self, profile: SpeedProfile) -> None:
         """Drive the next episodes with ``profile`` (the driver's speed reference); call reset()."""
         self.speed_profile = self.driver.speed_profile = profile
+        self._constants = self._loop_constants()
 
     @property
     def fault_announced(self) -> bool:

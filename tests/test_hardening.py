@@ -100,7 +100,7 @@ def _refused(texts, **kwargs) -> str:
     ({"vehicle_overrides": {"motor": {"map_torque_points": 10**400}}},
      ["HubEVEnv option vehicle_overrides.motor.map_torque_points", "in magnitude"]),
     ({"scenario_overrides": {"simulation": {"max_duration_s": 1e9}}},
-     ["HubEVEnv option scenario_overrides.simulation.max_duration_s", "must be <= 600"]),
+     ["HubEVEnv option scenario_overrides.simulation.max_duration_s", "must be <= 2000"]),
     ({"scenario_overrides": {"road": {"kind": "segments", "segment_starts_m": list(range(5000)),
                                       "segment_mu": [0.5] * 5000}}},
      ["scenario_overrides.road.segment_starts_m: a list of 5000 items, at most 1000"]),

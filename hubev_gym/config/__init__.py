@@ -95,6 +95,8 @@ from hubev_gym.config.scenario import (
 )
 from hubev_gym.config.vehicle import (
     IDLE_LOSS_MODELS,
+    BatteryParams,
+    BrakeParams,
     ChassisParams,
     MotorParams,
     ResistanceParams,
@@ -102,7 +104,8 @@ from hubev_gym.config.vehicle import (
     VehicleParams,
 )
 
-__all__ = ["AllocationParams", "AntiSlipParams", "CONFIG_ENV", "CONFIG_KINDS", "CONFIG_PACKAGE",
+__all__ = ["AllocationParams", "AntiSlipParams", "BatteryParams", "BrakeParams", "CONFIG_ENV", "CONFIG_KINDS",
+           "CONFIG_PACKAGE",
            "ChassisParams", "ConfigError", "ControllerParams", "DriverParams", "FAULT_MODES", "GRAVITY_MPS2",
            "IDLE_LOSS_MODELS", "LAST_MEASURING_TIME_AFTER_COS_S", "MAX_DURATION_S", "MAX_INT", "MAX_ITEMS",
            "MAX_LENGTH_M", "MAX_MESSAGE", "MAX_ROAD_HALF_WIDTH_M", "MAX_SECTION_M", "MAX_SPEED_KMH",

@@ -18,17 +18,17 @@ MIN_PLANT_DT_S = 1e-4
 MAX_SUBSTEPS = 100
 """Largest number of plant sub-steps per control step (``control_dt_s / plant_dt_s``; 10 in the
 shipped scenarios): one env step stays below ~10 ms of compiled work, so a step always returns."""
-MAX_DURATION_S = 600.0
-"""Longest episode [s] (the shipped scenarios run 8-35 s): ten minutes of maneuver."""
-MAX_STEPS = 100_000
+MAX_DURATION_S = 2000.0
+"""Longest episode [s] (the manoeuvres run 8-35 s, the WLTC 1800 s)."""
+MAX_STEPS = 200_000
 """Most control steps per episode (``max_duration_s / control_dt_s``): the time history is
-allocated for every step (~50 MB at this count)."""
+allocated for every step (~100 MB at this count; the WLTC takes 180,000)."""
 MAX_SPEED_KMH = 250.0
 """Fastest reference speed [km/h]: above any passenger car's maneuvering speed (the default
 motors' top speed is 189 km/h)."""
 MAX_SECTION_M = 2000.0
 """Longest section of a double lane change [m] (the shipped ones are 12-62 m)."""
-MAX_LENGTH_M = 10_000.0
+MAX_LENGTH_M = 30_000.0
 """Longest straight path and farthest road-segment station [m] (the path is sampled every 0.1 m)."""
 MAX_ROAD_HALF_WIDTH_M = 50.0
 """Largest lateral distance from the path [m]: offsets, lanes, the road edge (a 100 m wide pad)."""

@@ -194,7 +194,8 @@ class SimulationParams:
         return whole_multiple(self.control_dt_s, self.plant_dt_s)
 
 
-SCENARIO_FAMILIES = ("path_following", "near_limit", "sine_with_dwell", "split_mu_launch", "motor_fault")
+SCENARIO_FAMILIES = ("path_following", "near_limit", "sine_with_dwell", "split_mu_launch", "motor_fault",
+                     "drive_cycle")
 """The names of the registered scenario families (:func:`hubev_gym.criteria.families`, one module
 each in :mod:`hubev_gym.families`): the ``family`` field's choices, checked when a file is read.
 A plain list, so that the config layer imports no family module; tests/test_scenario_families.py
@@ -265,6 +266,25 @@ class MotorFaultParams:
         return WHEELS.index(self.wheel)
 
 
+BRAKING_MODES = ("motors", "blended")
+"""``ScenarioParams.braking``: ``motors`` the allocation's torques go to the motors as they are
+(no friction brakes, no regeneration limits beyond the Eq. 10 envelope); ``blended`` the motors
+regenerate what the generating envelope, the regeneration cut-off speed and the battery's charge
+limit allow, and the friction brakes add the rest of each wheel's braking command
+(:mod:`hubev_gym.plant.vehicle`)."""
+BATTERY_MODELS = ("ideal", "pack")
+"""``ScenarioParams.battery``: ``ideal`` battery energy is the motors' bus energy ∫(Tω + P_loss);
+``pack`` the resistive pack of ``VehicleParams.battery`` adds its I²R loss and tracks the SOC."""
+
+
+@dataclass(frozen=True)
+class CycleParams:
+    """A standard drive cycle the driver follows (:mod:`hubev_gym.maneuvers.cycle`): it replaces
+    the speed profile; the episode ends at the cycle's end."""
+
+    name: str = bounded(choices=("wltc", "udds", "hwfet", "us06"))
+
+
 @dataclass(frozen=True)
 class ScenarioParams:
     """A closed-loop scenario: names of vehicle and controller files plus road, path, driver."""
@@ -287,6 +307,14 @@ class ScenarioParams:
     ``ideal-off``, the paper's reading of Eq. 7."""
     fault: MotorFaultParams = bounded(factory=MotorFaultParams)
     """A motor fault (family ``motor_fault``; ``mode: none``, the default, is a healthy car)."""
+    braking: str = bounded(choices=BRAKING_MODES, default="motors")
+    """Where braking torque goes (:data:`BRAKING_MODES`): ``motors`` for the manoeuvres (their
+    pinned numbers), ``blended`` for the drive cycles."""
+    battery: str = bounded(choices=BATTERY_MODELS, default="ideal")
+    """The battery model (:data:`BATTERY_MODELS`): ``ideal`` for the manoeuvres, ``pack`` for the
+    drive cycles."""
+    cycle: CycleParams | None = bounded(default=None)
+    """A drive cycle the driver follows instead of the speed profile (``None``: the profile)."""
     steering: SteeringParams | None = bounded(default=None)
     """An open-loop handwheel program that replaces the driver's steering (``None``: the driver
     steers); the family ``sine_with_dwell`` needs one of kind ``sine_with_dwell``."""

@@ -160,6 +160,57 @@ class MotorParams:
 
 
 @dataclass(frozen=True)
+class BrakeParams:
+    """Hydraulic friction brakes and the regeneration limits of the blending stage
+    (:mod:`hubev_gym.plant.vehicle`, ``ScenarioParams.braking``)."""
+
+    # per axle (both wheels): a mid-size car's discs give ~1.1 g at the wheels with the usual
+    # ~70/30 split (m g R = 4850 N m for 1580 kg at R = 0.313 m); 100 N m .. a truck's 50 kN m
+    max_torque_front_axle_nm: float = bounded(ge=100, le=50_000, default=3600.0)
+    max_torque_rear_axle_nm: float = bounded(ge=100, le=50_000, default=1600.0)
+    # first-order lag of the brake pressure (torque): 70 ms, the middle of the 50-100 ms that
+    # first-order models of a hydraulic brake's pressure build-up use; 5 ms .. 0.5 s
+    pressure_time_constant_s: float = bounded(ge=0.005, le=0.5, default=0.07)
+    # below this wheel speed the motors do not regenerate (EVs blend to friction near standstill)
+    regen_cutoff_speed_kmh: float = bounded(ge=0, le=50, default=5.0)
+    # regeneration fades in linearly from the cut-off to this speed (>= the cut-off, check)
+    regen_full_speed_kmh: float = bounded(ge=0, le=100, default=10.0)
+
+    def check(self) -> list[str]:
+        if self.regen_full_speed_kmh < self.regen_cutoff_speed_kmh:
+            return [f"regen_full_speed_kmh = {self.regen_full_speed_kmh} must be >= regen_cutoff_speed_kmh "
+                    f"= {self.regen_cutoff_speed_kmh}"]
+        return []
+
+
+@dataclass(frozen=True)
+class BatteryParams:
+    """A resistive traction pack (``ScenarioParams.battery: pack``): open-circuit voltage over
+    state of charge, an internal resistance and a charge-power limit.
+
+    Default: 96 NMC cells in series (a 400 V class pack of ~60 kWh, 165 Ah): the cell's OCV at
+    SOC 0, 10, ..., 100 % is a representative NMC curve (3.0 .. 4.2 V, the shape of published
+    NMC OCV tables, e.g. the ``OCV(SOC)`` of Plett, Battery Management Systems vol. 1, ch. 2),
+    times 96; R = 0.1 Ω for the pack (a ~1 mΩ 60 Ah-class cell: 96 in series, 165 Ah as ~3 in
+    parallel); the charge limit 60 kW (~1C regeneration)."""
+
+    capacity_ah: float = bounded(ge=1, le=2000, default=165.0)  # a 1 Ah scooter pack .. a bus
+    # SOC grid 0, 10, ..., 100 % (11 values, increasing), pack open-circuit voltage [V]
+    ocv_v: tuple[float, ...] = bounded(ge=1, le=2000, default=(
+        288.0, 331.2, 341.8, 348.5, 353.3, 358.1, 366.7, 376.3, 386.9, 393.6, 403.2))
+    internal_resistance_ohm: float = bounded(ge=0, le=10, default=0.1)
+    charge_power_max_w: float = bounded(gt=0, le=1_000_000, default=60_000.0)
+    initial_soc: float = bounded(ge=0.05, le=1, default=0.8)
+
+    def check(self) -> list[str]:
+        if len(self.ocv_v) != 11:
+            return [f"ocv_v must have 11 values (SOC 0, 10, ..., 100 %), got {len(self.ocv_v)}"]
+        if any(b <= a for a, b in zip(self.ocv_v[:-1], self.ocv_v[1:], strict=True)):
+            return ["ocv_v must increase with the state of charge"]
+        return []
+
+
+@dataclass(frozen=True)
 class VehicleParams:
     """A complete vehicle: body, resistances, four identical tires and motors."""
 
@@ -168,3 +219,5 @@ class VehicleParams:
     resistance: ResistanceParams = bounded()
     tire: TireParams = bounded()
     motor: MotorParams = bounded()
+    brakes: BrakeParams = bounded(factory=BrakeParams)
+    battery: BatteryParams = bounded(factory=BatteryParams)

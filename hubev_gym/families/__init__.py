@@ -8,6 +8,7 @@ scenario file (and its env ids, rows of :data:`hubev_gym.envs.specs.ENV_SPECS`).
 ===================  ========================================  ===========
 family               module                                    prefix
 ===================  ========================================  ===========
+``drive_cycle``      :mod:`hubev_gym.families.drive_cycle`     cycle_
 ``motor_fault``      :mod:`hubev_gym.families.motor_fault`     fault_
 ``near_limit``       :mod:`hubev_gym.families.near_limit`      near_limit_
 ``path_following``   :mod:`hubev_gym.families.path_following`  —

@@ -36,6 +36,7 @@ import numba
 import numpy as np
 
 from hubev_gym.config.errors import ConfigError
+from hubev_gym.maneuvers.speed import SpeedProfileConstants
 
 CYCLE_FILES = {"wltc": "wltc_class3b.csv", "udds": "udds.csv", "hwfet": "hwfet.csv", "us06": "us06.csv"}
 """The shipped cycles by name (files in ``hubev_gym/data/cycles``)."""
@@ -207,3 +208,41 @@ def trace_outside(
         lo = min(lo, trace[i])
         hi = max(hi, trace[i])
     return v_mps < lo - speed_tol_mps or v_mps > hi + speed_tol_mps
+
+
+class CycleTrace:
+    """A drive cycle's trace as the driver's speed profile (what
+    :class:`~hubev_gym.maneuvers.driver.Driver` and the closed loop read of a
+    :class:`~hubev_gym.maneuvers.speed.SpeedProfile`): the whole cycle, or a window of
+    ``length_s`` from the table point at or before ``start_s`` (time 0 of the episode is the
+    window's start)."""
+
+    def __init__(self, cycle: DriveCycle, start_s: float = 0.0, length_s: float | None = None):
+        if length_s is None:
+            speeds, start = np.array(cycle.speed_mps, dtype=float), 0.0
+        else:
+            speeds, start = cycle.window(start_s, length_s)
+        self.cycle = cycle
+        self.start_s = float(start)
+        """Where the trace starts in the cycle [s]."""
+        self.trace_mps = np.ascontiguousarray(speeds, dtype=float)
+        self.trace_step_s = cycle.step_s
+        self.duration_s = (self.trace_mps.shape[0] - 1) * self.trace_step_s
+        v0 = float(self.trace_mps[0])
+        self.constants = SpeedProfileConstants(v0, v0, 0.0, 0.0, 0.0, 0.0)
+        """A hold at the trace's first speed (the driver reads the trace itself)."""
+
+    @property
+    def max_speed_mps(self) -> float:
+        return float(self.trace_mps.max())
+
+    @property
+    def distance_m(self) -> float:
+        v = self.trace_mps
+        return float(np.sum(0.5 * (v[1:] + v[:-1]))) * self.trace_step_s
+
+    def v_ref(self, t_s: float) -> float:
+        return trace_ref(t_s, self.trace_mps, self.trace_step_s)[0]
+
+    def a_ref(self, t_s: float) -> float:
+        return trace_ref(t_s, self.trace_mps, self.trace_step_s)[1]

@@ -13,7 +13,9 @@ Steering, every control step:
    δ = atan(L κ_cmd (1 + K v²)), K = m / L² · (b C_r − a C_f) / (C_f C_r);
 5. rate limit |δ̇| ≤ steering_rate_max_radps, then saturate |δ| ≤ steering_max_rad.
 
-Speed (the accelerator pedal), a PI on v_ref − v_x with feed-forward:
+Speed (the accelerator pedal), a PI on v_ref − v_x with feed-forward (v_ref, a_ref from the speed
+profile, or from a drive cycle's trace, :func:`~hubev_gym.maneuvers.cycle.trace_ref`: the table's
+linear speed and its segment's slope):
 F_x = m_eq (a_ref + k_p e_v + k_i ∫e_v dt) + F_aero + F_roll, clamped to [fx_min_n, fx_max_n].
 m_eq = m + 4 J_w / R² (the wheels' spin inertia: F_x is the drive force Σ T_i / R that the
 allocation turns into wheel torques, and part of it accelerates the wheels); F_aero = ½ρC_dA v_x|v_x|
@@ -54,6 +56,7 @@ from hubev_gym import detmath
 from hubev_gym._numba import compiled_entry
 from hubev_gym.config import GRAVITY_MPS2, ChassisParams, DriverParams, ResistanceParams
 from hubev_gym.control.reference_model import stability_factor
+from hubev_gym.maneuvers.cycle import trace_ref
 from hubev_gym.maneuvers.path import SAMPLES_TYPE, Path, path_point_at, path_project
 from hubev_gym.maneuvers.speed import SpeedProfile, SpeedProfileConstants, speed_profile_ref
 
@@ -80,6 +83,8 @@ class DriverConstants(NamedTuple):
     rolling_n: float           # f_r m g [N]
     longitudinal_mode: float   # LONGITUDINAL_MODES index: 0 speed control, 1 coast, 2 full demand
     speed: SpeedProfileConstants
+    trace_mps: np.ndarray      # a drive cycle's speeds every trace_step_s from t = 0 (empty: the profile)
+    trace_step_s: float
 
 
 # the kernel's state array (updated in place): previous steer angle, ∫e_v dt, path hint (< 0: none),
@@ -121,7 +126,10 @@ LONGITUDINAL_MODES = ("speed_control", "coast", "full_demand")
 pedal (F_x = fx_max_n) until the profile's target speed, then the PI."""
 
 _CONSTANTS_TYPE = numba.typeof(DriverConstants(*([0.0] * 15),
-                                               SpeedProfileConstants(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)))
+                                               SpeedProfileConstants(0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+                                               np.zeros(0), 1.0))
+NO_TRACE = np.zeros(0)
+"""The trace of a driver that follows its speed profile."""
 
 
 @numba.njit(cache=True, inline="always")
@@ -167,7 +175,10 @@ def _speed_control(prm: DriverConstants, state: np.ndarray, out: np.ndarray, t_s
                    vx_mps: float, dt_s: float) -> float:
     """PI speed control with feed-forward and conditional integration (module docstring).
     Returns F_x [N]."""
-    v_ref, a_ref = speed_profile_ref(t_s, prm.speed)
+    if prm.trace_mps.shape[0] > 0:
+        v_ref, a_ref = trace_ref(t_s, prm.trace_mps, prm.trace_step_s)
+    else:
+        v_ref, a_ref = speed_profile_ref(t_s, prm.speed)
     ev = v_ref - vx_mps
     out[O_V_REF] = v_ref
     out[O_SPEED_ERROR] = ev
@@ -224,6 +235,16 @@ def driver_step(samples: np.ndarray, s0: float, ds: float, prm: DriverConstants,
     return d_cmd, fx
 
 
+def _trace_of(profile) -> tuple[np.ndarray, float]:
+    """(speeds, step) of a profile that is a drive cycle's trace
+    (:class:`~hubev_gym.maneuvers.cycle.CycleTrace`: ``trace_mps``, ``trace_step_s``); an empty
+    trace for a hold-ramp-hold profile."""
+    trace = getattr(profile, "trace_mps", None)
+    if trace is None:
+        return NO_TRACE, 1.0
+    return trace, float(profile.trace_step_s)
+
+
 def _output(index: int, doc: str) -> property:
     """Read-only attribute: entry ``index`` of the kernel's output array, as a Python float."""
     return property(lambda self: self._out.item(index), doc=doc)
@@ -264,7 +285,8 @@ class Driver:
             stability_factor(chassis, cornering_stiffness_front, cornering_stiffness_rear),
             chassis.mass_kg + 4.0 * chassis.wheel_inertia_kgm2 / chassis.wheel_radius_m ** 2,
             drag_k, rolling_n, LONGITUDINAL_MODES.index(p.longitudinal))
-        self._prm = DriverConstants(*(float(c) for c in constants), speed_profile.constants)
+        trace, step = _trace_of(speed_profile)
+        self._prm = DriverConstants(*(float(c) for c in constants), speed_profile.constants, trace, step)
         self._state = np.zeros(N_STATE)
         self._out = np.zeros(N_OUT)
         self._speed_profile = speed_profile
@@ -308,7 +330,8 @@ class Driver:
     @speed_profile.setter
     def speed_profile(self, sp: SpeedProfile) -> None:
         self._speed_profile = sp
-        self._set_constants(speed=sp.constants)
+        trace, step = _trace_of(sp)
+        self._set_constants(speed=sp.constants, trace_mps=trace, trace_step_s=step)
 
     wheelbase_m = _constant("wheelbase_m", "Wheelbase L [m].")
     stability_factor = _constant("stability_factor", "Understeer stability factor K of Eq. 4 [s²/m²].")

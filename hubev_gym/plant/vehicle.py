@@ -95,7 +95,10 @@ S_OMEGA = 6  # .. 9
 S_TORQUE = 10  # .. 13 shaft torque (an off motor's: its drag)
 S_AX, S_AY = 14, 15
 S_ON = 16  # .. 19 1.0 energised, 0.0 switched off
-N_STATE = 20
+S_BRAKE = 20  # .. 23 friction-brake torque capacity [N·m] after the pressure lag (braking: blended)
+S_BRAKE_CMD = 24  # .. 27 the blending stage's friction-brake command of the present call [N·m]
+S_SOC = 28  # the pack's state of charge (battery: pack)
+N_STATE = 29
 
 # energy accumulator indices (J)
 E_MECH = 0  # .. 3  ∫ T ω dt per wheel
@@ -103,7 +106,11 @@ E_LOSS = 4  # .. 7  ∫ P_loss dt per wheel, energised motors (battery-paid)
 E_BATT = 8  # .. 11 ∫ (T ω + P_loss) dt per wheel, energised motors
 E_SLIP, E_DRAG, E_ROLL = 12, 13, 14
 E_IDLE = 15  # .. 18 ∫ T_drag ω dt per wheel, off motors (paid by the vehicle's kinetic energy)
-N_ENERGY = 19
+E_BRAKE = 19  # ∫ −T_brake ω dt, friction-brake work (>= 0; braking: blended)
+E_CHEM = 20   # ∫ V_oc I dt, the pack's energy (bus energy + I²R; battery: pack)
+E_OHMIC = 21  # ∫ R I² dt (battery: pack)
+E_REGEN = 22  # ∫ max(−P_bus, 0) dt, the energy the motors return to the bus (braking: blended)
+N_ENERGY = 23
 
 # per-wheel outputs of the last sub-step, rows of ``Plant.wheel``
 W_FZ, W_SLIP, W_ALPHA, W_FX, W_FY, W_TLIM, W_PLOSS, W_DMAX, W_PSLIP, W_PIDLE, W_IDLE_LOSS = range(11)
@@ -193,6 +200,49 @@ class EnergyTotals(NamedTuple):
     slip_work_j: float         # tire slip work, longitudinal and lateral
     aero_drag_j: float
     rolling_j: float
+    friction_brake_j: float = 0.0    # friction-brake work (braking: blended)
+    regenerated_j: float = 0.0       # ∫ max(−P_bus, 0) dt (braking: blended)
+    pack_j: float | None = None      # the pack's energy, bus + I²R (battery: pack; None: ideal)
+    ohmic_j: float = 0.0             # the pack's I²R loss
+
+
+BRAKING_CODES = ("motors", "blended")
+"""``ScenarioParams.braking`` → the kernel's code (its index)."""
+BATTERY_CODES = ("ideal", "pack")
+"""``ScenarioParams.battery`` → the kernel's code (its index)."""
+
+
+class BrakeConstants(NamedTuple):
+    """The friction brakes and regeneration limits as the kernel reads them (SI)."""
+
+    max_front_nm: float   # per front wheel (half the axle's)
+    max_rear_nm: float
+    tau_s: float          # pressure lag
+    v_cut_mps: float      # no regeneration below this wheel speed R|ω|
+    v_full_mps: float     # full regeneration above
+
+
+class PackConstants(NamedTuple):
+    """The resistive pack (:class:`~hubev_gym.config.vehicle.BatteryParams`, SI)."""
+
+    charge_as: float      # capacity [A·s]
+    ocv_v: np.ndarray     # (11,) OCV at SOC 0, 0.1, ..., 1
+    r_ohm: float
+    charge_max_w: float   # the charge-power limit
+    initial_soc: float
+
+
+def brake_constants(v: VehicleParams) -> BrakeConstants:
+    b = v.brakes
+    return BrakeConstants(0.5 * b.max_torque_front_axle_nm, 0.5 * b.max_torque_rear_axle_nm,
+                          b.pressure_time_constant_s, b.regen_cutoff_speed_kmh / 3.6,
+                          b.regen_full_speed_kmh / 3.6)
+
+
+def pack_constants(v: VehicleParams) -> PackConstants:
+    b = v.battery
+    return PackConstants(b.capacity_ah * 3600.0, np.array(b.ocv_v, dtype=float), b.internal_resistance_ohm,
+                         b.charge_power_max_w, b.initial_soc)
 
 
 class FaultConstants(NamedTuple):
@@ -235,10 +285,14 @@ class PlantConstants(NamedTuple):
     fz_front: float  # static load per front wheel [N]
     fz_rear: float   # static load per rear wheel [N]
     fault: FaultConstants
+    braking: int     # BRAKING_CODES index: 0 motors only, 1 blended with friction brakes
+    battery: int     # BATTERY_CODES index: 0 ideal (bus energy), 1 resistive pack
+    brakes: BrakeConstants
+    pack: PackConstants
 
 
 def plant_constants(v: VehicleParams, fault: MotorFaultParams | None = None,
-                    dt: float = 1e-3) -> PlantConstants:
+                    dt: float = 1e-3, braking: str = "motors", battery: str = "ideal") -> PlantConstants:
     c, r, mo = v.chassis, v.resistance, v.motor
     return PlantConstants(
         c.mass_kg, c.yaw_inertia_kgm2, c.cg_to_front_axle_m, c.cg_to_rear_axle_m,
@@ -246,7 +300,8 @@ def plant_constants(v: VehicleParams, fault: MotorFaultParams | None = None,
         c.roll_stiffness_front_share, c.load_transfer_time_constant_s,
         r.drag_factor_kgpm, r.rolling_resistance_coeff, GRAVITY_MPS2,
         mo.torque_time_constant_s, mo.off_torque_threshold_nm, motor_envelope(mo), idle_model(mo),
-        c.static_wheel_loads_n[0], c.static_wheel_loads_n[2], fault_constants(fault, dt))
+        c.static_wheel_loads_n[0], c.static_wheel_loads_n[2], fault_constants(fault, dt),
+        BRAKING_CODES.index(braking), BATTERY_CODES.index(battery), brake_constants(v), pack_constants(v))
 
 
 class PlantState(NamedTuple):
@@ -319,9 +374,10 @@ _XS, _YS, _CS, _SN = range(4)
 # The sub-step's scratch, set by steps 1-5, read by step 6: vertical load; the force handed to the
 # body (wheel frame); ω at the start; R ω at the midpoint with no tire force; the contact velocity
 # at the start (wheel frame); rolling-resistance torque; motor shaft torque; motor energised (1/0).
+# Then the friction-brake torque on the wheel (signed, braking: blended).
 (_FZ, _FXW, _FYW, _W_START, _RIM_MID, _V_LONG0, _V_LAT0, _M_ROLL, _TORQUE,
- _ON) = range(10)
-_N_SCRATCH = 10
+ _ON, _BRAKE) = range(11)
+_N_SCRATCH = 11
 
 
 class _TireState(NamedTuple):
@@ -453,9 +509,37 @@ def _linearised_wheel_force(w0: float, vxw: float, torque: float, m_roll: float,
 
 
 @numba.njit(cache=True, inline="always")
+def _oppose(t_stop: float, w0: float, cap: float) -> float:
+    """A friction torque [N·m] as close to ``t_stop`` (the torque that stops the wheel) as the
+    capacity ``cap`` allows, never driving a wheel that turns at ``w0`` the other way."""
+    if w0 > 0.0:
+        return min(max(t_stop, -cap), 0.0)
+    if w0 < 0.0:
+        return max(min(t_stop, cap), 0.0)
+    return min(max(t_stop, -cap), cap)
+
+
+@numba.njit(cache=True, inline="always")
+def _brake_torque(i: int, x: np.ndarray, w0: float, vxw: float, torque: float, m_roll: float,
+                  tire: _TireState, alpha_brake: float, dt: float, pc: PlantConstants, eps_v: float) -> float:
+    """The friction brake's signed torque on wheel ``i`` over the sub-step: its capacity after the
+    pressure lag (first order towards the blending stage's command), opposing the rotation and
+    at most what stops the wheel in the implicit update of step 4 (held at rest at ω = 0)."""
+    cap = x[S_BRAKE + i] + alpha_brake * (x[S_BRAKE_CMD + i] - x[S_BRAKE + i])
+    x[S_BRAKE + i] = cap
+    if cap <= 0.0:
+        return 0.0
+    R = pc.radius
+    k = max(tire.slope * _slip_rate(R * w0, vxw, R, eps_v), 0.0)
+    a = pc.j_wheel + dt * R * k
+    w_free = w0 + dt * (torque - R * tire.fx_n - m_roll) / a
+    return _oppose(-w_free * a / dt, w0, cap)
+
+
+@numba.njit(cache=True, inline="always")
 def _start_wheel(i: int, x: np.ndarray, wheel: np.ndarray, cmd: float, mu: float, vx: float,
-                 vy: float, r: float, alpha_lag: float, dt: float, ct: np.ndarray, sub: np.ndarray,
-                 fs: np.ndarray, pc: PlantConstants, tc: TireConstants) -> None:
+                 vy: float, r: float, alpha_lag: float, alpha_brake: float, dt: float, ct: np.ndarray,
+                 sub: np.ndarray, fs: np.ndarray, pc: PlantConstants, tc: TireConstants) -> None:
     """Steps 2-5 of wheel ``i`` at the sub-step's start: motor torque, tire forces linearised in ω,
     the force handed to the body (before the second-law rule) into ``sub``; outputs into ``wheel``."""
     vxw, vyw = _wheel_frame_velocity(vx, vy, r, ct, i)
@@ -466,10 +550,15 @@ def _start_wheel(i: int, x: np.ndarray, wheel: np.ndarray, cmd: float, mu: float
     torque, on = _motor(i, cmd, x[S_TORQUE + i], x[S_ON + i], w0, tlim, alpha_lag, fs, pc)
     tire = _tire(w0, vxw, vyw, fz, mu, R, tc)
     m_roll = pc.f_roll * fz * R * detmath.tanh(w0 / DRAG_SMOOTHING_RADPS)
-    sub[_FXW, i] = _linearised_wheel_force(w0, vxw, torque, m_roll, tire, dt, pc, tc.eps_v)
+    t_wheel = torque
+    if pc.braking != 0:
+        t_brake = _brake_torque(i, x, w0, vxw, torque, m_roll, tire, alpha_brake, dt, pc, tc.eps_v)
+        sub[_BRAKE, i] = t_brake
+        t_wheel = torque + t_brake
+    sub[_FXW, i] = _linearised_wheel_force(w0, vxw, t_wheel, m_roll, tire, dt, pc, tc.eps_v)
     sub[_FYW, i] = tire.fy_n
     sub[_W_START, i] = w0
-    sub[_RIM_MID, i] = R * (w0 + 0.5 * dt * (torque - m_roll) / pc.j_wheel)
+    sub[_RIM_MID, i] = R * (w0 + 0.5 * dt * (t_wheel - m_roll) / pc.j_wheel)
     sub[_V_LONG0, i] = vxw
     sub[_V_LAT0, i] = vyw
     sub[_M_ROLL, i] = m_roll
@@ -582,14 +671,18 @@ def _body_velocity(vx: float, vy: float, r: float, ax: float, ay: float, rdot: f
 @numba.njit(cache=True, inline="always")
 def _finish_wheel(i: int, x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, vxm: float,
                   vym: float, rm: float, dt: float, ct: np.ndarray, sub: np.ndarray,
-                  pc: PlantConstants, grid: MotorGrid) -> None:
+                  pc: PlantConstants, grid: MotorGrid) -> float:
     """Wheel ``i`` at the sub-step's end: ω⁺ = ω + dt (T − R F − M_rr) / J with the force the body
-    received (step 5), and its energy over the sub-step at the midpoint speeds (vxm, vym, rm)."""
+    received (step 5), and its energy over the sub-step at the midpoint speeds (vxm, vym, rm).
+    Returns the motor's bus power T ω + P_loss over the sub-step [W] (0 when switched off)."""
     w0 = sub[_W_START, i]
     torque = sub[_TORQUE, i]
     fx, fy = sub[_FXW, i], sub[_FYW, i]
     m_roll = sub[_M_ROLL, i]
-    w1 = w0 + dt * (torque - pc.radius * fx - m_roll) / pc.j_wheel
+    if pc.braking != 0:
+        w1 = _finish_brake(i, x, energy, w0, torque, fx, m_roll, dt, sub, pc)
+    else:
+        w1 = w0 + dt * (torque - pc.radius * fx - m_roll) / pc.j_wheel
     x[S_OMEGA + i] = w1
     x[S_TORQUE + i] = torque
     x[S_ON + i] = sub[_ON, i]
@@ -600,12 +693,14 @@ def _finish_wheel(i: int, x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, 
     energy[E_MECH + i] += pmech * dt
     energy[E_SLIP] += p_slip * dt
     energy[E_ROLL] += m_roll * w_mid * dt
+    p_bus = 0.0
     if sub[_ON, i] != 0.0:
         ploss = map_loss_w(torque, w_mid, grid)
         energy[E_LOSS + i] += ploss * dt
         energy[E_BATT + i] += (pmech + ploss) * dt
         wheel[W_PLOSS, i] = ploss
         wheel[W_PIDLE, i] = 0.0
+        p_bus = pmech + ploss
     else:
         energy[E_IDLE + i] -= pmech * dt
         wheel[W_PLOSS, i] = 0.0
@@ -613,6 +708,78 @@ def _finish_wheel(i: int, x: np.ndarray, energy: np.ndarray, wheel: np.ndarray, 
     wheel[W_FX, i] = fx
     wheel[W_FY, i] = fy
     wheel[W_PSLIP, i] = p_slip
+    return p_bus
+
+
+@numba.njit(cache=True, inline="always")
+def _finish_brake(i: int, x: np.ndarray, energy: np.ndarray, w0: float, torque: float, fx: float,
+                  m_roll: float, dt: float, sub: np.ndarray, pc: PlantConstants) -> float:
+    """ω⁺ of wheel ``i`` with its friction-brake torque, which stops the wheel at zero rather
+    than reverse it (the torque is cut to what brings ω⁺ to 0 where the step would cross zero,
+    or hold a wheel at rest within the brake's capacity); books the brake work −T_b ω_mid dt ≥ 0."""
+    t_br = sub[_BRAKE, i]
+    j = pc.j_wheel
+    w1 = w0 + dt * (torque + t_br - pc.radius * fx - m_roll) / j
+    if t_br != 0.0 and (w0 * w1 < 0.0 or w0 == 0.0):
+        t_need = t_br - w1 * j / dt
+        t_br = _oppose(t_need, w0, x[S_BRAKE + i])
+        w1 = 0.0 if t_br == t_need else w0 + dt * (torque + t_br - pc.radius * fx - m_roll) / j
+        sub[_BRAKE, i] = t_br
+    energy[E_BRAKE] -= t_br * 0.5 * (w0 + w1) * dt
+    return w1
+
+
+@numba.njit(cache=True)
+def blend(t_cmd: np.ndarray, x: np.ndarray, pc: PlantConstants, out: np.ndarray) -> None:
+    """The brake-blending stage (``braking: blended``), once per control step before the
+    sub-steps: each wheel's braking command u_i < 0 goes to its motor as far as it regenerates,
+    m_i = max(u_i, −T_lim(ω_i) φ(R|ω_i|)) (Eq. 10 mirrored, φ the fade from 0 at the cut-off speed
+    to 1 at full regeneration), scaled down together where their regenerated power Σ −m_i ω_i
+    exceeds the pack's charge limit (``battery: pack``); the motors get ``out`` = m, the friction
+    brake of wheel i the rest, b_i = min(m_i − u_i, the axle's capacity / 2) ≥ 0 (``S_BRAKE_CMD``).
+    Drive commands (u_i ≥ 0) pass unchanged."""
+    bc = pc.brakes
+    p_reg = 0.0
+    for i in range(4):
+        u = t_cmd[i]
+        m = u
+        if u < 0.0:
+            w = x[S_OMEGA + i]
+            v = abs(w) * pc.radius
+            if v <= bc.v_cut_mps:
+                fade = 0.0
+            elif v >= bc.v_full_mps:
+                fade = 1.0
+            else:
+                fade = (v - bc.v_cut_mps) / (bc.v_full_mps - bc.v_cut_mps)
+            m = max(u, -torque_limit_nm(w, pc.envelope) * fade)
+            p_reg += max(-m * w, 0.0)
+        out[i] = m
+    if pc.battery != 0 and p_reg > pc.pack.charge_max_w:
+        scale = pc.pack.charge_max_w / p_reg
+        for i in range(4):
+            if out[i] < 0.0:
+                out[i] *= scale
+    for i in range(4):
+        cap = bc.max_front_nm if i < 2 else bc.max_rear_nm
+        x[S_BRAKE_CMD + i] = min(out[i] - t_cmd[i], cap)
+
+
+@numba.njit(cache=True, inline="always")
+def _pack_step(x: np.ndarray, energy: np.ndarray, p_bus: float, dt: float, pk: PackConstants) -> None:
+    """The resistive pack over one sub-step at bus power ``p_bus`` [W]: V_oc(SOC) linear on the
+    11-point table, I from P_bus = V_oc I − R I² (I = 2 P / (V_oc + √(V_oc² − 4 R P)), the root
+    that is 0 at P = 0; a demand beyond V_oc² / 4R is cut there), the pack energy V_oc I dt, the
+    ohmic loss R I² dt and SOC −= I dt / Q."""
+    soc = x[S_SOC]
+    u = min(max(soc, 0.0), 1.0) * 10.0
+    j = min(int(u), 9)
+    v_oc = pk.ocv_v[j] + (u - j) * (pk.ocv_v[j + 1] - pk.ocv_v[j])
+    disc = max(v_oc * v_oc - 4.0 * pk.r_ohm * p_bus, 0.0)
+    cur = 2.0 * p_bus / (v_oc + math.sqrt(disc))
+    energy[E_CHEM] += v_oc * cur * dt
+    energy[E_OHMIC] += pk.r_ohm * cur * cur * dt
+    x[S_SOC] = soc - cur * dt / pk.charge_as
 
 
 @numba.njit(cache=True, inline="always")
@@ -650,17 +817,30 @@ def advance(ps: PlantState, t_cmd: np.ndarray, delta: float, mu: np.ndarray, n_s
     sub = np.empty((_N_SCRATCH, 4))
     alpha_lag = 1.0 - detmath.exp(-dt / pc.tau_motor)
     alpha_load = 1.0 - detmath.exp(-dt / pc.tau_load)
+    alpha_brake = 0.0
+    cmd = np.empty(4)
+    if pc.braking != 0:  # the brake-blending stage: the motors' share, the brakes' command
+        alpha_brake = 1.0 - detmath.exp(-dt / pc.brakes.tau_s)
+        blend(t_cmd, x, pc, cmd)
+    else:
+        cmd[:] = t_cmd
     for _ in range(n_sub):
         vx, vy, r = x[S_VX], x[S_VY], x[S_R]
         wheel_loads(x[S_AX], x[S_AY], pc, sub[_FZ])                         # step 1
         for i in range(4):                                                  # steps 2-5
-            _start_wheel(i, x, wheel, t_cmd[i], mu[i], vx, vy, r, alpha_lag, dt, ct, sub, fs, pc, tc)
+            _start_wheel(i, x, wheel, cmd[i], mu[i], vx, vy, r, alpha_lag, alpha_brake, dt, ct, sub, fs,
+                         pc, tc)
         f_drag = pc.drag_k * vx * abs(vx)
         ax, ay, rdot = _hold_to_second_law(sub, ct, vx, vy, r, f_drag, dt, pc)  # step 5
         vx1, vy1, r1 = _body_velocity(vx, vy, r, ax, ay, rdot, dt)         # step 6
         vxm, vym, rm = vx + 0.5 * dt * ax, vy + 0.5 * dt * ay, 0.5 * (r + r1)
+        p_bus = 0.0
         for i in range(4):
-            _finish_wheel(i, x, energy, wheel, vxm, vym, rm, dt, ct, sub, pc, grid)
+            p_bus += _finish_wheel(i, x, energy, wheel, vxm, vym, rm, dt, ct, sub, pc, grid)
+        if pc.braking != 0:
+            energy[E_REGEN] += max(-p_bus, 0.0) * dt
+        if pc.battery != 0:
+            _pack_step(x, energy, p_bus, dt, pc.pack)
         energy[E_DRAG] += f_drag * vxm * dt
         _finish_body(x, body, (vx1, vy1, r1), (ax, ay, rdot), alpha_load, dt)
         fs[F_SUBSTEPS] += 1.0
@@ -734,14 +914,18 @@ class Plant:
     """
 
     def __init__(self, vehicle: VehicleParams, dt: float = 1e-3, motor: MotorModel | None = None,
-                 fault: MotorFaultParams | None = None):
+                 fault: MotorFaultParams | None = None, braking: str = "motors", battery: str = "ideal"):
         if not dt > 0:
             raise ValueError(f"plant dt must be > 0, got {dt}")
         self.params = vehicle
         self.dt = float(dt)
         self.fault = fault if fault is not None else MotorFaultParams()
         """The motor fault this plant runs (``mode: none``: healthy; docs/design.md §14)."""
-        self.pc = plant_constants(vehicle, self.fault, self.dt)
+        self.pc = plant_constants(vehicle, self.fault, self.dt, braking, battery)
+        self.braking = braking
+        """``motors`` or ``blended`` (:data:`BRAKING_CODES`; ``ScenarioParams.braking``)."""
+        self.battery = battery
+        """``ideal`` or ``pack`` (:data:`BATTERY_CODES`; ``ScenarioParams.battery``)."""
         self.fault_state = np.zeros(N_FAULT_STATE)
         self.tc = tire_constants(vehicle.tire)
         self.motor = motor if motor is not None else MotorModel(vehicle.motor)
@@ -800,6 +984,7 @@ class Plant:
         s[S_ON:S_ON + 4] = np.where(off, 0.0, 1.0)
         s[S_TORQUE:S_TORQUE + 4] = -self.motor.off_drag_torque_nm(omega)
         self.wheel[W_IDLE_LOSS] = self.motor.idle_loss_w(omega)
+        s[S_SOC] = self.pc.pack.initial_soc
 
     def step(self, torque_cmd_nm: np.ndarray, delta_rad: float, mu: np.ndarray, n_sub: int) -> None:
         """Advance ``n_sub`` sub-steps with torque commands [N·m], steer angle [rad] and road μ per
@@ -869,7 +1054,13 @@ class Plant:
         e, w = self.energy, self.wheel_energy
         return EnergyTotals(w.mechanical_j.copy(), motor_loss_j(w.energised_loss_j, w.idle_drag_j),
                             w.idle_drag_j.copy(), w.battery_j.copy(), float(e[E_SLIP]), float(e[E_DRAG]),
-                            float(e[E_ROLL]))
+                            float(e[E_ROLL]), float(e[E_BRAKE]), float(e[E_REGEN]),
+                            float(e[E_CHEM]) if self.pc.battery != 0 else None, float(e[E_OHMIC]))
+
+    @property
+    def soc(self) -> float:
+        """The pack's state of charge (``battery: pack``; the initial value under ``ideal``)."""
+        return self.state.item(S_SOC)
 
     def kinetic_energy_j(self) -> float:
         """Translational + yaw + wheel-spin kinetic energy [J]."""
