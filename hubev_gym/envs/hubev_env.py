@@ -128,6 +128,7 @@ from hubev_gym.envs.randomization import Randomization
 from hubev_gym.envs.reward import Reward
 from hubev_gym.envs.safety import SafetyLayer
 from hubev_gym.envs.step_info import F_CLIPPED, F_REACHABLE, F_SAFETY_ACTED, StepArrays, StepInfo, step_arrays
+from hubev_gym.maneuvers.cycle import CycleTrace
 from hubev_gym.maneuvers.speed import SpeedProfile
 from hubev_gym.plant.motor import MotorModel
 from hubev_gym.policy import AllocationPolicy, FunctionPolicy, is_torque_policy
@@ -188,6 +189,7 @@ class HubEVEnv(gym.Env):
         if self.randomization is not None:
             self._check_randomization()
         self.loop = self._first_loop(cfg)
+        self._check_cycle_window(cfg["cycle_window_s"])
         self.scenario_draw: dict[str, float] | None = None
         self.reward_fn = Reward(cfg["reward"], cfg["cost"])
         features = self._can_fault() if cfg["fault_features"] is None else bool(cfg["fault_features"])
@@ -314,6 +316,25 @@ class HubEVEnv(gym.Env):
             raise ConfigError(f"{exc} (with the HubEVEnv options {', '.join(given)} = "
                               f"{short({k: cfg[k] for k in given})})") from None
 
+    def _check_cycle_window(self, window_s: float) -> None:
+        """``cycle_window_s`` needs a drive cycle at least that long."""
+        if window_s == 0.0:
+            return
+        cycle = self.loop.cycle
+        if cycle is None:
+            raise ConfigError(f"HubEVEnv option cycle_window_s = {window_s}: scenario "
+                              f"{self.setup.scenario.name!r} follows no drive cycle")
+        if window_s > cycle.duration_s:
+            raise ConfigError(f"HubEVEnv option cycle_window_s = {window_s}: longer than the cycle "
+                              f"{cycle.name!r} ({cycle.duration_s:g} s)")
+
+    def _draw_cycle_window(self) -> None:
+        """A window of ``cycle_window_s`` from a start drawn uniformly over the cycle (np_random)."""
+        window = self.config["cycle_window_s"]
+        cycle = self.loop.cycle
+        start = float(self.np_random.uniform(0.0, cycle.duration_s - window))
+        self.loop.set_speed_profile(CycleTrace(cycle, start, window))
+
     def _make_loop(self) -> ClosedLoop:
         cfg = self.config
         return ClosedLoop(self.setup, upper_layer=cfg["upper_layer"], record=cfg["record_history"],
@@ -399,7 +420,8 @@ class HubEVEnv(gym.Env):
         """Whether every reset gives the same episode whatever the seed (for a deterministic
         policy): the reset draws nothing from ``np_random`` (no ``randomize``, no
         ``initial_speed_noise_kmh``), which is where the seed enters an episode."""
-        return self.randomization is None and self.config["initial_speed_noise_kmh"] == 0
+        return (self.randomization is None and self.config["initial_speed_noise_kmh"] == 0
+                and self.config["cycle_window_s"] == 0)
 
     @property
     def path(self) -> Any:
@@ -421,7 +443,9 @@ class HubEVEnv(gym.Env):
         if self.randomization is not None:
             self._redraw_scenario()
         noise = self.config["initial_speed_noise_kmh"]
-        if noise > 0:  # the same ramp, shifted by a normal draw
+        if self.config["cycle_window_s"] > 0.0:
+            self._draw_cycle_window()
+        elif noise > 0 and self.loop.cycle is None:  # the same ramp, shifted by a normal draw
             dv = float(self.np_random.normal()) * noise
             sp = self._base_speed
             lo, hi = 1.0, MAX_SPEED_KMH  # the shifted ramp stays a valid speed profile

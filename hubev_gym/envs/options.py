@@ -16,6 +16,7 @@ from typing import Any
 from hubev_gym.actions import ACTION_MODES
 from hubev_gym.config import (
     IDLE_LOSS_MODELS,
+    MAX_DURATION_S,
     ChassisParams,
     MotorFaultParams,
     RoadParams,
@@ -73,6 +74,9 @@ class EnvOptions:
     end_on_boundary: bool = bounded(default=True)
     # σ of the initial-speed draw; the drawn speeds are clipped to [1, 250] km/h (SpeedProfileParams)
     initial_speed_noise_kmh: float = bounded(ge=0, le=50, default=0.0)
+    # a drive cycle's id: each reset runs a window of this many seconds from a uniformly drawn
+    # start (np_random) instead of the whole cycle; 0 = the whole cycle (hubev_gym/maneuvers/cycle.py)
+    cycle_window_s: float = bounded(ge=0, le=MAX_DURATION_S, default=0.0)
     # True or ranges (hubev_gym/envs/randomization.py): a new scenario per reset
     randomize: Any = bounded(default=False)
     reward: dict = bounded(factory=dict)               # weights and references (reward.RewardWeights)

@@ -102,6 +102,14 @@ ENV_SPECS: tuple[EnvIdSpec, ...] = (
               f"scenario 2's motor fault, announced {FAULT_DETECTION_DELAY_S} s after it",
               {"fault_detection_delay_s": FAULT_DETECTION_DELAY_S}),
     *(_near_limit(d, mu) for d, mu in NEAR_LIMIT_MU.items()),
+    EnvIdSpec("HubEV-Cycle-WLTC-v0", "cycle_wltc", "drive_cycle", 180500, "pm",
+              "WLTC class 3b (1800 s, 23.27 km) on a straight dry road: blended brakes, resistive pack"),
+    EnvIdSpec("HubEV-Cycle-UDDS-v0", "cycle_udds", "drive_cycle", 137400, "pm",
+              "US EPA UDDS (1369 s, 11.99 km) on a straight dry road: blended brakes, resistive pack"),
+    EnvIdSpec("HubEV-Cycle-HWFET-v0", "cycle_hwfet", "drive_cycle", 77000, "pm",
+              "US EPA HWFET (765 s, 16.51 km) on a straight dry road: blended brakes, resistive pack"),
+    EnvIdSpec("HubEV-Cycle-US06-v0", "cycle_us06", "drive_cycle", 60500, "pm",
+              "US EPA US06 (600 s, 12.89 km) on a straight dry road: blended brakes, resistive pack"),
 )
 """Every id, in registration order."""
 
