@@ -193,8 +193,7 @@ class ClosedLoop:
         self.path = double_lane_change(sc.path)
         # an open-loop handwheel program replaces the driver's steering (the ESC sine with dwell)
         self.steering = steering_program(setup)
-        self.cycle = load_cycle(sc.cycle.name) if sc.cycle is not None else None
-        """The drive cycle the driver follows (:mod:`hubev_gym.maneuvers.cycle`; None: the profile)."""
+        self.cycle = load_cycle(sc.cycle.name) if sc.cycle is not None else None  # None: the profile
         self.speed_profile = SpeedProfile(sc.speed) if self.cycle is None else CycleTrace(self.cycle)
         ref = ctl.reference_model
         self.driver = Driver(sc.driver, ch, ref.cornering_stiffness_front_npr,

@@ -72,7 +72,7 @@ def test_family_choices_are_the_registered_families():
 
 def test_family_records_say_what_the_branches_asked():
     assert [f.name for f in families() if f.motor_faults] == ["motor_fault"]
-    assert set(criteria_prefixes()) == {"near_limit_", "esc_", "split_mu_", "fault_"}
+    assert set(criteria_prefixes()) == {"near_limit_", "esc_", "split_mu_", "fault_", "cycle_"}
     for f in families():
         names = getattr(f.criteria, "names", ())
         assert all(n.startswith(f.prefix) for n in names), f.name

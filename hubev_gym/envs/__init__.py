@@ -2,9 +2,9 @@
 (:mod:`hubev_gym.envs.specs`, :data:`~hubev_gym.envs.specs.ENV_SPECS`; this table is its
 :func:`~hubev_gym.envs.specs.rst_table`).
 
-====================================  ==============================================  =============  =====
+====================================  ==============================================  =============  ======
 id                                    scenario                                        idle model     steps
-====================================  ==============================================  =============  =====
+====================================  ==============================================  =============  ======
 ``HubEV-DLC-HighMu-v0``               paper scenario 1: double lane change, μ 0.8,    ``ideal-off``  1200
                                       100 km/h
 ``HubEV-DLC-LowMu-v0``                paper scenario 2: double lane change, μ 0.2,    ``ideal-off``  2500
@@ -41,7 +41,15 @@ id                                    scenario                                  
                                       peak path demand of 1.30 μ g
 ``HubEV-DLC-NearLimit-140-v0``        scenario 1's path at 100 km/h on μ 0.2944: a    ``pm``         1200
                                       peak path demand of 1.40 μ g
-====================================  ==============================================  =============  =====
+``HubEV-Cycle-WLTC-v0``               WLTC class 3b (1800 s, 23.27 km) on a straight  ``pm``         180500
+                                      dry road: blended brakes, resistive pack
+``HubEV-Cycle-UDDS-v0``               US EPA UDDS (1369 s, 11.99 km) on a straight    ``pm``         137400
+                                      dry road: blended brakes, resistive pack
+``HubEV-Cycle-HWFET-v0``              US EPA HWFET (765 s, 16.51 km) on a straight    ``pm``         77000
+                                      dry road: blended brakes, resistive pack
+``HubEV-Cycle-US06-v0``               US EPA US06 (600 s, 12.89 km) on a straight     ``pm``         60500
+                                      dry road: blended brakes, resistive pack
+====================================  ==============================================  =============  ======
 
 The scenario families (:mod:`hubev_gym.families`): ``near_limit`` (the μ sweep,
 :mod:`hubev_gym.families.near_limit`), ``sine_with_dwell`` (amplitude and direction by
