@@ -230,3 +230,21 @@ def test_batched_env_matches_the_single_env_on_cycle_windows():
     # 12 s windows from drawn starts, random torques (friction brakes, regen limits, the pack),
     # through an autoreset into a new window
     assert _compare("HubEV-Cycle-US06-v0", 2, 1300, cycle_window_s=12.0) >= 1
+
+
+@pytest.mark.parametrize("overrides, expect", [
+    ({"vehicle_overrides": {"brakes": {"pressure_time_constant_s": 0.0}}}, "pressure_time_constant_s"),
+    ({"vehicle_overrides": {"brakes": {"regen_cutoff_speed_kmh": 12.0}}},
+     "regen_full_speed_kmh = 10.0 must be >="),
+    ({"vehicle_overrides": {"battery": {"ocv_v": [300.0] * 11}}}, "ocv_v must increase"),
+    ({"vehicle_overrides": {"battery": {"internal_resistance_ohm": -0.1}}}, "internal_resistance_ohm"),
+    ({"scenario_overrides": {"cycle": {"name": "nedc"}}}, "cycle.name"),
+    ({"scenario_overrides": {"braking": "regen"}}, "braking"),
+])
+def test_brake_battery_and_cycle_fields_are_checked(overrides, expect):
+    import gymnasium as gym
+
+    import hubev_gym  # noqa: F401
+
+    with pytest.raises(ConfigError, match=expect):
+        gym.make("HubEV-Cycle-US06-v0", **overrides)
