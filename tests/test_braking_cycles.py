@@ -33,8 +33,9 @@ def _uniform(radius: float):
     return lambda ctx: np.full(4, ctx.fx_demand_n * radius / 4.0)
 
 
-def _window_loop(scenario: str, start_s: float, length_s: float,
-                 charge_max_w: float | None = None) -> ClosedLoop:
+def _window_loop(
+    scenario: str, start_s: float, length_s: float, charge_max_w: float | None = None
+) -> ClosedLoop:
     setup = load_scenario(scenario)
     if charge_max_w is not None:
         veh = setup.vehicle
@@ -54,7 +55,7 @@ def test_blending_below_the_regen_limit_uses_no_friction_brake():
     out = np.zeros(4)
     blend(u, plant.state, plant.pc, out)
     assert np.array_equal(out, u)
-    assert np.all(plant.state[S_BRAKE_CMD:S_BRAKE_CMD + 4] == 0.0)
+    assert np.all(plant.state[S_BRAKE_CMD : S_BRAKE_CMD + 4] == 0.0)
     plant.step(u, 0.0, np.full(4, 0.9), 200)  # 0.2 s
     assert plant.energy[E_BRAKE] == 0.0
 
@@ -67,11 +68,11 @@ def test_blending_above_the_regen_limit_meets_the_demand(speed_mps, why):
     u = np.array([-700.0, -700.0, -300.0, -300.0])  # 2000 N m: 6.4 kN at the wheels, 190 kW at 30 m/s
     out = np.zeros(4)
     blend(u, plant.state, plant.pc, out)
-    brake = plant.state[S_BRAKE_CMD:S_BRAKE_CMD + 4]
+    brake = plant.state[S_BRAKE_CMD : S_BRAKE_CMD + 4]
     assert np.all(brake > 0.0), why
     # each wheel's motor + friction torque is the allocation's command: the demand is met
     np.testing.assert_allclose(out - brake, u, rtol=0, atol=1e-9)
-    omega = plant.state[S_OMEGA:S_OMEGA + 4]
+    omega = plant.state[S_OMEGA : S_OMEGA + 4]
     regen_w = float(np.sum(np.maximum(-out * omega, 0.0)))
     assert regen_w <= v.battery.charge_power_max_w * (1 + 1e-12)
 
@@ -87,13 +88,13 @@ def test_friction_brake_stops_a_wheel_and_never_drives_it_backwards():
     for _ in range(300):  # 3 s: the car stops within ~0.3 s and is then held
         plant.step(u, 0.0, mu, 10)
         brake_j.append(float(plant.energy[E_BRAKE]))
-        omega_min = min(omega_min, float(plant.state[S_OMEGA:S_OMEGA + 4].min()))
+        omega_min = min(omega_min, float(plant.state[S_OMEGA : S_OMEGA + 4].min()))
     assert np.all(np.diff(brake_j) >= 0.0)  # brake work never negative: it never adds energy
     assert omega_min >= 0.0
-    assert np.all(plant.state[S_OMEGA:S_OMEGA + 4] == 0.0)  # held exactly at rest
+    assert np.all(plant.state[S_OMEGA : S_OMEGA + 4] == 0.0)  # held exactly at rest
     assert abs(plant.state[S_VX]) < 1e-6
-    ke0 = 0.5 * (v.chassis.mass_kg + 4 * v.chassis.wheel_inertia_kgm2 / v.chassis.wheel_radius_m ** 2)
-    assert brake_j[-1] <= ke0 * 1.0 ** 2  # at most the kinetic energy it started with
+    ke0 = 0.5 * (v.chassis.mass_kg + 4 * v.chassis.wheel_inertia_kgm2 / v.chassis.wheel_radius_m**2)
+    assert brake_j[-1] <= ke0 * 1.0**2  # at most the kinetic energy it started with
 
 
 def test_friction_brakes_never_add_energy_under_random_commands():
@@ -172,9 +173,9 @@ def test_road_load_equals_the_integral_from_the_recorded_speed():
     t = np.concatenate(([0.0], h["t_s"]))
     vx = np.concatenate(([0.0], h["vx_mps"]))
     drag_k = 0.5 * res.air_density_kgpm3 * res.drag_coefficient * res.frontal_area_m2
-    power = drag_k * vx ** 3 + res.rolling_resistance_coeff * veh.chassis.mass_kg * GRAVITY_MPS2 * vx
+    power = drag_k * vx**3 + res.rolling_resistance_coeff * veh.chassis.mass_kg * GRAVITY_MPS2 * vx
     road_j = float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(t)))
-    m_eq = veh.chassis.mass_kg + 4 * veh.chassis.wheel_inertia_kgm2 / veh.chassis.wheel_radius_m ** 2
+    m_eq = veh.chassis.mass_kg + 4 * veh.chassis.wheel_inertia_kgm2 / veh.chassis.wheel_radius_m**2
     dke = 0.5 * m_eq * (vx[-1] ** 2 - vx[0] ** 2)
     assert wheel_j == pytest.approx(road_j + dke, rel=0.01)
     # the remainder is the plant's tire slip work, to 0.1 % of the wheel energy (the trapezoid
@@ -206,7 +207,7 @@ def test_whole_cycle_road_load_and_trace(name):
     t = np.concatenate(([0.0], h["t_s"]))
     vx = np.concatenate(([0.0], h["vx_mps"]))
     drag_k = 0.5 * res.air_density_kgpm3 * res.drag_coefficient * res.frontal_area_m2
-    power = drag_k * vx ** 3 + res.rolling_resistance_coeff * veh.chassis.mass_kg * GRAVITY_MPS2 * vx
+    power = drag_k * vx**3 + res.rolling_resistance_coeff * veh.chassis.mass_kg * GRAVITY_MPS2 * vx
     road_j = float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(t)))
     assert float(e.mechanical_j.sum()) - e.friction_brake_j == pytest.approx(road_j, rel=0.01)
     assert m["cycle_trace_violation_s"] <= 0.01 * loop.cycle.duration_s
@@ -232,15 +233,20 @@ def test_batched_env_matches_the_single_env_on_cycle_windows():
     assert _compare("HubEV-Cycle-US06-v0", 2, 1300, cycle_window_s=12.0) >= 1
 
 
-@pytest.mark.parametrize("overrides, expect", [
-    ({"vehicle_overrides": {"brakes": {"pressure_time_constant_s": 0.0}}}, "pressure_time_constant_s"),
-    ({"vehicle_overrides": {"brakes": {"regen_cutoff_speed_kmh": 12.0}}},
-     "regen_full_speed_kmh = 10.0 must be >="),
-    ({"vehicle_overrides": {"battery": {"ocv_v": [300.0] * 11}}}, "ocv_v must increase"),
-    ({"vehicle_overrides": {"battery": {"internal_resistance_ohm": -0.1}}}, "internal_resistance_ohm"),
-    ({"scenario_overrides": {"cycle": {"name": "nedc"}}}, "cycle.name"),
-    ({"scenario_overrides": {"braking": "regen"}}, "braking"),
-])
+@pytest.mark.parametrize(
+    "overrides, expect",
+    [
+        ({"vehicle_overrides": {"brakes": {"pressure_time_constant_s": 0.0}}}, "pressure_time_constant_s"),
+        (
+            {"vehicle_overrides": {"brakes": {"regen_cutoff_speed_kmh": 12.0}}},
+            "regen_full_speed_kmh = 10.0 must be >=",
+        ),
+        ({"vehicle_overrides": {"battery": {"ocv_v": [300.0] * 11}}}, "ocv_v must increase"),
+        ({"vehicle_overrides": {"battery": {"internal_resistance_ohm": -0.1}}}, "internal_resistance_ohm"),
+        ({"scenario_overrides": {"cycle": {"name": "nedc"}}}, "cycle.name"),
+        ({"scenario_overrides": {"braking": "regen"}}, "braking"),
+    ],
+)
 def test_brake_battery_and_cycle_fields_are_checked(overrides, expect):
     import gymnasium as gym
 

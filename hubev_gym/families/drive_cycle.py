@@ -37,10 +37,22 @@ PREFIX = "cycle_"
 class DriveCycleCriteria:
     """The drive-cycle criteria (module docstring), accumulated step by step."""
 
-    names = tuple(PREFIX + n for n in (
-        "wh_per_km", "kwh_per_100km", "distance_km", "regenerated_kj", "friction_brake_kj",
-        "ohmic_loss_kj", "braking_energy_kj", "recuperation_share", "soc_start", "soc_end",
-        "trace_violation_s"))
+    names = tuple(
+        PREFIX + n
+        for n in (
+            "wh_per_km",
+            "kwh_per_100km",
+            "distance_km",
+            "regenerated_kj",
+            "friction_brake_kj",
+            "ohmic_loss_kj",
+            "braking_energy_kj",
+            "recuperation_share",
+            "soc_start",
+            "soc_end",
+            "trace_violation_s",
+        )
+    )
 
     def __init__(self, setup: Setup):
         self.dt = setup.scenario.simulation.control_dt_s
@@ -71,8 +83,14 @@ class DriveCycleCriteria:
         ke, resist = plant.kinetic_energy_j(), self._resistance_j()
         self.braking_j += max(0.0, -((ke - self._ke_j) + (resist - self._resist_j)))
         self._ke_j, self._resist_j = ke, resist
-        if trace_outside(plant.time_s, plant.speed_mps, prof.trace_mps, prof.trace_step_s,
-                         WLTP_SPEED_TOLERANCE_MPS, WLTP_TIME_TOLERANCE_S):
+        if trace_outside(
+            plant.time_s,
+            plant.speed_mps,
+            prof.trace_mps,
+            prof.trace_step_s,
+            WLTP_SPEED_TOLERANCE_MPS,
+            WLTP_TIME_TOLERANCE_S,
+        ):
             self.violation_s += self.dt
 
     def result(self) -> dict:
@@ -82,15 +100,36 @@ class DriveCycleCriteria:
         km = max(self.loop.driver.station_m, 1.0) / 1e3
         wh_km = battery_j / 3.6e3 / km
         share = e.regenerated_j / self.braking_j if self.braking_j > 0.0 else 0.0
-        values = (wh_km, wh_km / 10.0, km, e.regenerated_j / 1e3, e.friction_brake_j / 1e3, e.ohmic_j / 1e3,
-                  self.braking_j / 1e3, share, self.soc_start, plant.soc, self.violation_s)
+        values = (
+            wh_km,
+            wh_km / 10.0,
+            km,
+            e.regenerated_j / 1e3,
+            e.friction_brake_j / 1e3,
+            e.ohmic_j / 1e3,
+            self.braking_j / 1e3,
+            share,
+            self.soc_start,
+            plant.soc,
+            self.violation_s,
+        )
         return dict(zip(self.names, (float(v) for v in values), strict=True))
 
 
-DRIVE_CYCLE = register_family(Family(
-    name="drive_cycle", module=__name__, doc="follow a standard drive cycle's speed trace (energy per km)",
-    criteria=DriveCycleCriteria, prefix=PREFIX,
-    summary=FamilySummary("mean Wh/km, recuperation share, trace violations", (
-        SummaryPart("mean", "cycle_wh_per_km", "{:.1f} Wh/km"),
-        SummaryPart("mean", "cycle_recuperation_share", "{:.2f}"),
-        SummaryPart("mean", "cycle_trace_violation_s", "{:.1f} s")))))
+DRIVE_CYCLE = register_family(
+    Family(
+        name="drive_cycle",
+        module=__name__,
+        doc="follow a standard drive cycle's speed trace (energy per km)",
+        criteria=DriveCycleCriteria,
+        prefix=PREFIX,
+        summary=FamilySummary(
+            "mean Wh/km, recuperation share, trace violations",
+            (
+                SummaryPart("mean", "cycle_wh_per_km", "{:.1f} Wh/km"),
+                SummaryPart("mean", "cycle_recuperation_share", "{:.2f}"),
+                SummaryPart("mean", "cycle_trace_violation_s", "{:.1f} s"),
+            ),
+        ),
+    )
+)
