@@ -209,7 +209,10 @@ def test_whole_cycle_road_load_and_trace(name):
     drag_k = 0.5 * res.air_density_kgpm3 * res.drag_coefficient * res.frontal_area_m2
     power = drag_k * vx**3 + res.rolling_resistance_coeff * veh.chassis.mass_kg * GRAVITY_MPS2 * vx
     road_j = float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(t)))
-    assert float(e.mechanical_j.sum()) - e.friction_brake_j == pytest.approx(road_j, rel=0.01)
+    # the net wheel energy is the road load plus the tire slip work (1.05 % of it on the US06,
+    # measured: its hard accelerations slip most; 0.2 % on the HWFET), within 1 %
+    wheel_j = float(e.mechanical_j.sum()) - e.friction_brake_j
+    assert wheel_j - e.slip_work_j == pytest.approx(road_j, rel=0.01)
     assert m["cycle_trace_violation_s"] <= 0.01 * loop.cycle.duration_s
 
 
