@@ -393,49 +393,6 @@ def test_markers_are_all_checked():
 
 
 
-def python_blocks(page: Path) -> list[str]:
-    return re.findall(r"```python\n(.*?)```", page.read_text(encoding="utf-8"), flags=re.S)
-
-
-def run_blocks(page: Path) -> dict:
-    """Every ```python block of ``page``, in order, in one namespace."""
-    namespace: dict = {}
-    for block in python_blocks(page):
-        exec(compile(block, str(page.relative_to(ROOT)), "exec"), namespace)  # noqa: S102 - our own docs
-    return namespace
-
-
-@slow
-def test_readme_python_example_runs(tmp_path, monkeypatch):
-    """The README's Gymnasium example runs one episode to its end (from a temporary directory)."""
-    assert len(python_blocks(README)) == 1
-    monkeypatch.chdir(tmp_path)
-    namespace = run_blocks(README)
-    assert namespace["info"]["termination_reason"] == "completed"
-    assert namespace["info"]["episode_metrics"]["battery_energy_kj"] > 0
-
-
-@slow
-def test_docs_python_examples_run(tmp_path, monkeypatch):
-    """Every ```python block of the manual runs, page by page, in order, in one namespace per page
-    (from a temporary directory: the examples write files)."""
-    from hubev_gym import policy_registry
-
-    monkeypatch.chdir(tmp_path)
-    pages = {p.name: p for p in PAGES[1:] if python_blocks(p)}
-    assert {"environments.md", "policies.md"} <= set(pages)
-    try:
-        spaces = {name: run_blocks(page) for name, page in pages.items()}
-    finally:  # the example's policy leaves the registry (the generated policy table lists it)
-        if policy_registry.registered("rear_heavy") is not None:
-            policy_registry.remove("rear_heavy")
-    env_ns, pol_ns = spaces["environments.md"], spaces["policies.md"]
-    assert env_ns["info"]["termination_reason"] == "completed"
-    assert isinstance(pol_ns["policy"], pol_ns["RearHeavy"]) and pol_ns["policy"].rear_share == 0.7
-    assert pol_ns["metrics"]["termination_reason"] in ("completed", "spin_out", "off_road")
-    assert (tmp_path / "rear_only.csv").is_file()
-
-
 # --------------------------------------------------------------------------- test families
 @slow
 def test_near_limit_table():
@@ -600,3 +557,47 @@ def test_oracle_table():
         check(row[5], ref["battery_energy_kj"])
         check(row[6], oracle["battery_energy_kj"])
         check(row[7], 100 * ref["completed"], 100 * oracle["completed"])
+
+
+# ------------------------------------------------------------------- the pages' python examples
+def python_blocks(page: Path) -> list[str]:
+    return re.findall(r"```python\n(.*?)```", page.read_text(encoding="utf-8"), flags=re.S)
+
+
+def run_blocks(page: Path) -> dict:
+    """Every ```python block of ``page``, in order, in one namespace."""
+    namespace: dict = {}
+    for block in python_blocks(page):
+        exec(compile(block, str(page.relative_to(ROOT)), "exec"), namespace)  # noqa: S102 - our own docs
+    return namespace
+
+
+@slow
+def test_readme_python_example_runs(tmp_path, monkeypatch):
+    """The README's Gymnasium example runs one episode to its end (from a temporary directory)."""
+    assert len(python_blocks(README)) == 1
+    monkeypatch.chdir(tmp_path)
+    namespace = run_blocks(README)
+    assert namespace["info"]["termination_reason"] == "completed"
+    assert namespace["info"]["episode_metrics"]["battery_energy_kj"] > 0
+
+
+@slow
+def test_docs_python_examples_run(tmp_path, monkeypatch):
+    """Every ```python block of the manual runs, page by page, in order, in one namespace per page
+    (from a temporary directory: the examples write files)."""
+    from hubev_gym import policy_registry
+
+    monkeypatch.chdir(tmp_path)
+    pages = {p.name: p for p in PAGES[1:] if python_blocks(p)}
+    assert {"environments.md", "policies.md"} <= set(pages)
+    try:
+        spaces = {name: run_blocks(page) for name, page in pages.items()}
+    finally:  # the example's policy leaves the registry (the generated policy table lists it)
+        if policy_registry.registered("rear_heavy") is not None:
+            policy_registry.remove("rear_heavy")
+    env_ns, pol_ns = spaces["environments.md"], spaces["policies.md"]
+    assert env_ns["info"]["termination_reason"] == "completed"
+    assert isinstance(pol_ns["policy"], pol_ns["RearHeavy"]) and pol_ns["policy"].rear_share == 0.7
+    assert pol_ns["metrics"]["termination_reason"] in ("completed", "spin_out", "off_road")
+    assert (tmp_path / "rear_only.csv").is_file()
