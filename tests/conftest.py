@@ -29,8 +29,8 @@ def paper_results():
 
 @pytest.fixture(scope="session")
 def rear_only():
-    """The manual's ``rear_only`` allocation (docs/policies.md): all of F_x on the rear axle, ΔM_z as a left/right
-    difference there (exact at any δ_f: the rear columns of B_d do not depend on it)."""
+    """The manual's ``rear_only`` allocation (docs/policies.md): all of F_x on the rear axle, ΔM_z
+    as a left/right difference there (exact at any δ_f: the rear columns of B_d do not depend on it)."""
 
     def allocate(ctx):
         r, half_c = 0.313, 0.7825

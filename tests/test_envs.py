@@ -55,8 +55,8 @@ def test_registration_metadata():
 
 
 def test_idle_loss_model_per_env_id():
-    """The env-id table (docs/environments.md): the paper's ids (and their motor-fault twins, which must compare
-    with them) run the paper's ideal-off reading, every other id the vehicle's pm motor;
+    """The env-id table (docs/environments.md): the paper's ids (and their motor-fault twins, which
+    must compare with them) run the paper's ideal-off reading, every other id the vehicle's pm motor;
     ``idle_loss=`` overrides the scenario, an explicit vehicle override wins over both; a bad name
     is refused naming the choices."""
     paper = {"HubEV-DLC-HighMu-v0", "HubEV-DLC-LowMu-v0", "HubEV-Fault-HighMu-v0", "HubEV-Fault-LowMu-v0",
