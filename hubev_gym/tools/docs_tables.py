@@ -234,12 +234,17 @@ def config_fields() -> str:
 
 # -------------------------------------------------------------------------------- policies
 def policies() -> str:
-    """The policy registry: name, what it is, entry point and default keyword arguments."""
+    """The policy registry's shipped policies (entry points in hubev_gym, baselines or agents; a
+    file loader last, wherever its import put it): name, what it is, entry point, keyword arguments."""
     from hubev_gym.registry import policy_registry
 
+    shipped = ("hubev_gym.", "baselines.", "agents.")
+    specs = [policy_registry[name] for name in policy_registry]
+    specs = [s for s in specs if not isinstance(s.entry_point, str) or s.entry_point.startswith(shipped)]
+    specs.sort(key=lambda s: s.file_pattern is not None)  # file loaders last, whenever imported
     rows = []
-    for name in policy_registry:
-        s = policy_registry[name]
+    for s in specs:
+        name = s.name
         label = f"`{name}`" + (f" (files `{s.file_pattern}`)" if s.file_pattern else "")
         entry = s.entry_point if isinstance(s.entry_point, str) else s.entry_point.__qualname__
         kwargs = ", ".join(f"`{k}={v!r}`" for k, v in s.kwargs.items() if k != "name") or "—"
