@@ -30,19 +30,24 @@ Departures from the printed equations, each a trap of the paper (docs/design.md 
   both are scaled, ΔM_z as little as possible (``"scaled_fx_mz"``). The scaled demand is then met
   exactly by the same QP. A solver failure returns the clipped least-norm torques (``"failed"``).
 
-The QP is solved by piqp's dense interior-point method (the paper's "primal-dual interior-point
-method"), set up once and updated every step; ``solver: daqp`` uses daqp's exact active-set method
-through qpsolvers instead. Variables are scaled by the motor's peak torque and the equality rows
+``allocation.solver`` picks the solver of the same QP: ``exact`` (the default) enumerates its
+KKT conditions (:mod:`baselines.allocation_exact`: no iteration tolerance, ~1 candidate per
+solve, within 1e-9 of the peak torque of piqp run to 1e-13 residuals; one compiled call for all
+copies of a batch, :func:`solve_exact_rows`); ``piqp`` is piqp's dense interior-point method (the
+paper's "primal-dual interior-point method"), set up once and updated every step; ``daqp`` uses
+daqp's active-set method through qpsolvers. Variables are scaled by the motor's peak torque and the equality rows
 by their magnitudes, so the solver's default tolerances mean the same thing on every road.
 """
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any, NamedTuple
 
 import numba
 import numpy as np
 
+from baselines.allocation_exact import exact_split_qp
 from hubev_gym import detmath
 from hubev_gym._numba import compiled_entry
 from hubev_gym.config import AllocationParams
@@ -269,6 +274,52 @@ def _finish(x: np.ndarray, t_scale: float, lo: np.ndarray, hi: np.ndarray,
 
 
 @numba.njit(cache=True)
+def _solve_exact(b_d: np.ndarray, fx: float, mz: float, lo: np.ndarray, hi: np.ndarray, g_pos: np.ndarray,
+                 g_neg: np.ndarray, h_diag: np.ndarray, kappa_c: float, sc: Scaling, qp: QPData,
+                 x: np.ndarray) -> tuple[int, np.ndarray, float, float, int]:
+    """One solve by :func:`~baselines.allocation_exact.exact_split_qp`: (status index, u (4,),
+    F_x and ΔM_z met, candidates evaluated); no solution: the clipped least-norm torques (status
+    ``failed``, as a solver failure)."""
+    code, fx, mz = _prepare(b_d, fx, mz, lo, hi, g_pos, g_neg, h_diag, kappa_c, sc, qp)
+    n = exact_split_qp(qp.P, qp.c, qp.A, qp.b, qp.xu, x)
+    if n < 0:
+        code, n = 3, 0
+        v = np.empty(2)
+        v[0], v[1] = fx, mz
+        u0 = least_norm_torques(b_d, v)
+        for i in range(4):
+            ui = min(max(u0[i], lo[i]), hi[i]) / sc.t_scale
+            x[i], x[i + 4] = max(ui, 0.0), max(-ui, 0.0)
+    u, fx_met, mz_met = _finish(x, sc.t_scale, lo, hi, b_d)
+    return code, u, fx_met, mz_met, n
+
+
+@numba.njit(cache=True)
+def solve_exact_rows(b_d: np.ndarray, fx: np.ndarray, mz: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                     fixed: np.ndarray, n_fixed: np.ndarray, g_pos: np.ndarray, g_neg: np.ndarray,
+                     h_diag: np.ndarray, kappa_c: np.ndarray, sc: Scaling):
+    """The exact QP of every row (N copies of one vehicle, one call): B_d (N, 2, 4), demands (N,),
+    bounds, fixed torques, g⁺, |g⁻|, H (N, 4), n_fixed (N,), κ_c (N,) already floored. The fixed
+    motors' share is subtracted as :meth:`baselines.policies.ReferencePolicy.solve_qp` does, then
+    each row is :func:`_solve_exact`, bit for bit the single solve. Returns u (N, 4), status
+    indices, F_x and ΔM_z met, candidates (N,)."""
+    n = fx.shape[0]
+    qp = QPData(np.zeros((8, 8)), np.zeros(8), np.zeros((2, 8)), np.zeros(2), np.zeros(8), np.ones(8))
+    x = np.zeros(8)
+    u = np.empty((n, 4))
+    code, iters = np.empty(n, np.int64), np.empty(n, np.int64)
+    fx_met, mz_met = np.empty(n), np.empty(n)
+    for r in range(n):
+        f, m = fx[r], mz[r]
+        if n_fixed[r]:
+            f -= detmath.dot(b_d[r, 0], fixed[r])
+            m -= detmath.dot(b_d[r, 1], fixed[r])
+        code[r], u[r], fx_met[r], mz_met[r], iters[r] = _solve_exact(
+            b_d[r], f, m, lo[r], hi[r], g_pos[r], g_neg[r], h_diag[r], kappa_c[r], sc, qp, x)
+    return u, code, fx_met, mz_met, iters
+
+
+@numba.njit(cache=True)
 def quadrant_loss_coefficients(torque_nm: np.ndarray, omega_radps: np.ndarray, min_torque_nm: float,
                                max_abs_w_per_nm: float, grid: MotorGrid) -> tuple[np.ndarray, np.ndarray]:
     """Eq. 9 on both sides of zero at each wheel's speed: (g⁺, |g⁻|) >= 0 [W/(N·m)].
@@ -381,12 +432,14 @@ class AllocationQP:
         # rows of B_d u scaled to ~1 for a full-torque wheel: F_x by R/T, ΔM_z by R/((c/2) T)
         self.row_scale = np.array([radius_m / self.t_scale, radius_m / (half_track_m * self.t_scale)])
         self.radius_m = float(radius_m)
+        self.half_track_m = float(half_track_m)
         self.P = np.zeros((8, 8), order="F")
         self.c = np.zeros(8)
         self.A = np.zeros((2, 8), order="F")
         self.b = np.zeros(2)
         self.xl = np.zeros(8)
         self.xu = np.ones(8)
+        self._x = np.zeros(8)  # the exact solver's [p; n]
         self.iterations = 0
         self.scaling = Scaling(self.t_scale, self.row_scale, params.normalisation == "even_split",
                                float(params.loss_eval_min_torque_nm))
@@ -405,6 +458,16 @@ class AllocationQP:
         self._prepare = compiled_entry(_prepare, b_d, 0.0, 0.0, -v4, v4, one, one, one, 0.5, self.scaling,
                                        self.data)
         self._finish = compiled_entry(_finish, np.zeros(8), 1.0, -v4, v4, b_d)
+        self._exact = None
+        if self.params.solver == "exact":
+            self._exact = compiled_entry(_solve_exact, b_d, 0.0, 0.0, -v4, v4, one, one, one, 0.5,
+                                         self.scaling, self.data, self._x)
+
+    def with_solver(self, solver: str) -> AllocationQP:
+        """A new instance for the same vehicle and parameters, solved by ``solver`` (``exact``,
+        ``piqp``, ``daqp``: ``allocation.solver``)."""
+        params = dataclasses.replace(self.params, solver=solver)
+        return AllocationQP(params, self.t_scale, self.radius_m, self.half_track_m)
 
     def _setup_piqp(self) -> None:
         from hubev_gym.control.piqp_build import piqp_module
@@ -438,14 +501,14 @@ class AllocationQP:
     @property
     def solver_build(self) -> str:
         """The module of the piqp build that solves (``piqp.piqp_python``,
-        :mod:`hubev_gym.control.piqp_build`); ``""`` for ``solver: daqp``."""
+        :mod:`hubev_gym.control.piqp_build`); ``""`` for ``solver: exact`` and ``daqp``."""
         return type(self._solver).__module__ if self._solver is not None else ""
 
     @property
     def solver_settings(self) -> Any:
         """The settings of the piqp workspace that solves (piqp's ``settings`` object: ``verbose``,
         ``max_iter``, ``check_duality_gap``, ...; the live object, not a copy); None for
-        ``solver: daqp``."""
+        ``solver: exact`` and ``daqp``."""
         return self._solver.settings if self._solver is not None else None
 
     def reset(self) -> None:
@@ -457,7 +520,7 @@ class AllocationQP:
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        for key in ("_solver", "_prepare", "_finish"):  # native handles: rebuilt on load
+        for key in ("_solver", "_prepare", "_finish", "_exact"):  # native handles: rebuilt on load
             state[key] = None
         return state
 
@@ -478,6 +541,11 @@ class AllocationQP:
         """
         p = self.params
         k_c = min(max(float(kappa_c), p.kappa_c_min), 1.0)
+        if self._exact is not None:
+            code, u, fx_met, mz_met, self.iterations = self._exact(
+                b_d, float(fx_n), float(mz_nm), lo, hi, g_pos, g_neg, h_diag, k_c, self.scaling, self.data,
+                self._x)
+            return AllocationResult(u, STATUSES[code], fx_met, mz_met, self.iterations)
         code, fx, mz = self._prepare(b_d, float(fx_n), float(mz_nm), lo, hi, g_pos, g_neg, h_diag, k_c,
                                      self.scaling, self.data)
         x = self._solve_scaled()

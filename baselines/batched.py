@@ -15,8 +15,10 @@ What runs over all rows in one compiled call: the QP inputs and the announced bo
 (:func:`reference_inputs_rows`, :func:`announced_bounds_rows`: the single policy's own kernels
 looped over the rows), anti-slip (:class:`~hubev_gym.control.anti_slip.AntiSlipRows`) and the
 ``absolute`` action mapping (:meth:`~hubev_gym.actions.AbsoluteAction.action_for_rows`).
+With ``allocation.solver: exact`` (the default) the allocation QPs of all rows are one compiled
+call too (:func:`~baselines.allocation_qp.solve_exact_rows`: per row the single solve's kernel).
 What stays per vehicle, through the single policy's own stages (``solve_qp`` / ``choose``,
-``finish``): κ_c (plain Python, a few floats), the piqp solve (the same solver, settings and
+``finish``): κ_c (plain Python, a few floats), a piqp solve (the same solver, settings and
 workspace) or the exact pattern search with its hysteresis, the diagnostics. Row k is therefore
 ``policies[k].allocate`` of row k, bit for bit (tests/test_batched_policies.py).
 """
@@ -28,7 +30,15 @@ from collections.abc import Sequence
 import numba
 import numpy as np
 
-from baselines.allocation_qp import InputConstants, allocation_inputs, announced_bounds, torque_bounds
+from baselines.allocation_qp import (
+    STATUSES,
+    AllocationResult,
+    InputConstants,
+    allocation_inputs,
+    announced_bounds,
+    solve_exact_rows,
+    torque_bounds,
+)
 from baselines.exact_loss import ExactLossPolicy
 from baselines.policies import ReferencePolicy
 from hubev_gym.context import AllocationContext
@@ -114,28 +124,45 @@ class BatchedReference(_WithAntiSlip):
     def __init__(self, policies: Sequence[ReferencePolicy]):
         super().__init__(policies)
         self._constants = _shared(self.policies, "_constants")
+        exact = [p.qp.params.solver == "exact" for p in self.policies]
+        # the exact solver runs over all rows in one call (solve_exact_rows), with the scaling all share
+        self._scaling = _shared([p.qp for p in self.policies], "scaling") if all(exact) else None
 
     def _allocate(self, ctx: AllocationContext) -> np.ndarray:
         lo, hi, fixed, g_pos, g_neg, h, n_fixed = reference_inputs_rows(
             _rows(ctx.mu_hat), _rows(ctx.wheel_load_n), _rows(ctx.torque_limit_nm), _rows(ctx.torque_nm),
             _rows(ctx.omega_radps), _rows(ctx.torque_min_nm), _rows(ctx.torque_max_nm), self._constants)
         b_d, mu_hat = _rows(ctx.effectiveness), _rows(ctx.mu_hat)
-        fx, mz = ctx.fx_demand_n.tolist(), ctx.yaw_moment_demand_nm.tolist()
         delta, beta = ctx.delta_rad.tolist(), ctx.sideslip_rad.tolist()
         beta_dot = ctx.sideslip_rate_radps.tolist()
         nf = n_fixed.tolist()
+        k_c = [p.kappa_c_at(mu_hat[k], delta[k], beta[k], beta_dot[k]) for k, p in enumerate(self.policies)]
+        if self._scaling is not None:
+            results = self._solve_exact(ctx, b_d, lo, hi, fixed, n_fixed, g_pos, g_neg, h, k_c)
+        else:
+            fx, mz = ctx.fx_demand_n.tolist(), ctx.yaw_moment_demand_nm.tolist()
+            results = [p.solve_qp(b_d[k], fx[k], mz[k], lo[k], hi[k], fixed[k], nf[k], g_pos[k], g_neg[k],
+                                  h[k], k_c[k]) for k, p in enumerate(self.policies)]
         torque = np.empty((self.n, 4))
-        steps = []
-        for k, p in enumerate(self.policies):
-            k_c = p.kappa_c_at(mu_hat[k], delta[k], beta[k], beta_dot[k])
-            res = p.solve_qp(b_d[k], fx[k], mz[k], lo[k], hi[k], fixed[k], nf[k], g_pos[k], g_neg[k], h[k],
-                             k_c)
+        for k, res in enumerate(results):
             torque[k] = res.torque_nm
-            steps.append((k_c, res))
+        steps = list(zip(k_c, results, strict=True))
         torque = self._anti_slip(torque, ctx)
         for k, (p, (k_c, res)) in enumerate(zip(self.policies, steps, strict=True)):
             torque[k] = p.finish(torque[k], fixed[k], nf[k], k_c, res)
         return torque
+
+    def _solve_exact(self, ctx, b_d, lo, hi, fixed, n_fixed, g_pos, g_neg, h, k_c) -> list[AllocationResult]:
+        """Every row's QP in one :func:`solve_exact_rows` call (κ_c floored as
+        :meth:`AllocationQP.solve` floors it)."""
+        floors = [p.alloc_params.kappa_c_min for p in self.policies]
+        k_c = np.array([min(max(float(k), f), 1.0) for k, f in zip(k_c, floors, strict=True)])
+        u, code, fx_met, mz_met, iters = solve_exact_rows(
+            b_d, _rows(ctx.fx_demand_n), _rows(ctx.yaw_moment_demand_nm), lo, hi, fixed, n_fixed, g_pos,
+            g_neg, h, k_c, self._scaling)
+        fx_l, mz_l, it_l = fx_met.tolist(), mz_met.tolist(), iters.tolist()
+        return [AllocationResult(u[k], STATUSES[c], fx_l[k], mz_l[k], it_l[k])
+                for k, c in enumerate(code.tolist())]
 
 
 class BatchedExactLoss(_WithAntiSlip):

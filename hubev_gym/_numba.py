@@ -1,6 +1,7 @@
 """Call a compiled kernel without numba's per-call type dispatch (hot paths only); the cold-start
-notice (:class:`CompileNotice`), where the compiled kernels are cached (:func:`kernel_cache_dir`)
-and what invalidates them (:func:`install_source_stamp`).
+notice and its closing line with the real compile time (:class:`CompileNotice`,
+:func:`report_compile_time`), the one folder all compiled kernels are cached in
+(:func:`kernel_cache_root`) and what invalidates them (:func:`install_source_stamp`).
 
 A numba dispatcher resolves the types of every argument on every call; for the plant kernel,
 whose constants travel as NamedTuples, that costs ~6 µs of a ~25 µs control step. After one
@@ -11,10 +12,12 @@ layout, Python floats and ints); the plant normalises its inputs before every ca
 
 from __future__ import annotations
 
+import atexit
 import functools
 import hashlib
 import os
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -52,51 +55,100 @@ COMPILE_NOTICE_ENV = "HUBEV_COMPILE_NOTICE"
 
 
 def kernel_cache_dir(dispatcher: Any) -> str | None:
-    """The folder numba caches ``dispatcher``'s compiled code in: ``$NUMBA_CACHE_DIR``, else the
-    ``__pycache__`` next to its source if writable, else the user cache folder (numba's own
-    fallback, e.g. ``~/.cache/numba``, for an install in a read-only site-packages); None if
-    this numba version does not say."""
+    """The folder numba caches ``dispatcher``'s compiled code in (for this project's kernels a
+    package's subfolder of :func:`kernel_cache_root`); None if this numba version does not say."""
     try:
         return str(dispatcher._cache.cache_path)
     except AttributeError:  # pragma: no cover - depends on numba internals
         return None
 
 
+def kernel_cache_root(dispatcher: Any) -> str | None:
+    """The one folder that holds every compiled kernel of this project, one subfolder per package
+    (:data:`KERNEL_FOLDER`): under ``$NUMBA_CACHE_DIR`` if set, else in ``hubev_gym/__pycache__``
+    if writable, else under the user cache folder (numba's own fallback, e.g. ``~/.cache/numba``,
+    for an install in a read-only site-packages); for another package's kernel its own folder."""
+    where = kernel_cache_dir(dispatcher)
+    if where is None:
+        return None
+    for path in (Path(where), *Path(where).parents):
+        if path.name == KERNEL_FOLDER or path.name.startswith(f"{KERNEL_FOLDER}-"):
+            return str(path)
+    return where
+
+
 class CompileNotice(numba.core.event.Listener):
     """Prints :data:`NOTICE` once on stderr when numba starts compiling one of this package's
-    kernels: numba broadcasts ``numba:compile`` only after a cache miss, so a run that loads
-    every kernel from the cache stays silent."""
+    kernels (numba broadcasts ``numba:compile`` only after a cache miss, so a run that loads every
+    kernel from the cache stays silent) and keeps the wall time spent compiling them
+    (:attr:`elapsed_s`, nested compiles counted once); :meth:`report` prints it, once, and runs
+    at exit if nothing called it before."""
 
-    NOTICE = "hubev_gym: compiling kernels, first run only (10-30 s; cached in {where})"
+    NOTICE = "hubev_gym: compiling kernels, first run only (cached in {where}) ..."
+    REPORT = "hubev_gym: compiled {n} kernels in {elapsed:.1f} s (first run only; cached in {where})"
 
     def __init__(self) -> None:
         self.shown = False
+        self.reported = False
+        self.elapsed_s = 0.0
+        self.kernels = 0
+        self.where = ""
+        self._depth = 0
+        self._since = 0.0
+
+    def _ours(self, event: Any) -> bool:
+        module = getattr(event.data["dispatcher"].py_func, "__module__", "") or ""
+        return module.partition(".")[0] in PROJECT_PACKAGES
 
     def on_start(self, event: Any) -> None:
-        dispatcher = event.data["dispatcher"]
-        module = getattr(dispatcher.py_func, "__module__", "") or ""
-        if self.shown or module.partition(".")[0] != __name__.partition(".")[0]:
+        if not self._ours(event):
             return
-        if os.environ.get(COMPILE_NOTICE_ENV, "1") == "0":
+        if self._depth == 0:
+            self._since = time.perf_counter()
+        self._depth += 1
+        self.kernels += 1
+        if self.shown or os.environ.get(COMPILE_NOTICE_ENV, "1") == "0":
             return
         self.shown = True
-        print(self.NOTICE.format(where=kernel_cache_dir(dispatcher) or "numba's cache"), file=sys.stderr,
-              flush=True)
+        self.where = kernel_cache_root(event.data["dispatcher"]) or "numba's cache"
+        print(self.NOTICE.format(where=self.where), file=sys.stderr, flush=True)
 
     def on_end(self, event: Any) -> None:
-        pass
+        if not self._ours(event) or self._depth == 0:
+            return
+        self._depth -= 1
+        if self._depth == 0:
+            self.elapsed_s += time.perf_counter() - self._since
+
+    def report(self) -> None:
+        """The closing line (kernels compiled, the real wall time), if the notice was shown and
+        this was not said yet: a command calls it when its kernels are ready (before a progress
+        bar); at exit it runs anyway."""
+        if self.shown and not self.reported and self._depth == 0:
+            self.reported = True
+            line = self.REPORT.format(n=self.kernels, elapsed=self.elapsed_s, where=self.where)
+            print(line, file=sys.stderr, flush=True)
 
 
 _NOTICE: CompileNotice | None = None
 
 
 def install_compile_notice() -> CompileNotice:
-    """Register the :class:`CompileNotice` listener (once per process); returns it."""
+    """Register the :class:`CompileNotice` listener (once per process, its report at exit);
+    returns it."""
     global _NOTICE
     if _NOTICE is None:
         _NOTICE = CompileNotice()
         numba.core.event.register("numba:compile", _NOTICE)
+        atexit.register(_NOTICE.report)
     return _NOTICE
+
+
+def report_compile_time() -> None:
+    """Say now how long this run spent compiling kernels (:meth:`CompileNotice.report`; nothing
+    if every kernel came from the cache): call it when a command's kernels are ready."""
+    if _NOTICE is not None:
+        _NOTICE.report()
 
 
 # ------------------------------------------------------------------ cache keyed on the sources
@@ -135,8 +187,36 @@ def _in_project(py_file: str) -> bool:
     return any(path.is_relative_to(root) for root in project_roots())
 
 
+KERNEL_FOLDER = "hubev_gym-kernels"
+"""The folder of every compiled kernel of the project (:func:`kernel_cache_root`)."""
+
+
+def _package_folder(py_file: str) -> str:
+    """``hubev_gym.plant`` for ``.../hubev_gym/plant/vehicle.py``: a kernel's subfolder (file
+    names are numba's, unique within a package)."""
+    path = Path(py_file).resolve().parent
+    for root in project_roots():
+        if path.is_relative_to(root):
+            return ".".join(path.relative_to(root.parent).parts)
+    return path.name  # pragma: no cover - only project files get a project locator
+
+
 def _project_locator(base: type) -> type:
     class ProjectLocator(base):
+        """numba's ``base`` locator, keyed on all the project's sources, caching in one folder."""
+
+        def __init__(self, py_func, py_file):
+            super().__init__(py_func, py_file)
+            if self._cache_path.endswith("__pycache__"):  # in tree: hubev_gym/__pycache__/<folder>
+                self._cache_path = os.path.join(project_roots()[0], "__pycache__", KERNEL_FOLDER,
+                                                _package_folder(py_file))
+
+        @classmethod
+        def get_suitable_cache_subpath(cls, py_file):
+            # $NUMBA_CACHE_DIR or the user cache: one folder per checkout (its path's hash)
+            checkout = hashlib.sha1(str(project_roots()[0].parent).encode()).hexdigest()[:12]
+            return os.path.join(f"{KERNEL_FOLDER}-{checkout}", _package_folder(py_file))
+
         def get_source_stamp(self):
             return source_digest()
 

@@ -78,7 +78,7 @@ class StraightLine:
     def simulate(self, mu: float, segments: list[tuple[float, float]], v0: float,
                  dt_out: float = 1e-3) -> dict[str, np.ndarray]:
         """Free rolling at ``v0``, then (duration [s], torque command on all wheels [N·m]) segments.
-        Returns t, v, omega (n, 4) sampled every ``dt_out``."""
+        Returns t, v, omega (n, 4), torque (n, 4), filtered a_x (n,) sampled every ``dt_out``."""
         y = np.zeros(10)
         y[0], y[1:5] = v0, v0 / self.R
         atol = np.array([1e-10] + [1e-9] * 4 + [1e-7] * 4 + [1e-9])
@@ -93,4 +93,5 @@ class StraightLine:
             ys.append(sol.y[:, 1:].T)
             y, t0 = sol.y[:, -1].copy(), t1
         big_y = np.vstack(ys)
-        return {"t": np.concatenate(ts), "v": big_y[:, 0], "omega": big_y[:, 1:5]}
+        return {"t": np.concatenate(ts), "v": big_y[:, 0], "omega": big_y[:, 1:5], "torque": big_y[:, 5:9],
+                "axf": big_y[:, 9]}

@@ -3,14 +3,23 @@
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numba
 import pytest
 
-from hubev_gym._numba import COMPILE_NOTICE_ENV, CompileNotice, install_compile_notice, kernel_cache_dir
+from hubev_gym._numba import (
+    COMPILE_NOTICE_ENV,
+    KERNEL_FOLDER,
+    CompileNotice,
+    install_compile_notice,
+    kernel_cache_dir,
+    kernel_cache_root,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -80,18 +89,48 @@ def test_cache_outside_the_package(tmp_path, where):
     first, second = run(), run()
     assert first.returncode == 0, first.stderr
     notices = [line for line in first.stderr.splitlines() if "compiling kernels, first run only" in line]
-    assert len(notices) == 1 and str(cache / "numba") in notices[0]
-    assert "compiling kernels" not in second.stderr, second.stderr
+    # every kernel in one folder, the one the notice names
+    roots = {p.relative_to(cache / "numba").parts[0] for p in (cache / "numba").rglob("*.nbi")}
+    assert len(roots) == 1 and next(iter(roots)).startswith(KERNEL_FOLDER)
+    folder = cache / "numba" / roots.pop()
+    assert len(notices) == 1 and notices[0].endswith(f"cached in {folder}) ..."), notices
+    # and one closing line with the compile time, at exit
+    reports = [line for line in first.stderr.splitlines() if "kernels in" in line]
+    assert len(reports) == 1 and re.match(r"hubev_gym: compiled [1-9]\d* kernels in \d+\.\d s", reports[0])
+    assert "compiling kernels" not in second.stderr and "kernels in" not in second.stderr, second.stderr
     assert first.stdout.split() == ["0", "1"]  # a kernel compiled at import: a miss
     assert second.returncode == 0 and second.stdout.split() == ["1", "0"]  # loaded from the cache
     assert list((cache / "numba").rglob("*.nbi"))  # the index files are there
 
 
 def test_kernel_cache_dir_of_a_shipped_kernel():
+    from baselines.allocation_qp import torque_bounds
     from hubev_gym.plant.vehicle import advance
 
     where = kernel_cache_dir(advance)
     assert where is not None and Path(where).is_dir()
+    # the kernels of every package under one folder (in tree here: the checkout is writable)
+    root = kernel_cache_root(advance)
+    assert Path(where).parent == Path(root) and Path(root).name.startswith(KERNEL_FOLDER)
+    assert kernel_cache_root(torque_bounds) == root != kernel_cache_dir(torque_bounds)
+
+
+def test_report_names_the_real_compile_time(monkeypatch, capsys):
+    """The closing line: the kernels compiled and the wall time they took, said once."""
+    notice = CompileNotice()
+    monkeypatch.setenv(COMPILE_NOTICE_ENV, "1")
+    numba.core.event.register("numba:compile", notice)
+    try:
+        t0 = time.perf_counter()
+        _kernel("hubev_gym.probe4")(1)
+        wall = time.perf_counter() - t0
+    finally:
+        numba.core.event.unregister("numba:compile", notice)
+    assert notice.kernels == 1 and 0.0 < notice.elapsed_s <= wall
+    notice.report()
+    notice.report()
+    err = capsys.readouterr().err
+    assert err.count("compiled 1 kernels in") == 1 and f"in {notice.elapsed_s:.1f} s" in err
 
 
 def test_a_cached_kernel_is_keyed_on_every_project_source(tmp_path, monkeypatch):

@@ -185,5 +185,8 @@ def test_the_simulator_solves_with_the_portable_piqp_build():
     env = gym.make("HubEV-DLC-LowMu-v0")
     policy = make_policy("reference", env)
     env.reset(seed=0)
-    assert env.unwrapped.loop.mpc.solver_build == policy.qp.solver_build == f"piqp.{BUILD}"
+    # the reference's QP with allocation.solver: piqp (its default, exact, has no piqp workspace)
+    piqp_qp = policy.qp.with_solver("piqp")
+    assert env.unwrapped.loop.mpc.solver_build == piqp_qp.solver_build == f"piqp.{BUILD}"
+    assert policy.qp.solver_build == ""
     assert BUILD == "piqp_python"   # the build for any x86-64 CPU, not the avx2 / avx512 one

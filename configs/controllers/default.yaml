@@ -34,7 +34,7 @@ allocation:
   loss_eval_min_torque_nm: 20.0   # g_i of Eq. 9 evaluated at |T| >= 20 N m (1.6 % of peak): eta -> 0 at T -> 0
   loss_coefficient_max_w_per_nm: 200.0  # |g_i| clamp (docs/design.md section 7); the map's g at 20 N m, 1600 rpm is ~120
   wheel_load_floor_n: 100.0       # F_z floor in H of Eq. 39 (a lifted wheel: bound 0, weight finite)
-  solver: piqp                    # the paper's primal-dual interior point; 'daqp' = exact active set
+  solver: exact                   # KKT enumeration (exact); 'piqp' = the paper's primal-dual interior point
 
 phase_plane:
   # Eq. 49: |beta_dot + K1 A* (beta - Delta_d)| = K2 B*. The paper gives no numbers; these are fitted

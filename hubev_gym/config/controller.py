@@ -59,7 +59,9 @@ class AllocationParams:
     loss_coefficient_max_w_per_nm: float = bounded(ge=0.1, le=10_000)
     # F_z floor in H (Eq. 39) for a lifted wheel: >= 1 N (H holds 1 / F_z^2)
     wheel_load_floor_n: float = bounded(ge=1, le=10_000)
-    solver: str = bounded(choices=("piqp", "daqp"), default="piqp")
+    # 'exact': the enumerated KKT solve (baselines/allocation_exact.py); 'piqp' the paper's interior
+    # point; 'daqp' an active set through qpsolvers
+    solver: str = bounded(choices=("exact", "piqp", "daqp"), default="exact")
 
     def check(self) -> list[str]:
         if len(self.wheel_weights) != 4 or min(self.wheel_weights) <= 0:

@@ -354,17 +354,13 @@ def bench_vector_policy(policy: str = "reference", env_id: str = "HubEV-DLC-High
     return out
 
 
-def bench_allocation_qp(env_id: str = "HubEV-DLC-LowMu-v0", max_problems: int = 2000) -> dict:
-    """Median time of :meth:`baselines.allocation_qp.AllocationQP.solve` (feasibility test,
-    prioritised scaling, data fill, piqp, unscaling) over the QPs of one reference episode, next to
-    piqp's own ``update`` + ``solve`` of exactly the same data on a separate workspace with the
-    same settings; ``overhead_ratio`` = ours / piqp's."""
+def _reference_qp_calls(env_id: str, max_problems: int) -> tuple[list, object]:
+    """The arguments of every :meth:`AllocationQP.solve` of one reference episode (seed 0), and
+    the policy's QP."""
     import gymnasium as gym
 
     import hubev_gym  # noqa: F401
-    from hubev_gym.control.piqp_build import piqp_module
     from hubev_gym.registry import make_policy
-    from hubev_gym.status import AllocationStatus
 
     env = gym.make(env_id)
     pol = make_policy("reference", env)
@@ -372,7 +368,7 @@ def bench_allocation_qp(env_id: str = "HubEV-DLC-LowMu-v0", max_problems: int = 
     calls = []
     solve = qp.solve
 
-    def record(*args):  # the arguments of every solve of one episode
+    def record(*args):
         calls.append(tuple(np.copy(a) if isinstance(a, np.ndarray) else a for a in args))
         return solve(*args)
 
@@ -384,25 +380,48 @@ def bench_allocation_qp(env_id: str = "HubEV-DLC-LowMu-v0", max_problems: int = 
         if term or trunc:
             break
     qp.solve = solve
+    env.close()
+    return calls, qp
+
+
+def bench_allocation_qp(env_id: str = "HubEV-DLC-LowMu-v0", max_problems: int = 2000) -> dict:
+    """Median time of :meth:`baselines.allocation_qp.AllocationQP.solve` (feasibility test,
+    prioritised scaling, data fill, solve, unscaling) over the QPs of one reference episode with
+    the exact solver (``allocation.solver: exact``) and with piqp (``piqp``), next to piqp's own
+    ``update`` + ``solve`` of exactly the same data on a separate workspace with the same
+    settings, interleaved; ``overhead_ratio`` = piqp's AllocationQP / piqp native,
+    ``exact_speedup`` = piqp's AllocationQP / the exact one, ``max_torque_diff_rel`` the largest
+    |u_exact − u_piqp| / peak torque."""
+    from hubev_gym.control.piqp_build import piqp_module
+    from hubev_gym.status import AllocationStatus
+
+    calls, ref = _reference_qp_calls(env_id, max_problems)
+    exact, qp = ref.with_solver("exact"), ref.with_solver("piqp")
     native = piqp_module().DenseSolver()
     for name in ("verbose", "compute_timings", "max_iter", "check_duality_gap", "preconditioner_iter"):
         setattr(native.settings, name, getattr(qp.solver_settings, name))
     native.setup(qp.P, qp.c, qp.A, qp.b, None, None, None, qp.xl, qp.xu)
-    ours, theirs = np.empty(len(calls)), np.empty(len(calls))
-    n_scaled = 0
-    for i, args in enumerate(calls):  # interleaved, so machine drift hits both alike
+    t_exact, ours, theirs = np.empty(len(calls)), np.empty(len(calls)), np.empty(len(calls))
+    n_scaled, diff = 0, 0.0
+    for i, args in enumerate(calls):  # interleaved, so machine drift hits all alike
+        t0 = time.perf_counter_ns()
+        u_exact = exact.solve(*args).torque_nm
+        t_exact[i] = time.perf_counter_ns() - t0
         t0 = time.perf_counter_ns()
         res = qp.solve(*args)
         ours[i] = time.perf_counter_ns() - t0
         n_scaled += res.status != AllocationStatus.OPTIMAL
+        diff = max(diff, float(np.abs(u_exact - res.torque_nm).max()) / ref.t_scale)
         P, c, A, b, xl, xu = (np.copy(m) for m in (qp.P, qp.c, qp.A, qp.b, qp.xl, qp.xu))
         t0 = time.perf_counter_ns()
         native.update(P=P, c=c, A=A, b=b, x_l=xl, x_u=xu)
         native.solve()
         theirs[i] = time.perf_counter_ns() - t0
-    med_ours, med_theirs = float(np.median(ours) * 1e-3), float(np.median(theirs) * 1e-3)
-    return {"problems": len(calls), "median_us": med_ours, "piqp_native_median_us": med_theirs,
-            "overhead_ratio": med_ours / med_theirs, "fallback_fraction": n_scaled / len(calls)}
+    med_exact, med_ours, med_theirs = (float(np.median(t) * 1e-3) for t in (t_exact, ours, theirs))
+    return {"problems": len(calls), "exact_median_us": med_exact, "median_us": med_ours,
+            "piqp_native_median_us": med_theirs, "overhead_ratio": med_ours / med_theirs,
+            "exact_speedup": med_ours / med_exact, "max_torque_diff_rel": diff,
+            "fallback_fraction": n_scaled / len(calls)}
 
 
 def print_results(results: dict) -> None:

@@ -35,6 +35,7 @@ import gymnasium as gym
 import numpy as np
 from tqdm import tqdm
 
+from hubev_gym._numba import report_compile_time
 from hubev_gym.config import ConfigError
 from hubev_gym.config.json_file import read_json
 from hubev_gym.envs.options import EnvOptions
@@ -251,6 +252,7 @@ def evaluate(env_id: str, policy: str, episodes: int = 1, seed: int = 0, env_kwa
     env = make_env(env_id, **{**env_kwargs, "record_history": record})
     pol = make_policy(policy, env, **{**(policy_kwargs or {}), **loader_kwargs(policy, trust_pickle)})
     warm_up(env, pol, seed)
+    report_compile_time()  # the kernels are ready: the compile line before the progress bar
     results = []
     for k in tqdm(range(episodes), desc=f"{policy_label(policy)} on {env_id}", unit="episode",
                   disable=not progress, leave=False):
