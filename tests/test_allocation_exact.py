@@ -20,8 +20,10 @@ from hubev_gym.plant.motor import MotorModel
 
 # piqp's interior point run to residuals far below the 1e-9 asked of the comparison (its default
 # 1e-8 leaves up to 2e-4 of the peak torque on the scaled-fallback slivers; at 1e-13 one QP of a
-# DLC-LowMu episode stayed 2.9e-9 off, with an objective 3.6e-12 above the exact one's)
-TIGHT = {"eps_abs": 1e-15, "eps_rel": 1e-15, "check_duality_gap": False, "max_iter": 1000}
+# DLC-LowMu episode stayed 2.9e-9 off, with an objective 3.6e-12 above the exact one's): the
+# tightest residual piqp reaches on the problem
+TIGHT = [{"eps_abs": eps, "eps_rel": eps, "check_duality_gap": False, "max_iter": 1000}
+         for eps in (1e-15, 1e-14, 1e-13)]
 AGREE = 1e-9  # |u_exact − u_piqp| / peak torque
 
 
@@ -33,9 +35,12 @@ def _qp(controller, vehicle, solver: str = "exact") -> AllocationQP:
 
 def piqp_tight(qp: AllocationQP, lo: np.ndarray, hi: np.ndarray) -> np.ndarray | None:
     """piqp (qpsolvers) on the QP ``qp`` last handed to its solver: the torques [N·m]."""
-    x = solve_qp(np.ascontiguousarray(qp.P), qp.c, A=np.ascontiguousarray(qp.A), b=qp.b, lb=qp.xl, ub=qp.xu,
-                 solver="piqp", **TIGHT)
-    return None if x is None else np.clip((x[:4] - x[4:]) * qp.t_scale, lo, hi)
+    for settings in TIGHT:
+        x = solve_qp(np.ascontiguousarray(qp.P), qp.c, A=np.ascontiguousarray(qp.A), b=qp.b, lb=qp.xl,
+                     ub=qp.xu, solver="piqp", **settings)
+        if x is not None:
+            return np.clip((x[:4] - x[4:]) * qp.t_scale, lo, hi)
+    return None
 
 
 def test_exact_agrees_with_piqp_on_the_400_problem_cross_check(controller, vehicle):
@@ -55,7 +60,7 @@ def test_exact_agrees_with_piqp_on_the_400_problem_cross_check(controller, vehic
             worst = max(worst, float(np.abs(u - r.torque_nm).max()) / qp.t_scale)
             candidates.append(r.iterations)
             n += 1
-    print(f"exact vs piqp (1e-13): {n} problems, worst {worst:.1e} of peak, candidates median "
+    print(f"exact vs piqp (tightest residual): {n} problems, worst {worst:.1e} of peak, candidates median "
           f"{np.median(candidates):.0f} max {max(candidates)}")
     assert worst < AGREE
 
