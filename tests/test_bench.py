@@ -17,7 +17,8 @@ def test_mpc_benchmark_reports_every_back_end():
 def test_hubev_bench_prints_the_figures(capsys):
     assert main(["--quick"]) == 0
     out = capsys.readouterr().out
-    for key in ("plant_substeps_per_s", "mpc_piqp_solves_per_s", "closed_loop_us_per_step_dlc_low_mu"):
+    for key in ("plant_substeps_per_s", "mpc_piqp_solves_per_s", "closed_loop_us_per_step_dlc_low_mu",
+                "allocation_qp_exact_speedup_HubEV-DLC-LowMu-v0", "allocation_qp_max_torque_diff_rel_"):
         assert key in out
 
 

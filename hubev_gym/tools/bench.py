@@ -427,4 +427,6 @@ def bench_allocation_qp(env_id: str = "HubEV-DLC-LowMu-v0", max_problems: int = 
 def print_results(results: dict) -> None:
     width = max(len(k) for k in results)
     for k, v in results.items():
-        print(f"{k:<{width}}  {v:,.2f}" if isinstance(v, float) else f"{k:<{width}}  {v}")
+        if isinstance(v, float):  # a small figure (a relative difference) in scientific notation
+            v = f"{v:.2e}" if v != 0.0 and abs(v) < 0.01 else f"{v:,.2f}"
+        print(f"{k:<{width}}  {v}")
