@@ -35,8 +35,8 @@ KKT conditions (:mod:`baselines.allocation_exact`: no iteration tolerance, ~1 ca
 solve, within 1e-9 of the peak torque of piqp run to 1e-13 residuals; one compiled call for all
 copies of a batch, :func:`solve_exact_rows`); ``piqp`` is piqp's dense interior-point method (the
 paper's "primal-dual interior-point method"), set up once and updated every step; ``daqp`` uses
-daqp's active-set method through qpsolvers. Variables are scaled by the motor's peak torque and the equality rows
-by their magnitudes, so the solver's default tolerances mean the same thing on every road.
+daqp's active-set method through qpsolvers. Variables are scaled by the motor's peak torque and the
+equality rows by their magnitudes, so the solver's default tolerances mean the same thing on every road.
 """
 
 from __future__ import annotations
