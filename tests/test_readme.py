@@ -326,8 +326,7 @@ def test_leaderboard_tables(board, env_id):
 @slow
 def test_readme_glance_table(board):
     """The README's results at a glance: its rows are the held-out board's (same order), every
-    number but the wall-time ``ctrl ms/step`` is the board's mean, and ``vs oracle`` is ``—``
-    where the board has none."""
+    number is the board's mean, and ``vs oracle`` is ``—`` where the board has none."""
     from hubev_gym.tools.board_stats import VS_ORACLE
 
     table = pinned_table("glance")
@@ -337,9 +336,10 @@ def test_readme_glance_table(board):
     names = [re.sub(r" \((?!3 seeds\))[^)]*\)", "", r[0]) for r in table[1:]]
     assert names == [n for n in order if n in names], names
     keys = ("completed", "battery_wh_per_km", "motor_loss_kj", VS_ORACLE, "max_abs_yaw_rate_error")
+    assert all(len(row) == len(keys) + 1 for row in table), "one column per key"
     for name, row in zip(names, table[1:], strict=True):
         e = entries[name]
-        for cell, key in zip(row[1:6], keys, strict=True):
+        for cell, key in zip(row[1:], keys, strict=True):
             if key == VS_ORACLE and e[VS_ORACLE] is None:
                 assert cell == "—", (name, cell)
             else:
@@ -388,7 +388,8 @@ def test_markers_are_all_checked():
     names = set(found)
     tested = {"returns", "idle-models", "paper-s1", "paper-s2", "paper-idle", "paper-sweep",
               "paper-ablation", "sim-uniform", "idle-assumption", "near-limit", "esc", "split-mu",
-              "faults", "suite-standard", "env-ids", "fuzz", "oracle", "glance"} | BOARD_MARKERS
+              "faults", "suite-standard", "env-ids", "fuzz", "oracle", "glance", "heavy-faults",
+              "cycles"} | BOARD_MARKERS
     assert names == tested, names ^ tested
 
 
@@ -478,6 +479,38 @@ def test_fault_table():
         expected = "pass" if m["fault_pass"] else m["termination_reason"].replace("_", "-")
         assert row[2] == expected, row
         for cell, key in zip(row[3:], keys, strict=True):
+            check(cell, m[key])
+
+
+@slow
+def test_heavy_fault_table():
+    """Each heavy-fault cell: the graded score against the healthy twin and Δ max |e| (seed 0)."""
+    from hubev_gym.families.motor_fault import evaluate_with_healthy_twin
+
+    table = pinned_table("heavy-faults")
+    policies = table[0][1:]
+    assert len(table) == 7
+    assert policies == ["reference", "stability_only", "uniform", "exact_loss", "no_control"]
+    for row in table[1:]:
+        for policy, cell in zip(policies, row[1:], strict=True):
+            m = evaluate_with_healthy_twin(f"HubEV-Fault-Accel-{row[0]}-v0", policy, 1, 0,
+                                           record=False, progress=False)[1][0].metrics
+            check(cell, m["fault_score"], m["fault_delta_lateral_m"])
+
+
+@slow
+def test_drive_cycle_table():
+    """Each drive cycle's row: a whole cycle of the policy (seed 0), every column its metric."""
+    from hubev_gym.tools.evaluation import evaluate
+
+    keys = ("cycle_wh_per_km", "cycle_kwh_per_100km", "cycle_regenerated_kj", "cycle_friction_brake_kj",
+            "cycle_recuperation_share", "cycle_ohmic_loss_kj", "cycle_soc_end", "cycle_trace_violation_s")
+    rows = pinned_table("cycles")[1:]
+    assert {r[0] for r in rows} == {"WLTC", "UDDS", "HWFET", "US06"}
+    for row in rows:
+        m = evaluate(f"HubEV-Cycle-{row[0]}-v0", row[1], 1, 0, record=False, progress=False)[0]["episodes"][0]
+        assert m["completed"], row[:2]
+        for cell, key in zip(row[2:], keys, strict=True):
             check(cell, m[key])
 
 
