@@ -96,6 +96,7 @@ def test_bootstrap_interval_of_nonnegative_data_lies_in_the_support_around_the_m
     assert min(values) - ulp <= lo and hi <= max(values) + ulp, (lo, hi)
 
 
+@pytest.mark.slow
 def test_coverage_on_exponential_samples():
     """2000 samples of 20 from Exp(1) (true mean 1): the interval covers 1 in 0.90-0.96 of them.
     No interval reaches 95 % on so skewed a mean at n = 20; a 20 000-sample simulation gives this

@@ -59,7 +59,13 @@ def run_case(path: str, value: Any, steps: int = STEPS) -> str:
     return bounds.run_case(path, value, steps, ENV)
 
 
-@pytest.mark.parametrize(("path", "end", "value"), CASES, ids=[f"{p}-{e}" for p, e, _ in CASES])
+SLOW_CASES = {("controller_overrides.mpc.control_horizon", "low")}
+"""Cases of more than a minute on two cores (the slow tier)."""
+
+
+@pytest.mark.parametrize(("path", "end", "value"), [
+    pytest.param(p, e, v, id=f"{p}-{e}", marks=[pytest.mark.slow] if (p, e) in SLOW_CASES else [])
+    for p, e, v in CASES])
 def test_a_field_at_its_bound_steps_or_is_refused_in_one_line(path, end, value):
     run_case(path, value)
 

@@ -413,6 +413,7 @@ def _mul_add(a, b, c):
     return a * b + c
 
 
+@pytest.mark.slow
 def test_no_fma_contraction():
     """numba without fastmath does not fuse a*b + c: with FMA, (1+2^-30)(1-2^-30) - 1 = -2^-60."""
     a, b = 1.0 + 2.0**-30, 1.0 - 2.0**-30
@@ -509,6 +510,7 @@ def _cpu_has_fma() -> bool:
     return " fma " in flags and " avx2 " in flags
 
 
+@pytest.mark.slow
 def test_same_bits_across_cpus(tmp_path):
     """sha256 of every function's outputs on fixed inputs (the accuracy test's generators, ~25,000
     per function) under (a) the default environment, (b) ``NUMBA_CPU_NAME=generic`` (numba

@@ -61,7 +61,8 @@ print(sum(stats.cache_hits.values()), sum(stats.cache_misses.values()))
 """
 
 
-@pytest.mark.parametrize("where", ["numba_cache_dir", "read_only_package"])
+@pytest.mark.parametrize("where", ["numba_cache_dir",
+                                   pytest.param("read_only_package", marks=pytest.mark.slow)])
 def test_cache_outside_the_package(tmp_path, where):
     """An install whose package folder is not writable (or ``NUMBA_CACHE_DIR``) caches the kernels
     elsewhere: the first import compiles and says so once, naming the folder; the second loads
