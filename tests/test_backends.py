@@ -59,6 +59,7 @@ def board(out, *extra: str) -> None:
         assert main([*GRID, "--out", str(out), *extra]) == 0
 
 
+@pytest.mark.slow
 def test_ray_board_equals_local_board(tmp_path):
     """2 policies × 2 env ids (one deterministic, one with different scenarios per seed) × 2
     episodes, on a local Ray instance of 2 CPUs started by the command."""
