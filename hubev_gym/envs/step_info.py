@@ -9,23 +9,23 @@ replay buffer or a vector wrapper stacks them): which keys depends only on the o
 three rows), never on the step. Reset's values of the step keys are those of a step that did
 nothing (zeros, False, ``demand_reachable`` True).
 
-=========================  ================================  =====================================
-key                        per copy                          batched (N copies)
-=========================  ================================  =====================================
-``context``                :class:`AllocationContext`        :class:`ContextArray` object (N,)
-``termination_reason``     str (``"running"`` until the end)  object (N,) of str
-``termination_code``       int (:data:`TERMINATION_CODES`)   int64 (N,)
-``action_clipped``         bool                              bool (N,)
-``torque_cmd_nm``          float64 (4,) [N·m]                float64 (N, 4)
-``loss_power_w``           float [W]                         float64 (N,)
-``reward_terms``           {term: float}                     {term: float64 (N,)}
-``cost``, ``costs``        float, {constraint: float}        float64 (N,), {constraint: (N,)}
-``allocation_residual``    float64 (2,) [N, N·m]             float64 (N, 2)
-``scenario_draw``          {quantity: float} (randomize)     {quantity: float64 (N,)}
-``counterfactual_loss_w``  float [W] (the energy signal on)  float64 (N,)
-``safety_layer_acted``     bool (a safety layer)             bool (N,)
-``demand_reachable``       bool (the mode reports it)        bool (N,)
-=========================  ================================  =====================================
+=========================  ==================================  =====================================
+key                        per copy                            batched (N copies)
+=========================  ==================================  =====================================
+``context``                :class:`AllocationContext`          :class:`ContextArray` object (N,)
+``termination_reason``     str (``"running"`` until the end)    object (N,) of str
+``termination_code``       int (:data:`TERMINATION_CODES`)     int64 (N,)
+``action_clipped``         bool                                bool (N,)
+``torque_cmd_nm``          float64 (4,) [N·m]                  float64 (N, 4)
+``loss_power_w``           float [W]                           float64 (N,)
+``reward_terms``           {term: float}                       {term: float64 (N,)}
+``cost``, ``costs``        float, {constraint: float}          float64 (N,), {constraint: (N,)}
+``allocation_residual``    float64 (2,) [N, N·m]               float64 (N, 2)
+``scenario_draw``          {quantity: float} (randomize)       {quantity: float64 (N,)}
+``counterfactual_loss_w``  float [W] (the energy signal on)    float64 (N,)
+``safety_layer_acted``     bool (a safety layer)               bool (N,)
+``demand_reachable``       bool (the mode reports it)          bool (N,)
+=========================  ==================================  =====================================
 
 With the option ``numeric_info=True`` the info is flat and every value a number or an array (what
 TorchRL's ``GymWrapper`` and tensor replay buffers store): a nested dict's entries become keys

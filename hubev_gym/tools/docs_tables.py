@@ -119,7 +119,7 @@ def observation() -> str:
 
 
 def action_modes() -> str:
-    """The action modes of the registry: shape and the torques they give."""
+    """The action modes of the registry: shape, the torques they give, each entry's name and unit."""
     from hubev_gym.actions.registry import action_mode, action_mode_names
 
     rows = []
@@ -130,10 +130,12 @@ def action_modes() -> str:
                 f"`{name}`",
                 f"Box(−1, 1, {m.shape})",
                 _rst_to_md(m.doc),
+                "; ".join(f"`{n}` [{u}]" for n, u in zip(m.names, m.units, strict=True)),
                 "yes" if m.reports_demand_reachable else "no",
             )
         )
-    return _table(("`action_mode`", "space", "wheel torques", '`info["demand_reachable"]`'), rows)
+    return _table(("`action_mode`", "space", "wheel torques", "entries (`action_names` [what a = ±1 means])",
+                   '`info["demand_reachable"]`'), rows)
 
 
 def info_keys() -> str:
