@@ -262,7 +262,7 @@ def commands() -> str:
     for name, target in re.findall(r'^([\w-]+) = "([\w.:]+)"', section, re.M):
         module = target.split(":")[0]
         source = (ROOT / Path(*module.split("."))).with_suffix(".py").read_text()
-        doc = " ".join((ast.get_docstring(ast.parse(source)) or "").split())
+        doc = " ".join((ast.get_docstring(ast.parse(source)) or "").split("\n\n", 1)[0].split())
         line = re.sub(r"^``[\w-]+``:\s*", "", doc)
         line = re.sub(r"\s*\(:mod:`[^`]+`\)\.?$", "", line)
         rows.append((f"`{name}`", line, f"`{module}`"))
