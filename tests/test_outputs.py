@@ -301,7 +301,8 @@ def test_check_output_dir_creates_and_probes(tmp_path):
 # ---------------------------------------------------------------- one-line errors
 REQUIRED = {"hubev-train": ["--algo", "sac", "--out", "unused"],
             "hubev-tune": ["--algo", "sac", "--timesteps", "100", "--out", "unused"],
-            "hubev-dataset": ["--policy", "uniform", "--out", "unused"]}
+            "hubev-dataset": ["--policy", "uniform", "--out", "unused"],
+            "hubev-limits": ["table"]}
 
 
 @pytest.mark.parametrize("command", sorted(console_scripts()))

@@ -312,9 +312,14 @@ def test_a_killed_trial_is_failed_by_the_next_run_not_running_for_ever(files, tm
 
 
 def trials_of(storage: str) -> list:
+    """The study's trials, or none while the other process is still creating the study (the
+    storage's schema is stamped by whichever process gets there first: the other one sees an
+    integrity error)."""
+    import sqlalchemy.exc
+
     try:
         return optuna.load_study(study_name="s", storage=storage).trials
-    except (KeyError, ValueError, optuna.exceptions.StorageInternalError):   # not created yet
+    except (KeyError, ValueError, optuna.exceptions.StorageInternalError, sqlalchemy.exc.SQLAlchemyError):
         return []
 
 

@@ -167,7 +167,7 @@ class BrakeParams:
     # per axle (both wheels): a mid-size car's discs give ~1.1 g at the wheels with the usual
     # ~70/30 split (m g R = 4850 N m for 1580 kg at R = 0.313 m); 100 N m .. a truck's 50 kN m
     max_torque_front_axle_nm: float = bounded(ge=100, le=50_000, default=3600.0)
-    max_torque_rear_axle_nm: float = bounded(ge=100, le=50_000, default=1600.0)
+    max_torque_rear_axle_nm: float = bounded(ge=100, le=50_000, default=1600.0)  # the same range
     # first-order lag of the brake pressure (torque): 70 ms, the middle of the 50-100 ms that
     # first-order models of a hydraulic brake's pressure build-up use; 5 ms .. 0.5 s
     pressure_time_constant_s: float = bounded(ge=0.005, le=0.5, default=0.07)
@@ -191,16 +191,16 @@ class BatteryParams:
     Default: 96 NMC cells in series (a 400 V class pack of ~60 kWh, 165 Ah): the cell's OCV at
     SOC 0, 10, ..., 100 % is a representative NMC curve (3.0 .. 4.2 V, the shape of published
     NMC OCV tables, e.g. the ``OCV(SOC)`` of Plett, Battery Management Systems vol. 1, ch. 2),
-    times 96; R = 0.1 Ω for the pack (a ~1 mΩ 60 Ah-class cell: 96 in series, 165 Ah as ~3 in
-    parallel); the charge limit 60 kW (~1C regeneration)."""
+    times 96; R = 0.1 Ω for the pack (~3 mΩ cells of ~55 Ah, 96 in series and 3 in parallel:
+    96 × 3 mΩ / 3 ≈ 0.1 Ω); the charge limit 60 kW (~1C regeneration)."""
 
     capacity_ah: float = bounded(ge=1, le=2000, default=165.0)  # a 1 Ah scooter pack .. a bus
     # SOC grid 0, 10, ..., 100 % (11 values, increasing), pack open-circuit voltage [V]
     ocv_v: tuple[float, ...] = bounded(ge=1, le=2000, default=(
         288.0, 331.2, 341.8, 348.5, 353.3, 358.1, 366.7, 376.3, 386.9, 393.6, 403.2))
-    internal_resistance_ohm: float = bounded(ge=0, le=10, default=0.1)
-    charge_power_max_w: float = bounded(gt=0, le=1_000_000, default=60_000.0)
-    initial_soc: float = bounded(ge=0.05, le=1, default=0.8)
+    internal_resistance_ohm: float = bounded(ge=0, le=10, default=0.1)  # 0: ideal .. a worn 12 V pack
+    charge_power_max_w: float = bounded(ge=100, le=1_000_000, default=60_000.0)  # 100 W .. a 1 MW charger
+    initial_soc: float = bounded(ge=0.05, le=1, default=0.8)  # above the 5 % a BMS keeps in reserve
 
     def check(self) -> list[str]:
         if len(self.ocv_v) != 11:
