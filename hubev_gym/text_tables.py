@@ -6,9 +6,11 @@ import argparse
 import re
 import shutil
 import textwrap
+from collections.abc import Mapping
 
 _CELL_BORDER = re.compile(r"(?<!\\)\|")  # a "|" that is not escaped
 _MD_ESCAPE = re.compile(r"\\([\\`*_{}\[\]()#+\-.!|<>~])")
+_NBSP = "\u00a0"  # textwrap does not break there
 _RULE = re.compile(r"^:?-{3,}:?$")
 _NUM = r"[-+]?\d[\d.,]*"
 _NUMBER = re.compile(rf"^{_NUM}=?( ± {_NUM})?( \[{_NUM}, {_NUM}\])?( \(seeds {_NUM} to {_NUM}\))?$|^—$|^nan$")
@@ -16,11 +18,19 @@ _NUMBER = re.compile(rf"^{_NUM}=?( ± {_NUM})?( \[{_NUM}, {_NUM}\])?( \(seeds {_
 with a training-seed spread ``(seeds 1.2 to 1.8)``, ``—``."""
 
 
-def plain_text(md: str) -> str:
+ARROWS = {1: "↑", -1: "↓"}
+"""The mark a header gets by its column's direction: 1 = higher is better, −1 = lower is better."""
+LEGEND = "↑ higher is better, ↓ lower is better"
+"""The line printed under a table whose headers carry an arrow."""
+
+
+def plain_text(md: str, better: Mapping[str, int] | None = None) -> str:
     """Markdown as terminal text: tables as aligned columns (numbers right-aligned) whose cells
     have no Markdown escapes (``\\|`` → ``|``), fitting the terminal's width (headers wrapped,
     then blocks of columns: :func:`_text_table`), headings without their ``#`` and underlined,
-    code spans and bold without their markers."""
+    code spans and bold without their markers. ``better`` maps a header (as printed: no escapes)
+    to its direction (:data:`ARROWS`): the printed header gets the arrow, the Markdown keeps its
+    own; a table with an arrowed header is followed by :data:`LEGEND`."""
     out: list[str] = []
     table: list[str] = []
     for line in md.splitlines():
@@ -28,11 +38,11 @@ def plain_text(md: str) -> str:
             table.append(line)
             continue
         if table:
-            out += _text_table(table)
+            out += _text_table(table, better=better)
             table = []
         out += _text_line(line)
     if table:
-        out += _text_table(table)
+        out += _text_table(table, better=better)
     return "\n".join(out)
 
 
@@ -54,14 +64,17 @@ def table_width() -> int:
     return max(shutil.get_terminal_size((80, 24)).columns, 40)
 
 
-def _text_table(rows: list[str], width: int | None = None) -> list[str]:
+def _text_table(rows: list[str], width: int | None = None,
+                better: Mapping[str, int] | None = None) -> list[str]:
     """A Markdown table as aligned columns fitting ``width`` (:func:`table_width`): headers wrap
     onto several lines to the width of their column's values, and a table still too wide is cut
-    into blocks of columns, each repeating the first (the row's name)."""
+    into blocks of columns, each repeating the first (the row's name). Headers named in
+    ``better`` get their arrow (:data:`ARROWS`); any arrowed header adds :data:`LEGEND` below."""
     cells = [[_unescape(c.strip()) for c in _CELL_BORDER.split(r.strip().strip("|"))] for r in rows]
     cells = [r for r in cells if not all(_RULE.match(c) for c in r)]
     n = max(len(r) for r in cells)
     cells = [r + [""] * (n - len(r)) for r in cells]
+    cells[0] = [_arrowed(h, (better or {}).get(h, 0)) for h in cells[0]]
     width = table_width() if width is None else width
     body = cells[1:]
     numeric = [all(_NUMBER.match(r[k]) for r in body) and len(cells) > 1 for k in range(n)]
@@ -73,11 +86,21 @@ def _text_table(rows: list[str], width: int | None = None) -> list[str]:
         if out:
             out.append("")
         out += _block(cells, group, widths, numeric)
+    if any(h.endswith(tuple(ARROWS.values())) for h in cells[0]):
+        out.append(LEGEND)
     return out
 
 
+def _arrowed(header: str, direction: int) -> str:
+    """``header`` with the arrow of ``direction`` (none for 0 or when it already ends with one),
+    bound to the last word by a no-break space so that wrapping never leaves it alone on a line."""
+    if header.endswith(tuple(ARROWS.values())):
+        return header[:-1].rstrip() + _NBSP + header[-1]
+    return header if direction == 0 else f"{header}{_NBSP}{ARROWS[direction]}"
+
+
 def _longest_word(text: str) -> int:
-    return max((len(w) for w in text.split()), default=0)
+    return max((len(w) for w in text.split(" ")), default=0)
 
 
 def _column_groups(widths: list[int], width: int) -> list[list[int]]:
@@ -96,7 +119,8 @@ def _column_groups(widths: list[int], width: int) -> list[list[int]]:
 
 def _block(cells: list[list[str]], cols: list[int], widths: list[int], numeric: list[bool]) -> list[str]:
     """The columns ``cols`` of the table: the header wrapped to each column's width, a rule, the rows."""
-    head = [textwrap.wrap(cells[0][k], widths[k], break_on_hyphens=False) or [""] for k in cols]
+    head = [[w.replace(_NBSP, " ") for w in textwrap.wrap(cells[0][k], widths[k], break_on_hyphens=False)]
+            or [""] for k in cols]
     depth = max(len(h) for h in head)
     head = [[""] * (depth - len(h)) + h for h in head]  # headers end on the line above the rule
 

@@ -131,3 +131,41 @@ def test_a_training_seeds_model_is_named_by_its_configuration_and_seed():
     assert seed_set("HubEV-Random-v0", HELD_OUT_SEEDS[0], 3) == " (held-out test seeds)"
     assert seed_set("HubEV-Random-v0", 0, 3) == " (training seeds)"
     assert seed_set("HubEV-DLC-LowMu-v0", 0, 3) == ""
+
+
+@pytest.mark.slow
+def test_minari_load_dataset_reads_a_hubev_dataset(tmp_path, monkeypatch):
+    """``hubev-dataset``'s writer (two episodes of ``uniform`` on the 1-2 s DLC scenario) under
+    ``$MINARI_DATASETS_PATH/<id>``, loaded by Minari's own ``load_dataset(id)``: Minari's
+    convention (T actions, T + 1 observations), shapes of the env's spaces, every action inside
+    the action space, finite rewards, the reset seeds, and the env Minari recovers from the
+    stored spec is the dataset's env. The stored spaces are JSON, the arrays HDF5: nothing is
+    unpickled (the stored spec is the project's own id, so making it runs no foreign code)."""
+    minari = pytest.importorskip("minari")
+    from agents.dataset import write_dataset
+
+    env_id, dataset_id = "HubEV-DLC-HighMu-v0", "hubev/uniform-absolute-v0"
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path))
+    summary = write_dataset(tmp_path / dataset_id, "uniform", env_id=env_id, episodes=2, seed=0)
+    env = gym.make(env_id)
+    data = minari.load_dataset(dataset_id)
+    assert data.total_episodes == 2 and data.total_steps == summary["steps"]
+    assert data.observation_space == env.observation_space and data.action_space == env.action_space
+    episodes = list(data.iterate_episodes())
+    assert [int(e.id) for e in episodes] == [0, 1]
+    for ep in episodes:
+        steps = len(ep.actions)
+        assert steps > 0 and ep.observations.shape == (steps + 1, *env.observation_space.shape)
+        assert ep.actions.shape == (steps, *env.action_space.shape) and ep.rewards.shape == (steps,)
+        assert all(env.action_space.contains(a) for a in ep.actions)
+        assert all(env.observation_space.contains(o) for o in ep.observations)
+        assert np.isfinite(ep.rewards).all()
+        assert ep.terminations[-1] or ep.truncations[-1]   # each stored episode ended
+    first, _ = env.reset(seed=0)
+    np.testing.assert_array_equal(episodes[0].observations[0], first)   # episode 0 is seed 0's
+    sampled = data.sample_episodes(1)
+    assert len(sampled) == 1 and sampled[0].id in (0, 1)
+    recovered = data.recover_environment()
+    assert recovered.spec.id == env_id and recovered.observation_space == env.observation_space
+    recovered.close()
+    env.close()

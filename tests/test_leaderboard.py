@@ -269,7 +269,8 @@ def test_terminal_tables_are_plain_text(tiny_board):
               if _is_rule(ln) and _header(lines, i)[0] == "rank"]
     start = blocks[0][0]  # the board's first block of columns (the others repeat its first column)
     header = [cell for _, cells in blocks for cell in cells]
-    assert "max |γ−γd| rad/s" in header and "max |β| °" in header
+    assert "max |γ−γd| rad/s ↓" in header and "max |β| ° ↓" in header and "completed % ↑" in header
+    assert "rank" in header and "↑ higher is better, ↓ lower is better" in lines   # the arrows' legend
     assert max(len(ln) for ln in lines if _is_rule(ln)) <= 80  # fits the terminal (80 without one)
     assert sorted(ln.split()[1] for ln in lines[start:start + 3]) == ["exact_loss", "reference", "uniform"]
     md = (tiny_board / "leaderboard.md").read_text()
@@ -286,6 +287,22 @@ def test_plain_text_aligns_columns_and_unescapes_cells():
     assert set(rule.replace(" ", "")) == {"-"}
     assert first.index("0.20") + 4 == second.index("12.00") + 5   # numbers right-aligned
     assert first.endswith("x") and second.endswith("y")
+
+
+def test_plain_text_marks_which_way_is_better(monkeypatch):
+    """Headers named in ``better`` get ↑/↓ bound to their last word (a narrow column never
+    wraps the arrow onto a line of its own) and the table gets the legend; the Markdown is not
+    changed, and a header with no direction keeps its text."""
+    md = "| policy | motor loss kJ | completed % | note |\n|---|---|---|---|\n| a | 1.25 | 100 | x |\n"
+    better = {"motor loss kJ": -1, "completed %": 1, "note": 0}
+    monkeypatch.setenv("COLUMNS", "40")   # 44 columns at full width: the headers wrap
+    lines = plain_text(md, better=better).splitlines()
+    assert lines[-1] == "↑ higher is better, ↓ lower is better" and len(lines) > 4
+    head = lines[:-3]
+    assert any("kJ ↓" in ln for ln in head) and any("% ↑" in ln for ln in head)
+    assert not [ln for ln in head if set(ln.split()) & {"↑", "↓"} and len(ln.split()) == 1]
+    assert "note ↑" not in "\n".join(lines) and "note ↓" not in "\n".join(lines)
+    assert plain_text(md) == plain_text(md, better={}) and "higher is better" not in plain_text(md)
 
 
 def test_display_names_are_unique():
@@ -525,8 +542,11 @@ def test_one_episode_on_a_deterministic_scenario_has_no_interval(tmp_path):
     assert not [c for c in cells.values() if "[" in c or "(n=" in c or "±" in c], cells
     assert "Deterministic scenario and policies" in md
     text = terminal.getvalue()
-    line = next(ln for ln in text.splitlines() if ln.split()[:2] == ["1", "uniform"])
-    assert line.split()[2:4] == ["100", "100"] and "[" not in line and line.count("(n=") == 1
+    lines = text.splitlines()   # the row in every block of columns (each starts with the rank)
+    row = [ln for i, ln in enumerate(lines) if i and _is_rule(lines[i - 1]) and ln.split()[:1] == ["1"]]
+    assert len(row) >= 1 and row[0].split()[:4] == ["1", "uniform", "100", "100"]
+    line = " ".join(row)
+    assert "[" not in line and "±" not in line and line.count("(n=") == 1
     entry = json.loads((out / "leaderboard.json").read_text())["board"]["HubEV-DLC-HighMu-v0"][0]
     assert entry["deterministic"] is True and entry["deterministic_scenario"] is True
     assert entry["completed_lo"] == pytest.approx(100 * wilson_interval(1, 1)[0])   # kept, not printed

@@ -9,6 +9,7 @@ from hubev_gym.cli import CliParser, add_overwrite, cli, command_line
 from hubev_gym.text_tables import plain_text
 from hubev_gym.tools.outputs import check_output_dir
 from hubev_gym.tools.paper import (
+    BETTER,
     ablation,
     accel_sweep,
     check_claims,
@@ -40,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     claims = check_claims(results)
     write_outputs(results, claims, sweep, args.out, figures=not args.no_figures, ablation_rows=rows,
                   idle_rows=idle_rows, command=command_line("hubev-paper", argv))
-    print(plain_text(markdown(results, claims, sweep, rows, idle_rows)))
+    print(plain_text(markdown(results, claims, sweep, rows, idle_rows), better=BETTER))
     print(f"wrote {args.out / 'paper.md'}, {args.out / 'paper.json'} and the figures under {args.out}")
     return 0
 

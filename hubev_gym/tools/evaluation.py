@@ -279,14 +279,18 @@ def evaluate(env_id: str, policy: str, episodes: int = 1, seed: int = 0, env_kwa
 
 
 TABLE_COLUMNS = (("seed", "seed", "{}"), ("termination_reason", "result", "{}"),
-                 ("battery_energy_kj", "battery kJ", "{:.1f}"), ("battery_wh_per_km", "Wh/km", "{:.1f}"),
-                 ("motor_loss_kj", "motor loss kJ", "{:.2f}"),
-                 ("idle_drag_kj", "of it idle drag kJ", "{:.2f}"),
-                 ("max_abs_yaw_rate_error", "max \\|γ−γd\\| rad/s", "{:.4f}"),
-                 ("max_abs_sideslip_deg", "max \\|β\\| °", "{:.2f}"),
-                 ("max_slip_ratio", "max slip", "{:.3f}"),
-                 ("max_lateral_deviation_m", "max lat m", "{:.2f}"),
-                 ("controller_ms_per_step", "ctrl ms", "{:.3f}"))
+                 ("battery_energy_kj", "battery kJ ↓", "{:.1f}"),
+                 ("battery_wh_per_km", "battery Wh/km ↓", "{:.1f}"),
+                 ("motor_loss_kj", "motor loss kJ ↓", "{:.2f}"),
+                 ("idle_drag_kj", "of it idle drag kJ ↓", "{:.2f}"),
+                 ("max_abs_yaw_rate_error", "max \\|γ−γd\\| rad/s ↓", "{:.4f}"),
+                 ("max_abs_sideslip_deg", "max \\|β\\| ° ↓", "{:.2f}"),
+                 ("max_slip_ratio", "max slip ↓", "{:.3f}"),
+                 ("max_lateral_deviation_m", "max lat. dev. m ↓", "{:.2f}"),
+                 ("controller_ms_per_step", "ctrl ms/step ↓", "{:.3f}"))
+"""``hubev-eval``'s printed columns: metric key, header (human label, units, ↑/↓ which way is
+better; the legend line comes from :func:`hubev_gym.text_tables.plain_text`), fixed number format.
+``summary.json`` keeps the keys."""
 
 
 def format_table(summary: dict) -> str:
@@ -295,7 +299,7 @@ def format_table(summary: dict) -> str:
     columns = TABLE_COLUMNS
     pass_key = next((k for k in summary["episodes"][0] if k.endswith("_pass")), None)
     if pass_key is not None:
-        columns = TABLE_COLUMNS[:2] + ((pass_key, pass_key.removesuffix("_pass") + " pass", "{}"),) + \
+        columns = TABLE_COLUMNS[:2] + ((pass_key, pass_key.removesuffix("_pass") + " pass ↑", "{}"),) + \
             TABLE_COLUMNS[2:]
     head = "| " + " | ".join(t for _, t, _ in columns) + " |"
     lines = [head, "|" + "---|" * len(columns)]

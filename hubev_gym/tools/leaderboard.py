@@ -166,6 +166,10 @@ STATISTICS = ("Completed and within bounds: % of episodes [Wilson 95 % interval]
               "(net) and return: mean ± half-width of the 95 % Student-t interval; (n=3): fewer than "
               f"{MIN_N} samples, no interval.")
 VS_ORACLE_HEADER = "motor loss vs oracle %"
+BETTER: dict[str, int] = {**{m.header.replace("\\|", "|"): m.better for m in METRICS if m.better},
+                          VS_ORACLE_HEADER: -1, "completed": 1, "passed": 1}
+"""Printed header (no Markdown escapes) → which way is better, 1 higher / −1 lower: the arrows of
+the terminal tables (:func:`hubev_gym.text_tables.plain_text`); the Markdown files keep their headers."""
 SEED_DIR = re.compile(r"seed(\d+)")
 
 

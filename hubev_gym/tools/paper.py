@@ -63,12 +63,25 @@ PAPER = {
                       "max_abs_yaw_rate_error": "<= 0.01", "max_lateral_deviation_m": "<= 0.5"},
     },
 }
-COLUMNS = (("termination_reason", "result"), ("motor_loss_kj", "motor loss kJ"),
-           ("idle_drag_kj", "of it idle drag kJ"), ("battery_energy_kj", "battery kJ"),
-           ("battery_wh_per_km", "battery Wh/km"),
-           ("max_abs_yaw_rate_error", "max \\|γ−γ_d\\| rad/s"), ("max_abs_sideslip_deg", "max \\|β\\| °"),
-           ("max_slip_ratio", "max slip"), ("max_lateral_deviation_m", "max lat. dev. m"),
-           ("boundary_violations", "lane violations"), ("controller_ms_per_step", "ctrl ms/step"))
+COLUMNS = (("termination_reason", "result", "{}", 0), ("motor_loss_kj", "motor loss kJ", "{:.2f}", -1),
+           ("idle_drag_kj", "of it idle drag kJ", "{:.2f}", -1),
+           ("battery_energy_kj", "battery kJ", "{:.1f}", -1),
+           ("battery_wh_per_km", "battery Wh/km", "{:.1f}", -1),
+           ("max_abs_yaw_rate_error", "max \\|γ−γ_d\\| rad/s", "{:.4f}", -1),
+           ("max_abs_sideslip_deg", "max \\|β\\| °", "{:.2f}", -1),
+           ("max_slip_ratio", "max slip", "{:.3f}", -1),
+           ("max_lateral_deviation_m", "max lat. dev. m", "{:.2f}", -1),
+           ("boundary_violations", "lane violations", "{:.0f}", -1),
+           ("controller_ms_per_step", "ctrl ms/step", "{:.3f}", -1))
+"""The scenario tables' columns: metric key, header (label and units), fixed number format, which
+way is better (1 higher, −1 lower, 0 neither; the terminal's arrows, :data:`BETTER`)."""
+BETTER = {h.replace("\\|", "|"): b for _, h, _, b in COLUMNS if b}
+"""Printed header → which way is better, for :func:`hubev_gym.text_tables.plain_text`."""
+PAPER_LABELS = {"completed": "completed {}", "motor_loss_kj": "motor loss {} kJ",
+                "max_abs_sideslip_deg": "max \\|β\\| {}°", "max_slip_ratio": "max slip {}",
+                "max_abs_yaw_rate_error": "max \\|γ−γ_d\\| {} rad/s",
+                "max_lateral_deviation_m": "max lat. dev. {} m"}
+"""The "paper" column's wording of a :data:`PAPER` figure, by metric key (``max |β| > 12°``)."""
 
 
 def run_scenarios(episodes_kwargs: dict | None = None, progress: bool = False) -> dict[str, dict[str, Any]]:
@@ -173,12 +186,17 @@ def check_claims(results: dict[str, dict[str, Any]]) -> list[dict]:
     return claims
 
 
-def _fmt(value: Any) -> str:
+def _fmt(value: Any, fmt: str = "{}") -> str:
     if isinstance(value, bool):
         return "yes" if value else "no"
-    if isinstance(value, float):
-        return f"{value:.4g}" if math.isfinite(value) else str(value)
+    if isinstance(value, float | int):
+        return fmt.format(value) if math.isfinite(value) else str(value)
     return str(value)
+
+
+def _paper_cell(figures: dict) -> str:
+    """The paper's figures of one run in words (:data:`PAPER_LABELS`), or ``—``."""
+    return ", ".join(PAPER_LABELS[k].format(_fmt(v)) for k, v in figures.items()) or "—"
 
 
 def idle_markdown(rows: list[dict]) -> list[str]:
@@ -207,11 +225,12 @@ def markdown(results: dict, claims: list[dict], sweep: list[dict], ablation_rows
     for scenario, runs in results.items():
         env_id = SCENARIOS[scenario][0]
         lines += [f"## {scenario} (`{env_id}`)", "",
-                  "| policy | " + " | ".join(t for _, t in COLUMNS) + " | paper |",
+                  "| policy | " + " | ".join(t for _, t, _, _ in COLUMNS) + " | paper |",
                   "|---|" + "---|" * (len(COLUMNS) + 1)]
         for policy, (m, _) in runs.items():
-            paper = ", ".join(f"{k} {v}" for k, v in PAPER[scenario].get(policy, {}).items()) or "—"
-            lines.append(f"| {policy} | " + " | ".join(_fmt(m[k]) for k, _ in COLUMNS) + f" | {paper} |")
+            paper = _paper_cell(PAPER[scenario].get(policy, {}))
+            cells = [_fmt(m[k], f) for k, _, f, _ in COLUMNS]
+            lines.append(f"| {policy} | " + " | ".join(cells) + f" | {paper} |")
         lines.append("")
     lines += ["## Claims", "", "| claim | holds | measured |", "|---|---|---|"]
     lines += [f"| {c['claim']} | {'yes' if c['holds'] else '**no**'} | {c['measured']} |" for c in claims]
