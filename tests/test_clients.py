@@ -1,7 +1,8 @@
 """The RL libraries people already use, unchanged, on the envs (the ``clients`` extra; each test
 is skipped when its library is absent): TorchRL's ``GymEnv`` / ``GymWrapper`` with
 ``check_env_specs``, Tianshou's collector and replay buffer (the check its trainer makes after
-each collection), rl-zoo3's ``train`` and ``enjoy``. Gymnasium's ``DictInfoToList`` on the batched
+each collection), rl-zoo3's ``train`` and ``enjoy``, Minari's ``load_dataset`` on a
+``hubev-dataset``. Gymnasium's ``DictInfoToList`` on the batched
 env is in tests/test_vector_env.py."""
 
 import os

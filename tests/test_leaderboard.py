@@ -305,6 +305,18 @@ def test_plain_text_marks_which_way_is_better(monkeypatch):
     assert plain_text(md) == plain_text(md, better={}) and "higher is better" not in plain_text(md)
 
 
+def test_printed_board_arrows_follow_each_columns_direction():
+    """The printed board's arrows: each metric column by its ``better`` (motor loss lower, return
+    higher, the oracle gap lower), each family's graded metric by its criteria's direction."""
+    from hubev_gym.criteria import score_directions
+
+    better = lb.printed_better()
+    assert better["motor loss kJ"] == -1 and better["return"] == 1 and better["completed %"] == 1
+    assert better["max |β| °"] == -1 and better[lb.VS_ORACLE_HEADER] == -1
+    directions = score_directions()
+    assert directions and all(better[k] == (1 if d == "higher" else -1) for k, d in directions.items())
+
+
 def test_display_names_are_unique():
     policies = ["reference", "a/best/model.zip", "b/best/model.zip", "runs/c/other/model.zip",
                 "x/m.zip", "x/m.pt", "b/best/model.zip"]

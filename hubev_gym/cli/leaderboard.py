@@ -13,9 +13,9 @@ from hubev_gym.text_tables import plain_text
 from hubev_gym.tools.backends import BACKENDS
 from hubev_gym.tools.evaluation import add_trust_pickle_argument, parse_env_kwargs
 from hubev_gym.tools.leaderboard import (
-    BETTER,
     leaderboard,
     markdown,
+    printed_better,
     run_entries,
     suite_markdown,
     suite_summary,
@@ -96,9 +96,10 @@ def _run(args, kwargs: dict, suite, command: str) -> int:
                             progress=True, trust_pickle=args.trust_pickle, **where)
     suite_name = None if args.suite is None else suite.name
     paths = write_outputs(board, args.out, command, suite=suite_name)
+    better = printed_better()
     if suite_name is not None:
-        print(plain_text(suite_markdown(suite_summary(board), suite_name), better=BETTER))
-    print(plain_text(markdown(board, command), better=BETTER))
+        print(plain_text(suite_markdown(suite_summary(board), suite_name), better=better))
+    print(plain_text(markdown(board, command), better=better))
     print("wrote " + ", ".join(str(p) for p in paths))
     return 0
 

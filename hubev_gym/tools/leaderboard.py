@@ -86,7 +86,7 @@ from typing import NamedTuple
 import numpy as np
 
 from hubev_gym.config import ConfigError
-from hubev_gym.criteria import criteria_prefixes, families
+from hubev_gym.criteria import criteria_prefixes, families, score_directions
 from hubev_gym.registry import make_policy, policy_names
 from hubev_gym.tools.backends import check_backend, run_tasks
 from hubev_gym.tools.board_stats import (
@@ -170,6 +170,14 @@ BETTER: dict[str, int] = {**{m.header.replace("\\|", "|"): m.better for m in MET
                           VS_ORACLE_HEADER: -1, "completed": 1, "passed": 1}
 """Printed header (no Markdown escapes) → which way is better, 1 higher / −1 lower: the arrows of
 the terminal tables (:func:`hubev_gym.text_tables.plain_text`); the Markdown files keep their headers."""
+
+
+def printed_better() -> dict[str, int]:
+    """:data:`BETTER` and the families' graded columns (their metric names,
+    :func:`~hubev_gym.criteria.score_directions`): what :func:`~hubev_gym.text_tables.plain_text`
+    marks in the printed board."""
+    graded = {k: 1 if d == "higher" else -1 for k, d in score_directions().items()}
+    return {**graded, **BETTER}
 SEED_DIR = re.compile(r"seed(\d+)")
 
 
