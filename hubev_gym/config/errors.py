@@ -22,7 +22,13 @@ class UnknownOptionError(ConfigError, TypeError):
     """A keyword option a constructor does not take: a ``TypeError`` worded as Python's own
     (``HubEVEnv() got an unexpected keyword argument 'frameskip'``), so that wrappers which probe a
     keyword and drop it on that error (TorchRL's ``frameskip``) work, and a :class:`ConfigError`,
-    so that the commands report it in one line."""
+    so that the commands report it in one line. The message is cut to :data:`MAX_MESSAGE`
+    characters: ``gymnasium.make`` re-raises a ``TypeError`` of the env's constructor with every
+    keyword's value appended, which may be huge."""
+
+    def __init__(self, message: str = "") -> None:
+        text = str(message)
+        super().__init__(text if len(text) <= MAX_MESSAGE else text[:MAX_MESSAGE - 3] + "...")
 
 
 _REPR = reprlib.Repr()

@@ -203,7 +203,8 @@ def value_for(env_id: str, leaf: Leaf, cls: str, u: float, k: int) -> tuple[Any,
     if (inner in (bool, str) or isinstance(tp, str)) and cls in ("nonfinite", "huge", "tiny"):
         return (math.nan if cls == "nonfinite" else 1e300), True
     if cls == "wrong_type":
-        return _wrong_type(tp, inner, k), True
+        v = _wrong_type(tp, inner, k)
+        return ("text" if v is None and ref is None else v), True  # None is a field's own default
     if cls == "long":
         if inner is str and not k % 2:  # a long string: declared-valid only for free text
             return "x" * LONG, bool(meta.get("choices")) or leaf.path[-1] not in ("name", "description")
