@@ -95,6 +95,9 @@ def config_leaves() -> dict[str, list[Leaf]]:
         Leaf("kwarg", ("randomize",), "randomize", {}, True),
         Leaf("kwarg", ("unknown",), "unknown", {}, None),
     ]
+    optional = {f.name for f in dataclasses.fields(EnvOptions) if f.default is None}
+    kw = [dataclasses.replace(leaf, tp=leaf.tp | None)  # None is the option's default: the scenario's
+          if leaf.path[0] in optional and isinstance(leaf.tp, type) else leaf for leaf in kw]
     return {
         "kwarg": kw,
         "scenario": _leaves(ScenarioParams, "scenario"),
@@ -203,8 +206,7 @@ def value_for(env_id: str, leaf: Leaf, cls: str, u: float, k: int) -> tuple[Any,
     if (inner in (bool, str) or isinstance(tp, str)) and cls in ("nonfinite", "huge", "tiny"):
         return (math.nan if cls == "nonfinite" else 1e300), True
     if cls == "wrong_type":
-        v = _wrong_type(tp, inner, k)
-        return ("text" if v is None and ref is None else v), True  # None is a field's own default
+        return _wrong_type(tp, inner, k), True
     if cls == "long":
         if inner is str and not k % 2:  # a long string: declared-valid only for free text
             return "x" * LONG, bool(meta.get("choices")) or leaf.path[-1] not in ("name", "description")
