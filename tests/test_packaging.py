@@ -31,9 +31,10 @@ from hubev_gym.config import (
 from hubev_gym.plant.motor import load_map, map_path
 
 ROOT = Path(__file__).resolve().parents[1]
-SHIPPED_SCENARIOS = ["dlc_high_mu", "dlc_low_mu", "dlc_mu_drop", "dlc_near_limit", "esc_sine_with_dwell",
-                     "fault_dlc_high_mu", "fault_dlc_low_mu", "iso3888_1_dry", "random_dlc",
-                     "split_mu_launch", "split_mu_launch_mirrored"]
+SHIPPED_SCENARIOS = ["cycle_hwfet", "cycle_udds", "cycle_us06", "cycle_wltc", "dlc_high_mu", "dlc_low_mu",
+                     "dlc_mu_drop", "dlc_near_limit", "esc_sine_with_dwell", "fault_dlc_accel",
+                     "fault_dlc_high_mu", "fault_dlc_low_mu", "fault_straight_accel", "iso3888_1_dry",
+                     "random_dlc", "split_mu_launch", "split_mu_launch_mirrored"]
 PRETRAINED = ("bc_oracle_pattern", "ppo_axle_split", "ppo_pattern", "td3_bc_pattern")
 TRAINING_SEEDS = ("seed0", "seed1000", "seed2000")
 AGENT_FILES = ("config.yaml", "evaluations.csv", "model.zip", "model_env.json", "model_vecnormalize.json",
@@ -90,7 +91,7 @@ def test_config_names_lists_the_shipped_scenarios(default_dir):
 
 
 def test_unknown_scenario_lists_the_known_ones(default_dir):
-    with pytest.raises(ConfigError, match=r"unknown scenario 'nope' \(known: dlc_high_mu, dlc_low_mu, "):
+    with pytest.raises(ConfigError, match=r"unknown scenario 'nope' \(known: cycle_hwfet, cycle_udds, "):
         load_scenario("nope")
 
 
