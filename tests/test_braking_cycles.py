@@ -159,6 +159,18 @@ def test_regeneration_never_exceeds_the_charge_limit():
     assert loop.plant.energy_totals().friction_brake_j > 0.0
 
 
+def road_load_j(loop: ClosedLoop) -> tuple[float, np.ndarray]:
+    """∫ (½ρC_dA v³ + f_r m g v) dt by the trapezoid rule over the recorded speed (from rest at
+    t = 0), and that speed [m/s]: the road load computed without the plant."""
+    veh = loop.setup.vehicle
+    res = veh.resistance
+    t = np.concatenate(([0.0], loop.history["t_s"]))
+    vx = np.concatenate(([0.0], loop.history["vx_mps"]))
+    drag_k = 0.5 * res.air_density_kgpm3 * res.drag_coefficient * res.frontal_area_m2
+    power = drag_k * vx**3 + res.rolling_resistance_coeff * veh.chassis.mass_kg * GRAVITY_MPS2 * vx
+    return float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(t))), vx
+
+
 def test_road_load_equals_the_integral_from_the_recorded_speed():
     """Net wheel energy ∫ Σ (T_motor + T_brake) ω dt over the first 150 s of the HWFET (from
     rest to 80 km/h and on) equals ∫ (½ρC_dA v³ + f_r m g v) dt + ½ m_eq Δ(v²), m_eq = m + 4 J/R²,
@@ -167,14 +179,8 @@ def test_road_load_equals_the_integral_from_the_recorded_speed():
     loop.run(_uniform(loop.setup.vehicle.chassis.wheel_radius_m))
     e = loop.plant.energy_totals()
     wheel_j = float(e.mechanical_j.sum()) - e.friction_brake_j
+    road_j, vx = road_load_j(loop)
     veh = loop.setup.vehicle
-    res = veh.resistance
-    h = loop.history
-    t = np.concatenate(([0.0], h["t_s"]))
-    vx = np.concatenate(([0.0], h["vx_mps"]))
-    drag_k = 0.5 * res.air_density_kgpm3 * res.drag_coefficient * res.frontal_area_m2
-    power = drag_k * vx**3 + res.rolling_resistance_coeff * veh.chassis.mass_kg * GRAVITY_MPS2 * vx
-    road_j = float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(t)))
     m_eq = veh.chassis.mass_kg + 4 * veh.chassis.wheel_inertia_kgm2 / veh.chassis.wheel_radius_m**2
     dke = 0.5 * m_eq * (vx[-1] ** 2 - vx[0] ** 2)
     assert wheel_j == pytest.approx(road_j + dke, rel=0.01)
@@ -201,14 +207,7 @@ def test_whole_cycle_road_load_and_trace(name):
     assert m["termination_reason"] == "completed"
     assert m["cycle_distance_km"] == pytest.approx(loop.cycle.distance_m / 1e3, rel=0.005)
     e = loop.plant.energy_totals()
-    veh = loop.setup.vehicle
-    res = veh.resistance
-    h = loop.history
-    t = np.concatenate(([0.0], h["t_s"]))
-    vx = np.concatenate(([0.0], h["vx_mps"]))
-    drag_k = 0.5 * res.air_density_kgpm3 * res.drag_coefficient * res.frontal_area_m2
-    power = drag_k * vx**3 + res.rolling_resistance_coeff * veh.chassis.mass_kg * GRAVITY_MPS2 * vx
-    road_j = float(np.sum(0.5 * (power[1:] + power[:-1]) * np.diff(t)))
+    road_j, _ = road_load_j(loop)
     # the net wheel energy is the road load plus the tire slip work (1.05 % of it on the US06,
     # measured: its hard accelerations slip most; 0.2 % on the HWFET), within 1 %
     wheel_j = float(e.mechanical_j.sum()) - e.friction_brake_j

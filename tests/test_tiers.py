@@ -19,9 +19,10 @@ from functools import cache
 from pathlib import Path
 
 import pytest
+from test_architecture import PACKAGES
+from test_architecture import modules as project_sources
 
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ("hubev_gym", "agents", "baselines")
 
 EXTRA_MODULES: dict[str, tuple[str, ...]] = {
     "rl": ("stable_baselines3", "torch", "rich", "tensorboard", "minari", "h5py", "sb3_contrib"),
@@ -84,15 +85,6 @@ def _parents(dotted: str) -> list[str]:
     return [".".join(parts[: i + 1]) for i in range(len(parts))]
 
 
-@cache
-def project_sources() -> dict[str, Path]:
-    found = {}
-    for pkg in PACKAGES:
-        for path in (ROOT / pkg).rglob("*.py"):
-            rel = path.relative_to(ROOT).with_suffix("")
-            parts = rel.parts[:-1] if rel.name == "__init__" else rel.parts
-            found[".".join(parts)] = path
-    return found
 
 
 @cache
